@@ -1,0 +1,272 @@
+"""Blocks: typed ports, a sample time, parameters, states, direct feedthrough, and a lowering.
+
+A block never simulates itself. It *lowers* to step-IR operations through a :class:`~mbd.builder.Builder`:
+
+* :meth:`Block.output` emits the ops that compute its outputs from its inputs and states;
+* :meth:`Block.update` emits the discrete state updates (run after every output of the tick);
+* :meth:`Block.derivatives` emits the time derivatives of its continuous states.
+
+Only the inputs named in :attr:`Block.feedthrough` may be read by :meth:`output`; the others are
+passed to :meth:`update` and :meth:`derivatives` only. This is what breaks loops through delays and
+integrators, and what the algebraic-loop check is built on.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import TYPE_CHECKING, Any, Iterable, Literal
+
+from mbd.errors import DiagramError, ParameterError
+from mbd.types import DataType, parse_type
+
+if TYPE_CHECKING:
+    from mbd.builder import Builder
+    from mbd.ir import Var
+
+SampleKind = Literal["continuous", "discrete", "inherited", "constant"]
+
+
+@dataclass(frozen=True)
+class SampleTime:
+    """When a block runs: ``continuous``, ``discrete`` (period and offset, seconds), ``inherited``
+    (from its inputs, or from the component it sits in) or ``constant`` (once, before the run)."""
+
+    kind: SampleKind
+    period: float = 0.0
+    offset: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.kind == "discrete":
+            if not (self.period > 0 and math.isfinite(self.period)):
+                raise ParameterError(f"a discrete sample time needs a positive period, got {self.period}")
+            if not 0 <= self.offset < self.period:
+                raise ParameterError(f"sample offset {self.offset} must lie in [0, period={self.period})")
+
+    @property
+    def is_discrete(self) -> bool:
+        return self.kind == "discrete"
+
+    def __str__(self) -> str:
+        if self.kind == "discrete":
+            return f"discrete({self.period:g} s{', offset ' + format(self.offset, 'g') + ' s' if self.offset else ''})"
+        return self.kind
+
+
+CONTINUOUS = SampleTime("continuous")
+INHERITED = SampleTime("inherited")
+CONSTANT = SampleTime("constant")
+
+
+def discrete(period: float, offset: float = 0.0) -> SampleTime:
+    return SampleTime("discrete", float(period), float(offset))
+
+
+def as_sample_time(ts: "SampleTime | float | None") -> SampleTime:
+    """``None`` -> inherited, ``0`` -> continuous, ``inf`` -> constant, ``p > 0`` -> discrete(p)."""
+    if ts is None:
+        return INHERITED
+    if isinstance(ts, SampleTime):
+        return ts
+    if isinstance(ts, tuple):
+        return discrete(*ts)
+    ts = float(ts)
+    if ts == 0:
+        return CONTINUOUS
+    if math.isinf(ts):
+        return CONSTANT
+    return discrete(ts)
+
+
+def seconds_to_fraction(x: float) -> Fraction:
+    """A float number of seconds as the short decimal fraction the user meant (0.01 -> 1/100)."""
+    return Fraction(repr(float(x))).limit_denominator(10**9)
+
+
+@dataclass
+class Port:
+    """A scalar port. ``dtype`` None means inherited; on an input it means "any type"."""
+
+    name: str
+    dtype: DataType | None = None
+    unit: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.dtype is not None:
+            self.dtype = parse_type(self.dtype)
+
+
+@dataclass
+class Calibration:
+    """A tunable parameter declared by a block. ``dtype`` None: chosen from the value's magnitude
+    (16-bit, best precision) inside fixed-point components, double elsewhere."""
+
+    value: float
+    dtype: DataType | None = None
+    unit: str | None = None
+    description: str = ""
+
+
+class PortRef:
+    """A reference to one port of one block, as used by :meth:`Diagram.connect`."""
+
+    __slots__ = ("block", "name", "is_output")
+
+    def __init__(self, block: "Block", name: str, is_output: bool):
+        self.block, self.name, self.is_output = block, name, is_output
+
+    def __rshift__(self, other: Any) -> Any:
+        parent = self.block.parent
+        if parent is None:
+            raise DiagramError("cannot connect a block that was not added to a diagram", self.block.path)
+        parent.connect(self, other)
+        return other
+
+    def __repr__(self) -> str:
+        return f"{self.block.path}.{'out' if self.is_output else 'inp'}.{self.name}"
+
+
+class _PortNamespace:
+    """``block.out.v`` / ``block.inp["u"]``: attribute access to a block's ports."""
+
+    __slots__ = ("_block", "_outputs")
+
+    def __init__(self, block: "Block", outputs: bool):
+        self._block, self._outputs = block, outputs
+
+    def __getattr__(self, name: str) -> PortRef:
+        return self[name]
+
+    def __getitem__(self, name: str) -> PortRef:
+        ports = self._block.outputs if self._outputs else self._block.inputs
+        if not any(p.name == name for p in ports):
+            kind = "output" if self._outputs else "input"
+            names = ", ".join(p.name for p in ports) or "none"
+            raise DiagramError(f"has no {kind} port {name!r} (it has: {names})", self._block.path)
+        return PortRef(self._block, name, self._outputs)
+
+    def __iter__(self):
+        ports = self._block.outputs if self._outputs else self._block.inputs
+        return iter(PortRef(self._block, p.name, self._outputs) for p in ports)
+
+
+class Block:
+    """Base class of every block.
+
+    Subclasses set, in ``__init__``:
+
+    * ``self.inputs`` / ``self.outputs``: lists of :class:`Port`;
+    * ``self.sample_time``: a :class:`SampleTime` (default inherited);
+    * ``self.feedthrough``: the names of the inputs that :meth:`output` reads (default: all);
+    * ``self.calibrations``: name -> :class:`Calibration` (tunable parameters);
+    * structural parameters as plain attributes (they are compile-time constants).
+
+    and override :meth:`output` (and :meth:`update` / :meth:`derivatives` if they have state).
+    Override :meth:`output_types` when an output type is derived from the input types.
+    """
+
+    #: True for blocks that model continuous time (integrators, plants); forbidden in components.
+    continuous_states: bool = False
+    #: True for sources whose output depends on time; inherited ones default to continuous.
+    time_dependent: bool = False
+
+    def __init__(self, name: str | None = None, sample_time: "SampleTime | float | None" = None):
+        self.name: str = name or ""
+        self.parent: Any = None
+        self.inputs: list[Port] = []
+        self.outputs: list[Port] = []
+        self.sample_time: SampleTime = as_sample_time(sample_time)
+        self.feedthrough: set[str] | None = None  # None: every input
+        self.calibrations: dict[str, Calibration] = {}
+
+    # ----------------------------------------------------------------- identity
+    @property
+    def path(self) -> str:
+        if self.parent is None:
+            return self.name or type(self).__name__.lower()
+        return f"{self.parent.path}/{self.name}"
+
+    @property
+    def out(self) -> _PortNamespace:
+        return _PortNamespace(self, True)
+
+    @property
+    def inp(self) -> _PortNamespace:
+        return _PortNamespace(self, False)
+
+    def __rshift__(self, other: Any) -> Any:
+        return self.only_output() >> other
+
+    def only_output(self) -> PortRef:
+        if len(self.outputs) != 1:
+            raise DiagramError(f"has {len(self.outputs)} outputs; name the port (block.out.<name>)", self.path)
+        return PortRef(self, self.outputs[0].name, True)
+
+    def only_input(self) -> PortRef:
+        if len(self.inputs) != 1:
+            raise DiagramError(f"has {len(self.inputs)} inputs; name the port (block.inp.<name>)", self.path)
+        return PortRef(self, self.inputs[0].name, False)
+
+    def input_port(self, name: str) -> Port:
+        return next(p for p in self.inputs if p.name == name)
+
+    def output_port(self, name: str) -> Port:
+        return next(p for p in self.outputs if p.name == name)
+
+    def direct_feedthrough(self) -> set[str]:
+        return {p.name for p in self.inputs} if self.feedthrough is None else set(self.feedthrough)
+
+    # ----------------------------------------------------------------- declarations
+    def calibration(self, name: str, value: float, dtype: "DataType | str | None" = None,
+                    unit: str | None = None, description: str = "") -> None:
+        """Declare a tunable parameter."""
+        if not math.isfinite(float(value)):
+            raise ParameterError(f"calibration {name!r} must be finite, got {value!r}")
+        self.calibrations[name] = Calibration(float(value), parse_type(dtype) if dtype is not None else None,
+                                              unit, description)
+
+    # ----------------------------------------------------------------- semantics (override)
+    def output_types(self, input_types: dict[str, DataType | None]) -> dict[str, DataType | None]:
+        """Output port types given the (possibly unknown) input types.
+
+        Default: a declared output type; otherwise the type of the first input (Simulink's
+        "inherit via internal rule" for the simple blocks)."""
+        first = next((input_types.get(p.name) for p in self.inputs), None)
+        return {p.name: p.dtype if p.dtype is not None else first for p in self.outputs}
+
+    def check(self) -> None:
+        """Validate structural parameters once, at build time. Raise ParameterError."""
+
+    def output(self, b: "Builder", u: dict[str, "Var"]) -> dict[str, "Var"]:
+        raise NotImplementedError(f"{type(self).__name__}.output")
+
+    def update(self, b: "Builder", u: dict[str, "Var"]) -> None:
+        """Discrete state update; default: stateless."""
+
+    def derivatives(self, b: "Builder", u: dict[str, "Var"]) -> None:
+        """Continuous state derivatives; default: none."""
+
+    def __repr__(self) -> str:
+        return f"<{type(self).__name__} {self.path}>"
+
+
+def ports(*specs: "str | Port | tuple", unit: str | None = None) -> list[Port]:
+    """Shorthand: ``ports("u", ("y", "int16"), Port(...))``."""
+    out: list[Port] = []
+    for s in specs:
+        if isinstance(s, Port):
+            out.append(s)
+        elif isinstance(s, tuple):
+            out.append(Port(*s))
+        else:
+            out.append(Port(s, None, unit))
+    return out
+
+
+def unique(names: Iterable[str]) -> bool:
+    seen: set[str] = set()
+    for n in names:
+        if n in seen:
+            return False
+        seen.add(n)
+    return True

@@ -1,0 +1,2 @@
+"""Logic blocks."""
+__all__: list[str] = []

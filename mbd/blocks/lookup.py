@@ -1,0 +1,2 @@
+"""Lookup-table blocks."""
+__all__: list[str] = []

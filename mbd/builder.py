@@ -1,0 +1,223 @@
+"""The API through which blocks emit step IR.
+
+A :class:`Builder` appends ops to the section the compiler is currently lowering (a block's output,
+update or derivative code) and applies the **data type override**: when the block sits inside a
+component simulated in ``float`` mode, every fixed-point and integer type it names becomes
+``double`` and every constant and calibration keeps its ideal (unquantized) value. That is the whole
+difference between MIL-float and MIL-fixed; blocks never test for it.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+from mbd import fixpt
+from mbd.errors import DataTypeError, ParameterError
+from mbd.ir import FLOAT_FUNCTIONS, Op, Param, State, Var
+from mbd.types import BOOLEAN, DOUBLE, DataType, parse_type
+
+DEFAULT_ROUNDING = "floor"
+DEFAULT_OVERFLOW = "saturate"
+
+
+class Builder:
+    def __init__(self) -> None:
+        self._next_var = 0
+        self._next_state = 0
+        self.states: list[State] = []
+        self.params: dict[str, Param] = {}
+        self._states_by_key: dict[tuple[str, str], State] = {}
+        self.ops: list[Op] = []
+        self.origin: str = ""
+        self.override_double: bool = False
+        self.block: Any = None
+        self.port_types: dict[tuple[str, bool], DataType] = {}
+        self.block_params: dict[str, Param] = {}
+
+    # ----------------------------------------------------------------- types
+    def t(self, t: "DataType | str") -> DataType:
+        """The effective type: ``t`` itself, or double under the data type override."""
+        t = parse_type(t)
+        if self.override_double and t.is_fixed:
+            return DOUBLE
+        return t
+
+    def in_type(self, port: str) -> DataType:
+        """Effective type of an input port of the block being lowered."""
+        return self.t(self.port_types[(port, False)])
+
+    def out_type(self, port: str) -> DataType:
+        """Effective type of an output port of the block being lowered."""
+        return self.t(self.port_types[(port, True)])
+
+    def declared_out_type(self, port: str) -> DataType:
+        """Output type before the override (for choosing parameter types)."""
+        return self.port_types[(port, True)]
+
+    # ----------------------------------------------------------------- plumbing
+    def _var(self, t: DataType, hint: str = "") -> Var:
+        self._next_var += 1
+        return Var(self._next_var, t, hint)
+
+    def _emit(self, kind: str, dst_type: DataType | None, args: tuple[Var, ...] = (),
+              hint: str = "", **attrs: Any) -> Var | None:
+        dst = self._var(dst_type, hint) if dst_type is not None else None
+        self.ops.append(Op(kind, dst, tuple(args), attrs, self.origin))
+        return dst
+
+    @staticmethod
+    def _modes(rnd: str | None, ovf: str | None) -> tuple[str, str]:
+        return fixpt.check_rounding(rnd or DEFAULT_ROUNDING), fixpt.check_overflow(ovf or DEFAULT_OVERFLOW)
+
+    # ----------------------------------------------------------------- values
+    def const(self, value: float, t: "DataType | str", hint: str = "") -> Var:
+        """A constant with real value ``value``: quantized to nearest (saturating) in fixed point."""
+        t = self.t(t)
+        return self._emit("const", t, hint=hint, value=fixpt.quantize(float(value), t, "nearest", "saturate"))
+
+    def const_stored(self, stored: Any, t: "DataType | str", hint: str = "") -> Var:
+        return self._emit("const", parse_type(t), hint=hint, value=stored)
+
+    def param(self, name: str) -> Var:
+        """Read calibration ``name`` of the block being lowered."""
+        p = self.block_params[name]
+        return self._emit("param", p.type, hint=name, param=p)
+
+    def time(self) -> Var:
+        return self._emit("time", DOUBLE, hint="t")
+
+    # ----------------------------------------------------------------- states
+    def state(self, name: str, t: "DataType | str", init: float = 0.0, kind: str = "discrete",
+              unit: str | None = None) -> State:
+        """Declare (once per block and name) a state with real initial value ``init``."""
+        key = (self.origin, name)
+        if key in self._states_by_key:
+            return self._states_by_key[key]
+        t = DOUBLE if kind == "continuous" else self.t(t)
+        if t.is_fixed:
+            lo, hi = t.min_real - t.eps / 2, t.max_real + t.eps / 2
+            if not lo <= init <= hi:
+                raise ParameterError(f"{self.origin}: initial value {init} of state {name!r} is not "
+                                     f"representable in {t.name} (range [{t.min_real}, {t.max_real}])")
+        self._next_state += 1
+        s = State(self._next_state, name, t, fixpt.quantize(float(init), t, "nearest", "saturate"),
+                  kind, self.origin, unit)
+        self.states.append(s)
+        self._states_by_key[key] = s
+        return s
+
+    def read(self, s: State) -> Var:
+        return self._emit("state", s.type, hint=s.name, state=s)
+
+    def update(self, s: State, value: Var) -> None:
+        if value.type != s.type:
+            value = self.convert(value, s.type)
+        self._emit("update", None, (value,), state=s)
+
+    def derivative(self, s: State, value: Var) -> None:
+        if value.type != DOUBLE:
+            value = self.convert(value, DOUBLE)
+        self._emit("derivative", None, (value,), state=s)
+
+    # ----------------------------------------------------------------- arithmetic
+    def convert(self, x: Var, t: "DataType | str", rnd: str | None = None, ovf: str | None = None,
+                hint: str = "") -> Var:
+        t = self.t(t)
+        if x.type == t:
+            return x
+        r, o = self._modes(rnd, ovf)
+        return self._emit("convert", t, (x,), hint, rnd=r, ovf=o)
+
+    def _binary(self, kind: str, a: Var, b: Var, t: "DataType | str", rnd: str | None, ovf: str | None,
+                hint: str) -> Var:
+        r, o = self._modes(rnd, ovf)
+        return self._emit(kind, self.t(t), (a, b), hint, rnd=r, ovf=o)
+
+    def add(self, a: Var, b: Var, t: "DataType | str", rnd: str | None = None, ovf: str | None = None, hint: str = "") -> Var:
+        return self._binary("add", a, b, t, rnd, ovf, hint)
+
+    def sub(self, a: Var, b: Var, t: "DataType | str", rnd: str | None = None, ovf: str | None = None, hint: str = "") -> Var:
+        return self._binary("sub", a, b, t, rnd, ovf, hint)
+
+    def mul(self, a: Var, b: Var, t: "DataType | str", rnd: str | None = None, ovf: str | None = None, hint: str = "") -> Var:
+        return self._binary("mul", a, b, t, rnd, ovf, hint)
+
+    def div(self, a: Var, b: Var, t: "DataType | str", rnd: str | None = None, ovf: str | None = None, hint: str = "") -> Var:
+        return self._binary("div", a, b, t, rnd, ovf, hint)
+
+    def min(self, a: Var, b: Var, t: "DataType | str", rnd: str | None = None, ovf: str | None = None, hint: str = "") -> Var:
+        return self._binary("min", a, b, t, rnd, ovf, hint)
+
+    def max(self, a: Var, b: Var, t: "DataType | str", rnd: str | None = None, ovf: str | None = None, hint: str = "") -> Var:
+        return self._binary("max", a, b, t, rnd, ovf, hint)
+
+    def neg(self, a: Var, t: "DataType | str", rnd: str | None = None, ovf: str | None = None, hint: str = "") -> Var:
+        r, o = self._modes(rnd, ovf)
+        return self._emit("neg", self.t(t), (a,), hint, rnd=r, ovf=o)
+
+    def abs(self, a: Var, t: "DataType | str", rnd: str | None = None, ovf: str | None = None, hint: str = "") -> Var:
+        r, o = self._modes(rnd, ovf)
+        return self._emit("abs", self.t(t), (a,), hint, rnd=r, ovf=o)
+
+    def shift(self, a: Var, n: int, t: "DataType | str", rnd: str | None = None, ovf: str | None = None, hint: str = "") -> Var:
+        """``a * 2**n``: with ``t == a.type`` this is a bit shift of the stored integer."""
+        r, o = self._modes(rnd, ovf)
+        return self._emit("shift", self.t(t), (a,), hint, n=int(n), rnd=r, ovf=o)
+
+    # ----------------------------------------------------------------- logic
+    def cmp(self, op: str, a: Var, b: Var, hint: str = "") -> Var:
+        if op not in ("==", "!=", "<", "<=", ">", ">="):
+            raise DataTypeError(f"{self.origin}: unknown relational operator {op!r}")
+        return self._emit("cmp", BOOLEAN, (a, b), hint, op=op)
+
+    def _as_bool(self, a: Var) -> Var:
+        if a.type == BOOLEAN:
+            return a
+        return self.cmp("!=", a, self.const(0, a.type))
+
+    def not_(self, a: Var, hint: str = "") -> Var:
+        return self._emit("not", BOOLEAN, (self._as_bool(a),), hint)
+
+    def and_(self, a: Var, b: Var, hint: str = "") -> Var:
+        return self._emit("and", BOOLEAN, (self._as_bool(a), self._as_bool(b)), hint)
+
+    def or_(self, a: Var, b: Var, hint: str = "") -> Var:
+        return self._emit("or", BOOLEAN, (self._as_bool(a), self._as_bool(b)), hint)
+
+    def xor(self, a: Var, b: Var, hint: str = "") -> Var:
+        return self._emit("xor", BOOLEAN, (self._as_bool(a), self._as_bool(b)), hint)
+
+    def select(self, cond: Var, a: Var, b: Var, hint: str = "") -> Var:
+        """``a`` if ``cond`` else ``b``; both must already have the result type."""
+        if a.type != b.type:
+            raise DataTypeError(f"{self.origin}: select branches differ in type ({a.type} vs {b.type})")
+        return self._emit("select", a.type, (self._as_bool(cond), a, b), hint)
+
+    # ----------------------------------------------------------------- tables and functions
+    def lookup1d(self, x: Var, bp: list[float], table: list[float], bp_type: "DataType | str",
+                 table_type: "DataType | str", t: "DataType | str", rnd: str | None = None, hint: str = "") -> Var:
+        bpt, tt = self.t(bp_type), self.t(table_type)
+        bps = tuple(fixpt.quantize(float(v), bpt, "nearest", "saturate") for v in bp)
+        tab = tuple(fixpt.quantize(float(v), tt, "nearest", "saturate") for v in table)
+        r, _ = self._modes(rnd, None)
+        return self._emit("lookup1d", self.t(t), (x,), hint, bp=bps, bp_type=bpt, table=tab, table_type=tt, rnd=r)
+
+    def lookup2d(self, x: Var, y: Var, bpx: list[float], bpy: list[float], table: list[list[float]],
+                 bpx_type: "DataType | str", bpy_type: "DataType | str", table_type: "DataType | str",
+                 t: "DataType | str", rnd: str | None = None, hint: str = "") -> Var:
+        bxt, byt, tt = self.t(bpx_type), self.t(bpy_type), self.t(table_type)
+        bx = tuple(fixpt.quantize(float(v), bxt, "nearest", "saturate") for v in bpx)
+        by = tuple(fixpt.quantize(float(v), byt, "nearest", "saturate") for v in bpy)
+        tab = tuple(tuple(fixpt.quantize(float(v), tt, "nearest", "saturate") for v in row) for row in table)
+        r, _ = self._modes(rnd, None)
+        return self._emit("lookup2d", self.t(t), (x, y), hint, bpx=bx, bpx_type=bxt, bpy=by, bpy_type=byt,
+                          table=tab, table_type=tt, rnd=r)
+
+    def call(self, func: str, *args: Var, hint: str = "") -> Var:
+        """A float math function; arguments are converted to double first."""
+        if func not in FLOAT_FUNCTIONS:
+            raise DataTypeError(f"{self.origin}: unknown math function {func!r}")
+        if len(args) != FLOAT_FUNCTIONS[func]:
+            raise DataTypeError(f"{self.origin}: {func} takes {FLOAT_FUNCTIONS[func]} argument(s)")
+        dargs = tuple(a if a.type.is_float else self.convert(a, DOUBLE) for a in args)
+        t = dargs[0].type if all(a.type == dargs[0].type for a in dargs) else DOUBLE
+        return self._emit("call", t, dargs, hint, func=func)

@@ -1,0 +1,2 @@
+def main() -> int:
+    raise SystemExit("mbd: command line not yet implemented")

@@ -1,0 +1,506 @@
+"""From a diagram tree to a validated, sorted, lowered :class:`Program` of step IR.
+
+Validation happens here, once, never per step:
+
+1. **flatten** the tree into leaf blocks with paths (``cruise/ctrl/pi``), resolving every input
+   through subsystem boundaries (unconnected inputs and missing drivers are reported here);
+2. resolve **sample times** (inheritance from inputs or from the enclosing component; continuous
+   blocks in components, mixed discrete rates without a rate transition are errors);
+3. propagate **data types** to a fixed point, then check declared input types;
+4. quantize **calibration parameters** (errors if not representable; precision-loss diagnostics);
+5. **sort** by direct feedthrough (an algebraic loop names every block on it; ties are broken by
+   rate, fastest first, then insertion order);
+6. **lower** each block's output, update and derivative code through a :class:`Builder`.
+"""
+from __future__ import annotations
+
+import heapq
+import math
+from dataclasses import dataclass, field
+from fractions import Fraction
+from typing import Any
+
+from mbd import fixpt
+from mbd.block import CONSTANT, CONTINUOUS, Block, PortRef, SampleTime, seconds_to_fraction
+from mbd.builder import Builder
+from mbd.diagram import Component, Diagram, Inport, Outport
+from mbd.errors import (AlgebraicLoopError, DiagramError, MultipleDriversError, ParameterError,
+                        SampleTimeError, TypeInferenceError, TypeMismatchError, UnconnectedInputError)
+from mbd.ir import Op, Param, State, Var
+from mbd.types import DOUBLE, DataType
+
+MODES = ("float", "fixed")
+
+
+@dataclass(eq=False)
+class Leaf:
+    """A non-virtual block of the flattened diagram."""
+
+    block: Block
+    path: str
+    index: int
+    component: Component | None
+    drivers: dict[str, tuple["Leaf", str]] = field(default_factory=dict)
+    sample: SampleTime | None = None
+    in_types: dict[str, DataType | None] = field(default_factory=dict)
+    out_types: dict[str, DataType | None] = field(default_factory=dict)
+    #: "root-inport", "root-outport", "boundary-inport" or "" for an ordinary block
+    role: str = ""
+
+
+@dataclass(eq=False)
+class BlockCode:
+    """The lowered code of one leaf block."""
+
+    path: str
+    block: Block
+    sample: SampleTime
+    rate: int | str            # index into Program.rates, or "continuous" / "constant"
+    component: str | None      # path of the enclosing component
+    outputs: dict[str, Var]
+    output_ops: list[Op]
+    update_ops: list[Op]
+    derivative_ops: list[Op]
+
+
+@dataclass(frozen=True)
+class Signal:
+    name: str
+    var: Var
+    unit: str | None
+    source: str                # block path and port of the driver
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    path: str
+    message: str
+
+
+@dataclass(eq=False)
+class Program:
+    """A whole model (or one component) as step IR, ready for a backend."""
+
+    name: str
+    mode: str
+    blocks: list[BlockCode]
+    states: list[State]
+    params: list[Param]
+    rates: list[SampleTime]                 # discrete rates, rate-monotonic (fastest first)
+    signals: list[Signal]                   # logged signals
+    inputs: list[tuple[str, Var, str | None]]   # root inports: name, var, unit
+    outputs: list[tuple[str, Var, str | None]]  # root outports: name, var, unit
+    diagnostics: list[Diagnostic]
+    base_tick: Fraction                     # seconds per base tick
+    components: list[str]
+
+    def rate_ticks(self, rate: SampleTime) -> tuple[int, int]:
+        """(period, offset) of a discrete rate in base ticks, exact."""
+        p = seconds_to_fraction(rate.period) / self.base_tick
+        o = seconds_to_fraction(rate.offset) / self.base_tick
+        assert p.denominator == 1 and o.denominator == 1
+        return int(p), int(o)
+
+    @property
+    def continuous_states(self) -> list[State]:
+        return [s for s in self.states if s.kind == "continuous"]
+
+    @property
+    def discrete_states(self) -> list[State]:
+        return [s for s in self.states if s.kind == "discrete"]
+
+
+# ===================================================================== flattening
+def _connection_index(d: Diagram) -> dict[tuple[int, str], PortRef]:
+    idx: dict[tuple[int, str], PortRef] = {}
+    for src, dst in d.connections:
+        key = (id(dst.block), dst.name)
+        if key in idx:
+            raise MultipleDriversError(f"input {dst.name!r} has more than one driver", dst.block.path)
+        idx[key] = src
+    return idx
+
+
+class _Flattener:
+    def __init__(self, root: Diagram):
+        self.root = root
+        self.leaves: list[Leaf] = []
+        self.leaf_of: dict[int, Leaf] = {}
+        self.conn: dict[int, dict[tuple[int, str], PortRef]] = {}
+        self.required: list[tuple[str, DataType, Leaf, str]] = []  # component outport type checks
+        self._walk(root, root if isinstance(root, Component) else None)
+        for leaf in self.leaves:
+            for p in leaf.block.inputs:
+                leaf.drivers[p.name] = self.resolve_input(leaf.block, p.name)
+            if leaf.role == "boundary-inport":  # driven from outside the component
+                leaf.drivers["u"] = self.resolve_input(leaf.block.parent, leaf.block.name)
+
+    def _walk(self, d: Diagram, comp: Component | None) -> None:
+        self.conn[id(d)] = _connection_index(d)
+        for child in d.children.values():
+            if isinstance(child, Diagram):
+                if isinstance(child, Component) and comp is not None:
+                    raise DiagramError("components cannot be nested inside components", child.path)
+                self._walk(child, child if isinstance(child, Component) else comp)
+                continue
+            role = ""
+            if isinstance(child, Inport):
+                if d is self.root:
+                    role = "root-inport"
+                elif isinstance(d, Component):
+                    role = "boundary-inport"
+                    if child.dtype is None:
+                        raise DiagramError("a component inport needs a data type (its interface is typed)", child.path)
+                else:
+                    continue  # virtual
+            elif isinstance(child, Outport):
+                if d is not self.root:
+                    continue  # virtual
+                role = "root-outport"
+            leaf = Leaf(child, child.path, len(self.leaves), comp, role=role)
+            self.leaves.append(leaf)
+            self.leaf_of[id(child)] = leaf
+
+    def resolve_input(self, blk: Block, port: str) -> tuple[Leaf, str]:
+        """The leaf output that drives input ``port`` of ``blk`` (through subsystem boundaries)."""
+        parent: Diagram = blk.parent
+        src = self.conn[id(parent)].get((id(blk), port))
+        if src is None:
+            raise UnconnectedInputError(f"input {port!r} is not connected", blk.path)
+        return self.resolve_output(src.block, src.name)
+
+    def resolve_output(self, blk: Block, port: str) -> tuple[Leaf, str]:
+        if isinstance(blk, Diagram):
+            outport = blk.children[port]
+            assert isinstance(outport, Outport)
+            drv = self.resolve_input(outport, "u")
+            if isinstance(blk, Component) and outport.dtype is not None:
+                self.required.append((outport.path, outport.dtype, drv[0], drv[1]))
+            return drv
+        if id(blk) in self.leaf_of:
+            return self.leaf_of[id(blk)], port
+        assert isinstance(blk, Inport)  # a virtual inport: continue outside its diagram
+        return self.resolve_input(blk.parent, blk.name)
+
+
+# ===================================================================== sample times
+def _resolve_sample_times(leaves: list[Leaf]) -> None:
+    for leaf in leaves:
+        blk, ts = leaf.block, leaf.block.sample_time
+        if leaf.component is not None:
+            if blk.continuous_states or ts.kind == "continuous":
+                raise SampleTimeError("a continuous block cannot sit inside a discrete component "
+                                      f"({leaf.component.path})", leaf.path)
+            if ts.kind == "inherited" or leaf.role == "boundary-inport":
+                ts = leaf.component.sample_time
+        if blk.continuous_states and ts.kind == "inherited":
+            ts = CONTINUOUS
+        if ts.kind != "inherited":
+            leaf.sample = ts
+
+    def combine(leaf: Leaf, partial: bool) -> SampleTime | None:
+        srcs = [d.sample for d, _ in leaf.drivers.values()]
+        if not partial and any(s is None for s in srcs):
+            return None
+        known = [s for s in srcs if s is not None and s.kind != "constant"]
+        if any(s.kind == "continuous" for s in known):
+            return CONTINUOUS
+        rates = sorted({(s.period, s.offset) for s in known})
+        if len(rates) > 1:
+            listed = ", ".join(str(SampleTime("discrete", p, o)) for p, o in rates)
+            raise SampleTimeError(f"inherits conflicting sample times from its inputs ({listed}); "
+                                  "insert a RateTransition block", leaf.path)
+        if rates:
+            return SampleTime("discrete", *rates[0])
+        if srcs and all(s is not None for s in srcs):
+            return CONSTANT
+        if not srcs:
+            return CONTINUOUS if leaf.block.time_dependent else CONSTANT
+        return None
+
+    for partial in (False, True):
+        changed = True
+        while changed:
+            changed = False
+            for leaf in leaves:
+                if leaf.sample is None:
+                    ts = combine(leaf, partial)
+                    if ts is not None:
+                        leaf.sample = ts
+                        changed = True
+    for leaf in leaves:
+        if leaf.sample is None:
+            leaf.sample = CONTINUOUS
+        for port, (drv, _) in leaf.drivers.items():
+            a, b = drv.sample, leaf.sample
+            if (a.is_discrete and b.is_discrete and (a.period, a.offset) != (b.period, b.offset)
+                    and not getattr(leaf.block, "rate_transition", False)):
+                raise SampleTimeError(f"runs at {b} but its input {port!r} is driven by {drv.path} at {a}; "
+                                      "insert a RateTransition block", leaf.path)
+
+
+# ===================================================================== data types
+def _propagate_types(leaves: list[Leaf], required: list[tuple[str, DataType, Leaf, str]]) -> None:
+    changed = True
+    while changed:
+        changed = False
+        for leaf in leaves:
+            ins = {p: d.out_types.get(dp) for p, (d, dp) in leaf.drivers.items()}
+            if ins != leaf.in_types:
+                leaf.in_types = ins
+                changed = True
+            if leaf.role in ("root-inport", "boundary-inport"):
+                outs = {"y": leaf.block.dtype if leaf.block.dtype is not None else
+                        (None if leaf.role == "boundary-inport" else DOUBLE)}
+            elif leaf.role == "root-outport":
+                outs = {}
+            else:
+                try:
+                    outs = leaf.block.output_types(dict(ins))
+                except DiagramError:
+                    raise
+                except (ValueError, TypeError) as e:
+                    raise DiagramError(str(e), leaf.path) from None
+            for k, v in outs.items():
+                if v is not None and leaf.out_types.get(k) != v:
+                    leaf.out_types[k] = v
+                    changed = True
+    for leaf in leaves:
+        for p in leaf.block.outputs:
+            if leaf.out_types.get(p.name) is None:
+                raise TypeInferenceError(f"cannot infer the data type of output {p.name!r}; declare it", leaf.path)
+        for p in leaf.block.inputs:
+            drv, dp = leaf.drivers[p.name]
+            got = drv.out_types[dp]
+            if p.dtype is not None and got != p.dtype:
+                raise TypeMismatchError(f"input {p.name!r} requires {p.dtype.name} but {drv.path} drives it "
+                                        f"with {got.name}; insert a DataTypeConversion block", leaf.path)
+    for path, want, drv, dp in required:
+        got = drv.out_types[dp]
+        if got != want:
+            raise TypeMismatchError(f"outport requires {want.name} but {drv.path} drives it with {got.name}; "
+                                    "insert a DataTypeConversion block", path)
+
+
+# ===================================================================== parameters
+def _quantize_calibrations(leaf: Leaf, override: bool, diags: list[Diagnostic]) -> dict[str, Param]:
+    out: dict[str, Param] = {}
+    base = leaf.component.path if leaf.component is not None else None
+    for name, cal in leaf.block.calibrations.items():
+        rel = leaf.path[len(base) + 1:] if base and leaf.path.startswith(base + "/") else leaf.path
+        pname = f"{rel}/{name}"
+        declared = cal.dtype
+        if declared is None:
+            declared = fixpt.best_precision_type(cal.value, 16) if leaf.component is not None else DOUBLE
+        try:
+            q = fixpt.quantize_parameter(cal.value, declared, name=f"{leaf.path}: calibration {name!r}")
+        except ParameterError:
+            raise
+        if q.lossy and not override:
+            diags.append(Diagnostic(leaf.path, f"calibration {name!r} = {cal.value!r} quantized to "
+                                    f"{q.quantized!r} in {declared.name}: relative error {q.rel_error:.3g}"))
+        if override and declared.is_fixed:
+            out[name] = Param(pname, DOUBLE, cal.value, float(cal.value), leaf.path, cal.unit, cal.description)
+        else:
+            out[name] = Param(pname, declared, cal.value, q.stored, leaf.path, cal.unit, cal.description)
+    return out
+
+
+# ===================================================================== sorting
+def _rate_rank(ts: SampleTime) -> tuple:
+    order = {"constant": 0, "discrete": 1, "continuous": 2}
+    return (order[ts.kind], ts.period, ts.offset)
+
+
+def _sort(leaves: list[Leaf]) -> list[Leaf]:
+    succ: dict[int, list[Leaf]] = {l.index: [] for l in leaves}
+    indeg = {l.index: 0 for l in leaves}
+    for leaf in leaves:
+        ft = leaf.block.direct_feedthrough() if leaf.role == "" else set(leaf.drivers)
+        for port in sorted(ft):
+            drv, _ = leaf.drivers[port]
+            succ[drv.index].append(leaf)
+            indeg[leaf.index] += 1
+    heap = [(_rate_rank(l.sample), l.index) for l in leaves if indeg[l.index] == 0]
+    heapq.heapify(heap)
+    by_index = {l.index: l for l in leaves}
+    order: list[Leaf] = []
+    while heap:
+        _, i = heapq.heappop(heap)
+        order.append(by_index[i])
+        for nxt in succ[i]:
+            indeg[nxt.index] -= 1
+            if indeg[nxt.index] == 0:
+                heapq.heappush(heap, (_rate_rank(nxt.sample), nxt.index))
+    if len(order) < len(leaves):
+        raise AlgebraicLoopError(_find_cycle([l for l in leaves if indeg[l.index] > 0], succ))
+    return order
+
+
+def _find_cycle(stuck: list[Leaf], succ: dict[int, list[Leaf]]) -> list[str]:
+    """One dependency cycle among the blocks left unsorted, as block paths in flow order."""
+    inside = {l.index for l in stuck}
+    start = stuck[0]
+    # Walk successors inside the stuck set until a node repeats: every stuck node has a stuck
+    # predecessor, so walking *backwards* always finds a cycle; walking forward may dead-end.
+    pred: dict[int, list[Leaf]] = {i: [] for i in inside}
+    for i in inside:
+        for n in succ[i]:
+            if n.index in inside:
+                pred[n.index].append(next(l for l in stuck if l.index == i))
+    seen: dict[int, int] = {}
+    path: list[Leaf] = []
+    node = start
+    while node.index not in seen:
+        seen[node.index] = len(path)
+        path.append(node)
+        node = min(pred[node.index], key=lambda l: l.index)
+    cycle = path[seen[node.index]:]
+    cycle.reverse()
+    return [l.path for l in cycle]
+
+
+# ===================================================================== lowering
+def _base_tick(leaves: list[Leaf], solver_step: float | None) -> Fraction:
+    vals = []
+    for l in leaves:
+        if l.sample.is_discrete:
+            vals.append(seconds_to_fraction(l.sample.period))
+            if l.sample.offset:
+                vals.append(seconds_to_fraction(l.sample.offset))
+    if solver_step is not None:
+        vals.append(seconds_to_fraction(solver_step))
+    if not vals:
+        return Fraction(1, 1000)
+    g = vals[0]
+    for v in vals[1:]:
+        g = Fraction(math.gcd(g.numerator * v.denominator, v.numerator * g.denominator),
+                     g.denominator * v.denominator)
+    return g
+
+
+def compile_model(root: Diagram, mode: str = "float", solver_step: float | None = None) -> Program:
+    """Validate ``root`` and lower it to a :class:`Program`.
+
+    ``mode`` chooses how components compute: ``"float"`` (every fixed-point type overridden to
+    double: MIL-float) or ``"fixed"`` (their declared types: MIL-fixed). Blocks outside components
+    always use their declared types. ``solver_step`` (seconds) joins the base tick for fixed-step
+    integration.
+    """
+    if mode not in MODES:
+        raise DiagramError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}", root.path)
+    fl = _Flattener(root)
+    leaves = fl.leaves
+    for leaf in leaves:
+        leaf.block.check()
+    _resolve_sample_times(leaves)
+    _propagate_types(leaves, fl.required)
+    order = _sort(leaves)
+
+    rates = sorted({(l.sample.period, l.sample.offset) for l in leaves if l.sample.is_discrete})
+    rate_list = [SampleTime("discrete", p, o) for p, o in rates]
+    rate_index = {(p, o): i for i, (p, o) in enumerate(rates)}
+
+    b = Builder()
+    diags: list[Diagnostic] = []
+    params: list[Param] = []
+    outvars: dict[tuple[int, str], Var] = {}
+    codes: list[BlockCode] = []
+    inputs: list[tuple[str, Var, str | None]] = []
+    outputs: list[tuple[str, Var, str | None]] = []
+
+    def setup(leaf: Leaf) -> None:
+        b.origin = leaf.path
+        b.block = leaf.block
+        b.override_double = mode == "float" and leaf.component is not None
+        b.port_types = {(k, False): v for k, v in leaf.in_types.items()}
+        b.port_types.update({(k, True): v for k, v in leaf.out_types.items()})
+
+    def rate_of(leaf: Leaf) -> int | str:
+        s = leaf.sample
+        return rate_index[(s.period, s.offset)] if s.is_discrete else s.kind
+
+    for leaf in order:
+        setup(leaf)
+        b.block_params = _quantize_calibrations(leaf, b.override_double, diags)
+        params.extend(b.block_params.values())
+        b.ops = []
+        blk = leaf.block
+        if leaf.role == "root-inport":
+            v = b._emit("input", b.t(leaf.out_types["y"]), hint=blk.name, port=blk.name)
+            outs = {"y": v}
+            inputs.append((blk.name, v, blk.unit))
+        elif leaf.role == "boundary-inport":
+            drv, dp = leaf.drivers["u"]
+            src = outvars[(id(drv), dp)]
+            outs = {"y": b.convert(src, leaf.out_types["y"], blk.rnd, blk.ovf, hint=blk.name)}
+        elif leaf.role == "root-outport":
+            drv, dp = leaf.drivers["u"]
+            outputs.append((blk.name, outvars[(id(drv), dp)], blk.unit))
+            outs = {}
+        else:
+            u = {p: outvars[(id(d), dp)] for p, (d, dp) in leaf.drivers.items()
+                 if p in blk.direct_feedthrough()}
+            outs = blk.output(b, u) or {}
+        want = {p.name for p in blk.outputs}
+        if set(outs) != want:
+            raise DiagramError(f"internal: block lowered outputs {sorted(outs)} but declares {sorted(want)}", leaf.path)
+        for k, v in outs.items():
+            if v.type != b.out_type(k):
+                raise DiagramError(f"internal: output {k!r} lowered as {v.type.name}, declared "
+                                   f"{b.out_type(k).name}", leaf.path)
+            outvars[(id(leaf), k)] = v
+        codes.append(BlockCode(leaf.path, blk, leaf.sample, rate_of(leaf),
+                               leaf.component.path if leaf.component else None, outs, b.ops, [], []))
+    for leaf, code in zip(order, codes):
+        if leaf.role:
+            continue
+        setup(leaf)
+        b.block_params = {p.name.rsplit("/", 1)[-1]: p for p in params if p.origin == leaf.path}
+        u = {p: outvars[(id(d), dp)] for p, (d, dp) in leaf.drivers.items()}
+        b.ops = []
+        leaf.block.update(b, u)
+        code.update_ops = b.ops
+        b.ops = []
+        leaf.block.derivatives(b, u)
+        code.derivative_ops = b.ops
+        if any(op.kind == "update" for op in code.derivative_ops) or \
+                any(op.kind == "derivative" for op in code.update_ops):
+            raise DiagramError("internal: state updates and derivatives emitted in the wrong phase", leaf.path)
+
+    signals = _logged_signals(root, fl, outvars)
+    comps = sorted({l.component.path for l in leaves if l.component is not None})
+    return Program(root.name, mode, codes, b.states, params, rate_list, signals, inputs, outputs, diags,
+                   _base_tick(leaves, solver_step), comps)
+
+
+def _logged_signals(root: Diagram, fl: _Flattener, outvars: dict[tuple[int, str], Var]) -> list[Signal]:
+    found: list[Signal] = []
+    names: set[str] = set()
+
+    def visit(d: Diagram) -> None:
+        by_name = {nm: key for key, nm in d.signal_names.items()}
+        blocks = {id(c): c for c in d.children.values()}
+        for entry, name, unit in d.logged:
+            if isinstance(entry, str):
+                if entry not in by_name:
+                    raise DiagramError(f"no signal named {entry!r} to log", d.path)
+                bid, port = by_name[entry]
+                ref = PortRef(blocks[bid], port, True)
+                sig_name = name or entry
+            else:
+                ref = entry
+                sig_name = name or d.signal_names.get((id(ref.block), ref.name)) or \
+                    f"{ref.block.name}_{ref.name}"
+            leaf, port = fl.resolve_output(ref.block, ref.name)
+            if sig_name in names:
+                raise DiagramError(f"two logged signals are named {sig_name!r}", d.path)
+            names.add(sig_name)
+            port_unit = next((p.unit for p in ref.block.outputs if p.name == ref.name), None)
+            found.append(Signal(sig_name, outvars[(id(leaf), port)], unit or port_unit, f"{leaf.path}.{port}"))
+        for c in d.children.values():
+            if isinstance(c, Diagram):
+                visit(c)
+
+    visit(root)
+    return found

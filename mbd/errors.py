@@ -1,0 +1,66 @@
+"""The one exception hierarchy of the toolchain.
+
+Every error that a user can cause derives from :class:`MbdError`; the command line catches exactly
+that class, prints the message and exits 2. Messages name the block path, file or field at fault.
+"""
+from __future__ import annotations
+
+
+class MbdError(Exception):
+    """Base class of every user-facing error."""
+
+
+class DataTypeError(MbdError):
+    """A data type name cannot be parsed, or a type is used where it is not allowed."""
+
+
+class ParameterError(MbdError):
+    """A block parameter is malformed or not representable in its declared type."""
+
+
+class DiagramError(MbdError):
+    """A diagram is structurally invalid. ``path`` is the block path at fault."""
+
+    def __init__(self, message: str, path: str | None = None):
+        super().__init__(f"{path}: {message}" if path else message)
+        self.path = path
+
+
+class PortConnectionError(DiagramError):
+    """A port is unconnected, connected twice, or connected to something that does not exist."""
+
+
+class UnconnectedInputError(PortConnectionError):
+    """An input port has no driver."""
+
+
+class MultipleDriversError(PortConnectionError):
+    """An input port has more than one driver."""
+
+
+class TypeMismatchError(DiagramError):
+    """A signal's type differs from the type its destination requires, with no explicit conversion."""
+
+
+class TypeInferenceError(DiagramError):
+    """A port's data type could not be inferred from the diagram."""
+
+
+class SampleTimeError(DiagramError):
+    """Conflicting sample times, or a continuous block inside a discrete component."""
+
+
+class AlgebraicLoopError(DiagramError):
+    """A cycle of direct-feedthrough dependencies. ``blocks`` lists every block on the loop."""
+
+    def __init__(self, blocks: list[str]):
+        super().__init__("algebraic loop through " + " -> ".join(blocks + blocks[:1]))
+        self.blocks = blocks
+
+
+class SimulationError(MbdError):
+    """A simulation could not be set up or run."""
+
+
+class ModelError(MbdError):
+    """A model module or scenario cannot be found or is malformed."""

@@ -1,0 +1,186 @@
+"""MIL simulation: compile a diagram once, run it, and hold the result.
+
+The per-tick procedure is documented in ``docs/simulation.md``. In short, time is an integer count
+of base ticks ``k`` (t = k * base_tick, never accumulated), and each tick
+
+1. computes the outputs of every block that is due (discrete blocks at their sample hits,
+   continuous blocks always), in one sorted order, and logs the signals;
+2. runs the discrete state updates of the rate groups that are due;
+3. integrates the continuous states over the tick with the discrete outputs held
+   (classical RK4 with the base tick as step, or scipy's ``solve_ivp`` stopping at every tick).
+"""
+from __future__ import annotations
+
+import csv
+import os
+import tempfile
+from dataclasses import dataclass, field
+from fractions import Fraction
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from mbd import fixpt
+from mbd.block import seconds_to_fraction
+from mbd.compiler import Program, compile_model
+from mbd.diagram import Diagram, require_no_inputs
+from mbd.errors import SimulationError
+from mbd.pybackend import CompiledSimulation, compile_simulation
+from mbd.types import DataType
+
+
+@dataclass
+class SimResult:
+    """Time and named signals as numpy arrays (real values), with units and types."""
+
+    time: np.ndarray
+    signals: dict[str, np.ndarray]
+    stored: dict[str, np.ndarray]
+    units: dict[str, str | None]
+    types: dict[str, DataType]
+    mode: str
+    final_states: dict[str, Any] = field(default_factory=dict)
+    name: str = "model"
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        try:
+            return self.signals[name]
+        except KeyError:
+            raise SimulationError(f"no logged signal {name!r}; logged: {', '.join(self.signals)}") from None
+
+    def __contains__(self, name: str) -> bool:
+        return name in self.signals
+
+    @property
+    def names(self) -> list[str]:
+        return list(self.signals)
+
+    def to_csv(self, path: "str | os.PathLike") -> Path:
+        """A ``time`` column, then one column per logged signal; header row ``name [unit]``."""
+        path = Path(path)
+        header = ["time [s]"] + [f"{n} [{self.units[n]}]" if self.units.get(n) else n for n in self.signals]
+        cols = [self.time] + list(self.signals.values())
+        data = np.column_stack(cols) if cols else np.empty((0, 0))
+        def write(tmp: Path) -> None:
+            with open(tmp, "w", newline="") as f:
+                w = csv.writer(f)
+                w.writerow(header)
+                for row in data:
+                    w.writerow([repr(float(x)) for x in row])
+        _atomic_write(path, write)
+        return path
+
+    def to_npz(self, path: "str | os.PathLike") -> Path:
+        path = Path(path)
+        arrays = {"time": self.time, **{f"signal/{n}": v for n, v in self.signals.items()},
+                  **{f"stored/{n}": v for n, v in self.stored.items()}}
+        def write(tmp: Path) -> None:
+            with open(tmp, "wb") as f:
+                np.savez_compressed(f, **arrays, units=np.array([f"{n}={self.units.get(n) or ''}" for n in self.signals]))
+        _atomic_write(path, write)
+        return path
+
+    def plot(self, path: "str | os.PathLike", signals: Sequence[str] | None = None, title: str | None = None) -> Path:
+        """One subplot per unit (signals sharing a unit share an axis), written to PNG."""
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        names = list(signals) if signals is not None else list(self.signals)
+        groups: dict[str, list[str]] = {}
+        for n in names:
+            groups.setdefault(self.units.get(n) or "-", []).append(n)
+        fig, axes = plt.subplots(len(groups) or 1, 1, sharex=True, figsize=(9, 2.2 * max(len(groups), 1) + 0.8),
+                                 squeeze=False)
+        for ax, (unit, members) in zip(axes[:, 0], groups.items()):
+            for n in members:
+                ax.plot(self.time, self.signals[n], label=n, drawstyle="steps-post" if self.types[n].is_integer else "default")
+            ax.set_ylabel(unit)
+            ax.grid(True, alpha=0.3)
+            ax.legend(loc="best", fontsize="small")
+        axes[-1, 0].set_xlabel("time [s]")
+        fig.suptitle(title or f"{self.name} ({self.mode})")
+        fig.tight_layout()
+        path = Path(path)
+        _atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
+        plt.close(fig)
+        return path
+
+
+def _atomic_write(path: Path, write) -> None:
+    """Write through a temporary file in the same folder, then rename: never half-written."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        write(Path(tmp))
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+class Simulator:
+    """A diagram compiled once for a mode and solver; :meth:`run` can be called repeatedly."""
+
+    def __init__(self, model: Diagram, mode: str = "float", solver: str = "rk4", dt: float | None = None,
+                 **solver_options: Any):
+        require_no_inputs(model)
+        self.model = model
+        self.mode = mode
+        probe = compile_model(model, mode)
+        if solver == "rk4" and probe.continuous_states:
+            if dt is None:
+                dt = float(probe.base_tick) if probe.rates else 1e-3
+            self.program: Program = compile_model(model, mode, solver_step=dt)
+        else:
+            self.program = probe
+        self.compiled: CompiledSimulation = compile_simulation(self.program, solver, dt, **solver_options)
+
+    @property
+    def source(self) -> str:
+        """The generated Python, for inspection."""
+        return self.compiled.source
+
+    def n_ticks(self, t_end: float) -> int:
+        n = seconds_to_fraction(t_end) / self.program.base_tick
+        if n.denominator != 1 or n < 0:
+            raise SimulationError(f"t_end={t_end} s is not a whole number of base ticks "
+                                  f"({float(self.program.base_tick)} s)")
+        return int(n)
+
+    def run(self, t_end: float) -> SimResult:
+        n = self.n_ticks(t_end)
+        logs, finals = self.compiled.run(n)
+        p = self.program
+        tick = p.base_tick
+        time = np.arange(n + 1, dtype=np.float64) * tick.numerator / tick.denominator
+        signals: dict[str, np.ndarray] = {}
+        stored: dict[str, np.ndarray] = {}
+        units, types = {}, {}
+        for sig, log in zip(p.signals, logs):
+            t = sig.var.type
+            if t.is_float:
+                arr = np.asarray(log, dtype=np.float64)
+                signals[sig.name] = arr
+                stored[sig.name] = arr
+            else:
+                raw = np.asarray(log, dtype=np.int64)
+                stored[sig.name] = raw
+                signals[sig.name] = raw.astype(np.float64) * (2.0 ** -t.frac if t.is_fixed else 1.0)
+            units[sig.name] = sig.unit
+            types[sig.name] = t
+        final = {f"{s.origin}/{s.name}": fixpt.real(v, s.type) for s, v in zip(p.states, finals)}
+        return SimResult(time, signals, stored, units, types, self.mode, final, self.model.name)
+
+
+def simulate(model: Diagram, t_end: float, mode: str = "float", solver: str = "rk4", dt: float | None = None,
+             **solver_options: Any) -> SimResult:
+    """Simulate ``model`` from 0 to ``t_end`` seconds.
+
+    ``mode``: ``"float"`` runs every component in double (MIL-float), ``"fixed"`` in its declared
+    fixed-point types (MIL-fixed). ``solver``: ``"rk4"`` with step ``dt`` (default: the base tick)
+    or ``"scipy"`` (``solve_ivp``, ``method=``, ``rtol=``, ``atol=``)."""
+    return Simulator(model, mode, solver, dt, **solver_options).run(t_end)
