@@ -32,6 +32,17 @@ class Builder:
         self.block: Any = None
         self.port_types: dict[tuple[str, bool], DataType] = {}
         self.block_params: dict[str, Param] = {}
+        self.diagnostics: list[tuple[str, str]] = []
+        #: the resolved sample time of the block being lowered (set by the compiler)
+        self.sample: Any = None
+
+    @property
+    def period(self) -> float:
+        """Sample period in seconds of the block being lowered; an error unless it is discrete."""
+        if self.sample is None or not self.sample.is_discrete:
+            raise ParameterError(f"{self.origin}: this block needs a discrete sample time, "
+                                 f"but it resolved to {self.sample}")
+        return self.sample.period
 
     # ----------------------------------------------------------------- types
     def t(self, t: "DataType | str") -> DataType:
@@ -73,6 +84,22 @@ class Builder:
         """A constant with real value ``value``: quantized to nearest (saturating) in fixed point."""
         t = self.t(t)
         return self._emit("const", t, hint=hint, value=fixpt.quantize(float(value), t, "nearest", "saturate"))
+
+    def parameter(self, name: str, value: float, t: "DataType | str | None" = None, word: int = 16) -> Var:
+        """A structural parameter as a constant, quantized offline to nearest with saturation.
+
+        ``t`` None chooses the ``word``-bit type of best precision for ``value``. A value outside
+        ``t``'s range is a ParameterError naming the block; a relative quantization error above
+        one LSB of the type is recorded as a precision-loss diagnostic. Under the data type
+        override the constant is the ideal double value."""
+        declared = parse_type(t) if t is not None else fixpt.best_precision_type(float(value), word)
+        if self.override_double and declared.is_fixed:
+            return self._emit("const", DOUBLE, hint=name, value=float(value))
+        q = fixpt.quantize_parameter(float(value), declared, name=f"{self.origin}: parameter {name!r}")
+        if q.lossy:
+            self.diagnostics.append((self.origin, f"parameter {name!r} = {value!r} quantized to {q.quantized!r} "
+                                                  f"in {declared.name}: relative error {q.rel_error:.3g}"))
+        return self._emit("const", declared, hint=name, value=q.stored)
 
     def const_stored(self, stored: Any, t: "DataType | str", hint: str = "") -> Var:
         return self._emit("const", parse_type(t), hint=hint, value=stored)

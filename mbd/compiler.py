@@ -128,15 +128,23 @@ class _Flattener:
         self.leaf_of: dict[int, Leaf] = {}
         self.conn: dict[int, dict[tuple[int, str], PortRef]] = {}
         self.required: list[tuple[str, DataType, Leaf, str]] = []  # component outport type checks
+        self._components: list[Component] = []
         self._walk(root, root if isinstance(root, Component) else None)
         for leaf in self.leaves:
             for p in leaf.block.inputs:
                 leaf.drivers[p.name] = self.resolve_input(leaf.block, p.name)
             if leaf.role == "boundary-inport":  # driven from outside the component
                 leaf.drivers["u"] = self.resolve_input(leaf.block.parent, leaf.block.name)
+        for comp in self._components:  # a component's interface is checked even if unused
+            for child in comp.children.values():
+                if isinstance(child, Outport) and child.dtype is not None and comp is not root:
+                    drv = self.resolve_input(child, "u")
+                    self.required.append((child.path, child.dtype, drv[0], drv[1]))
 
     def _walk(self, d: Diagram, comp: Component | None) -> None:
         self.conn[id(d)] = _connection_index(d)
+        if isinstance(d, Component):
+            self._components.append(d)
         for child in d.children.values():
             if isinstance(child, Diagram):
                 if isinstance(child, Component) and comp is not None:
@@ -173,10 +181,7 @@ class _Flattener:
         if isinstance(blk, Diagram):
             outport = blk.children[port]
             assert isinstance(outport, Outport)
-            drv = self.resolve_input(outport, "u")
-            if isinstance(blk, Component) and outport.dtype is not None:
-                self.required.append((outport.path, outport.dtype, drv[0], drv[1]))
-            return drv
+            return self.resolve_input(outport, "u")
         if id(blk) in self.leaf_of:
             return self.leaf_of[id(blk)], port
         assert isinstance(blk, Inport)  # a virtual inport: continue outside its diagram
@@ -231,6 +236,7 @@ def _resolve_sample_times(leaves: list[Leaf]) -> None:
     for leaf in leaves:
         if leaf.sample is None:
             leaf.sample = CONTINUOUS
+    for leaf in leaves:
         for port, (drv, _) in leaf.drivers.items():
             a, b = drv.sample, leaf.sample
             if (a.is_discrete and b.is_discrete and (a.period, a.offset) != (b.period, b.offset)
@@ -412,6 +418,7 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
     def setup(leaf: Leaf) -> None:
         b.origin = leaf.path
         b.block = leaf.block
+        b.sample = leaf.sample
         b.override_double = mode == "float" and leaf.component is not None
         b.port_types = {(k, False): v for k, v in leaf.in_types.items()}
         b.port_types.update({(k, True): v for k, v in leaf.out_types.items()})
@@ -468,6 +475,7 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
                 any(op.kind == "derivative" for op in code.update_ops):
             raise DiagramError("internal: state updates and derivatives emitted in the wrong phase", leaf.path)
 
+    diags.extend(Diagnostic(path, msg) for path, msg in dict.fromkeys(b.diagnostics))
     signals = _logged_signals(root, fl, outvars)
     comps = sorted({l.component.path for l in leaves if l.component is not None})
     return Program(root.name, mode, codes, b.states, params, rate_list, signals, inputs, outputs, diags,

@@ -15,6 +15,8 @@ Python computes every fixed-point result exactly with unbounded ints and applies
 The operation factories (:func:`converter`, :func:`adder`, ...) precompute every shift and limit
 and return a small closure on stored values; they are cached, so binding the same operation twice
 costs nothing. The convenience wrappers (:func:`convert`, :func:`add`, ...) call the factories.
+Operands must be valid stored values of their declared types: a closure leaves out the overflow
+step when the output type provably holds every result for operands in range.
 """
 from __future__ import annotations
 
@@ -99,23 +101,44 @@ def shift_round(x: int, shift: int, rnd: str) -> int:
     * round:      ``(|x| + h) >> s`` with the sign of x (ties away from zero)
     * convergent: ``(x + h - 1 + ((x >> s) & 1)) >> s`` (ties to even)
     """
+    rounder = _SHIFT_ROUNDERS.get(rnd)
+    if rounder is None:
+        check_rounding(rnd)
     if shift <= 0:
         return x << -shift
-    if rnd == "floor":
-        return x >> shift
-    if rnd == "nearest":
-        return (x + (1 << (shift - 1))) >> shift
-    if rnd == "ceiling":
-        return -((-x) >> shift)
-    if rnd == "zero":
-        return x >> shift if x >= 0 else -((-x) >> shift)
-    if rnd == "round":
-        h = 1 << (shift - 1)
-        return (x + h) >> shift if x >= 0 else -((h - x) >> shift)
-    if rnd == "convergent":
-        return (x + (1 << (shift - 1)) - 1 + ((x >> shift) & 1)) >> shift
-    check_rounding(rnd)
-    raise AssertionError("unreachable")
+    return rounder(x, shift)
+
+
+def _sr_floor(x: int, s: int) -> int:
+    return x >> s
+
+
+def _sr_ceiling(x: int, s: int) -> int:
+    return -((-x) >> s)
+
+
+def _sr_zero(x: int, s: int) -> int:
+    return x >> s if x >= 0 else -((-x) >> s)
+
+
+def _sr_nearest(x: int, s: int) -> int:
+    return (x + (1 << (s - 1))) >> s
+
+
+def _sr_round(x: int, s: int) -> int:
+    h = 1 << (s - 1)
+    return (x + h) >> s if x >= 0 else -((h - x) >> s)
+
+
+def _sr_convergent(x: int, s: int) -> int:
+    return (x + (1 << (s - 1)) - 1 + ((x >> s) & 1)) >> s
+
+
+# For s > 0 only; shift_round handles s <= 0.
+_SHIFT_ROUNDERS: dict[str, Callable[[int, int], int]] = {
+    "floor": _sr_floor, "ceiling": _sr_ceiling, "zero": _sr_zero,
+    "nearest": _sr_nearest, "round": _sr_round, "convergent": _sr_convergent,
+}
 
 
 def div_round(n: int, d: int, rnd: str) -> int:
@@ -129,6 +152,8 @@ def div_round(n: int, d: int, rnd: str) -> int:
     * nearest: ``q + (2r >= d)``; round: ``q + (2r > d or (2r == d and n >= 0))``;
     * convergent: ``q + (2r > d or (2r == d and q odd))``.
     """
+    if rnd not in _SHIFT_ROUNDERS:
+        check_rounding(rnd)
     if d == 0:
         raise ZeroDivisionError("div_round: division by zero")
     if d < 0:
@@ -147,10 +172,7 @@ def div_round(n: int, d: int, rnd: str) -> int:
         return q + 1 if r2 >= d else q
     if rnd == "round":
         return q + 1 if r2 > d or (r2 == d and n >= 0) else q
-    if rnd == "convergent":
-        return q + 1 if r2 > d or (r2 == d and q & 1) else q
-    check_rounding(rnd)
-    raise AssertionError("unreachable")
+    return q + 1 if r2 > d or (r2 == d and q & 1) else q  # convergent
 
 
 def _limits(t: DataType) -> tuple[int, int]:
@@ -273,8 +295,12 @@ def to_single(x: float) -> float:
 
 
 def _float_to_fixed(x: float, frac: int, rnd: str) -> int:
-    """Exactly ``round(x * 2**frac)`` for a finite float or int ``x`` (no float arithmetic)."""
-    n, d = x.as_integer_ratio()
+    """Exactly ``round(x * 2**frac)`` for a finite float, int or Fraction ``x`` (no float
+    arithmetic)."""
+    try:
+        n, d = x.as_integer_ratio()
+    except AttributeError:  # e.g. numpy integer scalars: any rational, exactly
+        n, d = Fraction(x).as_integer_ratio()
     if d & (d - 1) == 0:  # floats are dyadic: d is a power of two
         return shift_round(n, d.bit_length() - 1 - frac, rnd)
     if frac >= 0:
@@ -294,7 +320,8 @@ def quantize(x: float, t: TypeLike, rnd: str = "nearest", ovf: str = "saturate")
     t = _type(t)
     check_rounding(rnd)
     check_overflow(ovf)
-    return _make_from_double(t, rnd, ovf)(x)
+    q = _make_from_double(t, rnd, ovf)
+    return float(x) if q is None else q(x)
 
 
 def real(q: V, t: TypeLike) -> float:
@@ -306,28 +333,31 @@ def real(q: V, t: TypeLike) -> float:
     return float(q)
 
 
-def _make_to_double(t: DataType) -> Callable[[V], float]:
+def _make_to_double(t: DataType) -> Callable[[V], float] | None:
     """Stored value of ``t`` -> its real value in double (exact for every stored value of a
-    word of at most 32 bits)."""
-    if t.is_fixed:
-        if t.frac == 0:
-            return float
+    word of at most 32 bits); None when that is the identity (float types hold floats)."""
+    if t.is_float:
+        return None
+    if t.is_fixed and t.frac != 0:
         scale = math.ldexp(1.0, -t.frac)
         return lambda q: q * scale
     return float
 
 
-def _make_from_double(t: DataType, rnd: str, ovf: str) -> Callable[[float], V]:
-    """Real value (float or int) -> stored value of ``t`` (see :func:`quantize`)."""
+@lru_cache(maxsize=None)
+def _make_from_double(t: DataType, rnd: str, ovf: str) -> Callable[[float], V] | None:
+    """Real value (float or int) -> stored value of ``t`` (see :func:`quantize`); None for
+    ``double``, where it is the identity on the double results it is applied to."""
     if t.is_float:
         if t.word == 64:
-            return float
-        return lambda x: to_single(float(x))
+            return None
+        return to_single
     if t.is_bool:
         return lambda x: 1 if (x != 0 and x == x) else 0
     lo, hi = t.min_stored, t.max_stored
     frac = t.frac
     ft = _make_fit(t, ovf)
+    rounder = _SHIFT_ROUNDERS[rnd]
 
     def from_double(x: float) -> int:
         if x != x:
@@ -336,9 +366,27 @@ def _make_from_double(t: DataType, rnd: str, ovf: str) -> Callable[[float], V]:
             return hi
         if x == -_INF:
             return lo
-        return ft(_float_to_fixed(x, frac, rnd))
+        try:
+            n, d = x.as_integer_ratio()
+        except AttributeError:
+            n, d = Fraction(x).as_integer_ratio()
+        if d & (d - 1):  # not dyadic (a Fraction): divide exactly
+            return ft(_float_to_fixed(x, frac, rnd))
+        s = d.bit_length() - 1 - frac  # x * 2**frac = n * 2**-s
+        return ft(rounder(n, s) if s > 0 else n << -s)
 
     return from_double
+
+
+def _compose1(f: Callable | None, g: Callable | None) -> Callable:
+    """``x -> g(f(x))`` with None standing for the identity."""
+    if f is None and g is None:
+        return _identity
+    if f is None:
+        return g
+    if g is None:
+        return f
+    return lambda x: g(f(x))
 
 
 def _checked(rnd: str, ovf: str) -> None:
@@ -362,11 +410,7 @@ def converter(src: TypeLike, dst: TypeLike, rnd: str, ovf: str) -> Callable[[V],
     src, dst = _type(src), _type(dst)
     _checked(rnd, ovf)
     if src.is_float or dst.is_float:
-        to_d = _make_to_double(src)
-        from_d = _make_from_double(dst, rnd, ovf)
-        if src.is_float:
-            return from_d
-        return lambda q: from_d(to_d(q))
+        return _compose1(_make_to_double(src), _make_from_double(dst, rnd, ovf))
     s = _arith_view(src)
     return _requantizer(s.frac - _arith_view(dst).frac, dst, rnd, ovf, _stored_range(src))
 
@@ -375,6 +419,11 @@ def _binary_float(ta: DataType, tb: DataType, out: DataType, rnd: str, ovf: str,
                   op: Callable[[float, float], float]) -> Callable[[V, V], V]:
     ra, rb = _make_to_double(ta), _make_to_double(tb)
     q = _make_from_double(out, rnd, ovf)
+    if ra is None and rb is None:  # float operands are their own reals
+        return op if q is None else (lambda a, b: q(op(a, b)))
+    ra, rb = ra or _identity, rb or _identity
+    if q is None:
+        return lambda a, b: op(ra(a), rb(b))
     return lambda a, b: q(op(ra(a), rb(b)))
 
 
@@ -494,8 +543,8 @@ def negator(ta: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Callable[[V], V]
     ta, out = _type(ta), _type(out)
     _checked(rnd, ovf)
     if _any_float(ta, out):
-        ra, q = _make_to_double(ta), _make_from_double(out, rnd, ovf)
-        return lambda a: q(-ra(a))
+        return _compose1(_compose1(_make_to_double(ta), operator.neg),
+                         _make_from_double(out, rnd, ovf))
     lo, hi = _stored_range(ta)
     conv = _requantizer(_arith_view(ta).frac - _arith_view(out).frac, out, rnd, ovf, (-hi, -lo))
     return lambda a: conv(-a)
@@ -507,8 +556,7 @@ def absolute(ta: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Callable[[V], V
     ta, out = _type(ta), _type(out)
     _checked(rnd, ovf)
     if _any_float(ta, out):
-        ra, q = _make_to_double(ta), _make_from_double(out, rnd, ovf)
-        return lambda a: q(abs(ra(a)))
+        return _compose1(_compose1(_make_to_double(ta), abs), _make_from_double(out, rnd, ovf))
     lo, hi = _stored_range(ta)
     conv = _requantizer(_arith_view(ta).frac - _arith_view(out).frac, out, rnd, ovf,
                         (0 if lo <= 0 <= hi else min(abs(lo), abs(hi)), max(abs(lo), abs(hi))))
@@ -578,7 +626,7 @@ def comparator(op: str, ta: TypeLike, tb: TypeLike) -> Callable[[V, V], int]:
         raise ParameterError(f"unknown comparison {op!r}; expected one of {', '.join(COMPARISON_OPS)}")
     fn = _COMPARE_FUNCS[op]
     if _any_float(ta, tb):
-        ra, rb = _make_to_double(ta), _make_to_double(tb)
+        ra, rb = _make_to_double(ta) or _identity, _make_to_double(tb) or _identity
         return lambda a, b: 1 if fn(ra(a), rb(b)) else 0
     _, sa, sb = _aligned_pair(ta, tb)
     if sa == 0 and sb == 0:
@@ -600,8 +648,9 @@ def shifter(ta: TypeLike, n: int, out: TypeLike, rnd: str, ovf: str) -> Callable
     n = int(n)
     _checked(rnd, ovf)
     if _any_float(ta, out):
-        ra, q = _make_to_double(ta), _make_from_double(out, rnd, ovf)
-        return lambda a: q(math.ldexp(ra(a), n))
+        ldexp = math.ldexp
+        return _compose1(_compose1(_make_to_double(ta), lambda x: ldexp(x, n)),
+                         _make_from_double(out, rnd, ovf))
     return _requantizer(_arith_view(ta).frac - n - _arith_view(out).frac, out, rnd, ovf,
                         _stored_range(ta))
 
@@ -647,11 +696,11 @@ def _interpolator1d(tx: DataType, bp: tuple, tbp: DataType, table: tuple, ttab: 
         raise ParameterError(f"lookup table: {len(bp)} breakpoints but {len(table)} table values")
     _check_breakpoints(bp, "lookup table")
     if _any_float(tx, tbp, ttab, out):
-        rx = _make_to_double(tx)
-        rb, rt = _make_to_double(tbp), _make_to_double(ttab)
+        rx = _make_to_double(tx) or float
+        rb, rt = _make_to_double(tbp) or float, _make_to_double(ttab) or float
         b = [rb(v) for v in bp]
         t = [rt(v) for v in table]
-        q = _make_from_double(out, rnd, "saturate")
+        q = _make_from_double(out, rnd, "saturate") or _identity
         b0, bn = b[0], b[-1]
 
         def lookup_float(x: V) -> V:
@@ -715,12 +764,13 @@ def _interpolator2d(tx: DataType, ty: DataType, bpx: tuple, tbpx: DataType, bpy:
             f"2-D lookup table: expected {len(bpx)} rows of {len(bpy)} values (rows follow bpx)"
         )
     if _any_float(tx, ty, tbpx, tbpy, ttab, out):
-        rx, ry = _make_to_double(tx), _make_to_double(ty)
-        rbx, rby, rt = _make_to_double(tbpx), _make_to_double(tbpy), _make_to_double(ttab)
+        rx, ry = _make_to_double(tx) or float, _make_to_double(ty) or float
+        rbx, rby = _make_to_double(tbpx) or float, _make_to_double(tbpy) or float
+        rt = _make_to_double(ttab) or float
         bx = [rbx(v) for v in bpx]
         by = [rby(v) for v in bpy]
         t = [[rt(v) for v in row] for row in table]
-        q = _make_from_double(out, rnd, "saturate")
+        q = _make_from_double(out, rnd, "saturate") or _identity
 
         def lookup2_float(x: V, y: V) -> V:
             xr, yr = rx(x), ry(y)

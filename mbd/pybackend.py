@@ -140,8 +140,9 @@ class _Emitter:
                 "div": lambda: f"{x[0]} / {x[1]} if {x[1]} else _fdiv0({x[0]}, {x[1]})",
                 "neg": lambda: f"-{x[0]}",
                 "abs": lambda: f"abs({x[0]})",
-                "min": lambda: f"{x[0]} if {x[0]} <= {x[1]} else {x[1]}",
-                "max": lambda: f"{x[0]} if {x[0]} >= {x[1]} else {x[1]}",
+                # NaN in either operand gives NaN (docs/fixed-point.md), without a call
+                "min": lambda: f"{x[0]} if {x[0]} <= {x[1]} else ({x[1]} if ({x[1]} <= {x[0]} or {x[1]} != {x[1]}) else {x[0]})",
+                "max": lambda: f"{x[0]} if {x[0]} >= {x[1]} else ({x[1]} if ({x[1]} >= {x[0]} or {x[1]} != {x[1]}) else {x[0]})",
                 "shift": lambda: f"{x[0]} * {2.0 ** at['n']!r}",
             }[k]()
             return f"{lhs} = {expr}"

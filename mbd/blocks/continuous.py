@@ -1,25 +1,247 @@
-"""Continuous blocks, for plants (always double; not allowed inside components)."""
+"""Continuous blocks, for plants: integrator, transfer function, state space, transport delay.
+
+They always compute in double (inputs of other types are converted to double first) and are not
+allowed inside components. Their states are integrated by the simulator's solver
+(``docs/simulation.md``): fixed-step RK4 by default, or scipy's ``solve_ivp``; the outputs are
+re-evaluated at every solver stage.
+"""
 from __future__ import annotations
 
+import math
+from typing import Any
+
+import numpy as np
+
 from mbd.block import CONTINUOUS, Block, Port
+from mbd.blocks._linear import (LinearSystem, control_system, make_ss, normalize_tf, port_names,
+                                system_dt, tf_from_control, tf_to_ss)
+from mbd.errors import ParameterError
 from mbd.types import DOUBLE
+
+__all__ = ["Integrator", "StateSpace", "TransferFunction", "TransportDelay"]
+
+
+def _fail(block: Block, message: str) -> ParameterError:
+    return ParameterError(f"{block.path}: {message}")
+
+
+def _real(block: Block, what: str, value: Any) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise _fail(block, f"{what} must be a real number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise _fail(block, f"{what} must be finite, got {value!r}")
+    return v
 
 
 class Integrator(Block):
-    """``y = x``, ``dx/dt = u``, ``x(0) = initial``. No direct feedthrough."""
+    """``y = x``, ``dx/dt = u``, ``x(0) = initial``. No direct feedthrough.
+
+    With ``lower`` and/or ``upper`` limits (a missing one is no bound; ``initial`` must lie within
+    them)::
+
+        y     = min(max(x, lower), upper)
+        dx/dt = 0   if (x >= upper and u > 0) or (x <= lower and u < 0)
+        dx/dt = u   otherwise
+
+    evaluated at every solver stage: the integration stops while the state sits at a limit and
+    the input pushes it outward, and resumes as soon as the input changes sign. The solver has no
+    reset, so within the step that reaches a limit the state can pass it by at most that step's
+    increment (about ``h*|u|``); the output is clamped, and when the input reverses, the output
+    leaves the limit once the state is back inside (within about one step)."""
 
     continuous_states = True
 
-    def __init__(self, initial: float = 0.0, name: str | None = None, unit: str | None = None):
+    def __init__(self, initial: float = 0.0, name: str | None = None, unit: str | None = None,
+                 lower: float | None = None, upper: float | None = None):
         super().__init__(name, CONTINUOUS)
         self.initial = float(initial)
+        self.lower, self.upper = lower, upper
         self.inputs = [Port("u")]
         self.outputs = [Port("y", DOUBLE, unit)]
         self.feedthrough = set()
 
+    def check(self) -> None:
+        self.initial = _real(self, "initial", self.initial)
+        if self.lower is not None:
+            self.lower = _real(self, "lower", self.lower)
+        if self.upper is not None:
+            self.upper = _real(self, "upper", self.upper)
+        if self.lower is not None and self.upper is not None and not self.lower < self.upper:
+            raise _fail(self, f"needs lower < upper, got lower={self.lower!r}, upper={self.upper!r}")
+        if (self.lower is not None and self.initial < self.lower) or \
+                (self.upper is not None and self.initial > self.upper):
+            raise _fail(self, f"initial = {self.initial!r} lies outside the limits [{self.lower}, {self.upper}]")
+
+    def _state(self, b):
+        return b.state("x", DOUBLE, self.initial, kind="continuous")
+
     def output(self, b, u):
-        return {"y": b.read(b.state("x", DOUBLE, self.initial, kind="continuous"))}
+        x = b.read(self._state(b))
+        if self.lower is not None:
+            x = b.max(x, b.const(self.lower, DOUBLE, "lower"), DOUBLE)
+        if self.upper is not None:
+            x = b.min(x, b.const(self.upper, DOUBLE, "upper"), DOUBLE)
+        return {"y": x}
 
     def derivatives(self, b, u):
-        b.derivative(b.state("x", DOUBLE, self.initial, kind="continuous"), u["u"])
-__all__ = ["Integrator"]
+        s = self._state(b)
+        du = b.convert(u["u"], DOUBLE)
+        if self.lower is None and self.upper is None:
+            b.derivative(s, du)
+            return
+        x = b.read(s)
+        zero = b.const(0.0, DOUBLE)
+        stop = []
+        if self.upper is not None:
+            stop.append(b.and_(b.cmp(">=", x, b.const(self.upper, DOUBLE, "upper")), b.cmp(">", du, zero)))
+        if self.lower is not None:
+            stop.append(b.and_(b.cmp("<=", x, b.const(self.lower, DOUBLE, "lower")), b.cmp("<", du, zero)))
+        cond = stop[0] if len(stop) == 1 else b.or_(stop[0], stop[1])
+        b.derivative(s, b.select(cond, zero, du))
+
+
+class _ContinuousLinear(Block):
+    """Shared lowering of ``dx/dt = A x + B u``, ``y = C x + D u`` in double."""
+
+    continuous_states = True
+
+    def _setup(self, sysm: LinearSystem, unit: str | None) -> None:
+        self.sys = sysm
+        self.input_names = port_names("u", sysm.m)
+        self.output_names = port_names("y", sysm.p)
+        self.inputs = [Port(n) for n in self.input_names]
+        self.outputs = [Port(n, DOUBLE, unit) for n in self.output_names]
+        self.feedthrough = {n for j, n in enumerate(self.input_names) if np.any(sysm.D[:, j] != 0)}
+
+    def _reject_discrete(self, sys: Any) -> None:
+        dt = system_dt(sys)
+        if dt != 0:
+            raise _fail(self, f"the python-control system is discrete (dt={dt}); use the Discrete{type(self).__name__} "
+                        "block, or give a continuous system (dt=0)")
+
+    def _states(self, b) -> list:
+        return [b.state(f"x{i + 1}", DOUBLE, float(self.sys.x0[i]), kind="continuous") for i in range(self.sys.n)]
+
+    @staticmethod
+    def _row(b, terms) -> Any:
+        total = None
+        for coef, var in terms:
+            if coef == 0.0:
+                continue
+            prod = var if coef == 1.0 else b.mul(b.const(float(coef), DOUBLE), var, DOUBLE)
+            total = prod if total is None else b.add(total, prod, DOUBLE)
+        return total if total is not None else b.const(0.0, DOUBLE)
+
+    def output(self, b, u):
+        xs = [b.read(s) for s in self._states(b)]
+        us = {n: b.convert(v, DOUBLE) for n, v in u.items()}
+        S = self.sys
+        res = {}
+        for i, yn in enumerate(self.output_names):
+            terms = [(S.C[i, j], xs[j]) for j in range(S.n)]
+            terms += [(S.D[i, j], us[n]) for j, n in enumerate(self.input_names) if n in self.feedthrough]
+            res[yn] = self._row(b, terms)
+        return res
+
+    def derivatives(self, b, u):
+        states = self._states(b)
+        xs = [b.read(s) for s in states]
+        us = [b.convert(u[n], DOUBLE) for n in self.input_names]
+        S = self.sys
+        for i, s in enumerate(states):
+            terms = [(S.A[i, j], xs[j]) for j in range(S.n)] + [(S.B[i, j], us[j]) for j in range(S.m)]
+            b.derivative(s, self._row(b, terms))
+
+
+class StateSpace(_ContinuousLinear):
+    """``dx/dt = A x + B u``, ``y = C x + D u``, ``x(0) = x0`` (double).
+
+    ``A`` may be a continuous ``control.StateSpace`` (then ``B``, ``C``, ``D`` are omitted); a
+    discrete one (``dt != 0``) is refused. One continuous state per row of ``A``. Ports: ``u``
+    (one input) or ``u1 .. um``; ``y`` (one output) or ``y1 .. yp``; input ``uj`` feeds the
+    outputs directly only if column ``j`` of ``D`` is nonzero. Every row is the left-to-right sum
+    of the products with the nonzero entries (``x1 .. xn``, then ``u1 .. um``)."""
+
+    def __init__(self, A: Any, B: Any = None, C: Any = None, D: Any = 0.0, x0: Any = 0.0, *,
+                 name: str | None = None, unit: str | None = None):
+        super().__init__(name, CONTINUOUS)
+        cs = control_system(A)
+        if cs is not None:
+            if cs[0] != "ss":
+                raise _fail(self, "expected a control.StateSpace (use TransferFunction for a control.TransferFunction)")
+            self._reject_discrete(cs[1])
+            A, B, C, D = cs[1].A, cs[1].B, cs[1].C, cs[1].D
+        elif (B is None or C is None) and np.asarray(A, dtype=float).size:
+            raise _fail(self, "needs the matrices A, B, C (and D), or a control.StateSpace")
+        self._setup(make_ss(A, B, C, D, x0, self.path), unit)
+
+
+class TransferFunction(_ContinuousLinear):
+    """A SISO continuous transfer function ``num(s)/den(s)`` (descending powers of ``s``), or a
+    continuous SISO ``control.TransferFunction`` as ``num`` (a discrete one is refused).
+
+    Realized in controllable canonical form (the form of ``scipy.signal.tf2ss``): with ``den``
+    made monic, ``[1, a1..an]``, and ``num`` padded to ``[b0, b1..bn]`` (``H`` must be proper)::
+
+        dx1/dt = -a1 x1 - ... - an xn + u,   dxi/dt = x(i-1)   (i = 2..n)
+        y      = (b1 - a1 b0) x1 + ... + (bn - an b0) xn + b0 u
+
+    one continuous state per order, zero initial state, direct feedthrough iff ``b0 != 0``."""
+
+    def __init__(self, num: Any, den: Any = None, *, name: str | None = None, unit: str | None = None):
+        super().__init__(name, CONTINUOUS)
+        cs = control_system(num)
+        if cs is not None:
+            if cs[0] != "tf":
+                raise _fail(self, "expected a control.TransferFunction (use StateSpace for a control.StateSpace)")
+            self._reject_discrete(cs[1])
+            num, den = tf_from_control(cs[1], self.path)
+        elif den is None:
+            raise _fail(self, "needs a numerator and a denominator, or a control.TransferFunction")
+        self.num, self.den = normalize_tf(num, den, self.path, "s")
+        A, B, C, D = tf_to_ss(self.num, self.den)
+        self._setup(make_ss(A, B, C, D, 0.0, self.path), unit)
+
+
+class TransportDelay(_ContinuousLinear):
+    """A transport delay ``e^(-s*delay)`` **approximated** by the ``order``-th order Padé
+    approximant (``control.pade(delay, order)``, numerator and denominator of degree ``order``),
+    realized as a state space of ``order`` continuous states.
+
+    This is *not* a buffer: it is a rational all-pass filter. Its gain is exactly 1 at every
+    frequency and its phase matches ``-omega*delay`` closely at low frequency (the Taylor series
+    of ``e^(-s*delay)`` is matched to order ``2*order``); for ``order=5`` the phase error stays
+    below about 1 degree up to ``omega*delay ~ 6`` and grows quickly beyond ``omega*delay ~ 2*order``.
+    A step response is not a delayed step: it jumps to ``(-1)**order`` at once and rings around
+    the delayed step (the errors are largest near ``t = delay``). Direct feedthrough (the
+    approximant has ``D = (-1)**order``), so a loop through it still needs another dynamic block.
+    ``delay = 0`` is the identity (no state).
+
+    Realization: the controllable canonical form of the Padé transfer function, then a diagonal
+    similarity transform (``scipy.linalg.matrix_balance`` of ``A``, by powers of two, so exact)
+    because the companion coefficients of a Padé denominator span many orders of magnitude."""
+
+    def __init__(self, delay: float, order: int = 5, *, name: str | None = None, unit: str | None = None):
+        super().__init__(name, CONTINUOUS)
+        self.delay = _real(self, "delay", delay)
+        if self.delay < 0:
+            raise _fail(self, f"delay must be >= 0, got {self.delay!r}")
+        if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or not 1 <= order <= 20:
+            raise _fail(self, f"order must be an integer in 1..20, got {order!r}")
+        self.order = int(order)
+        if self.delay == 0:
+            self._setup(make_ss([], None, None, [[1.0]], 0.0, self.path), unit)
+            return
+        import control
+        from scipy.linalg import matrix_balance
+        pnum, pden = control.pade(self.delay, self.order)
+        self.num, self.den = normalize_tf(pnum, pden, self.path, "s")
+        A, B, C, D = tf_to_ss(self.num, self.den)
+        _, (scale, perm) = matrix_balance(A, permute=False, separate=True)
+        # x = T z with T = diag(scale): A' = T^-1 A T, B' = T^-1 B, C' = C T (powers of 2: exact)
+        A = A * scale[np.newaxis, :] / scale[:, np.newaxis]
+        B = B / scale[:, np.newaxis]
+        C = C * scale[np.newaxis, :]
+        self._setup(make_ss(A, B, C, D, 0.0, self.path), unit)

@@ -1,8 +1,22 @@
-"""Sources: constant, step, ..."""
+"""Sources: constant, step, ramp, sine, pulse and piecewise-linear signals.
+
+Time-based sources (:class:`Step`, :class:`Ramp`, :class:`Sine`, :class:`Pulse`,
+:class:`PiecewiseLinear`) read the simulation time ``t`` (seconds, double; ``t = k * base_tick``
+computed from the integer tick count, never accumulated) and compute their value in double. The
+result is then converted to the output type ``dtype`` (default ``double``): parameter values that
+are output values directly (Step's levels, Pulse's amplitude) are quantized offline to nearest with
+saturation; computed values (Ramp, Sine, PiecewiseLinear) are converted with the block's rounding
+``rnd`` (default floor) and overflow ``ovf`` (default saturate). With an inherited sample time a
+time-based source is continuous (evaluated at every base tick); inside a component it runs at the
+component's rate.
+"""
 from __future__ import annotations
 
+import math
+
 from mbd.block import Block, Port
-from mbd.blocks._common import opt_type, representable
+from mbd.blocks._common import (block_type, check_increasing, check_modes, fail, real_number,
+                                representable)
 from mbd.types import DOUBLE, DataType
 
 
@@ -14,13 +28,14 @@ class Constant(Block):
                  name: str | None = None, sample_time=None):
         super().__init__(name, sample_time)
         self.value = float(value)
-        self.dtype = opt_type(dtype) or DOUBLE
+        self.dtype = block_type(self.path, "dtype", dtype) or DOUBLE
         self.tunable = tunable
         self.outputs = [Port("y", self.dtype)]
         if tunable:
             self.calibration("value", self.value, self.dtype)
 
     def check(self) -> None:
+        real_number(self, "value", self.value)
         representable(self.path, "value", self.value, self.dtype)
 
     def output(self, b, u):
@@ -29,20 +44,176 @@ class Constant(Block):
         return {"y": b.const(self.value, b.out_type("y"))}
 
 
-class Step(Block):
-    """``y = initial`` for ``t < time``, ``final`` from ``t >= time`` on (t in seconds)."""
+class _TimeSource(Block):
+    """Common plumbing of the time-based sources: output ``y`` of type ``dtype`` (default double)."""
 
     time_dependent = True
 
+    def __init__(self, dtype, rnd: str, ovf: str, name: str | None, sample_time):
+        super().__init__(name, sample_time)
+        self.dtype = block_type(self.path, "dtype", dtype) or DOUBLE
+        self.rnd, self.ovf = rnd, ovf
+        self.outputs = [Port("y", self.dtype)]
+
+    def check(self) -> None:
+        check_modes(self.path, self.rnd, self.ovf)
+
+
+class Step(_TimeSource):
+    """``y = initial`` for ``t < time``, ``y = final`` for ``t >= time`` (t in seconds).
+
+    ``initial`` and ``final`` are quantized to ``dtype`` (default double) to nearest with
+    saturation; they must lie in its range. The comparison ``t >= time`` is done in double."""
+
     def __init__(self, time: float = 1.0, initial: float = 0.0, final: float = 1.0,
                  dtype: "DataType | str | None" = None, name: str | None = None, sample_time=None):
-        super().__init__(name, sample_time)
+        super().__init__(dtype, "nearest", "saturate", name, sample_time)
         self.step_time, self.initial, self.final = float(time), float(initial), float(final)
-        self.outputs = [Port("y", opt_type(dtype) or DOUBLE)]
+
+    def check(self) -> None:
+        for what in ("step_time", "initial", "final"):
+            real_number(self, what, getattr(self, what))
+        representable(self.path, "initial", self.initial, self.dtype)
+        representable(self.path, "final", self.final, self.dtype)
 
     def output(self, b, u):
         t = b.out_type("y")
         now = b.time()
         cond = b.cmp(">=", now, b.const(self.step_time, DOUBLE))
         return {"y": b.select(cond, b.const(self.final, t), b.const(self.initial, t))}
-__all__ = ["Constant", "Step"]
+
+
+class Ramp(_TimeSource):
+    """``y = initial`` for ``t < start_time``, ``y = initial + slope * (t - start_time)`` from
+    ``t >= start_time`` on.
+
+    Computed in double in that order (``t - start_time``, times ``slope``, plus ``initial``), then
+    converted to ``dtype`` (default double) with ``rnd`` (default floor) and ``ovf`` (default
+    saturate)."""
+
+    def __init__(self, slope: float = 1.0, start_time: float = 0.0, initial: float = 0.0,
+                 dtype: "DataType | str | None" = None, rnd: str = "floor", ovf: str = "saturate",
+                 name: str | None = None, sample_time=None):
+        super().__init__(dtype, rnd, ovf, name, sample_time)
+        self.slope, self.start_time, self.initial = slope, start_time, initial
+
+    def check(self) -> None:
+        super().check()
+        self.slope = real_number(self, "slope", self.slope)
+        self.start_time = real_number(self, "start_time", self.start_time)
+        self.initial = real_number(self, "initial", self.initial)
+        representable(self.path, "initial", self.initial, self.dtype)
+
+    def output(self, b, u):
+        now = b.time()
+        started = b.cmp(">=", now, b.const(self.start_time, DOUBLE))
+        elapsed = b.sub(now, b.const(self.start_time, DOUBLE), DOUBLE)
+        init = b.const(self.initial, DOUBLE, "initial")
+        ramp = b.add(b.mul(b.const(self.slope, DOUBLE, "slope"), elapsed, DOUBLE), init, DOUBLE)
+        y = b.select(started, ramp, init)
+        return {"y": b.convert(y, b.out_type("y"), self.rnd, self.ovf)}
+
+
+class Sine(_TimeSource):
+    """``y = amplitude * sin(w * t + phase) + bias`` with ``w = 2*pi*frequency_hz`` (rad/s; ``w`` is
+    computed once, in double, from the parameter).
+
+    Computed in double (``sin`` is the C99/libm ``sin``), then converted to ``dtype`` (default
+    double) with ``rnd`` (default floor) and ``ovf`` (default saturate). ``phase`` is in radians."""
+
+    def __init__(self, amplitude: float = 1.0, frequency_hz: float = 1.0, phase: float = 0.0,
+                 bias: float = 0.0, dtype: "DataType | str | None" = None, rnd: str = "floor",
+                 ovf: str = "saturate", name: str | None = None, sample_time=None):
+        super().__init__(dtype, rnd, ovf, name, sample_time)
+        self.amplitude, self.frequency_hz, self.phase, self.bias = amplitude, frequency_hz, phase, bias
+
+    def check(self) -> None:
+        super().check()
+        for what in ("amplitude", "frequency_hz", "phase", "bias"):
+            setattr(self, what, real_number(self, what, getattr(self, what)))
+
+    def output(self, b, u):
+        w = b.const(2.0 * math.pi * self.frequency_hz, DOUBLE, "omega")
+        arg = b.add(b.mul(w, b.time(), DOUBLE), b.const(self.phase, DOUBLE, "phase"), DOUBLE)
+        s = b.call("sin", arg)
+        y = b.add(b.mul(b.const(self.amplitude, DOUBLE, "amplitude"), s, DOUBLE),
+                  b.const(self.bias, DOUBLE, "bias"), DOUBLE)
+        return {"y": b.convert(y, b.out_type("y"), self.rnd, self.ovf)}
+
+
+class Pulse(_TimeSource):
+    """A periodic pulse: ``amplitude`` during the first ``width * period`` seconds of every period
+    starting at ``delay``, 0 otherwise and before ``delay``.
+
+    ``width`` is the **fraction of the period** (duty cycle) in ``[0, 1]``: 0 never pulses, 1 is
+    ``amplitude`` from ``delay`` on. Exactly, with ``f = (t - delay) / period``:
+    ``y = amplitude`` if ``f >= 0`` and ``f - floor(f) < width``, else ``0``; so a pulse starts at
+    ``t = delay + n*period`` (inclusive) and ends at ``delay + (n + width)*period`` (exclusive).
+
+    ``f`` is computed in double; since ``t`` and ``f`` are not always exact in binary, both
+    comparisons carry a tolerance of ``TOL = 1e-9`` periods so that a time that is *meant* to fall
+    on an edge does: ``n = floor(f + TOL)``, on iff ``f >= -TOL`` and ``f - n < width - TOL``.
+    ``amplitude`` and 0 are quantized to ``dtype`` (default double) to nearest with saturation."""
+
+    TOL = 1e-9
+
+    def __init__(self, amplitude: float = 1.0, period: float = 1.0, width: float = 0.5,
+                 delay: float = 0.0, dtype: "DataType | str | None" = None, name: str | None = None,
+                 sample_time=None):
+        super().__init__(dtype, "nearest", "saturate", name, sample_time)
+        self.amplitude, self.period, self.width, self.delay = amplitude, period, width, delay
+
+    def check(self) -> None:
+        for what in ("amplitude", "period", "width", "delay"):
+            setattr(self, what, real_number(self, what, getattr(self, what)))
+        if self.period <= 0:
+            raise fail(self, f"period must be positive, got {self.period!r}")
+        if not 0.0 <= self.width <= 1.0:
+            raise fail(self, f"width is a fraction of the period and must lie in [0, 1], got {self.width!r}")
+        representable(self.path, "amplitude", self.amplitude, self.dtype)
+
+    def output(self, b, u):
+        tol = b.const(self.TOL, DOUBLE, "tol")
+        f = b.div(b.sub(b.time(), b.const(self.delay, DOUBLE, "delay"), DOUBLE),
+                  b.const(self.period, DOUBLE, "period"), DOUBLE, hint="phase")
+        n = b.call("floor", b.add(f, tol, DOUBLE))
+        frac = b.sub(f, n, DOUBLE)
+        started = b.cmp(">=", f, b.const(-self.TOL, DOUBLE))
+        high = b.cmp("<", frac, b.const(self.width - self.TOL, DOUBLE))
+        on = b.and_(started, high)
+        t = b.out_type("y")
+        return {"y": b.select(on, b.const(self.amplitude, t, "amplitude"), b.const(0.0, t))}
+
+
+class PiecewiseLinear(_TimeSource):
+    """A signal from data: ``y(t)`` interpolated linearly between the points ``(times[i],
+    values[i])`` and held at ``values[0]`` before ``times[0]`` and at ``values[-1]`` after
+    ``times[-1]`` (Simulink's "From Workspace" with linear interpolation and hold).
+
+    ``times`` must be strictly increasing (at least 2 points; a jump is two close points). The
+    interpolation is the IR's ``lookup1d`` on ``t`` with double breakpoints and table:
+    ``y = v_i + (t - t_i) * (v_{i+1} - v_i) / (t_{i+1} - t_i)`` in double, converted to ``dtype``
+    (default double) with ``rnd`` (default floor) and saturation."""
+
+    def __init__(self, times, values, dtype: "DataType | str | None" = None, rnd: str = "floor",
+                 name: str | None = None, sample_time=None):
+        super().__init__(dtype, rnd, "saturate", name, sample_time)
+        self.times = list(times)
+        self.values = list(values)
+
+    def check(self) -> None:
+        super().check()
+        self.times = [real_number(self, "times", v) for v in self.times]
+        self.values = [real_number(self, "values", v) for v in self.values]
+        if len(self.times) != len(self.values):
+            raise fail(self, f"{len(self.times)} times but {len(self.values)} values")
+        check_increasing(self, "times", self.times)
+        for v in self.values:
+            representable(self.path, "value", v, self.dtype)
+
+    def output(self, b, u):
+        y = b.lookup1d(b.time(), self.times, self.values, DOUBLE, DOUBLE, b.out_type("y"), self.rnd, hint="pwl")
+        return {"y": y}
+
+
+__all__ = ["Constant", "Step", "Ramp", "Sine", "Pulse", "PiecewiseLinear"]

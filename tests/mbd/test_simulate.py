@@ -1,0 +1,162 @@
+"""The simulator's per-tick procedure (docs/simulation.md) against independent formulas."""
+import csv
+import math
+
+import numpy as np
+import pytest
+
+from mbd.blocks import Constant, Gain, Integrator, Step, Sum, UnitDelay
+from mbd.diagram import Component, Diagram
+from mbd.errors import SimulationError
+from mbd.simulate import Simulator, simulate
+
+
+def _decay(name="decay"):
+    """dx/dt = -x, x(0) = 1."""
+    d = Diagram(name)
+    integ = d.add(Integrator(1.0), "x")
+    g = d.add(Gain(-1.0), "g")
+    d.connect(integ, g)
+    d.connect(g, integ)
+    d.log(integ.out.y, name="x", unit="m")
+    return d
+
+
+def test_rk4_matches_the_closed_form_rk4_recurrence():
+    # Classical RK4 on dx/dt = -x multiplies x by 1 - h + h^2/2 - h^3/6 + h^4/24 per step.
+    h = 0.05
+    r = simulate(_decay(), 2.0, dt=h)
+    amp = 1 - h + h**2 / 2 - h**3 / 6 + h**4 / 24
+    expected = amp ** np.arange(len(r.time))
+    np.testing.assert_allclose(r["x"], expected, rtol=1e-13, atol=0)
+    assert r.time[-1] == 2.0 and len(r.time) == 41
+
+
+def test_scipy_solver_matches_the_exact_solution():
+    r = simulate(_decay(), 1.0, solver="scipy", dt=None, rtol=1e-11, atol=1e-13)
+    np.testing.assert_allclose(r["x"], np.exp(-r.time), rtol=1e-8)
+
+
+def test_time_is_an_integer_tick_count_and_sample_hits_are_exact():
+    # A counter at period 0.03 s, offset 0.01 s, next to a 0.01 s rate: the base tick is 0.01 s and
+    # the counter increments exactly at ticks 1, 4, 7, ... (k >= 1 and (k - 1) % 3 == 0).
+    d = Diagram("hits")
+    one = d.add(Constant(1.0, dtype="int16"), "one")
+    s = d.add(Sum("++", sample_time=(0.03, 0.01)), "s")
+    z = d.add(UnitDelay(0.0, dtype="int16", sample_time=(0.03, 0.01)), "z")
+    d.connect(one, s.inp.u1)
+    d.connect(z, s.inp.u2)
+    d.connect(s, z)
+    fast = d.add(UnitDelay(0.0, sample_time=0.01), "fast")
+    d.connect(d.add(Constant(0.0), "zero"), fast)
+    d.log(s.out.y, name="count")
+    d.log(fast.out.y, name="fast")
+    r = simulate(d, 3.0)
+    k = np.arange(len(r.time))
+    hits = (k >= 1) & ((k - 1) % 3 == 0)
+    expected = np.cumsum(hits)                      # outputs hold between hits; 0 before the first
+    np.testing.assert_array_equal(r["count"], expected)
+    np.testing.assert_array_equal(r.time, k / 100)   # no accumulated float error
+
+
+def test_step_source_switches_exactly_at_its_tick():
+    d = Diagram("stp")
+    st = d.add(Step(time=0.3, initial=1.0, final=5.0), "st")
+    z = d.add(UnitDelay(sample_time=0.1), "z")
+    d.connect(st, z)
+    d.log(st.out.y, name="step")
+    r = simulate(d, 0.6)
+    np.testing.assert_array_equal(r["step"], [1, 1, 1, 5, 5, 5, 5])
+
+
+def _accumulator(period=0.1):
+    m = Diagram("acc_model")
+    c = m.add(Component("acc", period))
+    ui, yo = c.inport("u", "sfix16_En8"), c.outport("y", "sfix16_En8")
+    z = c.add(UnitDelay(0.0, "sfix16_En8"), "z")
+    s = c.add(Sum("++", dtype="sfix16_En8"), "s")
+    c.connect(ui, s.inp.u1)
+    c.connect(z, s.inp.u2)
+    c.connect(s, z)
+    c.connect(z, yo)
+    m.connect(m.add(Constant(0.3), "c"), c.inp.u)
+    m.log(c.out.y, name="y")
+    return m
+
+
+def test_float_mode_overrides_fixed_types_to_double_and_fixed_mode_is_bit_true():
+    rf = simulate(_accumulator(), 1.0, mode="float")
+    rx = simulate(_accumulator(), 1.0, mode="fixed")
+    k = np.arange(11)
+    np.testing.assert_allclose(rf["y"], 0.3 * k, rtol=1e-15)
+    # The inport rounds 0.3 to nearest in sfix16_En8: round(0.3 * 256) = 77 -> 77/256 per step.
+    np.testing.assert_array_equal(rx.stored["y"], 77 * k)
+    assert rx.types["y"].name == "sfix16_En8" and rf.types["y"].name == "double"
+
+
+def test_fixed_mode_saturates_at_the_type_limit():
+    m = _accumulator()
+    m.children["c"].value = 100.0                 # 25600 stored per step: saturates at 32767
+    r = simulate(m, 0.5, mode="fixed")
+    assert r.stored["y"].max() == 32767
+    np.testing.assert_array_equal(r.stored["y"][:3], [0, 25600, 32767])
+
+
+def test_discrete_states_update_after_all_outputs():
+    # Two delays in a chain: y2 lags y1 by one sample, which requires y2's update to read y1's
+    # *output*, not y1's new state.
+    d = Diagram("chain")
+    st = d.add(Step(time=0.0, initial=0.0, final=1.0, sample_time=0.1), "st")
+    z1 = d.add(UnitDelay(sample_time=0.1), "z1")
+    z2 = d.add(UnitDelay(sample_time=0.1), "z2")
+    d.connect(st, z1)
+    d.connect(z1, z2)
+    d.log(z1.out.y, name="y1")
+    d.log(z2.out.y, name="y2")
+    r = simulate(d, 0.3)
+    np.testing.assert_array_equal(r["y1"], [0, 1, 1, 1])
+    np.testing.assert_array_equal(r["y2"], [0, 0, 1, 1])
+
+
+def test_continuous_plant_sees_the_held_discrete_output():
+    # A discrete controller at 0.1 s outputs the step it samples; the integrator of that held
+    # signal is a ramp that changes slope only at hits: x(t) = 0 until the first hit after 0.25 s.
+    d = Diagram("held")
+    st = d.add(Step(time=0.25, initial=0.0, final=2.0), "st")
+    c = d.add(Component("ctrl", 0.1))
+    i, o = c.inport("u", "double"), c.outport("y")
+    g = c.add(Gain(1.0), "g")
+    c.connect(i, g, o)
+    integ = d.add(Integrator(0.0), "integ")
+    d.connect(st, c.inp.u)
+    d.connect(c.out.y, integ)
+    d.log(integ.out.y, name="x")
+    r = simulate(d, 0.6, dt=0.01)
+    expected = np.where(r.time > 0.3, 2.0 * (r.time - 0.3), 0.0)
+    np.testing.assert_allclose(r["x"], expected, atol=1e-12)
+
+
+def test_exports_csv_npz_and_png(tmp_path):
+    r = simulate(_decay(), 0.2, dt=0.1)
+    p = r.to_csv(tmp_path / "out.csv")
+    rows = list(csv.reader(open(p)))
+    assert rows[0] == ["time [s]", "x [m]"]
+    assert [float(v) for v in rows[2]] == [0.1, r["x"][1]]
+    z = np.load(r.to_npz(tmp_path / "out.npz"))
+    np.testing.assert_array_equal(z["signal/x"], r["x"])
+    png = r.plot(tmp_path / "out.png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert not [f for f in tmp_path.iterdir() if f.name.startswith(".")]  # no temporary left
+
+
+def test_t_end_must_be_a_whole_number_of_ticks():
+    with pytest.raises(SimulationError, match="base ticks"):
+        Simulator(_decay(), dt=0.1).run(0.25)
+
+
+def test_generated_code_is_straight_line_not_a_block_interpreter():
+    sim = Simulator(_accumulator(), mode="fixed")
+    src = sim.source
+    assert "def run(n_ticks):" in src and "for k in range(n_ticks + 1):" in src
+    assert ".output(" not in src and "Block" not in src
+    assert src.count("def ") == 1
