@@ -118,7 +118,7 @@ def python_control() -> float:
     return float(resp.outputs[-1])
 
 
-def mbd_float() -> tuple[float, float]:
+def mbd_float():
     from mbd.simulate import Simulator
 
     sc = cc.SCENARIOS["set_speed_step"]

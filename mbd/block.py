@@ -178,6 +178,10 @@ class Block:
         self.sample_time: SampleTime = as_sample_time(sample_time)
         self.feedthrough: set[str] | None = None  # None: every input
         self.calibrations: dict[str, Calibration] = {}
+        #: set by the compiler before :meth:`check`: the block's resolved sample time, and that of
+        #: the signal driving each input
+        self.resolved_sample_time: SampleTime | None = None
+        self.input_sample_times: dict[str, SampleTime] = {}
 
     # ----------------------------------------------------------------- identity
     @property
@@ -235,7 +239,8 @@ class Block:
         return {p.name: p.dtype if p.dtype is not None else first for p in self.outputs}
 
     def check(self) -> None:
-        """Validate structural parameters once, at build time. Raise ParameterError."""
+        """Validate structural parameters once, at build time (after sample times are resolved:
+        :attr:`resolved_sample_time` is set). Raise ParameterError naming :attr:`path`."""
 
     def output(self, b: "Builder", u: dict[str, "Var"]) -> dict[str, "Var"]:
         raise NotImplementedError(f"{type(self).__name__}.output")

@@ -33,6 +33,7 @@ class Builder:
         self.port_types: dict[tuple[str, bool], DataType] = {}
         self.block_params: dict[str, Param] = {}
         self.diagnostics: list[tuple[str, str]] = []
+        self._kept: dict[str, Any] = {}
         #: the resolved sample time of the block being lowered (set by the compiler)
         self.sample: Any = None
 
@@ -111,6 +112,24 @@ class Builder:
 
     def time(self) -> Var:
         return self._emit("time", DOUBLE, hint="t")
+
+    def keep(self, value: Any) -> None:
+        """Keep vars computed by the block's ``output`` for its ``update``: the update phase of a
+        rate group runs after its output phase in the same step, so it may read them (instead of
+        computing them twice)."""
+        self._kept[self.origin] = value
+
+    def kept(self) -> Any:
+        """What the block's ``output`` kept with :meth:`keep`."""
+        try:
+            return self._kept[self.origin]
+        except KeyError:
+            raise AssertionError(f"{self.origin}: update() reads values that output() did not keep") from None
+
+    def copy(self, x: Var, hint: str = "") -> Var:
+        """A new var with the value of ``x``: a block that samples and holds must own its output
+        (an alias of its input would show a reader the input's current value)."""
+        return self._emit("convert", x.type, (x,), hint or x.hint, rnd="nearest", ovf="saturate")
 
     # ----------------------------------------------------------------- states
     def state(self, name: str, t: "DataType | str", init: float = 0.0, kind: str = "discrete",

@@ -397,9 +397,12 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
         raise DiagramError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}", root.path)
     fl = _Flattener(root)
     leaves = fl.leaves
+    _resolve_sample_times(leaves)
+    for leaf in leaves:
+        leaf.block.resolved_sample_time = leaf.sample
+        leaf.block.input_sample_times = {p: d.sample for p, (d, _) in leaf.drivers.items()}
     for leaf in leaves:
         leaf.block.check()
-    _resolve_sample_times(leaves)
     _propagate_types(leaves, fl.required)
     order = _sort(leaves)
 
@@ -471,6 +474,10 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
         b.ops = []
         leaf.block.derivatives(b, u)
         code.derivative_ops = b.ops
+        if code.update_ops and not leaf.sample.is_discrete:
+            raise SampleTimeError(f"has discrete states but resolves to a {leaf.sample} sample time, where "
+                                  "its update would never run: give it a discrete sample_time or place it "
+                                  "inside a Component", leaf.path)
         if any(op.kind == "update" for op in code.derivative_ops) or \
                 any(op.kind == "derivative" for op in code.update_ops):
             raise DiagramError("internal: state updates and derivatives emitted in the wrong phase", leaf.path)

@@ -30,7 +30,7 @@ from functools import lru_cache
 from typing import Callable, Union
 
 from mbd.errors import DataTypeError, ParameterError
-from mbd.types import DataType, fixdt, parse_type
+from mbd.types import DOUBLE, DataType, fixdt, parse_type
 
 __all__ = [
     "ROUNDING_MODES", "OVERFLOW_MODES", "COMPARISON_OPS", "check_rounding", "check_overflow",
@@ -702,6 +702,21 @@ def _interpolator1d(tx: DataType, bp: tuple, tbp: DataType, table: tuple, ttab: 
         t = [rt(v) for v in table]
         q = _make_from_double(out, rnd, "saturate") or _identity
         b0, bn = b[0], b[-1]
+        if tx == tbp == ttab == out == DOUBLE:
+            # the same formula with the differences precomputed (identical IEEE results), no
+            # conversions: this closure runs at every RK4 stage of a plant's input
+            segs = [(b[i], t[i], t[i + 1] - t[i], b[i + 1] - b[i]) for i in range(len(b) - 1)]
+            last = len(segs) - 1
+
+            def lookup_double(x: float) -> float:
+                if x != x:
+                    return math.nan
+                x = b0 if x < b0 else bn if x > bn else x
+                i = bisect_right(b, x) - 1
+                bi, ti, dti, dbi = segs[i if i < last else last]
+                return ti + (x - bi) * dti / dbi
+
+            return lookup_double
 
         def lookup_float(x: V) -> V:
             xr = rx(x)
@@ -885,10 +900,20 @@ class QuantizedParameter:
     rel_error: float
 
     @property
+    def relative_lsb(self) -> float:
+        """One LSB of the parameter type relative to its full scale: ``2**-(W-1)`` for a signed
+        and ``2**-W`` for an unsigned fixed-point type, ``eps`` for floating types, 1 for boolean."""
+        t = self.type
+        if t.is_fixed:
+            return 2.0 ** -(t.word - 1 if t.signed else t.word)
+        return t.eps
+
+    @property
     def lossy(self) -> bool:
-        """The precision-loss diagnostic: ``rel_error > type.eps`` (the relative error exceeds
-        one LSB of the parameter type)."""
-        return self.rel_error > self.type.eps
+        """The precision-loss diagnostic: the relative error exceeds one LSB of the parameter type
+        relative to its full scale (``rel_error > relative_lsb``). A best-precision type never
+        fires it; a type whose range is too wide for the value (or too coarse) does."""
+        return self.rel_error > self.relative_lsb
 
 
 def _check_finite(value: float, name: str) -> float:

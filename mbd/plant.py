@@ -468,7 +468,9 @@ class SymbolicPlant(Block):
         def unit_of_output(n: str) -> str | None:
             e = self.outputs_expr[n]
             return self.units.get(n) or (self.units.get(e.name) if isinstance(e, sp.Symbol) else None)
-        self.inputs = [Port(n, DOUBLE, self.units.get(n)) for n in self.input_names]
+        # inputs accept any type (a controller's fixed-point output drives a plant directly); they
+        # are converted to double, which is exact for every fixed-point type of up to 53 bits
+        self.inputs = [Port(n, None, self.units.get(n)) for n in self.input_names]
         self.outputs = [Port(n, DOUBLE, unit_of_output(n)) for n in self.output_names]
         self._validate_lowering()
         self._numeric: dict[str, Any] = {}
@@ -510,13 +512,13 @@ class SymbolicPlant(Block):
 
     def output(self, b, u):
         env = self._read_states(b, self._h)
-        env.update({s: u[n] for s, n in zip(self._u, self.input_names) if n in u})
+        env.update({s: b.convert(u[n], DOUBLE) for s, n in zip(self._u, self.input_names) if n in u})
         values = lower_exprs(b, self._h, env, self.cse, [f"output {n!r}" for n in self.output_names])
         return dict(zip(self.output_names, values))
 
     def derivatives(self, b, u):
         env = self._read_states(b, self._f)
-        env.update({s: u[n] for s, n in zip(self._u, self.input_names)})
+        env.update({s: b.convert(u[n], DOUBLE) for s, n in zip(self._u, self.input_names)})
         values = lower_exprs(b, self._f, env, self.cse,
                              [f"the derivative of state {n!r}" for n in self.state_names])
         for n, x0, v in zip(self.state_names, self.x0, values):

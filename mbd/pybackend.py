@@ -18,36 +18,54 @@ from typing import Any, Callable
 
 from mbd import fixpt
 from mbd.compiler import BlockCode, Program
-from mbd.ir import Op, State, Var
+from mbd.ir import OP_KINDS, Op, State, Var
 from mbd.types import BOOLEAN, DOUBLE, DataType
 
 _CMP = {"==", "!=", "<", "<=", ">", ">="}
 _INF = float("inf")
 
 
-def _safe_exp(x: float) -> float:
+def _c_exp(x: float) -> float:
     try:
         return math.exp(x)
     except OverflowError:
         return _INF
 
 
-def _safe_unary(f: Callable[[float], float]) -> Callable[[float], float]:
+def _c_unary(f: Callable[[float], float]) -> Callable[[float], float]:
+    """``f`` with C99's answers instead of exceptions: NaN for a domain error (sqrt(-1), sin(inf))."""
     def g(x: float) -> float:
         try:
             return f(x)
-        except (ValueError, OverflowError):
+        except ValueError:
             return math.nan
     return g
 
 
-def _safe_pow(a: float, b: float) -> float:
+def _c_log(x: float) -> float:
+    if x == 0.0:
+        return -_INF
     try:
-        return math.pow(a, b)
+        return math.log(x)
     except ValueError:
         return math.nan
+
+
+def _c_pow(a: float, b: float) -> float:
+    """C99 pow: pow(0, negative) is +-inf, overflow keeps the sign of the result."""
+    try:
+        return math.pow(a, b)
+    except ZeroDivisionError:
+        odd = b == math.floor(b) and math.fmod(b, 2.0) != 0.0
+        return math.copysign(_INF, a) if odd else _INF
+    except ValueError:
+        if a == 0.0:
+            odd = b == math.floor(b) and math.fmod(b, 2.0) != 0.0
+            return math.copysign(_INF, a) if odd else _INF
+        return math.nan
     except OverflowError:
-        return _INF
+        odd = b == math.floor(b) and math.fmod(b, 2.0) != 0.0
+        return -_INF if (a < 0 and odd) else _INF
 
 
 def _float_div(a: float, b: float) -> float:
@@ -57,16 +75,27 @@ def _float_div(a: float, b: float) -> float:
     return math.copysign(_INF, a) * math.copysign(1.0, b)
 
 
+def _c_round(f: Callable[[float], int]) -> Callable[[float], float]:
+    """C99 floor/ceil: a double result, and non-finite arguments returned unchanged."""
+    def g(x: float) -> float:
+        return float(f(x)) if math.isfinite(x) else x
+    return g
+
+
 #: float math functions as the generated code calls them (C99 <math.h> semantics: no exceptions)
 MATH_FUNCTIONS: dict[str, Callable[..., float]] = {
-    "sqrt": _safe_unary(math.sqrt), "exp": _safe_exp, "log": _safe_unary(math.log),
-    "sin": math.sin, "cos": math.cos, "tan": math.tan, "tanh": math.tanh, "atan": math.atan,
-    "atan2": math.atan2, "pow": _safe_pow, "floor": math.floor, "ceil": math.ceil,
+    "sqrt": _c_unary(math.sqrt), "exp": _c_exp, "log": _c_log,
+    "sin": _c_unary(math.sin), "cos": _c_unary(math.cos), "tan": _c_unary(math.tan),
+    "tanh": math.tanh, "atan": math.atan, "atan2": math.atan2, "pow": _c_pow,
+    "floor": _c_round(math.floor), "ceil": _c_round(math.ceil),
 }
+
+#: ops whose value may be folded into the single expression that uses it
+_INLINABLE = frozenset(OP_KINDS) - {"state", "time", "input", "const", "param", "update", "derivative"}
 
 
 class _Emitter:
-    """Prints ops as Python statements; collects the closures and constants they need."""
+    """Prints ops as Python expressions; collects the closures they need (bound once)."""
 
     def __init__(self) -> None:
         self.bindings: dict[str, Any] = {"_fdiv0": _float_div, "_INF": _INF, "_NAN": math.nan}
@@ -80,72 +109,66 @@ class _Emitter:
             self.bindings[name] = factory()
         return name
 
-    def op(self, op: Op, name: Callable[[Var], str], time: str, state: Callable[[State], str]) -> str | None:
-        k, d, a = op.kind, op.dst, op.args
-        if k == "update":
-            return None  # handled by the caller (deferred to the end of the phase)
-        if k == "derivative":
-            return None
-        lhs = name(d)
-        args = [name(x) for x in a]
-        at = op.attrs
+    def expr(self, op: Op, args: list[str], time: str, state: Callable[[State], str]) -> str:
+        """The Python expression computing ``op.dst`` from operand expressions ``args``."""
+        k, d, a, at = op.kind, op.dst, op.args, op.attrs
         dt = d.type
-        all_double = dt == DOUBLE and all(x.type == DOUBLE for x in a)
         if k == "const":
-            return f"{lhs} = {at['value']!r}"
+            return literal(at["value"])
         if k == "param":
-            return f"{lhs} = {at['param'].stored!r}"
+            return literal(at["param"].stored)
         if k == "time":
-            return f"{lhs} = {time}"
+            return time
         if k == "input":
-            return f"{lhs} = {_py_name(at['port'])}"
+            return _py_name(at["port"])
         if k == "state":
-            return f"{lhs} = {state(at['state'])}"
-        if k in ("not", "and", "or", "xor"):
-            expr = {"not": f"1 - {args[0]}" if a else "", "and": f"{args[0]} & {args[1]}" if len(a) > 1 else "",
-                    "or": f"{args[0]} | {args[1]}" if len(a) > 1 else "",
-                    "xor": f"{args[0]} ^ {args[1]}" if len(a) > 1 else ""}[k]
-            return f"{lhs} = {expr}"
+            return state(at["state"])
+        if k == "not":
+            return f"1 - {args[0]}"
+        if k in ("and", "or", "xor"):
+            return f"{args[0]} {dict(zip(('and', 'or', 'xor'), '&|^'))[k]} {args[1]}"
         if k == "select":
-            return f"{lhs} = {args[1]} if {args[0]} else {args[2]}"
+            return f"{args[1]} if {args[0]} else {args[2]}"
         if k == "call":
             fn = self.bind(("math", at["func"]), lambda: MATH_FUNCTIONS[at["func"]])
             if dt != DOUBLE:
                 conv = self.bind(("conv", DOUBLE, dt, "nearest", "saturate"),
                                  lambda: fixpt.converter(DOUBLE, dt, "nearest", "saturate"))
-                return f"{lhs} = {conv}({fn}({', '.join(args)}))"
-            return f"{lhs} = {fn}({', '.join(args)})"
+                return f"{conv}({fn}({', '.join(args)}))"
+            return f"{fn}({', '.join(args)})"
         if k == "cmp":
             if all(x.type == DOUBLE for x in a):
-                return f"{lhs} = 1 if {args[0]} {at['op']} {args[1]} else 0"
+                return f"1 if {args[0]} {at['op']} {args[1]} else 0"
             fn = self.bind(("cmp", at["op"], a[0].type, a[1].type),
                            lambda: fixpt.comparator(at["op"], a[0].type, a[1].type))
-            return f"{lhs} = {fn}({args[0]}, {args[1]})"
+            return f"{fn}({args[0]}, {args[1]})"
         if k == "lookup1d":
             fn = self.bind(("lut1", id(op)), lambda: fixpt.interpolator1d(
                 a[0].type, at["bp"], at["bp_type"], at["table"], at["table_type"], dt, at["rnd"]))
-            return f"{lhs} = {fn}({args[0]})"
+            return f"{fn}({args[0]})"
         if k == "lookup2d":
             fn = self.bind(("lut2", id(op)), lambda: fixpt.interpolator2d(
                 a[0].type, a[1].type, at["bpx"], at["bpx_type"], at["bpy"], at["bpy_type"],
                 at["table"], at["table_type"], dt, at["rnd"]))
-            return f"{lhs} = {fn}({args[0]}, {args[1]})"
-        if all_double:
+            return f"{fn}({args[0]}, {args[1]})"
+        if dt == DOUBLE and all(x.type == DOUBLE for x in a):
             x = args
-            expr = {
-                "convert": lambda: x[0],
-                "add": lambda: f"{x[0]} + {x[1]}",
-                "sub": lambda: f"{x[0]} - {x[1]}",
-                "mul": lambda: f"{x[0]} * {x[1]}",
-                "div": lambda: f"{x[0]} / {x[1]} if {x[1]} else _fdiv0({x[0]}, {x[1]})",
-                "neg": lambda: f"-{x[0]}",
-                "abs": lambda: f"abs({x[0]})",
+            if k == "convert":
+                return x[0]
+            if k in ("add", "sub", "mul"):
+                return f"{x[0]} {dict(add='+', sub='-', mul='*')[k]} {x[1]}"
+            if k == "div":
+                return f"{x[0]} / {x[1]} if {x[1]} else _fdiv0({x[0]}, {x[1]})"
+            if k == "neg":
+                return f"-{x[0]}"
+            if k == "abs":
+                return f"abs({x[0]})"
+            if k in ("min", "max"):
                 # NaN in either operand gives NaN (docs/fixed-point.md), without a call
-                "min": lambda: f"{x[0]} if {x[0]} <= {x[1]} else ({x[1]} if ({x[1]} <= {x[0]} or {x[1]} != {x[1]}) else {x[0]})",
-                "max": lambda: f"{x[0]} if {x[0]} >= {x[1]} else ({x[1]} if ({x[1]} >= {x[0]} or {x[1]} != {x[1]}) else {x[0]})",
-                "shift": lambda: f"{x[0]} * {2.0 ** at['n']!r}",
-            }[k]()
-            return f"{lhs} = {expr}"
+                c = "<=" if k == "min" else ">="
+                return f"{x[0]} if {x[0]} {c} {x[1]} else ({x[1]} if ({x[1]} {c} {x[0]} or {x[1]} != {x[1]}) else {x[0]})"
+            if k == "shift":
+                return f"{x[0]} * {2.0 ** at['n']!r}"
         r, o = at.get("rnd", "nearest"), at.get("ovf", "saturate")
         if k == "convert":
             fn = self.bind(("conv", a[0].type, dt, r, o), lambda: fixpt.converter(a[0].type, dt, r, o))
@@ -160,12 +183,126 @@ class _Emitter:
             fn = self.bind((k, a[0].type, at["n"], dt, r, o), lambda: fixpt.shifter(a[0].type, at["n"], dt, r, o))
         else:
             raise AssertionError(f"unhandled IR op {k}")
-        return f"{lhs} = {fn}({', '.join(args)})"
+        return f"{fn}({', '.join(args)})"
+
+
+def _fill_empty_blocks(lines: list[str]) -> list[str]:
+    """Add ``pass`` to an ``if`` whose statements were all folded away or dead."""
+    out: list[str] = []
+    for i, line in enumerate(lines):
+        out.append(line)
+        if line.rstrip().endswith(":"):
+            indent = len(line) - len(line.lstrip())
+            body = next((l for l in lines[i + 1:] if not l.lstrip().startswith("#")), None)
+            if body is None or len(body) - len(body.lstrip()) <= indent:
+                out.append(" " * (indent + 4) + "pass")
+    return out
+
+
+@dataclass
+class _Line:
+    """One statement of the generated body: an op (``name = expr``) or a template whose ``{}``
+    slots are filled with the names in ``uses``."""
+
+    indent: int
+    segment: int
+    op: Op | None = None
+    name: str = ""
+    operands: list[str] = field(default_factory=list)
+    time: str = "t"
+    state: Callable[[State], str] | None = None
+    template: str = ""
+
+
+class _Body:
+    """Collects lines, then prints them, folding every single-use pure value into its user.
+
+    Folding is what makes the generated Python as fast as a hand-written loop: a value used once,
+    in the same straight-line segment (no ``if`` boundary between), is not stored in a local but
+    written inline. State reads, time and inputs are never folded, so a deferred state write can
+    never be seen by an expression that should have read the old value.
+    """
+
+    def __init__(self, em: _Emitter) -> None:
+        self.em = em
+        self.lines: list[_Line] = []
+        self.segment = 0
+        self.indent = 0
+
+    def new_segment(self, indent: int) -> None:
+        self.segment += 1
+        self.indent = indent
+
+    def op(self, op: Op, name: Callable[[Var], str], time: str, state: Callable[[State], str]) -> None:
+        if op.kind in ("update", "derivative"):
+            return
+        self.lines.append(_Line(self.indent, self.segment, op, name(op.dst), [name(a) for a in op.args],
+                                time, state))
+
+    def raw(self, template: str, *uses: str) -> None:
+        self.lines.append(_Line(self.indent, self.segment, None, "", list(uses), template=template))
+
+    def render(self, base_indent: str, keep_all: bool = False) -> list[str]:
+        """Print the lines; ``keep_all`` stores every value (for a prologue whose values the
+        loop body reads)."""
+        uses: dict[str, list[int]] = {}
+        for ln in self.lines:
+            for u in ln.operands:
+                uses.setdefault(u, []).append(ln.segment)
+        pending: dict[str, tuple[str, str]] = {}   # name -> (expression, its form as a condition)
+        alias: dict[str, str] = {}                 # name -> a variable that holds the same value
+        out: list[str] = []
+        for ln in self.lines:
+            pad = base_indent + "    " * ln.indent
+            op = ln.op
+            if op is not None and not keep_all and (op.kind == "time" or (
+                    op.kind == "state" and op.attrs["state"].kind == "continuous")):
+                # time and continuous states do not change before the tick's last line: use them
+                # by name instead of copying them into a local
+                alias[ln.name] = self.em.expr(op, [], ln.time, ln.state)
+                continue
+            if op is not None:
+                # an operand the expression names twice is stored, not folded (never computed twice)
+                probe = self.em.expr(op, [f"\x00{i}\x00" for i in range(len(ln.operands))], ln.time, ln.state)
+                for i, u in enumerate(ln.operands):
+                    if u in pending and probe.count(f"\x00{i}\x00") > 1:
+                        out.append(f"{pad}{u} = {pending.pop(u)[0]}")
+            args = []
+            for i, u in enumerate(ln.operands):
+                if u in alias:
+                    args.append(alias[u])
+                elif u in pending:
+                    expr, cond = pending.pop(u)
+                    args.append(f"({cond if op is not None and op.kind == 'select' and i == 0 else expr})")
+                else:
+                    args.append(u)
+            if op is None:
+                out.append(pad + ln.template.format(*args))
+                continue
+            expr = self.em.expr(op, args, ln.time, ln.state)
+            used = uses.get(ln.name, [])
+            if (not keep_all and op.kind in _INLINABLE and len(used) == 1 and used[0] == ln.segment
+                    and len(expr) < 400):
+                cond = expr
+                if op.kind == "cmp" and expr.startswith("1 if ") and expr.endswith(" else 0"):
+                    cond = expr[5:-7]
+                pending[ln.name] = (expr, cond)
+            elif used or keep_all:
+                out.append(f"{pad}{ln.name} = {expr}")
+            # else: dead value (e.g. an unused stage output), not emitted
+        return _fill_empty_blocks(out)
 
 
 def _py_name(s: str) -> str:
     out = "".join(c if c.isalnum() or c == "_" else "_" for c in s)
     return f"in_{out}"
+
+
+def literal(v: Any) -> str:
+    """A Python literal for a stored value; non-finite floats refer to bound names."""
+    if isinstance(v, float) and not math.isfinite(v):
+        return "_NAN" if v != v else ("_INF" if v > 0 else "-_INF")
+    return repr(v)
 
 
 def zero_of(t: DataType) -> Any:
@@ -197,22 +334,19 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
                        method: str = "RK45", rtol: float = 1e-8, atol: float = 1e-10) -> CompiledSimulation:
     """Generate ``run(n_ticks) -> (logs, final_states)`` for a closed-loop program.
 
-    ``solver`` is ``"rk4"`` (fixed step ``solver_step`` seconds, a multiple of the base tick) or
+    ``solver`` is ``"rk4"`` (fixed step ``solver_step`` seconds, equal to the base tick) or
     ``"scipy"`` (``scipy.integrate.solve_ivp`` with ``method`` from one base tick to the next, so
     it stops at every sample hit)."""
+    from mbd.errors import SimulationError
+
+    if solver not in ("rk4", "scipy"):
+        raise SimulationError(f"unknown solver {solver!r}; expected 'rk4' or 'scipy'")
     em = _Emitter()
     const_blocks, cont_blocks, timed = _split_program(p)
     cstates = p.continuous_states
-    dstates = p.discrete_states
-    cont_defined: set[int] = set()
-    for c in cont_blocks:
-        for op in c.output_ops:
-            if op.dst is not None and not _hoistable(op):
-                cont_defined.add(op.dst.id)
-    for c in cont_blocks:
-        for op in c.derivative_ops:
-            if op.dst is not None and not _hoistable(op):
-                cont_defined.add(op.dst.id)
+    # values computed in the continuous section get a fresh name in every RK4 stage
+    cont_defined = {op.dst.id for c in cont_blocks for op in c.output_ops + c.derivative_ops
+                    if op.dst is not None and not _hoistable(op)}
 
     def vname(v: Var) -> str:
         return f"v{v.id}"
@@ -220,89 +354,84 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     def sname(s: State) -> str:
         return f"s{s.id}"
 
-    prologue: list[str] = []
-    body: list[str] = []
-
-    # ---- hoisted constants and calibrations (loop invariant)
+    pro = _Body(em)
+    # ---- hoisted constants and calibrations (loop invariant), states, held outputs
     for c in p.blocks:
         for op in c.output_ops + c.update_ops + c.derivative_ops:
             if _hoistable(op):
-                prologue.append(em.op(op, vname, "0.0", sname))
-    # ---- state initial values and held outputs
-    for s in p.states:
-        prologue.append(f"{sname(s)} = {s.init!r}")
+                pro.op(op, vname, "0.0", sname)
+    for st in p.states:
+        pro.raw(f"{sname(st)} = {literal(st.init)}")
     for c in timed:
         for op in c.output_ops:
             if op.dst is not None and not _hoistable(op):
-                prologue.append(f"{vname(op.dst)} = {zero_of(op.dst.type)!r}")
-    # ---- constant-rate blocks: once
-    prologue.append("t = 0.0")
+                pro.raw(f"{vname(op.dst)} = {zero_of(op.dst.type)!r}")
+    # ---- constant-rate blocks: once, before the loop
+    pro.raw("t = 0.0")
     for c in const_blocks:
         for op in c.output_ops:
             if not _hoistable(op):
-                prologue.append(em.op(op, vname, "t", sname))
-
+                pro.op(op, vname, "t", sname)
     num, den = p.base_tick.numerator, p.base_tick.denominator
     rate_ticks = [p.rate_ticks(r) for r in p.rates]
-    for i, (per, off) in enumerate(rate_ticks):
-        prologue.append(f"P{i}, O{i} = {per}, {off}")
     for i, sig in enumerate(p.signals):
-        prologue.append(f"L{i} = [0] * (n_ticks + 1)")
+        pro.raw(f"L{i} = [0] * (n_ticks + 1)")
 
-    # ---- the loop: 1. outputs of due rate groups and continuous blocks, in sorted order
-    body.append(f"t = k * {num} / {den}" if den != 1 or num != 1 else "t = float(k)")
-    for i in range(len(rate_ticks)):
-        body.append(f"h{i} = k >= O{i} and (k - O{i}) % P{i} == 0")
+    body = _Body(em)
+    # ---- 1. outputs of the due rate groups and of the continuous blocks, in sorted order
+    body.raw(f"t = k * {num} / {den}")
+    for i, (per, off) in enumerate(rate_ticks):
+        body.raw(f"h{i} = k % {per} == 0" if off == 0 else f"h{i} = k >= {off} and (k - {off}) % {per} == 0")
     current: Any = None
-    indent = ""
     for c in timed:
-        lines = [em.op(op, vname, "t", sname) for op in c.output_ops if not _hoistable(op)]
-        lines = [l for l in lines if l]
-        if not lines:
+        ops = [op for op in c.output_ops if not _hoistable(op)]
+        if not ops:
             continue
         if c.rate != current:
             current = c.rate
+            body.new_segment(0)
             if isinstance(c.rate, int):
-                body.append(f"if h{c.rate}:")
-                indent = "    "
-            else:
-                indent = ""
-        body.extend(f"{indent}# {c.path}" if j == 0 else f"{indent}{l}" for j, l in
-                    enumerate(["", *lines]))
+                body.raw(f"if h{c.rate}:")
+                body.new_segment(1)
+        body.raw(f"# {c.path}")
+        for op in ops:
+            body.op(op, vname, "t", sname)
+    body.new_segment(0)
     for i, sig in enumerate(p.signals):
-        body.append(f"L{i}[k] = {vname(sig.var)}")
-    body.append("if k == n_ticks:")
-    body.append("    break")
+        body.raw(f"L{i}[k] = {{}}", vname(sig.var))
+    body.raw("if k == n_ticks:")
+    body.raw("    break")
     # ---- 2. discrete updates of the due rate groups (state writes take effect at the end)
     for ri in range(len(rate_ticks)):
         group = [c for c in timed if c.rate == ri and c.update_ops]
         if not group:
             continue
-        body.append(f"if h{ri}:")
-        commits: list[str] = []
+        body.new_segment(0)
+        body.raw(f"if h{ri}:")
+        body.new_segment(1)
+        commits: list[tuple[str, str]] = []
         for c in group:
-            body.append(f"    # {c.path} (update)")
+            body.raw(f"# {c.path} (update)")
             for op in c.update_ops:
                 if op.kind == "update":
-                    commits.append(f"    {sname(op.attrs['state'])} = {vname(op.args[0])}")
+                    commits.append((sname(op.attrs["state"]), vname(op.args[0])))
                 elif not _hoistable(op):
-                    body.append("    " + em.op(op, vname, "t", sname))
-        body.extend(commits)
+                    body.op(op, vname, "t", sname)
+        for target, value in commits:
+            body.raw(f"{target} = {{}}", value)
     # ---- 3. continuous integration over the tick, discrete outputs held
+    body.new_segment(0)
     step_ticks = 1
     if cstates:
         if solver == "rk4":
-            step_ticks = _rk4(p, em, body, cont_blocks, cstates, cont_defined, vname, sname, solver_step)
-        elif solver == "scipy":
-            _scipy(p, em, body, prologue, cont_blocks, cstates, cont_defined, vname, sname, method, rtol, atol)
+            _rk4(p, body, cont_blocks, cstates, cont_defined, vname, sname, solver_step)
         else:
-            from mbd.errors import SimulationError
-            raise SimulationError(f"unknown solver {solver!r}; expected 'rk4' or 'scipy'")
+            _scipy(p, em, body, cont_blocks, cstates, cont_defined, vname, sname, method, rtol, atol)
 
     src = ["def run(n_ticks):"]
-    src += ["    " + l for l in prologue]
+    src += pro.render("    ", keep_all=True)
     src.append("    for k in range(n_ticks + 1):")
-    src += ["        " + l for l in body]
+    src += body.render("        ")
     logs = ", ".join(f"L{i}" for i in range(len(p.signals)))
     finals = ", ".join(f"{sname(s)}" for s in p.states)
     src.append(f"    return ({logs}{',' if p.signals else ''}), ({finals}{',' if p.states else ''})")
@@ -312,31 +441,45 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     return CompiledSimulation(p, source, ns["run"], solver, step_ticks)
 
 
-def _stage_ops(cont_blocks: list[BlockCode], include_outputs: bool) -> list[Op]:
-    ops: list[Op] = []
-    for c in cont_blocks:
-        if include_outputs:
-            ops.extend(op for op in c.output_ops if not _hoistable(op))
-    for c in cont_blocks:
-        ops.extend(op for op in c.derivative_ops if not _hoistable(op))
-    return ops
-
-
-def _rk4(p, em, body, cont_blocks, cstates, cont_defined, vname, sname, solver_step) -> int:
-    from mbd.block import seconds_to_fraction
+def _derivative_values(cont_blocks: list[BlockCode], cstates: list[State]) -> dict[int, Var]:
     from mbd.errors import SimulationError
-    h_frac = seconds_to_fraction(solver_step) if solver_step else p.base_tick
-    ratio = h_frac / p.base_tick
-    if ratio != 1:
-        raise SimulationError(f"the RK4 step {float(h_frac)} s must equal the base tick "
-                              f"{float(p.base_tick)} s (every discrete period is a multiple of it)")
-    h = float(h_frac)
     deriv_of = {op.attrs["state"].id: op.args[0] for c in cont_blocks for op in c.derivative_ops
                 if op.kind == "derivative"}
     missing = [s for s in cstates if s.id not in deriv_of]
     if missing:
         raise SimulationError(f"{missing[0].origin}: continuous state {missing[0].name!r} has no derivative")
-    body.append("# continuous integration: classical RK4 over one tick")
+    return deriv_of
+
+
+def _derivative_slice(cont_blocks: list[BlockCode], deriv_of: dict[int, Var]) -> list[Op]:
+    """The continuous ops (outputs, then derivatives) that the derivatives depend on, in order:
+    a stage re-evaluates only what feeds a derivative."""
+    ops = [op for c in cont_blocks for op in c.output_ops if not _hoistable(op)]
+    ops += [op for c in cont_blocks for op in c.derivative_ops if not _hoistable(op) and op.dst is not None]
+    needed = {v.id for v in deriv_of.values()}
+    kept: list[Op] = []
+    for op in reversed(ops):
+        if op.dst.id in needed:
+            kept.append(op)
+            needed.update(a.id for a in op.args)
+    kept.reverse()
+    return kept
+
+
+def _rk4(p, body: _Body, cont_blocks, cstates, cont_defined, vname, sname, solver_step) -> None:
+    from mbd.block import seconds_to_fraction
+    from mbd.errors import SimulationError
+    h_frac = seconds_to_fraction(solver_step) if solver_step else p.base_tick
+    if h_frac != p.base_tick:
+        raise SimulationError(f"the RK4 step {float(h_frac)} s must equal the base tick "
+                              f"{float(p.base_tick)} s (every discrete period is a multiple of it)")
+    h = float(h_frac)
+    deriv_of = _derivative_values(cont_blocks, cstates)
+    stage_ops = _derivative_slice(cont_blocks, deriv_of)
+    derivative_only = [op for c in cont_blocks for op in c.derivative_ops
+                       if not _hoistable(op) and op.dst is not None]
+    num, den = p.base_tick.numerator, p.base_tick.denominator
+    body.raw("# continuous integration: classical RK4 over one tick")
     for stage in (1, 2, 3, 4):
         suffix = "" if stage == 1 else f"_{stage}"
 
@@ -347,49 +490,45 @@ def _rk4(p, em, body, cont_blocks, cstates, cont_defined, vname, sname, solver_s
             return sname(s) if stage == 1 else f"x{s.id}_{stage}"
 
         tname = {1: "t", 2: "t_h", 3: "t_h", 4: "t_1"}[stage]
-        if stage == 2:
-            body.append(f"t_h = t + {h / 2!r}")
-            body.append(f"t_1 = t + {h!r}")
-        for op in _stage_ops(cont_blocks, include_outputs=stage > 1):
-            line = em.op(op, vn, tname, sn)
-            if line:
-                body.append(line)
+        if stage == 2:  # stage times from the tick count, exactly as t itself
+            body.raw(f"t_h = (2 * k + 1) * {num} / {2 * den}")
+            body.raw(f"t_1 = (k + 1) * {num} / {den}")
+        # stage 1 reuses the tick's outputs; later stages re-evaluate what the derivatives need
+        ops = [op for op in stage_ops if op in derivative_only] if stage == 1 else stage_ops
+        for op in ops:
+            body.op(op, vn, tname, sn)
         for s in cstates:
-            body.append(f"d{s.id}_{stage} = {vn(deriv_of[s.id])}")
+            body.raw(f"d{s.id}_{stage} = {{}}", vn(deriv_of[s.id]))
         if stage < 4:
             c = h / 2 if stage < 3 else h
             for s in cstates:
-                body.append(f"x{s.id}_{stage + 1} = {sname(s)} + {c!r} * d{s.id}_{stage}")
+                body.raw(f"x{s.id}_{stage + 1} = {sname(s)} + {c!r} * d{s.id}_{stage}")
     for s in cstates:
-        body.append(f"{sname(s)} = {sname(s)} + {h / 6!r} * (d{s.id}_1 + 2.0 * (d{s.id}_2 + d{s.id}_3) + d{s.id}_4)")
-    return 1
+        body.raw(f"{sname(s)} = {sname(s)} + {h / 6!r} * (d{s.id}_1 + 2.0 * (d{s.id}_2 + d{s.id}_3) + d{s.id}_4)")
 
 
-def _scipy(p, em, body, prologue, cont_blocks, cstates, cont_defined, vname, sname, method, rtol, atol) -> None:
+def _scipy(p, em: _Emitter, body: _Body, cont_blocks, cstates, cont_defined, vname, sname, method, rtol, atol) -> None:
     from scipy.integrate import solve_ivp
-    deriv_of = {op.attrs["state"].id: op.args[0] for c in cont_blocks for op in c.derivative_ops
-                if op.kind == "derivative"}
-    ops = _stage_ops(cont_blocks, include_outputs=True)
+    from mbd.errors import SimulationError
+    deriv_of = _derivative_values(cont_blocks, cstates)
+    ops = _derivative_slice(cont_blocks, deriv_of)
     held = sorted({a.id for op in ops for a in op.args if a.id not in cont_defined})
-    held_vars = {a.id: a for op in ops for a in op.args}
-    fn = ["def _deriv(t, y, H):"]
+    fn = _Body(em)
     for i, s in enumerate(cstates):
-        fn.append(f"    y{s.id} = y[{i}]")
+        fn.raw(f"y{s.id} = y[{i}]")
     for j, vid in enumerate(held):
-        fn.append(f"    v{vid} = H[{j}]")
+        fn.raw(f"v{vid} = H[{j}]")
     for op in ops:
-        line = em.op(op, vname, "t", lambda s: f"y{s.id}")
-        if line:
-            fn.append("    " + line)
-    fn.append(f"    return [{', '.join(vname(deriv_of[s.id]) for s in cstates)}]")
+        fn.op(op, vname, "t", lambda s: f"y{s.id}")
+    fn.raw("return [" + ", ".join("{}" for _ in cstates) + "]", *(vname(deriv_of[s.id]) for s in cstates))
+    source = "def _deriv(t, y, H):\n" + "\n".join(fn.render("    ")) + "\n"
     ns = dict(em.bindings)
-    exec(compile("\n".join(fn) + "\n", f"<mbd:{p.name}:deriv>", "exec"), ns)
+    exec(compile(source, f"<mbd:{p.name}:deriv>", "exec"), ns)
     deriv = ns["_deriv"]
 
     def integrate(t0: float, t1: float, y0: list[float], held_values: tuple) -> list[float]:
         sol = solve_ivp(deriv, (t0, t1), y0, method=method, rtol=rtol, atol=atol, args=(held_values,))
         if not sol.success:
-            from mbd.errors import SimulationError
             raise SimulationError(f"solve_ivp failed at t={t0}: {sol.message}")
         return [float(v) for v in sol.y[:, -1]]
 
@@ -397,5 +536,6 @@ def _scipy(p, em, body, prologue, cont_blocks, cstates, cont_defined, vname, sna
     num, den = p.base_tick.numerator, p.base_tick.denominator
     ys = ", ".join(sname(s) for s in cstates)
     hs = ", ".join(f"v{vid}" for vid in held)
-    body.append("# continuous integration: scipy solve_ivp from this tick to the next")
-    body.append(f"{ys}{',' if len(cstates) == 1 else ''} = _integrate(t, (k + 1) * {num} / {den}, [{ys}], ({hs}{',' if len(held) == 1 else ''}))")
+    body.raw("# continuous integration: scipy solve_ivp from this tick to the next")
+    body.raw(f"{ys}{',' if len(cstates) == 1 else ''} = _integrate(t, (k + 1) * {num} / {den}, [{ys}], "
+             f"({hs}{',' if len(held) == 1 else ''}))")

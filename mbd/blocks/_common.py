@@ -112,28 +112,17 @@ def compare_to_real(b: "Builder", op: str, u: "Var", value: float, hint: str = "
     return b.cmp(op, u, b.const_stored(q, t, "threshold"), hint)
 
 
-def discrete_period(block: "Block") -> float:
-    """The sample period (seconds) at which a block with a discrete state runs.
-
-    The compiler does not expose a block's resolved sample time to the lowering, so it is taken
-    from the declaration, following the compiler's own rule for components: the block's own
-    discrete ``sample_time`` if it has one, else (inherited) the period of the enclosing
-    :class:`~mbd.diagram.Component`. Anything else raises ParameterError naming the block path.
-    """
-    from mbd.diagram import Component
-
+def require_discrete(block: "Block") -> None:
+    """Build-time check for a block with a discrete state: its declared sample time must not be
+    continuous or constant (an inherited one is resolved by the compiler; the lowering then asks
+    :attr:`Builder.period`, which raises ParameterError naming the path if it did not resolve to a
+    discrete rate)."""
     ts = block.sample_time
-    if ts.kind == "discrete":
-        return ts.period
-    if ts.kind != "inherited":
-        raise fail(block, f"{type(block).__name__} needs a discrete sample time, got {ts}")
-    node = block.parent
-    while node is not None:
-        if isinstance(node, Component):
-            return node.sample_time.period
-        node = node.parent
-    raise fail(block, f"{type(block).__name__} has a discrete state and must run at a discrete rate: "
-               "give it sample_time=<period> or place it inside a Component")
+    if ts.kind in ("continuous", "constant"):
+        raise fail(block, f"{type(block).__name__} has a discrete state and needs a discrete sample "
+                   f"time, got {ts}")
+
+
 
 
 def check_increasing(block: "Block", what: str, values: Sequence[float]) -> None:

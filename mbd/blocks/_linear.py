@@ -5,7 +5,6 @@ Nothing here is a block; ``mbd.blocks.discrete`` and ``mbd.blocks.continuous`` b
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any, Sequence
 
@@ -16,6 +15,12 @@ from mbd.errors import ParameterError
 from mbd.types import DataType
 
 __all__: list[str] = []
+
+
+def _err(name: str, message: str) -> ParameterError:
+    """A ParameterError prefixed with ``name`` when there is one (the blocks pass ``""`` while
+    they are being constructed and add their full path when they are checked)."""
+    return ParameterError(f"{name}: {message}" if name else message)
 
 
 @dataclass(frozen=True)
@@ -45,11 +50,11 @@ def _coeffs(what: str, name: str, v: Any) -> np.ndarray:
     try:
         a = np.atleast_1d(np.asarray(v, dtype=float))
     except (TypeError, ValueError):
-        raise ParameterError(f"{name}: {what} must be a sequence of real numbers, got {v!r}") from None
+        raise _err(name, f"{what} must be a sequence of real numbers, got {v!r}") from None
     if a.ndim != 1 or a.size == 0:
-        raise ParameterError(f"{name}: {what} must be a non-empty 1-D sequence of coefficients, got {v!r}")
+        raise _err(name, f"{what} must be a non-empty 1-D sequence of coefficients, got {v!r}")
     if not np.all(np.isfinite(a)):
-        raise ParameterError(f"{name}: {what} has a non-finite coefficient: {list(a)}")
+        raise _err(name, f"{what} has a non-finite coefficient: {list(a)}")
     return a
 
 
@@ -73,15 +78,15 @@ def normalize_tf(num: Any, den: Any, name: str, variable: str = "z") -> tuple[np
         while n.size > 1 and n[-1] == 0 and d[-1] == 0:
             n, d = n[:-1], d[:-1]
     elif variable not in ("s", "z"):
-        raise ParameterError(f"{name}: variable must be 's', 'z' or 'z^-1', got {variable!r}")
+        raise _err(name, f"variable must be 's', 'z' or 'z^-1', got {variable!r}")
     nz = np.flatnonzero(d)
     if nz.size == 0:
-        raise ParameterError(f"{name}: the denominator is zero")
+        raise _err(name, f"the denominator is zero")
     d = d[nz[0]:]
     nnz = np.flatnonzero(n)
     n = n[nnz[0]:] if nnz.size else np.zeros(1)
     if n.size > d.size:
-        raise ParameterError(f"{name}: the transfer function is improper (numerator degree {n.size - 1} "
+        raise _err(name, f"the transfer function is improper (numerator degree {n.size - 1} "
                              f"> denominator degree {d.size - 1}); it cannot be realized")
     lead = d[0]
     d = d / lead
@@ -119,19 +124,19 @@ def _matrix(what: str, name: str, v: Any, shape: tuple[int | None, int | None]) 
     try:
         a = np.asarray(v, dtype=float)
     except (TypeError, ValueError):
-        raise ParameterError(f"{name}: {what} must be a real matrix, got {v!r}") from None
+        raise _err(name, f"{what} must be a real matrix, got {v!r}") from None
     if a.ndim == 0:
         a = a.reshape(1, 1)
     elif a.ndim == 1:
         # a bare vector: a column for B (n x 1), a row for C (1 x n)
         a = a.reshape(-1, 1) if what == "B" else a.reshape(1, -1)
     if a.ndim != 2:
-        raise ParameterError(f"{name}: {what} must be 2-D, got shape {a.shape}")
+        raise _err(name, f"{what} must be 2-D, got shape {a.shape}")
     if not np.all(np.isfinite(a)):
-        raise ParameterError(f"{name}: {what} has a non-finite entry")
+        raise _err(name, f"{what} has a non-finite entry")
     for i, (want, got) in enumerate(zip(shape, a.shape)):
         if want is not None and got != want:
-            raise ParameterError(f"{name}: {what} has shape {a.shape}, expected "
+            raise _err(name, f"{what} has shape {a.shape}, expected "
                                  f"{tuple(s if s is not None else '?' for s in shape)}")
     return a
 
@@ -139,7 +144,10 @@ def _matrix(what: str, name: str, v: Any, shape: tuple[int | None, int | None]) 
 def make_ss(A: Any, B: Any, C: Any, D: Any, x0: Any, name: str) -> LinearSystem:
     """Validate and shape state-space matrices. Empty ``A`` (``[]``) means no states (a pure gain
     ``y = D u``); ``D`` may be a scalar 0 for any shape; ``x0`` a scalar (every state) or a vector."""
-    A_arr = np.asarray(A, dtype=float) if not isinstance(A, np.ndarray) else A.astype(float)
+    try:
+        A_arr = np.asarray(A, dtype=float)
+    except (TypeError, ValueError):
+        raise _err(name, f"A must be a real matrix, got {A!r}") from None
     if A_arr.size == 0:
         n = 0
         A_m = np.zeros((0, 0))
@@ -147,7 +155,7 @@ def make_ss(A: Any, B: Any, C: Any, D: Any, x0: Any, name: str) -> LinearSystem:
         A_m = _matrix("A", name, A, (None, None))
         n = A_m.shape[0]
         if A_m.shape[1] != n:
-            raise ParameterError(f"{name}: A must be square, got shape {A_m.shape}")
+            raise _err(name, f"A must be square, got shape {A_m.shape}")
     if n == 0:
         D_m = _matrix("D", name, D, (None, None))
         p, m = D_m.shape
@@ -156,20 +164,26 @@ def make_ss(A: Any, B: Any, C: Any, D: Any, x0: Any, name: str) -> LinearSystem:
         B_m = _matrix("B", name, B, (n, None))
         C_m = _matrix("C", name, C, (None, n))
         m, p = B_m.shape[1], C_m.shape[0]
-        D_arr = np.asarray(D, dtype=float)
+        try:
+            D_arr = np.asarray(D, dtype=float)
+        except (TypeError, ValueError):
+            raise _err(name, f"D must be a real matrix, got {D!r}") from None
         if D_arr.ndim == 0 and D_arr == 0:
             D_m = np.zeros((p, m))
         else:
             D_m = _matrix("D", name, D, (p, m))
     if m == 0 or p == 0:
-        raise ParameterError(f"{name}: a state-space block needs at least one input and one output")
-    x = np.atleast_1d(np.asarray(x0, dtype=float)).ravel()
+        raise _err(name, f"a state-space block needs at least one input and one output")
+    try:
+        x = np.atleast_1d(np.asarray(x0, dtype=float)).ravel()
+    except (TypeError, ValueError):
+        raise _err(name, f"x0 must be a real vector, got {x0!r}") from None
     if x.size == 1 and n != 1:
         x = np.full(n, float(x[0]))
     if x.size != n:
-        raise ParameterError(f"{name}: x0 has {x.size} entries but the system has {n} states")
+        raise _err(name, f"x0 has {x.size} entries but the system has {n} states")
     if not np.all(np.isfinite(x)):
-        raise ParameterError(f"{name}: x0 has a non-finite entry")
+        raise _err(name, f"x0 has a non-finite entry")
     return LinearSystem(A_m, B_m, C_m, D_m, x)
 
 
@@ -198,7 +212,7 @@ def system_dt(sys: Any) -> float | bool:
 
 def tf_from_control(sys: Any, name: str) -> tuple[np.ndarray, np.ndarray]:
     if sys.ninputs != 1 or sys.noutputs != 1:
-        raise ParameterError(f"{name}: only SISO transfer functions are supported "
+        raise _err(name, f"only SISO transfer functions are supported "
                              f"(got {sys.noutputs}x{sys.ninputs}); use a state-space block for MIMO")
     return np.asarray(sys.num[0][0], dtype=float), np.asarray(sys.den[0][0], dtype=float)
 
@@ -221,9 +235,16 @@ class LinearTypes:
 
 
 def coef_const(b: Any, value: float, types: LinearTypes, hint: str) -> Any:
+    """A coefficient as a constant: in ``types.coef``, else in the accumulator type if that is
+    floating, else in the 16-bit type of best precision; quantized offline to nearest (with the
+    Builder's precision-loss diagnostic where it offers one)."""
     t = types.coef
+    if t is None and types.acc.is_float:
+        t = types.acc
+    if hasattr(b, "parameter"):
+        return b.parameter(hint, float(value), t)
     if t is None:
-        t = types.acc if types.acc.is_float else fixpt.best_precision_type(float(value), 16)
+        t = fixpt.best_precision_type(float(value), 16)
     return b.const(float(value), t, hint=hint)
 
 
@@ -245,14 +266,3 @@ def linear_row(b: Any, terms: Sequence[tuple[float, Any, str]], out: DataType, t
     if total is None:
         return b.const(0.0, out)
     return b.convert(total, out, types.rnd, types.ovf)
-
-
-def phase_error_deg(delay: float, order: int, omega: float) -> float:
-    """Phase error (degrees) of the order-``order`` Padé approximant of ``exp(-s*delay)`` at
-    ``omega`` rad/s, for documentation and tests."""
-    import control
-    num, den = control.pade(delay, order)
-    s = 1j * omega
-    h = np.polyval(num, s) / np.polyval(den, s)
-    err = np.angle(h * np.exp(1j * omega * delay))
-    return abs(math.degrees(err))

@@ -103,11 +103,21 @@ class Integrator(Block):
 
 
 class _ContinuousLinear(Block):
-    """Shared lowering of ``dx/dt = A x + B u``, ``y = C x + D u`` in double."""
+    """Shared lowering of ``dx/dt = A x + B u``, ``y = C x + D u`` in double.
+
+    Malformed parameters are reported by :meth:`check` (when the block's path is known); until
+    then the block has the ports ``u`` and ``y``."""
 
     continuous_states = True
 
-    def _setup(self, sysm: LinearSystem, unit: str | None) -> None:
+    def _setup(self, build, unit: str | None) -> None:
+        """``build()`` returns the LinearSystem; a ParameterError is kept for :meth:`check`."""
+        self._invalid: str | None = None
+        try:
+            sysm = build()
+        except ParameterError as e:
+            self._invalid = str(e)
+            sysm = make_ss([], None, None, [[0.0]], 0.0, "")
         self.sys = sysm
         self.input_names = port_names("u", sysm.m)
         self.output_names = port_names("y", sysm.p)
@@ -115,11 +125,22 @@ class _ContinuousLinear(Block):
         self.outputs = [Port(n, DOUBLE, unit) for n in self.output_names]
         self.feedthrough = {n for j, n in enumerate(self.input_names) if np.any(sysm.D[:, j] != 0)}
 
-    def _reject_discrete(self, sys: Any) -> None:
-        dt = system_dt(sys)
+    def check(self) -> None:
+        if self._invalid is not None:
+            raise _fail(self, self._invalid)
+
+    @staticmethod
+    def _control_system(sys: Any, kind: str, block: str) -> Any:
+        cs = control_system(sys)
+        assert cs is not None
+        if cs[0] != kind:
+            want, other = ("TransferFunction", "StateSpace") if kind == "tf" else ("StateSpace", "TransferFunction")
+            raise ParameterError(f"expected a control.{want} (use the {other} block for a control.{other})")
+        dt = system_dt(cs[1])
         if dt != 0:
-            raise _fail(self, f"the python-control system is discrete (dt={dt}); use the Discrete{type(self).__name__} "
-                        "block, or give a continuous system (dt=0)")
+            raise ParameterError(f"the python-control system is discrete (dt={dt}); use the Discrete{block} "
+                                 "block, or give a continuous system (dt=0)")
+        return cs[1]
 
     def _states(self, b) -> list:
         return [b.state(f"x{i + 1}", DOUBLE, float(self.sys.x0[i]), kind="continuous") for i in range(self.sys.n)]
@@ -167,15 +188,17 @@ class StateSpace(_ContinuousLinear):
     def __init__(self, A: Any, B: Any = None, C: Any = None, D: Any = 0.0, x0: Any = 0.0, *,
                  name: str | None = None, unit: str | None = None):
         super().__init__(name, CONTINUOUS)
-        cs = control_system(A)
-        if cs is not None:
-            if cs[0] != "ss":
-                raise _fail(self, "expected a control.StateSpace (use TransferFunction for a control.TransferFunction)")
-            self._reject_discrete(cs[1])
-            A, B, C, D = cs[1].A, cs[1].B, cs[1].C, cs[1].D
-        elif (B is None or C is None) and np.asarray(A, dtype=float).size:
-            raise _fail(self, "needs the matrices A, B, C (and D), or a control.StateSpace")
-        self._setup(make_ss(A, B, C, D, x0, self.path), unit)
+
+        def build() -> LinearSystem:
+            a, bm, c, d = A, B, C, D
+            if control_system(a) is not None:
+                sys = self._control_system(a, "ss", "StateSpace")
+                a, bm, c, d = sys.A, sys.B, sys.C, sys.D
+            elif (bm is None or c is None) and np.asarray(a, dtype=object).size:
+                raise ParameterError("needs the matrices A, B, C (and D), or a control.StateSpace")
+            return make_ss(a, bm, c, d, x0, "")
+
+        self._setup(build, unit)
 
 
 class TransferFunction(_ContinuousLinear):
@@ -188,60 +211,69 @@ class TransferFunction(_ContinuousLinear):
         dx1/dt = -a1 x1 - ... - an xn + u,   dxi/dt = x(i-1)   (i = 2..n)
         y      = (b1 - a1 b0) x1 + ... + (bn - an b0) xn + b0 u
 
-    one continuous state per order, zero initial state, direct feedthrough iff ``b0 != 0``."""
+    one continuous state per order, zero initial state, direct feedthrough iff ``b0 != 0``.
+    Ports ``u`` and ``y``."""
 
     def __init__(self, num: Any, den: Any = None, *, name: str | None = None, unit: str | None = None):
         super().__init__(name, CONTINUOUS)
-        cs = control_system(num)
-        if cs is not None:
-            if cs[0] != "tf":
-                raise _fail(self, "expected a control.TransferFunction (use StateSpace for a control.StateSpace)")
-            self._reject_discrete(cs[1])
-            num, den = tf_from_control(cs[1], self.path)
-        elif den is None:
-            raise _fail(self, "needs a numerator and a denominator, or a control.TransferFunction")
-        self.num, self.den = normalize_tf(num, den, self.path, "s")
-        A, B, C, D = tf_to_ss(self.num, self.den)
-        self._setup(make_ss(A, B, C, D, 0.0, self.path), unit)
+        self.num = self.den = None
+
+        def build() -> LinearSystem:
+            n, d = num, den
+            if control_system(n) is not None:
+                n, d = tf_from_control(self._control_system(n, "tf", "TransferFunction"), "")
+            elif d is None:
+                raise ParameterError("needs a numerator and a denominator, or a control.TransferFunction")
+            self.num, self.den = normalize_tf(n, d, "", "s")
+            A, B, C, D = tf_to_ss(self.num, self.den)
+            return make_ss(A, B, C, D, 0.0, "")
+
+        self._setup(build, unit)
 
 
 class TransportDelay(_ContinuousLinear):
     """A transport delay ``e^(-s*delay)`` **approximated** by the ``order``-th order Padé
     approximant (``control.pade(delay, order)``, numerator and denominator of degree ``order``),
-    realized as a state space of ``order`` continuous states.
+    realized as a state space of ``order`` continuous states. Ports ``u`` and ``y``.
 
     This is *not* a buffer: it is a rational all-pass filter. Its gain is exactly 1 at every
     frequency and its phase matches ``-omega*delay`` closely at low frequency (the Taylor series
-    of ``e^(-s*delay)`` is matched to order ``2*order``); for ``order=5`` the phase error stays
-    below about 1 degree up to ``omega*delay ~ 6`` and grows quickly beyond ``omega*delay ~ 2*order``.
+    of ``e^(-s*delay)`` is matched to order ``2*order``); for ``order=5`` the phase error is
+    below 1 degree up to ``omega*delay = 6``, then grows quickly (about 9 degrees at 8, 37 at 10).
     A step response is not a delayed step: it jumps to ``(-1)**order`` at once and rings around
-    the delayed step (the errors are largest near ``t = delay``). Direct feedthrough (the
+    the delayed step (the errors are largest near ``t = delay``). It has direct feedthrough (the
     approximant has ``D = (-1)**order``), so a loop through it still needs another dynamic block.
-    ``delay = 0`` is the identity (no state).
+    ``delay = 0`` is the identity (no state). Its poles have magnitude of order ``order/delay``:
+    a short delay makes a stiff plant, so choose the solver step accordingly.
 
     Realization: the controllable canonical form of the Padé transfer function, then a diagonal
-    similarity transform (``scipy.linalg.matrix_balance`` of ``A``, by powers of two, so exact)
+    similarity transform by powers of two (``scipy.linalg.matrix_balance`` of ``A``, so exact)
     because the companion coefficients of a Padé denominator span many orders of magnitude."""
 
     def __init__(self, delay: float, order: int = 5, *, name: str | None = None, unit: str | None = None):
         super().__init__(name, CONTINUOUS)
-        self.delay = _real(self, "delay", delay)
-        if self.delay < 0:
-            raise _fail(self, f"delay must be >= 0, got {self.delay!r}")
-        if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or not 1 <= order <= 20:
-            raise _fail(self, f"order must be an integer in 1..20, got {order!r}")
-        self.order = int(order)
-        if self.delay == 0:
-            self._setup(make_ss([], None, None, [[1.0]], 0.0, self.path), unit)
-            return
-        import control
-        from scipy.linalg import matrix_balance
-        pnum, pden = control.pade(self.delay, self.order)
-        self.num, self.den = normalize_tf(pnum, pden, self.path, "s")
-        A, B, C, D = tf_to_ss(self.num, self.den)
-        _, (scale, perm) = matrix_balance(A, permute=False, separate=True)
-        # x = T z with T = diag(scale): A' = T^-1 A T, B' = T^-1 B, C' = C T (powers of 2: exact)
-        A = A * scale[np.newaxis, :] / scale[:, np.newaxis]
-        B = B / scale[:, np.newaxis]
-        C = C * scale[np.newaxis, :]
-        self._setup(make_ss(A, B, C, D, 0.0, self.path), unit)
+        self.delay, self.order = delay, order
+
+        def build() -> LinearSystem:
+            try:
+                dl = float(delay)
+            except (TypeError, ValueError):
+                raise ParameterError(f"delay must be a real number, got {delay!r}") from None
+            if not (math.isfinite(dl) and dl >= 0):
+                raise ParameterError(f"delay must be finite and >= 0, got {delay!r}")
+            if isinstance(order, bool) or not isinstance(order, (int, np.integer)) or not 1 <= order <= 20:
+                raise ParameterError(f"order must be an integer in 1..20, got {order!r}")
+            self.delay, self.order = dl, int(order)
+            if dl == 0:
+                return make_ss([], None, None, [[1.0]], 0.0, "")
+            import control
+            from scipy.linalg import matrix_balance
+            pnum, pden = control.pade(dl, self.order)
+            n, d = normalize_tf(pnum, pden, "", "s")
+            A, B, C, D = tf_to_ss(n, d)
+            _, (scale, _perm) = matrix_balance(A, permute=False, separate=True)
+            # x = T z with T = diag(scale): A' = T^-1 A T, B' = T^-1 B, C' = C T (powers of 2: exact)
+            A = A * scale[np.newaxis, :] / scale[:, np.newaxis]
+            return make_ss(A, B / scale[:, np.newaxis], C * scale[np.newaxis, :], D, 0.0, "")
+
+        self._setup(build, unit)

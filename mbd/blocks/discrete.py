@@ -21,8 +21,6 @@ Common rules
 from __future__ import annotations
 
 import math
-import weakref
-from fractions import Fraction
 from typing import Any
 
 import numpy as np
@@ -80,73 +78,18 @@ def _enclosing_component(block: Block) -> Any:
     return None
 
 
-def _driver(block: Block, port: str) -> Block | None:
-    """The leaf block whose output drives input ``port`` of ``block`` (through subsystem
-    boundaries, as the compiler flattens them); None when unconnected."""
-    from mbd.diagram import Component, Diagram, Inport
-
-    parent = block.parent
-    if parent is None:
-        return None
-    src = next((s for s, d in parent.connections if d.block is block and d.name == port), None)
-    if src is None:
-        return None
-    blk, name = src.block, src.name
-    while True:
-        if isinstance(blk, Diagram):
-            outport = blk.children.get(name)
-            if outport is None:
-                return None
-            src = next((s for s, d in blk.connections if d.block is outport and d.name == "u"), None)
-            if src is None:
-                return None
-            blk, name = src.block, src.name
-            continue
-        if isinstance(blk, Inport) and blk.parent is not None and blk.parent.parent is not None \
-                and not isinstance(blk.parent, Component):
-            return _driver(blk.parent, blk.name)  # a virtual subsystem inport
-        return blk
+def resolved_sample_time(block: Block) -> SampleTime | None:
+    """The sample time the compiler resolved for ``block`` (set before :meth:`Block.check`)."""
+    return block.resolved_sample_time
 
 
-def resolved_sample_time(block: Block, _seen: frozenset = frozenset()) -> SampleTime | None:
-    """The sample time the compiler will give ``block``, from the declarations (``None`` if it
-    cannot be told here: an unconnected input, a loop of inherited blocks, conflicting rates).
-
-    This mirrors ``docs/simulation.md``: a declared sample time wins; inside a component an
-    inherited block runs at the component's rate; a block with continuous states is continuous;
-    otherwise the rate of the inputs (continuous if any is, the single discrete rate, constant
-    if all are constant; a source without inputs is continuous if it depends on time)."""
-    from mbd.diagram import Inport
-
-    comp = _enclosing_component(block)
-    ts = block.sample_time
-    if comp is not None and (ts.kind == "inherited" or (isinstance(block, Inport) and block.parent is comp)):
-        return comp.sample_time
-    if ts.kind != "inherited":
-        return ts
-    if block.continuous_states:
-        return CONTINUOUS
-    if id(block) in _seen:
-        return None
-    seen = _seen | {id(block)}
-    if not block.inputs:
-        return CONTINUOUS if block.time_dependent else CONSTANT
-    known: list[SampleTime] = []
-    for p in block.inputs:
-        drv = _driver(block, p.name)
-        s = resolved_sample_time(drv, seen) if drv is not None else None
-        if s is not None:
-            known.append(s)
-    if not known:
-        return None
-    if any(s.kind == "continuous" for s in known):
-        return CONTINUOUS
-    rates = {(s.period, s.offset) for s in known if s.is_discrete}
-    if len(rates) > 1:
-        return None
-    if rates:
-        return SampleTime("discrete", *rates.pop())
-    return CONSTANT if len(known) == len(block.inputs) else None
+def _require_discrete(block: Block) -> None:
+    """A block with discrete states must resolve to a discrete rate: at a continuous or constant
+    rate its update would never run (checked when the rate can be told from the declarations)."""
+    ts = resolved_sample_time(block)
+    if ts is not None and not ts.is_discrete:
+        raise _fail(block, f"{type(block).__name__} has discrete states but resolves to a {ts} sample time "
+                    "(it inherits it from its input): give it sample_time=<period> or place it inside a Component")
 
 
 def _declared_period(block: Block) -> float:
@@ -160,16 +103,10 @@ def _declared_period(block: Block) -> float:
 
 
 def _lowering_period(b: Any, block: Block, expected: float) -> float:
-    """``Ts`` at lowering time: the compiler's resolved sample time when the Builder exposes it
-    (``b.sample``), which must agree with the one the block's calibrations were derived from."""
-    sample = getattr(b, "sample", None)
-    if sample is not None:
-        if not sample.is_discrete:
-            raise _fail(block, f"{type(block).__name__} needs a discrete sample time, but it resolved to {sample}")
-        if sample.period != expected:
-            raise _fail(block, f"internal: the compiler resolved a period of {sample.period} s, "
-                        f"but the block's parameters were derived for {expected} s")
-        return sample.period
+    """``Ts`` at lowering time; the calibrations derived from it in ``check`` used the same one."""
+    if b.period != expected:
+        raise _fail(block, f"internal: lowered at a period of {b.period} s, but the block's parameters "
+                    f"were derived for {expected} s")
     return expected
 
 
@@ -195,20 +132,6 @@ def _derived_acc_type(out: DataType) -> DataType:
     return fixdt(True, 32, 29 - _int_bits(out))
 
 
-class _Lowered:
-    """Vars computed in a block's output code and needed by its update code, per Builder (one
-    compilation): the output phase always runs before the update phase of the same tick."""
-
-    def __init__(self) -> None:
-        self._by_builder: "weakref.WeakKeyDictionary[Any, dict]" = weakref.WeakKeyDictionary()
-
-    def put(self, b: Any, **vars: Any) -> None:
-        self._by_builder[b] = vars
-
-    def get(self, b: Any) -> dict:
-        return self._by_builder[b]
-
-
 def _clamp(b: Any, x: Any, lower: float | None, upper: float | None, t: DataType, rnd: str) -> Any:
     if lower is not None:
         x = b.max(x, b.const(lower, t, "lower"), t, rnd, "saturate")
@@ -222,7 +145,9 @@ class UnitDelay(Block):
     """``y[k] = x[k]``, ``x[k+1] = u[k]``, ``x[0] = initial``. No direct feedthrough.
 
     The state has the output type: ``dtype`` if given (then the input must have that type), else
-    the input's type. ``initial`` is quantized to it (nearest)."""
+    the input's type. ``initial`` is quantized to it (nearest). Like every block with discrete
+    states it must resolve to a discrete rate (an inherited one taken from a continuous input is
+    an error)."""
 
     def __init__(self, initial: float = 0.0, dtype: "DataType | str | None" = None, name: str | None = None,
                  sample_time=None):
@@ -232,6 +157,9 @@ class UnitDelay(Block):
         self.inputs = [Port("u", t)]
         self.outputs = [Port("y", t)]
         self.feedthrough = set()
+
+    def check(self) -> None:
+        _require_discrete(self)
 
     def output(self, b, u):
         x = b.state("x", b.out_type("y"), self.initial)
@@ -264,6 +192,7 @@ class Delay(Block):
         if isinstance(self.n, bool) or not isinstance(self.n, (int, np.integer)) or self.n < 1:
             raise _fail(self, f"Delay length n must be an integer >= 1, got {self.n!r}")
         self.initial = _real(self, "initial", self.initial)
+        _require_discrete(self)
 
     def _states(self, b):
         t = b.out_type("y")
@@ -325,7 +254,6 @@ class DiscreteIntegrator(Block):
         self.inputs = [Port("u")]
         self.outputs = [Port("y", _type_arg(self, "dtype", dtype))]
         self.feedthrough = {"u"} if method == "backward" else set()
-        self._lowered = _Lowered()
         self._ts: float | None = None
 
     def check(self) -> None:
@@ -373,7 +301,7 @@ class DiscreteIntegrator(Block):
         if self.method == "forward":
             return {"y": x}
         y = self._step(b, x, u["u"])
-        self._lowered.put(b, y=y)
+        b.keep({"y": y})
         return {"y": y}
 
     def update(self, b, u):
@@ -381,12 +309,15 @@ class DiscreteIntegrator(Block):
         if self.method == "forward":
             b.update(st, self._step(b, b.read(st), u["u"]))
         else:
-            b.update(st, self._lowered.get(b)["y"])
+            b.update(st, b.kept()["y"])
 
 
 # ===================================================================== linear systems
 class _DiscreteLinear(Block):
-    """Shared lowering of ``x[k+1] = A x[k] + B u[k]``, ``y[k] = C x[k] + D u[k]``."""
+    """Shared lowering of ``x[k+1] = A x[k] + B u[k]``, ``y[k] = C x[k] + D u[k]``.
+
+    Malformed coefficients are reported by :meth:`check` (when the block's path is known); until
+    then the block has the ports ``u`` and ``y``."""
 
     def _setup_types(self, dtype, state_type, coef_type, acc_type, rnd, ovf) -> None:
         self.dtype = _type_arg(self, "dtype", dtype)
@@ -395,7 +326,14 @@ class _DiscreteLinear(Block):
         self.acc_type = _type_arg(self, "acc_type", acc_type)
         self.rnd, self.ovf = rnd, ovf
 
-    def _setup_ports(self, sysm: LinearSystem) -> None:
+    def _setup_ports(self, build) -> None:
+        """``build()`` returns the LinearSystem; a ParameterError is kept for :meth:`check`."""
+        self._invalid: str | None = None
+        try:
+            sysm = build()
+        except ParameterError as e:
+            self._invalid = str(e)
+            sysm = make_ss([], None, None, [[0.0]], 0.0, "")
         self.sys = sysm
         self.input_names = port_names("u", sysm.m)
         self.output_names = port_names("y", sysm.p)
@@ -403,18 +341,29 @@ class _DiscreteLinear(Block):
         self.outputs = [Port(n, self.dtype or DOUBLE) for n in self.output_names]
         self.feedthrough = {n for j, n in enumerate(self.input_names) if np.any(sysm.D[:, j] != 0)}
 
-    def _dt_sample_time(self, dt: float | bool, sample_time: Any) -> Any:
-        """The sample time implied by a python-control system's ``dt``."""
+    @staticmethod
+    def _control_system(sys: Any, kind: str, other: str) -> tuple[Any, float | None]:
+        """``(sys, dt)`` of a python-control system of ``kind`` (``dt`` None when unspecified)."""
+        cs = control_system(sys)
+        assert cs is not None
+        if cs[0] != kind:
+            want = "TransferFunction" if kind == "tf" else "StateSpace"
+            raise ParameterError(f"expected a control.{want} (use {other} for the other kind)")
+        dt = system_dt(cs[1])
         if dt == 0:
-            raise _fail(self, "the python-control system is continuous (dt=0); use the continuous "
-                        "TransferFunction/StateSpace block, or discretize it (control.sample_system)")
-        self._sys_dt = None if dt is True else float(dt)
-        if sample_time is None and self._sys_dt is not None:
-            return self._sys_dt
+            raise ParameterError("the python-control system is continuous (dt=0); use the continuous "
+                                 "TransferFunction/StateSpace block, or discretize it (control.sample_system)")
+        return cs[1], (None if dt is True else float(dt))
+
+    @staticmethod
+    def _sample_time_of(dt: float | None, sample_time: Any) -> Any:
+        """A python-control ``dt`` is the sample time unless one is given (checked to agree)."""
+        if sample_time is None and dt is not None:
+            return dt
         return sample_time
 
     def _check_dt(self) -> None:
-        dt = getattr(self, "_sys_dt", None)
+        dt = self._sys_dt
         if dt is None:
             return
         ts = resolved_sample_time(self)
@@ -422,8 +371,12 @@ class _DiscreteLinear(Block):
             raise _fail(self, f"the python-control system has dt={dt} s but the block runs at {ts}")
 
     def check(self) -> None:
+        if self._invalid is not None:
+            raise _fail(self, self._invalid)
         check_modes(self.path, self.rnd, self.ovf)
         self._check_dt()
+        if self.sys.n:
+            _require_discrete(self)
 
     def _types(self, b) -> tuple[DataType, DataType, LinearTypes]:
         out = self.dtype or DOUBLE
@@ -468,35 +421,44 @@ class DiscreteStateSpace(_DiscreteLinear):
     ``dt=True`` means inherited. A continuous system is refused.
 
     Ports: ``u`` (one input) or ``u1 .. um``; ``y`` (one output) or ``y1 .. yp``. Input ``uj``
-    feeds the outputs directly only if column ``j`` of ``D`` is nonzero.
+    feeds the outputs directly only if column ``j`` of ``D`` is nonzero. Empty ``A`` (``[]``) is
+    a pure gain ``y = D u`` without states.
 
     Each row is computed as the sum, left to right, of the products with the nonzero entries (in
-    the order ``x1 .. xn`` then ``u1 .. um``); exact zero entries emit no operation.
+    the order ``x1 .. xn`` then ``u1 .. um``); exact zero entries emit no operation. All outputs
+    are computed from ``x[k]`` first; the state update follows in the update phase.
 
     Types: double by default. ``dtype`` sets the output type, ``state_type`` the state type
     (default ``dtype``, else double), ``acc_type`` the type every product is converted to and
     the sums are formed in (default the state type), ``coef_type`` the type of the matrix entries
-    (default: each entry in its own 16-bit type of best precision, quantized to nearest). Each row
-    is then converted to the state/output type with ``rnd``/``ovf``."""
+    (default: each entry in its own 16-bit type of best precision, quantized to nearest; double
+    when the accumulator is floating). Each row is then converted to the state/output type with
+    ``rnd``/``ovf``."""
 
     def __init__(self, A: Any, B: Any = None, C: Any = None, D: Any = 0.0, x0: Any = 0.0, *,
                  dtype: "DataType | str | None" = None, state_type: "DataType | str | None" = None,
                  coef_type: "DataType | str | None" = None, acc_type: "DataType | str | None" = None,
                  rnd: str = "floor", ovf: str = "saturate", name: str | None = None, sample_time=None):
-        cs = control_system(A)
-        self._sys_dt = None
-        if cs is not None:
-            Block.__init__(self, name, None)
-            if cs[0] != "ss":
-                raise _fail(self, "expected a control.StateSpace (use DiscreteTransferFunction for a TransferFunction)")
-            sample_time = self._dt_sample_time(system_dt(cs[1]), sample_time)
-            A, B, C, D = cs[1].A, cs[1].B, cs[1].C, cs[1].D
+        self._sys_dt: float | None = None
+        pending: list[str] = []
+        if control_system(A) is not None:
+            try:
+                sys, self._sys_dt = self._control_system(A, "ss", "DiscreteTransferFunction")
+                sample_time = self._sample_time_of(self._sys_dt, sample_time)
+                A, B, C, D = sys.A, sys.B, sys.C, sys.D
+            except ParameterError as e:
+                pending.append(str(e))
         super().__init__(name, sample_time)
         self._setup_types(dtype, state_type, coef_type, acc_type, rnd, ovf)
-        if B is None or C is None:
-            if np.asarray(A, dtype=float).size:
-                raise _fail(self, "needs the matrices A, B, C (and D), or a control.StateSpace")
-        self._setup_ports(make_ss(A, B, C, D, x0, self.path))
+
+        def build() -> LinearSystem:
+            if pending:
+                raise ParameterError(pending[0])
+            if (B is None or C is None) and np.asarray(A, dtype=object).size:
+                raise ParameterError("needs the matrices A, B, C (and D), or a control.StateSpace")
+            return make_ss(A, B, C, D, x0, "")
+
+        self._setup_ports(build)
 
 
 class DiscreteTransferFunction(_DiscreteLinear):
@@ -516,30 +478,38 @@ class DiscreteTransferFunction(_DiscreteLinear):
         y[k]    = (b1 - a1 b0) x1[k] + ... + (bn - an b0) xn[k] + b0 u[k]
 
     (the form of ``scipy.signal.tf2ss``), zero initial state, direct feedthrough iff ``b0 != 0``.
-    Types and rounding as :class:`DiscreteStateSpace` (double by default)."""
+    Ports ``u`` and ``y``. Types and rounding as :class:`DiscreteStateSpace` (double by default)."""
 
     def __init__(self, num: Any, den: Any = None, variable: str = "z", *,
                  dtype: "DataType | str | None" = None, state_type: "DataType | str | None" = None,
                  coef_type: "DataType | str | None" = None, acc_type: "DataType | str | None" = None,
                  rnd: str = "floor", ovf: str = "saturate", name: str | None = None, sample_time=None):
-        cs = control_system(num)
         self._sys_dt = None
-        if cs is not None:
-            Block.__init__(self, name, None)
-            if cs[0] != "tf":
-                raise _fail(self, "expected a control.TransferFunction (use DiscreteStateSpace for a StateSpace)")
-            sample_time = self._dt_sample_time(system_dt(cs[1]), sample_time)
-            num, den = tf_from_control(cs[1], self.path)
-            variable = "z"
+        pending: list[str] = []
+        if control_system(num) is not None:
+            try:
+                sys, self._sys_dt = self._control_system(num, "tf", "DiscreteStateSpace")
+                sample_time = self._sample_time_of(self._sys_dt, sample_time)
+                num, den = tf_from_control(sys, "")
+                variable = "z"
+            except ParameterError as e:
+                pending.append(str(e))
         super().__init__(name, sample_time)
-        if den is None:
-            raise _fail(self, "needs a numerator and a denominator, or a control.TransferFunction")
-        if variable not in ("z", "z^-1"):
-            raise _fail(self, f"variable must be 'z' or 'z^-1', got {variable!r}")
         self._setup_types(dtype, state_type, coef_type, acc_type, rnd, ovf)
-        self.num, self.den = normalize_tf(num, den, self.path, variable)
-        A, B, C, D = tf_to_ss(self.num, self.den)
-        self._setup_ports(make_ss(A, B, C, D, 0.0, self.path))
+        self.num = self.den = None
+
+        def build() -> LinearSystem:
+            if pending:
+                raise ParameterError(pending[0])
+            if den is None:
+                raise ParameterError("needs a numerator and a denominator, or a control.TransferFunction")
+            if variable not in ("z", "z^-1"):
+                raise ParameterError(f"variable must be 'z' or 'z^-1', got {variable!r}")
+            self.num, self.den = normalize_tf(num, den, "", variable)
+            A, B, C, D = tf_to_ss(self.num, self.den)
+            return make_ss(A, B, C, D, 0.0, "")
+
+        self._setup_ports(build)
 
 
 # ===================================================================== PID
@@ -608,7 +578,6 @@ class DiscretePID(Block):
         self.rnd, self.ovf = rnd, ovf
         self.inputs = [Port("u")]
         self.outputs = [Port("y", self.dtype)]
-        self._lowered = _Lowered()
         self._ts: float | None = None
 
     CALIBRATIONS = ("kp", "ki_ts", "kd", "n", "n_ts", "kb_ts")
@@ -693,14 +662,14 @@ class DiscretePID(Block):
             w = b.sub(b.mul(b.param("kd"), e, acc, r, o), b.convert(xf, acc, r, o), acc, r, o, hint="w")
             v = b.add(v, b.mul(b.param("n"), w, acc, r, o, hint="d"), acc, r, o, hint="v")
         vs = _clamp(b, v, self.lower, self.upper, b.t(acc), r)
-        self._lowered.put(b, v=v, vs=vs, w=w)
+        b.keep({"v": v, "vs": vs, "w": w})
         return {"y": b.convert(vs, out, r, o)}
 
     def update(self, b, u):
         out, acc, st, ft = self._types(b)
         r, o = self.rnd, self.ovf
         e = u["u"]
-        low = self._lowered.get(b)
+        low = b.kept()
         if self.has_i:
             s = b.state("xi", st, self.initial_integrator)
             xi = b.read(s)
@@ -744,7 +713,7 @@ class ZeroOrderHold(Block):
         self.outputs = [Port("y")]
 
     def output(self, b, u):
-        return {"y": u["u"]}
+        return {"y": b.copy(u["u"])}
 
 
 class RateTransition(Block):
@@ -789,13 +758,13 @@ class RateTransition(Block):
     def check(self) -> None:
         self.initial = _real(self, "initial", self.initial)
         own = resolved_sample_time(self)
-        if own is None or not own.is_discrete:
+        if own is None or not own.is_discrete or \
+                (self.sample_time.kind == "inherited" and _enclosing_component(self) is None):
             raise _fail(self, "a RateTransition needs a discrete sample time: give it sample_time=<period> "
                         "(or place it inside a Component)")
         if not self.delay:
             return
-        drv = _driver(self, "u")
-        src = resolved_sample_time(drv) if drv is not None else None
+        src = self.input_sample_times.get("u")
         if src is None or not src.is_discrete:
             raise _fail(self, "delay=True needs the input's discrete rate to be known from the declarations "
                         "(an explicit sample time or a component)")
@@ -810,7 +779,7 @@ class RateTransition(Block):
 
     def output(self, b, u):
         if not self.delay:
-            return {"y": u["u"]}
+            return {"y": b.copy(u["u"])}
         return {"y": b.read(b.state("h", b.out_type("y"), self.initial))}
 
     def update(self, b, u):

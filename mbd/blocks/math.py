@@ -18,7 +18,8 @@ from fractions import Fraction
 from mbd import fixpt
 from mbd.block import Block, Port
 from mbd.blocks._common import (block_type, check_modes, compare_to_real, declared_in_type,
-                                discrete_period, fail, real_number, representable)
+                                fail, real_number,
+                                representable, require_discrete)
 from mbd.ir import FLOAT_FUNCTIONS
 from mbd.types import BOOLEAN, DOUBLE, SINGLE, DataType, fixdt
 
@@ -56,8 +57,11 @@ class Gain(Block):
         if self.tunable:
             k = b.param("k")
         else:
-            pt = self.param_type or fixpt.best_precision_type(self.k, 16)
-            k = b.const(self.k, pt, hint="k")
+            out = b.out_type("y")
+            # a floating-point gain keeps k in its own floating type: quantizing it to 16 bits
+            # would only lose precision (and cost a mixed-type multiply)
+            pt = self.param_type or (out if out.is_float and u["u"].type.is_float else None)
+            k = b.parameter("k", self.k, pt)
         return {"y": b.mul(k, u["u"], b.out_type("y"), self.rnd, self.ovf)}
 
 
@@ -293,9 +297,7 @@ class DeadZone(Block):
     def output(self, b, u):
         x, t = u["u"], b.out_type("y")
         tin = declared_in_type(b, "u")
-        representable(self.path, "lower", self.lower, tin)
-        representable(self.path, "upper", self.upper, tin)
-        lo, hi = b.const(self.lower, x.type, "lower"), b.const(self.upper, x.type, "upper")
+        lo, hi = b.parameter("lower", self.lower, tin), b.parameter("upper", self.upper, tin)
         below = b.select(b.cmp("<", x, lo), b.sub(x, lo, t, self.rnd, self.ovf), b.const(0, t))
         return {"y": b.select(b.cmp(">", x, hi), b.sub(x, hi, t, self.rnd, self.ovf), below)}
 
@@ -319,9 +321,9 @@ class RateLimiter(Block):
     ``rnd`` and saturation. Since saturation and rounding are monotonic, the result equals the exact
     formula converted once to the output type. Overflow is always saturate.
 
-    ``Ts``: the block's own discrete ``sample_time`` if given, else the period of the enclosing
-    component; a RateLimiter at a continuous or merely inherited rate outside a component is a
-    ParameterError."""
+    ``Ts`` is the block's resolved sample period (its own discrete ``sample_time``, the rate it
+    inherits from its inputs, or its component's period); a RateLimiter that resolves to a
+    continuous or constant rate is a ParameterError naming its path."""
 
     def __init__(self, rising: float, falling: float, initial: float = 0.0,
                  dtype: "DataType | str | None" = None, rnd: str = "floor", name: str | None = None,
@@ -341,30 +343,33 @@ class RateLimiter(Block):
             raise fail(self, f"rising slew rate must be >= 0, got {self.rising!r}")
         if self.falling > 0:
             raise fail(self, f"falling slew rate must be <= 0, got {self.falling!r}")
-        discrete_period(self)
+        require_discrete(self)
 
     def _limited(self, b, x):
         t = b.out_type("y")
-        ts = discrete_period(self)
+        ts = b.period
         declared = b.declared_out_type("y")
+        steps = {}
         for what, rate in (("rising", self.rising), ("falling", self.falling)):
             step = rate * ts
-            representable(self.path, f"{what} * Ts", step, declared)
             if declared.is_fixed and step != 0 and fixpt.quantize(step, declared) == 0:
                 raise fail(self, f"{what} * Ts = {step!r} quantizes to 0 in {declared.name}; "
                            "use a finer output type")
+            steps[what] = b.parameter(f"{what} * Ts", step, declared)
         state = b.state("y", t, self.initial)
         prev = b.read(state)
-        hi = b.add(prev, b.const(self.rising * ts, t, "rise_step"), t, self.rnd, "saturate")
-        lo = b.add(prev, b.const(self.falling * ts, t, "fall_step"), t, self.rnd, "saturate")
+        hi = b.add(prev, steps["rising"], t, self.rnd, "saturate")
+        lo = b.add(prev, steps["falling"], t, self.rnd, "saturate")
         xin = b.convert(x, t, self.rnd, "saturate")
         return state, b.min(b.max(xin, lo, t), hi, t)
 
     def output(self, b, u):
-        return {"y": self._limited(b, u["u"])[1]}
+        state, y = self._limited(b, u["u"])
+        b.keep((state, y))
+        return {"y": y}
 
     def update(self, b, u):
-        state, y = self._limited(b, u["u"])
+        state, y = b.kept()
         b.update(state, y)
 
 
@@ -380,7 +385,8 @@ class Relay(Block):
     ``on[k]`` else ``off_value``, in ``dtype`` (default: the input type), the values quantized to
     nearest and required to be in range. State update order: the output is computed from the state
     ``on[k-1]`` and the current input ``u[k]`` (direct feedthrough); the update phase then stores
-    ``on[k]``. The relay needs a discrete rate, found as for :class:`RateLimiter`."""
+    ``on[k]``. The relay needs a discrete rate (its own, inherited, or its component's); one that
+    resolves to a continuous or constant rate is a ParameterError naming its path."""
 
     def __init__(self, on_point: float, off_point: float, on_value: float = 1.0, off_value: float = 0.0,
                  dtype: "DataType | str | None" = None, name: str | None = None, sample_time=None):
@@ -394,9 +400,10 @@ class Relay(Block):
             setattr(self, what, real_number(self, what, getattr(self, what)))
         if self.on_point < self.off_point:
             raise fail(self, f"Relay needs on_point >= off_point, got {self.on_point} < {self.off_point}")
-        discrete_period(self)
+        require_discrete(self)
 
     def _decide(self, b, x):
+        _ = b.period  # raises ParameterError unless the relay resolved to a discrete rate
         state = b.state("on", BOOLEAN, 0.0)
         prev = b.read(state)
         switch_on = compare_to_real(b, ">=", x, self.on_point)
@@ -404,14 +411,15 @@ class Relay(Block):
         return state, b.or_(switch_on, b.and_(b.not_(switch_off), prev), hint="on")
 
     def output(self, b, u):
-        t, declared = b.out_type("y"), b.declared_out_type("y")
-        representable(self.path, "on_value", self.on_value, declared)
-        representable(self.path, "off_value", self.off_value, declared)
-        _, on = self._decide(b, u["u"])
-        return {"y": b.select(on, b.const(self.on_value, t, "on_value"), b.const(self.off_value, t, "off_value"))}
+        declared = b.declared_out_type("y")
+        state, on = self._decide(b, u["u"])
+        b.keep((state, on))
+        on_value = b.parameter("on_value", self.on_value, declared)
+        off_value = b.parameter("off_value", self.off_value, declared)
+        return {"y": b.select(on, on_value, off_value)}
 
     def update(self, b, u):
-        state, on = self._decide(b, u["u"])
+        state, on = b.kept()
         b.update(state, on)
 
 
@@ -454,8 +462,7 @@ class Quantizer(Block):
         if x.type.is_float:
             return {"y": self._float(b, x, out)}
         pt = self.param_type or fixpt.best_precision_type(self.interval, 16, signed=False)
-        qs = fixpt.quantize(self.interval, pt) if pt.is_fixed else self.interval
-        q_real = fixpt.real(qs, pt)
+        q_real = fixpt.quantize_parameter(self.interval, pt, name=f"{self.path}: interval").quantized
         if q_real <= 0:
             raise fail(self, f"interval {self.interval!r} quantizes to {q_real!r} in {pt.name}")
         tin = x.type
@@ -464,7 +471,7 @@ class Quantizer(Block):
         if word > 32:
             raise fail(self, f"round(u / {q_real!r}) for u in {tin.name} needs a {word}-bit integer "
                        "(more than 32 bits); use a larger interval")
-        q = b.const_stored(qs, pt, "interval")
+        q = b.parameter("interval", self.interval, pt)
         n = b.div(x, q, fixdt(True, max(word, 2), 0), "round", "saturate", hint="n")
         return {"y": b.mul(n, q, out, self.rnd, self.ovf)}
 

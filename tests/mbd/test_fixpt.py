@@ -492,8 +492,14 @@ def test_R13_quantize_parameter_to_nearest_and_the_lossy_diagnostic():
     assert p.stored == 3277 and p.quantized == 3277 / 32768
     assert p.abs_error == float(abs(Fraction(3277, 32768) - Fraction(0.1)))
     assert p.rel_error == pytest.approx(float(abs(Fraction(3277, 32768) - Fraction(0.1)) / Fraction(0.1)))
-    # rel 6.1e-5 > 2**-15 = 3.05e-5: lossy
+    # rel 6.1e-5 > 2**-15 = 3.05e-5 (one LSB of a signed 16-bit word relative to full scale): lossy
     assert p.lossy
+    # best precision for 0.001 is ufix16_En25: 33554.432 -> 33554, rel 1.29e-5 < 2**-16: not lossy
+    small = fx.quantize_parameter(0.001)
+    assert small.type == T("ufix16_En25") and small.stored == 33554 and not small.lossy
+    # the same value in a type scaled for 1.0: 0.001 * 2**15 = 32.768 -> 33, rel 7.1e-3 > 2**-15
+    wide = fx.quantize_parameter(0.001, "sfix16_En15")
+    assert wide.stored == 33 and wide.lossy
     exact = fx.quantize_parameter(0.75, "sfix16_En15")
     assert exact.stored == 24576 and exact.abs_error == 0 and exact.rel_error == 0 and not exact.lossy
     # best precision for 3.14159: ufix16_En14, 51471.85 -> 51472; rel 3.7e-6 < 2**-14

@@ -219,7 +219,9 @@ def test_feedthrough_is_the_inputs_in_the_outputs_after_parameter_substitution()
     plant = SymbolicPlant(states=[x], inputs=[u1, u2, u3], outputs={"y": x + u1, "z": g * u2 + x},
                           params={g: 0.0}, f=[-x + u3 + u2], name="ft")
     assert plant.direct_feedthrough() == {"u1"}
-    assert [p.dtype for p in plant.inputs + plant.outputs] == [DOUBLE] * 5
+    # outputs are double; inputs accept any type and are converted to double inside the plant
+    assert [p.dtype for p in plant.outputs] == [DOUBLE] * 2
+    assert [p.dtype for p in plant.inputs] == [None] * 3
 
     def loop(port: str) -> Diagram:
         x_, a, b_, c_ = sp.symbols("x u1 u2 u3")
