@@ -36,8 +36,8 @@ def _params():
             cc.GEAR_RATIOS[cc.GEAR])
 
 
-def hand_written() -> float:
-    """The same closed loop written directly: returns the final speed."""
+def hand_written() -> list[float]:
+    """The same closed loop written directly: returns the speed at every controller tick."""
     m, g, Cr, Cd, rho, A, Tm, wm, beta, an = _params()
     kp, ki, kaw = cc.KP, cc.KI, cc.KAW
     step_time, v_ref0, v_ref1 = cc.SET_SPEED_STEP
@@ -54,8 +54,10 @@ def hand_written() -> float:
     integ = cc.equilibrium_throttle(V0)
     u_sat = 0.0
     n = int(round(T_END / H))
+    trace = []
     for k in range(n + 1):
         if k % SUB == 0:
+            trace.append(v)
             v_ref = v_ref1 if k * H >= step_time else v_ref0
             e = v_ref - v
             u = kp * e + integ
@@ -68,10 +70,10 @@ def hand_written() -> float:
         k3 = f(v + 0.5 * H * k2, u_sat)
         k4 = f(v + H * k3, u_sat)
         v += H / 6.0 * (k1 + 2.0 * (k2 + k3) + k4)
-    return v
+    return trace
 
 
-def python_control() -> float:
+def python_control() -> np.ndarray:
     """Plant and PI as discrete nlsys at 10 ms (plant: ten 1 ms RK4 substeps per update)."""
     import control as ct
 
@@ -114,19 +116,8 @@ def python_control() -> float:
     v_ref = np.where(T >= step_time, v_ref1, v_ref0)
     x0 = [V0, cc.equilibrium_throttle(V0)]  # interconnect orders states plant, then controller
     resp = ct.input_output_response(loop, T, v_ref, x0)
-    # input_output_response reports x[k] at T[k]: the last sample is the speed at T_END
-    return float(resp.outputs[-1])
-
-
-def mbd_float():
-    from mbd.simulate import Simulator
-
-    sc = cc.SCENARIOS["set_speed_step"]
-    t0 = time.perf_counter()
-    sim = Simulator(sc.build(), mode="float", dt=sc.dt)
-    compile_s = time.perf_counter() - t0
-    res = sim.run(T_END)
-    return float(res["v"][-1]), compile_s, sim
+    # input_output_response reports v[k] at T[k], the controller ticks
+    return np.asarray(resp.outputs, dtype=float).ravel()
 
 
 def _best(fn, repeat: int):
@@ -139,25 +130,35 @@ def _best(fn, repeat: int):
 
 
 def main(argv: list[str] | None = None) -> int:
+    from mbd.simulate import Simulator
+
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3, help="runs per variant; the best is kept")
     args = ap.parse_args(argv)
-    _, compile_s, sim = mbd_float()
+    sc = cc.SCENARIOS["set_speed_step"]
+    t0 = time.perf_counter()
+    sim = Simulator(sc.build(), mode="float", dt=sc.dt)
+    compile_s = time.perf_counter() - t0
     t_mbd, res = _best(lambda: sim.run(T_END), args.repeat)
-    v_mbd = float(res["v"][-1])
     t_hand, v_hand = _best(hand_written, args.repeat)
     t_ct, v_ct = _best(python_control, max(1, args.repeat // 3))
+    v_mbd = res["v"][::SUB]                     # the speed at the controller ticks
+    v_hand = np.asarray(v_hand)
     print(f"cruise-control set-speed step, {T_END:g} s, plant RK4 {H * 1e3:g} ms, PI {TS * 1e3:g} ms")
+    print("  (mbd logs v, v_ref, throttle and grade every 1 ms; the baseline keeps v every 10 ms)")
     print(f"  {'variant':<22}{'wall [s]':>10}{'ratio':>9}   final v [m/s]")
     for name, t, v in (("hand-written (base)", t_hand, v_hand), ("mbd MIL-float", t_mbd, v_mbd),
                        ("python-control", t_ct, v_ct)):
-        print(f"  {name:<22}{t:>10.3f}{t / t_hand:>8.2f}x   {v:.12f}")
-    print(f"  mbd compile (once): {compile_s:.3f} s")
+        print(f"  {name:<22}{t:>10.3f}{t / t_hand:>8.2f}x   {v[-1]:.12f}")
+    print(f"  mbd compile (once, not in the ratio): {compile_s:.3f} s")
     print(f"mbd / hand-written = {t_mbd / t_hand:.2f}x (target <= 2)")
     print(f"python-control / mbd = {t_ct / t_mbd:.1f}x (target >= 10)")
-    agree = max(abs(v_mbd - v_hand), abs(v_ct - v_hand))
-    print(f"final-speed agreement: max |diff| = {agree:.3e} m/s (required <= 1e-9)")
-    return 0 if agree <= 1e-9 else 1
+    final = max(abs(v_mbd[-1] - v_hand[-1]), abs(v_ct[-1] - v_hand[-1]))
+    whole = max(np.max(np.abs(v_mbd - v_hand)), np.max(np.abs(v_ct - v_hand)))
+    print(f"final-speed agreement: max |diff| = {final:.3e} m/s (required <= 1e-9)")
+    print(f"whole-trajectory agreement at the 10 ms ticks: max |diff| = {whole:.3e} m/s")
+    ok = final <= 1e-9 and whole <= 1e-9
+    return 0 if ok else 1
 
 
 if __name__ == "__main__":

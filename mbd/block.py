@@ -13,7 +13,7 @@ integrators, and what the algebraic-loop check is built on.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from fractions import Fraction
 from typing import TYPE_CHECKING, Any, Iterable, Literal
 

@@ -18,7 +18,6 @@ import heapq
 import math
 from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import Any
 
 from mbd import fixpt
 from mbd.block import CONSTANT, CONTINUOUS, Block, PortRef, SampleTime, seconds_to_fraction

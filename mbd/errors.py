@@ -58,6 +58,26 @@ class AlgebraicLoopError(DiagramError):
         self.blocks = blocks
 
 
+class PlantError(MbdError):
+    """A symbolic plant cannot be lowered, linearized or trimmed. ``path`` is the plant's path."""
+
+    def __init__(self, message: str, path: str | None = None):
+        super().__init__(f"{path}: {message}" if path else message)
+        self.path = path
+
+
+class UnsupportedExpressionError(PlantError):
+    """A sympy expression has no step-IR lowering. ``expr`` is the offending subexpression."""
+
+    def __init__(self, message: str, path: str | None = None, expr: object = None):
+        super().__init__(message, path)
+        self.expr = expr
+
+
+class EquilibriumError(PlantError):
+    """The equilibrium / trim solver did not converge (or the problem is malformed)."""
+
+
 class SimulationError(MbdError):
     """A simulation could not be set up or run."""
 

@@ -43,7 +43,7 @@ from sympy.logic.boolalg import BooleanFalse, BooleanTrue
 
 from mbd.block import CONTINUOUS, Block, Port
 from mbd.builder import Builder
-from mbd.errors import MbdError, ParameterError
+from mbd.errors import EquilibriumError, ParameterError, PlantError, UnsupportedExpressionError
 from mbd.ir import Var
 from mbd.types import BOOLEAN, DOUBLE
 
@@ -56,26 +56,6 @@ __all__ = [
 SUPPORTED_EXPRESSIONS = ("numbers, symbols, + - * /, **, sin, cos, tan, tanh, atan, atan2, exp, log, "
                          "sqrt, floor, ceiling, Abs, sign, Min, Max, Heaviside, Piecewise "
                          "(conditions: < <= > >= == != combined with And, Or, Not, Xor)")
-
-
-class PlantError(MbdError):
-    """A symbolic plant cannot be lowered, linearized or trimmed. ``path`` is the plant's path."""
-
-    def __init__(self, message: str, path: str | None = None):
-        super().__init__(f"{path}: {message}" if path else message)
-        self.path = path
-
-
-class UnsupportedExpressionError(PlantError):
-    """A sympy expression has no step-IR lowering. ``expr`` is the offending subexpression."""
-
-    def __init__(self, message: str, path: str | None = None, expr: Any = None):
-        super().__init__(message, path)
-        self.expr = expr
-
-
-class EquilibriumError(PlantError):
-    """The equilibrium / trim solver did not converge (or the problem is malformed)."""
 
 
 # ===================================================================== sympy -> step IR

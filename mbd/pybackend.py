@@ -19,7 +19,7 @@ from typing import Any, Callable
 from mbd import fixpt
 from mbd.compiler import BlockCode, Program
 from mbd.ir import OP_KINDS, Op, State, Var
-from mbd.types import BOOLEAN, DOUBLE, DataType
+from mbd.types import DOUBLE, DataType
 
 _CMP = {"==", "!=", "<", "<=", ">", ">="}
 _INF = float("inf")
@@ -342,6 +342,7 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     if solver not in ("rk4", "scipy"):
         raise SimulationError(f"unknown solver {solver!r}; expected 'rk4' or 'scipy'")
     em = _Emitter()
+    p = _fold_constants(p, em)
     const_blocks, cont_blocks, timed = _split_program(p)
     cstates = p.continuous_states
     # values computed in the continuous section get a fresh name in every RK4 stage
@@ -439,6 +440,34 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     ns = dict(em.bindings)
     exec(compile(source, f"<mbd:{p.name}>", "exec"), ns)
     return CompiledSimulation(p, source, ns["run"], solver, step_ticks)
+
+
+def _fold_constants(p: Program, em: _Emitter) -> Program:
+    """A copy of ``p`` in which every pure op whose operands are all constants is a constant.
+
+    The value is computed by the very expression the op would run as (the same ``mbd.fixpt``
+    closure or IEEE operation), once, at compile time; e.g. a plant input that is a constant
+    grade costs no ``sin`` per RK4 stage."""
+    import dataclasses
+
+    known: dict[int, Any] = {}
+
+    def fold(ops: list[Op]) -> list[Op]:
+        out = []
+        for op in ops:
+            if op.kind in ("const", "param"):
+                known[op.dst.id] = op.attrs["value"] if op.kind == "const" else op.attrs["param"].stored
+            elif op.kind in _INLINABLE and op.args and all(a.id in known for a in op.args):
+                expr = em.expr(op, [literal(known[a.id]) for a in op.args], "t", lambda st: "")
+                value = eval(expr, dict(em.bindings))  # noqa: S307 - our own generated expression
+                known[op.dst.id] = value
+                op = Op("const", op.dst, (), {"value": value}, op.origin)
+            out.append(op)
+        return out
+
+    blocks = [dataclasses.replace(c, output_ops=fold(c.output_ops), update_ops=fold(c.update_ops),
+                                  derivative_ops=fold(c.derivative_ops)) for c in p.blocks]
+    return dataclasses.replace(p, blocks=blocks)
 
 
 def _derivative_values(cont_blocks: list[BlockCode], cstates: list[State]) -> dict[int, Var]:

@@ -15,7 +15,6 @@ import csv
 import os
 import tempfile
 from dataclasses import dataclass, field
-from fractions import Fraction
 from pathlib import Path
 from typing import Any, Sequence
 

@@ -81,7 +81,7 @@ def normalize_tf(num: Any, den: Any, name: str, variable: str = "z") -> tuple[np
         raise _err(name, f"variable must be 's', 'z' or 'z^-1', got {variable!r}")
     nz = np.flatnonzero(d)
     if nz.size == 0:
-        raise _err(name, f"the denominator is zero")
+        raise _err(name, "the denominator is zero")
     d = d[nz[0]:]
     nnz = np.flatnonzero(n)
     n = n[nnz[0]:] if nnz.size else np.zeros(1)
@@ -173,7 +173,7 @@ def make_ss(A: Any, B: Any, C: Any, D: Any, x0: Any, name: str) -> LinearSystem:
         else:
             D_m = _matrix("D", name, D, (p, m))
     if m == 0 or p == 0:
-        raise _err(name, f"a state-space block needs at least one input and one output")
+        raise _err(name, "a state-space block needs at least one input and one output")
     try:
         x = np.atleast_1d(np.asarray(x0, dtype=float)).ravel()
     except (TypeError, ValueError):
@@ -183,7 +183,7 @@ def make_ss(A: Any, B: Any, C: Any, D: Any, x0: Any, name: str) -> LinearSystem:
     if x.size != n:
         raise _err(name, f"x0 has {x.size} entries but the system has {n} states")
     if not np.all(np.isfinite(x)):
-        raise _err(name, f"x0 has a non-finite entry")
+        raise _err(name, "x0 has a non-finite entry")
     return LinearSystem(A_m, B_m, C_m, D_m, x)
 
 

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from mbd import fixpt
-from mbd.block import CONSTANT, CONTINUOUS, Block, Port, SampleTime, seconds_to_fraction
+from mbd.block import Block, Port, SampleTime, seconds_to_fraction
 from mbd.blocks._common import check_modes, opt_type, representable
 from mbd.blocks._linear import (LinearSystem, LinearTypes, control_system, linear_row, make_ss,
                                 normalize_tf, port_names, system_dt, tf_from_control, tf_to_ss)

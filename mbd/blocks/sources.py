@@ -193,7 +193,8 @@ class PiecewiseLinear(_TimeSource):
     ``times`` must be strictly increasing (at least 2 points; a jump is two close points). The
     interpolation is the IR's ``lookup1d`` on ``t`` with double breakpoints and table:
     ``y = v_i + (t - t_i) * (v_{i+1} - v_i) / (t_{i+1} - t_i)`` in double, converted to ``dtype``
-    (default double) with ``rnd`` (default floor) and saturation."""
+    (default double) with ``rnd`` (default floor) and saturation. A profile whose values are all
+    equal is lowered as that constant (the same output, no lookup)."""
 
     def __init__(self, times, values, dtype: "DataType | str | None" = None, rnd: str = "floor",
                  name: str | None = None, sample_time=None):
@@ -212,6 +213,9 @@ class PiecewiseLinear(_TimeSource):
             representable(self.path, "value", v, self.dtype)
 
     def output(self, b, u):
+        if all(v == self.values[0] for v in self.values):
+            # a flat profile is a constant: it folds into its users instead of a lookup per step
+            return {"y": b.convert(b.const(self.values[0], DOUBLE), b.out_type("y"), self.rnd, "saturate")}
         y = b.lookup1d(b.time(), self.times, self.values, DOUBLE, DOUBLE, b.out_type("y"), self.rnd, hint="pwl")
         return {"y": y}
 

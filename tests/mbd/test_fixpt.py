@@ -14,7 +14,7 @@ import pytest
 
 from mbd import fixpt as fx
 from mbd.errors import DataTypeError, ParameterError
-from mbd.types import (BOOLEAN, DOUBLE, INT8, INT16, INT32, SINGLE, UINT8, UINT16, fixdt,
+from mbd.types import (BOOLEAN, DOUBLE, INT8, INT16, INT32, SINGLE, UINT8, fixdt,
                        parse_type)
 
 T = parse_type

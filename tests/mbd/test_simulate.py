@@ -1,6 +1,5 @@
 """The simulator's per-tick procedure (docs/simulation.md) against independent formulas."""
 import csv
-import math
 
 import numpy as np
 import pytest
