@@ -233,9 +233,10 @@ class Block:
     def output_types(self, input_types: dict[str, DataType | None]) -> dict[str, DataType | None]:
         """Output port types given the (possibly unknown) input types.
 
-        Default: a declared output type; otherwise the type of the first input (Simulink's
-        "inherit via internal rule" for the simple blocks)."""
-        first = next((input_types.get(p.name) for p in self.inputs), None)
+        Default: a declared output type; otherwise the type of the first input whose type is
+        known (Simulink's "inherit via internal rule" for the simple blocks; "known" lets a type
+        flow around a loop through a delay from whichever input is typed)."""
+        first = next((input_types[p.name] for p in self.inputs if input_types.get(p.name) is not None), None)
         return {p.name: p.dtype if p.dtype is not None else first for p in self.outputs}
 
     def check(self) -> None:

@@ -19,18 +19,23 @@ DEFAULT_ROUNDING = "floor"
 DEFAULT_OVERFLOW = "saturate"
 
 
+def is_overridden(t: DataType) -> bool:
+    """True for the types the data type override makes double: fixed point, not built-in integers."""
+    return t.is_fixed and not (t.frac == 0 and t.word in (8, 16, 32))
+
+
 class Builder:
     def __init__(self) -> None:
         self._next_var = 0
         self._next_state = 0
         self.states: list[State] = []
-        self.params: dict[str, Param] = {}
         self._states_by_key: dict[tuple[str, str], State] = {}
         self.ops: list[Op] = []
         self.origin: str = ""
         self.override_double: bool = False
         self.block: Any = None
         self.port_types: dict[tuple[str, bool], DataType] = {}
+        self.declared_out_types: dict[str, DataType] = {}
         self.block_params: dict[str, Param] = {}
         self.diagnostics: list[tuple[str, str]] = []
         self._kept: dict[str, Any] = {}
@@ -47,9 +52,14 @@ class Builder:
 
     # ----------------------------------------------------------------- types
     def t(self, t: "DataType | str") -> DataType:
-        """The effective type: ``t`` itself, or double under the data type override."""
+        """The effective type: ``t`` itself, or double under the data type override.
+
+        The override applies to fixed-point types, not to booleans and not to the built-in
+        integers (``int8`` ... ``uint32``: fraction length 0 and a word of 8, 16 or 32 bits), as
+        Simulink's data type override does: a counter or a mode index keeps its integer
+        semantics in MIL-float."""
         t = parse_type(t)
-        if self.override_double and t.is_fixed:
+        if self.override_double and is_overridden(t):
             return DOUBLE
         return t
 
@@ -63,7 +73,7 @@ class Builder:
 
     def declared_out_type(self, port: str) -> DataType:
         """Output type before the override (for choosing parameter types)."""
-        return self.port_types[(port, True)]
+        return self.declared_out_types[port]
 
     # ----------------------------------------------------------------- plumbing
     def _var(self, t: DataType, hint: str = "") -> Var:
@@ -94,7 +104,7 @@ class Builder:
         one LSB of the type is recorded as a precision-loss diagnostic. Under the data type
         override the constant is the ideal double value."""
         declared = parse_type(t) if t is not None else fixpt.best_precision_type(float(value), word)
-        if self.override_double and declared.is_fixed:
+        if self.override_double and is_overridden(declared):
             return self._emit("const", DOUBLE, hint=name, value=float(value))
         q = fixpt.quantize_parameter(float(value), declared, name=f"{self.origin}: parameter {name!r}")
         if q.lossy:
@@ -140,8 +150,7 @@ class Builder:
             return self._states_by_key[key]
         t = DOUBLE if kind == "continuous" else self.t(t)
         if t.is_fixed:
-            lo, hi = t.min_real - t.eps / 2, t.max_real + t.eps / 2
-            if not lo <= init <= hi:
+            if not fixpt.representable(init, t):
                 raise ParameterError(f"{self.origin}: initial value {init} of state {name!r} is not "
                                      f"representable in {t.name} (range [{t.min_real}, {t.max_real}])")
         self._next_state += 1

@@ -20,7 +20,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _cmd_sim(args: argparse.Namespace) -> int:
-    from mbd.scenario import get_scenario, load_model_module, scenarios_of
+    from mbd.scenario import build_scenario, get_scenario, load_model_module, scenarios_of
     from mbd.simulate import Simulator
 
     module = load_model_module(args.module)
@@ -35,7 +35,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     out = Path(args.out)
     for sc in chosen:
         t0 = time.perf_counter()
-        sim = Simulator(sc.build(), mode=args.mode, solver=args.solver, dt=sc.dt)
+        sim = Simulator(build_scenario(module, sc), mode=args.mode, solver=args.solver, dt=sc.dt)
         for d in sim.program.diagnostics:
             print(f"note: {d.path}: {d.message}", file=sys.stderr)
         res = sim.run(sc.t_end)
@@ -78,6 +78,9 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except MbdError as e:
         print(f"mbd: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except OSError as e:  # an output folder that cannot be written, a full disk
+        print(f"mbd: error: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
         return EXIT_USAGE
 
 

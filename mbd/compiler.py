@@ -21,7 +21,7 @@ from fractions import Fraction
 
 from mbd import fixpt
 from mbd.block import CONSTANT, CONTINUOUS, Block, PortRef, SampleTime, seconds_to_fraction
-from mbd.builder import Builder
+from mbd.builder import Builder, is_overridden
 from mbd.diagram import Component, Diagram, Inport, Outport
 from mbd.errors import (AlgebraicLoopError, DiagramError, MultipleDriversError, ParameterError,
                         SampleTimeError, TypeInferenceError, TypeMismatchError, UnconnectedInputError)
@@ -43,6 +43,8 @@ class Leaf:
     sample: SampleTime | None = None
     in_types: dict[str, DataType | None] = field(default_factory=dict)
     out_types: dict[str, DataType | None] = field(default_factory=dict)
+    #: the output types before the data type override (they choose parameter and accumulator types)
+    declared_out_types: dict[str, DataType | None] = field(default_factory=dict)
     #: "root-inport", "root-outport", "boundary-inport" or "" for an ordinary block
     role: str = ""
 
@@ -134,9 +136,11 @@ class _Flattener:
                 leaf.drivers[p.name] = self.resolve_input(leaf.block, p.name)
             if leaf.role == "boundary-inport":  # driven from outside the component
                 leaf.drivers["u"] = self.resolve_input(leaf.block.parent, leaf.block.name)
-        for comp in self._components:  # a component's interface is checked even if unused
+        for comp in self._components:  # a component's interface is typed, and checked even if unused
             for child in comp.children.values():
-                if isinstance(child, Outport) and child.dtype is not None and comp is not root:
+                if isinstance(child, Outport) and child.dtype is None:
+                    raise DiagramError("a component outport needs a data type (its interface is typed)", child.path)
+                if isinstance(child, Outport) and comp is not root:
                     drv = self.resolve_input(child, "u")
                     self.required.append((child.path, child.dtype, drv[0], drv[1]))
 
@@ -245,10 +249,23 @@ def _resolve_sample_times(leaves: list[Leaf]) -> None:
 
 
 # ===================================================================== data types
-def _propagate_types(leaves: list[Leaf], required: list[tuple[str, DataType, Leaf, str]]) -> None:
+def _propagate_types(leaves: list[Leaf], required: list[tuple[str, DataType, Leaf, str]],
+                     override: bool = False) -> None:
+    """Propagate output types to a fixed point, then check them (declared types).
+
+    With ``override`` (the second pass of a float-mode compile), every output of a block inside a
+    component takes its overridden type, and the types downstream of components follow: a harness
+    block that inherits its type from a component output sees the double that output is in
+    MIL-float. The checks were made on the declared types and are not repeated."""
     changed = True
+    rounds = 0
     while changed:
         changed = False
+        rounds += 1
+        if rounds > 4 * len(leaves) + 8:  # types only settle or flip; a flip-flop is an error
+            flipping = [l.path for l in leaves if l.out_types and l.block.outputs][:5]
+            raise TypeInferenceError(f"data types do not settle (they keep changing around a loop through "
+                                     f"{', '.join(flipping)}); declare a type on the loop")
         for leaf in leaves:
             ins = {p: d.out_types.get(dp) for p, (d, dp) in leaf.drivers.items()}
             if ins != leaf.in_types:
@@ -267,9 +284,13 @@ def _propagate_types(leaves: list[Leaf], required: list[tuple[str, DataType, Lea
                 except (ValueError, TypeError) as e:
                     raise DiagramError(str(e), leaf.path) from None
             for k, v in outs.items():
+                if override and v is not None and leaf.component is not None and is_overridden(v):
+                    v = DOUBLE
                 if v is not None and leaf.out_types.get(k) != v:
                     leaf.out_types[k] = v
                     changed = True
+    if override:
+        return
     for leaf in leaves:
         for p in leaf.block.outputs:
             if leaf.out_types.get(p.name) is None:
@@ -304,7 +325,7 @@ def _quantize_calibrations(leaf: Leaf, override: bool, diags: list[Diagnostic]) 
         if q.lossy and not override:
             diags.append(Diagnostic(leaf.path, f"calibration {name!r} = {cal.value!r} quantized to "
                                     f"{q.quantized!r} in {declared.name}: relative error {q.rel_error:.3g}"))
-        if override and declared.is_fixed:
+        if override and is_overridden(declared):
             out[name] = Param(pname, DOUBLE, cal.value, float(cal.value), leaf.path, cal.unit, cal.description)
         else:
             out[name] = Param(pname, declared, cal.value, q.stored, leaf.path, cal.unit, cal.description)
@@ -403,6 +424,10 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
     for leaf in leaves:
         leaf.block.check()
     _propagate_types(leaves, fl.required)
+    for leaf in leaves:
+        leaf.declared_out_types = dict(leaf.out_types)
+    if mode == "float":
+        _propagate_types(leaves, fl.required, override=True)
     order = _sort(leaves)
 
     rates = sorted({(l.sample.period, l.sample.offset) for l in leaves if l.sample.is_discrete})
@@ -424,6 +449,7 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
         b.override_double = mode == "float" and leaf.component is not None
         b.port_types = {(k, False): v for k, v in leaf.in_types.items()}
         b.port_types.update({(k, True): v for k, v in leaf.out_types.items()})
+        b.declared_out_types = dict(leaf.declared_out_types)
 
     def rate_of(leaf: Leaf) -> int | str:
         s = leaf.sample
@@ -451,6 +477,12 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
             u = {p: outvars[(id(d), dp)] for p, (d, dp) in leaf.drivers.items()
                  if p in blk.direct_feedthrough()}
             outs = blk.output(b, u) or {}
+        if leaf.sample.is_discrete:
+            # a discrete output holds between hits, so it must be a var of its own: a lowering
+            # that returns another block's var (an identity conversion, a one-input sum, a
+            # component inport in float mode) would otherwise follow that var every tick
+            defined = {op.dst.id for op in b.ops if op.dst is not None}
+            outs = {k: v if v.id in defined else b.copy(v) for k, v in outs.items()}
         want = {p.name for p in blk.outputs}
         if set(outs) != want:
             raise DiagramError(f"internal: block lowered outputs {sorted(outs)} but declares {sorted(want)}", leaf.path)
@@ -518,3 +550,39 @@ def _logged_signals(root: Diagram, fl: _Flattener, outvars: dict[tuple[int, str]
 
     visit(root)
     return found
+
+
+# ===================================================================== component interface
+@dataclass(frozen=True)
+class InterfaceSignal:
+    name: str
+    type: DataType
+    unit: str | None
+
+
+@dataclass(frozen=True)
+class ComponentInterface:
+    """What an ECU integrator sees of a component: its rate(s), typed inports and outports, and
+    its calibration parameters (the tunable struct in C), as the component compiles alone."""
+
+    name: str
+    path: str
+    period: float
+    offset: float
+    rates: tuple[SampleTime, ...]
+    inports: tuple[InterfaceSignal, ...]
+    outports: tuple[InterfaceSignal, ...]
+    calibrations: tuple[Param, ...]
+    program: Program
+
+
+def component_interface(comp: Component, mode: str = "fixed") -> ComponentInterface:
+    """Compile ``comp`` on its own (its inports become inputs) and describe its interface."""
+    if not isinstance(comp, Component):
+        raise DiagramError("component_interface needs a Component", getattr(comp, "path", None))
+    p = compile_model(comp, mode)
+    return ComponentInterface(
+        comp.name, comp.path, comp.sample_time.period, comp.sample_time.offset, tuple(p.rates),
+        tuple(InterfaceSignal(n, v.type, u) for n, v, u in p.inputs),
+        tuple(InterfaceSignal(n, v.type, u) for n, v, u in p.outputs),
+        tuple(p.params), p)

@@ -16,7 +16,8 @@ from __future__ import annotations
 from typing import Any
 
 from mbd.block import Block, Port, PortRef, SampleTime, as_sample_time
-from mbd.errors import DiagramError, MultipleDriversError, SimulationError
+from mbd import fixpt
+from mbd.errors import DiagramError, MbdError, MultipleDriversError, SimulationError
 from mbd.types import DataType, parse_type
 
 _RESERVED = {"", ".", ".."}
@@ -38,7 +39,10 @@ class Inport(Block):
         super().__init__(name)
         self.dtype = parse_type(dtype) if dtype is not None else None
         self.unit = unit
-        self.rnd, self.ovf = rnd, ovf
+        try:
+            self.rnd, self.ovf = fixpt.check_rounding(rnd), fixpt.check_overflow(ovf)
+        except MbdError as e:
+            raise DiagramError(f"inport {name!r}: {e}") from None
         self.outputs = [Port("y", self.dtype, unit)]
 
     def output(self, b, u):  # lowered by the compiler (input op or boundary conversion)

@@ -489,7 +489,7 @@ def multiplier(ta: TypeLike, tb: TypeLike, out: TypeLike, rnd: str, ovf: str) ->
     return lambda a, b: conv(a * b)
 
 
-def _ieee_div(x: float, y: float) -> float:
+def ieee_div(x: float, y: float) -> float:
     """IEEE 754 division in double: ``x/0`` is ``+-inf`` (sign of x times sign of the zero),
     ``0/0`` and ``nan/0`` are NaN. Never raises."""
     if y == 0:
@@ -513,7 +513,7 @@ def divider(ta: TypeLike, tb: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Ca
     ta, tb, out = _type(ta), _type(tb), _type(out)
     _checked(rnd, ovf)
     if _any_float(ta, tb, out):
-        return _binary_float(ta, tb, out, rnd, ovf, _ieee_div)
+        return _binary_float(ta, tb, out, rnd, ovf, ieee_div)
     fa, fb, fo = _arith_view(ta).frac, _arith_view(tb).frac, _arith_view(out).frac
     k = fo + fb - fa
     lo, hi = out.min_stored, out.max_stored
@@ -916,6 +916,22 @@ class QuantizedParameter:
         return self.rel_error > self.relative_lsb
 
 
+def representable(value: float, t: TypeLike) -> bool:
+    """True when nearest rounding brings ``value`` into ``t``'s range without saturating beyond
+    half an LSB: ``t.min_real - eps/2 <= value <= t.max_real + eps/2`` (R13). Every float value is
+    representable in a floating type."""
+    t = _type(t)
+    if t.is_float:
+        return math.isfinite(value) and (t.word == 64 or not math.isinf(to_single(float(value))))
+    if t.is_bool:
+        return math.isfinite(value)
+    if not math.isfinite(value):
+        return False
+    exact, scale = Fraction(value), Fraction(2) ** -t.frac
+    half = scale / 2
+    return t.min_stored * scale - half <= exact <= t.max_stored * scale + half
+
+
 def _check_finite(value: float, name: str) -> float:
     try:
         v = float(value)
@@ -976,10 +992,7 @@ def quantize_parameter(value: float, t: TypeLike | None = None, word: int = 16,
         stored = 1 if value != 0 else 0
         qexact = Fraction(stored)
     else:
-        half = Fraction(1, 2) * Fraction(2) ** -t.frac
-        lo_r = Fraction(t.min_stored) * Fraction(2) ** -t.frac
-        hi_r = Fraction(t.max_stored) * Fraction(2) ** -t.frac
-        if not lo_r - half <= exact <= hi_r + half:
+        if not representable(value, t):
             raise ParameterError(f"{name}: value {value} is not representable in {t.name} "
                                  f"(range [{t.min_real}, {t.max_real}])")
         stored = saturate(_float_to_fixed(value, t.frac, "nearest"), t)
@@ -993,3 +1006,65 @@ def quantize_parameter(value: float, t: TypeLike | None = None, word: int = 16,
         rel = float(abs_err / abs(exact))
     return QuantizedParameter(value=float(value), type=t, stored=stored,
                               quantized=real(stored, t), abs_error=float(abs_err), rel_error=rel)
+
+
+# ===================================================================== floating-point functions
+# The IR's ``call`` op: C99 <math.h> on doubles, with C's answers instead of Python's exceptions
+# (NaN for a domain error, +-inf for an overflow or a pole), so both backends agree (R16).
+def _c_exp(x: float) -> float:
+    try:
+        return math.exp(x)
+    except OverflowError:
+        return _INF
+
+
+def _c_unary(f: Callable[[float], float]) -> Callable[[float], float]:
+    """``f`` with C99's answers instead of exceptions: NaN for a domain error (sqrt(-1), sin(inf))."""
+    def g(x: float) -> float:
+        try:
+            return f(x)
+        except ValueError:
+            return math.nan
+    return g
+
+
+def _c_log(x: float) -> float:
+    if x == 0.0:
+        return -_INF
+    try:
+        return math.log(x)
+    except ValueError:
+        return math.nan
+
+
+def _c_pow(a: float, b: float) -> float:
+    """C99 pow: pow(0, negative) is +-inf, overflow keeps the sign of the result."""
+    try:
+        return math.pow(a, b)
+    except ZeroDivisionError:
+        odd = b == math.floor(b) and math.fmod(b, 2.0) != 0.0
+        return math.copysign(_INF, a) if odd else _INF
+    except ValueError:
+        if a == 0.0:
+            odd = b == math.floor(b) and math.fmod(b, 2.0) != 0.0
+            return math.copysign(_INF, a) if odd else _INF
+        return math.nan
+    except OverflowError:
+        odd = b == math.floor(b) and math.fmod(b, 2.0) != 0.0
+        return -_INF if (a < 0 and odd) else _INF
+
+
+def _c_round(f: Callable[[float], int]) -> Callable[[float], float]:
+    """C99 floor/ceil: a double result, and non-finite arguments returned unchanged."""
+    def g(x: float) -> float:
+        return float(f(x)) if math.isfinite(x) else x
+    return g
+
+
+#: float math functions as the generated code calls them (C99 <math.h> semantics: no exceptions)
+MATH_FUNCTIONS: dict[str, Callable[..., float]] = {
+    "sqrt": _c_unary(math.sqrt), "exp": _c_exp, "log": _c_log,
+    "sin": _c_unary(math.sin), "cos": _c_unary(math.cos), "tan": _c_unary(math.tan),
+    "tanh": math.tanh, "atan": math.atan, "atan2": math.atan2, "pow": _c_pow,
+    "floor": _c_round(math.floor), "ceil": _c_round(math.ceil),
+}

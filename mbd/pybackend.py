@@ -21,74 +21,8 @@ from mbd.compiler import BlockCode, Program
 from mbd.ir import OP_KINDS, Op, State, Var
 from mbd.types import DOUBLE, DataType
 
-_CMP = {"==", "!=", "<", "<=", ">", ">="}
 _INF = float("inf")
 
-
-def _c_exp(x: float) -> float:
-    try:
-        return math.exp(x)
-    except OverflowError:
-        return _INF
-
-
-def _c_unary(f: Callable[[float], float]) -> Callable[[float], float]:
-    """``f`` with C99's answers instead of exceptions: NaN for a domain error (sqrt(-1), sin(inf))."""
-    def g(x: float) -> float:
-        try:
-            return f(x)
-        except ValueError:
-            return math.nan
-    return g
-
-
-def _c_log(x: float) -> float:
-    if x == 0.0:
-        return -_INF
-    try:
-        return math.log(x)
-    except ValueError:
-        return math.nan
-
-
-def _c_pow(a: float, b: float) -> float:
-    """C99 pow: pow(0, negative) is +-inf, overflow keeps the sign of the result."""
-    try:
-        return math.pow(a, b)
-    except ZeroDivisionError:
-        odd = b == math.floor(b) and math.fmod(b, 2.0) != 0.0
-        return math.copysign(_INF, a) if odd else _INF
-    except ValueError:
-        if a == 0.0:
-            odd = b == math.floor(b) and math.fmod(b, 2.0) != 0.0
-            return math.copysign(_INF, a) if odd else _INF
-        return math.nan
-    except OverflowError:
-        odd = b == math.floor(b) and math.fmod(b, 2.0) != 0.0
-        return -_INF if (a < 0 and odd) else _INF
-
-
-def _float_div(a: float, b: float) -> float:
-    """IEEE division for a zero divisor: +-inf, or nan for 0/0."""
-    if a != a or a == 0.0:
-        return math.nan
-    return math.copysign(_INF, a) * math.copysign(1.0, b)
-
-
-def _c_round(f: Callable[[float], int]) -> Callable[[float], float]:
-    """C99 floor/ceil: a double result, and non-finite arguments returned unchanged."""
-    def g(x: float) -> float:
-        return float(f(x)) if math.isfinite(x) else x
-    return g
-
-
-#: float math functions as the generated code calls them (C99 <math.h> semantics: no exceptions)
-MATH_FUNCTIONS: dict[str, Callable[..., float]] = {
-    "sqrt": _c_unary(math.sqrt), "exp": _c_exp, "log": _c_log,
-    "sin": _c_unary(math.sin), "cos": _c_unary(math.cos), "tan": _c_unary(math.tan),
-    "tanh": math.tanh, "atan": math.atan, "atan2": math.atan2, "pow": _c_pow,
-    "floor": _c_round(math.floor), "ceil": _c_round(math.ceil),
-}
 
 #: ops whose value may be folded into the single expression that uses it
 _INLINABLE = frozenset(OP_KINDS) - {"state", "time", "input", "const", "param", "update", "derivative"}
@@ -98,7 +32,7 @@ class _Emitter:
     """Prints ops as Python expressions; collects the closures they need (bound once)."""
 
     def __init__(self) -> None:
-        self.bindings: dict[str, Any] = {"_fdiv0": _float_div, "_INF": _INF, "_NAN": math.nan}
+        self.bindings: dict[str, Any] = {"_fdiv0": fixpt.ieee_div, "_INF": _INF, "_NAN": math.nan}
         self._fn_names: dict[tuple, str] = {}
 
     def bind(self, key: tuple, factory: Callable[[], Any]) -> str:
@@ -130,7 +64,7 @@ class _Emitter:
         if k == "select":
             return f"{args[1]} if {args[0]} else {args[2]}"
         if k == "call":
-            fn = self.bind(("math", at["func"]), lambda: MATH_FUNCTIONS[at["func"]])
+            fn = self.bind(("math", at["func"]), lambda: fixpt.MATH_FUNCTIONS[at["func"]])
             if dt != DOUBLE:
                 conv = self.bind(("conv", DOUBLE, dt, "nearest", "saturate"),
                                  lambda: fixpt.converter(DOUBLE, dt, "nearest", "saturate"))
@@ -186,12 +120,18 @@ class _Emitter:
         return f"{fn}({', '.join(args)})"
 
 
+def _comment(text: str) -> str:
+    """A comment line from user text (block paths): printable ASCII only, so a name can neither
+    end the comment nor look like a statement."""
+    return "# " + "".join(c if " " <= c <= "~" else "?" for c in text).replace("{", "{{").replace("}", "}}")
+
+
 def _fill_empty_blocks(lines: list[str]) -> list[str]:
     """Add ``pass`` to an ``if`` whose statements were all folded away or dead."""
     out: list[str] = []
     for i, line in enumerate(lines):
         out.append(line)
-        if line.rstrip().endswith(":"):
+        if line.rstrip().endswith(":") and not line.lstrip().startswith("#"):
             indent = len(line) - len(line.lstrip())
             body = next((l for l in lines[i + 1:] if not l.lstrip().startswith("#")), None)
             if body is None or len(body) - len(body.lstrip()) <= indent:
@@ -317,7 +257,6 @@ class CompiledSimulation:
     source: str
     run: Callable[..., tuple]
     solver: str
-    solver_step_ticks: int
 
 
 def _split_program(p: Program) -> tuple[list[BlockCode], list[BlockCode], list[BlockCode]]:
@@ -326,8 +265,10 @@ def _split_program(p: Program) -> tuple[list[BlockCode], list[BlockCode], list[B
     return const, cont, [c for c in p.blocks if c.rate not in ("constant",)]
 
 
-def _hoistable(op: Op) -> bool:
-    return op.kind in ("const", "param")
+def _hoistable(op: Op, pinned: frozenset[int] = frozenset()) -> bool:
+    """Constants and calibrations are computed once, before the loop, except the ``pinned`` ones:
+    the outputs of blocks whose rate has an offset, which must read 0 before their first hit."""
+    return op.kind in ("const", "param") and op.dst.id not in pinned
 
 
 def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | None = None,
@@ -342,7 +283,11 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     if solver not in ("rk4", "scipy"):
         raise SimulationError(f"unknown solver {solver!r}; expected 'rk4' or 'scipy'")
     em = _Emitter()
-    p = _fold_constants(p, em)
+    rate_ticks = [p.rate_ticks(r) for r in p.rates]
+    # the outputs of blocks at a rate with an offset read 0 until the first hit: never constants
+    pinned = frozenset(v.id for c in p.blocks if isinstance(c.rate, int) and rate_ticks[c.rate][1] > 0
+                       for v in c.outputs.values())
+    p = _fold_constants(p, em, pinned)
     const_blocks, cont_blocks, timed = _split_program(p)
     cstates = p.continuous_states
     # values computed in the continuous section get a fresh name in every RK4 stage
@@ -355,17 +300,20 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     def sname(s: State) -> str:
         return f"s{s.id}"
 
+    def hoisted(op: Op) -> bool:
+        return _hoistable(op, pinned)
+
     pro = _Body(em)
     # ---- hoisted constants and calibrations (loop invariant), states, held outputs
     for c in p.blocks:
         for op in c.output_ops + c.update_ops + c.derivative_ops:
-            if _hoistable(op):
+            if hoisted(op):
                 pro.op(op, vname, "0.0", sname)
     for st in p.states:
         pro.raw(f"{sname(st)} = {literal(st.init)}")
     for c in timed:
         for op in c.output_ops:
-            if op.dst is not None and not _hoistable(op):
+            if op.dst is not None and not hoisted(op):
                 pro.raw(f"{vname(op.dst)} = {zero_of(op.dst.type)!r}")
     # ---- constant-rate blocks: once, before the loop
     pro.raw("t = 0.0")
@@ -374,7 +322,6 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
             if not _hoistable(op):
                 pro.op(op, vname, "t", sname)
     num, den = p.base_tick.numerator, p.base_tick.denominator
-    rate_ticks = [p.rate_ticks(r) for r in p.rates]
     for i, sig in enumerate(p.signals):
         pro.raw(f"L{i} = [0] * (n_ticks + 1)")
 
@@ -385,7 +332,7 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
         body.raw(f"h{i} = k % {per} == 0" if off == 0 else f"h{i} = k >= {off} and (k - {off}) % {per} == 0")
     current: Any = None
     for c in timed:
-        ops = [op for op in c.output_ops if not _hoistable(op)]
+        ops = [op for op in c.output_ops if not hoisted(op)]
         if not ops:
             continue
         if c.rate != current:
@@ -394,7 +341,7 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
             if isinstance(c.rate, int):
                 body.raw(f"if h{c.rate}:")
                 body.new_segment(1)
-        body.raw(f"# {c.path}")
+        body.raw(_comment(c.path))
         for op in ops:
             body.op(op, vname, "t", sname)
     body.new_segment(0)
@@ -412,17 +359,16 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
         body.new_segment(1)
         commits: list[tuple[str, str]] = []
         for c in group:
-            body.raw(f"# {c.path} (update)")
+            body.raw(_comment(f"{c.path} (update)"))
             for op in c.update_ops:
                 if op.kind == "update":
                     commits.append((sname(op.attrs["state"]), vname(op.args[0])))
-                elif not _hoistable(op):
+                elif not hoisted(op):
                     body.op(op, vname, "t", sname)
         for target, value in commits:
             body.raw(f"{target} = {{}}", value)
     # ---- 3. continuous integration over the tick, discrete outputs held
     body.new_segment(0)
-    step_ticks = 1
     if cstates:
         if solver == "rk4":
             _rk4(p, body, cont_blocks, cstates, cont_defined, vname, sname, solver_step)
@@ -439,15 +385,17 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     source = "\n".join(src) + "\n"
     ns = dict(em.bindings)
     exec(compile(source, f"<mbd:{p.name}>", "exec"), ns)
-    return CompiledSimulation(p, source, ns["run"], solver, step_ticks)
+    return CompiledSimulation(p, source, ns["run"], solver)
 
 
-def _fold_constants(p: Program, em: _Emitter) -> Program:
+def _fold_constants(p: Program, em: _Emitter, pinned: frozenset[int] = frozenset()) -> Program:
     """A copy of ``p`` in which every pure op whose operands are all constants is a constant.
 
     The value is computed by the very expression the op would run as (the same ``mbd.fixpt``
     closure or IEEE operation), once, at compile time; e.g. a plant input that is a constant
-    grade costs no ``sin`` per RK4 stage."""
+    grade costs no ``sin`` per RK4 stage. A ``pinned`` var (the output of a block at an offset
+    rate) becomes a constant op itself, but is not a known value to its readers: it is 0 until its
+    block's first hit."""
     import dataclasses
 
     known: dict[int, Any] = {}
@@ -456,17 +404,21 @@ def _fold_constants(p: Program, em: _Emitter) -> Program:
         out = []
         for op in ops:
             if op.kind in ("const", "param"):
-                known[op.dst.id] = op.attrs["value"] if op.kind == "const" else op.attrs["param"].stored
+                if op.dst.id not in pinned:
+                    known[op.dst.id] = op.attrs["value"] if op.kind == "const" else op.attrs["param"].stored
             elif op.kind in _INLINABLE and op.args and all(a.id in known for a in op.args):
                 expr = em.expr(op, [literal(known[a.id]) for a in op.args], "t", lambda st: "")
                 value = eval(expr, dict(em.bindings))  # noqa: S307 - our own generated expression
-                known[op.dst.id] = value
+                if op.dst.id not in pinned:
+                    known[op.dst.id] = value
                 op = Op("const", op.dst, (), {"value": value}, op.origin)
             out.append(op)
         return out
 
-    blocks = [dataclasses.replace(c, output_ops=fold(c.output_ops), update_ops=fold(c.update_ops),
-                                  derivative_ops=fold(c.derivative_ops)) for c in p.blocks]
+    # every block's outputs first: update and derivative code may read any block's outputs
+    outputs = [fold(c.output_ops) for c in p.blocks]
+    blocks = [dataclasses.replace(c, output_ops=outs, update_ops=fold(c.update_ops),
+                                  derivative_ops=fold(c.derivative_ops)) for c, outs in zip(p.blocks, outputs)]
     return dataclasses.replace(p, blocks=blocks)
 
 
@@ -541,7 +493,8 @@ def _scipy(p, em: _Emitter, body: _Body, cont_blocks, cstates, cont_defined, vna
     from mbd.errors import SimulationError
     deriv_of = _derivative_values(cont_blocks, cstates)
     ops = _derivative_slice(cont_blocks, deriv_of)
-    held = sorted({a.id for op in ops for a in op.args if a.id not in cont_defined})
+    operands = [a for op in ops for a in op.args] + list(deriv_of.values())
+    held = sorted({a.id for a in operands if a.id not in cont_defined})
     fn = _Body(em)
     for i, s in enumerate(cstates):
         fn.raw(f"y{s.id} = y[{i}]")
@@ -564,7 +517,7 @@ def _scipy(p, em: _Emitter, body: _Body, cont_blocks, cstates, cont_defined, vna
     em.bindings["_integrate"] = integrate
     num, den = p.base_tick.numerator, p.base_tick.denominator
     ys = ", ".join(sname(s) for s in cstates)
-    hs = ", ".join(f"v{vid}" for vid in held)
+    slots = ", ".join("{}" for _ in held)
     body.raw("# continuous integration: scipy solve_ivp from this tick to the next")
     body.raw(f"{ys}{',' if len(cstates) == 1 else ''} = _integrate(t, (k + 1) * {num} / {den}, [{ys}], "
-             f"({hs}{',' if len(held) == 1 else ''}))")
+             f"({slots}{',' if len(held) == 1 else ''}))", *(f"v{vid}" for vid in held))

@@ -12,7 +12,7 @@ from types import ModuleType
 from typing import Callable
 
 from mbd.diagram import Diagram
-from mbd.errors import ModelError
+from mbd.errors import MbdError, ModelError
 
 
 @dataclass(frozen=True)
@@ -35,7 +35,27 @@ def load_model_module(name: str) -> ModuleType:
     except ModuleNotFoundError as e:
         if e.name and (name == e.name or name.startswith(e.name + ".")):
             raise ModelError(f"no model module {name!r} (is it on the Python path?)") from None
+        raise ModelError(f"model module {name!r} failed to import: {e}") from None
+    except SyntaxError as e:
+        raise ModelError(f"{e.filename}:{e.lineno}: syntax error in model module {name!r}: {e.msg}") from None
+    except MbdError:
         raise
+    except Exception as e:  # the model file's own error, reported as such
+        raise ModelError(f"model module {name!r} failed to import: {type(e).__name__}: {e}") from None
+
+
+def build_scenario(module: ModuleType, sc: "Scenario") -> Diagram:
+    """Build a scenario's diagram; an error in the model's own code becomes a ModelError."""
+    try:
+        model = sc.build()
+    except MbdError:
+        raise
+    except Exception as e:
+        raise ModelError(f"{module.__name__}: scenario {sc.name!r} could not be built: "
+                         f"{type(e).__name__}: {e}") from None
+    if not isinstance(model, Diagram):
+        raise ModelError(f"{module.__name__}: scenario {sc.name!r} built {type(model).__name__}, not a Diagram")
+    return model
 
 
 def scenarios_of(module: ModuleType) -> dict[str, Scenario]:

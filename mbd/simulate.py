@@ -12,6 +12,7 @@ of base ticks ``k`` (t = k * base_tick, never accumulated), and each tick
 from __future__ import annotations
 
 import csv
+import math
 import os
 import tempfile
 from dataclasses import dataclass, field
@@ -56,9 +57,10 @@ class SimResult:
         return list(self.signals)
 
     def to_csv(self, path: "str | os.PathLike") -> Path:
-        """A ``time`` column, then one column per logged signal; header row ``name [unit]``."""
+        """A ``time`` column (seconds), then one column per logged signal, under a header row of
+        the names (units are in :attr:`units`, the NPZ file and the plot)."""
         path = Path(path)
-        header = ["time [s]"] + [f"{n} [{self.units[n]}]" if self.units.get(n) else n for n in self.signals]
+        header = ["time"] + list(self.signals)
         cols = [self.time] + list(self.signals.values())
         data = np.column_stack(cols) if cols else np.empty((0, 0))
         def write(tmp: Path) -> None:
@@ -121,21 +123,31 @@ def _atomic_write(path: Path, write) -> None:
         raise
 
 
+def _check_seconds(what: str, value: Any, allow_zero: bool = False) -> None:
+    """A time in seconds must be a finite number, positive (or zero where allowed), and not below
+    the nanosecond that sample times are resolved to."""
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise SimulationError(f"{what} must be a number of seconds, got {value!r}") from None
+    if not math.isfinite(v) or v < 0 or (v == 0 and not allow_zero) or 0 < v < 1e-9:
+        raise SimulationError(f"{what} must be a finite {'non-negative' if allow_zero else 'positive'} "
+                              f"number of seconds of at least 1 ns, got {value!r}")
+
+
 class Simulator:
     """A diagram compiled once for a mode and solver; :meth:`run` can be called repeatedly."""
 
     def __init__(self, model: Diagram, mode: str = "float", solver: str = "rk4", dt: float | None = None,
                  **solver_options: Any):
         require_no_inputs(model)
+        if dt is not None:
+            _check_seconds("dt", dt)
         self.model = model
         self.mode = mode
-        probe = compile_model(model, mode)
-        if solver == "rk4" and probe.continuous_states:
-            if dt is None:
-                dt = float(probe.base_tick) if probe.rates else 1e-3
-            self.program: Program = compile_model(model, mode, solver_step=dt)
-        else:
-            self.program = probe
+        # dt joins the base tick: the RK4 step, or the output step of the scipy solver. Without
+        # it the base tick is that of the discrete rates (1 ms if there are none).
+        self.program: Program = compile_model(model, mode, solver_step=dt)
         self.compiled: CompiledSimulation = compile_simulation(self.program, solver, dt, **solver_options)
 
     @property
@@ -144,6 +156,7 @@ class Simulator:
         return self.compiled.source
 
     def n_ticks(self, t_end: float) -> int:
+        _check_seconds("t_end", t_end, allow_zero=True)
         n = seconds_to_fraction(t_end) / self.program.base_tick
         if n.denominator != 1 or n < 0:
             raise SimulationError(f"t_end={t_end} s is not a whole number of base ticks "

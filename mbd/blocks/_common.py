@@ -16,7 +16,8 @@ if TYPE_CHECKING:
 #: Relational operators accepted by the comparison blocks; ``~=`` is Simulink's spelling of ``!=``.
 RELATIONAL_OPS = ("==", "!=", "<", "<=", ">", ">=")
 _OP_ALIASES = {"~=": "!=", "=": "=="}
-_UFIX1 = fixdt(False, 1, 0)
+#: a boolean in arithmetic, and the narrowest type that holds the constant 1 exactly
+UFIX1 = fixdt(False, 1, 0)
 
 
 def opt_type(t: "DataType | str | None") -> DataType | None:
@@ -55,15 +56,16 @@ def real_number(block: "Block", what: str, value: Any) -> float:
     return v
 
 
+def opt_real_number(block: "Block", what: str, value: Any) -> float | None:
+    """``real_number`` that lets ``None`` (an absent optional parameter) through."""
+    return None if value is None else real_number(block, what, value)
+
+
 def representable(path: str, what: str, value: float, t: DataType) -> None:
-    """Raise ParameterError when ``value`` lies outside ``t``'s range (beyond half an LSB)."""
-    if t.is_fixed or t.is_bool:
-        lo, hi = t.min_real - t.eps / 2, t.max_real + t.eps / 2
-        if not lo <= value <= hi:
-            raise ParameterError(f"{path}: {what} = {value!r} is not representable in {t.name} "
-                                 f"(range [{t.min_real:g}, {t.max_real:g}])")
-    elif t.is_float and t.word == 32 and abs(value) > t.max_real:
-        raise ParameterError(f"{path}: {what} = {value!r} is not representable in {t.name}")
+    """Raise ParameterError when ``value`` lies outside ``t``'s range (beyond half an LSB, R13)."""
+    if not fixpt.representable(value, t):
+        rng = f" (range [{t.min_real:g}, {t.max_real:g}])" if not t.is_float else ""
+        raise ParameterError(f"{path}: {what} = {value!r} is not representable in {t.name}{rng}")
 
 
 def declared_in_type(b: "Builder", port: str) -> DataType:
@@ -94,7 +96,7 @@ def compare_to_real(b: "Builder", op: str, u: "Var", value: float, hint: str = "
     if t.is_float:
         return b.cmp(op, u, b.const_stored(float(value), DOUBLE, "threshold"), hint)
     if t.is_bool:
-        t = _UFIX1  # a boolean is ufix1 in arithmetic; quantize the threshold on that grid
+        t = UFIX1  # a boolean is ufix1 in arithmetic; quantize the threshold on that grid
     lo, hi = t.min_real, t.max_real
     above, below = value > hi, value < lo
     if above or below:
@@ -110,19 +112,6 @@ def compare_to_real(b: "Builder", op: str, u: "Var", value: float, hint: str = "
     else:
         q = fixpt.quantize(value, t, "floor", "saturate")
     return b.cmp(op, u, b.const_stored(q, t, "threshold"), hint)
-
-
-def require_discrete(block: "Block") -> None:
-    """Build-time check for a block with a discrete state: its declared sample time must not be
-    continuous or constant (an inherited one is resolved by the compiler; the lowering then asks
-    :attr:`Builder.period`, which raises ParameterError naming the path if it did not resolve to a
-    discrete rate)."""
-    ts = block.sample_time
-    if ts.kind in ("continuous", "constant"):
-        raise fail(block, f"{type(block).__name__} has a discrete state and needs a discrete sample "
-                   f"time, got {ts}")
-
-
 
 
 def check_increasing(block: "Block", what: str, values: Sequence[float]) -> None:

@@ -10,7 +10,6 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from mbd import fixpt
 from mbd.errors import ParameterError
 from mbd.types import DataType
 
@@ -237,15 +236,11 @@ class LinearTypes:
 def coef_const(b: Any, value: float, types: LinearTypes, hint: str) -> Any:
     """A coefficient as a constant: in ``types.coef``, else in the accumulator type if that is
     floating, else in the 16-bit type of best precision; quantized offline to nearest (with the
-    Builder's precision-loss diagnostic where it offers one)."""
+    Builder's precision-loss diagnostic)."""
     t = types.coef
     if t is None and types.acc.is_float:
         t = types.acc
-    if hasattr(b, "parameter"):
-        return b.parameter(hint, float(value), t)
-    if t is None:
-        t = fixpt.best_precision_type(float(value), 16)
-    return b.const(float(value), t, hint=hint)
+    return b.parameter(hint, float(value), t)
 
 
 def linear_row(b: Any, terms: Sequence[tuple[float, Any, str]], out: DataType, types: LinearTypes) -> Any:

@@ -15,24 +15,13 @@ import numpy as np
 from mbd.block import CONTINUOUS, Block, Port
 from mbd.blocks._linear import (LinearSystem, control_system, make_ss, normalize_tf, port_names,
                                 system_dt, tf_from_control, tf_to_ss)
+from mbd.blocks._common import fail, real_number
 from mbd.errors import ParameterError
 from mbd.types import DOUBLE
 
 __all__ = ["Integrator", "StateSpace", "TransferFunction", "TransportDelay"]
 
 
-def _fail(block: Block, message: str) -> ParameterError:
-    return ParameterError(f"{block.path}: {message}")
-
-
-def _real(block: Block, what: str, value: Any) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise _fail(block, f"{what} must be a real number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise _fail(block, f"{what} must be finite, got {value!r}")
-    return v
 
 
 class Integrator(Block):
@@ -63,16 +52,16 @@ class Integrator(Block):
         self.feedthrough = set()
 
     def check(self) -> None:
-        self.initial = _real(self, "initial", self.initial)
+        self.initial = real_number(self, "initial", self.initial)
         if self.lower is not None:
-            self.lower = _real(self, "lower", self.lower)
+            self.lower = real_number(self, "lower", self.lower)
         if self.upper is not None:
-            self.upper = _real(self, "upper", self.upper)
+            self.upper = real_number(self, "upper", self.upper)
         if self.lower is not None and self.upper is not None and not self.lower < self.upper:
-            raise _fail(self, f"needs lower < upper, got lower={self.lower!r}, upper={self.upper!r}")
+            raise fail(self, f"needs lower < upper, got lower={self.lower!r}, upper={self.upper!r}")
         if (self.lower is not None and self.initial < self.lower) or \
                 (self.upper is not None and self.initial > self.upper):
-            raise _fail(self, f"initial = {self.initial!r} lies outside the limits [{self.lower}, {self.upper}]")
+            raise fail(self, f"initial = {self.initial!r} lies outside the limits [{self.lower}, {self.upper}]")
 
     def _state(self, b):
         return b.state("x", DOUBLE, self.initial, kind="continuous")
@@ -127,7 +116,7 @@ class _ContinuousLinear(Block):
 
     def check(self) -> None:
         if self._invalid is not None:
-            raise _fail(self, self._invalid)
+            raise fail(self, self._invalid)
 
     @staticmethod
     def _control_system(sys: Any, kind: str, block: str) -> Any:

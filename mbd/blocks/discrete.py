@@ -20,17 +20,16 @@ Common rules
 """
 from __future__ import annotations
 
-import math
 from typing import Any
 
 import numpy as np
 
-from mbd import fixpt
 from mbd.block import Block, Port, SampleTime, seconds_to_fraction
-from mbd.blocks._common import check_modes, opt_type, representable
+from mbd.blocks._common import (block_type, check_modes, fail, opt_real_number, opt_type, real_number,
+                                representable)
 from mbd.blocks._linear import (LinearSystem, LinearTypes, control_system, linear_row, make_ss,
                                 normalize_tf, port_names, system_dt, tf_from_control, tf_to_ss)
-from mbd.errors import MbdError, ParameterError
+from mbd.errors import ParameterError
 from mbd.types import DOUBLE, INT32, DataType, fixdt
 
 __all__ = ["UnitDelay", "Delay", "DiscreteIntegrator", "DiscreteTransferFunction", "DiscreteStateSpace",
@@ -38,34 +37,13 @@ __all__ = ["UnitDelay", "Delay", "DiscreteIntegrator", "DiscreteTransferFunction
 
 
 # ===================================================================== helpers
-def _fail(block: Block, message: str) -> ParameterError:
-    return ParameterError(f"{block.path}: {message}")
 
 
-def _real(block: Block, what: str, value: Any) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise _fail(block, f"{what} must be a real number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise _fail(block, f"{what} must be finite, got {value!r}")
-    return v
-
-
-def _opt_real(block: Block, what: str, value: Any) -> float | None:
-    return None if value is None else _real(block, what, value)
-
-
-def _type_arg(block: Block, what: str, t: Any) -> DataType | None:
-    try:
-        return opt_type(t)
-    except MbdError as e:
-        raise _fail(block, f"{what}: {e}") from None
 
 
 def _check_limits(block: Block, lower: float | None, upper: float | None) -> None:
     if lower is not None and upper is not None and not lower < upper:
-        raise _fail(block, f"needs lower < upper, got lower={lower!r}, upper={upper!r}")
+        raise fail(block, f"needs lower < upper, got lower={lower!r}, upper={upper!r}")
 
 
 def _enclosing_component(block: Block) -> Any:
@@ -83,21 +61,12 @@ def resolved_sample_time(block: Block) -> SampleTime | None:
     return block.resolved_sample_time
 
 
-def _require_discrete(block: Block) -> None:
-    """A block with discrete states must resolve to a discrete rate: at a continuous or constant
-    rate its update would never run (checked when the rate can be told from the declarations)."""
-    ts = resolved_sample_time(block)
-    if ts is not None and not ts.is_discrete:
-        raise _fail(block, f"{type(block).__name__} has discrete states but resolves to a {ts} sample time "
-                    "(it inherits it from its input): give it sample_time=<period> or place it inside a Component")
-
-
 def _declared_period(block: Block) -> float:
     """The sample period of a block whose equations use ``Ts`` (see the module docstring)."""
     ts = resolved_sample_time(block)
     if ts is None or not ts.is_discrete:
         got = "an unresolved sample time" if ts is None else f"a {ts} sample time"
-        raise _fail(block, f"{type(block).__name__} uses its sample period, so it must run at one discrete rate "
+        raise fail(block, f"{type(block).__name__} uses its sample period, so it must run at one discrete rate "
                     f"(it has {got}): give it sample_time=<period> or place it inside a Component")
     return ts.period
 
@@ -105,7 +74,7 @@ def _declared_period(block: Block) -> float:
 def _lowering_period(b: Any, block: Block, expected: float) -> float:
     """``Ts`` at lowering time; the calibrations derived from it in ``check`` used the same one."""
     if b.period != expected:
-        raise _fail(block, f"internal: lowered at a period of {b.period} s, but the block's parameters "
+        raise fail(block, f"internal: lowered at a period of {b.period} s, but the block's parameters "
                     f"were derived for {expected} s")
     return expected
 
@@ -113,12 +82,10 @@ def _lowering_period(b: Any, block: Block, expected: float) -> float:
 def _const_param(b: Any, name: str, value: float, t: DataType | None, like: DataType) -> Any:
     """A structural parameter as a constant quantized offline to nearest, in ``t``; ``t`` None:
     the floating type ``like`` if ``like`` is floating, else the 16-bit type of best precision.
-    The Builder reports the precision loss where it offers that (``Builder.parameter``)."""
+    The Builder reports the precision loss (``Builder.parameter``)."""
     if t is None and like.is_float:
         t = like
-    if hasattr(b, "parameter"):
-        return b.parameter(name, value, t)
-    return b.const(value, t if t is not None else fixpt.best_precision_type(value, 16), hint=name)
+    return b.parameter(name, value, t)
 
 
 def _int_bits(t: DataType) -> int:
@@ -158,9 +125,6 @@ class UnitDelay(Block):
         self.outputs = [Port("y", t)]
         self.feedthrough = set()
 
-    def check(self) -> None:
-        _require_discrete(self)
-
     def output(self, b, u):
         x = b.state("x", b.out_type("y"), self.initial)
         return {"y": b.read(x)}
@@ -183,16 +147,15 @@ class Delay(Block):
         super().__init__(name, sample_time)
         self.n = n
         self.initial = initial
-        t = _type_arg(self, "dtype", dtype)
+        t = block_type(self.path, "dtype", dtype)
         self.inputs = [Port("u", t)]
         self.outputs = [Port("y", t)]
         self.feedthrough = set()
 
     def check(self) -> None:
         if isinstance(self.n, bool) or not isinstance(self.n, (int, np.integer)) or self.n < 1:
-            raise _fail(self, f"Delay length n must be an integer >= 1, got {self.n!r}")
-        self.initial = _real(self, "initial", self.initial)
-        _require_discrete(self)
+            raise fail(self, f"Delay length n must be an integer >= 1, got {self.n!r}")
+        self.initial = real_number(self, "initial", self.initial)
 
     def _states(self, b):
         t = b.out_type("y")
@@ -248,26 +211,26 @@ class DiscreteIntegrator(Block):
         super().__init__(name, sample_time)
         self.gain, self.method, self.initial = gain, method, initial
         self.lower, self.upper = lower, upper
-        self.param_type = _type_arg(self, "param_type", param_type)
+        self.param_type = block_type(self.path, "param_type", param_type)
         self.rnd, self.ovf = rnd, ovf
         self.tunable = bool(tunable)
         self.inputs = [Port("u")]
-        self.outputs = [Port("y", _type_arg(self, "dtype", dtype))]
+        self.outputs = [Port("y", block_type(self.path, "dtype", dtype))]
         self.feedthrough = {"u"} if method == "backward" else set()
         self._ts: float | None = None
 
     def check(self) -> None:
         check_modes(self.path, self.rnd, self.ovf)
         if self.method not in ("forward", "backward"):
-            raise _fail(self, f"method must be 'forward' or 'backward' (Euler), got {self.method!r}")
-        self.gain = _real(self, "gain", self.gain)
-        self.initial = _real(self, "initial", self.initial)
-        self.lower = _opt_real(self, "lower", self.lower)
-        self.upper = _opt_real(self, "upper", self.upper)
+            raise fail(self, f"method must be 'forward' or 'backward' (Euler), got {self.method!r}")
+        self.gain = real_number(self, "gain", self.gain)
+        self.initial = real_number(self, "initial", self.initial)
+        self.lower = opt_real_number(self, "lower", self.lower)
+        self.upper = opt_real_number(self, "upper", self.upper)
         _check_limits(self, self.lower, self.upper)
         if (self.lower is not None and self.initial < self.lower) or \
                 (self.upper is not None and self.initial > self.upper):
-            raise _fail(self, f"initial = {self.initial!r} lies outside the limits [{self.lower}, {self.upper}]")
+            raise fail(self, f"initial = {self.initial!r} lies outside the limits [{self.lower}, {self.upper}]")
         self._ts = _declared_period(self)
         if self.param_type is not None:
             representable(self.path, "K*Ts", self.gain * self._ts, self.param_type)
@@ -320,10 +283,10 @@ class _DiscreteLinear(Block):
     then the block has the ports ``u`` and ``y``."""
 
     def _setup_types(self, dtype, state_type, coef_type, acc_type, rnd, ovf) -> None:
-        self.dtype = _type_arg(self, "dtype", dtype)
-        self.state_type = _type_arg(self, "state_type", state_type)
-        self.coef_type = _type_arg(self, "coef_type", coef_type)
-        self.acc_type = _type_arg(self, "acc_type", acc_type)
+        self.dtype = block_type(self.path, "dtype", dtype)
+        self.state_type = block_type(self.path, "state_type", state_type)
+        self.coef_type = block_type(self.path, "coef_type", coef_type)
+        self.acc_type = block_type(self.path, "acc_type", acc_type)
         self.rnd, self.ovf = rnd, ovf
 
     def _setup_ports(self, build) -> None:
@@ -368,15 +331,13 @@ class _DiscreteLinear(Block):
             return
         ts = resolved_sample_time(self)
         if ts is not None and ts.is_discrete and seconds_to_fraction(ts.period) != seconds_to_fraction(dt):
-            raise _fail(self, f"the python-control system has dt={dt} s but the block runs at {ts}")
+            raise fail(self, f"the python-control system has dt={dt} s but the block runs at {ts}")
 
     def check(self) -> None:
         if self._invalid is not None:
-            raise _fail(self, self._invalid)
+            raise fail(self, self._invalid)
         check_modes(self.path, self.rnd, self.ovf)
         self._check_dt()
-        if self.sys.n:
-            _require_discrete(self)
 
     def _types(self, b) -> tuple[DataType, DataType, LinearTypes]:
         out = self.dtype or DOUBLE
@@ -570,11 +531,11 @@ class DiscretePID(Block):
         self.lower, self.upper = lower, upper
         self.anti_windup, self.kb = anti_windup, kb
         self.initial_integrator, self.initial_filter = initial_integrator, initial_filter
-        self.dtype = _type_arg(self, "dtype", dtype)
-        self.acc_type = _type_arg(self, "acc_type", acc_type)
-        self.state_type = _type_arg(self, "state_type", state_type)
-        self.filter_type = _type_arg(self, "filter_type", filter_type)
-        self.param_types = {k: _type_arg(self, f"param_types[{k!r}]", v) for k, v in (param_types or {}).items()}
+        self.dtype = block_type(self.path, "dtype", dtype)
+        self.acc_type = block_type(self.path, "acc_type", acc_type)
+        self.state_type = block_type(self.path, "state_type", state_type)
+        self.filter_type = block_type(self.path, "filter_type", filter_type)
+        self.param_types = {k: block_type(self.path, f"param_types[{k!r}]", v) for k, v in (param_types or {}).items()}
         self.rnd, self.ovf = rnd, ovf
         self.inputs = [Port("u")]
         self.outputs = [Port("y", self.dtype)]
@@ -601,23 +562,23 @@ class DiscretePID(Block):
     def check(self) -> None:
         check_modes(self.path, self.rnd, self.ovf)
         for k in ("kp", "ki", "kd", "n", "kb", "initial_integrator", "initial_filter"):
-            setattr(self, k, _real(self, k, getattr(self, k)))
-        self.lower = _opt_real(self, "lower", self.lower)
-        self.upper = _opt_real(self, "upper", self.upper)
+            setattr(self, k, real_number(self, k, getattr(self, k)))
+        self.lower = opt_real_number(self, "lower", self.lower)
+        self.upper = opt_real_number(self, "upper", self.upper)
         _check_limits(self, self.lower, self.upper)
         if self.anti_windup not in ("none", "back_calculation", "clamping"):
-            raise _fail(self, f"anti_windup must be 'none', 'back_calculation' or 'clamping', got {self.anti_windup!r}")
+            raise fail(self, f"anti_windup must be 'none', 'back_calculation' or 'clamping', got {self.anti_windup!r}")
         if self.kb < 0:
-            raise _fail(self, f"the back-calculation gain kb must be >= 0, got {self.kb!r}")
+            raise fail(self, f"the back-calculation gain kb must be >= 0, got {self.kb!r}")
         if self.anti_windup == "back_calculation" and self.kb == 0:
-            raise _fail(self, "anti_windup='back_calculation' needs a back-calculation gain kb > 0")
+            raise fail(self, "anti_windup='back_calculation' needs a back-calculation gain kb > 0")
         unknown = set(self.param_types) - set(self.CALIBRATIONS)
         if unknown:
-            raise _fail(self, f"param_types names unknown calibrations {sorted(unknown)}; "
+            raise fail(self, f"param_types names unknown calibrations {sorted(unknown)}; "
                         f"the calibrations are {', '.join(self.CALIBRATIONS)}")
         ts = self._ts = _declared_period(self)
         if self.has_d and not 0 < self.n * ts < 2:
-            raise _fail(self, f"the derivative filter needs 0 < N*Ts < 2 for a stable forward-Euler filter, "
+            raise fail(self, f"the derivative filter needs 0 < N*Ts < 2 for a stable forward-Euler filter, "
                         f"got N*Ts = {self.n * ts!r}")
         self.calibrations.clear()
         values = {"kp": self.kp}
@@ -640,7 +601,7 @@ class DiscretePID(Block):
     def _types(self, b) -> tuple[DataType, DataType, DataType, DataType]:
         out = b.declared_out_type("y")
         if out.is_bool:
-            raise _fail(self, "the output type cannot be boolean")
+            raise fail(self, "the output type cannot be boolean")
         acc = self.acc_type or _derived_acc_type(out)
         return out, acc, self.state_type or acc, self.filter_type or acc
 
@@ -756,24 +717,24 @@ class RateTransition(Block):
         self.ratio: int | None = None
 
     def check(self) -> None:
-        self.initial = _real(self, "initial", self.initial)
+        self.initial = real_number(self, "initial", self.initial)
         own = resolved_sample_time(self)
         if own is None or not own.is_discrete or \
                 (self.sample_time.kind == "inherited" and _enclosing_component(self) is None):
-            raise _fail(self, "a RateTransition needs a discrete sample time: give it sample_time=<period> "
+            raise fail(self, "a RateTransition needs a discrete sample time: give it sample_time=<period> "
                         "(or place it inside a Component)")
         if not self.delay:
             return
         src = self.input_sample_times.get("u")
         if src is None or not src.is_discrete:
-            raise _fail(self, "delay=True needs the input's discrete rate to be known from the declarations "
+            raise fail(self, "delay=True needs the input's discrete rate to be known from the declarations "
                         "(an explicit sample time or a component)")
         ratio = seconds_to_fraction(src.period) / seconds_to_fraction(own.period)
         if ratio.denominator != 1:
-            raise _fail(self, f"delay=True is for slow-to-fast transitions: the input period {src.period} s "
+            raise fail(self, f"delay=True is for slow-to-fast transitions: the input period {src.period} s "
                         f"must be an integer multiple of the block's {own.period} s")
         if seconds_to_fraction(src.offset) != seconds_to_fraction(own.offset):
-            raise _fail(self, f"delay=True needs the input and the block to have the same offset "
+            raise fail(self, f"delay=True needs the input and the block to have the same offset "
                         f"({src.offset} s vs {own.offset} s)")
         self.ratio = int(ratio)
 

@@ -17,13 +17,11 @@ from fractions import Fraction
 
 from mbd import fixpt
 from mbd.block import Block, Port
-from mbd.blocks._common import (block_type, check_modes, compare_to_real, declared_in_type,
-                                fail, real_number,
-                                representable, require_discrete)
+from mbd.blocks._common import (UFIX1, block_type, check_modes, compare_to_real, declared_in_type,
+                                fail, real_number, representable)
 from mbd.ir import FLOAT_FUNCTIONS
 from mbd.types import BOOLEAN, DOUBLE, SINGLE, DataType, fixdt
 
-_UFIX1 = fixdt(False, 1, 0)  # the constant 1, exactly, in the narrowest type
 
 
 class Gain(Block):
@@ -60,7 +58,7 @@ class Gain(Block):
             out = b.out_type("y")
             # a floating-point gain keeps k in its own floating type: quantizing it to 16 bits
             # would only lose precision (and cost a mixed-type multiply)
-            pt = self.param_type or (out if out.is_float and u["u"].type.is_float else None)
+            pt = self.param_type or (out if out.is_float else None)
             k = b.parameter("k", self.k, pt)
         return {"y": b.mul(k, u["u"], b.out_type("y"), self.rnd, self.ovf)}
 
@@ -135,7 +133,7 @@ class Product(Block):
             if len(self.ops) == 1:
                 acc = b.convert(acc, out, r, o)
         else:
-            acc = b.div(b.const(1, _UFIX1, "one"), u["u1"], out, r, o)
+            acc = b.div(b.const(1, UFIX1, "one"), u["u1"], out, r, o)
         for i, op in enumerate(self.ops[1:], start=2):
             acc = (b.mul if op == "*" else b.div)(acc, u[f"u{i}"], out, r, o)
         return {"y": acc}
@@ -267,7 +265,9 @@ class Saturation(Block):
     def output(self, b, u):
         t = b.out_type("y")
         x = b.convert(u["u"], t, self.rnd, "saturate")
-        lo, hi = b.const(self.lower, t, "lower"), b.const(self.upper, t, "upper")
+        # limits are parameters of the output type: one outside its range is an error, not a clamp
+        declared = b.declared_out_type("y")
+        lo, hi = b.parameter("lower", self.lower, declared), b.parameter("upper", self.upper, declared)
         return {"y": b.min(b.max(x, lo, t), hi, t)}
 
 
@@ -343,7 +343,6 @@ class RateLimiter(Block):
             raise fail(self, f"rising slew rate must be >= 0, got {self.rising!r}")
         if self.falling > 0:
             raise fail(self, f"falling slew rate must be <= 0, got {self.falling!r}")
-        require_discrete(self)
 
     def _limited(self, b, x):
         t = b.out_type("y")
@@ -400,7 +399,6 @@ class Relay(Block):
             setattr(self, what, real_number(self, what, getattr(self, what)))
         if self.on_point < self.off_point:
             raise fail(self, f"Relay needs on_point >= off_point, got {self.on_point} < {self.off_point}")
-        require_discrete(self)
 
     def _decide(self, b, x):
         _ = b.period  # raises ParameterError unless the relay resolved to a discrete rate

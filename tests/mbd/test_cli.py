@@ -51,7 +51,7 @@ def test_sim_writes_csv_with_time_column_and_png(model_module, tmp_path, capsys)
     out = tmp_path / "out"
     assert main(["sim", model_module, "--scenario", "slow", "--out", str(out)]) == 0
     rows = list(csv.reader(open(out / "slow.csv")))
-    assert rows[0] == ["time [s]", "x [m]"]
+    assert rows[0] == ["time", "x"]
     assert len(rows) == 1 + 11 and float(rows[-1][0]) == 1.0
     h = 0.1  # RK4 amplification per step for dx/dt = -x
     assert float(rows[-1][1]) == pytest.approx((1 - h + h**2 / 2 - h**3 / 6 + h**4 / 24) ** 10, rel=1e-14)
@@ -75,3 +75,34 @@ def test_console_script_has_help_and_exit_code_2_without_traceback():
     assert r.returncode == 0 and "sim" in r.stdout
     r = subprocess.run([sys.executable, "-m", "mbd.cli", "sim", "no.such.model"], capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" not in r.stderr and "no model module" in r.stderr
+
+
+@pytest.mark.parametrize("source, message", [
+    ("def broken(:\n", "syntax error in model module"),
+    ("import no_such_dependency_xyz\n", "failed to import: No module named 'no_such_dependency_xyz'"),
+    ("raise RuntimeError('bad model file')\n", "failed to import: RuntimeError: bad model file"),
+    ("from mbd.scenario import Scenario\nfrom mbd.blocks import Constant\n"
+     "SCENARIOS = {'s': Scenario('s', 'bad value', 1.0, lambda: Constant('x'))}\n",
+     "scenario 's' could not be built: ValueError"),
+])
+def test_errors_in_the_model_file_exit_2_without_traceback(tmp_path, monkeypatch, capsys, source, message):
+    (tmp_path / "bad_model_cli.py").write_text(source)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert main(["sim", "bad_model_cli", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_unwritable_output_folder_exits_2(model_module, tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert main(["sim", model_module, "--scenario", "slow", "--out", str(blocker / "sub")]) == 2
+    assert "mbd: error:" in capsys.readouterr().err
+
+
+def test_installed_console_script():
+    import shutil
+    exe = shutil.which("mbd")
+    assert exe, "pip install -e . puts an mbd command on the PATH"
+    r = subprocess.run([exe, "--help"], capture_output=True, text=True)
+    assert r.returncode == 0 and "sim" in r.stdout

@@ -83,7 +83,7 @@ def test_continuous_block_inside_a_component_is_rejected():
     comp = d.add(Component("ctrl", 0.01))
     i = comp.inport("u", "double")
     integ = comp.add(Integrator(), "integ")
-    o = comp.outport("y")
+    o = comp.outport("y", "double")
     comp.connect(i, integ)
     comp.connect(integ, o)
     d.connect(d.add(Constant(1.0), "c"), comp.inp.u)
@@ -160,7 +160,7 @@ def test_types_and_sample_times_are_propagated():
     i = comp.inport("u", "sfix16_En8")
     g = comp.add(Gain(0.5), "g")            # inherits the input type and the component rate
     sat = comp.add(Saturation(-1, 1), "sat")
-    o = comp.outport("y")
+    o = comp.outport("y", "sfix16_En8")
     comp.connect(i, g, sat, o)
     d.connect(d.add(Constant(3.0), "c"), comp.inp.u)
     d.log(comp.out.y, name="y")
@@ -197,3 +197,19 @@ def test_nested_subsystems_flatten_with_paths():
     p = compile_model(d)
     assert "top/outer/inner/g" in [b.path for b in p.blocks]
     assert p.signals[0].source == "top/outer/inner/g.y"
+
+
+def test_component_outport_needs_a_type():
+    d = Diagram("top")
+    comp = d.add(Component("ctrl", 0.01))
+    i, o = comp.inport("u", "int16"), comp.outport("y")
+    comp.connect(i, o)
+    d.connect(d.add(Constant(1.0, dtype="int16"), "c"), comp.inp.u)
+    with pytest.raises(DiagramError, match=r"top/ctrl/y: a component outport needs a data type"):
+        compile_model(d)
+
+
+def test_inport_rounding_mode_is_validated_when_declared():
+    comp = Component("ctrl", 0.01)
+    with pytest.raises(DiagramError, match=r"inport 'u': .*bogus"):
+        comp.inport("u", "int16", rnd="bogus")

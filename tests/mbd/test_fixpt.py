@@ -727,3 +727,27 @@ def test_R10_fixed_to_float_and_back_against_numpy():
         assert fx.convert(q, t, SINGLE, "floor", "wrap") == float(np.float32(exact))
         # back from double with any mode is exact: the real is representable
         assert fx.convert(exact, DOUBLE, t, rng.choice(MODES), "wrap") == q
+
+
+@pytest.mark.parametrize("func, args, expected", [
+    # C99 Annex F: pow(+-0, y<0 odd) = +-inf, pow(+-0, y<0 not odd) = +inf; overflow keeps the sign
+    ("pow", (0.0, -1.0), np.inf), ("pow", (-0.0, -1.0), -np.inf), ("pow", (-0.0, -2.0), np.inf),
+    ("pow", (-10.0, 309.0), -np.inf), ("pow", (10.0, 309.0), np.inf),
+    ("pow", (-8.0, 1.0 / 3.0), np.nan),          # negative base, non-integer exponent: domain error
+    ("sin", (np.inf,), np.nan), ("cos", (-np.inf,), np.nan), ("sqrt", (-1.0,), np.nan),
+    ("exp", (1000.0,), np.inf), ("floor", (np.inf,), np.inf), ("floor", (-2.5,), -3.0),
+])
+def test_R16_math_functions_follow_c99_instead_of_raising(func, args, expected):
+    got = fx.MATH_FUNCTIONS[func](*args)
+    assert isinstance(got, float)
+    if np.isnan(expected):
+        assert np.isnan(got)
+    else:
+        assert got == expected
+
+
+def test_R16_ieee_division_never_raises():
+    # IEEE 754: x/+0 = +inf for x > 0, x/-0 = -inf, 0/0 = NaN
+    assert fx.ieee_div(1.0, 0.0) == INF and fx.ieee_div(1.0, -0.0) == -INF
+    assert fx.ieee_div(-2.0, 0.0) == -INF and np.isnan(fx.ieee_div(0.0, 0.0))
+    assert fx.ieee_div(1.0, 4.0) == 0.25

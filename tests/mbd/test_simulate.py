@@ -123,7 +123,7 @@ def test_continuous_plant_sees_the_held_discrete_output():
     d = Diagram("held")
     st = d.add(Step(time=0.25, initial=0.0, final=2.0), "st")
     c = d.add(Component("ctrl", 0.1))
-    i, o = c.inport("u", "double"), c.outport("y")
+    i, o = c.inport("u", "double"), c.outport("y", "double")
     g = c.add(Gain(1.0), "g")
     c.connect(i, g, o)
     integ = d.add(Integrator(0.0), "integ")
@@ -139,7 +139,7 @@ def test_exports_csv_npz_and_png(tmp_path):
     r = simulate(_decay(), 0.2, dt=0.1)
     p = r.to_csv(tmp_path / "out.csv")
     rows = list(csv.reader(open(p)))
-    assert rows[0] == ["time [s]", "x [m]"]
+    assert rows[0] == ["time", "x"]
     assert [float(v) for v in rows[2]] == [0.1, r["x"][1]]
     z = np.load(r.to_npz(tmp_path / "out.npz"))
     np.testing.assert_array_equal(z["signal/x"], r["x"])
@@ -159,3 +159,73 @@ def test_generated_code_is_straight_line_not_a_block_interpreter():
     assert "def run(n_ticks):" in src and "for k in range(n_ticks + 1):" in src
     assert ".output(" not in src and "Block" not in src
     assert src.count("def ") == 1
+
+
+def test_scipy_solver_with_a_derivative_that_is_a_constant_or_a_held_signal():
+    # dx/dt = 1 (a constant) and dz/dt = the 0.1 s sample of a ramp: both are operands that the
+    # derivative function must receive from outside its own computations
+    from mbd.blocks import Ramp, ZeroOrderHold
+    d = Diagram("held_derivatives")
+    x = d.add(Integrator(0.0), "x")
+    d.connect(d.add(Constant(1.0), "one"), x)
+    z = d.add(Integrator(0.0), "z")
+    zoh = d.add(ZeroOrderHold(sample_time=0.1), "zoh")
+    d.connect(d.add(Ramp(slope=1.0), "ramp"), zoh)
+    d.connect(zoh, z)
+    d.log(x.out.y, name="x")
+    d.log(z.out.y, name="z")
+    r = simulate(d, 1.0, solver="scipy", rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(r["x"], r.time, atol=1e-12)
+    # z integrates the staircase 0.1*floor(t/0.1): at t = 0.1 j, z = 0.01 * j (j - 1) / 2
+    j = np.arange(11)
+    np.testing.assert_allclose(r["z"], 0.01 * j * (j - 1) / 2, atol=1e-12)
+
+
+def test_scipy_output_step_follows_dt():
+    r = simulate(_decay(), 1.0, solver="scipy", dt=0.01)
+    assert len(r.time) == 101
+
+
+def _identity_component_model(convert_to: str):
+    """An integrator of 1.0 sampled by a 0.1 s component whose only block passes its input on."""
+    from mbd.blocks import DataTypeConversion
+    d = Diagram("hold")
+    integ = d.add(Integrator(0.0), "integ")
+    d.connect(d.add(Constant(1.0), "one"), integ)
+    c = d.add(Component("ctl", 0.1))
+    i, o = c.inport("u", "double"), c.outport("y", convert_to)
+    dtc = c.add(DataTypeConversion(convert_to), "dtc")
+    c.connect(i, dtc, o)
+    d.connect(integ, c.inp.u)
+    d.log(c.out.y, name="y")
+    return d
+
+
+@pytest.mark.parametrize("convert_to", ["double", "sfix16_En8"])
+def test_a_discrete_output_holds_between_hits_even_through_an_identity(convert_to):
+    # The component samples t at 0, 0.1, 0.2, ... and holds: at t = 0.05 j the output is
+    # 0.1 * floor(j / 2) in both modes (in fixed point, floored to 1/256): not t itself.
+    for mode in ("float", "fixed"):
+        r = simulate(_identity_component_model(convert_to), 0.3, mode=mode, dt=0.05)
+        expected = 0.1 * (np.arange(7) // 2)
+        if mode == "fixed" and convert_to != "double":
+            expected = np.floor(expected * 256) / 256     # DataTypeConversion rounds with floor
+        np.testing.assert_allclose(r["y"], expected, atol=1e-12)
+
+
+def test_float_mode_keeps_builtin_integers():
+    # A uint8 counter that wraps: 100 per step modulo 256, in both modes (integers are not overridden)
+    d = Diagram("counter")
+    c = d.add(Component("cnt", 0.1))
+    o = c.outport("n", "uint8")
+    z = c.add(UnitDelay(0.0, dtype="uint8"), "z")
+    s = c.add(Sum("++", dtype="uint8", ovf="wrap"), "s")
+    c.connect(c.add(Constant(100, dtype="uint8"), "inc"), s.inp.u1)
+    c.connect(z, s.inp.u2)
+    c.connect(s, z)
+    c.connect(s, o)
+    d.log(c.out.n, name="n")
+    for mode in ("float", "fixed"):
+        r = simulate(d, 0.4, mode=mode)
+        np.testing.assert_array_equal(r["n"], [(100 * (k + 1)) % 256 for k in range(5)])
+        assert r.types["n"].name == "uint8"

@@ -8,7 +8,6 @@ import pytest
 from scipy.optimize import brentq
 
 from models import cruise_control as cc
-from mbd import fixpt
 from mbd.compiler import compile_model
 from mbd.simulate import simulate
 
@@ -149,3 +148,15 @@ def test_fixed_point_tracks_the_float_design():
     rx = simulate(sc.build(), 40.0, mode="fixed", dt=sc.dt)
     # the speed is quantized to 1/256 m/s at the controller's input: the loops stay within a few LSB
     assert np.max(np.abs(rf["v"] - rx["v"])) < 4 / 256
+
+
+def test_component_interface_is_typed_with_its_calibrations():
+    from mbd.compiler import component_interface
+    itf = component_interface(cc.cruise_controller())
+    assert itf.period == cc.TS and [r.period for r in itf.rates] == [cc.TS]
+    assert [(s.name, s.type.name, s.unit) for s in itf.inports] == [
+        ("v_ref", cc.SPEED_TYPE, "m/s"), ("v", cc.SPEED_TYPE, "m/s")]
+    assert [(s.name, s.type.name) for s in itf.outports] == [("u", cc.THROTTLE_TYPE)]
+    assert {p.name for p in itf.calibrations} == {"pi/kp", "pi/ki_ts", "pi/kb_ts"}
+    flt = component_interface(cc.cruise_controller(), mode="float")
+    assert {s.type.name for s in flt.inports + flt.outports} == {"double"}

@@ -186,7 +186,7 @@ def test_parameters_are_validated_naming_the_block_path(make, message):
 def test_continuous_blocks_are_refused_inside_components():
     d = Diagram("m")
     c = d.add(Component("ctrl", 0.01))
-    i, o = c.inport("u", "double"), c.outport("y")
+    i, o = c.inport("u", "double"), c.outport("y", "double")
     tf = c.add(TransferFunction([1.0], [1.0, 1.0]), "tf")
     c.connect(i, tf, o)
     d.connect(d.add(Constant(1.0), "r"), c.inp.u)

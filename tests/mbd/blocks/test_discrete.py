@@ -110,7 +110,8 @@ def test_discrete_states_inheriting_a_continuous_rate_are_an_error(make):
     d = Diagram("m")
     blk = d.add(make(), "blk")
     d.connect(d.add(Step(time=0.1), "st"), blk)
-    with pytest.raises(ParameterError, match=r"^m/blk: .*has discrete states but resolves to a continuous"):
+    # the compiler's one check for every block with discrete states
+    with pytest.raises(SampleTimeError, match=r"^m/blk: has discrete states but resolves to a continuous"):
         compile_model(d)
 
 

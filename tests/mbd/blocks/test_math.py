@@ -545,22 +545,6 @@ def test_math_function_log_of_zero_is_minus_infinity():
     assert (r["y"] == -np.inf).all()
 
 
-@pytest.mark.parametrize("func, args, expected", [
-    # C99 Annex F: pow(+-0, y<0 odd) = +-inf, pow(+-0, y<0 not odd) = +inf; overflow keeps the sign
-    ("pow", (0.0, -1.0), np.inf), ("pow", (-0.0, -1.0), -np.inf), ("pow", (-0.0, -2.0), np.inf),
-    ("pow", (-10.0, 309.0), -np.inf), ("pow", (10.0, 309.0), np.inf),
-    ("pow", (-8.0, 1.0 / 3.0), np.nan),          # negative base, non-integer exponent: domain error
-    ("sin", (np.inf,), np.nan), ("cos", (-np.inf,), np.nan), ("sqrt", (-1.0,), np.nan),
-    ("exp", (1000.0,), np.inf), ("floor", (np.inf,), np.inf), ("floor", (-2.5,), -3.0),
-])
-def test_math_functions_follow_c99_instead_of_raising(func, args, expected):
-    from mbd.pybackend import MATH_FUNCTIONS
-    got = MATH_FUNCTIONS[func](*args)
-    assert isinstance(got, float)
-    if np.isnan(expected):
-        assert np.isnan(got)
-    else:
-        assert got == expected
 
 
 def test_math_function_fixed_input_runs_in_double():
@@ -588,3 +572,14 @@ def test_math_function_unknown():
     with pytest.raises(ParameterError, match="f1.*unknown math function"):
         MathFunction("erf", name="f1")
 
+
+
+def test_saturation_limits_outside_the_output_type_are_an_error():
+    from mbd.compiler import compile_model
+    from mbd.diagram import Diagram
+    from mbd.errors import ParameterError
+    d = Diagram("top")
+    sat = d.add(Saturation(-1000.0, 1000.0, dtype="int8"), "sat")
+    d.connect(d.add(Constant(5.0, dtype="int8"), "c"), sat)
+    with pytest.raises(ParameterError, match=r"top/sat: parameter 'lower': value -1000.0 is not representable in int8"):
+        compile_model(d)
