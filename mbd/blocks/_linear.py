@@ -261,3 +261,24 @@ def linear_row(b: Any, terms: Sequence[tuple[float, Any, str]], out: DataType, t
     if total is None:
         return b.const(0.0, out)
     return b.convert(total, out, types.rnd, types.ovf)
+
+
+def setup_linear_ports(block: Any, build: Any, out_type: Any, unit: str | None) -> None:
+    """Ports and feedthrough of a linear block from ``build()``'s LinearSystem: inputs u1..um (or
+    u), outputs y1..yp (or y) of ``out_type``; an input feeds through iff its column of D is
+    nonzero. A ParameterError from ``build`` is kept for the block's ``check`` (where the error can
+    name the block's full path)."""
+    from mbd.block import Port
+
+    block._invalid = None
+    try:
+        sysm = build()
+    except ParameterError as e:
+        block._invalid = str(e)
+        sysm = make_ss([], None, None, [[0.0]], 0.0, "")
+    block.sys = sysm
+    block.input_names = port_names("u", sysm.m)
+    block.output_names = port_names("y", sysm.p)
+    block.inputs = [Port(n) for n in block.input_names]
+    block.outputs = [Port(n, out_type, unit) for n in block.output_names]
+    block.feedthrough = {n for j, n in enumerate(block.input_names) if np.any(sysm.D[:, j] != 0)}

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 
 from mbd.block import CONTINUOUS, Block, Port
-from mbd.blocks._linear import (LinearSystem, control_system, make_ss, normalize_tf, port_names,
+from mbd.blocks._linear import (LinearSystem, control_system, make_ss, normalize_tf, setup_linear_ports,
                                 system_dt, tf_from_control, tf_to_ss)
 from mbd.blocks._common import fail, real_number
 from mbd.errors import ParameterError
@@ -100,19 +100,7 @@ class _ContinuousLinear(Block):
     continuous_states = True
 
     def _setup(self, build, unit: str | None) -> None:
-        """``build()`` returns the LinearSystem; a ParameterError is kept for :meth:`check`."""
-        self._invalid: str | None = None
-        try:
-            sysm = build()
-        except ParameterError as e:
-            self._invalid = str(e)
-            sysm = make_ss([], None, None, [[0.0]], 0.0, "")
-        self.sys = sysm
-        self.input_names = port_names("u", sysm.m)
-        self.output_names = port_names("y", sysm.p)
-        self.inputs = [Port(n) for n in self.input_names]
-        self.outputs = [Port(n, DOUBLE, unit) for n in self.output_names]
-        self.feedthrough = {n for j, n in enumerate(self.input_names) if np.any(sysm.D[:, j] != 0)}
+        setup_linear_ports(self, build, DOUBLE, unit)
 
     def check(self) -> None:
         if self._invalid is not None:

@@ -27,8 +27,8 @@ import numpy as np
 from mbd.block import Block, Port, SampleTime, seconds_to_fraction
 from mbd.blocks._common import (block_type, check_modes, fail, opt_real_number, opt_type, real_number,
                                 representable)
-from mbd.blocks._linear import (LinearSystem, LinearTypes, control_system, linear_row, make_ss,
-                                normalize_tf, port_names, system_dt, tf_from_control, tf_to_ss)
+from mbd.blocks._linear import (LinearSystem, LinearTypes, control_system, linear_row, make_ss, normalize_tf,
+                                setup_linear_ports, system_dt, tf_from_control, tf_to_ss)
 from mbd.errors import ParameterError
 from mbd.types import DOUBLE, INT32, DataType, fixdt
 
@@ -290,19 +290,7 @@ class _DiscreteLinear(Block):
         self.rnd, self.ovf = rnd, ovf
 
     def _setup_ports(self, build) -> None:
-        """``build()`` returns the LinearSystem; a ParameterError is kept for :meth:`check`."""
-        self._invalid: str | None = None
-        try:
-            sysm = build()
-        except ParameterError as e:
-            self._invalid = str(e)
-            sysm = make_ss([], None, None, [[0.0]], 0.0, "")
-        self.sys = sysm
-        self.input_names = port_names("u", sysm.m)
-        self.output_names = port_names("y", sysm.p)
-        self.inputs = [Port(n) for n in self.input_names]
-        self.outputs = [Port(n, self.dtype or DOUBLE) for n in self.output_names]
-        self.feedthrough = {n for j, n in enumerate(self.input_names) if np.any(sysm.D[:, j] != 0)}
+        setup_linear_ports(self, build, self.dtype or DOUBLE, None)
 
     @staticmethod
     def _control_system(sys: Any, kind: str, other: str) -> tuple[Any, float | None]:

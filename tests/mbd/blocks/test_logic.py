@@ -9,50 +9,21 @@ import pytest
 
 from mbd.blocks import (CompareToConstant, Constant, LogicalOperator, PiecewiseLinear, Pulse,
                         RelationalOperator, Step, Switch)
-from mbd.diagram import Component, Diagram
+from mbd.diagram import Diagram
 from mbd.errors import ParameterError
 from mbd.simulate import simulate
 
+from _harness import exact, run, sweep
+
 OPS = {"==": operator.eq, "!=": operator.ne, "<": operator.lt, "<=": operator.le, ">": operator.gt,
        ">=": operator.ge}
-
-
-def run_logic(block, feeds, t_end, mode="float", types=None, period=0.01):
-    """``feeds`` (port -> source) -> ``block``; inputs logged under their port names, output as y."""
-    top = Diagram("m")
-    if types is None:
-        blk = top.add(block, "blk")
-        for port, src in feeds.items():
-            s = top.add(src, f"src_{port}")
-            top.connect(s, blk.inp[port])
-            top.log(s.out.y, name=port)
-        top.log(blk.out.y, name="y")
-    else:
-        c = top.add(Component("c", period), "c")
-        blk = c.add(block, "blk")
-        for port, src in feeds.items():
-            ip = c.inport(port, types[port])
-            c.connect(ip, blk.inp[port])
-            c.log(ip.out.y, name=port)
-            top.connect(top.add(src, f"src_{port}"), c.inp[port])
-        c.log(blk.out.y, name="y")
-    return simulate(top, t_end, mode=mode)
-
-
-def exact(r, name):
-    t = r.types[name]
-    return [Fraction(int(q)) / Fraction(2) ** t.frac for q in r.stored[name]]
-
-
-def sweep(lo, hi):
-    return PiecewiseLinear([0.0, 1.0], [lo, hi])
 
 
 # ===================================================================== RelationalOperator
 @pytest.mark.parametrize("op", list(OPS))
 def test_relational_operator_exact_across_binary_points(op):
     feeds = {"u1": sweep(-2, 2), "u2": Constant(0.75)}
-    r = run_logic(RelationalOperator(op), feeds, 1.0, "fixed", {"u1": "sfix8_En2", "u2": "sfix16_En9"})
+    r = run(RelationalOperator(op), feeds, 1.0, "fixed", {"u1": "sfix8_En2", "u2": "sfix16_En9"})
     expected = [1 if OPS[op](a, b) else 0 for a, b in zip(exact(r, "u1"), exact(r, "u2"))]
     assert list(r.stored["y"]) == expected
     assert r.types["y"].name == "boolean"
@@ -61,16 +32,16 @@ def test_relational_operator_exact_across_binary_points(op):
 
 def test_relational_operator_spec_examples():
     # sfix8_En1 1.5 equals sfix16_En8 1.5; ufix8 1 is greater than sfix8_En7 0.9921875
-    r = run_logic(RelationalOperator("=="), {"u1": Constant(1.5), "u2": Constant(1.5)}, 0.02, "fixed",
+    r = run(RelationalOperator("=="), {"u1": Constant(1.5), "u2": Constant(1.5)}, 0.02, "fixed",
                   {"u1": "sfix8_En1", "u2": "sfix16_En8"})
     assert np.all(r["y"] == 1)
-    r = run_logic(RelationalOperator(">"), {"u1": Constant(1.0), "u2": Constant(0.9921875)}, 0.02, "fixed",
+    r = run(RelationalOperator(">"), {"u1": Constant(1.0), "u2": Constant(0.9921875)}, 0.02, "fixed",
                   {"u1": "ufix8", "u2": "sfix8_En7"})
     assert np.all(r["y"] == 1)
 
 
 def test_relational_operator_float_and_alias():
-    r = run_logic(RelationalOperator("~="), {"u1": sweep(-1, 1), "u2": Constant(0.0)}, 1.0)
+    r = run(RelationalOperator("~="), {"u1": sweep(-1, 1), "u2": Constant(0.0)}, 1.0)
     np.testing.assert_array_equal(r["y"], (r["u1"] != 0).astype(float))
 
 
@@ -93,7 +64,7 @@ def pulses():
     ("XOR", lambda a, b, c: a ^ b ^ c),
 ])
 def test_logical_operator_three_inputs(op, ref):
-    r = run_logic(LogicalOperator(op, 3), pulses(), 0.8)
+    r = run(LogicalOperator(op, 3), pulses(), 0.8)
     a, b, c = (r[p] != 0 for p in ("u1", "u2", "u3"))
     combos = {(x, y, z) for x, y, z in zip(a, b, c)}
     assert len(combos) == 8
@@ -102,16 +73,16 @@ def test_logical_operator_three_inputs(op, ref):
 
 
 def test_logical_operator_not_and_two_input_xor():
-    r = run_logic(LogicalOperator("NOT"), {"u": Pulse(0.5, 0.2, 0.5)}, 0.4)
+    r = run(LogicalOperator("NOT"), {"u": Pulse(0.5, 0.2, 0.5)}, 0.4)
     np.testing.assert_array_equal(r["y"], (r["u"] == 0).astype(float))
     p = pulses()
-    r = run_logic(LogicalOperator("xor"), {"u1": p["u1"], "u2": p["u2"]}, 0.4)
+    r = run(LogicalOperator("xor"), {"u1": p["u1"], "u2": p["u2"]}, 0.4)
     np.testing.assert_array_equal(r["y"], ((r["u1"] != 0) != (r["u2"] != 0)).astype(float))
 
 
 def test_logical_operator_fixed_point_inputs_are_true_when_nonzero():
     feeds = {"u1": sweep(-1, 1), "u2": Constant(0.001)}
-    r = run_logic(LogicalOperator("AND"), feeds, 1.0, "fixed", {"u1": "sfix8_En2", "u2": "sfix16_En12"})
+    r = run(LogicalOperator("AND"), feeds, 1.0, "fixed", {"u1": "sfix8_En2", "u2": "sfix16_En12"})
     expected = [1 if (a != 0 and b != 0) else 0 for a, b in zip(exact(r, "u1"), exact(r, "u2"))]
     assert list(r.stored["y"]) == expected
     assert exact(r, "u2")[0] != 0
@@ -131,7 +102,7 @@ def test_logical_operator_validation(args, match):
 @pytest.mark.parametrize("op", list(OPS))
 @pytest.mark.parametrize("constant", [0.3, -0.25, 0.0])
 def test_compare_to_constant_exact_fixed(op, constant):
-    r = run_logic(CompareToConstant(op, constant), {"u": sweep(-1, 1)}, 1.0, "fixed", {"u": "sfix16_En8"})
+    r = run(CompareToConstant(op, constant), {"u": sweep(-1, 1)}, 1.0, "fixed", {"u": "sfix16_En8"})
     expected = [1 if OPS[op](u, Fraction(constant)) else 0 for u in exact(r, "u")]
     assert list(r.stored["y"]) == expected
 
@@ -141,10 +112,10 @@ def test_compare_to_constant_between_grid_points():
     def src():
         return PiecewiseLinear([0, 1], [75 / 256, 79 / 256])
 
-    r = run_logic(CompareToConstant(">=", 0.3), {"u": src()}, 1.0, "fixed", {"u": "sfix16_En8"})
+    r = run(CompareToConstant(">=", 0.3), {"u": src()}, 1.0, "fixed", {"u": "sfix16_En8"})
     assert list(r.stored["y"]) == [1 if u >= Fraction(77, 256) else 0 for u in exact(r, "u")]
     assert {Fraction(76, 256), Fraction(77, 256)} <= set(exact(r, "u"))
-    r = run_logic(CompareToConstant("==", 0.3), {"u": src()}, 1.0, "fixed", {"u": "sfix16_En8"})
+    r = run(CompareToConstant("==", 0.3), {"u": src()}, 1.0, "fixed", {"u": "sfix16_En8"})
     assert np.all(r["y"] == 0)
 
 
@@ -153,15 +124,15 @@ def test_compare_to_constant_between_grid_points():
     ("<", -200.0, 0), (">", -200.0, 1),
 ])
 def test_compare_to_constant_outside_input_range(op, constant, value):
-    r = run_logic(CompareToConstant(op, constant), {"u": sweep(-128, 127)}, 1.0, "fixed", {"u": "int8"})
+    r = run(CompareToConstant(op, constant), {"u": sweep(-128, 127)}, 1.0, "fixed", {"u": "int8"})
     assert np.all(r["y"] == value)
     assert r["u"].min() == -128 and r["u"].max() == 127
 
 
 def test_compare_to_constant_float_and_boolean_inputs():
-    r = run_logic(CompareToConstant("<", 0.3), {"u": sweep(-1, 1)}, 1.0)
+    r = run(CompareToConstant("<", 0.3), {"u": sweep(-1, 1)}, 1.0)
     np.testing.assert_array_equal(r["y"], (r["u"] < 0.3).astype(float))
-    r = run_logic(CompareToConstant(">", 0.5), {"u": Step(0.5, 0.0, 1.0)}, 1.0, "fixed", {"u": "boolean"})
+    r = run(CompareToConstant(">", 0.5), {"u": Step(0.5, 0.0, 1.0)}, 1.0, "fixed", {"u": "boolean"})
     np.testing.assert_array_equal(r["y"], (r["u"] > 0.5).astype(float))
     assert r["y"][0] == 0 and r["y"][-1] == 1
 
@@ -188,7 +159,7 @@ def test_switch_fixed(criterion, ref):
     control = PiecewiseLinear([0, 0.3, 0.31, 0.6, 0.61, 1], [-0.5, 0.2, 0.0, 0.0, 0.3, 1.0])
     feeds = {"u1": sweep(-2, 2), "u2": control, "u3": sweep(3, -3)}
     types = {"u1": "sfix16_En6", "u2": "sfix16_En8", "u3": "sfix16_En10"}
-    r = run_logic(Switch(0.3, criterion), feeds, 1.0, "fixed", types)
+    r = run(Switch(0.3, criterion), feeds, 1.0, "fixed", types)
     u1, u2, u3 = exact(r, "u1"), exact(r, "u2"), exact(r, "u3")
     # u3 converted to u1's type (sfix16_En6) with floor before selection
     expected = [a if ref(c) else Fraction(int((b * 64) // 1), 64) for a, b, c in zip(u1, u3, u2)]
@@ -200,14 +171,14 @@ def test_switch_fixed(criterion, ref):
 def test_switch_threshold_is_exact_on_the_control_grid():
     src = PiecewiseLinear([0, 0.5, 0.51, 1], [76 / 256, 76 / 256, 77 / 256, 77 / 256])
     feeds = {"u1": Constant(1.0), "u2": src, "u3": Constant(-1.0)}
-    r = run_logic(Switch(0.3, ">="), feeds, 1.0, "fixed", {"u1": "int8", "u2": "sfix16_En8", "u3": "int8"})
+    r = run(Switch(0.3, ">="), feeds, 1.0, "fixed", {"u1": "int8", "u2": "sfix16_En8", "u3": "int8"})
     expected = [1.0 if c >= Fraction(0.3) else -1.0 for c in exact(r, "u2")]
     assert list(r["y"]) == expected and expected[0] == -1.0 and expected[-1] == 1.0
 
 
 def test_switch_float_and_output_type():
     feeds = {"u1": sweep(0, 10), "u2": Pulse(1.0, 0.2, 0.5), "u3": Constant(-7.7)}
-    r = run_logic(Switch(criterion="!=0", dtype="int8", rnd="nearest"), feeds, 1.0)
+    r = run(Switch(criterion="!=0", dtype="int8", rnd="nearest"), feeds, 1.0)
     expected = np.where(r["u2"] != 0, np.floor(r["u1"] + 0.5), np.floor(-7.7 + 0.5))
     np.testing.assert_array_equal(r["y"], expected)
     assert r.types["y"].name == "int8"

@@ -9,36 +9,10 @@ import numpy as np
 import pytest
 
 from mbd.blocks import Constant, Lookup1D, Lookup2D, PiecewiseLinear
-from mbd.diagram import Component, Diagram
 from mbd.errors import ParameterError
-from mbd.simulate import simulate
+
+from _harness import exact, run, sweep
 from mbd.types import parse_type
-
-
-def run_lut(block, feeds, t_end, mode="float", types=None, period=0.01):
-    top = Diagram("m")
-    if types is None:
-        blk = top.add(block, "blk")
-        for port, src in feeds.items():
-            s = top.add(src, f"src_{port}")
-            top.connect(s, blk.inp[port])
-            top.log(s.out.y, name=port)
-        top.log(blk.out.y, name="y")
-    else:
-        c = top.add(Component("c", period), "c")
-        blk = c.add(block, "blk")
-        for port, src in feeds.items():
-            ip = c.inport(port, types[port])
-            c.connect(ip, blk.inp[port])
-            c.log(ip.out.y, name=port)
-            top.connect(top.add(src, f"src_{port}"), c.inp[port])
-        c.log(blk.out.y, name="y")
-    return simulate(top, t_end, mode=mode)
-
-
-def exact(r, name):
-    t = r.types[name]
-    return [Fraction(int(q)) / Fraction(2) ** t.frac for q in r.stored[name]]
 
 
 def q_nearest(x: float, tname: str) -> Fraction:
@@ -74,23 +48,19 @@ def interp2(x, y, bx, by, tab):
             + (1 - ux) * uy * tab[i][j + 1] + ux * uy * tab[i + 1][j + 1])
 
 
-def sweep(lo, hi):
-    return PiecewiseLinear([0.0, 1.0], [lo, hi])
-
-
 BP = [-1.0, 0.0, 0.7, 2.0]
 TAB = [0.3, -1.2, 2.5, 2.45]
 
 
 # ===================================================================== 1-D
 def test_lookup1d_float_matches_numpy_interp_with_clamping():
-    r = run_lut(Lookup1D(BP, TAB), {"u": sweep(-3, 3)}, 1.0)
+    r = run(Lookup1D(BP, TAB), {"u": sweep(-3, 3)}, 1.0)
     np.testing.assert_allclose(r["y"], np.interp(r["u"], BP, TAB), rtol=0, atol=1e-12)
     assert r["y"][0] == 0.3 and r["y"][-1] == 2.45  # clamped at both ends
 
 
 def test_lookup1d_float_mode_in_component_is_ideal():
-    r = run_lut(Lookup1D(BP, TAB, table_type="sfix16_En10"), {"u": sweep(-3, 3)}, 1.0, "float",
+    r = run(Lookup1D(BP, TAB, table_type="sfix16_En10"), {"u": sweep(-3, 3)}, 1.0, "float",
                 {"u": "sfix16_En8"})
     np.testing.assert_allclose(r["y"], np.interp(r["u"], BP, TAB), rtol=0, atol=1e-12)
 
@@ -98,7 +68,7 @@ def test_lookup1d_float_mode_in_component_is_ideal():
 @pytest.mark.parametrize("dtype,rnd", [(None, "floor"), ("sfix8_En2", "nearest"), ("sfix16_En12", "ceiling")])
 def test_lookup1d_fixed_is_exact_and_rounded_once(dtype, rnd):
     blk = Lookup1D(BP, TAB, table_type="sfix16_En10", dtype=dtype, rnd=rnd)
-    r = run_lut(blk, {"u": sweep(-3, 3)}, 1.0, "fixed", {"u": "sfix16_En8"})
+    r = run(blk, {"u": sweep(-3, 3)}, 1.0, "fixed", {"u": "sfix16_En8"})
     bp = [q_nearest(v, "sfix16_En8") for v in BP]      # default breakpoint type: the input's
     tab = [q_nearest(v, "sfix16_En10") for v in TAB]
     out = dtype or "sfix16_En10"                        # default output: the table type
@@ -108,7 +78,7 @@ def test_lookup1d_fixed_is_exact_and_rounded_once(dtype, rnd):
 
 
 def test_lookup1d_defaults_to_input_type_everywhere():
-    r = run_lut(Lookup1D([0, 1, 2], [0.0, 0.5, 3.0]), {"u": sweep(-1, 3)}, 1.0, "fixed", {"u": "sfix8_En3"})
+    r = run(Lookup1D([0, 1, 2], [0.0, 0.5, 3.0]), {"u": sweep(-1, 3)}, 1.0, "fixed", {"u": "sfix8_En3"})
     assert r.types["y"].name == "sfix8_En3"
     expected = [out_q(interp1(u, [0, 1, 2], [0, Fraction(1, 2), 3]), "sfix8_En3", "floor") for u in exact(r, "u")]
     assert exact(r, "y") == expected
@@ -116,7 +86,7 @@ def test_lookup1d_defaults_to_input_type_everywhere():
 
 def test_lookup1d_output_saturates():
     blk = Lookup1D([0.0, 1.0], [0.0, 10.0], table_type="sfix16_En8", dtype="sfix8_En4")
-    r = run_lut(blk, {"u": sweep(0, 1)}, 1.0, "fixed", {"u": "ufix16_En12"})
+    r = run(blk, {"u": sweep(0, 1)}, 1.0, "fixed", {"u": "ufix16_En12"})
     expected = [min(out_q(10 * u, "sfix8_En4", "floor"), Fraction(127, 16)) for u in exact(r, "u")]
     assert exact(r, "y") == expected
     assert exact(r, "y")[-1] == Fraction(127, 16)
@@ -124,7 +94,7 @@ def test_lookup1d_output_saturates():
 
 def test_lookup1d_explicit_breakpoint_type():
     blk = Lookup1D([0.1, 0.35, 0.9], [1, 2, 0], bp_type="ufix8_En3", table_type="sfix8_En4")
-    r = run_lut(blk, {"u": sweep(0, 1)}, 1.0, "fixed", {"u": "ufix16_En14"})
+    r = run(blk, {"u": sweep(0, 1)}, 1.0, "fixed", {"u": "ufix16_En14"})
     bp = [q_nearest(v, "ufix8_En3") for v in (0.1, 0.35, 0.9)]
     assert bp == [Fraction(1, 8), Fraction(3, 8), Fraction(7, 8)]
     tab = [Fraction(1), Fraction(2), Fraction(0)]
@@ -142,19 +112,19 @@ def test_lookup1d_explicit_breakpoint_type():
 ])
 def test_lookup1d_validation(kwargs, match):
     with pytest.raises(ParameterError, match=f"m/blk.*{match}"):
-        run_lut(Lookup1D(**kwargs), {"u": sweep(0, 1)}, 0.1)
+        run(Lookup1D(**kwargs), {"u": sweep(0, 1)}, 0.1)
 
 
 def test_lookup1d_breakpoints_collapse_in_default_input_type():
     blk = Lookup1D([0.0, 0.2, 1.0], [0, 1, 2])
     with pytest.raises(ParameterError, match="m/c/blk.*once quantized to int8"):
-        run_lut(blk, {"u": sweep(0, 1)}, 0.1, "fixed", {"u": "int8"})
+        run(blk, {"u": sweep(0, 1)}, 0.1, "fixed", {"u": "int8"})
 
 
 def test_lookup1d_table_value_out_of_default_output_type():
     blk = Lookup1D([0.0, 1.0], [0, 1000])
     with pytest.raises(ParameterError, match="m/c/blk.*1000"):
-        run_lut(blk, {"u": sweep(0, 1)}, 0.1, "fixed", {"u": "sfix16_En8"})
+        run(blk, {"u": sweep(0, 1)}, 0.1, "fixed", {"u": "sfix16_En8"})
 
 
 # ===================================================================== 2-D
@@ -167,7 +137,7 @@ TAB2 = [[0.0, 1.0, 2.0, -1.0],
 
 def test_lookup2d_float_bilinear():
     feeds = {"u1": sweep(-0.5, 3.0), "u2": PiecewiseLinear([0, 0.5, 1], [-2, 3.5, 0.2])}
-    r = run_lut(Lookup2D(BX, BY, TAB2), feeds, 1.0)
+    r = run(Lookup2D(BX, BY, TAB2), feeds, 1.0)
     expected = [interp2(Fraction(x), Fraction(y), [Fraction(v) for v in BX], [Fraction(v) for v in BY],
                         [[Fraction(v) for v in row] for row in TAB2]) for x, y in zip(r["u1"], r["u2"])]
     np.testing.assert_allclose(r["y"], [float(e) for e in expected], rtol=0, atol=1e-12)
@@ -178,7 +148,7 @@ def test_lookup2d_fixed_exact(rnd):
     feeds = {"u1": sweep(-0.5, 3.0), "u2": PiecewiseLinear([0, 0.5, 1], [-2, 3.5, 0.2])}
     types = {"u1": "ufix16_En12", "u2": "sfix16_En9"}
     blk = Lookup2D(BX, BY, TAB2, table_type="sfix16_En7", dtype="sfix16_En10", rnd=rnd)
-    r = run_lut(blk, feeds, 1.0, "fixed", types)
+    r = run(blk, feeds, 1.0, "fixed", types)
     bx = [q_nearest(v, "ufix16_En12") for v in BX]
     by = [q_nearest(v, "sfix16_En9") for v in BY]
     tab = [[q_nearest(v, "sfix16_En7") for v in row] for row in TAB2]
@@ -190,7 +160,7 @@ def test_lookup2d_fixed_exact(rnd):
 
 def test_lookup2d_default_types():
     blk = Lookup2D([0, 1], [0, 2], [[0, 1], [2, 4]])
-    r = run_lut(blk, {"u1": sweep(0, 1), "u2": Constant(1.0)}, 1.0, "fixed", {"u1": "sfix8_En4", "u2": "int8"})
+    r = run(blk, {"u1": sweep(0, 1), "u2": Constant(1.0)}, 1.0, "fixed", {"u1": "sfix8_En4", "u2": "int8"})
     assert r.types["y"].name == "sfix8_En4"
     # at u2 = 1 the column blend is (t_i0 + t_i1) / 2: 0.5 at x = 0 and 3 at x = 1
     expected = [out_q(Fraction(1, 2) + x * Fraction(5, 2), "sfix8_En4", "floor") for x in exact(r, "u1")]
@@ -206,4 +176,4 @@ def test_lookup2d_default_types():
 ])
 def test_lookup2d_validation(kwargs, match):
     with pytest.raises(ParameterError, match=f"m/blk.*{match}"):
-        run_lut(Lookup2D(**kwargs), {"u1": sweep(0, 1), "u2": sweep(0, 1)}, 0.1)
+        run(Lookup2D(**kwargs), {"u1": sweep(0, 1), "u2": sweep(0, 1)}, 0.1)

@@ -15,44 +15,12 @@ from mbd.blocks import (Abs, Constant, DataTypeConversion, DeadZone, Divide, Gai
 from mbd.diagram import Component, Diagram
 from mbd.errors import ParameterError, TypeMismatchError
 from mbd.simulate import simulate
+
+from _harness import exact, run, sweep
 from mbd.types import parse_type
 
 
 # ===================================================================== harness
-def run(block, feeds, t_end, mode="float", types=None, period=0.01):
-    """Simulate ``feeds`` (port -> source block) -> ``block``; log each input as its port name and
-    the output as ``y``. With ``types`` (port -> type name) the block sits in a component whose
-    typed inports carry the inputs (converted to nearest, saturated, at the inport)."""
-    top = Diagram("m")
-    if types is None:
-        blk = top.add(block, "blk")
-        for port, src in feeds.items():
-            s = top.add(src, f"src_{port}")
-            top.connect(s, blk.inp[port])
-            top.log(s.out.y, name=port)
-        top.log(blk.out.y, name="y")
-    else:
-        c = top.add(Component("c", period), "c")
-        blk = c.add(block, "blk")
-        for port, src in feeds.items():
-            ip = c.inport(port, types[port])
-            c.connect(ip, blk.inp[port])
-            c.log(ip.out.y, name=port)
-            top.connect(top.add(src, f"src_{port}"), c.inp[port])
-        c.log(blk.out.y, name="y")
-    return simulate(top, t_end, mode=mode)
-
-
-def sweep(lo, hi, t_end=1.0):
-    return PiecewiseLinear([0.0, t_end], [lo, hi])
-
-
-def exact(r, name):
-    """The logged values of a fixed-point signal as exact Fractions (stored / 2**frac)."""
-    t = r.types[name]
-    return [Fraction(int(q)) / Fraction(2) ** t.frac for q in r.stored[name]]
-
-
 def rounded(x: Fraction, rnd: str) -> int:
     """Round an exact rational to an integer (the table of docs/fixed-point.md R3)."""
     fl = math.floor(x)
