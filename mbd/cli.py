@@ -49,6 +49,36 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _cmd_codegen(args: argparse.Namespace) -> int:
+    from codegen.package import check_ecu, generate_ecu, measure_ecu_sizes, summary_line
+    from mbd.errors import ModelError
+    from models.ecus import ECUS
+
+    if args.ecu is not None and args.ecu not in ECUS:
+        raise ModelError(f"unknown ECU {args.ecu!r}; the ECUs are: {', '.join(sorted(ECUS))}")
+    names = [args.ecu] if args.ecu is not None else list(ECUS)
+    out = Path(args.out)
+    if args.check:
+        stale = []
+        for name in names:
+            diffs = check_ecu(ECUS[name], out)
+            if diffs:
+                stale.append(name)
+                print(f"{name}: stale, {len(diffs)} difference{'s' if len(diffs) != 1 else ''} in {out / name}")
+                for d in diffs:
+                    print(f"  {d}")
+            else:
+                print(f"{name}: up to date ({out / name})")
+        if stale:
+            print(f"mbd: generated code is stale for {', '.join(stale)}: run 'mbd codegen'", file=sys.stderr)
+            return EXIT_FAIL
+        return EXIT_OK
+    for name in names:
+        gen = generate_ecu(ECUS[name], out)
+        print(summary_line(gen, measure_ecu_sizes(gen)))
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="mbd", description="Model-based design for automotive control: simulate block "
                 "diagrams in floating and bit-true fixed point.")
@@ -65,6 +95,14 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--npz", action="store_true", help="also write <scenario>.npz")
     sim.add_argument("--list", action="store_true", help="list the scenarios and exit")
     sim.set_defaults(func=_cmd_sim)
+    gen = sub.add_parser("codegen", help="generate the fixed-point C of every ECU (generated_c/<ecu>/)",
+                         description="Generate the C of the ECUs of models/ecus.py: per component a .c/.h "
+                         "pair, the scheduler, the target header and manifest.json, atomically.")
+    gen.add_argument("--ecu", help="only this ECU (default: all)")
+    gen.add_argument("--out", default="generated_c", help="output folder (default: generated_c)")
+    gen.add_argument("--check", action="store_true",
+                     help="regenerate into a temporary folder and exit 1 if the output in --out is stale")
+    gen.set_defaults(func=_cmd_codegen)
     return p
 
 

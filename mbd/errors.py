@@ -82,5 +82,9 @@ class SimulationError(MbdError):
     """A simulation could not be set up or run."""
 
 
+class CodegenError(MbdError):
+    """The C backend cannot print a program (an unsupported op, an intermediate wider than 64 bits)."""
+
+
 class ModelError(MbdError):
     """A model module or scenario cannot be found or is malformed."""

@@ -182,9 +182,9 @@ class _Body:
     def raw(self, template: str, *uses: str) -> None:
         self.lines.append(_Line(self.indent, self.segment, None, "", list(uses), template=template))
 
-    def render(self, base_indent: str, keep_all: bool = False) -> list[str]:
+    def render(self, base_indent: str, keep_all: bool = False, keep: frozenset[str] = frozenset()) -> list[str]:
         """Print the lines; ``keep_all`` stores every value (for a prologue whose values the
-        loop body reads)."""
+        loop body reads), ``keep`` the named ones (values another function reads)."""
         uses: dict[str, list[int]] = {}
         for ln in self.lines:
             for u in ln.operands:
@@ -221,13 +221,13 @@ class _Body:
                 continue
             expr = self.em.expr(op, args, ln.time, ln.state)
             used = uses.get(ln.name, [])
-            if (not keep_all and op.kind in _INLINABLE and len(used) == 1 and used[0] == ln.segment
-                    and len(expr) < 400):
+            if (not keep_all and ln.name not in keep and op.kind in _INLINABLE and len(used) == 1
+                    and used[0] == ln.segment and len(expr) < 400):
                 cond = expr
                 if op.kind == "cmp" and expr.startswith("1 if ") and expr.endswith(" else 0"):
                     cond = expr[5:-7]
                 pending[ln.name] = (expr, cond)
-            elif used or keep_all:
+            elif used or keep_all or ln.name in keep:
                 out.append(f"{pad}{ln.name} = {expr}")
             # else: dead value (e.g. an unused stage output), not emitted
         return _fill_empty_blocks(out)
@@ -259,7 +259,7 @@ class CompiledSimulation:
     solver: str
 
 
-def _split_program(p: Program) -> tuple[list[BlockCode], list[BlockCode], list[BlockCode]]:
+def split_program(p: Program) -> tuple[list[BlockCode], list[BlockCode], list[BlockCode]]:
     const = [c for c in p.blocks if c.rate == "constant"]
     cont = [c for c in p.blocks if c.rate == "continuous"]
     return const, cont, [c for c in p.blocks if c.rate not in ("constant",)]
@@ -288,7 +288,7 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     pinned = frozenset(v.id for c in p.blocks if isinstance(c.rate, int) and rate_ticks[c.rate][1] > 0
                        for v in c.outputs.values())
     p = _fold_constants(p, em, pinned)
-    const_blocks, cont_blocks, timed = _split_program(p)
+    const_blocks, cont_blocks, timed = split_program(p)
     cstates = p.continuous_states
     # values computed in the continuous section get a fresh name in every RK4 stage
     cont_defined = {op.dst.id for c in cont_blocks for op in c.output_ops + c.derivative_ops
@@ -422,7 +422,7 @@ def _fold_constants(p: Program, em: _Emitter, pinned: frozenset[int] = frozenset
     return dataclasses.replace(p, blocks=blocks)
 
 
-def _derivative_values(cont_blocks: list[BlockCode], cstates: list[State]) -> dict[int, Var]:
+def derivative_values(cont_blocks: list[BlockCode], cstates: list[State]) -> dict[int, Var]:
     from mbd.errors import SimulationError
     deriv_of = {op.attrs["state"].id: op.args[0] for c in cont_blocks for op in c.derivative_ops
                 if op.kind == "derivative"}
@@ -432,7 +432,7 @@ def _derivative_values(cont_blocks: list[BlockCode], cstates: list[State]) -> di
     return deriv_of
 
 
-def _derivative_slice(cont_blocks: list[BlockCode], deriv_of: dict[int, Var]) -> list[Op]:
+def derivative_slice(cont_blocks: list[BlockCode], deriv_of: dict[int, Var]) -> list[Op]:
     """The continuous ops (outputs, then derivatives) that the derivatives depend on, in order:
     a stage re-evaluates only what feeds a derivative."""
     ops = [op for c in cont_blocks for op in c.output_ops if not _hoistable(op)]
@@ -455,8 +455,8 @@ def _rk4(p, body: _Body, cont_blocks, cstates, cont_defined, vname, sname, solve
         raise SimulationError(f"the RK4 step {float(h_frac)} s must equal the base tick "
                               f"{float(p.base_tick)} s (every discrete period is a multiple of it)")
     h = float(h_frac)
-    deriv_of = _derivative_values(cont_blocks, cstates)
-    stage_ops = _derivative_slice(cont_blocks, deriv_of)
+    deriv_of = derivative_values(cont_blocks, cstates)
+    stage_ops = derivative_slice(cont_blocks, deriv_of)
     derivative_only = [op for c in cont_blocks for op in c.derivative_ops
                        if not _hoistable(op) and op.dst is not None]
     num, den = p.base_tick.numerator, p.base_tick.denominator
@@ -491,8 +491,8 @@ def _rk4(p, body: _Body, cont_blocks, cstates, cont_defined, vname, sname, solve
 def _scipy(p, em: _Emitter, body: _Body, cont_blocks, cstates, cont_defined, vname, sname, method, rtol, atol) -> None:
     from scipy.integrate import solve_ivp
     from mbd.errors import SimulationError
-    deriv_of = _derivative_values(cont_blocks, cstates)
-    ops = _derivative_slice(cont_blocks, deriv_of)
+    deriv_of = derivative_values(cont_blocks, cstates)
+    ops = derivative_slice(cont_blocks, deriv_of)
     operands = [a for op in ops for a in op.args] + list(deriv_of.values())
     held = sorted({a.id for a in operands if a.id not in cont_defined})
     fn = _Body(em)
@@ -521,3 +521,82 @@ def _scipy(p, em: _Emitter, body: _Body, cont_blocks, cstates, cont_defined, vna
     body.raw("# continuous integration: scipy solve_ivp from this tick to the next")
     body.raw(f"{ys}{',' if len(cstates) == 1 else ''} = _integrate(t, (k + 1) * {num} / {den}, [{ys}], "
              f"({slots}{',' if len(held) == 1 else ''}))", *(f"v{vid}" for vid in held))
+
+
+@dataclass
+class ComponentStep:
+    """A component compiled on its own, stepped from outside (as its C code is).
+
+    ``state`` holds the discrete states in ``program.states`` order, then the values held between
+    the component's rates; ``step(i, inputs)`` runs rate ``i``'s outputs and updates once and
+    returns the outputs computed at that rate, by outport name."""
+
+    program: Program
+    source: str
+    init: Callable[[], list]
+    steps: list[Callable[..., tuple]]
+    outputs_of_rate: list[list[str]]
+
+    def step(self, rate: int, state: list, inputs: dict[str, Any]) -> dict[str, Any]:
+        names = self.outputs_of_rate[rate]
+        values = self.steps[rate](state, **{_py_name(k): v for k, v in inputs.items()})
+        return dict(zip(names, values))
+
+
+def compile_component_step(p: Program) -> ComponentStep:
+    """Python step functions of a component's program (``component_interface(c).program``)."""
+    from mbd.errors import SimulationError
+
+    em = _Emitter()
+    slot = {st.id: i for i, st in enumerate(p.states)}
+    rate_of: dict[int, Any] = {}
+    for c in p.blocks:
+        for op in c.output_ops + c.update_ops:
+            # inputs and calibrations read the same at every rate of a step; every other value
+            # another rate reads is held (a state read included: a faster update may have run)
+            if op.dst is not None and op.kind not in ("input", "param"):
+                rate_of[op.dst.id] = c.rate
+    held: dict[int, int] = {}
+    for c in p.blocks:
+        for op in c.output_ops + c.update_ops:
+            for a in op.args:
+                if a.id in rate_of and rate_of[a.id] != c.rate and a.id not in held:
+                    held[a.id] = len(slot) + len(held)
+    def vname(v: Var) -> str:
+        return f"S[{held[v.id]}]" if v.id in held else f"v{v.id}"
+
+    def sname(st: State) -> str:
+        return f"S[{slot[st.id]}]"
+
+    inputs = ", ".join(_py_name(n) for n, _, _ in p.inputs)
+    src: list[str] = []
+    outs_of_rate: list[list[str]] = []
+    for ri in range(len(p.rates)):
+        body = _Body(em)
+        blocks = [c for c in p.blocks if c.rate == ri]
+        for c in blocks:
+            for op in c.output_ops:
+                if op.kind == "time":
+                    raise SimulationError(f"{op.origin}: a component stepped on its own has no time")
+                body.op(op, vname, "0.0", sname)
+        commits = []
+        for c in blocks:
+            for op in c.update_ops:
+                if op.kind == "update":
+                    commits.append((sname(op.attrs["state"]), vname(op.args[0])))
+                else:
+                    body.op(op, vname, "0.0", sname)
+        for target, value in commits:
+            body.raw(f"{target} = {{}}", value)
+        outs = [(n, v) for n, v, _ in p.outputs if rate_of.get(v.id, ri) == ri]
+        outs_of_rate.append([n for n, _ in outs])
+        body.raw("return (" + "".join("{}, " for _ in outs) + ")", *(vname(v) for _, v in outs))
+        keep = frozenset(vname(Var(i, DOUBLE)) for i in held)
+        src.append(f"def step_{ri}(S{', ' if inputs else ''}{inputs}):")
+        src += body.render("    ", keep=keep)
+    inits = [literal(st.init) for st in p.states] + ["0"] * len(held)
+    src.append(f"def init():\n    return [{', '.join(inits)}]")
+    source = "\n".join(src) + "\n"
+    ns = dict(em.bindings)
+    exec(compile(source, f"<mbd:{p.name}:step>", "exec"), ns)
+    return ComponentStep(p, source, ns["init"], [ns[f"step_{i}"] for i in range(len(p.rates))], outs_of_rate)

@@ -1,0 +1,61 @@
+"""What the C printer hands to the templates: a component as C declarations and statements.
+
+``codegen.cprint`` turns a component's step IR into a :class:`ComponentCode`; the jinja2
+templates in ``codegen/templates`` lay it out as ``<comp>.h`` / ``<comp>.c``. Every name in here is
+already a sanitized, unique C identifier, and every text that came from the model (block paths,
+units, descriptions) is already safe to place inside a C comment.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class CField:
+    """One member of a struct: ``ctype name;  /* comment */``."""
+
+    name: str
+    ctype: str
+    comment: str
+    #: the C initializer (literal) for state and calibration members, "" otherwise
+    init: str = ""
+    #: the model name of the signal, state or parameter (for the manifest)
+    model_name: str = ""
+    #: the data type name (``sfix16_En8``) and its scaling, for the manifest
+    type_name: str = ""
+    frac: int = 0
+    unit: str | None = None
+    #: the physical value of a calibration (for the manifest and the comment)
+    value: float | None = None
+
+
+@dataclass(frozen=True)
+class CRate:
+    """One ``<comp>_step_<suffix>`` function: its period and its body, statement by statement."""
+
+    suffix: str                 # e.g. "10ms"
+    period: float               # seconds
+    offset: float               # seconds
+    period_ticks: int           # in ECU base ticks (filled by the packager; 0 until then)
+    body: tuple[str, ...]       # C statements, without indentation; comment lines start with "/*"
+
+
+@dataclass(frozen=True)
+class ComponentCode:
+    """A component as C: identifiers, struct members, step functions and what they use."""
+
+    name: str                   # the C prefix, e.g. "cruise_ctrl"
+    model_path: str             # e.g. "cruise/cruise_ctrl"
+    inputs: tuple[CField, ...]
+    outputs: tuple[CField, ...]
+    states: tuple[CField, ...]
+    calibrations: tuple[CField, ...]
+    rates: tuple[CRate, ...]
+    #: runtime helpers (from codegen/runtime/mbd_fixpt.h) the step code calls
+    helpers: frozenset[str] = field(default_factory=frozenset)
+    #: static const tables (lookup breakpoints and values): C definitions, one per entry
+    tables: tuple[str, ...] = ()
+    uses_float: bool = False
+    uses_math_h: bool = False
+    #: requirement IDs per block path (traceability comments; filled once requirements exist)
+    requirements: dict[str, tuple[str, ...]] = field(default_factory=dict)

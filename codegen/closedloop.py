@@ -1,0 +1,202 @@
+"""A whole closed loop (plants, components, scenario sources) as one C function, for fast runs.
+
+The double-precision backend: the same printer as the components (``codegen.cprint``) prints every
+op, including the continuous plants, and the tick procedure of ``docs/simulation.md`` is printed
+around them exactly as the Python backend runs it (``mbd.pybackend``): outputs of the due blocks in
+sorted order, logging, the discrete updates committed together, then one RK4 step whose stages,
+stage times and association are the Python backend's. With ``-ffp-contract=off`` (no fused
+multiply-add) and the same libm, the C run is bit-identical to MIL, which is what lets a SIL run
+compare a fixed-point controller bit for bit even though its inputs come from a double plant.
+
+The generated unit defines::
+
+    int64_t <name>_run(int64_t n_ticks, double *log, double *final_states);
+
+``log`` holds ``n_signals * (n_ticks + 1)`` doubles, signal-major (a fixed-point signal is logged as
+its stored integer, exactly); ``final_states`` receives the states at ``t_end`` (stored values).
+"""
+from __future__ import annotations
+
+from codegen.cprint import _Printer, ctype, literal
+from codegen.names import c_comment, c_identifier
+from mbd.compiler import Program
+from mbd.errors import CodegenError
+from mbd.ir import Op, Var
+from mbd.pybackend import derivative_slice, derivative_values, split_program
+
+
+class _StageNames(dict):
+    """Var names for one RK4 stage: continuous values get the stage's suffix."""
+
+    def __init__(self, base: dict[int, str], cont: set[int], suffix: str):
+        super().__init__(base)
+        for i in cont:
+            if i in base:
+                self[i] = base[i] + suffix
+
+
+def print_closed_loop(p: Program, name: str | None = None) -> str:
+    """C99 source of ``<name>_run`` for a closed-loop program compiled with a fixed RK4 step
+    (``mbd.compiler.compile_model(model, mode, solver_step=dt)``; the RK4 step is the base tick)."""
+    cname = c_identifier(name or p.name)
+    _, cont_blocks, timed = split_program(p)
+    consts = [c for c in p.blocks if c.rate == "constant"]
+    cstates = p.continuous_states
+    num, den = p.base_tick.numerator, p.base_tick.denominator
+    h = float(p.base_tick)
+    rate_ticks = [p.rate_ticks(r) for r in p.rates]
+
+    names: dict[int, str] = {}
+    decls: dict[str, str] = {}
+
+    def declare(v: Var, cname_: str) -> None:
+        names[v.id] = cname_
+        decls[cname_] = ctype(v.type)
+
+    state_name = {s.id: f"s{s.id}" for s in p.states}
+    for c in p.blocks:
+        for op in c.output_ops + c.update_ops + c.derivative_ops:
+            if op.dst is not None:
+                if op.kind == "state":
+                    names[op.dst.id] = state_name[op.attrs["state"].id]
+                elif op.kind == "time":
+                    names[op.dst.id] = "t"
+                elif op.kind == "input":
+                    raise CodegenError(f"{op.origin}: a closed loop has no inputs")
+                else:
+                    declare(op.dst, f"v{op.dst.id}")
+    pr = _Printer(names)
+    lines: list[str] = []
+
+    hoisted: set[int] = set()
+
+    def emit(op: Op, printer: _Printer, indent: str = "    ") -> None:
+        if op.dst is None or op.kind in ("state", "time") or id(op) in hoisted:
+            return
+        if op.kind == "param":
+            lines.append(f"{indent}{printer.names[op.dst.id]} = {literal(op.attrs['param'].stored, op.dst.type)};")
+            return
+        lines.append(f"{indent}{printer.names[op.dst.id]} = {printer.expr(op)};")
+
+    # ---- before the loop: constants and calibrations (except the outputs of blocks at an offset
+    # rate, which read 0 until their first hit), then the constant blocks
+    pinned = {v.id for c in p.blocks if isinstance(c.rate, int) and rate_ticks[c.rate][1] > 0
+              for v in c.outputs.values()}
+    for c in p.blocks:
+        for op in c.output_ops + c.update_ops + c.derivative_ops:
+            if op.kind in ("const", "param") and op.dst.id not in pinned:
+                emit(op, pr)
+                hoisted.add(id(op))
+    for c in consts:
+        lines.append(f"    /* {c_comment(c.path)} (constant) */")
+        for op in c.output_ops:
+            emit(op, pr)
+    body: list[str] = []
+    lines_before = lines
+    lines = body
+    body.append("        const double t = (double)(k * INT64_C(%d)) / %d.0;" % (num, den))
+    for i, (per, off) in enumerate(rate_ticks):
+        cond = f"k % {per} == 0" if off == 0 else f"k >= {off} && (k - {off}) % {per} == 0"
+        body.append(f"        const bool h{i} = {cond};")
+    current = None
+    for c in timed:
+        if c.rate == "constant":
+            continue
+        ops = [op for op in c.output_ops if op.dst is not None and op.kind not in ("state", "time")]
+        if not ops:
+            continue
+        if c.rate != current:
+            if isinstance(current, int):
+                body.append("        }")
+            current = c.rate
+            if isinstance(c.rate, int):
+                body.append(f"        if (h{c.rate}) {{")
+        ind = "            " if isinstance(c.rate, int) else "        "
+        body.append(f"{ind}/* {c_comment(c.path)} */")
+        for op in ops:
+            emit(op, pr, ind)
+    if isinstance(current, int):
+        body.append("        }")
+    for i, sig in enumerate(p.signals):
+        body.append(f"        log[{i} * (n_ticks + 1) + k] = (double){names[sig.var.id]};")
+    body.append("        if (k == n_ticks) {")
+    body.append("            break;")
+    body.append("        }")
+    for ri in range(len(rate_ticks)):
+        group = [c for c in timed if c.rate == ri and c.update_ops]
+        if not group:
+            continue
+        body.append(f"        if (h{ri}) {{")
+        commits = []
+        for c in group:
+            body.append(f"            /* {c_comment(c.path)} (update) */")
+            for op in c.update_ops:
+                if op.kind == "update":
+                    commits.append(f"            {state_name[op.attrs['state'].id]} = {names[op.args[0].id]};")
+                else:
+                    emit(op, pr, "            ")
+        body.extend(commits)
+        body.append("        }")
+    if cstates:
+        deriv_of = derivative_values(cont_blocks, cstates)
+        stage_ops = derivative_slice(cont_blocks, deriv_of)
+        derivative_only = {id(op) for c in cont_blocks for op in c.derivative_ops}
+        cont = {op.dst.id for c in cont_blocks for op in c.output_ops + c.derivative_ops
+                if op.dst is not None and op.kind not in ("const", "param")}
+        body.append("        /* continuous integration: classical RK4 over one tick */")
+        body.append(f"        const double t_h = (double)((2 * k + 1) * INT64_C({num})) / {2 * den}.0;")
+        body.append(f"        const double t_1 = (double)((k + 1) * INT64_C({num})) / {den}.0;")
+        for stage in (1, 2, 3, 4):
+            suffix = "" if stage == 1 else f"_{stage}"
+            stage_names = _StageNames(names, cont, suffix)
+            for s in cstates:
+                if stage > 1:
+                    stage_names_state = f"x{s.id}_{stage}"
+                    for c in cont_blocks:
+                        for op in c.output_ops + c.derivative_ops:
+                            if op.kind == "state" and op.attrs["state"].id == s.id and op.dst is not None:
+                                stage_names[op.dst.id] = stage_names_state
+            tname = {1: "t", 2: "t_h", 3: "t_h", 4: "t_1"}[stage]
+            for c in cont_blocks:
+                for op in c.output_ops + c.derivative_ops:
+                    if op.kind == "time" and op.dst is not None:
+                        stage_names[op.dst.id] = tname
+            sp = _Printer(stage_names)
+            sp.tables, sp.table_of_op = pr.tables, pr.table_of_op
+            ops = [op for op in stage_ops if id(op) in derivative_only] if stage == 1 else stage_ops
+            for op in ops:
+                if op.dst is not None and op.kind not in ("state", "time", "const", "param"):
+                    decls.setdefault(stage_names[op.dst.id], ctype(op.dst.type))
+                emit(op, sp, "        ")
+            pr.helpers |= sp.helpers
+            for s in cstates:
+                body.append(f"        const double d{s.id}_{stage} = {stage_names[deriv_of[s.id].id]};")
+            if stage < 4:
+                cc = h / 2 if stage < 3 else h
+                for s in cstates:
+                    body.append(f"        const double x{s.id}_{stage + 1} = {state_name[s.id]} + {cc!r} * d{s.id}_{stage};")
+        for s in cstates:
+            body.append(f"        {state_name[s.id]} = {state_name[s.id]} + {h / 6!r} * "
+                        f"(d{s.id}_1 + 2.0 * (d{s.id}_2 + d{s.id}_3) + d{s.id}_4);")
+    out = [f"/* {c_comment(p.name)}: the closed loop as one C unit (generated by mbd; do not edit) */",
+           "#include <stdint.h>", "#include <stdbool.h>", "#include <math.h>", '#include "mbd_target.h"',
+           '#include "mbd_fixpt.h"', "",
+           f"int64_t {cname}_run(int64_t n_ticks, double *log, double *final_states);", "",
+           *[t + "\n" for t in pr.tables],
+           f"int64_t {cname}_run(int64_t n_ticks, double *log, double *final_states)", "{"]
+    for s in p.states:
+        out.append(f"    {ctype(s.type)} {state_name[s.id]} = {literal(s.init, s.type)};  "
+                   f"/* {c_comment(s.origin + '/' + s.name)} */")
+    for n, ct in decls.items():
+        zero = "0.0" if ct in ("double", "float") else ("false" if ct == "bool" else "0")
+        out.append(f"    {ct} {n} = {zero};")
+    out += lines_before
+    out.append("    int64_t k;")
+    out.append("    for (k = 0; k <= n_ticks; ++k) {")
+    out += body
+    out.append("    }")
+    for i, s in enumerate(p.states):
+        out.append(f"    final_states[{i}] = (double){state_name[s.id]};")
+    out.append("    return k;")
+    out.append("}")
+    return "\n".join(out) + "\n"

@@ -1,0 +1,601 @@
+"""The C backend of the step IR: a component's program printed as C99 statements.
+
+Each IR op becomes one ``const`` local computed by one C expression whose value is exactly what
+``mbd.fixpt`` computes (``docs/fixed-point.md``); the Python backend runs the same IR, so the two
+agree bit for bit by construction, and the tests prove it on compiled code.
+
+How fixed-point ops are printed without undefined behaviour:
+
+* Every integer intermediate carries its exact range (from the operand types). Its C type is the
+  narrowest of ``int32_t`` / ``int64_t`` that holds the range *with headroom* for a rounding bias
+  or a negation; an intermediate that needs more than 63 bits is a :class:`CodegenError`.
+  Operands are cast to that type before the operation, so C's integer promotions (16-bit ``int``
+  on the ECM16 profile) never decide a width, and no signed operation can overflow.
+* Binary points are aligned by multiplying by a power of two, never by shifting a negative value.
+* Rounding right shifts, rounding divisions, saturation and wrapping are the helpers of
+  ``codegen/runtime/mbd_fixpt.h`` (``mbd_shr_<mode>``, ``mbd_div_<mode>``, ``mbd_sat``,
+  ``mbd_wrap_s``/``mbd_wrap_u``); a saturation the range analysis proves unnecessary is left out,
+  exactly as ``mbd.fixpt`` leaves it out.
+* Division by zero is decided before dividing (``b == 0 ? extreme : quotient``).
+
+Floating-point ops are IEEE expressions, in the same association as the Python backend; ``single``
+results are rounded through ``(float)`` from a double computation, as ``mbd.fixpt`` does.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+from codegen.ccode import CField, ComponentCode, CRate
+from codegen.names import NameTable, c_comment, c_identifier
+from mbd.compiler import Program
+from mbd.errors import CodegenError
+from mbd.ir import Op, Var
+from mbd.types import DOUBLE, DataType, fixdt
+
+_UFIX1 = fixdt(False, 1, 0)
+_I32 = (-(1 << 31), (1 << 31) - 1)
+_I64 = (-(1 << 63), (1 << 63) - 1)
+_C_MATH = {"sqrt": "sqrt", "exp": "exp", "log": "log", "sin": "sin", "cos": "cos", "tan": "tan",
+           "tanh": "tanh", "atan": "atan", "atan2": "atan2", "pow": "pow", "floor": "floor", "ceil": "ceil"}
+
+
+def ctype(t: DataType) -> str:
+    """The C type that holds a stored value of ``t``."""
+    if t.is_bool:
+        return "bool"
+    if t.is_float:
+        return "double" if t.word == 64 else "float"
+    for w in (8, 16, 32):
+        if t.word <= w:
+            return f"{'' if t.signed else 'u'}int{w}_t"
+    raise CodegenError(f"no C type holds {t.name}")
+
+
+def int_literal(v: int, ct: str = "") -> str:
+    """An integer literal that is valid C on every profile (16-bit int included)."""
+    v = int(v)
+    if ct in ("", "int32_t", "int16_t", "int8_t"):
+        if -(1 << 15) < v < (1 << 15):
+            return str(v)
+        if -(1 << 31) < v < (1 << 31):
+            return f"INT32_C({v})"
+        if v == -(1 << 31):
+            return "INT32_MIN"
+    if ct.startswith("uint"):
+        if 0 <= v < (1 << 16):
+            return f"{v}u"
+        return f"UINT32_C({v})"
+    if v == -(1 << 63):
+        return "INT64_MIN"
+    return f"INT64_C({v})"
+
+
+def float_literal(x: float, single: bool = False) -> str:
+    if math.isnan(x):
+        return "(0.0 / 0.0)" if not single else "((float)(0.0 / 0.0))"
+    if math.isinf(x):
+        s = "HUGE_VAL" if x > 0 else "(-HUGE_VAL)"
+        return s if not single else f"((float){s})"
+    r = repr(float(x))
+    if "e" not in r and "." not in r:
+        r += ".0"
+    return f"{r}f" if single else r
+
+
+def literal(v: Any, t: DataType) -> str:
+    """A C literal for the stored value ``v`` of ``t``."""
+    if t.is_bool:
+        return "true" if v else "false"
+    if t.is_float:
+        return float_literal(float(v), single=t.word == 32)
+    ct = ctype(t)
+    if ct in ("int32_t", "uint32_t"):
+        return int_literal(v, ct)
+    return f"({ct}){int_literal(v, ct)}"
+
+
+def scaling(t: DataType) -> str:
+    """A human description of a type's scaling, for comments."""
+    if t.is_float:
+        return t.name
+    if t.is_bool:
+        return "boolean"
+    lsb = 2.0 ** -t.frac
+    return f"{t.name}, real = stored * 2^{-t.frac} (LSB {lsb:g})"
+
+
+@dataclass(frozen=True)
+class _Int:
+    """An exact integer intermediate: a C expression of C type ``c``, its value range and its
+    fraction length."""
+
+    expr: str
+    lo: int
+    hi: int
+    frac: int
+    c: str
+
+
+def _int_ctype(lo: int, hi: int, headroom: int = 0) -> str:
+    """The narrowest of int32_t / int64_t that holds [lo - headroom, hi + headroom]."""
+    lo, hi = lo - headroom, hi + headroom
+    if _I32[0] <= lo and hi <= _I32[1]:
+        return "int32_t"
+    if _I64[0] <= lo and hi <= _I64[1]:
+        return "int64_t"
+    raise CodegenError(f"an intermediate in [{lo}, {hi}] needs more than 64 bits")
+
+
+def _suffix(ct: str) -> str:
+    return "i32" if ct == "int32_t" else "i64"
+
+
+def _cast(x: _Int, ct: str) -> str:
+    """``x`` as C type ``ct``: the cast applies to the value, before any operation on it."""
+    e = x.expr if _is_atom(x.expr) else f"({x.expr})"
+    return e if x.c == ct else f"({ct}){e}"
+
+
+def _is_atom(e: str) -> bool:
+    return e.replace("_", "").replace("->", "").replace(".", "").isalnum()
+
+
+class _Printer:
+    """Prints the ops of one program; collects the runtime helpers it calls."""
+
+    def __init__(self, names: dict[int, str]):
+        self.names = names
+        self.helpers: set[str] = set()
+        self.uses_float = False
+        self.uses_math = False
+        #: static function definitions (lookup tables) the expressions call, one per lookup op
+        self.tables: list[str] = []
+        self.table_of_op: dict[int, str] = {}
+
+    # ----------------------------------------------------------------- integer building blocks
+    def val(self, v: Var) -> _Int:
+        t = _UFIX1 if v.type.is_bool else v.type
+        return _Int(self.names[v.id], t.min_stored, t.max_stored, t.frac, ctype(v.type))
+
+    def scale(self, x: _Int, k: int) -> _Int:
+        """x * 2**k for k >= 0 (a multiplication: never a shift of a negative value)."""
+        if k == 0:
+            return x
+        lo, hi = x.lo << k, x.hi << k
+        ct = _int_ctype(lo, hi)
+        return _Int(f"{_cast(x, ct)} * {int_literal(1 << k, ct)}", lo, hi, x.frac + k, ct)
+
+    def align(self, a: _Int, b: _Int) -> tuple[_Int, _Int]:
+        f = max(a.frac, b.frac)
+        return self.scale(a, f - a.frac), self.scale(b, f - b.frac)
+
+    def binary(self, a: _Int, b: _Int, op: str) -> _Int:
+        corners = {"+": (a.lo + b.lo, a.hi + b.hi), "-": (a.lo - b.hi, a.hi - b.lo)}
+        if op == "*":
+            c = [x * y for x in (a.lo, a.hi) for y in (b.lo, b.hi)]
+            lo, hi, frac = min(c), max(c), a.frac + b.frac
+        else:
+            (lo, hi), frac = corners[op], a.frac
+        ct = _int_ctype(lo, hi)
+        return _Int(f"{_cast(a, ct)} {op} {_cast(b, ct)}", lo, hi, frac, ct)
+
+    def requantize(self, x: _Int, out: DataType, rnd: str, ovf: str) -> str:
+        """The stored value of ``out`` for the exact value x * 2**-x.frac (rnd, then ovf)."""
+        if out.is_bool:
+            return f"({x.expr}) != 0"
+        s = x.frac - out.frac
+        if s > 0:
+            # headroom for the rounding bias and for the negation of the portable floor shift
+            ct = _int_ctype(x.lo, x.hi, headroom=(1 << s) if rnd != "floor" else 1)
+            if s > (30 if ct == "int32_t" else 62):
+                # every value rounds to 0 or +-1: a narrower shift on the exact value is the same
+                # only when the range is small; otherwise the range is too wide to be exact here
+                raise CodegenError(f"a right shift by {s} bits is beyond the runtime's range")
+            name = f"mbd_shr_{rnd}_{_suffix(ct)}"
+            self.helpers.add(name)
+            x = _Int(f"{name}({_cast(x, ct)}, {s}u)", x.lo >> s, -((-x.hi) >> s), out.frac, ct)
+        elif s < 0:
+            if ovf == "saturate" and (x.lo << -s < _I64[0] // 2 or x.hi << -s > _I64[1] // 2):
+                # pre-saturate on the input grid so that the scaled value stays in 64 bits;
+                # values beyond the output's range saturate the same either way
+                k = -s
+                lo_in = -((-out.min_stored) >> k) - 1
+                hi_in = (out.max_stored >> k) + 1
+                ct = _int_ctype(min(x.lo, lo_in), max(x.hi, hi_in))
+                self.helpers.add(f"mbd_sat_{_suffix(ct)}")
+                x = _Int(f"mbd_sat_{_suffix(ct)}({_cast(x, ct)}, {int_literal(lo_in, ct)}, {int_literal(hi_in, ct)})",
+                         max(x.lo, lo_in), min(x.hi, hi_in), x.frac, ct)
+            x = self.scale(x, -s)
+        lo, hi = out.min_stored, out.max_stored
+        ct_out = ctype(out)
+        if lo <= x.lo and x.hi <= hi:
+            return _cast(x, ct_out)
+        if ovf == "saturate":
+            ct = _int_ctype(min(x.lo, lo), max(x.hi, hi))
+            name = f"mbd_sat_{_suffix(ct)}"
+            self.helpers.add(name)
+            return f"({ct_out}){name}({_cast(x, ct)}, {int_literal(lo, ct)}, {int_literal(hi, ct)})"
+        ct = "int64_t"
+        name = f"mbd_wrap_{'s' if out.signed else 'u'}_i64"
+        self.helpers.add(name)
+        return f"({ct_out}){name}({_cast(x, ct)}, {out.word}u)"
+
+    # ----------------------------------------------------------------- one op
+    def expr(self, op: Op) -> str:
+        k, d, a, at = op.kind, op.dst, op.args, op.attrs
+        n = [self.names[v.id] for v in a]
+        dt = d.type
+        if k == "const":
+            return literal(at["value"], dt)
+        if k == "param" or k == "input" or k == "state":
+            raise AssertionError("printed by the caller")
+        if k == "time":
+            raise CodegenError(f"{op.origin}: a component cannot read the simulation time in C")
+        if k == "not":
+            return f"!{n[0]}"
+        if k in ("and", "or"):
+            return f"{n[0]} {'&&' if k == 'and' else '||'} {n[1]}"
+        if k == "xor":
+            return f"{n[0]} != {n[1]}"
+        if k == "select":
+            return f"{n[0]} ? {n[1]} : {n[2]}"
+        floating = dt.is_float or any(v.type.is_float for v in a)
+        if k == "cmp":
+            if floating:
+                return f"{self.to_double(a[0])} {at['op']} {self.to_double(a[1])}"
+            x, y = self.align(self.val(a[0]), self.val(a[1]))
+            ct = _int_ctype(min(x.lo, y.lo), max(x.hi, y.hi))
+            return f"{_cast(x, ct)} {at['op']} {_cast(y, ct)}"
+        if k == "lookup1d":
+            return self.lookup1d(op)
+        if k == "lookup2d":
+            raise CodegenError(f"{op.origin}: 2-D lookup tables are not yet printed as C")
+        if k == "call":
+            self.uses_float = self.uses_math = True
+            call = f"{_C_MATH[at['func']]}({', '.join(self.to_double(v) for v in a)})"
+            return self.from_double(call, dt, "nearest", "saturate")
+        if floating:
+            return self.float_op(op)
+        r, o = at["rnd"], at["ovf"]
+        if k == "convert":
+            return self.requantize(self.val(a[0]), dt, r, o)
+        if k in ("add", "sub", "mul"):
+            x, y = self.val(a[0]), self.val(a[1])
+            if k != "mul":
+                x, y = self.align(x, y)
+            return self.requantize(self.binary(x, y, {"add": "+", "sub": "-", "mul": "*"}[k]), dt, r, o)
+        if k in ("min", "max"):
+            x, y = self.align(self.val(a[0]), self.val(a[1]))
+            ct = _int_ctype(min(x.lo, y.lo), max(x.hi, y.hi))
+            c = "<=" if k == "min" else ">="
+            pick = _Int(f"{_cast(x, ct)} {c} {_cast(y, ct)} ? {_cast(x, ct)} : {_cast(y, ct)}",
+                        min(x.lo, y.lo), max(x.hi, y.hi), x.frac, ct)
+            return self.requantize(pick, dt, r, o)
+        if k == "neg":
+            x = self.val(a[0])
+            ct = _int_ctype(-x.hi, -x.lo)
+            return self.requantize(_Int(f"-{_cast(x, ct)}", -x.hi, -x.lo, x.frac, ct), dt, r, o)
+        if k == "abs":
+            x = self.val(a[0])
+            ct = _int_ctype(-x.hi, max(-x.lo, x.hi))
+            lo = 0 if x.lo <= 0 <= x.hi else min(abs(x.lo), abs(x.hi))
+            e = f"{x.expr} < 0 ? -{_cast(x, ct)} : {_cast(x, ct)}"
+            return self.requantize(_Int(e, lo, max(abs(x.lo), abs(x.hi)), x.frac, ct), dt, r, o)
+        if k == "shift":
+            x = self.val(a[0])
+            return self.requantize(_Int(x.expr, x.lo, x.hi, x.frac - at["n"], x.c), dt, r, o)
+        if k == "div":
+            return self.fixed_div(a[0], a[1], dt, r, o)
+        raise CodegenError(f"{op.origin}: no C printing for IR op {k!r}")
+
+    def lookup1d(self, op: Op) -> str:
+        """A call of a static function holding the table (fixpt.interpolator1d, exactly)."""
+        at, x, out = op.attrs, op.args[0], op.dst.type
+        bp, tb, tab, tt = at["bp"], at["bp_type"], at["table"], at["table_type"]
+        floating = any(t.is_float for t in (x.type, tb, tt, out))
+        if id(op) in self.table_of_op:  # the same op printed again (an RK4 stage): one table
+            fn = self.table_of_op[id(op)]
+            if floating:
+                return self.from_double(f"{fn}({self.to_double(x)})", out, at["rnd"], "saturate")
+            return f"{fn}({self.names[x.id]})"
+        fn = self.table_of_op[id(op)] = f"mbd_lut_{len(self.tables) + 1}"
+        n = len(bp)
+        if floating:
+            self.uses_float = True
+            b = [float(v) * (2.0 ** -tb.frac if tb.is_fixed else 1.0) for v in bp]
+            t = [float(v) * (2.0 ** -tt.frac if tt.is_fixed else 1.0) for v in tab]
+            body = [f"static double {fn}(double x)",
+                    "{",
+                    f"    /* {c_comment(op.origin)}: linear interpolation, ends clamped */",
+                    f"    static const double bp[{n}] = {{{', '.join(float_literal(v) for v in b)}}};",
+                    f"    static const double tv[{n}] = {{{', '.join(float_literal(v) for v in t)}}};",
+                    f"    static const double dt[{n - 1}] = {{{', '.join(float_literal(t[i + 1] - t[i]) for i in range(n - 1))}}};",
+                    f"    static const double db[{n - 1}] = {{{', '.join(float_literal(b[i + 1] - b[i]) for i in range(n - 1))}}};",
+                    "    unsigned i = 0u;",
+                    "    if (x != x) {",
+                    "        return x;",
+                    "    }",
+                    "    x = x < bp[0] ? bp[0] : (x > bp[%d] ? bp[%d] : x);" % (n - 1, n - 1),
+                    "    while (i + 2u < %du && bp[i + 1u] <= x) {" % n,
+                    "        ++i;",
+                    "    }",
+                    "    return tv[i] + (x - bp[i]) * dt[i] / db[i];",
+                    "}"]
+            self.tables.append("\n".join(body))
+            return self.from_double(f"{fn}({self.to_double(x)})", out, at["rnd"], "saturate")
+        if out.is_bool:
+            raise CodegenError(f"{op.origin}: a lookup table with a boolean output is not printed as C")
+        fx = (_UFIX1 if x.type.is_bool else x.type).frac
+        f = max(fx, tb.frac)
+        sx, sb = f - fx, f - tb.frac
+        b = [v << sb for v in bp]
+        k = out.frac - tt.frac
+        d = [b[i + 1] - b[i] for i in range(n - 1)]
+        dt = [tab[i + 1] - tab[i] for i in range(n - 1)]
+        num_max = max(abs(tab[i]) * d[i] + d[i] * abs(dt[i]) for i in range(n - 1))
+        big = max(num_max << max(k, 0), 2 * (max(d) << max(-k, 0)))
+        ct = _int_ctype(-big, big, headroom=1)
+        xs = _int_ctype(min(b[0], x.type.min_stored << sx if not x.type.is_bool else 0),
+                        max(b[-1], (x.type.max_stored if not x.type.is_bool else 1) << sx))
+        div = f"mbd_div_{at['rnd']}_{_suffix(ct)}"
+        sat = f"mbd_sat_{_suffix(ct)}"
+        self.helpers |= {div, sat}
+        xin = ctype(x.type)
+        num = f"(({ct})tv[i] * d + ({ct})(xv - bp[i]) * ({ct})dv[i])"
+        q = f"{div}({num} * {int_literal(1 << k, ct)}, d)" if k > 0 else (
+            f"{div}({num}, d)" if k == 0 else f"{div}({num}, d * {int_literal(1 << -k, ct)})")
+        scale = f" * {int_literal(1 << sx, xs)}" if sx else ""
+        body = [f"static {ctype(out)} {fn}({xin} x)",
+                "{",
+                f"    /* {c_comment(op.origin)}: linear interpolation, ends clamped, exact and rounded once "
+                f"({at['rnd']}) to {out.name} */",
+                f"    static const {xs} bp[{n}] = {{{', '.join(int_literal(v, xs) for v in b)}}};  /* on a 2^-{f} grid */",
+                f"    static const {ct} tv[{n}] = {{{', '.join(int_literal(v, ct) for v in tab)}}};  /* {tt.name} */",
+                f"    static const {ct} dv[{n - 1}] = {{{', '.join(int_literal(v, ct) for v in dt)}}};",
+                f"    const {xs} x0 = ({xs})x{scale};",
+                f"    const {xs} xv = x0 < bp[0] ? bp[0] : (x0 > bp[{n - 1}] ? bp[{n - 1}] : x0);",
+                "    unsigned i = 0u;",
+                f"    {ct} d;",
+                f"    while (i + 2u < {n}u && bp[i + 1u] <= xv) {{",
+                "        ++i;",
+                "    }",
+                f"    d = ({ct})bp[i + 1u] - ({ct})bp[i];",
+                f"    return ({ctype(out)}){sat}({q}, {int_literal(out.min_stored, ct)}, {int_literal(out.max_stored, ct)});",
+                "}"]
+        self.tables.append("\n".join(body))
+        return f"{fn}({self.names[x.id]})"
+
+    def fixed_div(self, va: Var, vb: Var, out: DataType, rnd: str, ovf: str) -> str:
+        x, y = self.val(va), self.val(vb)
+        if out.is_bool:
+            return f"{y.expr} != 0 ? ({x.expr} != 0) : ({x.expr} > 0)"
+        kk = (out.frac) + y.frac - x.frac
+        num, den = (self.scale(x, kk), y) if kk >= 0 else (x, self.scale(y, -kk))
+        big = max(abs(num.lo), abs(num.hi), 2 * max(abs(den.lo), abs(den.hi)))
+        ct = _int_ctype(-big, big, headroom=1)
+        name = f"mbd_div_{rnd}_{_suffix(ct)}"
+        self.helpers.add(name)
+        q = _Int(f"{name}({_cast(num, ct)}, {_cast(den, ct)})", -big, big, out.frac, ct)
+        lo, hi = out.min_stored, out.max_stored
+        return (f"{y.expr} == 0 ? ({x.expr} > 0 ? {literal(hi, out)} : ({x.expr} < 0 ? {literal(lo, out)} : "
+                f"{literal(0, out)})) : {self.requantize(q, out, rnd, ovf)}")
+
+    # ----------------------------------------------------------------- floating point
+    def to_double(self, v: Var) -> str:
+        """A double expression for the real value of ``v`` (exact for every type up to 32 bits)."""
+        name = self.names[v.id]
+        t = v.type
+        if t == DOUBLE:
+            return name
+        self.uses_float = True
+        if t.is_float:
+            return f"(double){name}"
+        if t.is_bool:
+            return f"({name} ? 1.0 : 0.0)"
+        if t.frac == 0:
+            return f"(double){name}"
+        return f"(double){name} * {float_literal(2.0 ** -t.frac)}"
+
+    def from_double(self, e: str, out: DataType, rnd: str, ovf: str) -> str:
+        """The stored value of ``out`` for the double expression ``e`` (fixpt.quantize)."""
+        if out == DOUBLE:
+            return e
+        self.uses_float = True
+        if out.is_float:
+            return f"(float)({e})"
+        if out.is_bool:
+            return f"({e}) != 0.0"
+        scaled = f"({e}) * {float_literal(2.0 ** out.frac)}" if out.frac else f"({e})"
+        ct = ctype(out)
+        if ovf == "saturate":
+            name = f"mbd_d2q_{rnd}"
+            self.helpers.add(name)
+            return (f"({ct}){name}({scaled}, {int_literal(out.min_stored, 'int64_t')}, "
+                    f"{int_literal(out.max_stored, 'int64_t')})")
+        name = f"mbd_d2q_wrap_{rnd}"
+        self.helpers.add(name)
+        return f"({ct}){name}({scaled}, {out.word}u, {1 if out.signed else 0})"
+
+    def float_op(self, op: Op) -> str:
+        k, d, a, at = op.kind, op.dst, op.args, op.attrs
+        self.uses_float = True
+        x = [self.to_double(v) for v in a]
+        if k == "convert":
+            e = x[0]
+        elif k in ("add", "sub", "mul", "div"):
+            e = f"{x[0]} {dict(add='+', sub='-', mul='*', div='/')[k]} {x[1]}"
+        elif k == "neg":
+            e = f"-{x[0]}"
+        elif k == "abs":
+            self.uses_math = True
+            e = f"fabs({x[0]})"
+        elif k in ("min", "max"):
+            c = "<=" if k == "min" else ">="
+            e = f"{x[0]} {c} {x[1]} ? {x[0]} : (({x[1]} {c} {x[0]} || {x[1]} != {x[1]}) ? {x[1]} : {x[0]})"
+        elif k == "shift":
+            e = f"{x[0]} * {float_literal(2.0 ** at['n'])}"
+        else:
+            raise CodegenError(f"{op.origin}: no C printing for floating IR op {k!r}")
+        return self.from_double(e, d.type, at.get("rnd", "nearest"), at.get("ovf", "saturate"))
+
+
+def _member(path: str, comp_path: str) -> str:
+    rel = path[len(comp_path) + 1:] if path.startswith(comp_path + "/") else path
+    return rel.replace("/", "_")
+
+
+def print_component(p: Program, profile: Any = None, comp_path: str | None = None,
+                    name: str | None = None) -> ComponentCode:
+    """Print a component's program (``mbd.compiler.component_interface(comp).program``) as C.
+
+    The code is the same for every target profile: every operation names its C types explicitly
+    (so the width of ``int`` never matters) and the one target-dependent choice, whether ``>>`` is
+    arithmetic, is made by the runtime header from the ECU's ``mbd_target.h``. ``profile`` is
+    accepted for that reason and not otherwise used."""
+    comp_path = comp_path or (p.components[0] if p.components else p.name)
+    cname = c_identifier(name or p.name)
+    # ---- struct members
+    in_names, out_names, st_names, cal_names, local_names = (NameTable() for _ in range(5))
+    names: dict[int, str] = {}
+    inputs = []
+    input_member: dict[str, str] = {}
+    for port, v, unit in p.inputs:
+        m = input_member[port] = in_names.add(c_identifier(port))
+        names[v.id] = f"in->{m}"
+        inputs.append(CField(m, ctype(v.type), c_comment(f"{port}: {scaling(v.type)}{', ' + unit if unit else ''}"),
+                             model_name=port, type_name=v.type.name, frac=v.type.frac, unit=unit))
+    states = []
+    state_names: dict[int, str] = {}
+    for s in p.states:
+        if s.kind != "discrete":
+            raise CodegenError(f"{s.origin}: a component cannot have continuous state {s.name!r}")
+        m = st_names.add(c_identifier(f"{_member(s.origin, comp_path)}_{s.name}"))
+        state_names[s.id] = f"s->{m}"
+        states.append(CField(m, ctype(s.type), c_comment(f"{s.origin} state {s.name}: {scaling(s.type)}"),
+                             init=literal(s.init, s.type), model_name=f"{s.origin}/{s.name}",
+                             type_name=s.type.name, frac=s.type.frac if s.type.is_fixed else 0))
+    calibrations = []
+    param_member: dict[str, str] = {}
+    for prm in p.params:
+        m = param_member[prm.name] = cal_names.add(c_identifier(prm.name.replace("/", "_")))
+        t = prm.type
+        calibrations.append(CField(
+            m, ctype(t), c_comment(f"{prm.name} = {prm.value!r}{' ' + prm.unit if prm.unit else ''}: stored "
+                                   f"{prm.stored!r} in {scaling(t)}"),
+            init=literal(prm.stored, t), model_name=prm.name, type_name=t.name,
+            frac=t.frac if t.is_fixed else 0, unit=prm.unit, value=prm.value))
+    out_fields = _outputs(p)
+    pr = _Printer(names)
+    # ---- locals: one const per op result, named after block and hint
+    rate_of_var: dict[int, Any] = {}
+    for code in p.blocks:
+        leaf = code.path.rsplit("/", 1)[-1]
+        for op in code.output_ops + code.update_ops:
+            if op.dst is None:
+                continue
+            rate_of_var[op.dst.id] = code.rate
+            if op.kind == "param":
+                names[op.dst.id] = f"cal->{param_member[op.attrs['param'].name]}"
+            elif op.kind == "state":
+                names[op.dst.id] = state_names[op.attrs["state"].id]
+            elif op.kind == "input":
+                names[op.dst.id] = f"in->{input_member[op.attrs['port']]}"
+            else:
+                names[op.dst.id] = local_names.add(c_identifier(f"{leaf}_{op.dst.hint or 'v'}"))
+    # values used by another rate than the one computing them are held in the state struct
+    held: dict[int, str] = {}
+    for code in p.blocks:
+        for op in code.output_ops + code.update_ops:
+            for v in op.args:
+                # inputs and calibrations read the same at every rate of a tick; a state read does
+                # not (a faster rate's update may have run), so it is held like any other value
+                if v.id in rate_of_var and rate_of_var[v.id] != code.rate and v.id not in held \
+                        and not names[v.id].startswith(("cal->", "in->")):
+                    m = st_names.add(c_identifier(f"held_{names[v.id]}"))
+                    held[v.id] = m
+                    states.append(CField(m, ctype(v.type), c_comment(f"held between rates: {names[v.id]}"),
+                                         init=literal(0 if not v.type.is_float else 0.0, v.type)))
+    rates = []
+    for ri, rate in enumerate(p.rates):
+        body: list[str] = []
+        commits: list[str] = []
+        blocks = [c for c in p.blocks if c.rate == ri]
+        for code in blocks:
+            stmts = []
+            for op in code.output_ops:
+                if op.kind == "state" and op.dst.id in held:
+                    stmts.append(f"s->{held[op.dst.id]} = {names[op.dst.id]};  /* held for another rate */")
+                if op.dst is None or op.kind in ("param", "state", "input"):
+                    continue
+                stmts.append(f"const {ctype(op.dst.type)} {names[op.dst.id]} = "
+                             f"{_uses_held(pr.expr(op), op, held, names, code.rate, rate_of_var)};{_note(op)}")
+                if op.dst.id in held:
+                    stmts.append(f"s->{held[op.dst.id]} = {names[op.dst.id]};")
+            if stmts:
+                body.append(f"/* {c_comment(code.path)} */")
+                body.extend(stmts)
+        for (port, v, _), member in zip(p.outputs, out_fields):
+            if rate_of_var.get(v.id, ri) == ri:
+                src = f"s->{held[v.id]}" if v.id in held and rate_of_var.get(v.id) != ri else names[v.id]
+                body.append(f"out->{member.name} = {src};")
+        for code in blocks:
+            stmts = []
+            for op in code.update_ops:
+                if op.kind == "update":
+                    value = _uses_held(names[op.args[0].id], op, held, names, code.rate, rate_of_var)
+                    commits.append(f"{state_names[op.attrs['state'].id]} = {value};")
+                elif op.dst is not None and op.kind not in ("param", "state", "input"):
+                    stmts.append(f"const {ctype(op.dst.type)} {names[op.dst.id]} = "
+                                 f"{_uses_held(pr.expr(op), op, held, names, code.rate, rate_of_var)};{_note(op)}")
+            if stmts:
+                body.append(f"/* {c_comment(code.path)} (update) */")
+                body.extend(stmts)
+        if commits:
+            body.append("/* state updates take effect together, after every output of the step */")
+            body.extend(commits)
+        ms = rate.period * 1000
+        suffix = f"{ms:g}ms".replace(".", "p") if ms >= 1 else f"{rate.period * 1e6:g}us".replace(".", "p")
+        if rate.offset:
+            suffix += f"_o{rate.offset * 1000:g}ms".replace(".", "p")
+        rates.append(CRate(suffix, rate.period, rate.offset, 0, tuple(body)))
+    return ComponentCode(cname, comp_path, tuple(inputs), tuple(out_fields), tuple(states),
+                         tuple(calibrations), tuple(rates), frozenset(pr.helpers), tuple(pr.tables),
+                         pr.uses_float, pr.uses_math)
+
+
+def _note(op: Op) -> str:
+    """A trailing comment: what the statement computes, its type and its rounding/overflow."""
+    t = op.dst.type
+    if op.kind == "const":
+        v = op.attrs["value"]
+        real = v * 2.0 ** -t.frac if t.is_fixed else v
+        return f"  /* {real!r} in {t.name} */" if t.is_fixed else ""
+    modes = ", ".join(op.attrs[m] for m in ("rnd", "ovf") if m in op.attrs) if t.is_fixed else ""
+    modes = f", {modes}" if modes else ""
+    return f"  /* {op.kind} -> {t.name}{modes} */"
+
+
+def _outputs(p: Program) -> list[CField]:
+    out_names = NameTable()
+    fields = []
+    for port, v, unit in p.outputs:
+        m = out_names.add(c_identifier(port))
+        fields.append(CField(m, ctype(v.type), c_comment(f"{port}: {scaling(v.type)}{', ' + unit if unit else ''}"),
+                             model_name=port, type_name=v.type.name, frac=v.type.frac, unit=unit))
+    return fields
+
+
+def _uses_held(expr: str, op: Op, held: dict[int, str], names: dict[int, str], rate: Any,
+               rate_of_var: dict[int, Any]) -> str:
+    """Rewrite the operands computed at another rate to their held copies in the state struct."""
+    for v in op.args:
+        if v.id in held and rate_of_var.get(v.id) != rate:
+            expr = _replace_ident(expr, names[v.id], f"s->{held[v.id]}")
+    return expr
+
+
+def _replace_ident(expr: str, name: str, new: str) -> str:
+    import re
+    return re.sub(rf"(?<![\w>]){re.escape(name)}(?!\w)", new, expr)

@@ -1,0 +1,762 @@
+"""Per-ECU packaging: every component of an ECU as C, its scheduler, its target header and its
+manifest, written atomically to ``<out_dir>/<ecu>/``.
+
+For each component of the ECU map (``models.ecus``) :func:`generate_ecu`
+
+1. compiles it on its own in its fixed-point types (``mbd.compiler.component_interface``);
+2. prints the step IR as C (``codegen.cprint.print_component``, a :class:`~codegen.ccode.ComponentCode`);
+3. lays it out through the jinja2 templates of ``codegen/templates``: ``<comp>.h``, ``<comp>.c``;
+
+then renders the ECU's ``mbd_target.h`` (the profile and its ``#if`` guards), the scheduler
+``<ecu>.h``/``<ecu>.c``, the example ``main.c``, copies the runtime ``mbd_fixpt.h`` and writes
+``manifest.json``. Everything is rendered in memory, written to a temporary folder next to the
+target and moved into place by rename, so an error leaves the previous output untouched.
+
+Output is a pure function of the model, the ECU map and the generator: no time stamps, no absolute
+paths, sorted keys, files in a fixed order. :func:`check_ecu` regenerates and compares byte for
+byte; ``mbd codegen --check`` is built on it.
+"""
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import importlib
+import inspect
+import json
+import math
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from fractions import Fraction
+from pathlib import Path
+from typing import Any, Callable
+
+import jinja2
+
+from codegen.ccode import CField, ComponentCode
+from codegen.names import NameTable, c_comment, is_c_identifier, is_safe_identifier
+from codegen.profiles import TargetProfile
+from mbd.block import SampleTime, seconds_to_fraction
+from mbd.errors import CodegenError
+from mbd.ir import Op, Param, State, Var
+from mbd.types import DataType, parse_type
+
+TEMPLATE_DIR = Path(__file__).resolve().parent / "templates"
+RUNTIME_DIR = Path(__file__).resolve().parent / "runtime"
+RUNTIME_HEADER = "mbd_fixpt.h"
+TARGET_HEADER = "mbd_target.h"
+MANIFEST = "manifest.json"
+EXAMPLE_MAIN = "main.c"
+MANIFEST_VERSION = 1
+#: the parameters of every step function; a body that does not use one gets a ``(void)`` cast
+STEP_PARAMS = ("s", "cal", "in", "out")
+#: the column the scheduler's calls are wrapped at
+LINE_WIDTH = 100
+
+Printer = Callable[..., ComponentCode]
+
+
+# ===================================================================== results
+@dataclass(frozen=True)
+class GeneratedECU:
+    """What :func:`generate_ecu` wrote: the folder, its files and what went into them."""
+
+    name: str
+    path: Path
+    #: every file of the folder, sorted, with the sha256 of its bytes
+    files: dict[str, str]
+    #: lines of every file of the folder
+    lines: int
+    components: tuple[ComponentCode, ...]
+    manifest: dict
+
+    def component_source(self, component: str) -> Path:
+        """The ``.c`` file of a component."""
+        return self.path / f"{component}.c"
+
+
+@dataclass(frozen=True)
+class ObjectSize:
+    """``size`` of an object file: ROM is text + data (initialized data is stored in flash),
+    RAM is data + bss."""
+
+    text: int
+    data: int
+    bss: int
+
+    @property
+    def rom(self) -> int:
+        return self.text + self.data
+
+    @property
+    def ram(self) -> int:
+        return self.data + self.bss
+
+
+@dataclass(frozen=True)
+class _Rendered:
+    files: dict[str, bytes]
+    components: tuple[ComponentCode, ...]
+    manifest: dict
+
+
+# ===================================================================== templates
+def template_environment() -> jinja2.Environment:
+    """The jinja2 environment of the C templates: no autoescaping (this is C, not HTML; every
+    model text is made safe by ``codegen.names`` instead), undefined variables are errors."""
+    return jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATE_DIR)), autoescape=False,
+                              keep_trailing_newline=True, undefined=jinja2.StrictUndefined,
+                              trim_blocks=True, lstrip_blocks=True)
+
+
+def _render(env: jinja2.Environment, template: str, **context: Any) -> str:
+    text = env.get_template(template).render(**context)
+    if not text.isascii():
+        raise CodegenError(f"{template}: rendered text is not ASCII (a model text escaped sanitizing)")
+    if not text.endswith("\n"):
+        text += "\n"
+    return text
+
+
+# ===================================================================== time and ticks
+def _ticks(seconds: float, base: float, what: str) -> int:
+    q = seconds_to_fraction(seconds) / seconds_to_fraction(base)
+    if q.denominator != 1:
+        raise CodegenError(f"{what}: {seconds:g} s is not a whole number of base ticks of {base:g} s")
+    return int(q)
+
+
+def _time_text(seconds: float | Fraction) -> str:
+    """``10 ms``, ``2.5 ms``, ``500 us``, ``1 s``: exact for the decimal periods models use."""
+    f = seconds_to_fraction(float(seconds)) if not isinstance(seconds, Fraction) else seconds
+    if f == 0:
+        return "0 ms"
+    if f >= 1 and f.denominator == 1:
+        return f"{f.numerator} s"
+    ms = f * 1000
+    if ms >= 1:
+        return f"{float(ms):g} ms"
+    return f"{float(f * 1000000):g} us"
+
+
+def _time_tag(text: str) -> str:
+    """``10 ms`` -> ``10ms``, ``2.5 ms`` -> ``2p5ms``: a time as part of an identifier."""
+    return text.replace(" ", "").replace(".", "p")
+
+
+def _microseconds(seconds: float) -> int:
+    us = seconds_to_fraction(seconds) * 1000000
+    if us.denominator != 1:
+        raise CodegenError(f"the base rate {seconds:g} s is not a whole number of microseconds")
+    return int(us)
+
+
+# ===================================================================== validation of the printer's output
+_CTYPE_RE = re.compile(r"[A-Za-z_][A-Za-z0-9_]*( [A-Za-z_][A-Za-z0-9_]*)*")
+_INIT_RE = re.compile(r"[A-Za-z0-9_+\-.()/* ]+")
+
+
+def _check_fields(comp: str, what: str, fields: tuple[CField, ...]) -> None:
+    seen: set[str] = set()
+    for f in fields:
+        if not is_safe_identifier(f.name):
+            raise CodegenError(f"{comp}: {what} member {f.name!r} is not a safe C identifier")
+        if f.name in seen:
+            raise CodegenError(f"{comp}: two {what} members are named {f.name!r}")
+        seen.add(f.name)
+        if not _CTYPE_RE.fullmatch(f.ctype or ""):
+            raise CodegenError(f"{comp}: {what} member {f.name}: C type {f.ctype!r} is not a type name")
+        if f.init and (not _INIT_RE.fullmatch(f.init) or any(t in f.init for t in ("/*", "*/", "//"))):
+            raise CodegenError(f"{comp}: {what} member {f.name}: initializer {f.init!r} is not a C literal")
+
+
+def _check_code(code: ComponentCode, runtime: str | None) -> None:
+    if not isinstance(code, ComponentCode):
+        raise CodegenError(f"the printer returned {type(code).__name__}, not a ComponentCode")
+    if not is_safe_identifier(code.name):
+        raise CodegenError(f"component C name {code.name!r} is not a safe C identifier")
+    for what, fields in (("input", code.inputs), ("output", code.outputs), ("state", code.states),
+                         ("calibration", code.calibrations)):
+        _check_fields(code.name, what, fields)
+    if not code.rates:
+        raise CodegenError(f"{code.name}: the component has no discrete rate, so nothing would ever run it")
+    suffixes = [r.suffix for r in code.rates]
+    for s in suffixes:
+        if not re.fullmatch(r"[A-Za-z0-9_]+", s or "") or not is_c_identifier(f"{code.name}_step_{s}"):
+            raise CodegenError(f"{code.name}: rate suffix {s!r} does not make a C identifier")
+    if len(set(suffixes)) != len(suffixes):
+        raise CodegenError(f"{code.name}: two rates share the suffix of their step function: {suffixes}")
+    for h in sorted(code.helpers):
+        if not is_c_identifier(h) or not h.startswith("mbd_"):
+            raise CodegenError(f"{code.name}: runtime helper {h!r} is not an mbd_ identifier")
+        if runtime is None:
+            raise CodegenError(f"{code.name}: uses runtime helper {h} but codegen/runtime/{RUNTIME_HEADER} is missing")
+        if not re.search(rf"\b{re.escape(h)}\s*\(", runtime):
+            raise CodegenError(f"{code.name}: uses runtime helper {h}, which codegen/runtime/{RUNTIME_HEADER} "
+                               "does not define")
+
+
+# ===================================================================== layout helpers
+def _strip_comments_and_literals(code: str) -> str:
+    code = re.sub(r"/\*.*?\*/", " ", code, flags=re.S)
+    code = re.sub(r"//[^\n]*", " ", code)
+    code = re.sub(r'"(?:\\.|[^"\\])*"', '""', code)
+    return re.sub(r"'(?:\\.|[^'\\])*'", "''", code)
+
+
+def _unused_params(body: tuple[str, ...]) -> list[str]:
+    code = _strip_comments_and_literals("\n".join(body))
+    return [p for p in STEP_PARAMS if not re.search(rf"(?<![\w.])(?<!->){p}\b", code)]
+
+
+def _indent_body(body: tuple[str, ...], level: int = 1) -> list[str]:
+    """The statements, one indentation level per open brace (the printer gives them flat)."""
+    lines: list[str] = []
+    depth = 0
+    for stmt in body:
+        for raw in str(stmt).split("\n"):
+            line = raw.strip()
+            if not line:
+                lines.append("")
+                continue
+            code = _strip_comments_and_literals(line)
+            lead = depth - 1 if code.lstrip().startswith("}") else depth
+            lines.append("    " * (level + max(lead, 0)) + line)
+            depth = max(depth + code.count("{") - code.count("}"), 0)
+    return lines
+
+
+def _scaling(type_name: str, frac: int) -> str:
+    try:
+        t = parse_type(type_name)
+    except Exception:
+        return type_name or "?"
+    if t.is_fixed:
+        if t.frac == 0:
+            return f"{t.name}, integer"
+        return f"{t.name}, real = stored * 2^{-t.frac}"
+    return t.name
+
+
+def _member_comment(f: CField) -> str:
+    if f.comment:
+        return c_comment(f.comment)
+    parts = [_scaling(f.type_name, f.frac)] if f.type_name else [f.ctype]
+    if f.unit:
+        parts.append(f"[{f.unit}]")
+    return c_comment(" ".join(parts))
+
+
+def _members(fields: tuple[CField, ...]) -> list[dict]:
+    decls = [f"{f.ctype} {f.name};" for f in fields]
+    width = max((len(d) for d in decls), default=0)
+    return [{"decl": d.ljust(width), "comment": _member_comment(f)} for d, f in zip(decls, fields)]
+
+
+#: a stored integer as the printer writes it: 12, -3, 40000u, (uint16_t)32768u, INT32_C(-5)
+_INT_LITERAL_RE = re.compile(r"\(?(?:\([a-z0-9_]+\))?(?:[A-Z0-9_]+_C\()?(-?\d+)[uUlL]*\)?\)?")
+
+
+def _stored_integer(init: str) -> int | None:
+    m = _INT_LITERAL_RE.fullmatch(init.replace(" ", ""))
+    return int(m.group(1)) if m else None
+
+
+def _real_text(f: CField) -> str | None:
+    """The real value an initializer stands for, from its stored integer and the type."""
+    try:
+        t = parse_type(f.type_name)
+    except Exception:
+        return None
+    if t.is_float:
+        return f.init
+    q = _stored_integer(f.init)
+    if q is None:
+        return None
+    if t.is_bool:
+        return "true" if q else "false"
+    return repr(float(Fraction(q) * Fraction(2) ** -t.frac))
+
+
+def _cal_inits(fields: tuple[CField, ...]) -> list[dict]:
+    rows = []
+    inits = [f".{f.name} = {f.init or '0'}," for f in fields]
+    width = max((len(i) for i in inits), default=0)
+    for init, f in zip(inits, fields):
+        label = f.model_name or f.name
+        real = _real_text(f)
+        text = f"{label} = {f.value!r}" if f.value is not None else label
+        if f.unit:
+            text += f" {f.unit}"
+        if real is not None and f.value is not None and real != repr(float(f.value)):
+            text += f", stored as {real}"
+        text += f" ({_scaling(f.type_name, f.frac)})" if f.type_name else f" ({f.ctype})"
+        rows.append({"init": init.ljust(width), "comment": c_comment(text)})
+    return rows
+
+
+def _state_inits(fields: tuple[CField, ...]) -> list[dict]:
+    stmts = [f"s->{f.name} = {f.init or '0'};" for f in fields]
+    width = max((len(s) for s in stmts), default=0)
+    rows = []
+    for stmt, f in zip(stmts, fields):
+        real = _real_text(f)
+        label = f.model_name or f.name
+        text = f"{label}: initial value {real}" if real is not None else f"{label}: initial value"
+        rows.append({"stmt": stmt.ljust(width), "comment": c_comment(text)})
+    return rows
+
+
+def _zero_literal(ctype: str) -> str:
+    if ctype == "bool":
+        return "false"
+    if ctype in ("double", "float"):
+        return "0.0" if ctype == "double" else "0.0f"
+    return "0"
+
+
+def _zero_statements(part: str, fields: tuple[CField, ...]) -> list[str]:
+    if not fields:
+        return [f"{part}.reserved = 0u;"]
+    return [f"{part}.{f.name} = {_zero_literal(f.ctype)};" for f in fields]
+
+
+# ===================================================================== rendering
+def render_component(code: ComponentCode, profile: TargetProfile, env: jinja2.Environment | None = None) -> dict[str, str]:
+    """``<comp>.h`` and ``<comp>.c`` of one printed component."""
+    env = env or template_environment()
+    rates = []
+    for r in code.rates:
+        function = f"{code.name}_step_{r.suffix}"
+        ticks = f"{r.period_ticks} base tick{'s' if r.period_ticks != 1 else ''}" if r.period_ticks else ""
+        doc = f"One step of the {_time_text(r.period)} rate"
+        doc += f" ({ticks}" + (f", offset {_time_text(r.offset)}" if r.offset else "") + ")" if ticks else \
+            (f" (offset {_time_text(r.offset)})" if r.offset else "")
+        doc += ": outputs, then the state updates."
+        rates.append({"function": function, "doc": c_comment(doc), "indent": " " * (len("void ") + len(function) + 1),
+                      "unused": [f"(void){p};".ljust(10) for p in _unused_params(r.body)],
+                      "body": _indent_body(r.body)})
+    context = dict(
+        c=code, profile=profile, model_path=c_comment(code.model_path), guard=f"{code.name.upper()}_H",
+        inputs=_members(code.inputs), outputs=_members(code.outputs), states=_members(code.states),
+        calibrations=_members(code.calibrations), cal_inits=_cal_inits(code.calibrations),
+        state_inits=_state_inits(code.states), rates=rates)
+    return {f"{code.name}.h": _render(env, "component.h.j2", **context),
+            f"{code.name}.c": _render(env, "component.c.j2", **context)}
+
+
+def render_target_header(ecu_name: str, profile: TargetProfile, use_float: bool,
+                         env: jinja2.Environment | None = None) -> str:
+    """``mbd_target.h``: the profile as macros, and the guards that check it against the compiler."""
+    env = env or template_environment()
+    return _render(env, "mbd_target.h.j2", ecu=ecu_name, profile=profile,
+                   profile_description=c_comment(profile.description), use_float=use_float)
+
+
+def _schedule(ecu_name: str, codes: list[ComponentCode], offsets: dict[tuple[str, str], int],
+              instances: list[dict]) -> list[dict]:
+    """Rate groups, fastest first (then by offset); each group's calls in ECU-map order."""
+    keyed: dict[tuple[int, int], dict] = {}
+    for code, inst in zip(codes, instances):
+        for r in code.rates:
+            key = (r.period_ticks, offsets[(code.name, r.suffix)])
+            g = keyed.setdefault(key, {"period": r.period, "offset": r.offset, "calls": []})
+            function, i = f"{code.name}_step_{r.suffix}", inst["name"]
+            first, rest = f"{function}(&ecu.{i}.state, ecu.{i}.cal,", f"&ecu.{i}.in, &ecu.{i}.out);"
+            lines = [f"{first} {rest}"] if 8 + len(first) + 1 + len(rest) <= LINE_WIDTH else \
+                [first, " " * (len(function) + 1) + rest]
+            g["calls"].append({"function": function, "instance": i, "lines": lines})
+    tags: set[str] = set()
+    macro = ecu_name.upper()
+    groups = []
+    for (period_ticks, offset_ticks), g in sorted(keyed.items()):
+        period_text, offset_text = _time_text(g["period"]), _time_text(g["offset"])
+        tag = _time_tag(period_text) + (f"_o{_time_tag(offset_text)}" if offset_ticks else "")
+        if tag in tags:
+            tag = f"{tag}_{period_ticks}_{offset_ticks}"
+        tags.add(tag)
+        groups.append({
+            "period_ticks": period_ticks, "offset_ticks": offset_ticks, "period": g["period"],
+            "offset": g["offset"], "period_text": period_text, "offset_text": offset_text,
+            "counter": f"countdown_{tag}", "due": f"due_{tag}",
+            "period_macro": f"{macro}_RATE_{tag.upper()}_PERIOD", "offset_macro": f"{macro}_RATE_{tag.upper()}_OFFSET",
+            "calls": g["calls"], "functions": [c["function"] for c in g["calls"]]})
+    return groups
+
+
+def render_scheduler(ecu, codes: list[ComponentCode], offsets: dict[tuple[str, str], int],
+                     env: jinja2.Environment | None = None) -> dict[str, str]:
+    """``<ecu>.h``, ``<ecu>.c`` and the example ``main.c``."""
+    env = env or template_environment()
+    name = ecu.name
+    members = NameTable(reserved=("busy", "overrun"))
+    instances = []
+    for code in codes:
+        inst = members.add(code.name)
+        instances.append({"name": inst, "comp": code, "type": f"{name}_{inst}_t",
+                          "in_fn": f"{name}_{inst}_in", "out_fn": f"{name}_{inst}_out",
+                          "cal_fn": f"{name}_{inst}_set_cal",
+                          "zero": _zero_statements("in", code.inputs) + _zero_statements("out", code.outputs)})
+    groups = _schedule(name, codes, offsets, instances)
+    for g in groups:
+        g["counter"] = members.add(g["counter"])
+    longest = max(g["period_ticks"] for g in groups)
+    if longest - 1 > 0xFFFFFFFF:
+        raise CodegenError(f"ECU {name}: a period of {longest} base ticks does not fit a 32-bit counter")
+    counter_type = "uint_fast16_t" if longest - 1 <= 0xFFFF else "uint_fast32_t"
+    rows = [(f"{i['type']} {i['name']};", f"component {i['comp'].name}: state, inputs, outputs, calibration")
+            for i in instances]
+    rows += [(f"{counter_type} {g['counter']};", f"base ticks until the {g['period_text']} group is next due")
+             for g in groups]
+    rows += [("volatile bool busy;", f"true while {name}_tick() runs"),
+             ("volatile bool overrun;", "a tick found the previous one still running")]
+    width = max(len(d) for d, _ in rows)
+    ecu_members = [{"decl": d.ljust(width), "comment": c} for d, c in rows]
+    first = instances[0]
+    example_input = (f"{first['in_fn']}()->{first['comp'].inputs[0].name} = ...;" if first["comp"].inputs
+                     else f"{first['in_fn']}()")
+    example_output = (f"... = {first['out_fn']}()->{first['comp'].outputs[0].name};" if first["comp"].outputs
+                      else f"{first['out_fn']}()")
+    context = dict(
+        ecu=name, guard=f"{name.upper()}_H", macro_prefix=name.upper(), description=c_comment(ecu.description),
+        base_rate_text=_time_text(ecu.profile.base_rate), base_tick_us=f"{_microseconds(ecu.profile.base_rate)}UL",
+        instances=instances, groups=groups, ecu_members=ecu_members,
+        example_input=c_comment(example_input), example_output=c_comment(example_output))
+    return {f"{name}.h": _render(env, "ecu.h.j2", **context), f"{name}.c": _render(env, "ecu.c.j2", **context),
+            EXAMPLE_MAIN: _render(env, "main.c.j2", **context)}
+
+
+# ===================================================================== the model hash
+def _canon(x: Any) -> Any:
+    """A JSON-able, deterministic form of an IR value (ops, vars, states, params, types, attrs)."""
+    if x is None or isinstance(x, (bool, str)):
+        return x
+    if isinstance(x, int):
+        return x
+    if isinstance(x, float):
+        return x if math.isfinite(x) else repr(x)
+    if isinstance(x, Fraction):
+        return f"{x.numerator}/{x.denominator}"
+    if isinstance(x, DataType):
+        return x.name
+    if isinstance(x, Var):
+        return {"var": x.id, "type": x.type.name, "hint": x.hint}
+    if isinstance(x, State):
+        return {"state": x.id, "name": x.name, "type": x.type.name, "init": _canon(x.init), "kind": x.kind,
+                "origin": x.origin, "unit": x.unit}
+    if isinstance(x, Param):
+        return {"param": x.name, "type": x.type.name, "value": _canon(x.value), "stored": _canon(x.stored),
+                "origin": x.origin, "unit": x.unit, "description": x.description}
+    if isinstance(x, SampleTime):
+        return {"kind": x.kind, "period": _canon(x.period), "offset": _canon(x.offset)}
+    if isinstance(x, Op):
+        return {"kind": x.kind, "dst": _canon(x.dst), "args": [_canon(a) for a in x.args],
+                "attrs": _canon(dict(x.attrs)), "origin": x.origin}
+    if isinstance(x, dict):
+        return {str(k): _canon(v) for k, v in x.items()}
+    if isinstance(x, (list, tuple)):
+        return [_canon(v) for v in x]
+    if hasattr(x, "tolist"):  # numpy arrays and scalars
+        return _canon(x.tolist())
+    raise CodegenError(f"cannot hash an IR attribute of type {type(x).__name__}")
+
+
+def canonical_program(p) -> dict:
+    """The step IR of a program as plain data: what the model hash is taken of."""
+    return {
+        "name": p.name, "mode": p.mode, "base_tick": _canon(Fraction(p.base_tick)),
+        "rates": _canon(list(p.rates)),
+        "inputs": [[n, _canon(v), u] for n, v, u in p.inputs],
+        "outputs": [[n, _canon(v), u] for n, v, u in p.outputs],
+        "states": _canon(list(p.states)), "params": _canon(list(p.params)),
+        "blocks": [{"path": b.path, "block": type(b.block).__name__, "rate": _canon(b.rate),
+                    "component": b.component, "sample": _canon(b.sample), "outputs": _canon(dict(b.outputs)),
+                    "output_ops": _canon(b.output_ops), "update_ops": _canon(b.update_ops),
+                    "derivative_ops": _canon(b.derivative_ops)} for b in p.blocks],
+    }
+
+
+def _sha256_json(data: Any) -> str:
+    text = json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=True, allow_nan=False)
+    return hashlib.sha256(text.encode("ascii")).hexdigest()
+
+
+def model_hash(program) -> str:
+    """sha256 of the canonical JSON of a program's step IR."""
+    return _sha256_json(canonical_program(program))
+
+
+# ===================================================================== the manifest
+def generator_version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+    try:
+        return version("mbd")
+    except PackageNotFoundError:
+        return "unknown"
+
+
+def _json_number(x: float | None) -> Any:
+    if x is None:
+        return None
+    return float(x) if math.isfinite(x) else repr(float(x))
+
+
+def _field_entry(f: CField, *, init: bool = False, value: bool = False) -> dict:
+    e = {"name": f.model_name or f.name, "c_name": f.name, "ctype": f.ctype, "type": f.type_name or None,
+         "frac": f.frac, "unit": f.unit}
+    if init:
+        e["init"] = f.init
+    if value:
+        e["value"] = _json_number(f.value)
+    return e
+
+
+def _manifest(ecu, codes: list[ComponentCode], hashes: list[str], offsets: dict[tuple[str, str], int],
+              groups_source: list[dict], files: dict[str, bytes]) -> dict:
+    comps = []
+    for code, h in zip(codes, hashes):
+        comps.append({
+            "name": code.name, "model_path": code.model_path, "model_sha256": h,
+            "files": [f"{code.name}.h", f"{code.name}.c"],
+            "rates": [{"function": f"{code.name}_step_{r.suffix}", "period": _json_number(r.period),
+                       "offset": _json_number(r.offset), "period_ticks": r.period_ticks,
+                       "offset_ticks": offsets[(code.name, r.suffix)]} for r in code.rates],
+            "inputs": [_field_entry(f) for f in code.inputs],
+            "outputs": [_field_entry(f) for f in code.outputs],
+            "states": [_field_entry(f, init=True) for f in code.states],
+            "calibrations": [_field_entry(f, init=True, value=True) for f in code.calibrations],
+            "helpers": sorted(code.helpers), "uses_float": bool(code.uses_float),
+            "requirements": {k: list(v) for k, v in sorted(code.requirements.items())},
+        })
+    schedule = [{"period": _json_number(g["period"]), "offset": _json_number(g["offset"]),
+                 "period_ticks": g["period_ticks"], "offset_ticks": g["offset_ticks"],
+                 "calls": [c["function"] for c in g["calls"]]} for g in groups_source]
+    return {
+        "manifest_version": MANIFEST_VERSION,
+        "ecu": ecu.name,
+        "description": ecu.description,
+        "generator": {"name": "mbd codegen", "version": generator_version()},
+        "profile": ecu.profile.as_dict(),
+        "base_rate": _json_number(ecu.profile.base_rate),
+        "model_sha256": _sha256_json({"ecu": ecu.name, "profile": ecu.profile.as_dict(), "components": hashes}),
+        "components": comps,
+        "schedule": schedule,
+        "files": {name: {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data),
+                         "lines": data.count(b"\n")} for name, data in sorted(files.items())},
+    }
+
+
+# ===================================================================== the whole ECU
+def _default_printer() -> Printer:
+    try:
+        module = importlib.import_module("codegen.cprint")
+    except ImportError as e:
+        raise CodegenError(f"the C printer codegen.cprint cannot be imported: {e}") from None
+    return module.print_component
+
+
+def _call_printer(printer: Printer, program, profile: TargetProfile, comp) -> ComponentCode:
+    """``printer(program, profile)``, tolerating a printer that takes the component path instead."""
+    try:
+        params = inspect.signature(printer).parameters
+    except (TypeError, ValueError):
+        return printer(program, profile)
+    kwargs: dict[str, Any] = {}
+    if "profile" in params:
+        kwargs["profile"] = profile
+    if "comp_path" in params:
+        kwargs["comp_path"] = comp.path
+    if not kwargs:
+        return printer(program, profile)
+    return printer(program, **kwargs)
+
+
+def _runtime_text() -> str | None:
+    path = RUNTIME_DIR / RUNTIME_HEADER
+    return path.read_text(encoding="ascii") if path.is_file() else None
+
+
+def _check_global_names(ecu_name: str, codes: list[ComponentCode]) -> None:
+    """No two generated files or external names may clash (file names case-insensitively)."""
+    files = NameTable(reserved=(ecu_name, "main", "mbd_target", "mbd_fixpt", "manifest"), case_insensitive=True)
+    for code in codes:
+        if code.name in files:
+            raise CodegenError(f"ECU {ecu_name}: component name {code.name!r} clashes with another component, the "
+                               "ECU or a runtime file (names are compared ignoring case: they become file names)")
+        files.add(code.name)
+    external: dict[str, str] = {}
+    for n in ("_t", "_init", "_tick", "_overrun", "_clear_overrun"):
+        external[ecu_name + n] = f"ECU {ecu_name}"
+    for code in codes:
+        names = [f"{code.name}{s}" for s in ("_in_t", "_out_t", "_state_t", "_cal_t", "_cal_default", "_init")]
+        names += [f"{code.name}_step_{r.suffix}" for r in code.rates]
+        for n in names:
+            if n in external:
+                raise CodegenError(f"ECU {ecu_name}: the C name {n} of component {code.name} is also used by "
+                                   f"{external[n]}; rename one of them")
+            external[n] = f"component {code.name}"
+
+
+def _render_ecu(ecu, printer: Printer | None = None) -> _Rendered:
+    from mbd.compiler import component_interface
+
+    printer = printer or _default_printer()
+    profile = ecu.profile
+    runtime = _runtime_text()
+    env = template_environment()
+    codes: list[ComponentCode] = []
+    hashes: list[str] = []
+    offsets: dict[tuple[str, str], int] = {}
+    for entry in ecu.components:
+        comp = entry.build()
+        program = component_interface(comp, "fixed").program
+        code = _call_printer(printer, program, profile, comp)
+        _check_code(code, runtime)
+        rates = []
+        for r in code.rates:
+            what = f"ECU {ecu.name}: {code.name}_step_{r.suffix}"
+            period_ticks = _ticks(r.period, profile.base_rate, what + " period")
+            if period_ticks < 1:
+                raise CodegenError(f"{what}: the period {r.period:g} s is shorter than the base rate")
+            offsets[(code.name, r.suffix)] = _ticks(r.offset, profile.base_rate, what + " offset")
+            rates.append(dataclasses.replace(r, period_ticks=period_ticks))
+        codes.append(dataclasses.replace(code, rates=tuple(rates)))
+        hashes.append(model_hash(program))
+    _check_global_names(ecu.name, codes)
+
+    rendered: dict[str, str] = {}
+    for code in codes:
+        rendered.update(render_component(code, profile, env))
+    rendered[TARGET_HEADER] = render_target_header(ecu.name, profile, any(c.uses_float for c in codes), env)
+    rendered.update(render_scheduler(ecu, codes, offsets, env))
+    files = {name: text.encode("ascii") for name, text in rendered.items()}
+    if runtime is not None:
+        files[RUNTIME_HEADER] = (RUNTIME_DIR / RUNTIME_HEADER).read_bytes()
+    instances = [{"name": c.name} for c in codes]
+    groups = _schedule(ecu.name, codes, offsets, instances)
+    manifest = _manifest(ecu, codes, hashes, offsets, groups, files)
+    files[MANIFEST] = (json.dumps(manifest, indent=2, sort_keys=True, ensure_ascii=True, allow_nan=False)
+                       + "\n").encode("ascii")
+    return _Rendered(files, tuple(codes), manifest)
+
+
+def _write_file(path: Path, data: bytes) -> None:
+    with open(path, "wb") as fh:
+        fh.write(data)
+
+
+def _install(files: dict[str, bytes], target: Path) -> None:
+    """Write ``files`` into a fresh folder next to ``target`` and rename it into place. Until the
+    final rename the previous ``target`` is untouched; on an error it is restored."""
+    parent = target.parent
+    parent.mkdir(parents=True, exist_ok=True)
+    if target.exists() and not target.is_dir():
+        raise CodegenError(f"{target} exists and is not a folder")
+    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.new-", dir=parent))
+    old = parent / f".{target.name}.old-{tmp.name.rsplit('-', 1)[-1]}"
+    moved_old = False
+    try:
+        for name in sorted(files):
+            _write_file(tmp / name, files[name])
+        os.chmod(tmp, 0o755)  # mkdtemp makes it private; the output is an ordinary folder
+        if target.exists():
+            os.rename(target, old)
+            moved_old = True
+        os.rename(tmp, target)
+    except BaseException:
+        if moved_old and not target.exists():
+            os.rename(old, target)
+            moved_old = False
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if moved_old:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def generate_ecu(ecu, out_dir: "str | Path", printer: Printer | None = None) -> GeneratedECU:
+    """Generate ``<out_dir>/<ecu.name>/`` for an ECU of the ECU map, atomically.
+
+    ``printer`` prints one component's program as a :class:`ComponentCode`; the default is
+    ``codegen.cprint.print_component``.
+    """
+    rendered = _render_ecu(ecu, printer)
+    target = Path(out_dir) / ecu.name
+    _install(rendered.files, target)
+    return GeneratedECU(ecu.name, target,
+                        {n: hashlib.sha256(d).hexdigest() for n, d in sorted(rendered.files.items())},
+                        sum(d.count(b"\n") for d in rendered.files.values()), rendered.components,
+                        rendered.manifest)
+
+
+def _first_difference(a: bytes, b: bytes) -> int:
+    la, lb = a.split(b"\n"), b.split(b"\n")
+    for i, (x, y) in enumerate(zip(la, lb), start=1):
+        if x != y:
+            return i
+    return min(len(la), len(lb)) + 1
+
+
+def check_ecu(ecu, committed_dir: "str | Path", printer: Printer | None = None) -> list[str]:
+    """The differences between the committed ``<committed_dir>/<ecu.name>/`` and a fresh
+    generation (into a temporary folder), byte for byte; empty when the committed output is
+    current. ``committed_dir`` is the folder given to :func:`generate_ecu` (``generated_c``)."""
+    committed = Path(committed_dir) / ecu.name
+    with tempfile.TemporaryDirectory(prefix="mbd-codegen-check-") as tmp:
+        fresh = generate_ecu(ecu, tmp, printer).path
+        want = {p.relative_to(fresh).as_posix(): p.read_bytes() for p in sorted(fresh.rglob("*")) if p.is_file()}
+    if not committed.is_dir():
+        return [f"missing: {ecu.name}/ (not generated yet)"]
+    have = {p.relative_to(committed).as_posix(): p.read_bytes() for p in sorted(committed.rglob("*")) if p.is_file()}
+    diffs = []
+    for name in sorted(set(want) | set(have)):
+        if name not in have:
+            diffs.append(f"missing: {ecu.name}/{name}")
+        elif name not in want:
+            diffs.append(f"extra: {ecu.name}/{name}")
+        elif want[name] != have[name]:
+            diffs.append(f"differs: {ecu.name}/{name} (from line {_first_difference(want[name], have[name])})")
+    return diffs
+
+
+# ===================================================================== sizes
+def measure_size(c_file: "str | Path", include_dir: "str | Path | None" = None, cc: str = "gcc",
+                 flags: tuple[str, ...] = ("-std=c99", "-O2", "-DMBD_HOST_BUILD")) -> ObjectSize | None:
+    """Compile ``c_file`` with ``cc -c`` and read its sizes with ``size``; None if either tool is
+    absent or the file does not build on this compiler (a 16-bit-int profile on a 32-bit host)."""
+    compiler, size = shutil.which(cc), shutil.which("size")
+    if compiler is None or size is None:
+        return None
+    c_file = Path(c_file)
+    with tempfile.TemporaryDirectory(prefix="mbd-size-") as tmp:
+        obj = Path(tmp) / (c_file.stem + ".o")
+        cmd = [compiler, *flags, "-c", str(c_file), "-o", str(obj), "-I", str(include_dir or c_file.parent)]
+        if subprocess.run(cmd, capture_output=True, text=True).returncode != 0:
+            return None
+        out = subprocess.run([size, str(obj)], capture_output=True, text=True)
+    if out.returncode != 0:
+        return None
+    lines = out.stdout.strip().splitlines()
+    try:
+        text, data, bss = (int(v) for v in lines[1].split()[:3])
+    except (IndexError, ValueError):
+        return None
+    return ObjectSize(text, data, bss)
+
+
+def measure_ecu_sizes(gen: GeneratedECU) -> dict[str, ObjectSize | None]:
+    """Host object sizes of every component, and of the scheduler (under the ECU's name)."""
+    sizes = {c.name: measure_size(gen.component_source(c.name), gen.path) for c in gen.components}
+    sizes[gen.name] = measure_size(gen.path / f"{gen.name}.c", gen.path)
+    return sizes
+
+
+def summary_line(gen: GeneratedECU, sizes: dict[str, ObjectSize | None]) -> str:
+    """``adas: 9 files, 1234 lines -> generated_c/adas; cruise_ctrl ROM 310 B RAM 0 B; ...``"""
+    parts = [f"{gen.name}: {len(gen.files)} files, {gen.lines} lines -> {gen.path}"]
+    for name, size in sizes.items():
+        label = f"{name} (scheduler)" if name == gen.name else name
+        parts.append(f"{label} size: n/a" if size is None else f"{label} ROM {size.rom} B RAM {size.ram} B")
+    return "; ".join(parts)

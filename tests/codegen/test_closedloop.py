@@ -1,0 +1,61 @@
+"""The double-precision backend: a whole closed loop printed as one C unit, compiled, and run
+against MIL. The C run must equal the Python backend bit for bit (same ops, same association,
+same libm, no fused multiply-add), in both modes."""
+import importlib
+import sys
+import uuid
+from pathlib import Path
+
+import cffi
+import numpy as np
+import pytest
+
+from codegen.closedloop import print_closed_loop
+from models import cruise_control as cc
+from mbd.simulate import Simulator
+
+RUNTIME = Path(__file__).resolve().parents[2] / "codegen" / "runtime"
+FLAGS = ["-std=c99", "-O2", "-fno-wrapv", "-ffp-contract=off", "-UNDEBUG"]
+
+
+def build(program, tmp_path: Path):
+    """Compile the program's closed loop with cffi into tmp_path; return (ffi, lib)."""
+    src = print_closed_loop(program, "loop")
+    (tmp_path / "mbd_target.h").write_text("#define MBD_ARITHMETIC_SHIFT 1\n#define MBD_USE_FLOAT 1\n")
+    ffi = cffi.FFI()
+    ffi.cdef("int64_t loop_run(int64_t n_ticks, double *log, double *final_states);")
+    modname = f"_loop_{uuid.uuid4().hex[:8]}"
+    ffi.set_source(modname, src, include_dirs=[str(tmp_path), str(RUNTIME)], extra_compile_args=FLAGS,
+                   libraries=["m"])
+    ffi.compile(tmpdir=str(tmp_path))
+    sys.path.insert(0, str(tmp_path))
+    try:
+        mod = importlib.import_module(modname)
+    finally:
+        sys.path.remove(str(tmp_path))
+    return mod.ffi, mod.lib
+
+
+@pytest.mark.parametrize("mode", ["float", "fixed"])
+@pytest.mark.parametrize("scenario", ["hill_6deg", "set_speed_step"])
+def test_closed_loop_in_c_is_bit_identical_to_mil(tmp_path, mode, scenario):
+    sc = cc.SCENARIOS[scenario]
+    sim = Simulator(sc.build(), mode=mode, dt=sc.dt)
+    t_end = 30.0
+    ref = sim.run(t_end)
+    ffi, lib = build(sim.program, tmp_path)
+    n = sim.n_ticks(t_end)
+    signals = sim.program.signals
+    log = ffi.new("double[]", len(signals) * (n + 1))
+    final = ffi.new("double[]", len(sim.program.states))
+    assert lib.loop_run(n, log, final) == n
+    got = np.frombuffer(ffi.buffer(log), dtype=np.float64).reshape(len(signals), n + 1)
+    for i, sig in enumerate(signals):
+        want = ref.stored[sig.name].astype(np.float64)
+        bad = np.flatnonzero(got[i] != want)
+        assert bad.size == 0, (f"{sig.name}: first divergence at t={ref.time[bad[0]]}: "
+                               f"C {got[i][bad[0]]!r} vs MIL {want[bad[0]]!r}")
+    states = list(ref.final_states.values())
+    for st, c_value, real in zip(sim.program.states, np.frombuffer(ffi.buffer(final), dtype=np.float64), states):
+        stored = c_value * (2.0 ** -st.type.frac if st.type.is_fixed else 1.0)
+        assert stored == real, st

@@ -1,0 +1,247 @@
+"""The correctness rules of the generated C (issue: the autocoder), each enforced here:
+
+* bit-exact with MIL-fixed: every component, compiled with UBSan, stepped with random inputs,
+  every output and every state compared with the Python backend, step by step;
+* no undefined behaviour: the same runs under -fsanitize=undefined with no recovery;
+* no floating point in fixed-point components (pycparser on the preprocessed source);
+* cppcheck reports nothing on the generated folder.
+"""
+from __future__ import annotations
+
+import importlib
+import re
+import shutil
+import subprocess
+import sys
+import uuid
+from pathlib import Path
+
+import cffi
+import numpy as np
+import pytest
+
+from codegen.ccode import ComponentCode
+from codegen.package import generate_ecu
+from codegen.profiles import HOST_X86_64
+from mbd.blocks import (Abs, DataTypeConversion, DiscreteIntegrator, Divide, Gain, Lookup1D, MinMax,
+                        Product, RateLimiter, RateTransition, Relay, Saturation, Sum, Switch, UnitDelay)
+from mbd.compiler import component_interface
+from mbd.diagram import Component
+from mbd.pybackend import compile_component_step
+from models.ecus import ECU, ECUS
+
+ROOT = Path(__file__).resolve().parents[2]
+GENERATED = ROOT / "generated_c"
+STEPS = 10_000
+UBSAN = ["-fsanitize=undefined", "-fno-sanitize-recover=undefined"]
+
+
+def kitchen_sink() -> Component:
+    """A component that exercises what the PI does not: products and quotients, wrap and every
+    rounding mode, min/max, abs, a fixed-point lookup, relays, rate limiting, a backward-Euler
+    integrator with limits, a negative gain, and a second, slower rate behind a rate transition."""
+    c = Component("sink", 0.01)
+    a = c.inport("a", "sfix16_En8")
+    b = c.inport("b", "sfix16_En4")
+    n = c.inport("n", "int8")
+    y1, y2, y3, y4, y5 = (c.outport(f"y{i}", t) for i, t in
+                          enumerate(["sfix16_En8", "sfix32_En12", "int8", "ufix8_En4", "sfix16_En10"], 1))
+    prod = c.add(Product("**", dtype="sfix32_En12", rnd="nearest"), "prod")
+    quot = c.add(Divide(dtype="sfix16_En8", rnd="convergent", ovf="wrap"), "quot")
+    mx = c.add(MinMax("max", 2, dtype="sfix16_En8", rnd="round"), "mx")
+    ab = c.add(Abs(dtype="sfix16_En8"), "abs")
+    lut = c.add(Lookup1D([-100.0, -10.0, 0.0, 5.0, 100.0], [3.0, -2.5, 0.0, 7.75, 1.0],
+                         table_type="sfix16_En10", dtype="sfix16_En10", rnd="zero"), "lut")
+    wrap8 = c.add(DataTypeConversion("int8", rnd="ceiling", ovf="wrap"), "wrap8")
+    neg = c.add(Gain(-1.75, dtype="sfix16_En8"), "neg")
+    s = c.add(Sum("+-+", dtype="sfix16_En8", acc_type="sfix32_En16"), "sum")
+    relay = c.add(Relay(on_point=1.0, off_point=-1.0, on_value=2.0, off_value=-3.0, dtype="sfix16_En8"), "relay")
+    lim = c.add(RateLimiter(rising=50.0, falling=-20.0, dtype="sfix16_En8"), "lim")
+    integ = c.add(DiscreteIntegrator(gain=2.0, method="backward", lower=-50.0, upper=50.0, dtype="sfix32_En12"),
+                  "integ")
+    sw = c.add(Switch(0.0, ">=", dtype="sfix16_En8"), "sw")
+    rt = c.add(RateTransition(sample_time=0.03), "rt")
+    slow = c.add(UnitDelay(0.0, dtype="sfix16_En8", sample_time=0.03), "slow")
+    slow_gain = c.add(Gain(0.3, dtype="sfix16_En8", sample_time=0.03), "slow_gain")
+    back = c.add(RateTransition(sample_time=0.01), "back")
+    ufix = c.add(DataTypeConversion("ufix8_En4", rnd="floor", ovf="saturate"), "ufix")
+    sat = c.add(Saturation(-4.0, 4.0, dtype="sfix16_En10"), "sat")
+    c.connect(a, prod.inp.u1)
+    c.connect(b, prod.inp.u2)
+    c.connect(a, quot.inp.u1)
+    c.connect(b, quot.inp.u2)
+    c.connect(quot, mx.inp.u1)
+    c.connect(a, mx.inp.u2)
+    c.connect(mx, ab)
+    c.connect(ab, s.inp.u1)
+    c.connect(neg, s.inp.u2)
+    c.connect(b, neg)
+    c.connect(relay, s.inp.u3)
+    c.connect(a, relay)
+    c.connect(s, lim)
+    c.connect(lim, sw.inp.u1)
+    c.connect(n, sw.inp.u2)
+    c.connect(quot, sw.inp.u3)
+    c.connect(sw, y1)
+    c.connect(prod, integ)
+    c.connect(integ, y2)
+    c.connect(a, wrap8)
+    c.connect(wrap8, y3)
+    c.connect(sw, rt, slow_gain, slow, back, ufix, y4)
+    c.connect(a, lut, sat, y5)
+    return c
+
+
+def ecus_under_test():
+    return {**{name: ecu for name, ecu in ECUS.items()},
+            "sink_host": ECU("sink_host", HOST_X86_64, [kitchen_sink])}
+
+
+def _cdef(header: str) -> str:
+    """The declarations of a generated header, for cffi (comments and preprocessor lines removed)."""
+    text = re.sub(r"/\*.*?\*/", "", header, flags=re.S)
+    return "\n".join(line for line in text.splitlines() if not line.lstrip().startswith("#"))
+
+
+def build_component(folder: Path, code: ComponentCode, tmp: Path, flags: list[str]):
+    """The component's .c compiled into a Python extension (cffi API mode)."""
+    header = (folder / f"{code.name}.h").read_text()
+    ffi = cffi.FFI()
+    ffi.cdef(_cdef(header))
+    mod = f"_{code.name}_{uuid.uuid4().hex[:8]}"
+    ffi.set_source(mod, f'#include "{code.name}.h"\n', sources=[str(folder / f"{code.name}.c")],
+                   include_dirs=[str(folder)], extra_compile_args=["-std=c99", "-O2", "-fno-wrapv", "-UNDEBUG", "-DMBD_HOST_BUILD", *flags],
+                   extra_link_args=flags)
+    ffi.compile(tmpdir=str(tmp))
+    sys.path.insert(0, str(tmp))
+    try:
+        built = importlib.import_module(mod)
+    finally:
+        sys.path.remove(str(tmp))
+    return built.ffi, built.lib
+
+
+@pytest.fixture(scope="module")
+def generated(tmp_path_factory):
+    """Every ECU generated into a temporary folder (the committed one is checked elsewhere)."""
+    out = tmp_path_factory.mktemp("gen")
+    return {name: (generate_ecu(ecu, out), ecu) for name, ecu in ecus_under_test().items()}
+
+
+def _cases():
+    return [(ecu, comp) for ecu, e in ecus_under_test().items() for comp in e.components]
+
+
+@pytest.mark.parametrize("ecu_name, index", [(e, i) for e, ecu in ecus_under_test().items()
+                                             for i in range(len(ecu.components))])
+def test_generated_component_is_bit_exact_with_mil_fixed_under_ubsan(generated, tmp_path, ecu_name, index, capfd):
+    gen, ecu = generated[ecu_name]
+    comp = ecu.components[index].build()
+    code = gen.components[index]
+    ffi, lib = build_component(gen.path, code, tmp_path, UBSAN)
+    program = component_interface(comp, "fixed").program
+    ref = compile_component_step(program)
+    rng = np.random.default_rng(2026 + index)
+    ins = ffi.new(f"{code.name}_in_t *")
+    outs = ffi.new(f"{code.name}_out_t *")
+    state = ffi.new(f"{code.name}_state_t *")
+    getattr(lib, f"{code.name}_init")(state)
+    cal = ffi.new(f"{code.name}_cal_t *", getattr(lib, f"{code.name}_cal_default"))  # a copy, as an ECU would tune
+    steps = [getattr(lib, f"{code.name}_step_{r.suffix}") for r in code.rates]
+    base = min(r.period for r in code.rates)
+    ticks = [(round(r.period / base), round(r.offset / base)) for r in code.rates]
+    S = ref.init()
+    in_fields = [(f.name, f.model_name, v.type) for f, (_, v, _) in zip(code.inputs, program.inputs)]
+    out_fields = {f.model_name: f.name for f in code.outputs}
+    st_fields = [f.name for f in code.states]
+    compared = 0
+    for k in range(STEPS):
+        values = {}
+        for member, port, t in in_fields:
+            lo, hi = t.min_stored, t.max_stored
+            v = int(rng.choice([lo, hi, 0])) if rng.random() < 0.05 else int(rng.integers(lo, hi + 1))
+            setattr(ins, member, v)
+            values[port] = v
+        for ri, (per, off) in enumerate(ticks):
+            if k < off or (k - off) % per:
+                continue
+            steps[ri](state, cal, ins, outs)
+            want = ref.step(ri, S, values)
+            for port, value in want.items():
+                got = getattr(outs, out_fields[port])
+                assert got == value, f"step {k}, rate {code.rates[ri].suffix}: output {port}: C {got} vs MIL {value}"
+                compared += 1
+            got_states = [getattr(state, f) for f in st_fields]
+            assert got_states == list(S), f"step {k}: states C {got_states} vs MIL {list(S)}"
+            compared += len(st_fields)
+    err = capfd.readouterr().err
+    assert "runtime error" not in err, err
+    assert compared >= STEPS
+
+
+def _fake_libc(tmp: Path, profile) -> Path:
+    """Minimal <stdint.h>/<stdbool.h>/<limits.h>/<math.h> that pycparser can parse, with the
+    limits of the ECU's target profile."""
+    inc = tmp / f"fakeinc_{profile.name}"
+    inc.mkdir()
+    ints = "\n".join([
+        "typedef signed char int8_t; typedef short int16_t; typedef int int32_t; typedef long long int64_t;",
+        "typedef unsigned char uint8_t; typedef unsigned short uint16_t; typedef unsigned int uint32_t;",
+        "typedef unsigned long long uint64_t;",
+        "#define INT8_MIN (-128)", "#define INT8_MAX 127", "#define INT16_MIN (-32768)", "#define INT16_MAX 32767",
+        "#define INT32_MIN (-2147483647-1)", "#define INT32_MAX 2147483647", "#define UINT8_MAX 255",
+        "#define UINT16_MAX 65535", "#define UINT32_MAX 4294967295u", "#define INT64_MAX 9223372036854775807",
+        "#define INT64_MIN (-9223372036854775807-1)", "#define UINT64_MAX 18446744073709551615u",
+        "#define INT32_C(x) x", "#define UINT32_C(x) x", "#define INT64_C(x) x", "#define UINT64_C(x) x"])
+    (inc / "stdint.h").write_text(ints + "\n")
+    (inc / "stdbool.h").write_text("typedef _Bool bool;\n#define true 1\n#define false 0\n")
+    (inc / "limits.h").write_text(f"#define CHAR_BIT {profile.char_bits}\n#define SHRT_MAX {profile.shrt_max}\n"
+                                  f"#define INT_MAX {profile.int_max}\n#define LONG_MAX {profile.long_max}\n")
+    (inc / "math.h").write_text("double floor(double); double ceil(double); double fmod(double, double);\n")
+    return inc
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed to preprocess")
+def test_fixed_point_components_contain_no_floating_point(generated, tmp_path):
+    from pycparser import c_ast, c_parser
+
+    class Floats(c_ast.NodeVisitor):
+        def __init__(self):
+            self.found: list[str] = []
+
+        def visit_IdentifierType(self, node):
+            if {"float", "double"} & set(node.names):
+                self.found.append(" ".join(node.names))
+
+        def visit_Constant(self, node):
+            if node.type in ("float", "double", "long double"):
+                self.found.append(node.value)
+
+    for name, (gen, ecu) in generated.items():
+        inc = _fake_libc(tmp_path, ecu.profile)
+        for code in gen.components:
+            if code.uses_float:
+                continue
+            pre = subprocess.run(["gcc", "-E", "-P", "-std=c99", "-nostdinc", "-I", str(inc), "-I", str(gen.path),
+                                  "-DMBD_HOST_BUILD", str(gen.path / f"{code.name}.c")],
+                                 capture_output=True, text=True, check=True).stdout
+            ast = c_parser.CParser().parse(pre, filename=f"{code.name}.c")
+            v = Floats()
+            v.visit(ast)
+            assert not v.found, f"{name}/{code.name}.c uses floating point: {v.found[:5]}"
+    # the check itself sees floating point where there is some
+    probe = c_parser.CParser().parse("double f(void) { return 1.5; }")
+    v = Floats()
+    v.visit(probe)
+    assert v.found == ["double", "1.5"]
+
+
+@pytest.mark.skipif(shutil.which("cppcheck") is None, reason="cppcheck is not installed")
+def test_cppcheck_reports_nothing_on_the_generated_code():
+    folder = GENERATED / "adas"
+    r = subprocess.run(["cppcheck", "--enable=warning,style,portability", "--std=c99", "--error-exitcode=1",
+                        "--inline-suppr", "--quiet", "-I", str(folder), "-DMBD_HOST_BUILD", "-DCHAR_BIT=8",
+                        "-DSHRT_MAX=32767", "-DINT_MAX=2147483647", "-DLONG_MAX=2147483647L",
+                        "-DINT64_MAX=9223372036854775807", str(folder)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert r.stderr.strip() == "", r.stderr
