@@ -343,7 +343,7 @@ class _Printer:
         sat = f"mbd_sat_{_suffix(ct)}"
         self.helpers |= {div, sat}
         xin = ctype(x.type)
-        num = f"(({ct})tv[i] * d + ({ct})(xv - bp[i]) * ({ct})dv[i])"
+        num = f"(({ct})tv[i] * d + (({ct})xv - ({ct})bp[i]) * ({ct})dv[i])"
         q = f"{div}({num} * {int_literal(1 << k, ct)}, d)" if k > 0 else (
             f"{div}({num}, d)" if k == 0 else f"{div}({num}, d * {int_literal(1 << -k, ct)})")
         scale = f" * {int_literal(1 << sx, xs)}" if sx else ""

@@ -245,3 +245,67 @@ def test_cppcheck_reports_nothing_on_the_generated_code():
                         "-DINT64_MAX=9223372036854775807", str(folder)], capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
     assert r.stderr.strip() == "", r.stderr
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed to preprocess")
+def test_no_arithmetic_depends_on_the_width_of_int(generated, tmp_path):
+    """On ECM16, int is 16 bits: an addition of two int16_t would be computed in int and could
+    overflow there. Every +, -, * of a step function must therefore have operands cast to a
+    fixed-width type (or be an unsigned loop index or a constant), which is what makes the code
+    correct on both profiles whatever int is."""
+    from pycparser import c_ast, c_parser
+
+    fixed_width = {"int32_t", "int64_t", "uint32_t", "uint64_t", "double", "float"}
+
+    class Arithmetic(c_ast.NodeVisitor):
+        def __init__(self):
+            self.bad: list[str] = []
+            self.checked = 0
+            self.declared: dict[str, str] = {}
+
+        def visit_Decl(self, node):
+            t = node.type
+            if isinstance(t, c_ast.TypeDecl) and isinstance(t.type, c_ast.IdentifierType):
+                self.declared[node.name] = " ".join(t.type.names)
+            self.generic_visit(node)
+
+        def visit_FuncDef(self, node):
+            if node.decl.name.startswith(("mbd_shr_", "mbd_div_", "mbd_sat_", "mbd_wrap_", "mbd_d2q_")):
+                return  # the runtime helpers: int32_t/int64_t parameters, tested on their own
+            self.generic_visit(node)
+
+        def ok(self, operand) -> bool:
+            if isinstance(operand, c_ast.Cast):
+                return " ".join(operand.to_type.type.type.names) in fixed_width
+            if isinstance(operand, c_ast.Constant):
+                return True
+            if isinstance(operand, c_ast.ID):
+                # a fixed-width local, or a small unsigned loop counter
+                return self.declared.get(operand.name) in fixed_width or operand.name in ("i", "k")
+            if isinstance(operand, c_ast.BinaryOp) and operand.op in ("+", "-", "*"):
+                return self.ok(operand.left) and self.ok(operand.right)
+            if isinstance(operand, c_ast.FuncCall):
+                return True                                  # helpers return int32_t/int64_t
+            if isinstance(operand, c_ast.ArrayRef):
+                return True                                  # tables are int32_t/int64_t/double
+            return False
+
+        def visit_BinaryOp(self, node):
+            if node.op in ("+", "-", "*", "/", "%"):
+                self.checked += 1
+                if not (self.ok(node.left) and self.ok(node.right)):
+                    self.bad.append(f"{node.coord}: {node.op}")
+            self.generic_visit(node)
+
+    total = 0
+    for name, (gen, ecu) in generated.items():
+        inc = _fake_libc(tmp_path, ecu.profile)
+        for code in gen.components:
+            pre = subprocess.run(["gcc", "-E", "-std=c99", "-nostdinc", "-I", str(inc), "-I", str(gen.path),
+                                  "-DMBD_HOST_BUILD", str(gen.path / f"{code.name}.c")],
+                                 capture_output=True, text=True, check=True).stdout
+            v = Arithmetic()
+            v.visit(c_parser.CParser().parse(pre, filename=f"{code.name}.c"))
+            assert not v.bad, f"{name}/{code.name}.c: arithmetic in int: {v.bad[:5]}"
+            total += v.checked
+    assert total > 20
