@@ -1,9 +1,6 @@
 """The double-precision backend: a whole closed loop printed as one C unit, compiled, and run
 against MIL. The C run must equal the Python backend bit for bit (same ops, same association,
 same libm, no fused multiply-add), in both modes."""
-import importlib
-import sys
-import uuid
 from pathlib import Path
 
 import cffi
@@ -13,6 +10,8 @@ import pytest
 from codegen.closedloop import print_closed_loop
 from models import cruise_control as cc
 from mbd.simulate import Simulator
+
+from _cbuild import load_extension
 
 RUNTIME = Path(__file__).resolve().parents[2] / "codegen" / "runtime"
 FLAGS = ["-std=c99", "-O2", "-fno-wrapv", "-ffp-contract=off", "-UNDEBUG"]
@@ -24,16 +23,8 @@ def build(program, tmp_path: Path):
     (tmp_path / "mbd_target.h").write_text("#define MBD_ARITHMETIC_SHIFT 1\n#define MBD_USE_FLOAT 1\n")
     ffi = cffi.FFI()
     ffi.cdef("int64_t loop_run(int64_t n_ticks, double *log, double *final_states);")
-    modname = f"_loop_{uuid.uuid4().hex[:8]}"
-    ffi.set_source(modname, src, include_dirs=[str(tmp_path), str(RUNTIME)], extra_compile_args=FLAGS,
-                   libraries=["m"])
-    ffi.compile(tmpdir=str(tmp_path))
-    sys.path.insert(0, str(tmp_path))
-    try:
-        mod = importlib.import_module(modname)
-    finally:
-        sys.path.remove(str(tmp_path))
-    return mod.ffi, mod.lib
+    return load_extension(ffi, "loop", tmp_path, src, include_dirs=[str(tmp_path), str(RUNTIME)],
+                          extra_compile_args=FLAGS, libraries=["m"])
 
 
 @pytest.mark.parametrize("mode", ["float", "fixed"])

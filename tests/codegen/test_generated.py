@@ -8,12 +8,9 @@
 """
 from __future__ import annotations
 
-import importlib
 import re
 import shutil
 import subprocess
-import sys
-import uuid
 from pathlib import Path
 
 import cffi
@@ -29,6 +26,8 @@ from mbd.compiler import component_interface
 from mbd.diagram import Component
 from mbd.pybackend import compile_component_step
 from models.ecus import ECU, ECUS
+
+from _cbuild import load_extension
 
 ROOT = Path(__file__).resolve().parents[2]
 GENERATED = ROOT / "generated_c"
@@ -108,17 +107,10 @@ def build_component(folder: Path, code: ComponentCode, tmp: Path, flags: list[st
     header = (folder / f"{code.name}.h").read_text()
     ffi = cffi.FFI()
     ffi.cdef(_cdef(header))
-    mod = f"_{code.name}_{uuid.uuid4().hex[:8]}"
-    ffi.set_source(mod, f'#include "{code.name}.h"\n', sources=[str(folder / f"{code.name}.c")],
-                   include_dirs=[str(folder)], extra_compile_args=["-std=c99", "-O2", "-fno-wrapv", "-UNDEBUG", "-DMBD_HOST_BUILD", *flags],
-                   extra_link_args=flags)
-    ffi.compile(tmpdir=str(tmp))
-    sys.path.insert(0, str(tmp))
-    try:
-        built = importlib.import_module(mod)
-    finally:
-        sys.path.remove(str(tmp))
-    return built.ffi, built.lib
+    return load_extension(ffi, code.name, tmp, f'#include "{code.name}.h"\n',
+                          sources=[str(folder / f"{code.name}.c")], include_dirs=[str(folder)],
+                          extra_compile_args=["-std=c99", "-O2", "-fno-wrapv", "-UNDEBUG", "-DMBD_HOST_BUILD", *flags],
+                          extra_link_args=flags)
 
 
 @pytest.fixture(scope="module")
