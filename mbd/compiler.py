@@ -338,18 +338,38 @@ def _rate_rank(ts: SampleTime) -> tuple:
     return (order[ts.kind], ts.period, ts.offset)
 
 
-def _sort(leaves: list[Leaf]) -> list[Leaf]:
-    succ: dict[int, list[Leaf]] = {l.index: [] for l in leaves}
-    indeg = {l.index: 0 for l in leaves}
+def _sort(leaves: list[Leaf], root: Diagram) -> list[Leaf]:
+    """Blocks in execution order (direct feedthrough), with every component atomic.
+
+    A component runs as a unit, as its step function does on the ECU: all its inputs are computed
+    before any of its blocks, and every block outside that reads one of its outputs runs after all
+    of its blocks. (So a loop through a component needs a delay outside it, whatever the
+    component's internal feedthrough.)"""
+    edges: set[tuple[int, int]] = set()
+    feedthrough_drivers: dict[int, set[int]] = {}
     for leaf in leaves:
         ft = leaf.block.direct_feedthrough() if leaf.role == "" else set(leaf.drivers)
-        for port in sorted(ft):
-            drv, _ = leaf.drivers[port]
-            succ[drv.index].append(leaf)
-            indeg[leaf.index] += 1
+        feedthrough_drivers[leaf.index] = {leaf.drivers[port][0].index for port in ft}
+        edges.update((d, leaf.index) for d in feedthrough_drivers[leaf.index])
+    members: dict[str, list[Leaf]] = {}
+    for leaf in leaves:
+        if leaf.component is not None and leaf.component is not root:
+            members.setdefault(leaf.component.path, []).append(leaf)
+    for path, inside in members.items():
+        ids = {l.index for l in inside}
+        drivers = {d.index for l in inside if l.role == "boundary-inport" for d, _ in l.drivers.values()}
+        consumers = {l.index for l in leaves if l.index not in ids and feedthrough_drivers[l.index] & ids}
+        edges.update((d, i) for d in drivers for i in ids)
+        edges.update((i, c) for i in ids for c in consumers)
+    by_index = {l.index: l for l in leaves}
+    succ: dict[int, list[Leaf]] = {l.index: [] for l in leaves}
+    indeg = {l.index: 0 for l in leaves}
+    for a, b in sorted(edges):
+        if a != b:
+            succ[a].append(by_index[b])
+            indeg[b] += 1
     heap = [(_rate_rank(l.sample), l.index) for l in leaves if indeg[l.index] == 0]
     heapq.heapify(heap)
-    by_index = {l.index: l for l in leaves}
     order: list[Leaf] = []
     while heap:
         _, i = heapq.heappop(heap)
@@ -428,7 +448,7 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
         leaf.declared_out_types = dict(leaf.out_types)
     if mode == "float":
         _propagate_types(leaves, fl.required, override=True)
-    order = _sort(leaves)
+    order = _sort(leaves, root)
 
     rates = sorted({(l.sample.period, l.sample.offset) for l in leaves if l.sample.is_discrete})
     rate_list = [SampleTime("discrete", p, o) for p, o in rates]

@@ -213,3 +213,38 @@ def test_inport_rounding_mode_is_validated_when_declared():
     comp = Component("ctrl", 0.01)
     with pytest.raises(DiagramError, match=r"inport 'u': .*bogus"):
         comp.inport("u", "int16", rnd="bogus")
+
+
+def test_a_component_runs_as_a_unit_so_a_loop_through_it_needs_an_outside_delay():
+    # Inside, the output is a delayed input (no feedthrough); outside, a gain closes the loop.
+    # Block by block there is no algebraic loop, but the component's step function needs all its
+    # inputs before it runs, as on the ECU: the loop is reported.
+    d = Diagram("top")
+    comp = d.add(Component("ctrl", 0.01))
+    i, o = comp.inport("u", "double"), comp.outport("y", "double")
+    z = comp.add(UnitDelay(0.0, dtype="double"), "z")
+    comp.connect(i, z, o)
+    g = d.add(Gain(0.5), "g")
+    d.connect(comp.out.y, g)
+    d.connect(g, comp.inp.u)
+    with pytest.raises(AlgebraicLoopError) as e:
+        compile_model(d)
+    assert "top/g" in e.value.blocks and any(b.startswith("top/ctrl/") for b in e.value.blocks)
+
+
+def test_component_blocks_run_after_its_inputs_and_before_its_readers():
+    d = Diagram("top")
+    src = d.add(Constant(1.0), "src")
+    pre = d.add(Gain(2.0, sample_time=0.01), "pre")
+    comp = d.add(Component("ctrl", 0.01))
+    i, o = comp.inport("u", "double"), comp.outport("y", "double")
+    g1 = comp.add(Gain(3.0), "g1")
+    g2 = comp.add(Gain(4.0), "g2")
+    comp.connect(i, g1, g2, o)
+    post = d.add(Gain(5.0, sample_time=0.01), "post")
+    d.connect(src, pre, comp.inp.u)
+    d.connect(comp.out.y, post)
+    order = [b.path for b in compile_model(d).blocks]
+    inside = [k for k, p in enumerate(order) if p.startswith("top/ctrl/")]
+    assert order.index("top/pre") < min(inside) and max(inside) < order.index("top/post")
+    assert inside == list(range(min(inside), max(inside) + 1))      # contiguous
