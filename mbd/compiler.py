@@ -78,6 +78,16 @@ class Diagnostic:
     message: str
 
 
+@dataclass(frozen=True)
+class ComponentIO:
+    """A component's boundary inside a model: the var of each inport after its conversion to the
+    interface type, and the var that drives each outport, in declaration order."""
+
+    path: str
+    inports: tuple[tuple[str, Var], ...]
+    outports: tuple[tuple[str, Var], ...]
+
+
 @dataclass(eq=False)
 class Program:
     """A whole model (or one component) as step IR, ready for a backend."""
@@ -94,6 +104,8 @@ class Program:
     diagnostics: list[Diagnostic]
     base_tick: Fraction                     # seconds per base tick
     components: list[str]
+    #: per component path (components inside a larger model): the vars at its boundary
+    component_io: dict[str, "ComponentIO"] = field(default_factory=dict)
 
     def rate_ticks(self, rate: SampleTime) -> tuple[int, int]:
         """(period, offset) of a discrete rate in base ticks, exact."""
@@ -536,8 +548,20 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
     diags.extend(Diagnostic(path, msg) for path, msg in dict.fromkeys(b.diagnostics))
     signals = _logged_signals(root, fl, outvars)
     comps = sorted({l.component.path for l in leaves if l.component is not None})
+    io: dict[str, ComponentIO] = {}
+    for comp in fl._components:
+        if comp is root:
+            continue
+        ins = tuple((c.name, outvars[(id(fl.leaf_of[id(c)]), "y")]) for c in comp.children.values()
+                    if isinstance(c, Inport))
+        outs = []
+        for c in comp.children.values():
+            if isinstance(c, Outport):
+                drv, dp = fl.resolve_input(c, "u")
+                outs.append((c.name, outvars[(id(drv), dp)]))
+        io[comp.path] = ComponentIO(comp.path, ins, tuple(outs))
     return Program(root.name, mode, codes, b.states, params, rate_list, signals, inputs, outputs, diags,
-                   _base_tick(leaves, solver_step), comps)
+                   _base_tick(leaves, solver_step), comps, io)
 
 
 def _logged_signals(root: Diagram, fl: _Flattener, outvars: dict[tuple[int, str], Var]) -> list[Signal]:

@@ -271,17 +271,48 @@ def _hoistable(op: Op, pinned: frozenset[int] = frozenset()) -> bool:
     return op.kind in ("const", "param") and op.dst.id not in pinned
 
 
+@dataclass
+class ExternalComponent:
+    """A component implemented outside the generated Python (its compiled C, in SIL).
+
+    ``calls`` lists, fastest rate first, ``(rate, function)``: at each hit of program rate
+    ``rate`` the harness calls ``function(*inports)`` with the stored values of the component's
+    inports (``ComponentIO`` order) and it returns the stored values of the outports that rate
+    computes, in ``outputs[rate]`` order (outport names)."""
+
+    calls: list[tuple[int, Callable[..., tuple]]]
+    outputs: dict[int, list[str]]
+
+
 def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | None = None,
-                       method: str = "RK45", rtol: float = 1e-8, atol: float = 1e-10) -> CompiledSimulation:
+                       method: str = "RK45", rtol: float = 1e-8, atol: float = 1e-10,
+                       externals: dict[str, ExternalComponent] | None = None) -> CompiledSimulation:
     """Generate ``run(n_ticks) -> (logs, final_states)`` for a closed-loop program.
 
     ``solver`` is ``"rk4"`` (fixed step ``solver_step`` seconds, equal to the base tick) or
     ``"scipy"`` (``scipy.integrate.solve_ivp`` with ``method`` from one base tick to the next, so
-    it stops at every sample hit)."""
+    it stops at every sample hit). ``externals`` replaces components (by path) with outside
+    implementations: their blocks are not generated; their inports' conversions still are, and
+    one call per due rate takes their place, after every input is computed (components run as a
+    unit, ``docs/simulation.md``)."""
     from mbd.errors import SimulationError
 
     if solver not in ("rk4", "scipy"):
         raise SimulationError(f"unknown solver {solver!r}; expected 'rk4' or 'scipy'")
+    from mbd.diagram import Inport
+
+    externals = externals or {}
+    replaced = {id(c) for c in p.blocks if c.component in externals
+                and not (isinstance(c.block, Inport) and c.block.parent.path == c.component)}
+    for path in externals:
+        if path not in p.component_io:
+            raise SimulationError(f"no component {path!r} to replace; components: {', '.join(p.component_io)}")
+    inside = {op.dst.id for c in p.blocks if id(c) in replaced for op in c.output_ops if op.dst is not None}
+    outport_vars = {v.id for path in externals for _, v in p.component_io[path].outports}
+    for sig in p.signals:
+        if sig.var.id in inside and sig.var.id not in outport_vars:
+            raise SimulationError(f"signal {sig.name!r} ({sig.source}) is inside a component implemented "
+                                  "outside the simulator; log its outports instead")
     em = _Emitter()
     rate_ticks = [p.rate_ticks(r) for r in p.rates]
     # the outputs of blocks at a rate with an offset read 0 until the first hit: never constants
@@ -330,9 +361,17 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     body.raw(f"t = k * {num} / {den}")
     for i, (per, off) in enumerate(rate_ticks):
         body.raw(f"h{i} = k % {per} == 0" if off == 0 else f"h{i} = k >= {off} and (k - {off}) % {per} == 0")
+    last_of: dict[str, int] = {}
+    for j, c in enumerate(timed):
+        if id(c) in replaced:
+            last_of[c.component] = j
     current: Any = None
-    for c in timed:
-        ops = [op for op in c.output_ops if not hoisted(op)]
+    for j, c in enumerate(timed):
+        ops = [op for op in c.output_ops if not hoisted(op)] if id(c) not in replaced else []
+        if id(c) in replaced and last_of.get(c.component) == j:
+            _external_calls(body, c.component, externals, p, list(externals).index(c.component), em)
+            current = None
+            continue
         if not ops:
             continue
         if c.rate != current:
@@ -351,7 +390,7 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     body.raw("    break")
     # ---- 2. discrete updates of the due rate groups (state writes take effect at the end)
     for ri in range(len(rate_ticks)):
-        group = [c for c in timed if c.rate == ri and c.update_ops]
+        group = [c for c in timed if c.rate == ri and c.update_ops and id(c) not in replaced]
         if not group:
             continue
         body.new_segment(0)
@@ -386,6 +425,26 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     ns = dict(em.bindings)
     exec(compile(source, f"<mbd:{p.name}>", "exec"), ns)
     return CompiledSimulation(p, source, ns["run"], solver)
+
+
+def _external_calls(body: "_Body", path: str, externals: dict[str, ExternalComponent], p: Program,
+                    index: int, em: "_Emitter") -> None:
+    """One call per rate of an external component, at its place in the sorted order."""
+    ext = externals[path]
+    io = p.component_io[path]
+    out_var = dict(io.outports)
+    ins = [f"v{v.id}" for _, v in io.inports]
+    for ri, fn in ext.calls:
+        name = f"_x{index}_{ri}"
+        em.bindings[name] = fn
+        outs = [f"v{out_var[n].id}" for n in ext.outputs[ri]]
+        body.new_segment(0)
+        body.raw(f"if h{ri}:")
+        body.new_segment(1)
+        body.raw(_comment(f"{path} (external)"))
+        lhs = ", ".join(outs) + ("," if len(outs) == 1 else "") if outs else "_"
+        body.raw(f"{lhs} = {name}(" + ", ".join("{}" for _ in ins) + ")", *ins)
+    body.new_segment(0)
 
 
 def _fold_constants(p: Program, em: _Emitter, pinned: frozenset[int] = frozenset()) -> Program:
