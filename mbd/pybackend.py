@@ -302,8 +302,12 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     from mbd.diagram import Inport
 
     externals = externals or {}
-    replaced = {id(c) for c in p.blocks if c.component in externals
+
+    def replaced_blocks(prog: Program) -> set[int]:
+        return {id(c) for c in prog.blocks if c.component in externals
                 and not (isinstance(c.block, Inport) and c.block.parent.path == c.component)}
+
+    replaced = replaced_blocks(p)
     for path in externals:
         if path not in p.component_io:
             raise SimulationError(f"no component {path!r} to replace; components: {', '.join(p.component_io)}")
@@ -319,6 +323,7 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     pinned = frozenset(v.id for c in p.blocks if isinstance(c.rate, int) and rate_ticks[c.rate][1] > 0
                        for v in c.outputs.values())
     p = _fold_constants(p, em, pinned)
+    replaced = replaced_blocks(p)  # folding made new BlockCodes
     const_blocks, cont_blocks, timed = split_program(p)
     cstates = p.continuous_states
     # values computed in the continuous section get a fresh name in every RK4 stage

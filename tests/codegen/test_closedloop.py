@@ -50,3 +50,36 @@ def test_closed_loop_in_c_is_bit_identical_to_mil(tmp_path, mode, scenario):
     for st, c_value, real in zip(sim.program.states, np.frombuffer(ffi.buffer(final), dtype=np.float64), states):
         stored = c_value * (2.0 ** -st.type.frac if st.type.is_fixed else 1.0)
         assert stored == real, st
+
+
+def test_closed_loop_with_the_generated_ecu_code_is_bit_identical_to_mil_fixed(tmp_path):
+    """Accelerated SIL: plant and scenario printed from the IR, the controller through the
+    generated cruise_ctrl_step_10ms of generated_c/adas, all in one C run."""
+    from codegen.package import generate_ecu
+    from mbd.compiler import component_interface
+    from models.ecus import ECUS
+
+    gen = generate_ecu(ECUS["adas"], tmp_path / "gen")
+    code = gen.components[0]
+    sc = cc.SCENARIOS["hill_6deg"]
+    model = sc.build()
+    sim = Simulator(model, mode="fixed", dt=sc.dt)
+    ref = sim.run(30.0)
+    src = print_closed_loop(sim.program, "sil", components={model.find("cruise_ctrl").path: code})
+    assert "cruise_ctrl_step_10ms(" in src and "/* cruise/cruise_ctrl/pi */" not in src
+    (tmp_path / "mbd_target.h").write_text(
+        "#ifndef MBD_TARGET_H\n#define MBD_TARGET_H\n#define MBD_ARITHMETIC_SHIFT 1\n#define MBD_USE_FLOAT 1\n#endif\n")
+    ffi = cffi.FFI()
+    ffi.cdef("int64_t sil_run(int64_t n_ticks, double *log, double *final_states);")
+    ffi, lib = load_extension(ffi, "sil", tmp_path, src, sources=[str(gen.path / "cruise_ctrl.c")],
+                              include_dirs=[str(gen.path)], extra_compile_args=FLAGS + ["-DMBD_HOST_BUILD"],
+                              libraries=["m"])
+    n = sim.n_ticks(30.0)
+    signals = sim.program.signals
+    log = ffi.new("double[]", len(signals) * (n + 1))
+    final = ffi.new("double[]", len(sim.program.states))
+    lib.sil_run(n, log, final)
+    got = np.frombuffer(ffi.buffer(log), dtype=np.float64).reshape(len(signals), n + 1)
+    for i, sig in enumerate(signals):
+        np.testing.assert_array_equal(got[i], ref.stored[sig.name].astype(np.float64), err_msg=sig.name)
+    assert component_interface(model.find("cruise_ctrl")).outports[0].type.name == "sfix16_En14"
