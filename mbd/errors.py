@@ -86,5 +86,17 @@ class CodegenError(MbdError):
     """The C backend cannot print a program (an unsupported op, an intermediate wider than 64 bits)."""
 
 
+class SilError(MbdError):
+    """A software-in-the-loop build or run failed (compiler error, interface mismatch, sanitizer)."""
+
+
+class SanitizerError(SilError):
+    """A sanitizer reported an error in generated code."""
+
+    def __init__(self, message: str, report: str = "", stdout: str = "", stderr: str = "", returncode: int = 0):
+        super().__init__(message)
+        self.report, self.stdout, self.stderr, self.returncode = report, stdout, stderr, returncode
+
+
 class ModelError(MbdError):
     """A model module or scenario cannot be found or is malformed."""

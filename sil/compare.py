@@ -1,0 +1,129 @@
+"""Back-to-back comparison of two runs of the same scenario (ISO 26262-6 back-to-back testing).
+
+* **Bit-exact** (MIL-fixed against SIL): every logged signal's stored values equal at every
+  sample; the first divergence (time, signal, both values) is reported.
+* **Tolerance** (MIL-float against SIL): per signal, ``|got - ref| <= max(abs, rel * |ref|)`` at
+  every sample, as Simulink Test defines a tolerance; the maximum error is reported in physical
+  units and in LSBs of the signal's fixed-point type.
+
+Default tolerances are derived from the types (:func:`type_tolerance`): a fixed-point signal is
+allowed ``TOLERANCE_LSB`` LSBs of its type (the quantization of the controller's inputs,
+parameters and output reaches every signal of the loop as a bounded disturbance of a few LSBs;
+the closed loop's gain around it is what the margin of 64 is for), with ``rel`` 1 %; a double
+signal (a plant output) gets the LSB of the component inport it drives, the finest quantization
+the loop can see it through.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from mbd.simulate import SimResult
+from mbd.types import DataType
+
+TOLERANCE_LSB = 64
+TOLERANCE_REL = 0.01
+
+
+@dataclass(frozen=True)
+class Divergence:
+    time: float
+    signal: str
+    reference: float
+    value: float
+
+    def __str__(self) -> str:
+        return f"{self.signal} at t={self.time:g} s: reference {self.reference!r}, got {self.value!r}"
+
+
+@dataclass(frozen=True)
+class SignalComparison:
+    name: str
+    ok: bool
+    max_error: float                 # physical units
+    max_error_lsb: float | None      # in LSBs of the signal's fixed-point type
+    worst_time: float
+    tolerance: tuple[float, float]   # (abs, rel); (0, 0) for bit-exact
+    first_divergence: Divergence | None
+
+
+@dataclass
+class Comparison:
+    kind: str                        # "bit-exact" or "tolerance"
+    reference: str
+    candidate: str
+    signals: list[SignalComparison] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return all(s.ok for s in self.signals)
+
+    @property
+    def first_divergence(self) -> Divergence | None:
+        found = [s.first_divergence for s in self.signals if s.first_divergence is not None]
+        return min(found, key=lambda d: d.time) if found else None
+
+    def table(self) -> str:
+        head = f"{self.reference} vs {self.candidate} ({self.kind})"
+        rows = [head, f"  {'signal':<14}{'verdict':<9}{'max error':>14}{'[LSB]':>10}{'tolerance':>22}"]
+        for s in self.signals:
+            lsb = f"{s.max_error_lsb:.1f}" if s.max_error_lsb is not None else "-"
+            tol = "exact" if self.kind == "bit-exact" else f"max({s.tolerance[0]:.3g}, {s.tolerance[1]:g}*|ref|)"
+            rows.append(f"  {s.name:<14}{'pass' if s.ok else 'FAIL':<9}{s.max_error:>14.6g}{lsb:>10}{tol:>22}")
+        if self.first_divergence is not None:
+            rows.append(f"  first divergence: {self.first_divergence}")
+        return "\n".join(rows)
+
+
+def _lsb(t: DataType | None) -> float | None:
+    return 2.0 ** -t.frac if t is not None and t.is_fixed else None
+
+
+def compare_bitexact(ref: SimResult, got: SimResult, signals: list[str] | None = None,
+                     names: tuple[str, str] = ("MIL-fixed", "SIL")) -> Comparison:
+    """Stored values equal at every sample, for every (or the given) logged signal."""
+    cmp = Comparison("bit-exact", *names)
+    for name in signals or ref.names:
+        a, b = ref.stored[name], got.stored[name]
+        n = min(len(a), len(b))
+        bad = np.flatnonzero(a[:n] != b[:n])
+        err = np.abs(ref.signals[name][:n] - got.signals[name][:n])
+        worst = int(np.argmax(err)) if n else 0
+        first = None
+        if bad.size or len(a) != len(b):
+            k = int(bad[0]) if bad.size else n
+            first = Divergence(float(ref.time[min(k, len(ref.time) - 1)]), name,
+                               float(ref.signals[name][k]) if k < len(a) else float("nan"),
+                               float(got.signals[name][k]) if k < len(b) else float("nan"))
+        lsb = _lsb(ref.types.get(name))
+        cmp.signals.append(SignalComparison(name, first is None, float(err[worst]) if n else 0.0,
+                                            float(err[worst]) / lsb if lsb and n else None,
+                                            float(ref.time[worst]) if n else 0.0, (0.0, 0.0), first))
+    return cmp
+
+
+def type_tolerance(t: DataType | None, lsb_of_reader: float | None = None) -> tuple[float, float]:
+    """(abs, rel) for a signal of type ``t`` (see the module docstring)."""
+    lsb = _lsb(t) or lsb_of_reader
+    return (TOLERANCE_LSB * lsb if lsb else 0.0, TOLERANCE_REL)
+
+
+def compare_tolerance(ref: SimResult, got: SimResult, tolerances: dict[str, tuple[float, float]],
+                      signals: list[str] | None = None,
+                      names: tuple[str, str] = ("MIL-float", "SIL")) -> Comparison:
+    """``|got - ref| <= max(abs, rel * |ref|)`` at every sample, per signal."""
+    cmp = Comparison("tolerance", *names)
+    for name in signals or ref.names:
+        a, b = ref.signals[name], got.signals[name]
+        tol_abs, tol_rel = tolerances[name]
+        err = np.abs(b - a)
+        bound = np.maximum(tol_abs, tol_rel * np.abs(a))
+        bad = np.flatnonzero(err > bound)
+        worst = int(np.argmax(err))
+        first = Divergence(float(ref.time[bad[0]]), name, float(a[bad[0]]), float(b[bad[0]])) if bad.size else None
+        lsb = _lsb(got.types.get(name))
+        cmp.signals.append(SignalComparison(name, not bad.size, float(err[worst]),
+                                            float(err[worst]) / lsb if lsb else None, float(ref.time[worst]),
+                                            (tol_abs, tol_rel), first))
+    return cmp
