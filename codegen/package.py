@@ -464,8 +464,35 @@ def _canon(x: Any) -> Any:
     raise CodegenError(f"cannot hash an IR attribute of type {type(x).__name__}")
 
 
+def placement_prefix(p) -> str:
+    """The part of a component program's block paths that says where the component sits in a
+    larger model (``cruise/`` for ``cruise/cruise_ctrl``): not part of the component's identity."""
+    comp = p.components[0] if p.components else p.name
+    return comp.rsplit("/", 1)[0] + "/" if "/" in comp else ""
+
+
+def relative_path(path: str, prefix: str) -> str:
+    return path[len(prefix):] if prefix and path.startswith(prefix) else path
+
+
+def _relativize(data: Any, prefix: str) -> Any:
+    if isinstance(data, str):
+        return relative_path(data, prefix)
+    if isinstance(data, list):
+        return [_relativize(x, prefix) for x in data]
+    if isinstance(data, dict):
+        return {k: _relativize(v, prefix) for k, v in data.items()}
+    return data
+
+
 def canonical_program(p) -> dict:
-    """The step IR of a program as plain data: what the model hash is taken of."""
+    """The step IR of a program as plain data: what the model hash is taken of. Block paths are
+    relative to the component's parent, so the same component hashes the same wherever a model
+    places it (alone on an ECU, or inside a closed-loop harness)."""
+    return _relativize(_canonical_program(p), placement_prefix(p))
+
+
+def _canonical_program(p) -> dict:
     return {
         "name": p.name, "mode": p.mode, "base_tick": _canon(Fraction(p.base_tick)),
         "rates": _canon(list(p.rates)),

@@ -350,7 +350,7 @@ def _rate_rank(ts: SampleTime) -> tuple:
     return (order[ts.kind], ts.period, ts.offset)
 
 
-def _sort(leaves: list[Leaf], root: Diagram) -> list[Leaf]:
+def _sort(leaves: list[Leaf], root: Diagram, slow_to_fast_edges: bool = False) -> list[Leaf]:
     """Blocks in execution order (direct feedthrough), with every component atomic.
 
     A component runs as a unit, as its step function does on the ECU: all its inputs are computed
@@ -361,6 +361,11 @@ def _sort(leaves: list[Leaf], root: Diagram) -> list[Leaf]:
     feedthrough_drivers: dict[int, set[int]] = {}
     for leaf in leaves:
         ft = leaf.block.direct_feedthrough() if leaf.role == "" else set(leaf.drivers)
+        if not slow_to_fast_edges and getattr(leaf.block, "rate_transition", False) and leaf.sample.is_discrete:
+            # slow to fast: the fast side reads what the slow rate last computed, as the faster
+            # task does on the ECU (it runs first at a tick where both are due): no ordering
+            ft = {port for port in ft if not (leaf.drivers[port][0].sample.is_discrete
+                                              and leaf.drivers[port][0].sample.period > leaf.sample.period)}
         feedthrough_drivers[leaf.index] = {leaf.drivers[port][0].index for port in ft}
         edges.update((d, leaf.index) for d in feedthrough_drivers[leaf.index])
     members: dict[str, list[Leaf]] = {}
@@ -460,7 +465,10 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
         leaf.declared_out_types = dict(leaf.out_types)
     if mode == "float":
         _propagate_types(leaves, fl.required, override=True)
-    order = _sort(leaves, root)
+    # Execution order: a slow-to-fast rate transition is not ordered after its slow driver. The
+    # lowering order is: every block after the blocks whose vars it reads.
+    order = _sort(leaves, root, slow_to_fast_edges=True)
+    execution = _sort(leaves, root)
 
     rates = sorted({(l.sample.period, l.sample.offset) for l in leaves if l.sample.is_discrete})
     rate_list = [SampleTime("discrete", p, o) for p, o in rates]
@@ -546,6 +554,8 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
             raise DiagramError("internal: state updates and derivatives emitted in the wrong phase", leaf.path)
 
     diags.extend(Diagnostic(path, msg) for path, msg in dict.fromkeys(b.diagnostics))
+    position = {leaf.index: k for k, leaf in enumerate(execution)}
+    codes = [code for _, code in sorted(zip(order, codes), key=lambda lc: position[lc[0].index])]
     signals = _logged_signals(root, fl, outvars)
     comps = sorted({l.component.path for l in leaves if l.component is not None})
     io: dict[str, ComponentIO] = {}

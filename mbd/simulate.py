@@ -139,7 +139,7 @@ class Simulator:
     """A diagram compiled once for a mode and solver; :meth:`run` can be called repeatedly."""
 
     def __init__(self, model: Diagram, mode: str = "float", solver: str = "rk4", dt: float | None = None,
-                 **solver_options: Any):
+                 externals: dict | None = None, **solver_options: Any):
         require_no_inputs(model)
         if dt is not None:
             _check_seconds("dt", dt)
@@ -148,7 +148,8 @@ class Simulator:
         # dt joins the base tick: the RK4 step, or the output step of the scipy solver. Without
         # it the base tick is that of the discrete rates (1 ms if there are none).
         self.program: Program = compile_model(model, mode, solver_step=dt)
-        self.compiled: CompiledSimulation = compile_simulation(self.program, solver, dt, **solver_options)
+        self.compiled: CompiledSimulation = compile_simulation(self.program, solver, dt, externals=externals,
+                                                               **solver_options)
 
     @property
     def source(self) -> str:
@@ -166,26 +167,30 @@ class Simulator:
     def run(self, t_end: float) -> SimResult:
         n = self.n_ticks(t_end)
         logs, finals = self.compiled.run(n)
-        p = self.program
-        tick = p.base_tick
-        time = np.arange(n + 1, dtype=np.float64) * tick.numerator / tick.denominator
-        signals: dict[str, np.ndarray] = {}
-        stored: dict[str, np.ndarray] = {}
-        units, types = {}, {}
-        for sig, log in zip(p.signals, logs):
-            t = sig.var.type
-            if t.is_float:
-                arr = np.asarray(log, dtype=np.float64)
-                signals[sig.name] = arr
-                stored[sig.name] = arr
-            else:
-                raw = np.asarray(log, dtype=np.int64)
-                stored[sig.name] = raw
-                signals[sig.name] = raw.astype(np.float64) * (2.0 ** -t.frac if t.is_fixed else 1.0)
-            units[sig.name] = sig.unit
-            types[sig.name] = t
-        final = {f"{s.origin}/{s.name}": fixpt.real(v, s.type) for s, v in zip(p.states, finals)}
-        return SimResult(time, signals, stored, units, types, self.mode, final, self.model.name)
+        return result_from_logs(self.program, n, logs, finals, self.mode, self.model.name)
+
+
+def result_from_logs(p: Program, n: int, logs: Sequence, finals: Sequence, mode: str, name: str) -> SimResult:
+    """A :class:`SimResult` from per-signal logs of stored values (any backend's)."""
+    tick = p.base_tick
+    time = np.arange(n + 1, dtype=np.float64) * tick.numerator / tick.denominator
+    signals: dict[str, np.ndarray] = {}
+    stored: dict[str, np.ndarray] = {}
+    units, types = {}, {}
+    for sig, log in zip(p.signals, logs):
+        t = sig.var.type
+        if t.is_float:
+            arr = np.asarray(log, dtype=np.float64)
+            signals[sig.name] = arr
+            stored[sig.name] = arr
+        else:
+            raw = np.asarray(log, dtype=np.int64)
+            stored[sig.name] = raw
+            signals[sig.name] = raw.astype(np.float64) * (2.0 ** -t.frac if t.is_fixed else 1.0)
+        units[sig.name] = sig.unit
+        types[sig.name] = t
+    final = {f"{s.origin}/{s.name}": fixpt.real(v, s.type) for s, v in zip(p.states, finals)}
+    return SimResult(time, signals, stored, units, types, mode, final, name)
 
 
 def simulate(model: Diagram, t_end: float, mode: str = "float", solver: str = "rk4", dt: float | None = None,

@@ -815,14 +815,14 @@ def _list_diff(kind: str, have: list, want: list) -> str:
 
 def _manifest_vs_model(entry: dict, interface) -> list[str]:
     """Differences between a manifest's component entry and what the model compiles to now."""
-    from codegen.package import model_hash
+    from codegen.package import model_hash, placement_prefix, relative_path
 
     p = interface.program
     want = {
         "inputs": [(s.name, s.type.name) for s in interface.inports],
         "outputs": [(s.name, s.type.name) for s in interface.outports],
         # held-between-rates members have no model type: they are not part of the interface
-        "states": [(f"{s.origin}/{s.name}", s.type.name) for s in p.states],
+        "states": [(relative_path(f"{s.origin}/{s.name}", placement_prefix(p)), s.type.name) for s in p.states],
         "calibrations": [(prm.name, prm.type.name) for prm in interface.calibrations],
     }
     have = {k: _pairs(entry.get(k, []), typed_only=(k == "states")) for k in want}

@@ -673,8 +673,11 @@ class RateTransition(Block):
       the (slow) block the output is the input's current value, i.e. the fast block's output of
       that same tick (the fast output is computed first: the rate transition has direct
       feedthrough). Outputs hold between slow hits.
-    * **slow to fast**, ``delay=False`` (default): hold. At each fast hit the output is the slow
-      input's latest value: at a tick where both rates hit, the slow output of that tick.
+    * **slow to fast**, ``delay=False`` (default): hold. At each fast hit the output is the value
+      the slow rate last computed: at a tick where both rates hit, the fast side runs first (as the
+      faster task does on the ECU under rate-monotonic scheduling) and still sees the slow output
+      of the previous slow hit; from the next fast hit on, the new one. The compiler does not order
+      the slow driver before this block, which is what gives MIL the ECU's timing.
     * **slow to fast**, ``delay=True``: hold with a one-slow-period delay, for deterministic
       transfer between tasks (a slow task can then take its whole period). For ``t`` in
       ``[t_j, t_(j+1))`` between slow hits ``t_j`` the output is the input's value of the slow hit

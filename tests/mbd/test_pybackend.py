@@ -918,7 +918,9 @@ def test_readers_of_an_offset_constant_see_zero_before_its_first_hit():
     d.log(g.out.y, name="g")
     d.log(rt.out.y, name="rt")
     sim = Simulator(d)
-    assert reference_run(sim.program, 3)[0] == [[0.0, 10.0, 10.0, 10.0], [0.0, 5.0, 5.0, 5.0]]
+    # k's first hit is tick 1. The continuous gain sees it at once; the 10 ms rate transition runs
+    # before the slower k at a common tick (slow to fast, docs/simulation.md), so it sees 5 from tick 2
+    assert reference_run(sim.program, 3)[0] == [[0.0, 10.0, 10.0, 10.0], [0.0, 0.0, 5.0, 5.0]]
     assert_same_run(sim, 0.03)                                  # generated: 10.0 and 5.0 at tick 0
 
 

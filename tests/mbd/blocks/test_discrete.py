@@ -500,7 +500,9 @@ def test_rate_transitions_between_10_ms_and_50_ms_sample_hold_and_delay():
     r = simulate(d, 0.5)
     k = np.arange(51)
     np.testing.assert_array_equal(r["f2s"], 5 * (k // 5) + 1)     # sampled at slow hits, held
-    np.testing.assert_array_equal(r["s2f"], k // 5 + 1)           # slow value of this period
+    # slow to fast: the fast side runs first at a common tick (rate-monotonic, as on the ECU) and
+    # sees the slow value of the previous hit: 0 at k = 0, then j + 1 from tick 5j + 1 to 5j + 5
+    np.testing.assert_array_equal(r["s2f"], (k + 4) // 5)
     np.testing.assert_array_equal(r["s2f_d"], np.where(k < 5, -7.0, k // 5))   # previous period
     assert s2f_d.direct_feedthrough() == set() and s2f.direct_feedthrough() == {"u"}
 

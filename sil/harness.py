@@ -1,0 +1,161 @@
+"""The closed-loop harness: one scenario, the controller as MIL-float, MIL-fixed or SIL.
+
+The same model, plant, tick procedure and logging serve every implementation, and every run
+returns the same :class:`mbd.simulate.SimResult`:
+
+* ``mil-float`` / ``mil-fixed``: the Python backend, components in double or in their types;
+* ``sil``: each component is its generated C (``generated_c/<ecu>/``), built with ``sil.build``;
+  the Python backend runs the plant and calls the C step once per controller tick
+  (``mbd.pybackend.ExternalComponent``): no Python round trip per block;
+* ``sil-accelerated``: the whole loop in C: the plant printed by the double-precision backend
+  (``codegen.closedloop``) and the component through the same generated step functions.
+
+Before running, the built code's interface and the manifest's model hash are checked against the
+model (``sil.build.check_interface``): a stale ``generated_c/`` is refused.
+"""
+from __future__ import annotations
+
+import tempfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from mbd.compiler import component_interface
+from mbd.diagram import Component, Diagram
+from mbd.errors import SilError
+from mbd.pybackend import ExternalComponent
+from mbd.simulate import SimResult, Simulator, result_from_logs
+
+IMPLEMENTATIONS = ("mil-float", "mil-fixed", "sil", "sil-accelerated")
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where a component of the model is generated: its ECU folder and C name."""
+
+    ecu_dir: Path
+    name: str
+
+
+def find_placements(model: Diagram, generated: Path | None = None) -> dict[str, Placement]:
+    """For every component of ``model``, the ECU of ``models.ecus`` that runs it."""
+    from models.ecus import ECUS
+
+    generated = generated or ROOT / "generated_c"
+    by_name = {}
+    for ecu in ECUS.values():
+        for entry in ecu.components:
+            by_name[entry.build().name] = Placement(generated / ecu.name, entry.build().name)
+    found = {}
+    for comp in _components(model):
+        if comp.name not in by_name:
+            raise SilError(f"{comp.path}: no ECU in models/ecus.py runs a component named {comp.name!r}")
+        found[comp.path] = by_name[comp.name]
+    return found
+
+
+def _components(d: Diagram) -> list[Component]:
+    out = []
+    for child in d.children.values():
+        if isinstance(child, Component):
+            out.append(child)
+        elif isinstance(child, Diagram):
+            out.extend(_components(child))
+    return out
+
+
+def _external(built: Any, program, path: str) -> ExternalComponent:
+    """Adapt a built component to the Python backend: inports in, outports of the rate out."""
+    io = program.component_io[path]
+    rate_index = {(r.period, r.offset): i for i, r in enumerate(program.rates)}
+    block_rate = {v.id: c.rate for c in program.blocks for v in c.outputs.values()}
+    in_names = built.fields("in")
+    out_names = built.fields("out")
+    inp, out, state, cal = built.new_inputs(), built.new_outputs(), built.new_state(), built.default_cal()
+    calls, outputs = [], {}
+    for suffix in built.rates:
+        period, offset = _rate_of_suffix(built, suffix)
+        ri = rate_index[(period, offset)]
+        step = built.step(suffix)
+        outs = [(m, n) for (n, v), m in zip(io.outports, out_names) if block_rate.get(v.id) == ri]
+        setters = list(zip(in_names, range(len(in_names))))
+
+        def call(*values, step=step, outs=outs, setters=setters):
+            for member, j in setters:
+                setattr(inp, member, values[j])
+            step(state, cal, inp, out)
+            return tuple(getattr(out, m) for m, _ in outs)
+        calls.append((ri, call))
+        outputs[ri] = [n for _, n in outs]
+    calls.sort(key=lambda c: program.rates[c[0]].period)
+    ext = ExternalComponent(calls, outputs)
+    ext.state = state  # type: ignore[attr-defined]
+    return ext
+
+
+def _rate_of_suffix(built: Any, suffix: str) -> tuple[float, float]:
+    comp = next(c for c in built.manifest["components"] if c["name"] == built.component)
+    for r in comp["rates"]:
+        if r["function"] == f"{built.component}_step_{suffix}":
+            return float(r["period"]), float(r.get("offset", 0.0))
+    raise SilError(f"{built.component}: the manifest has no rate {suffix!r}")
+
+
+def run(model: Diagram, t_end: float, implementation: str = "sil", dt: float | None = None,
+        variant: str = "default", generated: Path | None = None, cache_dir: Path | None = None) -> SimResult:
+    """Run ``model`` to ``t_end`` with its components implemented as ``implementation``."""
+    from sil.build import build_component, check_interface
+
+    if implementation not in IMPLEMENTATIONS:
+        raise SilError(f"unknown implementation {implementation!r}; expected one of {', '.join(IMPLEMENTATIONS)}")
+    if implementation in ("mil-float", "mil-fixed"):
+        return Simulator(model, mode=implementation[4:], dt=dt).run(t_end)
+    placements = find_placements(model, generated)
+    probe = Simulator(model, mode="fixed", dt=dt)
+    built = {}
+    for path, where in placements.items():
+        b = build_component(where.ecu_dir, where.name, variant, cache_dir)
+        check_interface(b, model.find(path[len(model.name) + 1:]))
+        built[path] = b
+    if implementation == "sil":
+        externals = {path: _external(b, probe.program, path) for path, b in built.items()}
+        sim = Simulator(model, mode="fixed", dt=dt, externals=externals)
+        res = sim.run(t_end)
+        res.mode = "sil"
+        return res
+    return _accelerated(model, probe, placements, t_end, variant, cache_dir)
+
+
+def _accelerated(model: Diagram, probe: Simulator, placements: dict[str, Placement], t_end: float,
+                 variant: str, cache_dir: Path | None) -> SimResult:
+    from codegen.closedloop import print_closed_loop
+    from codegen.cprint import print_component
+    from sil.build import build_unit
+
+    p = probe.program
+    codes = {path: print_component(component_interface(model.find(path[len(model.name) + 1:])).program,
+                                   comp_path=path, name=where.name) for path, where in placements.items()}
+    src = print_closed_loop(p, "loop", components=codes)
+    includes = "".join(f'#include "{(w.ecu_dir / (w.name + ".c")).as_posix()}"\n' for w in placements.values())
+    with tempfile.TemporaryDirectory(prefix="mbd-sil-") as tmp:
+        target = Path(tmp) / "mbd_target.h"
+        # the loop's own target header: the ECU's, with double-to-fixed conversions enabled (the
+        # plant side quantizes the sensor values); the ECU files are included after it
+        ecu_target = next(iter(placements.values())).ecu_dir / "mbd_target.h"
+        target.write_text(ecu_target.read_text().replace("#define MBD_USE_FLOAT 0", "#define MBD_USE_FLOAT 1"))
+        unit = build_unit("loop", f'#include "{target.as_posix()}"\n' + src + includes,
+                          include_dirs=[Path(tmp), *{w.ecu_dir for w in placements.values()}],
+                          variant=variant, cache_dir=cache_dir)
+    n = probe.n_ticks(t_end)
+    ffi = unit.ffi
+    log = ffi.new("double[]", len(p.signals) * (n + 1))
+    final = ffi.new("double[]", len(p.states))
+    unit.run(n, log, final)
+    logs = np.frombuffer(ffi.buffer(log), dtype=np.float64).reshape(len(p.signals), n + 1)
+    finals = [v if st.type.is_float else int(v) for st, v in zip(p.states, np.frombuffer(ffi.buffer(final)))]
+    stored = [row if sig.var.type.is_float else row.astype(np.int64) for sig, row in zip(p.signals, logs)]
+    res = result_from_logs(p, n, stored, finals, "sil-accelerated", model.name)
+    return res
