@@ -189,10 +189,10 @@ class _Printer:
         if s > 0:
             # headroom for the rounding bias and for the negation of the portable floor shift
             ct = _int_ctype(x.lo, x.hi, headroom=(1 << s) if rnd != "floor" else 1)
-            if s > (30 if ct == "int32_t" else 62):
-                # every value rounds to 0 or +-1: a narrower shift on the exact value is the same
-                # only when the range is small; otherwise the range is too wide to be exact here
-                raise CodegenError(f"a right shift by {s} bits is beyond the runtime's range")
+            if ct == "int32_t" and s > 30:
+                ct = "int64_t"       # the i32 helpers shift by at most 30 bits
+            if s > 62:
+                raise CodegenError(f"a right shift by {s} bits (more than the runtime's 62)")
             name = f"mbd_shr_{rnd}_{_suffix(ct)}"
             self.helpers.add(name)
             x = _Int(f"{name}({_cast(x, ct)}, {s}u)", x.lo >> s, -((-x.hi) >> s), out.frac, ct)
@@ -281,7 +281,7 @@ class _Printer:
             x = self.val(a[0])
             ct = _int_ctype(-x.hi, max(-x.lo, x.hi))
             lo = 0 if x.lo <= 0 <= x.hi else min(abs(x.lo), abs(x.hi))
-            e = f"{x.expr} < 0 ? -{_cast(x, ct)} : {_cast(x, ct)}"
+            e = f"{x.expr} < 0 ? -{_cast(x, ct)} : {_cast(x, ct)}" if x.lo < 0 else _cast(x, ct)
             return self.requantize(_Int(e, lo, max(abs(x.lo), abs(x.hi)), x.frac, ct), dt, r, o)
         if k == "shift":
             x = self.val(a[0])
@@ -318,9 +318,7 @@ class _Printer:
                     "        return x;",
                     "    }",
                     "    x = x < bp[0] ? bp[0] : (x > bp[%d] ? bp[%d] : x);" % (n - 1, n - 1),
-                    "    while (i + 2u < %du && bp[i + 1u] <= x) {" % n,
-                    "        ++i;",
-                    "    }",
+                    *(["    while (i + 2u < %du && bp[i + 1u] <= x) {" % n, "        ++i;", "    }"] if n > 2 else []),
                     "    return tv[i] + (x - bp[i]) * dt[i] / db[i];",
                     "}"]
             self.tables.append("\n".join(body))
@@ -335,7 +333,7 @@ class _Printer:
         d = [b[i + 1] - b[i] for i in range(n - 1)]
         dt = [tab[i + 1] - tab[i] for i in range(n - 1)]
         num_max = max(abs(tab[i]) * d[i] + d[i] * abs(dt[i]) for i in range(n - 1))
-        big = max(num_max << max(k, 0), 2 * (max(d) << max(-k, 0)))
+        big = max(num_max << max(k, 0), 2 * (max(d) << max(-k, 0)), abs(out.min_stored), out.max_stored)
         ct = _int_ctype(-big, big, headroom=1)
         xs = _int_ctype(min(b[0], x.type.min_stored << sx if not x.type.is_bool else 0),
                         max(b[-1], (x.type.max_stored if not x.type.is_bool else 1) << sx))
@@ -347,6 +345,14 @@ class _Printer:
         q = f"{div}({num} * {int_literal(1 << k, ct)}, d)" if k > 0 else (
             f"{div}({num}, d)" if k == 0 else f"{div}({num}, d * {int_literal(1 << -k, ct)})")
         scale = f" * {int_literal(1 << sx, xs)}" if sx else ""
+        # clamp only the ends the input can pass (a comparison that is always false is noise)
+        x_lo = (0 if x.type.is_bool else x.type.min_stored) << sx
+        x_hi = (1 if x.type.is_bool else x.type.max_stored) << sx
+        clamp = "x0"
+        if x_hi > b[-1]:
+            clamp = f"(x0 > bp[{n - 1}] ? bp[{n - 1}] : x0)"
+        if x_lo < b[0]:
+            clamp = f"x0 < bp[0] ? bp[0] : {clamp}"
         body = [f"static {ctype(out)} {fn}({xin} x)",
                 "{",
                 f"    /* {c_comment(op.origin)}: linear interpolation, ends clamped, exact and rounded once "
@@ -355,12 +361,10 @@ class _Printer:
                 f"    static const {ct} tv[{n}] = {{{', '.join(int_literal(v, ct) for v in tab)}}};  /* {tt.name} */",
                 f"    static const {ct} dv[{n - 1}] = {{{', '.join(int_literal(v, ct) for v in dt)}}};",
                 f"    const {xs} x0 = ({xs})x{scale};",
-                f"    const {xs} xv = x0 < bp[0] ? bp[0] : (x0 > bp[{n - 1}] ? bp[{n - 1}] : x0);",
+                f"    const {xs} xv = {clamp};",
                 "    unsigned i = 0u;",
                 f"    {ct} d;",
-                f"    while (i + 2u < {n}u && bp[i + 1u] <= xv) {{",
-                "        ++i;",
-                "    }",
+                *([f"    while (i + 2u < {n}u && bp[i + 1u] <= xv) {{", "        ++i;", "    }"] if n > 2 else []),
                 f"    d = ({ct})bp[i + 1u] - ({ct})bp[i];",
                 f"    return ({ctype(out)}){sat}({q}, {int_literal(out.min_stored, ct)}, {int_literal(out.max_stored, ct)});",
                 "}"]
@@ -379,8 +383,11 @@ class _Printer:
         self.helpers.add(name)
         q = _Int(f"{name}({_cast(num, ct)}, {_cast(den, ct)})", -big, big, out.frac, ct)
         lo, hi = out.min_stored, out.max_stored
-        return (f"{y.expr} == 0 ? ({x.expr} > 0 ? {literal(hi, out)} : ({x.expr} < 0 ? {literal(lo, out)} : "
-                f"{literal(0, out)})) : {self.requantize(q, out, rnd, ovf)}")
+        if x.lo >= 0 or lo == 0:   # the dividend cannot be negative, or the minimum is 0 anyway
+            by_zero = f"({x.expr} > 0 ? {literal(hi, out)} : {literal(0, out)})"
+        else:
+            by_zero = f"({x.expr} > 0 ? {literal(hi, out)} : ({x.expr} < 0 ? {literal(lo, out)} : {literal(0, out)}))"
+        return f"{y.expr} == 0 ? {by_zero} : {self.requantize(q, out, rnd, ovf)}"
 
     # ----------------------------------------------------------------- floating point
     def to_double(self, v: Var) -> str:
@@ -457,7 +464,8 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
     comp_path = comp_path or (p.components[0] if p.components else p.name)
     cname = c_identifier(name or p.name)
     # ---- struct members
-    in_names, out_names, st_names, cal_names, local_names = (NameTable() for _ in range(5))
+    in_names, out_names, st_names, cal_names = (NameTable() for _ in range(4))
+    local_names = NameTable(reserved=("s", "cal", "in", "out"))
     names: dict[int, str] = {}
     inputs = []
     input_member: dict[str, str] = {}
@@ -515,8 +523,10 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
                         and not names[v.id].startswith(("cal->", "in->")):
                     m = st_names.add(c_identifier(f"held_{names[v.id]}"))
                     held[v.id] = m
-                    states.append(CField(m, ctype(v.type), c_comment(f"held between rates: {names[v.id]}"),
-                                         init=literal(0 if not v.type.is_float else 0.0, v.type)))
+                    states.append(CField(m, ctype(v.type), c_comment(f"held between rates: {names[v.id]}, "
+                                                                     f"{scaling(v.type)}"),
+                                         init=literal(0 if not v.type.is_float else 0.0, v.type),
+                                         type_name=v.type.name, frac=v.type.frac if v.type.is_fixed else 0))
     rates = []
     for ri, rate in enumerate(p.rates):
         body: list[str] = []
@@ -530,7 +540,7 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
                 if op.dst is None or op.kind in ("param", "state", "input"):
                     continue
                 stmts.append(f"const {ctype(op.dst.type)} {names[op.dst.id]} = "
-                             f"{_uses_held(pr.expr(op), op, held, names, code.rate, rate_of_var)};{_note(op)}")
+                             f"{_uses_held(_expr(pr, op), op, held, names, code.rate, rate_of_var)};{_note(op)}")
                 if op.dst.id in held:
                     stmts.append(f"s->{held[op.dst.id]} = {names[op.dst.id]};")
             if stmts:
@@ -548,7 +558,7 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
                     commits.append(f"{state_names[op.attrs['state'].id]} = {value};")
                 elif op.dst is not None and op.kind not in ("param", "state", "input"):
                     stmts.append(f"const {ctype(op.dst.type)} {names[op.dst.id]} = "
-                                 f"{_uses_held(pr.expr(op), op, held, names, code.rate, rate_of_var)};{_note(op)}")
+                                 f"{_uses_held(_expr(pr, op), op, held, names, code.rate, rate_of_var)};{_note(op)}")
             if stmts:
                 body.append(f"/* {c_comment(code.path)} (update) */")
                 body.extend(stmts)
@@ -565,6 +575,15 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
                          pr.uses_float, pr.uses_math)
 
 
+def _expr(pr: "_Printer", op: Op) -> str:
+    """``pr.expr(op)``, with the block path in any error."""
+    try:
+        return pr.expr(op)
+    except CodegenError as e:
+        msg = str(e)
+        raise CodegenError(msg if msg.startswith(op.origin + ":") else f"{op.origin}: {msg}") from None
+
+
 def _note(op: Op) -> str:
     """A trailing comment: what the statement computes, its type and its rounding/overflow."""
     t = op.dst.type
@@ -572,6 +591,8 @@ def _note(op: Op) -> str:
         v = op.attrs["value"]
         real = v * 2.0 ** -t.frac if t.is_fixed else v
         return f"  /* {real!r} in {t.name} */" if t.is_fixed else ""
+    if op.kind == "convert" and op.args[0].type == t:
+        return f"  /* copy ({t.name}) */"
     modes = ", ".join(op.attrs[m] for m in ("rnd", "ovf") if m in op.attrs) if t.is_fixed else ""
     modes = f", {modes}" if modes else ""
     return f"  /* {op.kind} -> {t.name}{modes} */"

@@ -88,6 +88,22 @@ def kitchen_sink() -> Component:
     c.connect(wrap8, y3)
     c.connect(sw, rt, slow_gain, slow, back, ufix, y4)
     c.connect(a, lut, sat, y5)
+    # review regressions: an unsigned table output of 32 bits, |u| of an unsigned value, an
+    # unsigned quotient, a two-point table, a block whose name is a step parameter's, a name that
+    # is a <stdint.h> macro, and a conversion that floors away 40 fraction bits
+    u = c.inport("u", "uint8")
+    y6, y7, y8, y9 = (c.outport(f"y{i}", t) for i, t in enumerate(["uint32", "uint8", "uint8", "int16"], 6))
+    lut32 = c.add(Lookup1D([0.0, 255.0], [0.0, 200.0], table_type="uint8", dtype="uint32"), "lut32")
+    absu = c.add(Abs(dtype="uint8"), "in")
+    divu = c.add(Divide(dtype="uint8", rnd="nearest"), "INT_FAST8_MAX")
+    wide = c.add(DataTypeConversion("sfix32_En31"), "wide")
+    narrow = c.add(DataTypeConversion("int16"), "narrow")
+    c.connect(u, lut32, y6)
+    c.connect(u, absu, y7)
+    c.connect(u, divu.inp.u1)
+    c.connect(absu, divu.inp.u2)
+    c.connect(divu, y8)
+    c.connect(a, wide, narrow, y9)
     return c
 
 
@@ -229,14 +245,44 @@ def test_fixed_point_components_contain_no_floating_point(generated, tmp_path):
 
 
 @pytest.mark.skipif(shutil.which("cppcheck") is None, reason="cppcheck is not installed")
-def test_cppcheck_reports_nothing_on_the_generated_code():
-    folder = GENERATED / "adas"
-    r = subprocess.run(["cppcheck", "--enable=warning,style,portability", "--std=c99", "--error-exitcode=1",
-                        "--inline-suppr", "--quiet", "-I", str(folder), "-DMBD_HOST_BUILD", "-DCHAR_BIT=8",
-                        "-DSHRT_MAX=32767", "-DINT_MAX=2147483647", "-DLONG_MAX=2147483647L",
-                        "-DINT64_MAX=9223372036854775807", str(folder)], capture_output=True, text=True)
-    assert r.returncode == 0, r.stdout + r.stderr
-    assert r.stderr.strip() == "", r.stderr
+@pytest.mark.parametrize("which", ["committed adas", "generated"])
+def test_cppcheck_reports_nothing_on_the_generated_code(generated, which):
+    folders = [(GENERATED / "adas", ECUS["adas"].profile)] if which == "committed adas" else \
+        [(gen.path, ecu.profile) for gen, ecu in generated.values()]
+    for folder, profile in folders:
+        r = subprocess.run(["cppcheck", "--enable=warning,style,portability", "--std=c99", "--error-exitcode=1",
+                            "--inline-suppr", "--quiet", "-I", str(folder), "-DMBD_HOST_BUILD", "-DCHAR_BIT=8",
+                            f"-DSHRT_MAX={profile.shrt_max}", f"-DINT_MAX={profile.int_max}",
+                            f"-DLONG_MAX={profile.long_max}L", "-DINT64_MAX=9223372036854775807", str(folder)],
+                           capture_output=True, text=True)
+        assert r.returncode == 0, r.stdout + r.stderr
+        assert r.stderr.strip() == "", r.stderr
+
+
+STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Wsign-conversion", "-Wshadow",
+          "-Wcast-qual", "-Wundef", "-Werror"]
+
+
+@pytest.mark.parametrize("compiler, flags, profile_name", [
+    ("gcc", ["-DMBD_HOST_BUILD"], "host_x86_64"),
+    ("clang", ["-DMBD_HOST_BUILD"], "host_x86_64"),
+    ("arm-none-eabi-gcc", ["-mcpu=cortex-m4", "-mthumb"], "cortex_m4"),
+    ("avr-gcc", ["-mmcu=atmega2560"], "ecm16"),
+])
+def test_the_real_printer_output_builds_warning_free(tmp_path, compiler, flags, profile_name):
+    """The cruise controller and the kitchen sink, printed for the compiler's own profile."""
+    if shutil.which(compiler) is None:
+        pytest.skip(f"{compiler} is not installed")
+    from codegen.profiles import PROFILES
+    profile = PROFILES[profile_name]
+    ecu = ECU("strict", profile, [ECUS["adas"].components[0].source, kitchen_sink])
+    gen = generate_ecu(ecu, tmp_path)
+    for c_file in sorted(gen.path.glob("*.c")):
+        if c_file.name == "main.c":
+            continue
+        r = subprocess.run([compiler, *STRICT, *flags, "-I", str(gen.path), "-c", str(c_file),
+                            "-o", str(tmp_path / (c_file.stem + ".o"))], capture_output=True, text=True)
+        assert r.returncode == 0, f"{compiler} {c_file.name}:\n{r.stderr}"
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed to preprocess")
