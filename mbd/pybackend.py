@@ -638,6 +638,13 @@ def compile_component_step(p: Program) -> ComponentStep:
     for ri in range(len(p.rates)):
         body = _Body(em)
         blocks = [c for c in p.blocks if c.rate == ri]
+        # inputs and calibrations are read the same at every rate: each rate's function reads
+        # the ones it uses itself (the unused ones are dead and not printed)
+        for c in p.blocks:
+            if c.rate != ri:
+                for op in c.output_ops + c.update_ops:
+                    if op.kind in ("input", "param"):
+                        body.op(op, vname, "0.0", sname)
         for c in blocks:
             for op in c.output_ops:
                 if op.kind == "time":
