@@ -79,6 +79,110 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _reader_tolerances(program, result) -> dict[str, tuple[float, float]]:
+    """The tolerance of each logged signal (sil.compare.type_tolerance): a double signal that
+    drives a component inport gets that inport's LSB."""
+    from mbd.diagram import Inport
+    from sil.compare import type_tolerance
+
+    reader_lsb: dict[int, float] = {}
+    for code in program.blocks:
+        if isinstance(code.block, Inport) and code.component is not None:
+            for op in code.output_ops:
+                if op.kind == "convert" and op.dst.type.is_fixed:
+                    reader_lsb[op.args[0].id] = 2.0 ** -op.dst.type.frac
+    by_name = {sig.name: sig.var for sig in program.signals}
+    return {n: type_tolerance(result.types[n] if result.types[n].is_fixed else None,
+                              reader_lsb.get(by_name[n].id)) for n in result.names}
+
+
+def _sanitized_sil(module: str, scenario: str, t_end: float, dt, accelerated: bool):
+    """Run one SIL scenario in a subprocess with the sanitizer runtimes preloaded."""
+    import json
+    import tempfile as _tf
+
+    import numpy as np
+
+    from mbd.simulate import SimResult
+    from sil.build import run_in_sanitized_subprocess
+
+    with _tf.TemporaryDirectory(prefix="mbd-sil-san-") as tmp:
+        out = Path(tmp) / "run.npz"
+        script = (
+            "import sys, numpy as np\n"
+            "from mbd.scenario import load_model_module, get_scenario\n"
+            "from sil import harness\n"
+            f"m = load_model_module({module!r}); sc = get_scenario(m, {scenario!r})\n"
+            f"r = harness.run(sc.build(), {t_end!r}, {'sil-accelerated' if accelerated else 'sil'!r}, "
+            f"dt={dt!r}, variant='sanitize')\n"
+            f"np.savez({str(out)!r}, time=r.time, **{{'s/' + n: r.stored[n] for n in r.names}}, "
+            f"**{{'r/' + n: r.signals[n] for n in r.names}})\n")
+        run_in_sanitized_subprocess(script)
+        with np.load(out) as z:
+            names = [k[2:] for k in z.files if k.startswith("r/")]
+            return z["time"].copy(), {n: z["r/" + n].copy() for n in names}, {n: z["s/" + n].copy() for n in names}
+
+
+def _cmd_sil(args: argparse.Namespace) -> int:
+    from mbd.scenario import build_scenario, get_scenario, load_model_module, scenarios_of
+    from mbd.simulate import SimResult, Simulator
+    from sil import harness
+    from sil.baseline import check_baseline, save_baseline
+    from sil.compare import compare_bitexact, compare_tolerance
+
+    module = load_model_module(args.module)
+    names = [args.scenario] if args.scenario else list(scenarios_of(module))
+    out = Path(args.out)
+    variant = args.build
+    impl = "sil-accelerated" if args.accelerated else "sil"
+    failed = False
+    built_for_coverage = []
+    for name in names:
+        sc = get_scenario(module, name)
+        t0 = time.perf_counter()
+        fixed_sim = Simulator(build_scenario(module, sc), mode="fixed", dt=sc.dt)
+        mil_fixed = fixed_sim.run(sc.t_end)
+        mil_float = Simulator(build_scenario(module, sc), mode="float", dt=sc.dt).run(sc.t_end)
+        model = build_scenario(module, sc)
+        if variant == "sanitize":
+            # build in this process (the child only loads from the cache), run under the sanitizers
+            from sil.build import build_component
+            for where in harness.find_placements(model).values():
+                build_component(where.ecu_dir, where.name, "sanitize")
+            t, real, stored = _sanitized_sil(args.module, name, sc.t_end, sc.dt, args.accelerated)
+            sil = SimResult(t, real, stored, dict(mil_fixed.units), dict(mil_fixed.types), impl, {}, model.name)
+        else:
+            sil = harness.run(model, sc.t_end, impl, dt=sc.dt, variant=variant)
+            if variant == "coverage":
+                from sil.build import build_component
+                built_for_coverage = [build_component(w.ecu_dir, w.name, "coverage")
+                                      for w in harness.find_placements(model).values()]
+        exact = compare_bitexact(mil_fixed, sil, names=("MIL-fixed", impl.upper()))
+        tol = compare_tolerance(mil_float, sil, _reader_tolerances(fixed_sim.program, sil),
+                                names=("MIL-float", impl.upper()))
+        print(f"== {name} ({sc.t_end:g} s, {variant} build, {time.perf_counter() - t0:.2f} s)")
+        print(exact.table())
+        print(tol.table())
+        failed |= not (exact.ok and tol.ok)
+        sil.to_csv(out / f"{name}.csv")
+        sil.plot(out / f"{name}.png", sc.plot, title=f"{module.__name__}: {name} ({impl})")
+        if args.update_baseline:
+            print(f"baseline written: {save_baseline(sil, args.module, name)}")
+        elif args.check_baseline:
+            cmp = check_baseline(sil, args.module, name)
+            print(cmp.table())
+            failed |= not cmp.ok
+    if built_for_coverage:
+        from sil.build import coverage_report
+        cov_dir = (out / "coverage").resolve()
+        cov_dir.mkdir(parents=True, exist_ok=True)
+        for b in built_for_coverage:
+            cov = coverage_report(b, cov_dir)
+            print(f"coverage of {b.component}: statements {cov.statements_pct:.1f} %, "
+                  f"branches {cov.branches_pct:.1f} % -> {cov_dir}")
+    return EXIT_FAIL if failed else EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="mbd", description="Model-based design for automotive control: simulate block "
                 "diagrams in floating and bit-true fixed point.")
@@ -95,6 +199,19 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--npz", action="store_true", help="also write <scenario>.npz")
     sim.add_argument("--list", action="store_true", help="list the scenarios and exit")
     sim.set_defaults(func=_cmd_sim)
+    sil = sub.add_parser("sil", help="software-in-the-loop: the generated C against the same plant, "
+                         "back-to-back with MIL", description="Run scenarios with each component as its "
+                         "generated C and compare bit for bit with MIL-fixed and within tolerance with MIL-float.")
+    sil.add_argument("module", help="dotted model module, e.g. models.cruise_control")
+    sil.add_argument("--scenario", help="scenario name (default: all)")
+    sil.add_argument("--build", choices=("default", "sanitize", "coverage"), default="default",
+                     help="build variant of the generated C")
+    sil.add_argument("--accelerated", action="store_true", help="run the whole closed loop in C")
+    sil.add_argument("--out", default="build/sil", help="output folder (default: build/sil)")
+    group = sil.add_mutually_exclusive_group()
+    group.add_argument("--update-baseline", action="store_true", help="store the SIL traces as baselines")
+    group.add_argument("--check-baseline", action="store_true", help="compare the SIL traces with the baselines")
+    sil.set_defaults(func=_cmd_sil)
     gen = sub.add_parser("codegen", help="generate the fixed-point C of every ECU (generated_c/<ecu>/)",
                          description="Generate the C of the ECUs of models/ecus.py: per component a .c/.h "
                          "pair, the scheduler, the target header and manifest.json, atomically.")

@@ -66,11 +66,11 @@ class Comparison:
 
     def table(self) -> str:
         head = f"{self.reference} vs {self.candidate} ({self.kind})"
-        rows = [head, f"  {'signal':<14}{'verdict':<9}{'max error':>14}{'[LSB]':>10}{'tolerance':>22}"]
+        rows = [head, f"  {'signal':<14}{'verdict':<9}{'max error':>14}{'[LSB]':>10}  {'tolerance'}"]
         for s in self.signals:
             lsb = f"{s.max_error_lsb:.1f}" if s.max_error_lsb is not None else "-"
             tol = "exact" if self.kind == "bit-exact" else f"max({s.tolerance[0]:.3g}, {s.tolerance[1]:g}*|ref|)"
-            rows.append(f"  {s.name:<14}{'pass' if s.ok else 'FAIL':<9}{s.max_error:>14.6g}{lsb:>10}{tol:>22}")
+            rows.append(f"  {s.name:<14}{'pass' if s.ok else 'FAIL':<9}{s.max_error:>14.6g}{lsb:>10}  {tol}")
         if self.first_divergence is not None:
             rows.append(f"  first divergence: {self.first_divergence}")
         return "\n".join(rows)

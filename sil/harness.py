@@ -97,8 +97,7 @@ def _external(built: Any, program, path: str) -> ExternalComponent:
 
 
 def _rate_of_suffix(built: Any, suffix: str) -> tuple[float, float]:
-    comp = next(c for c in built.manifest["components"] if c["name"] == built.component)
-    for r in comp["rates"]:
+    for r in built.manifest["rates"]:
         if r["function"] == f"{built.component}_step_{suffix}":
             return float(r["period"]), float(r.get("offset", 0.0))
     raise SilError(f"{built.component}: the manifest has no rate {suffix!r}")

@@ -1,0 +1,79 @@
+"""SIL: the generated C of generated_c/ against the same plant, back to back with MIL."""
+import numpy as np
+import pytest
+
+from mbd.cli import main
+from mbd.errors import SilError
+from mbd.simulate import SimResult, Simulator
+from mbd.types import parse_type
+from models import cruise_control as cc
+from sil import harness
+from sil.baseline import check_baseline
+from sil.compare import compare_bitexact, compare_tolerance
+
+pytestmark = pytest.mark.sil
+
+
+@pytest.mark.parametrize("scenario", list(cc.SCENARIOS))
+@pytest.mark.parametrize("implementation", ["sil", "sil-accelerated"])
+def test_sil_is_bit_exact_with_mil_fixed_on_every_scenario(scenario, implementation):
+    sc = cc.SCENARIOS[scenario]
+    ref = Simulator(sc.build(), mode="fixed", dt=sc.dt).run(sc.t_end)
+    got = harness.run(sc.build(), sc.t_end, implementation, dt=sc.dt)
+    cmp = compare_bitexact(ref, got)
+    assert cmp.ok, cmp.table()
+    assert set(got.names) == set(ref.names) and got.types["throttle"].name == cc.THROTTLE_TYPE
+
+
+@pytest.mark.parametrize("scenario", list(cc.SCENARIOS))
+def test_committed_baselines_still_hold(scenario):
+    sc = cc.SCENARIOS[scenario]
+    got = harness.run(sc.build(), sc.t_end, "sil", dt=sc.dt)
+    cmp = check_baseline(got, "models.cruise_control", scenario)
+    assert cmp.ok, cmp.table()
+
+
+def test_mil_float_against_sil_within_the_type_derived_tolerance():
+    # throttle: 64 LSB of sfix16_En14; speed: 64 LSB of the sfix16_En8 inport that samples it
+    sc = cc.SCENARIOS["set_speed_step"]
+    flt = Simulator(sc.build(), mode="float", dt=sc.dt).run(sc.t_end)
+    got = harness.run(sc.build(), sc.t_end, "sil", dt=sc.dt)
+    tol = {"v": (64 / 256, 0.01), "v_ref": (64 / 256, 0.01), "throttle": (64 / 2**14, 0.01), "grade": (0.0, 0.01)}
+    cmp = compare_tolerance(flt, got, tol)
+    assert cmp.ok, cmp.table()
+    worst = {s.name: s.max_error_lsb for s in cmp.signals}
+    assert 0 < worst["throttle"] < 64
+
+
+def _result(values, stored, t):
+    return SimResult(np.asarray(t, float), {"y": np.asarray(values, float)}, {"y": np.asarray(stored)},
+                     {"y": None}, {"y": parse_type("sfix16_En4")}, "x", {}, "m")
+
+
+def test_a_divergence_is_reported_with_time_signal_and_both_values():
+    ref = _result([0.0, 0.5, 1.0], [0, 8, 16], [0.0, 0.1, 0.2])
+    got = _result([0.0, 0.5, 1.0625], [0, 8, 17], [0.0, 0.1, 0.2])
+    cmp = compare_bitexact(ref, got)
+    assert not cmp.ok
+    d = cmp.first_divergence
+    assert (d.time, d.signal, d.reference, d.value) == (0.2, "y", 1.0, 1.0625)
+    assert cmp.signals[0].max_error_lsb == 1.0          # 0.0625 = one LSB of sfix16_En4
+    tol = compare_tolerance(ref, got, {"y": (0.05, 0.0)})
+    assert not tol.ok and "FAIL" in tol.table()
+    assert compare_tolerance(ref, got, {"y": (0.0625, 0.0)}).ok
+
+
+def test_stale_generated_code_is_refused_before_running():
+    model = cc.closed_loop(4.0)
+    model.children["cruise_ctrl"].children["pi"].kp = 0.7     # a different design than generated
+    with pytest.raises(SilError, match="does not match the model"):
+        harness.run(model, 1.0, "sil", dt=cc.DT)
+
+
+def test_cli_sil_prints_both_comparisons_and_writes_traces(tmp_path, capsys):
+    assert main(["sil", "models.cruise_control", "--scenario", "hill_4deg", "--out", str(tmp_path),
+                 "--check-baseline"]) == 0
+    out = capsys.readouterr().out
+    assert "MIL-fixed vs SIL (bit-exact)" in out and "MIL-float vs SIL (tolerance)" in out
+    assert "baseline vs SIL" in out and "FAIL" not in out
+    assert (tmp_path / "hill_4deg.csv").exists() and (tmp_path / "hill_4deg.png").exists()
