@@ -98,12 +98,10 @@ def _reader_tolerances(program, result) -> dict[str, tuple[float, float]]:
 
 def _sanitized_sil(module: str, scenario: str, t_end: float, dt, accelerated: bool):
     """Run one SIL scenario in a subprocess with the sanitizer runtimes preloaded."""
-    import json
     import tempfile as _tf
 
     import numpy as np
 
-    from mbd.simulate import SimResult
     from sil.build import run_in_sanitized_subprocess
 
     with _tf.TemporaryDirectory(prefix="mbd-sil-san-") as tmp:

@@ -91,9 +91,16 @@ def _external(built: Any, program, path: str) -> ExternalComponent:
         calls.append((ri, call))
         outputs[ri] = [n for _, n in outs]
     calls.sort(key=lambda c: program.rates[c[0]].period)
+    init = getattr(built.lib, f"{built.component}_init")
     ext = ExternalComponent(calls, outputs)
     ext.state = state  # type: ignore[attr-defined]
+    ext.reset = lambda: (init(state), ffi_zero(built, inp), ffi_zero(built, out))  # type: ignore[attr-defined]
     return ext
+
+
+def ffi_zero(built: Any, struct: Any) -> None:
+    """Zero a cffi struct in place (the interface structs between runs)."""
+    built.ffi.memmove(struct, bytes(built.ffi.sizeof(struct[0])), built.ffi.sizeof(struct[0]))
 
 
 def _rate_of_suffix(built: Any, suffix: str) -> tuple[float, float]:
@@ -103,33 +110,65 @@ def _rate_of_suffix(built: Any, suffix: str) -> tuple[float, float]:
     raise SilError(f"{built.component}: the manifest has no rate {suffix!r}")
 
 
+class Runner:
+    """A model prepared once for an implementation; :meth:`run` can be timed on its own."""
+
+    def __init__(self, model: Diagram, implementation: str, dt: float | None, variant: str,
+                 generated: Path | None, cache_dir: Path | None):
+        from sil.build import build_component, check_interface
+
+        if implementation not in IMPLEMENTATIONS:
+            raise SilError(f"unknown implementation {implementation!r}; expected one of {', '.join(IMPLEMENTATIONS)}")
+        self.model, self.implementation = model, implementation
+        if implementation in ("mil-float", "mil-fixed"):
+            self.sim = Simulator(model, mode=implementation[4:], dt=dt)
+            return
+        placements = find_placements(model, generated)
+        self.probe = Simulator(model, mode="fixed", dt=dt)
+        built = {}
+        for path, where in placements.items():
+            b = build_component(where.ecu_dir, where.name, variant, cache_dir)
+            check_interface(b, model.find(path[len(model.name) + 1:]))
+            built[path] = b
+        if implementation == "sil":
+            self.externals = {path: _external(b, self.probe.program, path) for path, b in built.items()}
+            self.sim = Simulator(model, mode="fixed", dt=dt, externals=self.externals)
+        else:
+            self.unit = _accelerated_unit(model, self.probe, placements, variant, cache_dir)
+
+    def run(self, t_end: float) -> SimResult:
+        if self.implementation != "sil-accelerated":
+            for ext in getattr(self, "externals", {}).values():
+                ext.reset()  # every run starts from the component's initial state
+            res = self.sim.run(t_end)
+            res.mode = self.implementation
+            return res
+        p = self.probe.program
+        n = self.probe.n_ticks(t_end)
+        ffi = self.unit.ffi
+        log = ffi.new("double[]", len(p.signals) * (n + 1))
+        final = ffi.new("double[]", len(p.states))
+        self.unit.run(n, log, final)
+        logs = np.frombuffer(ffi.buffer(log), dtype=np.float64).reshape(len(p.signals), n + 1)
+        finals = [v if st.type.is_float else int(v) for st, v in zip(p.states, np.frombuffer(ffi.buffer(final)))]
+        stored = [row if sig.var.type.is_float else row.astype(np.int64) for sig, row in zip(p.signals, logs)]
+        return result_from_logs(p, n, stored, finals, "sil-accelerated", self.model.name)
+
+
+def prepare(model: Diagram, implementation: str = "sil", dt: float | None = None, variant: str = "default",
+            generated: Path | None = None, cache_dir: Path | None = None) -> Runner:
+    """Compile and build once (interface checked); then ``.run(t_end)``."""
+    return Runner(model, implementation, dt, variant, generated, cache_dir)
+
+
 def run(model: Diagram, t_end: float, implementation: str = "sil", dt: float | None = None,
         variant: str = "default", generated: Path | None = None, cache_dir: Path | None = None) -> SimResult:
     """Run ``model`` to ``t_end`` with its components implemented as ``implementation``."""
-    from sil.build import build_component, check_interface
-
-    if implementation not in IMPLEMENTATIONS:
-        raise SilError(f"unknown implementation {implementation!r}; expected one of {', '.join(IMPLEMENTATIONS)}")
-    if implementation in ("mil-float", "mil-fixed"):
-        return Simulator(model, mode=implementation[4:], dt=dt).run(t_end)
-    placements = find_placements(model, generated)
-    probe = Simulator(model, mode="fixed", dt=dt)
-    built = {}
-    for path, where in placements.items():
-        b = build_component(where.ecu_dir, where.name, variant, cache_dir)
-        check_interface(b, model.find(path[len(model.name) + 1:]))
-        built[path] = b
-    if implementation == "sil":
-        externals = {path: _external(b, probe.program, path) for path, b in built.items()}
-        sim = Simulator(model, mode="fixed", dt=dt, externals=externals)
-        res = sim.run(t_end)
-        res.mode = "sil"
-        return res
-    return _accelerated(model, probe, placements, t_end, variant, cache_dir)
+    return prepare(model, implementation, dt, variant, generated, cache_dir).run(t_end)
 
 
-def _accelerated(model: Diagram, probe: Simulator, placements: dict[str, Placement], t_end: float,
-                 variant: str, cache_dir: Path | None) -> SimResult:
+def _accelerated_unit(model: Diagram, probe: Simulator, placements: dict[str, Placement], variant: str,
+                      cache_dir: Path | None):
     from codegen.closedloop import print_closed_loop
     from codegen.cprint import print_component
     from sil.build import build_unit
@@ -145,16 +184,6 @@ def _accelerated(model: Diagram, probe: Simulator, placements: dict[str, Placeme
         # plant side quantizes the sensor values); the ECU files are included after it
         ecu_target = next(iter(placements.values())).ecu_dir / "mbd_target.h"
         target.write_text(ecu_target.read_text().replace("#define MBD_USE_FLOAT 0", "#define MBD_USE_FLOAT 1"))
-        unit = build_unit("loop", f'#include "{target.as_posix()}"\n' + src + includes,
+        return build_unit("loop", f'#include "{target.as_posix()}"\n' + src + includes,
                           include_dirs=[Path(tmp), *{w.ecu_dir for w in placements.values()}],
                           variant=variant, cache_dir=cache_dir)
-    n = probe.n_ticks(t_end)
-    ffi = unit.ffi
-    log = ffi.new("double[]", len(p.signals) * (n + 1))
-    final = ffi.new("double[]", len(p.states))
-    unit.run(n, log, final)
-    logs = np.frombuffer(ffi.buffer(log), dtype=np.float64).reshape(len(p.signals), n + 1)
-    finals = [v if st.type.is_float else int(v) for st, v in zip(p.states, np.frombuffer(ffi.buffer(final)))]
-    stored = [row if sig.var.type.is_float else row.astype(np.int64) for sig, row in zip(p.signals, logs)]
-    res = result_from_logs(p, n, stored, finals, "sil-accelerated", model.name)
-    return res

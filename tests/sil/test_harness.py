@@ -77,3 +77,11 @@ def test_cli_sil_prints_both_comparisons_and_writes_traces(tmp_path, capsys):
     assert "MIL-fixed vs SIL (bit-exact)" in out and "MIL-float vs SIL (tolerance)" in out
     assert "baseline vs SIL" in out and "FAIL" not in out
     assert (tmp_path / "hill_4deg.csv").exists() and (tmp_path / "hill_4deg.png").exists()
+
+
+@pytest.mark.parametrize("implementation", ["sil", "sil-accelerated"])
+def test_a_prepared_run_starts_from_the_initial_state_every_time(implementation):
+    sc = cc.SCENARIOS["hill_6deg"]
+    runner = harness.prepare(sc.build(), implementation, dt=sc.dt)
+    first, second = runner.run(10.0), runner.run(10.0)
+    assert compare_bitexact(first, second).ok
