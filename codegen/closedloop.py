@@ -18,7 +18,7 @@ its stored integer, exactly); ``final_states`` receives the states at ``t_end`` 
 from __future__ import annotations
 
 from codegen.ccode import ComponentCode
-from codegen.cprint import _Printer, ctype, literal
+from codegen.cprint import _Printer, _snapshot_commits, ctype, literal
 from codegen.names import c_comment, c_identifier
 from mbd.compiler import Program
 from mbd.errors import CodegenError
@@ -174,7 +174,8 @@ def print_closed_loop(p: Program, name: str | None = None,
                     commits.append(f"            {state_name[op.attrs['state'].id]} = {names[op.args[0].id]};")
                 else:
                     emit(op, pr, "            ")
-        body.extend(commits)
+        state_ctypes = {state_name[st.id]: ctype(st.type) for st in p.states}
+        body.extend("            " + ln for ln in _snapshot_commits([c.strip() for c in commits], "s", state_ctypes))
         body.append("        }")
     if cstates:
         deriv_of = derivative_values(cont_blocks, cstates)

@@ -527,6 +527,7 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
                                                                      f"{scaling(v.type)}"),
                                          init=literal(0 if not v.type.is_float else 0.0, v.type),
                                          type_name=v.type.name, frac=v.type.frac if v.type.is_fixed else 0))
+    state_ctype = {state_names[st.id]: ctype(st.type) for st in p.states}
     rates = []
     for ri, rate in enumerate(p.rates):
         body: list[str] = []
@@ -564,7 +565,7 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
                 body.extend(stmts)
         if commits:
             body.append("/* state updates take effect together, after every output of the step */")
-            body.extend(commits)
+            body.extend(_snapshot_commits(commits, "s->", state_ctype))
         ms = rate.period * 1000
         suffix = f"{ms:g}ms".replace(".", "p") if ms >= 1 else f"{rate.period * 1e6:g}us".replace(".", "p")
         if rate.offset:
@@ -573,6 +574,20 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
     return ComponentCode(cname, comp_path, tuple(inputs), tuple(out_fields), tuple(states),
                          tuple(calibrations), tuple(rates), frozenset(pr.helpers), tuple(pr.tables),
                          pr.uses_float, pr.uses_math)
+
+
+def _snapshot_commits(commits: list[str], state_prefix: str, ctypes: dict[str, str]) -> list[str]:
+    """State writes ``target = value;`` that all take effect together: a value that is itself a
+    state (a delay line shifting: ``x2 = x1``) is read into a local before the first write."""
+    snaps, out = [], []
+    for line in commits:
+        target, value = (x.strip() for x in line.rstrip(";").split("=", 1))
+        if value.startswith(state_prefix) and value in ctypes:
+            local = "old_" + value[len(state_prefix):].replace("->", "_")
+            snaps.append(f"const {ctypes[value]} {local} = {value};")
+            value = local
+        out.append(f"{target} = {value};")
+    return snaps + out
 
 
 def _expr(pr: "_Printer", op: Op) -> str:

@@ -33,7 +33,6 @@ from __future__ import annotations
 
 import copy
 import dataclasses
-import functools
 import importlib.util
 import json
 import math
@@ -71,12 +70,6 @@ REGRESSIONS = Path(__file__).resolve().parents[1] / "tests" / "sil" / "regressio
 #: find other ones; each has a strict-xfail replay in tests/sil/regressions/ that keeps it in view
 #: (when the bug is fixed the replay passes, the xfail fails, and the entry here goes):
 #:
-#: * ``slow_reads_inport``: a block at a slower rate than the component's (a RateTransition)
-#:   reading a component inport directly makes ``mbd.pybackend.compile_component_step`` raise
-#:   NameError, and so does an outport driven directly by an inport in a component with more than
-#:   one rate: the input's var is defined only in the step function of the inport's rate
-#:   (regressions/error_slow_rate_reads_inport.json, regressions/error_outport_reads_inport_multirate.json).
-#:   Avoided by reading the inport through a block of the component's rate.
 #: * ``commit_reads_state``: the C printer names a state read by its struct member (``s->x``) and
 #:   commits the state updates one after the other, so an update whose value is another state's
 #:   raw read sees that state's *new* value: ``Delay(n >= 2)`` shifts its whole register in one
@@ -84,12 +77,13 @@ REGRESSIONS = Path(__file__).resolve().parents[1] / "tests" / "sil" / "regressio
 #:   by one step less than MIL (regressions/mismatch_delay_register_shift.json,
 #:   regressions/mismatch_unit_delay_chain.json). Avoided by ``Delay(n=1)`` and by a
 #:   same-type DataTypeConversion (a copy into a local) between such blocks.
-AVOID: set[str] = {"slow_reads_inport", "commit_reads_state"}
+AVOID: set[str] = {"commit_reads_state"}
 
-#: blocks whose output is the raw read of one of their states
 def _outputs_a_state(kind: str, args: dict) -> bool:
+    """True for the blocks whose output is the raw read of one of their states."""
     return kind in ("UnitDelay", "Delay") or (kind == "DiscreteIntegrator" and args.get("method") == "forward") or \
         (kind == "RateTransition" and bool(args.get("delay")))
+
 
 #: blocks whose output does not depend on their current input: the only ones feedback may enter
 FEEDBACK_KINDS = ("UnitDelay", "Delay", "DiscreteIntegrator")
@@ -719,9 +713,7 @@ def _g_rate_transition(g: _Draw, rate: int) -> bool:
         target = len(g.rates) - 1
     else:
         target = r.randint(1, len(g.rates) - 1)
-    u = g.pick(0, (lambda s: not s.name.startswith("in")) if "slow_reads_inport" in AVOID else None)
-    if u is None:
-        return False
+    u = g.pick(0)
     g.add("RateTransition", {"sample_time": [g.rates[target]["period"], g.rates[target]["offset"]]}, [u.name],
           target)
     return True
@@ -785,8 +777,7 @@ def random_spec(rng: "random.Random | Any", max_blocks: int = 12, name: str = "f
         else:
             src = r.choice(fast)
         t = src.type if r.random() < 0.5 else _rand_type(r, allow_bool=True)
-        inport = src.name.startswith("in")
-        src = g.cast(src, t, 0, force="slow_reads_inport" in AVOID and inport and len(g.rates) > 1)
+        src = g.cast(src, t, 0)
         g.spec["outports"].append({"name": f"y{j + 1}", "type": t.name, "src": src.name})
     return g.spec
 
@@ -911,17 +902,37 @@ def _cdef(header: str) -> str:
 
 
 def build_extension(module: str, cdef: str, source: str, workdir: Path, include_dirs: Sequence[str],
-                    flags: Sequence[str]) -> tuple[Any, Any]:
+                    flags: Sequence[str], cc: str = "gcc") -> tuple[Any, Any]:
     """Compile ``source`` (one translation unit) with cffi in API mode and import it: ``(ffi, lib)``.
 
-    The one place this module touches the compiler, so that it can be switched to ``sil.build``."""
+    ``cc`` is ``gcc`` or ``clang`` (clang links its sanitizer runtime as a shared library, found by
+    an rpath). The one place this module touches the compiler, so that it can be switched to
+    ``sil.build``."""
+    import subprocess
+
     import cffi
 
+    link = list(flags)
+    saved = {k: os.environ.get(k) for k in ("CC", "LDSHARED")}
+    if cc == "clang":
+        if any(f.startswith("-fsanitize") for f in flags):
+            res = subprocess.run(["clang", "-print-resource-dir"], capture_output=True, text=True, check=True)
+            link += ["-shared-libsan", f"-Wl,-rpath,{Path(res.stdout.strip()) / 'lib' / 'linux'}"]
+        os.environ["CC"], os.environ["LDSHARED"] = "clang", "clang -shared"
+    elif cc != "gcc":
+        raise ValueError(f"unknown compiler {cc!r}")
     ffi = cffi.FFI()
     ffi.cdef(cdef)
     ffi.set_source(module, source, include_dirs=list(include_dirs),
-                   extra_compile_args=[*BUILD_FLAGS, *flags], extra_link_args=list(flags))
-    so = ffi.compile(tmpdir=str(workdir), verbose=False)
+                   extra_compile_args=[*BUILD_FLAGS, *flags], extra_link_args=link)
+    try:
+        so = ffi.compile(tmpdir=str(workdir), verbose=False)
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
     spec = importlib.util.spec_from_file_location(module, so)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
@@ -1090,6 +1101,7 @@ class _Job:
     steps: int
     workdir: str
     profile: str = "host"
+    compiler: str = "gcc"
     flags: tuple[str, ...] = UBSAN_FLAGS
     items: list[_Item] = field(default_factory=list)
     #: draw the items in the worker: (seed text, count, max_blocks, first index)
@@ -1160,7 +1172,8 @@ def _build(job: _Job, items: Sequence[_Item]) -> tuple[list[Any], Any, Any, Path
     module = f"_fuzz_{job.batch}_{uuid.uuid4().hex[:8]}"
     build_dir = Path(job.workdir) / "build"
     build_dir.mkdir(exist_ok=True)
-    ffi, lib = build_extension(module, cdef, _one_unit(gen.path, codes), build_dir, [str(gen.path)], job.flags)
+    ffi, lib = build_extension(module, cdef, _one_unit(gen.path, codes), build_dir, [str(gen.path)], job.flags,
+                               job.compiler)
     return codes, ffi, lib, gen.path
 
 
@@ -1280,18 +1293,23 @@ def _workdir(base: "str | Path | None") -> Path:
     return Path(base) if base is not None else Path(tempfile.mkdtemp(prefix="mbd-fuzz-"))
 
 
-def check_specs(specs: Sequence[dict], steps: int = 500, seed: int = 0, *, batch_size: int = 20,
-                processes: int = 2, profile: str = "host", workdir: "str | Path | None" = None,
-                keep: bool = False, mutate: Callable[[str, str], str] | None = None) -> list[Result]:
-    """Check every spec (all with inputs from ``seed``); results in the order of ``specs``.
-    Specs that share a name are renamed (``<name>_<i>``) so that one C unit can hold them."""
+def check_specs(specs: Sequence[dict], steps: int = 500, seed: "int | Sequence[int]" = 0, *, batch_size: int = 20,
+                processes: int = 2, profile: str = "host", compiler: str = "gcc",
+                workdir: "str | Path | None" = None, keep: bool = False,
+                mutate: Callable[[str, str], str] | None = None) -> list[Result]:
+    """Check every spec with inputs from ``seed`` (one for all, or one per spec); results in the
+    order of ``specs``. Every spec is renamed ``<name>_<i>`` so that one C unit can hold them."""
     base = _workdir(workdir)
+    seeds = [seed] * len(specs) if isinstance(seed, int) else list(seed)
+    if len(seeds) != len(specs):
+        raise ValueError(f"{len(specs)} specs but {len(seeds)} seeds")
     items = []
-    for i, s in enumerate(specs):
+    for i, (s, sd) in enumerate(zip(specs, seeds)):
         s = copy.deepcopy(s)
         s["name"] = f"{s['name']}_{i}"
-        items.append(_Item(s["name"], seed, spec=s))
-    jobs = [_Job(f"chk{j}", steps, str(base / f"chk{j}"), profile, items=items[j:j + batch_size], mutate=mutate)
+        items.append(_Item(s["name"], sd, spec=s))
+    jobs = [_Job(f"chk{j}", steps, str(base / f"chk{j}"), profile, compiler, items=items[j:j + batch_size],
+                 mutate=mutate)
             for j in range(0, len(items), batch_size)]
     try:
         results = run_jobs(jobs, processes)
@@ -1306,7 +1324,7 @@ def check_spec(spec: dict, steps: int = 500, seed: int = 0, **kw: Any) -> Result
     return check_specs([spec], steps, seed, **kw)[0]
 
 
-def check_component(comp: Any, steps: int = 500, rng: Any = 0, *, profile: str = "host",
+def check_component(comp: Any, steps: int = 500, rng: Any = 0, *, profile: str = "host", compiler: str = "gcc",
                     workdir: "str | Path | None" = None, keep: bool = False,
                     mutate: Callable[[str, str], str] | None = None) -> Result:
     """Generate the C of ``comp``, build it with UBSan and compare it step by step with MIL-fixed
@@ -1315,8 +1333,8 @@ def check_component(comp: Any, steps: int = 500, rng: Any = 0, *, profile: str =
     seed = _as_random(rng).getrandbits(62)
     spec = getattr(comp, "fuzz_spec", None)
     base = _workdir(workdir)
-    job = _Job("chk", steps, str(base / "chk"), profile, items=[_Item(comp.name, seed, spec=spec, source=comp)],
-               mutate=mutate)
+    job = _Job("chk", steps, str(base / "chk"), profile, compiler,
+               items=[_Item(comp.name, seed, spec=spec, source=comp)], mutate=mutate)
     if spec is not None:
         job.items[0].source = None
     try:
@@ -1361,10 +1379,12 @@ class Summary:
 
 def run_campaign(n: int, seed: int = 0, steps: int = 300, *, max_blocks: int = 12, batch_size: int = 20,
                  processes: int = 2, workdir: "str | Path | None" = None, keep: bool = False,
-                 profiles: Sequence[str] = ("host", "host", "host_logical_shift")) -> Summary:
+                 profiles: Sequence[str] = ("host", "host", "host_logical_shift"),
+                 compilers: Sequence[str] = ("gcc", "clang")) -> Summary:
     """``n`` random diagrams from ``seed``, each checked over ``steps`` base ticks; batches of
     ``batch_size`` are drawn, generated, built and run by ``processes`` workers. The batches
-    cycle through ``profiles`` (the plain host, and the host without arithmetic right shifts)."""
+    cycle through ``profiles`` (the plain host, and the host without arithmetic right shifts)
+    and ``compilers`` (gcc and clang, each with its own UBSan)."""
     t0 = time.monotonic()
     base = _workdir(workdir)
     summary = Summary()
@@ -1380,7 +1400,7 @@ def run_campaign(n: int, seed: int = 0, steps: int = 300, *, max_blocks: int = 1
     for j, first in enumerate(range(0, n, batch_size)):
         count = min(batch_size, n - first)
         jobs.append(_Job(f"fz{j}", steps, str(base / f"fz{j}"), profiles[j % len(profiles)],
-                         draw=(f"{seed}:{j}", count, max_blocks, first)))
+                         compilers[j % len(compilers)], draw=(f"{seed}:{j}", count, max_blocks, first)))
     try:
         results = run_jobs(jobs, processes, on_items=on_items)
     finally:
@@ -1423,6 +1443,20 @@ def _rename(spec: dict, old: str, new: str) -> None:
             o["src"] = new
 
 
+def spec_types(spec: dict) -> dict[str, DataType]:
+    """The type of every signal of a spec, as the blocks' rules give them (the signals whose type
+    cannot be told -- around a loop without a declared type -- are left out)."""
+    types = {ip["name"]: parse_type(ip["type"]) for ip in spec["inports"]}
+    for _ in range(3):
+        for b in spec["blocks"]:
+            ins = [types.get(x) for x in b["in"]]
+            try:
+                types[b["name"]] = infer_out_type(b["kind"], b["args"], [t for t in ins if t is not None])
+            except (IndexError, ValueError, MbdError):
+                pass
+    return types
+
+
 def _without_block(spec: dict, i: int, replacement: str | None) -> dict | None:
     s = copy.deepcopy(spec)
     blk = s["blocks"].pop(i)
@@ -1431,6 +1465,10 @@ def _without_block(spec: dict, i: int, replacement: str | None) -> dict | None:
             return None
     else:
         _rename(s, blk["name"], replacement)
+        t = spec_types(s).get(replacement)
+        for o in s["outports"]:  # an outport now read from the replacement takes its type
+            if o["src"] == replacement and t is not None:
+                o["type"] = t.name
     return s
 
 
@@ -1452,6 +1490,18 @@ def _candidates(spec: dict) -> Iterable[dict]:
         for j in range(len(spec["outports"])):
             c = copy.deepcopy(spec)
             del c["outports"][j]
+            yield c
+    # 2b. an outport read from an inport instead (what only it needed dies), or typed as its source
+    types = spec_types(spec)
+    for j, o in enumerate(spec["outports"]):
+        for ip in spec["inports"]:
+            if o["src"] != ip["name"]:
+                c = copy.deepcopy(spec)
+                c["outports"][j].update(src=ip["name"], type=ip["type"])
+                yield c
+        if o["src"] in types and types[o["src"]].name != o["type"]:
+            c = copy.deepcopy(spec)
+            c["outports"][j]["type"] = types[o["src"]].name
             yield c
     # 3. a block bypassed: its readers read one of its inputs (or an inport) instead
     for i in range(len(blocks) - 1, -1, -1):
@@ -1532,7 +1582,23 @@ def _cost(spec: dict) -> tuple:
                 else 0 for b in blocks)
     rank = sum(_SIMPLE_TYPES.index(ip["type"]) if ip["type"] in _SIMPLE_TYPES else len(_SIMPLE_TYPES)
                for ip in spec["inports"])
-    return (len(blocks), len(spec["outports"]), len(spec["inports"]), args, values, sizes, rank)
+    types = spec_types(spec)
+    retyped = sum(1 for o in spec["outports"] if o["src"] in types and types[o["src"]].name != o["type"])
+    return (len(blocks), len(_live(spec)), len(spec["outports"]), len(spec["inports"]), retyped, args, values,
+            sizes, rank)
+
+
+def _live(spec: dict) -> set[str]:
+    """The blocks the outports read, directly or not."""
+    ins = {b["name"]: b["in"] for b in spec["blocks"]}
+    live: set[str] = set()
+    todo = [o["src"] for o in spec["outports"]]
+    while todo:
+        n = todo.pop()
+        if n in ins and n not in live:
+            live.add(n)
+            todo.extend(x for x in ins[n] if x)
+    return live
 
 
 def shrink(spec: dict, failing_predicate: Callable[[dict], bool], *, max_evaluations: int = 3000,
