@@ -9,7 +9,6 @@ ones of open bugs are strict xfails naming the bug.
 """
 from __future__ import annotations
 
-import copy
 import json
 import random
 import shutil

@@ -85,3 +85,21 @@ def test_a_prepared_run_starts_from_the_initial_state_every_time(implementation)
     runner = harness.prepare(sc.build(), implementation, dt=sc.dt)
     first, second = runner.run(10.0), runner.run(10.0)
     assert compare_bitexact(first, second).ok
+
+
+def test_cli_sil_under_the_sanitizers_is_clean_and_bit_exact(tmp_path, capsys):
+    # ASan + UBSan (no recovery), in a subprocess with the ASan runtime preloaded
+    assert main(["sil", "models.cruise_control", "--scenario", "hill_6deg", "--build", "sanitize",
+                 "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "sanitize build" in out and "FAIL" not in out
+
+
+def test_cli_sil_coverage_report(tmp_path, capsys):
+    assert main(["sil", "models.cruise_control", "--scenario", "hill_6deg", "--build", "coverage",
+                 "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    line = next(l for l in out.splitlines() if l.startswith("coverage of cruise_ctrl"))
+    statements = float(line.split("statements ")[1].split(" %")[0])
+    assert 90.0 <= statements <= 100.0                 # the 6 deg hill drives both PI limits
+    assert (tmp_path / "coverage" / "coverage.html").exists()
