@@ -22,6 +22,7 @@ import time
 import numpy as np
 
 from models import cruise_control as cc
+from timing import best_of
 
 T_END = 100.0
 H = 1e-3          # plant RK4 step
@@ -120,15 +121,6 @@ def python_control() -> np.ndarray:
     return np.asarray(resp.outputs, dtype=float).ravel()
 
 
-def _best(fn, repeat: int):
-    best, out = math.inf, None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
-
-
 def main(argv: list[str] | None = None) -> int:
     from mbd.simulate import Simulator
 
@@ -139,9 +131,9 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     sim = Simulator(sc.build(), mode="float", dt=sc.dt)
     compile_s = time.perf_counter() - t0
-    t_mbd, res = _best(lambda: sim.run(T_END), args.repeat)
-    t_hand, v_hand = _best(hand_written, args.repeat)
-    t_ct, v_ct = _best(python_control, max(1, args.repeat // 3))
+    t_mbd, res = best_of(lambda: sim.run(T_END), args.repeat)
+    t_hand, v_hand = best_of(hand_written, args.repeat)
+    t_ct, v_ct = best_of(python_control, max(1, args.repeat // 3))
     v_mbd = res["v"][::SUB]                     # the speed at the controller ticks
     v_hand = np.asarray(v_hand)
     print(f"cruise-control set-speed step, {T_END:g} s, plant RK4 {H * 1e3:g} ms, PI {TS * 1e3:g} ms")

@@ -10,14 +10,13 @@ Usage: ``python benchmarks/sil_speed.py [--repeat N]``.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 from models import cruise_control as cc
+from timing import best_of
 
 ROOT = Path(__file__).resolve().parents[1]
 T_END = 100.0
@@ -67,15 +66,6 @@ int64_t hand_run(int64_t n, double *log, double u0)
 """
 
 
-def _best(fn, repeat):
-    best, out = math.inf, None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        best = min(best, time.perf_counter() - t0)
-    return best, out
-
-
 def main(argv=None) -> int:
     from mbd.simulate import Simulator
     from sil import harness
@@ -86,17 +76,17 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     sc = cc.SCENARIOS["set_speed_step"]
     fixed = Simulator(sc.build(), mode="fixed", dt=sc.dt)
-    t_fixed, ref = _best(lambda: fixed.run(T_END), args.repeat)
+    t_fixed, ref = best_of(lambda: fixed.run(T_END), args.repeat)
     sil_runner = harness.prepare(sc.build(), "sil", dt=sc.dt)          # compiled and built once
     acc_runner = harness.prepare(sc.build(), "sil-accelerated", dt=sc.dt)
-    t_sil, sil = _best(lambda: sil_runner.run(T_END), args.repeat)
-    t_acc, acc = _best(lambda: acc_runner.run(T_END), args.repeat)
+    t_sil, sil = best_of(lambda: sil_runner.run(T_END), args.repeat)
+    t_acc, acc = best_of(lambda: acc_runner.run(T_END), args.repeat)
     src = (ROOT / "benchmarks" / "handwritten" / "pi_fixed.c").read_text() + HAND_LOOP
     unit = build_unit("hand", src, include_dirs=[ROOT / "benchmarks" / "handwritten"],
                       cdef="int64_t hand_run(int64_t n, double *log, double u0);")
     n = int(round(T_END / cc.DT))
     log = unit.ffi.new("double[]", n + 1)
-    t_hand, _ = _best(lambda: unit.lib.hand_run(n, log, cc.equilibrium_throttle()), args.repeat)
+    t_hand, _ = best_of(lambda: unit.lib.hand_run(n, log, cc.equilibrium_throttle()), args.repeat)
     hand_v = np.frombuffer(unit.ffi.buffer(log), dtype=np.float64)
     exact = all(np.array_equal(ref.stored[s], r.stored[s]) for r in (sil, acc) for s in ref.names)
     print(f"cruise-control set-speed step, {T_END:g} s, plant RK4 1 ms, PI 10 ms (builds cached)")
