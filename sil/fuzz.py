@@ -68,16 +68,11 @@ REGRESSIONS = Path(__file__).resolve().parents[1] / "tests" / "sil" / "regressio
 
 #: Patterns of known, open toolchain bugs that the generator steers around, so that a campaign can
 #: find other ones; each has a strict-xfail replay in tests/sil/regressions/ that keeps it in view
-#: (when the bug is fixed the replay passes, the xfail fails, and the entry here goes):
-#:
-#: * ``commit_reads_state``: the C printer names a state read by its struct member (``s->x``) and
-#:   commits the state updates one after the other, so an update whose value is another state's
-#:   raw read sees that state's *new* value: ``Delay(n >= 2)`` shifts its whole register in one
-#:   step, and a UnitDelay reading a UnitDelay (or a Delay, or a forward DiscreteIntegrator) delays
-#:   by one step less than MIL (regressions/mismatch_delay_register_shift.json,
-#:   regressions/mismatch_unit_delay_chain.json). Avoided by ``Delay(n=1)`` and by a
-#:   same-type DataTypeConversion (a copy into a local) between such blocks.
-AVOID: set[str] = {"commit_reads_state"}
+#: (when the bug is fixed the replay passes, the xfail fails, and the entry here goes). None is
+#: open: ``commit_reads_state`` (a state write copying another state read its new value; found by
+#: this campaign, regressions/mismatch_*.json) is fixed, so Delay(n >= 2) and chains of delays are
+#: drawn again.
+AVOID: set[str] = set()
 
 def _outputs_a_state(kind: str, args: dict) -> bool:
     """True for the blocks whose output is the raw read of one of their states."""
@@ -997,7 +992,10 @@ def _tick_plan(code: Any) -> list[tuple[int, int]]:
 
 
 def _input_columns(program: Any, steps: int, seed: int) -> dict[str, list[int]]:
-    """Random stored values per inport: uniform over the type, 5% extremes (min, max, 0, +-1)."""
+    """Random stored values per inport: uniform over the type, with 5% extremes (min, max, 0, +-1),
+    10% rounding ties (a uniform value whose low ``k`` bits are ``10...0``, for a random ``k``: with
+    uniform values alone a tie of a shift by ``k`` bits has probability ``2**-k``) and 5% small
+    values (-8..8)."""
     import numpy as np
 
     rng = np.random.default_rng(seed)
@@ -1006,9 +1004,17 @@ def _input_columns(program: Any, steps: int, seed: int) -> dict[str, list[int]]:
         t = v.type
         lo, hi = t.min_stored, t.max_stored
         col = rng.integers(lo, hi + 1, size=steps, dtype=np.int64)
+        kind = rng.random(steps)
         extremes = np.array(sorted({lo, hi, 0, max(lo, -1), min(hi, 1)}), dtype=np.int64)
-        mask = rng.random(steps) < 0.05
+        mask = kind < 0.05
         col[mask] = rng.choice(extremes, size=int(mask.sum()))
+        if t.word > 2:
+            mask = (kind >= 0.05) & (kind < 0.15)
+            k = rng.integers(1, t.word, size=steps, dtype=np.int64)
+            tied = (col >> k << k) | (np.int64(1) << (k - 1))
+            col[mask] = np.clip(tied, lo, hi)[mask]
+            mask = (kind >= 0.15) & (kind < 0.2)
+            col[mask] = np.clip(rng.integers(-8, 9, size=steps, dtype=np.int64), lo, hi)[mask]
         cols[name] = col.tolist()
     return cols
 

@@ -140,7 +140,10 @@ def test_refused_draws_are_rejections_with_their_reason():
     assert e.value.reason == "parameter"
 
 
-def test_shrink_finds_a_minimal_diagram():
+def test_shrink_finds_a_minimal_diagram(monkeypatch):
+    # the draw this test was written for (the generator then steered around a since-fixed bug,
+    # which changes the random stream): the test is about the shrinker, not the draw
+    monkeypatch.setattr(fuzz, "AVOID", {"commit_reads_state"})
     r = random.Random(8)
     spec = next(s for s in (fuzz.random_valid_spec(r, 14, f"d{i}") for i in range(50))
                 if len(s["blocks"]) > 8 and any(b["kind"] == "Lookup1D" for b in s["blocks"]))
