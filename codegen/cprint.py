@@ -565,7 +565,7 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
                 body.extend(stmts)
         if commits:
             body.append("/* state updates take effect together, after every output of the step */")
-            body.extend(_snapshot_commits(commits, "s->", state_ctype))
+            body.extend(_snapshot_commits(commits, "s->", state_ctype, local_names.add))
         ms = rate.period * 1000
         suffix = f"{ms:g}ms".replace(".", "p") if ms >= 1 else f"{rate.period * 1e6:g}us".replace(".", "p")
         if rate.offset:
@@ -576,18 +576,22 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
                          pr.uses_float, pr.uses_math)
 
 
-def _snapshot_commits(commits: list[str], state_prefix: str, ctypes: dict[str, str]) -> list[str]:
+def _snapshot_commits(commits: list[str], state_prefix: str, ctypes: dict[str, str],
+                      namer: "Any | None" = None) -> list[str]:
     """State writes ``target = value;`` that all take effect together: a value that is itself a
     state (a delay line shifting: ``x2 = x1``) is read into a local before the first write."""
-    snaps, out = [], []
+    snaps: dict[str, str] = {}     # state -> the local holding its old value (one per state)
+    lines, out = [], []
     for line in commits:
         target, value = (x.strip() for x in line.rstrip(";").split("=", 1))
         if value.startswith(state_prefix) and value in ctypes:
-            local = "old_" + value[len(state_prefix):].replace("->", "_")
-            snaps.append(f"const {ctypes[value]} {local} = {value};")
-            value = local
+            if value not in snaps:
+                base = "old_" + value[len(state_prefix):].replace("->", "_")
+                snaps[value] = namer(base) if namer else f"old_{len(snaps) + 1}"
+                lines.append(f"const {ctypes[value]} {snaps[value]} = {value};")
+            value = snaps[value]
         out.append(f"{target} = {value};")
-    return snaps + out
+    return lines + out
 
 
 def _expr(pr: "_Printer", op: Op) -> str:

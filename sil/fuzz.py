@@ -2,8 +2,9 @@
 
 The Csmith / SLforge idea applied to our own generator: random *valid* controller diagrams go
 through the whole pipeline -- block lowering, the step IR, the Python backend (MIL-fixed), the C
-printer, the packaging, the runtime header, gcc with UBSan -- and the compiled C must agree bit for
-bit with MIL-fixed on every output and every state, at every step, with no sanitizer report.
+printer, the packaging, the runtime header, gcc or clang with UBSan -- and the compiled C must
+agree bit for bit with MIL-fixed on every output and every state, at every step, with no sanitizer
+report.
 
 * :func:`random_spec` draws a diagram as a **spec**: plain JSON data (inports, blocks with their
   parameters and wiring, outports), so that a failing diagram can be saved, replayed and shrunk.
@@ -15,9 +16,10 @@ bit with MIL-fixed on every output and every state, at every step, with no sanit
   them (many components in **one** translation unit, one cffi module, to pay the compiler's
   start-up once per batch) with ``-fsanitize=undefined -fno-sanitize-recover=undefined
   -fno-wrapv``, and step C and MIL-fixed side by side with random inputs (uniform stored values,
-  5% extremes). A UBSan report ends the process that runs the code, so the stepping runs in a
-  forked worker whose stderr goes to a file: the parent sees which component it was running,
-  reads the report, and resumes the batch after it.
+  5% extremes, 10% rounding ties, 5% small values). A UBSan report ends the process that runs the
+  code, so the stepping runs in a forked worker whose stderr goes to a file: the parent sees which
+  component it was running, reads the report, and resumes the batch after it. Generated C that
+  does not compile is a ``build_error`` of its component (its batch is rebuilt one by one).
 * :func:`shrink` reduces a failing spec (removing blocks, outports and inports, rewiring,
   simplifying types and modes) to a small one that still fails; :func:`save_regression` keeps it
   under ``tests/sil/regressions/``, which ``tests/sil/test_differential.py`` replays every run.
@@ -27,7 +29,9 @@ bit with MIL-fixed on every output and every state, at every step, with no sanit
 Feedback is drawn only through ``UnitDelay``, ``Delay`` and forward-Euler ``DiscreteIntegrator``
 blocks (none of which feeds its input through), so a drawn diagram never has an algebraic loop.
 Every other block input is wired to an *earlier* signal of the same rate; ``RateTransition``
-blocks move signals to a slower rate and back.
+blocks move signals to a slower rate and back. Block names are ``b<n>``, and now and then a name
+the C printer must sanitize or keep apart from its own identifiers. The generator steers around
+the patterns of known open bugs (:data:`AVOID`), each kept in view by a strict-xfail regression.
 """
 from __future__ import annotations
 
@@ -68,11 +72,22 @@ REGRESSIONS = Path(__file__).resolve().parents[1] / "tests" / "sil" / "regressio
 
 #: Patterns of known, open toolchain bugs that the generator steers around, so that a campaign can
 #: find other ones; each has a strict-xfail replay in tests/sil/regressions/ that keeps it in view
-#: (when the bug is fixed the replay passes, the xfail fails, and the entry here goes). None is
-#: open: ``commit_reads_state`` (a state write copying another state read its new value; found by
-#: this campaign, regressions/mismatch_*.json) is fixed, so Delay(n >= 2) and chains of delays are
-#: drawn again.
-AVOID: set[str] = set()
+#: (when the bug is fixed the replay passes, the xfail fails, and the entry here goes). Fixed:
+#: ``commit_reads_state`` (a state write copying another state read its new value; found by this
+#: campaign, regressions/mismatch_*.json), so Delay(n >= 2) and chains of delays are drawn again
+#: (the check for it stays in :meth:`_Draw.into_state`, should it be listed here again). Open:
+#:
+#: * ``state_copied_twice``: the fix of ``commit_reads_state`` (32ff4ca) snapshots a copied state
+#:   into ``old_<member>`` once per write that copies it, so a state copied by two writes (one
+#:   UnitDelay feeding two) gives C that does not compile (redefinition of ``old_<member>``;
+#:   regressions/build_error_state_copied_by_two_commits.json). Avoided by letting at most one delay
+#:   store another's state directly (the others read a same-type DataTypeConversion of it).
+#: * ``snapshot_name_clash``: the snapshot's name is not reserved among the step function's
+#:   locals, so a block named ``old_<b>`` whose local is ``old_<b>_x`` clashes with the snapshot of
+#:   ``<b>``'s state (regressions/build_error_snapshot_name_clash.json). Avoided by drawing no
+#:   block names that start with ``old_``.
+AVOID: set[str] = {"state_copied_twice", "snapshot_name_clash"}
+
 
 def _outputs_a_state(kind: str, args: dict) -> bool:
     """True for the blocks whose output is the raw read of one of their states."""
@@ -84,6 +99,13 @@ def _outputs_a_state(kind: str, args: dict) -> bool:
 FEEDBACK_KINDS = ("UnitDelay", "Delay", "DiscreteIntegrator")
 
 _INTS = ("int8", "int16", "int32", "uint8", "uint16", "uint32")
+#: how often a block gets one of the awkward names below instead of ``b<n>``
+AWKWARD_NAME_RATE = 0.12
+#: block names the C printer must sanitize or keep apart from its own identifiers
+_AWKWARD_NAMES = ("s", "in", "out", "cal", "i", "k", "x", "v", "d", "old", "int", "return", "const", "static",
+                  "double", "bool", "true", "asm", "main", "init", "reserved", "held", "mbd_sat_i32", "INT32_MAX",
+                  "int32_t", "uint8_t", "NULL", "a b", "a_b", "a-b", "_", "__x", "Gain", "Step", "\u00e4", "x;y",
+                  "b1_x", "b2_v", "old_b1_x")
 
 
 # ===================================================================== random types and values
@@ -208,12 +230,28 @@ class _Draw:
         self.consumed: set[str] = set()
         self.pending_feedback: list[dict] = []
         self.state_out: set[str] = set()
+        self.names: set[str] = set()
+        #: state outputs that a delay already stores directly
+        self.state_copied: set[str] = set()
         self.count = 0
 
     # ------------------------------------------------------------- signals
     def new_name(self) -> str:
+        """``b<n>``, or now and then a name that the C printer must keep apart from its own
+        identifiers (keywords, step parameters, runtime helpers, the locals and members it derives
+        from other blocks' names, names that sanitize alike)."""
         self.count += 1
-        return f"b{self.count}"
+        r = self.r
+        if r.random() < AWKWARD_NAME_RATE:
+            last = self.spec["blocks"][-1]["name"] if self.spec["blocks"] else "b1"
+            cand = r.choice(_AWKWARD_NAMES + (f"old_{last}", f"{last}_x", f"{last}_v", f"held_{last}_v",
+                                              f"old_{last}_x", f"{last}_x1"))
+            if cand not in self.names and not ("snapshot_name_clash" in AVOID and cand.startswith("old_")):
+                self.names.add(cand)
+                return cand
+        name = f"b{self.count}"
+        self.names.add(name)
+        return name
 
     def of_rate(self, rate: int) -> list[_Signal]:
         return [s for s in self.signals if s.rate == rate]
@@ -259,8 +297,12 @@ class _Draw:
     def into_state(self, src: _Signal, t: DataType, rate: int) -> _Signal:
         """The signal a UnitDelay/Delay of type ``t`` stores: ``src`` cast to ``t`` (and copied if
         it is another state's raw read, see ``AVOID``)."""
-        force = "commit_reads_state" in AVOID and src.name in self.state_out
-        return self.cast(src, t, rate, force=force and src.type == t)
+        raw = src.name in self.state_out and src.type == t
+        force = raw and ("commit_reads_state" in AVOID or
+                         ("state_copied_twice" in AVOID and src.name in self.state_copied))
+        if raw and not force:
+            self.state_copied.add(src.name)
+        return self.cast(src, t, rate, force=force)
 
     def type_of(self, name: str) -> DataType:
         return next(s.type for s in self.signals if s.name == name)
@@ -1241,7 +1283,7 @@ def run_jobs(jobs: Iterable[_Job], processes: int = 2, timeout: float = 900.0,
             return
         done = sorted(run.results)
         results.extend(run.results[i] for i in done)
-        if len(done) == len(items) and run.fatal is None:
+        if items and len(done) == len(items):
             return
         if not items:  # died before it had its items
             results.append(Result(run.job.batch, "error", message=(run.fatal or "") + log[-4000:]))
@@ -1250,7 +1292,7 @@ def run_jobs(jobs: Iterable[_Job], processes: int = 2, timeout: float = 900.0,
             (max(done) + 1 if done else 0)
         it = items[bad]
         status = "sanitizer" if "runtime error" in log else ("timeout" if run.fatal == "timeout" else "error")
-        report = log[log.find("runtime error") - 300:] if status == "sanitizer" else log[-4000:]
+        report = log[max(0, log.find("runtime error") - 300):] if status == "sanitizer" else log[-4000:]
         results.append(Result(it.name, status, message=(run.fatal or "") + report[-6000:], spec=it.spec,
                               seed=it.seed, blocks=len(it.spec["blocks"]) if it.spec else 0))
         rest = items[bad + 1:]
@@ -1386,12 +1428,14 @@ class Summary:
 def run_campaign(n: int, seed: int = 0, steps: int = 300, *, max_blocks: int = 12, batch_size: int = 20,
                  processes: int = 2, workdir: "str | Path | None" = None, keep: bool = False,
                  profiles: Sequence[str] = ("host", "host", "host_logical_shift"),
-                 compilers: Sequence[str] = ("gcc", "clang")) -> Summary:
+                 compilers: Sequence[str] | None = None) -> Summary:
     """``n`` random diagrams from ``seed``, each checked over ``steps`` base ticks; batches of
     ``batch_size`` are drawn, generated, built and run by ``processes`` workers. The batches
     cycle through ``profiles`` (the plain host, and the host without arithmetic right shifts)
-    and ``compilers`` (gcc and clang, each with its own UBSan)."""
+    and ``compilers`` (default: gcc, and clang if it is installed, each with its own UBSan)."""
     t0 = time.monotonic()
+    if compilers is None:
+        compilers = ("gcc", "clang") if shutil.which("clang") else ("gcc",)
     base = _workdir(workdir)
     summary = Summary()
     rejected: Counter = Counter()
@@ -1519,6 +1563,12 @@ def _candidates(spec: dict) -> Iterable[dict]:
                 c = _without_block(spec, i, src)
                 if c is not None:
                     yield c
+                    if b["kind"] == "RateTransition":  # its readers move to the component's rate
+                        c = copy.deepcopy(c)
+                        for blk in c["blocks"]:
+                            if src in blk["in"] and blk["kind"] != "RateTransition":
+                                blk["args"]["sample_time"] = None
+                        yield c
     # 4. unused inports
     if len(spec["inports"]) > 1:
         for j, ip in enumerate(spec["inports"]):
@@ -1574,8 +1624,9 @@ _SIMPLIFY = {"rnd": "floor", "ovf": "saturate", "dtype": None, "acc_type": None,
 
 
 def _cost(spec: dict) -> tuple:
-    """How big a spec is, lexicographically: blocks, outports, inports, then parameters that are
-    not at their simplest, then lookup points and delay lengths, then interface types."""
+    """How big a spec is, lexicographically: blocks, blocks the outports read, outports, inports
+    (read, then all), outports not typed as their source, then parameters that are not at their
+    simplest, then lookup points and delay lengths, then interface types."""
     blocks = spec["blocks"]
     args = sum(1 for b in blocks for k, v in b["args"].items()
                if k in _SIMPLIFY and v is not None and v != _SIMPLIFY[k]
@@ -1590,8 +1641,10 @@ def _cost(spec: dict) -> tuple:
                for ip in spec["inports"])
     types = spec_types(spec)
     retyped = sum(1 for o in spec["outports"] if o["src"] in types and types[o["src"]].name != o["type"])
-    return (len(blocks), len(_live(spec)), len(spec["outports"]), len(spec["inports"]), retyped, args, values,
-            sizes, rank)
+    used = _signals_used(spec)
+    inports_used = sum(1 for ip in spec["inports"] if used[ip["name"]])
+    return (len(blocks), len(_live(spec)), len(spec["outports"]), inports_used, len(spec["inports"]), retyped,
+            args, values, sizes, rank)
 
 
 def _live(spec: dict) -> set[str]:
