@@ -72,21 +72,21 @@ REGRESSIONS = Path(__file__).resolve().parents[1] / "tests" / "sil" / "regressio
 
 #: Patterns of known, open toolchain bugs that the generator steers around, so that a campaign can
 #: find other ones; each has a strict-xfail replay in tests/sil/regressions/ that keeps it in view
-#: (when the bug is fixed the replay passes, the xfail fails, and the entry here goes). Fixed:
-#: ``commit_reads_state`` (a state write copying another state read its new value; found by this
-#: campaign, regressions/mismatch_*.json), so Delay(n >= 2) and chains of delays are drawn again
-#: (the check for it stays in :meth:`_Draw.into_state`, should it be listed here again). Open:
+#: (when the bug is fixed the replay passes, the xfail fails, and the entry here goes). The checks
+#: stay in the generator, should a pattern be listed again:
 #:
-#: * ``state_copied_twice``: the fix of ``commit_reads_state`` (32ff4ca) snapshots a copied state
-#:   into ``old_<member>`` once per write that copies it, so a state copied by two writes (one
-#:   UnitDelay feeding two) gives C that does not compile (redefinition of ``old_<member>``;
-#:   regressions/build_error_state_copied_by_two_commits.json). Avoided by letting at most one delay
-#:   store another's state directly (the others read a same-type DataTypeConversion of it).
-#: * ``snapshot_name_clash``: the snapshot's name is not reserved among the step function's
-#:   locals, so a block named ``old_<b>`` whose local is ``old_<b>_x`` clashes with the snapshot of
-#:   ``<b>``'s state (regressions/build_error_snapshot_name_clash.json). Avoided by drawing no
-#:   block names that start with ``old_``.
-AVOID: set[str] = {"state_copied_twice", "snapshot_name_clash"}
+#: * ``commit_reads_state``: a state write copying another state read its new value (Delay(n >= 2),
+#:   delay chains; regressions/mismatch_*.json). Steered around by ``Delay(n=1)`` and a same-type
+#:   DataTypeConversion between delays (:meth:`_Draw.into_state`). Fixed in 32ff4ca.
+#: * ``state_copied_twice``: after that fix a state copied by two writes got two snapshot locals
+#:   (regressions/build_error_state_copied_by_two_commits.json). Steered around by letting at most
+#:   one delay store another's state directly. Fixed in 6fa13e2.
+#: * ``snapshot_name_clash``: a snapshot's name could clash with a block's local
+#:   (regressions/build_error_snapshot_name_clash.json). Steered around by drawing no block names
+#:   that start with ``old_``. Fixed in 6fa13e2.
+#:
+#: None is open.
+AVOID: set[str] = set()
 
 
 def _outputs_a_state(kind: str, args: dict) -> bool:
