@@ -1,0 +1,786 @@
+"""The report of ``mbd verify``: a self-contained HTML page, the same in Markdown, JUnit XML, and
+the verdict table printed on the terminal; plus the plot helpers the verify orchestrator uses to
+draw the evidence.
+
+:func:`write_report` renders a :class:`~mbd.verdicts.VerifyReport` into ``out_dir``::
+
+    out_dir/index.html   one file: inline CSS, plots as data URIs, no scripts, no external resources
+    out_dir/report.md    GitHub-flavoured Markdown with the same sections
+    out_dir/img/*.png    the plots that report.md links to
+    out_dir/junit.xml    one testsuite per feature, for CI dashboards
+
+The sections, in order: the header (overall verdict, date, tool version, timings); per feature the
+summary verdict table (requirement x mode), the V-model overview (the requirements as a tree along
+their ``parent`` links, with the verification of each on the mirrored side), the traceability
+matrix (requirement -> blocks -> generated C -> evidence) and the back-to-back comparisons of its
+scenarios; then the code metrics per component, the untested requirements and the status of the
+generated code per ECU.
+
+Requirement texts, block paths and comparison tables come from user files, so the HTML is
+rendered with autoescaping on and the Markdown escapes what Markdown would interpret.
+
+The output is a pure function of the report (no time stamp of its own, files in a fixed order), so
+two runs on the same results give the same files. It is written into a temporary folder next to
+``out_dir`` and renamed into place: a reader never sees half a report, and an error leaves the
+previous report where it was.
+"""
+from __future__ import annotations
+
+import base64
+import io
+import itertools
+import math
+import os
+import re
+import shutil
+import tempfile
+import xml.etree.ElementTree as ET
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Iterator, Mapping, Sequence
+from urllib.parse import quote
+
+import jinja2
+import numpy as np
+
+from mbd.errors import MbdError
+from mbd.verdicts import (ERROR, FAIL, LEVELS, MODES, PASS, ComponentMetrics, Evidence,
+                          FeatureReport, RequirementRecord, ScenarioRun, VerifyReport)
+
+__all__ = ["ReportFiles", "write_report", "render_verdict_table", "overlay_plot", "evidence_plot"]
+
+TEMPLATES = Path(__file__).with_name("templates")
+HTML_NAME, MARKDOWN_NAME, JUNIT_NAME, IMAGES_NAME = "index.html", "report.md", "junit.xml", "img"
+
+#: Modes without a simulation run (equivalence and code-property checks) come after the runs.
+_MODE_ORDER = MODES + ("model", "code")
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+#: Plot geometry: 900 x 350 px for one axis; each further signal of an overlay adds this much.
+_PLOT_DPI = 100
+_PLOT_WIDTH_IN, _PLOT_HEIGHT_IN, _EXTRA_AXIS_HEIGHT_IN = 9.0, 3.5, 2.0
+_SIGNIFICANT_DIGITS = 4
+
+
+@dataclass(frozen=True)
+class ReportFiles:
+    """Where :func:`write_report` put the report."""
+
+    out_dir: Path
+    index_html: Path
+    report_md: Path
+    junit_xml: Path
+    images: Path
+
+
+# --------------------------------------------------------------------------------------------
+# numbers and words
+
+
+def _fmt(x: float | int | None, unit: str = "", *, signed: bool = False, ascii: bool = False) -> str:
+    """``x`` to 4 significant digits followed by ``unit``: ``0.62 m/s``, ``1.235e7 N``.
+
+    None and NaN are "—" (no value), infinities "∞"; ``ascii`` spells them "-" and "inf" for the
+    terminal. ``signed`` puts a "+" before positive values, for margins, where the sign is the
+    verdict."""
+    if x is None or (isinstance(x, (float, np.floating)) and math.isnan(x)):
+        return "-" if ascii else "—"
+    if math.isinf(x):
+        text = ("-" if x < 0 else "+" if signed else "") + ("inf" if ascii else "∞")
+    else:
+        text = _significant(x)
+        if signed and x > 0 and text != "0":
+            text = "+" + text
+    return f"{text} {unit}" if unit else text
+
+
+def _significant(x: float | int) -> str:
+    """Fixed notation for magnitudes a reader takes in at a glance (1e-3 .. 1e6), trailing zeros
+    dropped; scientific notation outside."""
+    if x == 0:
+        return "0"
+    exponent = math.floor(math.log10(abs(x)))
+    if -3 <= exponent < 6:
+        decimals = max(0, _SIGNIFICANT_DIGITS - 1 - exponent)
+        text = f"{x:.{decimals}f}"
+        if "." in text:
+            text = text.rstrip("0").rstrip(".")
+    else:
+        mantissa, exp = f"{x:.{_SIGNIFICANT_DIGITS - 1}e}".split("e")
+        if "." in mantissa:
+            mantissa = mantissa.rstrip("0").rstrip(".")
+        text = f"{mantissa}e{int(exp)}"
+    return "0" if text == "-0" else text
+
+
+def _fmt_int(n: int | None, unit: str = "") -> str:
+    """Sizes and counts in full, with thousands separators: rounding a ROM size hides the byte
+    that broke the budget."""
+    if n is None:
+        return "—"
+    return f"{n:,} {unit}".rstrip()
+
+
+def _fmt_pct(x: float | None) -> str:
+    return "—" if x is None else f"{x:.1f} %"
+
+
+def _plural(n: int, word: str, plural: str | None = None) -> str:
+    return f"{n} {word if n == 1 else plural or word + 's'}"
+
+
+def _verdict_word(verdict: str | None) -> str:
+    """PASS / FAIL / ERROR, and UNTESTED for a requirement without evidence."""
+    return "UNTESTED" if verdict is None else verdict.upper()
+
+
+def _verdict_class(verdict: str | None) -> str:
+    """The CSS class of a verdict badge; an unknown verdict string is shown as an error."""
+    return "untested" if verdict is None else verdict if verdict in (PASS, FAIL, ERROR) else ERROR
+
+
+def _slug(text: str, limit: int = 48) -> str:
+    """A file-name and HTML-id safe rendering of a user-supplied name."""
+    return re.sub(r"[^A-Za-z0-9_.-]+", "-", text).strip("-.")[:limit] or "x"
+
+
+# --------------------------------------------------------------------------------------------
+# the view: the report arranged the way the templates walk it, shared by HTML and Markdown
+
+
+@dataclass(frozen=True)
+class _Image:
+    """A PNG: embedded in the HTML, written to ``img/`` for the Markdown."""
+
+    data: bytes
+    file: str                         # relative to out_dir, e.g. "img/003-CC-SYS-001-sil.png"
+    alt: str
+
+    @property
+    def data_uri(self) -> str:
+        return "data:image/png;base64," + base64.b64encode(self.data).decode("ascii")
+
+
+@dataclass(frozen=True)
+class _Link:
+    """A file of the project, as text and, when the project root is known, as relative links:
+    plain for the HTML (browsers ignore line fragments on local files), ``#L<line>`` for the
+    Markdown (GitHub scrolls to the line)."""
+
+    text: str
+    href: str | None = None
+    md_href: str | None = None
+
+
+@dataclass
+class _EvidenceView:
+    ev: Evidence
+    anchor: str
+    image: _Image | None
+
+
+@dataclass
+class _RequirementView:
+    req: RequirementRecord
+    anchor: str
+    source: _Link | None
+    code: list[tuple[str, _Link]]     # (function, file:line)
+    evidence: list[_EvidenceView]
+
+    @property
+    def verdict(self) -> str | None:
+        return self.req.verdict
+
+
+@dataclass
+class _TreeRow:
+    """One line of the V-model outline."""
+
+    rv: _RequirementView
+    depth: int
+    notes: list[str]                  # broken or odd parent links, for the reviewer
+    below: str | None                 # the combined verdict of the descendants, if any are tested
+
+
+@dataclass
+class _ScenarioView:
+    run: ScenarioRun
+    anchor: str
+    overlay: _Image | None
+
+
+@dataclass
+class _FeatureView:
+    feature: FeatureReport
+    anchor: str
+    modes: list[str]
+    requirements: list[_RequirementView]          # in V order: the outline's order
+    tree: list[_TreeRow]
+    summary: list[tuple[_RequirementView, list[list[_EvidenceView]]]]  # cells aligned with modes
+    scenarios: list[_ScenarioView]
+    images: list[_Image] = field(default_factory=list)
+
+    @property
+    def untested(self) -> list[_RequirementView]:
+        return [rv for rv in self.requirements if rv.req.untested]
+
+    @property
+    def evidence(self) -> list[_EvidenceView]:
+        return [e for rv in self.requirements for e in rv.evidence]
+
+
+@dataclass(frozen=True)
+class _Counts:
+    """What the header, the terminal totals line and the exit code are about."""
+
+    checks: int
+    passed: int
+    failed: int
+    errors: int
+    untested: int
+    comparisons: int
+    comparisons_differ: int
+    scenario_errors: int
+    ecus: int
+    ecus_stale: int
+
+    @classmethod
+    def of(cls, report: VerifyReport) -> "_Counts":
+        verdicts = [e.verdict for e in report.evidence]
+        comparisons = [c for f in report.features for s in f.scenarios for c in s.comparisons]
+        # an unknown verdict string is not a pass: count it as an error, as the badges show it
+        errors = sum(v not in (PASS, FAIL) for v in verdicts)
+        return cls(checks=len(verdicts), passed=verdicts.count(PASS), failed=verdicts.count(FAIL),
+                   errors=errors, untested=sum(len(f.untested) for f in report.features),
+                   comparisons=len(comparisons), comparisons_differ=sum(not c.ok for c in comparisons),
+                   scenario_errors=sum(bool(s.error) for f in report.features for s in f.scenarios),
+                   ecus=len(report.codegen), ecus_stale=sum(bool(d) for d in report.codegen.values()))
+
+    @property
+    def totals_line(self) -> str:
+        return (f"{_plural(self.checks, 'check')}: {self.passed} pass, {self.failed} fail, "
+                f"{self.errors} error; {_plural(self.untested, 'untested requirement')}")
+
+
+class _ImageNamer:
+    """Numbers the images in report order, so file names are unique and stable between runs."""
+
+    def __init__(self) -> None:
+        self.count = 0
+
+    def __call__(self, data: bytes, name: str, alt: str) -> _Image:
+        self.count += 1
+        return _Image(data, f"{IMAGES_NAME}/{self.count:03d}-{_slug(name)}.png", alt)
+
+
+def _file_link(location: str, line: int | None, out_dir: Path, root: Path | None) -> _Link:
+    text = f"{location}:{line}" if line is not None else location
+    if root is None:
+        return _Link(text)
+    rel = quote(Path(os.path.relpath(root / location, out_dir)).as_posix())
+    return _Link(text, rel, rel + (f"#L{line}" if line is not None else ""))
+
+
+def _source_link(source: str, out_dir: Path, root: Path | None) -> _Link | None:
+    """``requirements/x.yaml:12`` as a link to the file."""
+    if not source:
+        return None
+    match = re.fullmatch(r"(.*?):(\d+)", source)
+    if match:
+        return _file_link(match.group(1), int(match.group(2)), out_dir, root)
+    return _file_link(source, None, out_dir, root)
+
+
+def _ordered_modes(evidence: Sequence[Evidence]) -> list[str]:
+    present = {e.mode for e in evidence}
+    return [m for m in _MODE_ORDER if m in present] + sorted(present - set(_MODE_ORDER))
+
+
+def _combine(verdicts: Sequence[str | None]) -> str | None:
+    """The verdict of a group, as RequirementRecord.verdict combines its evidence."""
+    tested = {v for v in verdicts if v is not None}
+    if not tested:
+        return None
+    return ERROR if ERROR in tested else FAIL if FAIL in tested else PASS
+
+
+def _v_tree(requirements: list[RequirementRecord], others: Mapping[str, str]) -> list[tuple[RequirementRecord, int, list[str]]]:
+    """The requirements in depth-first order along their parent links, with their depth.
+
+    A requirement whose parent is not in this feature starts a tree of its own, with a note saying
+    where the parent is (``others``: ID -> feature, for parents in other features). Requirements
+    on a parent cycle are never reached from a root; they are appended, flagged."""
+    by_id = {r.id: r for r in requirements}
+    children: dict[str, list[RequirementRecord]] = {}
+    roots: list[RequirementRecord] = []
+    # keyed by object, not by ID: a duplicated ID (a mistake in the file) must not hide a requirement
+    notes: dict[int, list[str]] = {id(r): [] for r in requirements}
+    for r in requirements:
+        if r.parent and r.parent in by_id and r.parent != r.id:
+            children.setdefault(r.parent, []).append(r)
+            parent = by_id[r.parent]
+            if r.level in LEVELS and parent.level in LEVELS and LEVELS.index(r.level) < LEVELS.index(parent.level):
+                notes[id(r)].append(f"{r.level} requirement below a {parent.level} requirement")
+        else:
+            roots.append(r)
+            if r.parent == r.id:
+                notes[id(r)].append("is its own parent")
+            elif r.parent in others:
+                notes[id(r)].append(f"parent {r.parent} is in feature {others[r.parent]}")
+            elif r.parent:
+                notes[id(r)].append(f"parent {r.parent} not found")
+    order: list[tuple[RequirementRecord, int, list[str]]] = []
+    seen: set[int] = set()
+
+    def visit(r: RequirementRecord, depth: int) -> None:
+        if id(r) in seen:
+            return
+        seen.add(id(r))
+        order.append((r, depth, notes[id(r)]))
+        for child in children.get(r.id, []):
+            visit(child, depth + 1)
+
+    for r in roots:
+        visit(r, 0)
+    for r in requirements:
+        if id(r) not in seen:
+            notes[id(r)].append(f"on a cycle of parent links (parent {r.parent})")
+            visit(r, 0)
+    return order
+
+
+def _feature_view(index: int, feature: FeatureReport, others: Mapping[str, str], out_dir: Path,
+                  root: Path | None, name_image: _ImageNamer, evidence_counter: Iterator[int]) -> _FeatureView:
+    anchor = f"f{index}-{_slug(feature.name)}"
+    images: list[_Image] = []
+    tree = _v_tree(feature.requirements, others)
+    views: dict[int, _RequirementView] = {}
+    for req, _, _ in tree:
+        evidence = []
+        for ev in req.evidence:
+            image = None
+            if ev.plot:
+                image = name_image(ev.plot, f"{req.id}-{ev.mode}-{ev.scenario or ''}",
+                                   f"{req.id} [{ev.mode}] {ev.scenario or ''}: {ev.detail}")
+                images.append(image)
+            evidence.append(_EvidenceView(ev, f"ev{next(evidence_counter)}", image))
+        code = [(loc.function, _file_link(loc.file, loc.line, out_dir, root)) for loc in req.code]
+        views[id(req)] = _RequirementView(req, f"{anchor}-r-{_slug(req.id)}-{len(views)}",
+                                         _source_link(req.source, out_dir, root), code, evidence)
+    rows = []
+    for position, (req, depth, notes) in enumerate(tree):
+        # the descendants are the following rows that are deeper, up to the next row at this depth
+        below = []
+        for later, later_depth, _ in tree[position + 1:]:
+            if later_depth <= depth:
+                break
+            below.append(later.verdict)
+        rows.append(_TreeRow(views[id(req)], depth, notes, _combine(below)))
+    ordered = [views[id(req)] for req, _, _ in tree]
+    modes = _ordered_modes([e for r in feature.requirements for e in r.evidence])
+    summary = [(rv, [[e for e in rv.evidence if e.ev.mode == m] for m in modes]) for rv in ordered]
+    scenarios = []
+    for s in feature.scenarios:
+        overlay = None
+        if s.overlay:
+            overlay = name_image(s.overlay, f"b2b-{feature.name}-{s.name}",
+                                 f"{s.name}: {', '.join(s.modes)} overlaid")
+            images.append(overlay)
+        scenarios.append(_ScenarioView(s, f"{anchor}-s-{_slug(s.name)}-{len(scenarios)}", overlay))
+    return _FeatureView(feature, anchor, modes, ordered, rows, summary, scenarios, images)
+
+
+def _component_view(c: ComponentMetrics, out_dir: Path, root: Path | None) -> tuple[ComponentMetrics, _Link]:
+    return c, _file_link(c.c_file, None, out_dir, root)
+
+
+def _build_view(report: VerifyReport, out_dir: Path, root: Path | None) -> dict:
+    """Everything the templates need, computed once so HTML and Markdown cannot disagree."""
+    name_image = _ImageNamer()
+    evidence_counter = itertools.count(1)
+    features = []
+    for i, feature in enumerate(report.features, 1):
+        others = {r.id: f.name for f in report.features if f is not feature for r in f.requirements}
+        features.append(_feature_view(i, feature, others, out_dir, root, name_image, evidence_counter))
+    timings = [(k, v) for k, v in report.timings.items() if k != "total"]
+    if "total" in report.timings:
+        timings.append(("total", report.timings["total"]))
+    return {
+        "report": report,
+        "ok": report.ok,
+        "counts": _Counts.of(report),
+        "timings": timings,
+        "features": features,
+        "components": [_component_view(c, out_dir, root) for c in report.components],
+        "codegen": sorted(report.codegen.items()),
+        "images": [img for f in features for img in f.images],
+        "untested": [(fv, rv) for fv in features for rv in fv.untested],
+    }
+
+
+# --------------------------------------------------------------------------------------------
+# rendering
+
+
+def _md_escape(text: object) -> str:
+    """User text in Markdown prose: what Markdown or the HTML inside it would interpret is
+    escaped, line breaks become spaces (a line break in a list item or a table ends it)."""
+    text = re.sub(r"([\\`*_\[\]#|!~])", r"\\\1", str(text))
+    text = text.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;")
+    return re.sub(r"\s*\n\s*", " ", text).strip()
+
+
+def _md_cell(text: object) -> str:
+    """User text in a Markdown table cell: escaped, line breaks kept as <br>."""
+    return "<br>".join(_md_escape(line) for line in str(text).splitlines()) if str(text) else ""
+
+
+def _md_code(text: object) -> str:
+    """A code span in a table cell (block paths, file names): fenced with more backticks than it
+    contains, and ``|`` escaped, which GFM requires even inside code spans of tables."""
+    text = re.sub(r"\s*\n\s*", " ", str(text)).replace("|", "\\|")
+    fence = "`" * (max((len(m) for m in re.findall(r"`+", text)), default=0) + 1)
+    pad = " " if text.startswith("`") or text.endswith("`") else ""
+    return f"{fence}{pad}{text}{pad}{fence}"
+
+
+def _md_fence(text: object) -> str:
+    """A fenced block for preformatted text, with a fence longer than any backtick run in it."""
+    text = str(text).rstrip("\n")
+    fence = "`" * max(3, max((len(m) for m in re.findall(r"`+", text)), default=0) + 1)
+    return f"{fence}text\n{text}\n{fence}"
+
+
+def _environment(autoescape: bool) -> jinja2.Environment:
+    env = jinja2.Environment(loader=jinja2.FileSystemLoader(TEMPLATES), autoescape=autoescape,
+                             undefined=jinja2.StrictUndefined, trim_blocks=True,
+                             lstrip_blocks=True, keep_trailing_newline=True)
+    env.filters.update(fmt=_fmt, fmt_int=_fmt_int, pct=_fmt_pct, verdict_word=_verdict_word,
+                       verdict_class=_verdict_class, md=_md_escape, md_cell=_md_cell,
+                       md_code=_md_code, md_fence=_md_fence)
+    env.globals.update(LEVELS=LEVELS, plural=_plural)
+    return env
+
+
+#: Control characters (compiler output carries ANSI escapes) have no place in HTML, Markdown or
+#: XML 1.0; ElementTree would write them into a file no parser reads back.
+_CONTROL_CHARS = re.compile("[\x00-\x08\x0b\x0c\x0e-\x1f\x7f\ufffe\uffff]")
+
+
+def _render_html(view: dict) -> str:
+    html = _environment(autoescape=True).get_template("report.html.j2").render(view)
+    return _CONTROL_CHARS.sub("\N{REPLACEMENT CHARACTER}", html)
+
+
+def _render_markdown(view: dict) -> str:
+    md = _environment(autoescape=False).get_template("report.md.j2").render(view)
+    return _CONTROL_CHARS.sub("\N{REPLACEMENT CHARACTER}", md)
+
+
+def _xml_text(text: object) -> str:
+    return _CONTROL_CHARS.sub("\N{REPLACEMENT CHARACTER}", str(text))
+
+
+def _evidence_text(ev: Evidence) -> str:
+    parts = [ev.detail, f"kind: {ev.kind}"]
+    if ev.scenario:
+        parts.append(f"scenario: {ev.scenario}")
+    if ev.measured is not None:
+        parts.append(f"measured: {_fmt(ev.measured, ev.unit, ascii=True)}")
+    if ev.margin is not None:
+        parts.append(f"margin: {_fmt(ev.margin, ev.unit, signed=True, ascii=True)}")
+    if ev.worst_time is not None:
+        parts.append(f"worst at t = {_fmt(ev.worst_time, 's', ascii=True)}")
+    return "\n".join(parts)
+
+
+class _Suite:
+    """One <testsuite> being filled; the counts go on its attributes at the end."""
+
+    def __init__(self, parent: ET.Element, name: str, timestamp: str):
+        self.element = ET.SubElement(parent, "testsuite", name=_xml_text(name))
+        if timestamp:
+            self.element.set("timestamp", _xml_text(timestamp))
+        self.tests = self.failures = self.errors = self.skipped = 0
+
+    def case(self, name: str, classname: str, *, failure: str | None = None, error: str | None = None,
+             skipped: str | None = None, text: str = "") -> None:
+        case = ET.SubElement(self.element, "testcase", name=_xml_text(name), classname=_xml_text(classname))
+        self.tests += 1
+        for tag, message, counter in (("failure", failure, "failures"), ("error", error, "errors"),
+                                      ("skipped", skipped, "skipped")):
+            if message is not None:
+                outcome = ET.SubElement(case, tag, message=_xml_text(message))
+                if text:
+                    outcome.text = _xml_text(text)
+                setattr(self, counter, getattr(self, counter) + 1)
+                return
+        if text:
+            ET.SubElement(case, "system-out").text = _xml_text(text)
+
+    def close(self) -> None:
+        for attr in ("tests", "failures", "errors", "skipped"):
+            self.element.set(attr, str(getattr(self, attr)))
+
+
+def _render_junit(report: VerifyReport) -> bytes:
+    """JUnit XML: per feature a <testsuite> with a testcase per evidence (``<ID> [<mode>] <scenario>``), a
+    skipped testcase per untested requirement, a testcase per back-to-back comparison and one per
+    scenario that could not run; a "codegen" suite with one testcase per ECU."""
+    root = ET.Element("testsuites", name="mbd verify")
+    suites: list[_Suite] = []
+    for feature in report.features:
+        suite = _Suite(root, feature.name, report.started)
+        suites.append(suite)
+        for req in feature.requirements:
+            for ev in req.evidence:
+                # the scenario makes the name unique when a requirement is checked on several
+                name = f"{req.id} [{ev.mode}]" + (f" {ev.scenario}" if ev.scenario else "")
+                text = _evidence_text(ev)
+                if ev.verdict == PASS:
+                    suite.case(name, feature.name, text=text)
+                elif ev.verdict == FAIL:
+                    suite.case(name, feature.name, failure=ev.detail, text=text)
+                else:
+                    suite.case(name, feature.name, error=ev.detail or f"verdict {ev.verdict!r}", text=text)
+            if req.untested:
+                suite.case(f"{req.id} [untested]", feature.name,
+                           skipped=f"untested: no evidence (verified by: {req.verified_by})", text=req.text)
+        for s in feature.scenarios:
+            classname = f"{feature.name}.back_to_back"
+            for c in s.comparisons:
+                name = f"{s.name}: {c.reference} vs {c.candidate} [{c.kind}]"
+                if c.ok:
+                    suite.case(name, classname, text=c.table)
+                else:
+                    suite.case(name, classname, failure=f"{c.candidate} differs from {c.reference}", text=c.table)
+            if s.error:
+                suite.case(f"{s.name} [run]", f"{feature.name}.scenarios", error=s.error)
+        suite.close()
+    if report.codegen:
+        suite = _Suite(root, "codegen", report.started)
+        suites.append(suite)
+        for ecu, differences in sorted(report.codegen.items()):
+            if differences:
+                suite.case(f"{ecu} up to date", "codegen",
+                           failure=f"generated code of {ecu} is stale: {_plural(len(differences), 'difference')}",
+                           text="\n".join(differences))
+            else:
+                suite.case(f"{ecu} up to date", "codegen")
+        suite.close()
+    for attr in ("tests", "failures", "errors", "skipped"):
+        root.set(attr, str(sum(getattr(s, attr) for s in suites)))
+    if "total" in report.timings:
+        root.set("time", f"{report.timings['total']:.3f}")
+    ET.indent(root)
+    return ET.tostring(root, encoding="utf-8", xml_declaration=True) + b"\n"
+
+
+# --------------------------------------------------------------------------------------------
+# writing
+
+
+@contextmanager
+def _staged_dir(target: Path) -> Iterator[Path]:
+    """A fresh folder next to ``target`` to write into; on a clean exit it replaces ``target`` by
+    rename. Until then ``target`` is untouched; if anything fails it is left (or put back) as it
+    was and the staging folder is removed."""
+    parent = target.parent
+    parent.mkdir(parents=True, exist_ok=True)
+    if target.exists() and not target.is_dir():
+        raise MbdError(f"{target} exists and is not a folder")
+    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.new-", dir=parent))
+    old = parent / f".{target.name}.old-{tmp.name.rsplit('-', 1)[-1]}"
+    moved_old = False
+    try:
+        yield tmp
+        os.chmod(tmp, 0o755)  # mkdtemp makes it private; a report is an ordinary folder
+        if target.exists():
+            os.rename(target, old)
+            moved_old = True
+        os.rename(tmp, target)
+    except BaseException:
+        if moved_old and not target.exists():
+            os.rename(old, target)
+            moved_old = False
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if moved_old:
+        shutil.rmtree(old, ignore_errors=True)
+
+
+def _write_file(path: Path, data: bytes) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path, "wb") as fh:
+        fh.write(data)
+
+
+def write_report(report: VerifyReport, out_dir: Path | str, root: Path | None = None) -> ReportFiles:
+    """Write ``index.html``, ``report.md`` with its ``img/`` and ``junit.xml`` into ``out_dir``,
+    replacing what was there as a whole.
+
+    ``root`` is the project root that the file names in the report (``CodeLocation.file``,
+    ``RequirementRecord.source``, ``ComponentMetrics.c_file``) are relative to; when given, they
+    become relative links from the report to the files. Without it they are plain text."""
+    target = Path(out_dir).absolute()
+    root = Path(root).absolute() if root is not None else None
+    view = _build_view(report, target, root)
+    with _staged_dir(target) as tmp:
+        (tmp / IMAGES_NAME).mkdir()
+        _write_file(tmp / HTML_NAME, _render_html(view).encode("utf-8"))
+        for image in view["images"]:
+            _write_file(tmp / image.file, image.data)
+        _write_file(tmp / MARKDOWN_NAME, _render_markdown(view).encode("utf-8"))
+        _write_file(tmp / JUNIT_NAME, _render_junit(report))
+    return ReportFiles(target, target / HTML_NAME, target / MARKDOWN_NAME, target / JUNIT_NAME,
+                       target / IMAGES_NAME)
+
+
+# --------------------------------------------------------------------------------------------
+# the terminal
+
+
+def render_verdict_table(report: VerifyReport) -> str:
+    """The verdict table ``mbd verify`` prints: one row per evidence and per untested
+    requirement, grouped by feature, then the totals, what else failed (comparisons, scenarios
+    that could not run, stale generated code) and the overall verdict. ASCII only, so it survives
+    any terminal and CI log."""
+    header = ("Requirement", "Mode", "Verdict", "Measured", "Margin", "Scenario")
+    body: list[tuple[str, ...] | str] = []
+    for feature in report.features:
+        body.append(f"[{feature.name}] {feature.title}".rstrip())
+        for req in feature.requirements:
+            for ev in req.evidence:
+                body.append((req.id, ev.mode, _verdict_word(ev.verdict), _fmt(ev.measured, ev.unit, ascii=True),
+                             _fmt(ev.margin, ev.unit, signed=True, ascii=True), ev.scenario or "-"))
+            if req.untested:
+                body.append((req.id, "-", _verdict_word(None), "-", "-", "-"))
+    rows = [r for r in body if isinstance(r, tuple)]
+    widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
+
+    def line(cells: Sequence[str]) -> str:
+        return "  ".join(str(c).ljust(w) for c, w in zip(cells, widths)).rstrip()
+
+    lines = [line(header), line(["-" * w for w in widths])]
+    lines += [r if isinstance(r, str) else line(r) for r in body]
+    counts = _Counts.of(report)
+    lines.append("")
+    lines.append(counts.totals_line)
+    lines.append(f"back-to-back: {_plural(counts.comparisons, 'comparison')}, {counts.comparisons_differ} differ; "
+                 f"generated code: {_plural(counts.ecus, 'ECU')} checked, {counts.ecus_stale} stale")
+    for feature in report.features:
+        for s in feature.scenarios:
+            for c in s.comparisons:
+                if not c.ok:
+                    lines.append(f"  DIFFERS  {feature.name}/{s.name}: {c.candidate} vs {c.reference} ({c.kind})")
+            if s.error:
+                lines.append(f"  ERROR    {feature.name}/{s.name}: {s.error}")
+    for ecu, differences in sorted(report.codegen.items()):
+        if differences:
+            lines.append(f"  STALE    {ecu}: {_plural(len(differences), 'difference')} (run mbd codegen)")
+    lines.append(f"verdict: {'PASS' if report.ok else 'FAIL'}")
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------------------------
+# plots
+
+
+def _new_figure(height_in: float):
+    """A figure on the Agg canvas, without pyplot: nothing global is switched (a caller's
+    interactive backend stays as it is), and the figure is not kept in pyplot's registry, so it
+    is freed with its last reference instead of needing a close."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(_PLOT_WIDTH_IN, height_in), dpi=_PLOT_DPI, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _png(fig) -> bytes:
+    buffer = io.BytesIO()
+    # no "Software" entry: the PNG then depends on the data, not on the matplotlib version
+    fig.savefig(buffer, format="png", dpi=_PLOT_DPI, metadata={"Software": None})
+    return buffer.getvalue()
+
+
+#: The runs of an overlay, first to last: the first drawn wide and pale underneath, the later ones
+#: thinner and broken on top, so where the runs agree every one of them remains visible.
+_RUN_STYLES = (
+    {"linestyle": "-", "linewidth": 3.4, "alpha": 0.45},
+    {"linestyle": "-", "linewidth": 1.6, "alpha": 0.95},
+    {"linestyle": (0, (5, 3)), "linewidth": 1.6, "alpha": 1.0},
+    {"linestyle": (0, (1, 2)), "linewidth": 1.8, "alpha": 1.0},
+    {"linestyle": (0, (6, 2, 1, 2)), "linewidth": 1.4, "alpha": 1.0},
+)
+
+
+def overlay_plot(t_series: Mapping[str, tuple[np.ndarray, Mapping[str, np.ndarray]]], signals: Sequence[str],
+                 title: str, units: Mapping[str, str] | None = None) -> bytes:
+    """One axis per signal, the runs (``{"MIL-float": (t, {"v": ...}), "SIL": ...}``) overlaid;
+    PNG bytes, 900 px wide, 350 px high for one signal plus 200 px per further one.
+
+    The runs are drawn in the mapping's order, each later one on top, thinner and dashed: put the
+    reference first and SIL last."""
+    if not signals:
+        raise ValueError("overlay_plot needs at least one signal")
+    units = units or {}
+    fig = _new_figure(_PLOT_HEIGHT_IN + _EXTRA_AXIS_HEIGHT_IN * (len(signals) - 1))
+    axes = fig.subplots(len(signals), 1, sharex=True, squeeze=False)[:, 0]
+    fig.suptitle(title)
+    for ax, signal in zip(axes, signals):
+        drawn = False
+        for k, (run, (t, traces)) in enumerate(t_series.items()):
+            if signal not in traces:
+                continue
+            style = _RUN_STYLES[k % len(_RUN_STYLES)]
+            ax.plot(np.asarray(t, dtype=float), np.asarray(traces[signal], dtype=float),
+                    label=run, color=f"C{k}", zorder=2 + k, **style)
+            drawn = True
+        if not drawn:
+            ax.text(0.5, 0.5, f"{signal}: not recorded", transform=ax.transAxes, ha="center", va="center")
+        unit = units.get(signal, "")
+        ax.set_ylabel(f"{signal} [{unit}]" if unit else signal)
+        ax.grid(True, alpha=0.3)
+        if drawn and ax is axes[0]:
+            ax.legend(loc="best", fontsize="small")
+    axes[-1].set_xlabel("t [s]")
+    return _png(fig)
+
+
+def evidence_plot(t: np.ndarray, traces: Mapping[str, np.ndarray], title: str, *,
+                  window: tuple[float, float] | None = None, worst_time: float | None = None,
+                  bounds: Sequence[float] = (), unit: str = "", passed: bool = True) -> bytes:
+    """The signals an assessment read, over time: its window shaded, its bounds as horizontal
+    lines, its worst point marked, green when the check passed and red when it failed. PNG
+    bytes, 900 x 350 px."""
+    t = np.asarray(t, dtype=float)
+    fig = _new_figure(_PLOT_HEIGHT_IN)
+    ax = fig.subplots()
+    ax.set_title(title)
+    colour = "tab:green" if passed else "tab:red"
+    if window is not None:
+        ax.axvspan(window[0], window[1], color="tab:blue", alpha=0.08, label="window")
+    first = None
+    for k, (name, values) in enumerate(traces.items()):
+        values = np.asarray(values, dtype=float)
+        ax.plot(t, values, color=f"C{k}", linewidth=1.5, label=name)
+        first = values if first is None else first
+    for k, bound in enumerate(b for b in bounds if math.isfinite(b)):
+        ax.axhline(bound, color="0.35", linestyle="--", linewidth=1.0,
+                   label="bound" if k == 0 else None)
+    if worst_time is not None and math.isfinite(worst_time):
+        ax.axvline(worst_time, color=colour, linestyle=":", linewidth=1.0)
+        if first is not None and len(t):
+            # the worst point is on the first trace, the one the assessment's expression leads with
+            ax.plot([worst_time], [np.interp(worst_time, t, first)], marker="o", markersize=8,
+                    color=colour, linestyle="none", zorder=5,
+                    label=f"worst, t = {_fmt(worst_time, 's', ascii=True)}")
+    ax.set_xlabel("t [s]")
+    if unit:
+        ax.set_ylabel(f"[{unit}]")
+    ax.grid(True, alpha=0.3)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(loc="best", fontsize="small")
+    return _png(fig)

@@ -1,0 +1,487 @@
+"""The report of ``mbd verify``: a hand-built VerifyReport rendered to HTML, Markdown, JUnit XML
+and the terminal table, checked against counts computed from the report data itself."""
+from __future__ import annotations
+
+import io
+import re
+import xml.etree.ElementTree as ET
+
+import matplotlib.image
+import numpy as np
+import pytest
+
+from mbd import report as report_mod
+from mbd.report import (ReportFiles, _fmt, evidence_plot, overlay_plot, render_verdict_table,
+                        write_report)
+from mbd.verdicts import (ERROR, FAIL, PASS, CodeLocation, ComparisonSummary, ComponentMetrics,
+                          Evidence, FeatureReport, RequirementRecord, ScenarioRun, VerifyReport)
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+SCRIPT = "<script>alert('x')</script>"
+
+
+@pytest.fixture(scope="module")
+def plots() -> dict[str, bytes]:
+    t = np.linspace(0.0, 10.0, 201)
+    v = 1.0 - np.exp(-t)
+    overlay = overlay_plot({"MIL-float": (t, {"v": v, "u": 0.5 * v}),
+                            "MIL-fixed": (t, {"v": v, "u": 0.5 * v}),
+                            "SIL": (t, {"v": v, "u": 0.5 * v})},
+                           ["v", "u"], "hill_4deg", units={"v": "m/s"})
+    passed = evidence_plot(t, {"v": v}, "CC-SYS-001 [sil]", window=(2.0, 8.0), worst_time=2.0,
+                           bounds=(0.0, 1.2), unit="m/s", passed=True)
+    failed = evidence_plot(t, {"v": v, "v_ref": np.ones_like(t)}, "CC-SW-001 [mil-fixed]",
+                           window=(0.0, 5.0), worst_time=0.0, bounds=(0.5, float("inf")),
+                           unit="m/s", passed=False)
+    return {"overlay": overlay, "passed": passed, "failed": failed}
+
+
+def _loc(function: str, line: int) -> CodeLocation:
+    return CodeLocation("cruise_ctrl/pi", "generated_c/adas/cruise_ctrl.c", line, function)
+
+
+def make_report(plots: dict[str, bytes]) -> VerifyReport:
+    """Two features; requirements on three levels with parents; pass, fail, error and untested;
+    comparisons that match and differ; a scenario that could not run; a stale ECU."""
+    cruise = FeatureReport("cruise_control", "models.cruise_control", "requirements/cruise_control.yaml",
+                           "Cruise control")
+    cruise.requirements = [
+        RequirementRecord("CC-SYS-001", "The vehicle holds the set speed within 1 m/s on a 4 degree hill.",
+                          "system", None, "comfort", ("cruise_ctrl",), "hill_4deg: always[2, 8] abs(v - v_ref) < 1",
+                          "requirements/cruise_control.yaml:3",
+                          code=[_loc("cruise_ctrl_step_10ms", 41)],
+                          evidence=[Evidence("CC-SYS-001", "mil-float", PASS, "always", "max |v - v_ref| = 0.62 m/s < 1 m/s",
+                                             "hill_4deg", 0.62, "m/s", 0.38, 2.0, plots["passed"]),
+                                    Evidence("CC-SYS-001", "sil", PASS, "always", "max |v - v_ref| = 0.62 m/s < 1 m/s",
+                                             "hill_4deg", 0.62, "m/s", 0.38, 2.0, plots["passed"])]),
+        RequirementRecord("CC-SW-001", "The PI controller output saturates at the actuator limits.",
+                          "software", "CC-SYS-001", "", ("cruise_ctrl/pi", "cruise_ctrl/sat"),
+                          "step_50: always u <= 1", "requirements/cruise_control.yaml:14",
+                          code=[_loc("cruise_ctrl_step_10ms", 57), _loc("cruise_ctrl_init", 12)],
+                          evidence=[Evidence("CC-SW-001", "mil-fixed", FAIL, "always", "max u = 1.2 > 1",
+                                             "step_50", 1.2, "", -0.2, 0.0, plots["failed"]),
+                                    Evidence("CC-SW-001", "sil", PASS, "always", "max u = 0.98 <= 1",
+                                             "step_50", 0.98, "", 0.02, 3.5)]),
+        RequirementRecord("CC-UNIT-001", "The integrator is reset when the driver brakes.",
+                          "unit", "CC-SW-001", "", ("cruise_ctrl/pi/integrator",),
+                          "brake: whenever brake within 0.02 s integrator == 0",
+                          "requirements/cruise_control.yaml:25", code=[_loc("cruise_ctrl_step_10ms", 63)],
+                          # ANSI colour codes from a compiler: not representable in XML 1.0
+                          evidence=[Evidence("CC-UNIT-001", "sil", ERROR, "trigger_response",
+                                             "SIL build failed: \x1b[31merror\x1b[0m: cc exited 1", "brake")]),
+        RequirementRecord("CC-UNIT-002", f"Anti-windup {SCRIPT} & <b>clamps</b> | the integrator.",
+                          "unit", "CC-SW-001", "", ("cruise_ctrl/pi/anti_windup",), "windup: always i <= 10",
+                          "requirements/cruise_control.yaml:33", code=[_loc("cruise_ctrl_step_10ms", 70)]),
+    ]
+    cruise.scenarios = [
+        ScenarioRun("hill_4deg", "4 degree hill at 25 m/s", 40.0, ("mil-float", "mil-fixed", "sil"),
+                    [ComparisonSummary("bit-exact", "MIL-fixed", "SIL", True, "signal  max|diff|\nu       0\n"),
+                     ComparisonSummary("tolerance", "MIL-float", "MIL-fixed", False,
+                                       "signal  max|diff|  tol\nv       0.2 > 0.1 <!--\n")],
+                    overlay=plots["overlay"]),
+    ]
+    lane = FeatureReport("lane_keep", "models.lane_keep", "requirements/lane_keep.yaml", "Lane keeping")
+    lane.requirements = [
+        RequirementRecord("LK-SYS-001", "The generated code is equivalent to the model.", "system", None, "",
+                          ("lane_ctrl",), "equivalence", "requirements/lane_keep.yaml:2",
+                          code=[CodeLocation("lane_ctrl", "generated_c/chassis/lane_ctrl.c", 20, "lane_ctrl_step_5ms")],
+                          evidence=[Evidence("LK-SYS-001", "code", PASS, "equivalence", "bit-exact over 3 scenarios",
+                                             margin=float("inf"))]),
+        RequirementRecord("LK-SW-001", "The steering request is limited to 3 Nm.", "software", "LK-SYS-001", "",
+                          ("lane_ctrl/limit",), "curve: always abs(torque) <= 3", "requirements/lane_keep.yaml:9",
+                          code=[CodeLocation("lane_ctrl/limit", "generated_c/chassis/lane_ctrl.c", 33, "lane_ctrl_step_5ms")]),
+    ]
+    lane.scenarios = [ScenarioRun("curve", "constant curvature", 20.0, ("mil-float",), error="SIL build failed")]
+    return VerifyReport(
+        features=[cruise, lane],
+        components=[ComponentMetrics("adas", "cruise_ctrl", "arm_cortex_m4", "generated_c/adas/cruise_ctrl.c",
+                                     412, 1234, 96, "arm-none-eabi-gcc 12.2", 91.5, 83.3,
+                                     ("cruise_ctrl_init", "cruise_ctrl_step_10ms")),
+                    ComponentMetrics("chassis", "lane_ctrl", "host", "generated_c/chassis/lane_ctrl.c",
+                                     250, None, None)],
+        codegen={"adas": [], "chassis": ["lane_ctrl.c: differs at line 20"]},
+        timings={"MIL": 1.25, "codegen": 0.4, "SIL build": 3.1234, "total": 4.9},
+        started="2024-05-01T10:00:00+00:00", tool_version="0.1.0")
+
+
+@pytest.fixture
+def report(plots) -> VerifyReport:
+    return make_report(plots)
+
+
+@pytest.fixture
+def files(report, tmp_path) -> ReportFiles:
+    return write_report(report, tmp_path / "report", root=tmp_path)
+
+
+def _section(html: str, section_id: str) -> str:
+    """The content of ``<section id="...">`` up to its first ``</section>`` (the report's
+    matrix, untested and V-model sections contain no nested sections)."""
+    match = re.search(rf'<section id="{re.escape(section_id)}"[^>]*>(.*?)</section>', html, re.S)
+    assert match, f"no section {section_id}"
+    return match.group(1)
+
+
+def _expected_counts(report: VerifyReport) -> dict[str, int]:
+    """The JUnit totals from the report data: one case per evidence, untested requirement,
+    comparison, scenario that could not run and checked ECU."""
+    evidence = report.evidence
+    untested = [r for f in report.features for r in f.requirements if r.untested]
+    comparisons = [c for f in report.features for s in f.scenarios for c in s.comparisons]
+    broken = [s for f in report.features for s in f.scenarios if s.error]
+    return {
+        "tests": len(evidence) + len(untested) + len(comparisons) + len(broken) + len(report.codegen),
+        "failures": (sum(e.verdict == FAIL for e in evidence) + sum(not c.ok for c in comparisons)
+                     + sum(bool(d) for d in report.codegen.values())),
+        "errors": sum(e.verdict == ERROR for e in evidence) + len(broken),
+        "skipped": len(untested),
+    }
+
+
+# --------------------------------------------------------------------------------------------
+
+
+def test_files_exist(files, tmp_path):
+    assert files.out_dir == (tmp_path / "report").absolute()
+    for path in (files.index_html, files.report_md, files.junit_xml):
+        assert path.is_file() and path.parent == files.out_dir
+    assert files.images.is_dir()
+    # two evidence plots and the overlay; the SIL pass of CC-SW-001 has no plot
+    assert len(list(files.images.glob("*.png"))) == 4
+    assert sorted(p.name for p in files.out_dir.iterdir()) == ["img", "index.html", "junit.xml", "report.md"]
+
+
+def test_html_is_self_contained(files):
+    html = files.index_html.read_text(encoding="utf-8")
+    assert 'src="http' not in html and "src='http" not in html
+    assert not re.search(r'(src|href)="(https?:)?//', html)
+    assert "<link" not in html and "@import" not in html and "url(" not in html
+    assert "<script" not in html.lower()  # no scripts at all, and the user's one is escaped
+    images = re.findall(r'<img src="([^"]+)"', html)
+    assert images and all(src.startswith("data:image/png;base64,") for src in images)
+    # each plot once: thumbnails enlarge in place instead of being embedded twice
+    assert len(images) == 4
+
+
+def test_user_text_is_escaped(files):
+    html = files.index_html.read_text(encoding="utf-8")
+    assert SCRIPT not in html and "<b>clamps</b>" not in html
+    assert "&lt;script&gt;" in html and "&lt;b&gt;clamps&lt;/b&gt;" in html
+    assert "&lt;!--" in html  # from a comparison table: a raw one would hide the rest of the page
+    assert "\x1b" not in html  # the compiler's colour codes of the error detail
+    md = files.report_md.read_text(encoding="utf-8")
+    assert SCRIPT not in md and "<b>" not in md and "&lt;script&gt;" in md
+    assert "\x1b" not in md
+    # the "|" of the requirement text must not split the Markdown table row
+    row = next(line for line in md.splitlines() if line.startswith("| **CC-UNIT-002**") and "Anti-windup" in line)
+    assert row.count(" | ") == row.replace("\\|", "").count(" | ")
+
+
+def test_header(files, report):
+    html = files.index_html.read_text(encoding="utf-8")
+    assert 'class="verdict-big fail">FAIL<' in html
+    assert report.started in html and "tool version 0.1.0" in html
+    for stage in ("MIL", "codegen", "SIL build", "total"):
+        assert f"<td>{stage}</td>" in html
+    assert "3.123 s" in html  # 4 significant digits
+    md = files.report_md.read_text(encoding="utf-8")
+    assert md.startswith("# Verification report: FAIL\n")
+
+
+def test_traceability_matrix_has_every_requirement_with_its_code(files, report):
+    html = files.index_html.read_text(encoding="utf-8")
+    matrices = re.findall(r'<section id="[^"]*-matrix" class="matrix">(.*?)</section>', html, re.S)
+    assert len(matrices) == len(report.features)
+    md = files.report_md.read_text(encoding="utf-8")
+    for feature, matrix in zip(report.features, matrices):
+        for req in feature.requirements:
+            assert f"<strong>{req.id}</strong>" in matrix
+            for loc in req.code:
+                assert f"{loc.file}:{loc.line}" in matrix
+                assert f"{loc.function}()" in matrix
+                # with a root, file:line links to the file relative to the report
+                assert f'href="../{loc.file}"' in matrix
+                assert f"](../{loc.file}#L{loc.line})" in md
+            for block in req.traces:
+                assert f"<code>{block}</code>" in matrix
+            for ev in req.evidence:
+                assert ev.detail.split("\x1b")[0].replace("<", "&lt;").replace(">", "&gt;") in matrix
+    # the evidence plot thumbnails are in the matrix
+    assert matrices[0].count("data:image/png;base64,") == 3
+
+
+def test_v_model_follows_parent_links(files, report):
+    html = files.index_html.read_text(encoding="utf-8")
+    anchor = re.search(r'<section class="feature" id="([^"]+)">', html).group(1)
+    v = _section(html, f"{anchor}-v")
+    rows = re.findall(r'<tr class="depth-(\d)">(.*?)</tr>', v, re.S)
+    ids = [re.search(r"<strong>([^<]+)</strong>", body).group(1) for _, body in rows]
+    assert ids == ["CC-SYS-001", "CC-SW-001", "CC-UNIT-001", "CC-UNIT-002"]
+    assert [int(d) for d, _ in rows] == [0, 1, 2, 2]
+    levels = [re.search(r'<td class="level-col">(\w+)</td>', body).group(1) for _, body in rows]
+    assert levels == ["system", "software", "unit", "unit"]
+    # the software requirement shows its own verdict and, below it, the error of a unit one
+    assert 'below:</span> <span class="badge error">ERROR</span>' in rows[1][1]
+    assert '<span class="badge untested">UNTESTED</span>' in rows[3][1]
+    md = files.report_md.read_text(encoding="utf-8")
+    assert "\n    - **CC-UNIT-001** (unit): **ERROR**" in md
+
+
+def test_v_model_orders_children_under_parents_given_in_any_order():
+    req = lambda i, parent: RequirementRecord(i, i, "unit", parent, "", (), "")  # noqa: E731
+    order = report_mod._v_tree([req("c", "b"), req("a", None), req("b", "a"), req("x", "elsewhere")],
+                               others={})
+    assert [(r.id, depth) for r, depth, _ in order] == [("a", 0), ("b", 1), ("c", 2), ("x", 0)]
+    assert order[-1][2] == ["parent elsewhere not found"]
+    twins = report_mod._v_tree([req("d", None), req("d", None)], others={})
+    assert len(twins) == 2  # a duplicated ID is shown twice, not hidden
+    cycle = report_mod._v_tree([req("p", "q"), req("q", "p")], others={})
+    assert [r.id for r, _, _ in cycle] == ["p", "q"]
+    assert "cycle" in cycle[0][2][0]
+
+
+def test_untested_list(files, report, tmp_path):
+    html = files.index_html.read_text(encoding="utf-8")
+    untested = _section(html, "untested")
+    assert "CC-UNIT-002" in untested and "LK-SW-001" in untested
+    assert "CC-SYS-001" not in untested
+    md = files.report_md.read_text(encoding="utf-8")
+    md_untested = md.split("## Untested requirements")[1].split("## Generated code")[0]
+    assert "**CC-UNIT-002**" in md_untested and "**LK-SW-001**" in md_untested
+
+    for feature in report.features:
+        feature.requirements = [r for r in feature.requirements if not r.untested]
+    complete = write_report(report, tmp_path / "complete")
+    assert "None" in _section(complete.index_html.read_text(encoding="utf-8"), "untested")
+    assert "None: every requirement" in complete.report_md.read_text(encoding="utf-8")
+
+
+def test_summary_table_is_requirement_by_mode(files):
+    html = files.index_html.read_text(encoding="utf-8")
+    anchor = re.search(r'<section class="feature" id="([^"]+)">', html).group(1)
+    summary = _section(html, f"{anchor}-summary")
+    assert re.findall(r"<th>([^<]+)</th>", summary) == ["Requirement", "Level", "mil-float", "mil-fixed", "sil"]
+    row = re.search(r"CC-SW-001.*?</tr>", summary, re.S).group(0)
+    assert "1.2" in row and "margin -0.2" in row and "@ 0 s" in row and "margin +0.02" in row
+
+
+def test_back_to_back_and_metrics_and_codegen(files):
+    html = files.index_html.read_text(encoding="utf-8")
+    assert "signal  max|diff|\nu       0\n" in html  # the comparison's own table, preformatted
+    assert ">MATCH<" in html and ">DIFFERS<" in html
+    assert "Could not run:</strong> SIL build failed" in html
+    metrics = _section(html, "metrics")
+    assert "1,234 B" in metrics and "91.5 %" in metrics and "arm-none-eabi-gcc 12.2" in metrics
+    assert "<code>cruise_ctrl_step_10ms</code>" in metrics
+    codegen = _section(html, "codegen")
+    assert ">UP TO DATE<" in codegen and ">STALE<" in codegen and "lane_ctrl.c: differs at line 20" in codegen
+    md = files.report_md.read_text(encoding="utf-8")
+    assert "```text\nsignal  max|diff|\nu       0\n```" in md
+
+
+def test_markdown_images_exist(files):
+    md = files.report_md.read_text(encoding="utf-8")
+    refs = re.findall(r"!\[[^\n]*?\]\(([^)\s]+)\)", md) + re.findall(r"\[plot\]\(([^)\s]+)\)", md)
+    assert len(set(refs)) == 4
+    for ref in refs:
+        assert not ref.startswith(("http:", "https:", "/"))
+        assert (files.report_md.parent / ref).is_file(), ref
+
+
+def test_markdown_tables_are_rectangular(files):
+    """Every row of a GitHub table has as many cells as its header, or GitHub drops or merges them."""
+    md = files.report_md.read_text(encoding="utf-8")
+    cells = lambda line: len(re.split(r"(?<!\\)\|", line)) - 2  # noqa: E731
+    table: list[str] = []
+    for line in md.splitlines() + [""]:
+        if line.startswith("|"):
+            table.append(line)
+            continue
+        if table:
+            assert len({cells(row) for row in table}) == 1, table
+            assert re.fullmatch(r"\|( -+:? \|)+", table[1]) or table[1] == "| --- | --- |"
+        table = []
+
+
+def test_junit_counts_match_the_report(files, report):
+    tree = ET.parse(files.junit_xml)  # parses back, control characters and all
+    root = tree.getroot()
+    expected = _expected_counts(report)
+    assert {k: int(root.get(k)) for k in expected} == expected
+    # and the attributes agree with the elements
+    assert len(root.findall(".//testcase")) == expected["tests"]
+    assert len(root.findall(".//testcase/failure")) == expected["failures"]
+    assert len(root.findall(".//testcase/error")) == expected["errors"]
+    assert len(root.findall(".//testcase/skipped")) == expected["skipped"]
+    suites = {s.get("name"): s for s in root.findall("testsuite")}
+    assert set(suites) == {"cruise_control", "lane_keep", "codegen"}
+    for name, suite in suites.items():
+        assert int(suite.get("tests")) == len(suite.findall("testcase"))
+        assert int(suite.get("failures")) == len(suite.findall("testcase/failure"))
+    cases = {(c.get("classname"), c.get("name")): c for c in root.iter("testcase")}
+    assert cases[("cruise_control", "CC-SW-001 [mil-fixed] step_50")].find("failure").get("message") == "max u = 1.2 > 1"
+    assert cases[("cruise_control", "CC-UNIT-001 [sil] brake")].find("error") is not None
+    assert cases[("cruise_control", "CC-UNIT-002 [untested]")].find("skipped") is not None
+    assert cases[("codegen", "chassis up to date")].find("failure") is not None
+    assert cases[("codegen", "adas up to date")].find("failure") is None
+    assert cases[("lane_keep.scenarios", "curve [run]")].find("error").get("message") == "SIL build failed"
+    assert SCRIPT in cases[("cruise_control", "CC-UNIT-002 [untested]")].find("skipped").text
+
+
+def test_output_is_deterministic(report, tmp_path):
+    a = write_report(report, tmp_path / "a")
+    b = write_report(report, tmp_path / "b")
+    for name in ("index.html", "report.md", "junit.xml"):
+        assert (a.out_dir / name).read_bytes() == (b.out_dir / name).read_bytes()
+    assert [p.name for p in sorted(a.images.iterdir())] == [p.name for p in sorted(b.images.iterdir())]
+
+
+def test_existing_folder_is_replaced_entirely(report, tmp_path):
+    out = tmp_path / "report"
+    (out / "img").mkdir(parents=True)
+    (out / "stale.txt").write_text("from last week")
+    (out / "img" / "old.png").write_bytes(b"old")
+    files = write_report(report, out)
+    assert not (out / "stale.txt").exists() and not (out / "img" / "old.png").exists()
+    assert files.index_html.is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report"]  # no staging or old folder left
+
+
+def test_failure_mid_render_keeps_previous_report(report, tmp_path, monkeypatch):
+    out = tmp_path / "report"
+    first = write_report(report, out)
+    before = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+
+    def broken(view):
+        raise RuntimeError("template exploded")
+
+    monkeypatch.setattr(report_mod, "_render_markdown", broken)
+    report.features[0].title = "Changed"
+    with pytest.raises(RuntimeError, match="template exploded"):
+        write_report(report, out)
+    after = {p.relative_to(out): p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    assert after == before and first.index_html.is_file()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report"]
+
+
+def test_failure_while_swapping_restores_previous_report(report, tmp_path, monkeypatch):
+    out = tmp_path / "report"
+    write_report(report, out)
+    before = (out / "index.html").read_bytes()
+    real_rename = report_mod.os.rename
+    calls = []
+
+    def rename(src, dst):
+        calls.append((src, dst))
+        if len(calls) == 2:  # the first moves the old report aside, the second would install the new
+            raise OSError("disk full")
+        real_rename(src, dst)
+
+    monkeypatch.setattr(report_mod.os, "rename", rename)
+    with pytest.raises(OSError, match="disk full"):
+        write_report(report, out)
+    assert (out / "index.html").read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report"]
+
+
+def test_out_dir_that_is_a_file_is_refused(report, tmp_path):
+    (tmp_path / "report").write_text("not a folder")
+    with pytest.raises(report_mod.MbdError, match="not a folder"):
+        write_report(report, tmp_path / "report")
+
+
+def test_verdict_table(report):
+    text = render_verdict_table(report)
+    text.encode("ascii")  # survives any terminal
+    lines = text.splitlines()
+    for feature in report.features:
+        for req in feature.requirements:
+            assert any(line.startswith(req.id + " ") for line in lines), req.id
+    row = next(line for line in lines if line.startswith("CC-SW-001") and "mil-fixed" in line)
+    assert row.split() == ["CC-SW-001", "mil-fixed", "FAIL", "1.2", "-0.2", "step_50"]
+    lk = next(line for line in lines if line.startswith("LK-SYS-001"))
+    assert lk.split() == ["LK-SYS-001", "code", "PASS", "-", "+inf", "-"]
+    assert next(line for line in lines if line.startswith("CC-UNIT-002")).split()[2] == "UNTESTED"
+
+    totals = next(line for line in lines if re.match(r"\d+ checks?:", line))
+    m = re.fullmatch(r"(\d+) checks?: (\d+) pass, (\d+) fail, (\d+) error; (\d+) untested requirements?", totals)
+    evidence = report.evidence
+    assert [int(g) for g in m.groups()] == [
+        len(evidence), sum(e.verdict == PASS for e in evidence), sum(e.verdict == FAIL for e in evidence),
+        sum(e.verdict == ERROR for e in evidence), sum(len(f.untested) for f in report.features)]
+    assert totals == "6 checks: 4 pass, 1 fail, 1 error; 2 untested requirements"
+    assert "back-to-back: 2 comparisons, 1 differ; generated code: 2 ECUs checked, 1 stale" in lines
+    assert lines[-1] == "verdict: FAIL"
+    assert any("STALE" in line and "chassis" in line for line in lines)
+
+
+def test_verdict_table_singular_and_pass():
+    req = RequirementRecord("R-1", "r", "system", None, "", (), "s",
+                            evidence=[Evidence("R-1", "sil", PASS, "always", "ok", "s", 1.0, "m", 0.5)])
+    text = render_verdict_table(VerifyReport([FeatureReport("f", "m", "s", "F", [req])]))
+    assert "1 check: 1 pass, 0 fail, 0 error; 0 untested requirements" in text.splitlines()
+    assert text.splitlines()[-1] == "verdict: PASS"
+
+
+@pytest.mark.parametrize("value, unit, kwargs, expected", [
+    (0.6234567, "m/s", {}, "0.6235 m/s"),
+    (0.62, "m/s", {}, "0.62 m/s"),
+    (1.0, "", {}, "1"),
+    (12345.678, "", {}, "12346"),
+    (-3.14159, "rad", {}, "-3.142 rad"),
+    (0.001234, "", {}, "0.001234"),
+    (1.5e7, "N", {}, "1.5e7 N"),
+    (1.23456e-5, "s", {}, "1.235e-5 s"),
+    (0.0, "", {"signed": True}, "0"),
+    (-0.00001, "", {}, "-1e-5"),
+    (0.38, "m/s", {"signed": True}, "+0.38 m/s"),
+    (-0.2, "", {"signed": True}, "-0.2"),
+    (float("inf"), "", {}, "∞"),
+    (float("inf"), "m", {"signed": True}, "+∞ m"),
+    (float("-inf"), "", {}, "-∞"),
+    (float("nan"), "m", {}, "—"),
+    (None, "m", {}, "—"),
+    (float("inf"), "", {"ascii": True}, "inf"),
+    (None, "", {"ascii": True}, "-"),
+    (np.float64(2.5), "", {}, "2.5"),
+    (7, "", {}, "7"),
+])
+def test_fmt(value, unit, kwargs, expected):
+    assert _fmt(value, unit, **kwargs) == expected
+
+
+def _colour_pixels(png: bytes, rgb: tuple[int, int, int], tol: int = 12) -> int:
+    image = (matplotlib.image.imread(io.BytesIO(png))[..., :3] * 255).round()
+    return int(np.all(np.abs(image - np.array(rgb)) <= tol, axis=-1).sum())
+
+
+def test_plots_are_png_of_the_documented_size(plots):
+    for name, png in plots.items():
+        assert png.startswith(PNG_SIGNATURE), name
+    assert matplotlib.image.imread(io.BytesIO(plots["passed"])).shape[:2] == (350, 900)
+    # the overlay has two signals: one axis each, 200 px more than a single one
+    assert matplotlib.image.imread(io.BytesIO(plots["overlay"])).shape[:2] == (550, 900)
+
+
+def test_evidence_plot_marks_the_worst_point_by_verdict(plots):
+    green, red = (44, 160, 44), (214, 39, 40)  # matplotlib's tab:green and tab:red
+    assert _colour_pixels(plots["passed"], green) > 20 and _colour_pixels(plots["passed"], red) == 0
+    assert _colour_pixels(plots["failed"], red) > 20 and _colour_pixels(plots["failed"], green) == 0
+
+
+def test_overlay_keeps_identical_runs_visible():
+    """Three identical runs: the pale wide first one shows around the later ones, and the dashed
+    last one lets the middle one through its gaps: all three colours are on the image."""
+    t = np.linspace(0, 1, 50)
+    runs = {name: (t, {"y": t.copy()}) for name in ("MIL-float", "MIL-fixed", "SIL")}
+    png = overlay_plot(runs, ["y"], "identical")
+    blue, orange, green = (31, 119, 180), (255, 127, 14), (44, 160, 44)  # C0, C1, C2
+    assert _colour_pixels(png, orange, tol=20) > 10 and _colour_pixels(png, green, tol=20) > 10
+    # C0 is drawn half transparent on white: its pixels are a lighter blue
+    light_blue = tuple(round(255 - 0.45 * (255 - c)) for c in blue)
+    assert _colour_pixels(png, light_blue, tol=20) > 10
+
+
+def test_overlay_needs_a_signal():
+    with pytest.raises(ValueError):
+        overlay_plot({}, [], "nothing")
