@@ -100,3 +100,35 @@ class SanitizerError(SilError):
 
 class ModelError(MbdError):
     """A model module or scenario cannot be found or is malformed."""
+
+
+class RequirementError(MbdError):
+    """A requirement file is malformed. The message names the file, the line, the requirement ID
+    and the field at fault (``requirements/cruise_control.yaml:12: CC-SYS-001: verified_by.scenario:
+    ...``); ``file``, ``line``, ``req_id`` and ``field`` hold them."""
+
+    def __init__(self, message: str, file: str | None = None, line: int | None = None,
+                 req_id: str | None = None, field: str | None = None):
+        where = ""
+        if file:
+            where = f"{file}:{line}: " if line else f"{file}: "
+        who = "".join(f"{x}: " for x in (req_id, field) if x)
+        super().__init__(f"{where}{who}{message}")
+        self.file, self.line, self.req_id, self.field = file, line, req_id, field
+
+
+class ExpressionError(MbdError):
+    """An assessment expression is not in the whitelisted grammar (signals, numbers, arithmetic,
+    comparisons, and/or/not, abs/min/max, always/eventually). ``column`` is 1-based when known."""
+
+    def __init__(self, message: str, text: str = "", column: int | None = None):
+        super().__init__(f"{message} in {text!r}" + (f" at column {column}" if column else "") if text else message)
+        self.text, self.column = text, column
+
+
+class AssessmentError(MbdError):
+    """An assessment cannot be evaluated (an empty window, a signal missing from the trace)."""
+
+
+class VerificationError(MbdError):
+    """``mbd verify`` cannot run: a feature or ECU that does not exist, an unusable model."""
