@@ -57,5 +57,7 @@ class ComponentCode:
     tables: tuple[str, ...] = ()
     uses_float: bool = False
     uses_math_h: bool = False
-    #: requirement IDs per block path (traceability comments; filled once requirements exist)
+    #: requirement IDs per block path, and under ``model_path`` those of the component itself
+    #: (``codegen.cprint.trace_requirements``): the IDs in the block comments, the file headers
+    #: and the manifest; empty without requirement traces
     requirements: dict[str, tuple[str, ...]] = field(default_factory=dict)

@@ -24,11 +24,12 @@ results are rounded through ``(float)`` from a double computation, as ``mbd.fixp
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from codegen.ccode import CField, ComponentCode, CRate
-from codegen.names import NameTable, c_comment, c_identifier
+from codegen.names import NameTable, c_comment, c_identifier, requirement_ids, requirement_tag
 from mbd.compiler import Program
 from mbd.errors import CodegenError
 from mbd.ir import Op, Var
@@ -453,15 +454,73 @@ def _member(path: str, comp_path: str) -> str:
     return rel.replace("/", "_")
 
 
+def _covers(key: str, path: str, prefix: str) -> bool:
+    """Whether the trace key ``key`` covers ``path``: equal to it or a parent of it, the key read
+    either inside the component (``cruise_ctrl/pi``) or as the model's full path."""
+    rel = path[len(prefix):] if prefix and path.startswith(prefix) else path
+    return any(p == key or p.startswith(key + "/") for p in (rel, path))
+
+
+def trace_requirements(block_paths: Sequence[str], comp_path: str,
+                       traces: "Mapping[str, Sequence[str]] | None") -> dict[str, tuple[str, ...]]:
+    """The requirement IDs of a component and of each of its blocks, from ``traces`` (path ->
+    requirement IDs).
+
+    Keys are paths inside the component, starting with its name, as in the model hash
+    (``cruise_ctrl``, ``cruise_ctrl/pi``); when the component is placed inside a larger model
+    (``cruise/cruise_ctrl``) its full paths are accepted too; leading and trailing ``/`` are
+    ignored. A key *covers* a path when it is that path or a parent of it below the component:
+    ``cruise_ctrl/pi`` covers ``cruise_ctrl/pi`` and ``cruise_ctrl/pi/xi``, not
+    ``cruise_ctrl/pid``. The component's own key covers the component only: a requirement on the
+    whole component (its resources, its equivalence with the model) is printed once, in the file
+    headers, not on every block, where it would bury the requirements the block implements. The
+    IDs of a path are those of every key covering it, deduplicated and sorted
+    (:func:`codegen.names.requirement_ids`, which refuses an ID that could not be printed safely).
+
+    The result maps ``comp_path`` (the IDs of the component's own key: its file headers) and
+    every path of ``block_paths`` some key covers (its comments) to its IDs. Keys covering nothing
+    here (another component's blocks, a misspelt path, a path inside a block) are ignored:
+    checking them is the requirements loader's job.
+    """
+    if not traces:
+        return {}
+    prefix = comp_path.rsplit("/", 1)[0] + "/" if "/" in comp_path else ""
+    keys: list[tuple[str, Any]] = []
+    for key, ids in sorted(traces.items(), key=lambda kv: str(kv[0])):
+        if not isinstance(key, str) or not key.strip("/"):
+            raise CodegenError(f"requirement trace key {key!r} is not a block path")
+        keys.append((key.strip("/"), ids))
+    out: dict[str, tuple[str, ...]] = {}
+    for path in [comp_path, *block_paths]:
+        if path in out:
+            continue
+        found = [i for key, ids in keys
+                 if _covers(key, path, prefix) and (path == comp_path or not _covers(key, comp_path, prefix))
+                 for i in requirement_ids(ids, key)]
+        if found:
+            out[path] = requirement_ids(found, path)
+    return out
+
+
 def print_component(p: Program, profile: Any = None, comp_path: str | None = None,
-                    name: str | None = None) -> ComponentCode:
+                    name: str | None = None, *,
+                    traces: "Mapping[str, Sequence[str]] | None" = None) -> ComponentCode:
     """Print a component's program (``mbd.compiler.component_interface(comp).program``) as C.
 
     The code is the same for every target profile: every operation names its C types explicitly
     (so the width of ``int`` never matters) and the one target-dependent choice, whether ``>>`` is
     arithmetic, is made by the runtime header from the ECU's ``mbd_target.h``. ``profile`` is
-    accepted for that reason and not otherwise used."""
+    accepted for that reason and not otherwise used.
+
+    ``traces`` maps block paths (or the component's path) to requirement IDs
+    (:func:`trace_requirements` says which key covers which block). With it, each block's comment
+    in the step bodies ends in its IDs, ``/* cruise_ctrl/pi [CC-SW-002, CC-UNIT-001] */``, the
+    component's own IDs go into the file headers (``Requirements of cruise_ctrl: CC-SYS-001.``) and
+    :attr:`ComponentCode.requirements` holds the IDs per block path and for the component; without
+    it (or with no key covering this component) the output is exactly what it is without traces.
+    Traces are not part of the model: they do not change the model hash."""
     comp_path = comp_path or (p.components[0] if p.components else p.name)
+    requirements = trace_requirements([b.path for b in p.blocks], comp_path, traces)
     cname = c_identifier(name or p.name)
     # ---- struct members
     in_names, out_names, st_names, cal_names = (NameTable() for _ in range(4))
@@ -545,7 +604,7 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
                 if op.dst.id in held:
                     stmts.append(f"s->{held[op.dst.id]} = {names[op.dst.id]};")
             if stmts:
-                body.append(f"/* {c_comment(code.path)} */")
+                body.append(f"/* {c_comment(code.path)}{requirement_tag(requirements.get(code.path, ()))} */")
                 body.extend(stmts)
         for (port, v, _), member in zip(p.outputs, out_fields):
             if rate_of_var.get(v.id, ri) == ri:
@@ -561,7 +620,7 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
                     stmts.append(f"const {ctype(op.dst.type)} {names[op.dst.id]} = "
                                  f"{_uses_held(_expr(pr, op), op, held, names, code.rate, rate_of_var)};{_note(op)}")
             if stmts:
-                body.append(f"/* {c_comment(code.path)} (update) */")
+                body.append(f"/* {c_comment(code.path)} (update){requirement_tag(requirements.get(code.path, ()))} */")
                 body.extend(stmts)
         if commits:
             body.append("/* state updates take effect together, after every output of the step */")
@@ -573,7 +632,7 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
         rates.append(CRate(suffix, rate.period, rate.offset, 0, tuple(body)))
     return ComponentCode(cname, comp_path, tuple(inputs), tuple(out_fields), tuple(states),
                          tuple(calibrations), tuple(rates), frozenset(pr.helpers), tuple(pr.tables),
-                         pr.uses_float, pr.uses_math)
+                         pr.uses_float, pr.uses_math, requirements)
 
 
 def _snapshot_commits(commits: list[str], state_prefix: str, ctypes: dict[str, str],

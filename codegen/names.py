@@ -7,7 +7,9 @@ produced or text inside a comment this module cleaned:
   letters, digits and ``_``; never a keyword, never a name the standard headers we include
   define, never reserved by the standard, never in the runtime's ``mbd_`` namespace);
 * :class:`NameTable` makes identifiers unique within one scope, deterministically;
-* :func:`c_comment` turns any string into text that cannot end, nest or splice a ``/* ... */``.
+* :func:`c_comment` turns any string into text that cannot end, nest or splice a ``/* ... */``;
+* :func:`requirement_ids` checks requirement IDs (from the user's requirement files) before they
+  are printed into comments, and :func:`requirement_tag` is how a comment shows them.
 
 Both are pure functions of their input: the same model gives the same names on every run.
 """
@@ -16,6 +18,9 @@ from __future__ import annotations
 import hashlib
 import re
 import unicodedata
+from typing import Iterable
+
+from mbd.errors import CodegenError
 
 #: C99 and C11 keywords, and the C23 ones (an identifier must stay valid under newer compilers)
 C_KEYWORDS = frozenset("""
@@ -213,3 +218,32 @@ def c_comment(text: object) -> str:
         previous = s
         s = s.replace("*/", "* /").replace("/*", "/ *").replace("??", "? ?")
     return s
+
+
+#: what a requirement ID may consist of: it is printed into comments of the generated C, so nothing
+#: that could end a comment, start a trigraph or splice a line can get in
+REQUIREMENT_ID_RE = re.compile(r"[A-Za-z0-9_.-]+")
+
+
+def requirement_ids(ids: object, what: str = "") -> tuple[str, ...]:
+    """Requirement IDs as printed in the generated C: each checked against ``[A-Za-z0-9_.-]+``
+    (anything else is a :class:`CodegenError` naming the ID: IDs come from user files and are
+    refused, not rewritten, so a report and the C never disagree), deduplicated and sorted as
+    strings. ``ids`` is a sequence of strings (a bare string is refused: it is not a list of IDs);
+    ``what`` (a block path) goes into the error message."""
+    where = f"{what}: " if what else ""
+    if isinstance(ids, (str, bytes)) or not isinstance(ids, Iterable):
+        raise CodegenError(f"{where}requirement IDs must be a sequence of strings, got {ids!r}")
+    out = set()
+    for i in ids:
+        if not isinstance(i, str) or not REQUIREMENT_ID_RE.fullmatch(i):
+            raise CodegenError(f"{where}requirement ID {i!r} may contain only ASCII letters, digits, '_', '.' "
+                               "and '-' (it is printed into the generated C)")
+        out.add(c_comment(i))  # the identity for these characters: a second line of defence
+    return tuple(sorted(out))
+
+
+def requirement_tag(ids: "tuple[str, ...] | list[str]") -> str:
+    """`` [CC-SW-002, CC-UNIT-001]``: how a comment of the generated C lists requirement IDs
+    (empty without IDs, so code without traces is unchanged)."""
+    return f" [{', '.join(requirement_ids(ids))}]" if ids else ""

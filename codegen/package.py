@@ -12,7 +12,11 @@ then renders the ECU's ``mbd_target.h`` (the profile and its ``#if`` guards), th
 ``manifest.json``. Everything is rendered in memory, written to a temporary folder next to the
 target and moved into place by rename, so an error leaves the previous output untouched.
 
-Output is a pure function of the model, the ECU map and the generator: no time stamps, no absolute
+With requirement traces (``traces=``, block path -> requirement IDs) the block comments, the
+component file headers and the manifest list the IDs; :func:`locate_blocks` reads back where each
+block's code is (file, line, function, IDs) for a traceability matrix.
+
+Output is a pure function of the model, the ECU map and the generator (and the traces): no time stamps, no absolute
 paths, sorted keys, files in a fixed order. :func:`check_ecu` regenerates and compares byte for
 byte; ``mbd codegen --check`` is built on it.
 """
@@ -29,6 +33,7 @@ import re
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
@@ -37,7 +42,8 @@ from typing import Any, Callable
 import jinja2
 
 from codegen.ccode import CField, ComponentCode
-from codegen.names import NameTable, c_comment, is_c_identifier, is_safe_identifier
+from codegen.names import (NameTable, c_comment, is_c_identifier, is_safe_identifier, requirement_ids,
+                           requirement_tag)
 from codegen.profiles import TargetProfile
 from mbd.block import SampleTime, seconds_to_fraction
 from mbd.errors import CodegenError
@@ -57,6 +63,8 @@ STEP_PARAMS = ("s", "cal", "in", "out")
 LINE_WIDTH = 100
 
 Printer = Callable[..., ComponentCode]
+#: block path (or component path) -> requirement IDs (``codegen.cprint.trace_requirements``)
+Traces = Mapping[str, Sequence[str]]
 
 
 # ===================================================================== results
@@ -94,6 +102,30 @@ class ObjectSize:
     @property
     def ram(self) -> int:
         return self.data + self.bss
+
+
+@dataclass(frozen=True)
+class BlockLocation:
+    """Where a block's code is in a generated component (:func:`locate_blocks`)."""
+
+    #: the block path as the comment prints it (``cruise_ctrl/pi``); the component's own path for
+    #: the ``"component"`` entry
+    block: str
+    #: the file, relative to the ECU folder (``cruise_ctrl.c``)
+    file: str
+    #: 1-based line of the comment naming the block
+    line: int
+    #: the C function the comment is in (``cruise_ctrl_step_10ms``, ``cruise_ctrl_init``); "" for
+    #: the ``"component"`` entry (file scope)
+    function: str
+    #: the requirement IDs the comment lists (empty without requirement traces)
+    requirements: tuple[str, ...] = ()
+    #: ``"output"`` (a block's output statements), ``"update"`` (its state update statements),
+    #: ``"init"`` (the initial value of one of its states) or ``"component"`` (the file header)
+    kind: str = "output"
+
+    def __str__(self) -> str:
+        return f"{self.file}:{self.line} {self.function or '(file header)'}"
 
 
 @dataclass(frozen=True)
@@ -181,6 +213,12 @@ def _check_code(code: ComponentCode, runtime: str | None) -> None:
     for what, fields in (("input", code.inputs), ("output", code.outputs), ("state", code.states),
                          ("calibration", code.calibrations)):
         _check_fields(code.name, what, fields)
+    if not isinstance(code.requirements, Mapping):
+        raise CodegenError(f"{code.name}: requirements must map block paths to requirement IDs")
+    for path, ids in code.requirements.items():
+        if not isinstance(path, str):
+            raise CodegenError(f"{code.name}: requirement trace key {path!r} is not a block path")
+        requirement_ids(ids, f"{code.name}: {path}")  # printed into comments: refuse anything unsafe
     if not code.rates:
         raise CodegenError(f"{code.name}: the component has no discrete rate, so nothing would ever run it")
     suffixes = [r.suffix for r in code.rates]
@@ -298,7 +336,12 @@ def _cal_inits(fields: tuple[CField, ...]) -> list[dict]:
     return rows
 
 
-def _state_inits(fields: tuple[CField, ...]) -> list[dict]:
+def _state_block(f: CField) -> str:
+    """The block a state member belongs to: its model name is ``<block path>/<state name>``."""
+    return f.model_name.rsplit("/", 1)[0] if "/" in (f.model_name or "") else ""
+
+
+def _state_inits(fields: tuple[CField, ...], requirements: Mapping[str, Sequence[str]] | None = None) -> list[dict]:
     stmts = [f"s->{f.name} = {f.init or '0'};" for f in fields]
     width = max((len(s) for s in stmts), default=0)
     rows = []
@@ -306,8 +349,18 @@ def _state_inits(fields: tuple[CField, ...]) -> list[dict]:
         real = _real_text(f)
         label = f.model_name or f.name
         text = f"{label}: initial value {real}" if real is not None else f"{label}: initial value"
-        rows.append({"stmt": stmt.ljust(width), "comment": c_comment(text)})
+        text = c_comment(text) + requirement_tag((requirements or {}).get(_state_block(f), ()))
+        rows.append({"stmt": stmt.ljust(width), "comment": text})
     return rows
+
+
+def _requirement_lines(model_path: str, ids: Sequence[str]) -> list[str]:
+    """``Requirements of <component>: A, B.`` for a file header comment: one line, however long,
+    so that the line naming an ID also names the component (empty without IDs, so a header without
+    traces is unchanged)."""
+    if not ids:
+        return []
+    return [f"Requirements of {c_comment(model_path)}: {', '.join(requirement_ids(ids))}."]
 
 
 def _zero_literal(ctype: str) -> str:
@@ -343,7 +396,8 @@ def render_component(code: ComponentCode, profile: TargetProfile, env: jinja2.En
         c=code, profile=profile, model_path=c_comment(code.model_path), guard=f"{code.name.upper()}_H",
         inputs=_members(code.inputs), outputs=_members(code.outputs), states=_members(code.states),
         calibrations=_members(code.calibrations), cal_inits=_cal_inits(code.calibrations),
-        state_inits=_state_inits(code.states), rates=rates)
+        state_inits=_state_inits(code.states, code.requirements), rates=rates,
+        requirement_lines=_requirement_lines(code.model_path, code.requirements.get(code.model_path, ())))
     return {f"{code.name}.h": _render(env, "component.h.j2", **context),
             f"{code.name}.c": _render(env, "component.c.j2", **context)}
 
@@ -585,8 +639,9 @@ def _default_printer() -> Printer:
     return module.print_component
 
 
-def _call_printer(printer: Printer, program, profile: TargetProfile, comp) -> ComponentCode:
-    """``printer(program, profile)``, tolerating a printer that takes the component path instead."""
+def _call_printer(printer: Printer, program, profile: TargetProfile, comp, traces: Traces | None = None) -> ComponentCode:
+    """``printer(program, profile)``, tolerating a printer that takes the component path instead;
+    ``traces`` is passed only to a printer that takes it (one that does not prints none)."""
     try:
         params = inspect.signature(printer).parameters
     except (TypeError, ValueError):
@@ -596,6 +651,8 @@ def _call_printer(printer: Printer, program, profile: TargetProfile, comp) -> Co
         kwargs["profile"] = profile
     if "comp_path" in params:
         kwargs["comp_path"] = comp.path
+    if traces is not None and "traces" in params:
+        kwargs["traces"] = traces
     if not kwargs:
         return printer(program, profile)
     return printer(program, **kwargs)
@@ -627,7 +684,7 @@ def _check_global_names(ecu_name: str, codes: list[ComponentCode]) -> None:
             external[n] = f"component {code.name}"
 
 
-def _render_ecu(ecu, printer: Printer | None = None) -> _Rendered:
+def _render_ecu(ecu, printer: Printer | None = None, traces: Traces | None = None) -> _Rendered:
     from mbd.compiler import component_interface
 
     printer = printer or _default_printer()
@@ -640,7 +697,7 @@ def _render_ecu(ecu, printer: Printer | None = None) -> _Rendered:
     for entry in ecu.components:
         comp = entry.build()
         program = component_interface(comp, "fixed").program
-        code = _call_printer(printer, program, profile, comp)
+        code = _call_printer(printer, program, profile, comp, traces)
         _check_code(code, runtime)
         rates = []
         for r in code.rates:
@@ -703,19 +760,39 @@ def _install(files: dict[str, bytes], target: Path) -> None:
         shutil.rmtree(old, ignore_errors=True)
 
 
-def generate_ecu(ecu, out_dir: "str | Path", printer: Printer | None = None) -> GeneratedECU:
+def generate_ecu(ecu, out_dir: "str | Path", printer: Printer | None = None, *,
+                 traces: Traces | None = None) -> GeneratedECU:
     """Generate ``<out_dir>/<ecu.name>/`` for an ECU of the ECU map, atomically.
 
     ``printer`` prints one component's program as a :class:`ComponentCode`; the default is
-    ``codegen.cprint.print_component``.
+    ``codegen.cprint.print_component``. ``traces`` (block path -> requirement IDs, for every
+    component of the ECU at once; see ``codegen.cprint.trace_requirements``) puts requirement IDs
+    into the block comments, the component file headers and the manifest's ``requirements``; it
+    changes no model hash. Without it the output is exactly what it was before traces existed.
     """
-    rendered = _render_ecu(ecu, printer)
+    rendered = _render_ecu(ecu, printer, traces)
     target = Path(out_dir) / ecu.name
     _install(rendered.files, target)
     return GeneratedECU(ecu.name, target,
                         {n: hashlib.sha256(d).hexdigest() for n, d in sorted(rendered.files.items())},
                         sum(d.count(b"\n") for d in rendered.files.values()), rendered.components,
                         rendered.manifest)
+
+
+def recorded_traces(ecu_dir: "str | Path") -> dict[str, tuple[str, ...]]:
+    """The requirement traces a generated ECU folder was made with, read from its manifest (every
+    component's ``requirements``); empty without a manifest. Passed back as ``traces`` they
+    regenerate the same bytes: each entry is either a component's own IDs (its path) or a block's
+    complete list."""
+    try:
+        manifest = json.loads((Path(ecu_dir) / MANIFEST).read_text(encoding="ascii"))
+    except (OSError, ValueError):
+        return {}
+    traces: dict[str, tuple[str, ...]] = {}
+    for comp in manifest.get("components", []):
+        for path, ids in (comp.get("requirements") or {}).items():
+            traces[path] = tuple(sorted(set(traces.get(path, ())) | set(ids)))
+    return traces
 
 
 def _first_difference(a: bytes, b: bytes) -> int:
@@ -726,13 +803,15 @@ def _first_difference(a: bytes, b: bytes) -> int:
     return min(len(la), len(lb)) + 1
 
 
-def check_ecu(ecu, committed_dir: "str | Path", printer: Printer | None = None) -> list[str]:
+def check_ecu(ecu, committed_dir: "str | Path", printer: Printer | None = None, *,
+              traces: Traces | None = None) -> list[str]:
     """The differences between the committed ``<committed_dir>/<ecu.name>/`` and a fresh
     generation (into a temporary folder), byte for byte; empty when the committed output is
-    current. ``committed_dir`` is the folder given to :func:`generate_ecu` (``generated_c``)."""
+    current. ``committed_dir`` is the folder given to :func:`generate_ecu` (``generated_c``);
+    ``traces`` must be those the committed output was generated with."""
     committed = Path(committed_dir) / ecu.name
     with tempfile.TemporaryDirectory(prefix="mbd-codegen-check-") as tmp:
-        fresh = generate_ecu(ecu, tmp, printer).path
+        fresh = generate_ecu(ecu, tmp, printer, traces=traces).path
         want = {p.relative_to(fresh).as_posix(): p.read_bytes() for p in sorted(fresh.rglob("*")) if p.is_file()}
     if not committed.is_dir():
         return [f"missing: {ecu.name}/ (not generated yet)"]
@@ -748,12 +827,117 @@ def check_ecu(ecu, committed_dir: "str | Path", printer: Printer | None = None) 
     return diffs
 
 
+# ===================================================================== where each block is
+#: a function definition's first line as the templates print it, at column 0:
+#: ``void cruise_ctrl_step_10ms(cruise_ctrl_state_t *s, ...`` or ``static int16_t mbd_lut_1(int16_t x)``
+_FUNCTION_LINE_RE = re.compile(r"(?:static\s+|inline\s+|const\s+)*[A-Za-z_]\w*[\s*]+([A-Za-z_]\w*)\s*\(")
+#: ``[CC-SW-002, CC-UNIT-001]`` at the end of a comment (codegen.names.requirement_tag)
+_TAG_RE = re.compile(r"(?P<text>.*?)(?: \[(?P<ids>[A-Za-z0-9_.-]+(?:, [A-Za-z0-9_.-]+)*)\])?")
+#: a block comment of a step body: a whole line ``/* <path>[ (update)][ [IDs]] */``
+_BLOCK_COMMENT_RE = re.compile(r"\s+/\* (?P<body>.*) \*/")
+#: a state initialisation of ``<comp>_init``: ``s->m = v;  /* <block>/<state>: initial value ...[ [IDs]] */``
+_INIT_COMMENT_RE = re.compile(r"\s+s->\w+ = .*;\s+/\* (?P<label>.+?): initial value(?P<rest>.*) \*/")
+#: the component's file header (``requirement_lines`` of component.c.j2)
+_HEADER_REQUIREMENTS_RE = re.compile(r" \* Requirements of (?P<path>.*): (?P<ids>[A-Za-z0-9_.-]+(?:, [A-Za-z0-9_.-]+)*)\.")
+
+
+def _component_model_path(ecu_dir: Path, component: str, source: list[str]) -> str:
+    """The component's model path as its comments print it: from the manifest, else the header."""
+    try:
+        manifest = json.loads((ecu_dir / MANIFEST).read_text(encoding="ascii"))
+        for c in manifest.get("components", []):
+            if c.get("name") == component:
+                return c_comment(c["model_path"])
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        pass
+    for line in source[:4]:
+        m = re.search(r"-- the \w+ component \(model (.*)\) as ", line)
+        if m:
+            return m.group(1)
+    raise CodegenError(f"{ecu_dir / (component + '.c')}: neither the manifest nor the file header names "
+                       "the component's model path (not a generated component?)")
+
+
+def _split_tag(text: str) -> tuple[str, tuple[str, ...]]:
+    m = _TAG_RE.fullmatch(text)
+    assert m is not None  # the pattern matches every string
+    return m.group("text"), tuple(m.group("ids").split(", ")) if m.group("ids") else ()
+
+
+def locate_blocks(ecu_dir: "str | Path", component: str) -> list[BlockLocation]:
+    """Where each block of a generated component is: every block comment of ``<component>.c``
+    with its 1-based line, the function it is in and the requirement IDs it lists, in file order.
+
+    The scanner reads the file as the templates write it: a function starts at a line at column 0
+    that declares a function (``void cruise_ctrl_step_10ms(...``) and is followed by a ``{`` line,
+    and ends at the ``}`` line at column 0. In ``<component>_step_<rate>`` a whole-line comment
+    ``/* <block path> */`` (kind ``"output"``) or ``/* <block path> (update) */`` (``"update"``),
+    optionally ending in ``[ID, ...]``, names the block of the statements that follow; in
+    ``<component>_init`` the comment ``<block path>/<state>: initial value ...`` of each state
+    (``"init"``) names its block. Only paths inside the component (its model path, from the
+    manifest) count, so the step's other comments and those of lookup-table functions never do.
+    The first entry (kind ``"component"``, function "") is the component itself: the header line
+    ``Requirements of <component>: ...`` listing its own requirements, or line 1 when it has none. Blocks that print no statements
+    (inports, outports) have no comment and so no location.
+    """
+    ecu_dir = Path(ecu_dir)
+    name = f"{component}.c"
+    try:
+        source = (ecu_dir / name).read_text(encoding="ascii").splitlines()
+    except OSError as e:
+        raise CodegenError(f"{ecu_dir / name}: cannot read the generated component: {e.strerror or e}") from None
+    model_path = _component_model_path(ecu_dir, component, source)
+    inside = model_path + "/"
+    header = BlockLocation(model_path, name, 1, "", (), "component")
+    found: list[BlockLocation] = []
+    pending: str | None = None   # a function whose signature has started, before its "{"
+    current: str | None = None   # the function whose body this line is in
+    step_prefix, init = f"{component}_step_", f"{component}_init"
+    for n, line in enumerate(source, start=1):
+        if current is None:
+            if line == "{" and pending:
+                current, pending = pending, None
+                continue
+            m = _FUNCTION_LINE_RE.match(line)
+            if m and not line.startswith(("typedef", "extern")):
+                pending = m.group(1)
+            if pending and _strip_comments_and_literals(line).rstrip().endswith(";"):
+                pending = None  # a prototype, not a definition
+            if n <= 12 and header.line == 1:
+                h = _HEADER_REQUIREMENTS_RE.fullmatch(line)
+                if h and h.group("path") == model_path:
+                    header = BlockLocation(model_path, name, n, "", tuple(h.group("ids").split(", ")), "component")
+            continue
+        if line == "}":
+            current = None
+            continue
+        if current.startswith(step_prefix):
+            m = _BLOCK_COMMENT_RE.fullmatch(line)
+            if not m:
+                continue
+            text, ids = _split_tag(m.group("body"))
+            kind = "output"
+            if text.endswith(" (update)"):
+                text, kind = text[:-len(" (update)")], "update"
+            if text == model_path or text.startswith(inside):
+                found.append(BlockLocation(text, name, n, current, ids, kind))
+        elif current == init:
+            m = _INIT_COMMENT_RE.fullmatch(line)
+            if not m or not m.group("label").startswith(inside):
+                continue
+            block = m.group("label").rsplit("/", 1)[0]
+            found.append(BlockLocation(block, name, n, current, _split_tag(m.group("rest"))[1], "init"))
+    return [header, *found]
+
+
 # ===================================================================== sizes
 def measure_size(c_file: "str | Path", include_dir: "str | Path | None" = None, cc: str = "gcc",
-                 flags: tuple[str, ...] = ("-std=c99", "-O2", "-DMBD_HOST_BUILD")) -> ObjectSize | None:
-    """Compile ``c_file`` with ``cc -c`` and read its sizes with ``size``; None if either tool is
+                 flags: tuple[str, ...] = ("-std=c99", "-O2", "-DMBD_HOST_BUILD"),
+                 size: str = "size") -> ObjectSize | None:
+    """Compile ``c_file`` with ``cc -c`` and read its sizes with ``size`` (``arm-none-eabi-size``
+    for a cross compiler's object, Berkeley format: text includes rodata); None if either tool is
     absent or the file does not build on this compiler (a 16-bit-int profile on a 32-bit host)."""
-    compiler, size = shutil.which(cc), shutil.which("size")
+    compiler, size = shutil.which(cc), shutil.which(size)
     if compiler is None or size is None:
         return None
     c_file = Path(c_file)

@@ -99,3 +99,35 @@ HOST_X86_64 = TargetProfile("host_x86_64", 8, 16, 32, 64, has_int64=True, arithm
                             description="x86-64 LP64 build host (tests)")
 
 PROFILES: dict[str, TargetProfile] = {p.name: p for p in (CORTEX_M4, ECM16, ECM16_LOGICAL_SHIFT, HOST_X86_64)}
+
+
+# ===================================================================== the compilers of the targets
+@dataclass(frozen=True)
+class Toolchain:
+    """The C compiler of a target, its flags and its ``size`` tool: what ROM and RAM are measured
+    with (``codegen.inspect.measure_component_memory``). Kept apart from :class:`TargetProfile`,
+    which is part of every manifest's hash: a compiler is how the code is measured, not what it is."""
+
+    cc: str
+    size: str
+    flags: tuple[str, ...]
+
+
+#: the flags every measurement uses: C99 like the strict builds, and no common symbols (so that a
+#: tentative definition is counted in ``.bss``, whatever the compiler's default)
+_COMMON_FLAGS = ("-std=c99", "-fno-common")
+_AVR = Toolchain("avr-gcc", "avr-size", (*_COMMON_FLAGS, "-mmcu=atmega2560", "-Os"))
+
+#: per profile name, the compiler its ECU is built with
+TARGET_TOOLCHAINS: dict[str, Toolchain] = {
+    "cortex_m4": Toolchain("arm-none-eabi-gcc", "arm-none-eabi-size",
+                           (*_COMMON_FLAGS, "-mcpu=cortex-m4", "-mthumb", "-Os")),
+    "ecm16": _AVR,
+    "ecm16_logical_shift": _AVR,
+    "host_x86_64": Toolchain("gcc", "size", (*_COMMON_FLAGS, "-O2")),
+}
+
+#: what is used when a profile's compiler is not installed (or the profile has none in the table):
+#: the host gcc; ``-DMBD_HOST_BUILD`` lets it build a 32-bit-long profile's code (a 16-bit-int
+#: profile's code still refuses to build on it)
+HOST_TOOLCHAIN = Toolchain("gcc", "size", (*_COMMON_FLAGS, "-O2", "-DMBD_HOST_BUILD"))

@@ -3,7 +3,8 @@
 * bit-exact with MIL-fixed: every component, compiled with UBSan, stepped with random inputs,
   every output and every state compared with the Python backend, step by step;
 * no undefined behaviour: the same runs under -fsanitize=undefined with no recovery;
-* no floating point in fixed-point components (pycparser on the preprocessed source);
+* no floating point in fixed-point components (``codegen.inspect.find_floating_point``: pycparser on
+  the preprocessed source);
 * cppcheck reports nothing on the generated folder.
 """
 from __future__ import annotations
@@ -18,6 +19,7 @@ import numpy as np
 import pytest
 
 from codegen.ccode import ComponentCode
+from codegen.inspect import find_floating_point, preprocess
 from codegen.package import generate_ecu
 from codegen.profiles import HOST_X86_64
 from mbd.blocks import (Abs, DataTypeConversion, DiscreteIntegrator, Divide, Gain, Lookup1D, MinMax,
@@ -187,61 +189,21 @@ def test_generated_component_is_bit_exact_with_mil_fixed_under_ubsan(generated, 
     assert compared >= STEPS
 
 
-def _fake_libc(tmp: Path, profile) -> Path:
-    """Minimal <stdint.h>/<stdbool.h>/<limits.h>/<math.h> that pycparser can parse, with the
-    limits of the ECU's target profile."""
-    inc = tmp / f"fakeinc_{profile.name}"
-    inc.mkdir()
-    ints = "\n".join([
-        "typedef signed char int8_t; typedef short int16_t; typedef int int32_t; typedef long long int64_t;",
-        "typedef unsigned char uint8_t; typedef unsigned short uint16_t; typedef unsigned int uint32_t;",
-        "typedef unsigned long long uint64_t;",
-        "#define INT8_MIN (-128)", "#define INT8_MAX 127", "#define INT16_MIN (-32768)", "#define INT16_MAX 32767",
-        "#define INT32_MIN (-2147483647-1)", "#define INT32_MAX 2147483647", "#define UINT8_MAX 255",
-        "#define UINT16_MAX 65535", "#define UINT32_MAX 4294967295u", "#define INT64_MAX 9223372036854775807",
-        "#define INT64_MIN (-9223372036854775807-1)", "#define UINT64_MAX 18446744073709551615u",
-        "#define INT32_C(x) x", "#define UINT32_C(x) x", "#define INT64_C(x) x", "#define UINT64_C(x) x"])
-    (inc / "stdint.h").write_text(ints + "\n")
-    (inc / "stdbool.h").write_text("typedef _Bool bool;\n#define true 1\n#define false 0\n")
-    (inc / "limits.h").write_text(f"#define CHAR_BIT {profile.char_bits}\n#define SHRT_MAX {profile.shrt_max}\n"
-                                  f"#define INT_MAX {profile.int_max}\n#define LONG_MAX {profile.long_max}\n")
-    (inc / "math.h").write_text("double floor(double); double ceil(double); double fmod(double, double);\n")
-    return inc
-
-
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed to preprocess")
 def test_fixed_point_components_contain_no_floating_point(generated, tmp_path):
-    from pycparser import c_ast, c_parser
-
-    class Floats(c_ast.NodeVisitor):
-        def __init__(self):
-            self.found: list[str] = []
-
-        def visit_IdentifierType(self, node):
-            if {"float", "double"} & set(node.names):
-                self.found.append(" ".join(node.names))
-
-        def visit_Constant(self, node):
-            if node.type in ("float", "double", "long double"):
-                self.found.append(node.value)
-
+    checked = 0
     for name, (gen, ecu) in generated.items():
-        inc = _fake_libc(tmp_path, ecu.profile)
         for code in gen.components:
             if code.uses_float:
                 continue
-            pre = subprocess.run(["gcc", "-E", "-P", "-std=c99", "-nostdinc", "-I", str(inc), "-I", str(gen.path),
-                                  "-DMBD_HOST_BUILD", str(gen.path / f"{code.name}.c")],
-                                 capture_output=True, text=True, check=True).stdout
-            ast = c_parser.CParser().parse(pre, filename=f"{code.name}.c")
-            v = Floats()
-            v.visit(ast)
-            assert not v.found, f"{name}/{code.name}.c uses floating point: {v.found[:5]}"
+            found = find_floating_point(gen.path / f"{code.name}.c", gen.path, ecu.profile)
+            assert not found, f"{name}/{code.name}.c uses floating point: {found[:5]}"
+            checked += 1
+    assert checked >= 2
     # the check itself sees floating point where there is some
-    probe = c_parser.CParser().parse("double f(void) { return 1.5; }")
-    v = Floats()
-    v.visit(probe)
-    assert v.found == ["double", "1.5"]
+    probe = tmp_path / "probe.c"
+    probe.write_text("double f(void) { return 1.5; }\n")
+    assert find_floating_point(probe, tmp_path, HOST_X86_64) == ["probe.c:1: type double", "probe.c:1: literal 1.5"]
 
 
 @pytest.mark.skipif(shutil.which("cppcheck") is None, reason="cppcheck is not installed")
@@ -337,11 +299,8 @@ def test_no_arithmetic_depends_on_the_width_of_int(generated, tmp_path):
 
     total = 0
     for name, (gen, ecu) in generated.items():
-        inc = _fake_libc(tmp_path, ecu.profile)
         for code in gen.components:
-            pre = subprocess.run(["gcc", "-E", "-std=c99", "-nostdinc", "-I", str(inc), "-I", str(gen.path),
-                                  "-DMBD_HOST_BUILD", str(gen.path / f"{code.name}.c")],
-                                 capture_output=True, text=True, check=True).stdout
+            pre = preprocess(gen.path / f"{code.name}.c", gen.path, ecu.profile, tmp_path)
             v = Arithmetic()
             v.visit(c_parser.CParser().parse(pre, filename=f"{code.name}.c"))
             assert not v.bad, f"{name}/{code.name}.c: arithmetic in int: {v.bad[:5]}"

@@ -615,7 +615,12 @@ def test_adas_with_the_real_printer_compiles(tmp_path):
 
 
 def test_committed_generated_c_is_current():
+    """With the requirement traces the committed output records (none, or those `mbd codegen`
+    took from requirements/); whether those are the current requirements is `mbd codegen --check`'s
+    question, which loads them."""
     printer = _real_printer()
     for name, ecu in ECUS.items():
         assert (REPO / "generated_c" / name).is_dir(), f"generated_c/{name} is not committed (run mbd codegen)"
-        assert check_ecu(ecu, REPO / "generated_c", printer) == [], "generated_c is stale: run mbd codegen"
+        traces = package.recorded_traces(REPO / "generated_c" / name)
+        assert check_ecu(ecu, REPO / "generated_c", printer, traces=traces) == [], \
+            "generated_c is stale: run mbd codegen"
