@@ -28,6 +28,28 @@ class Scenario:
     tags: tuple[str, ...] = field(default_factory=tuple)
 
 
+@dataclass(frozen=True)
+class Loop:
+    """A feedback loop of the model, for frequency-domain requirements.
+
+    ``build(op)`` returns the loop's open-loop transfer (a ``control`` LTI system, continuous or
+    discrete; the negative feedback is implied: the closed loop is ``L / (1 + L)``) linearized at
+    the operating point ``op``: the values of the scenario's logged signals at one instant of a
+    MIL-float run, by name."""
+
+    name: str
+    description: str
+    build: Callable[[dict[str, float]], object]
+
+
+def loops_of(module: ModuleType) -> dict[str, Loop]:
+    """The model module's ``LOOPS`` (name -> :class:`Loop`); empty when it defines none."""
+    loops = getattr(module, "LOOPS", {})
+    if not isinstance(loops, dict) or not all(isinstance(v, Loop) for v in loops.values()):
+        raise ModelError(f"model module {module.__name__!r}: LOOPS must be a dict of mbd.scenario.Loop")
+    return loops
+
+
 def load_model_module(name: str) -> ModuleType:
     """Import a model module by dotted name, with a clear error."""
     try:

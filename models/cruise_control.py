@@ -36,7 +36,13 @@ Fixed-point types of the component, and why:
 
 Scenarios (``SCENARIOS``): ``hill_4deg`` and ``hill_6deg`` (20 m/s in 4th gear; the grade ramps
 from 0 to 4° or 6° between t = 5 s and 6 s; on 6° the throttle saturates) and ``set_speed_step``
-(the set speed steps from 20 to 25 m/s at t = 5 s).
+(the set speed steps from 20 to 25 m/s at t = 5 s) are closed loops. ``ctrl_windup`` and
+``ctrl_extremes`` are unit-test harnesses of the controller alone, its measured speed driven by a
+piecewise-linear source: a 10 s stretch of saturation, and a sweep over the whole sensor range.
+
+Loops (``LOOPS``): ``speed``, the loop broken at the throttle: the discrete PI (forward Euler,
+unsaturated) times the vehicle linearized at the operating point and discretized with a
+zero-order hold at the controller period, for the frequency-domain requirements.
 """
 from __future__ import annotations
 
@@ -47,8 +53,8 @@ import sympy as sp
 
 from mbd.blocks import Constant, DiscretePID, Gain, PiecewiseLinear, Step, Sum
 from mbd.diagram import Component, Diagram
-from mbd.plant import SymbolicPlant, equilibrium
-from mbd.scenario import Scenario
+from mbd.plant import SymbolicPlant, equilibrium, linearize
+from mbd.scenario import Loop, Scenario
 
 #: vehicle parameters (Åström & Murray §4.1)
 VEHICLE = dict(m=1600.0, g=9.8, Cr=0.01, Cd=0.32, rho=1.3, A=2.4, Tm=190.0, wm=420.0, beta=0.4)
@@ -131,6 +137,51 @@ def closed_loop(grade_deg: float = 0.0, set_speed: tuple[float, float, float] | 
     return d
 
 
+def controller_harness(v_points: tuple[tuple[float, float], ...], name: str = "cruise_unit") -> Diagram:
+    """The controller alone (a unit test harness): v_ref = 20 m/s, the measured speed ``v``
+    piecewise linear through ``v_points`` ((time [s], speed [m/s]) pairs)."""
+    d = Diagram(name)
+    ctrl = d.add(cruise_controller(), "cruise_ctrl")
+    v_ref = d.add(Constant(V0), "v_ref")
+    times, speeds = zip(*v_points)
+    v = d.add(PiecewiseLinear(list(times), list(speeds)), "v_meas")
+    d.connect(v_ref, ctrl.inp.v_ref, name="v_ref")
+    d.connect(v, ctrl.inp.v, name="v")
+    d.name_signal(ctrl.out.u, "throttle")
+    d.log("v", "v_ref", unit="m/s")
+    d.log("throttle", unit="1")
+    return d
+
+
+#: 5 m/s too slow from 1 to 11 s (the throttle saturates at 1), then at the set speed again
+WINDUP_PROFILE = ((0.0, V0), (1.0, V0), (1.01, V0 - 5.0), (11.0, V0 - 5.0), (11.01, V0), (20.0, V0))
+#: a sweep of the measured speed over the sensor's whole range and back: [-128, 128) m/s in sfix16_En8
+EXTREMES_PROFILE = ((0.0, V0), (10.0, -127.0), (30.0, 127.0), (40.0, V0))
+
+
+def speed_loop(op: dict[str, float]) -> "control.TransferFunction":
+    """The speed loop broken at the throttle, ``L(z) = C(z) P(z)``, at the operating point ``op``
+    (logged signals ``v`` [m/s], ``throttle`` [1], ``grade`` [deg]):
+
+    * ``P(z)``: the vehicle linearized at (v, u, θ) from throttle to speed, discretized with a
+      zero-order hold at T_s (the throttle is held between controller ticks);
+    * ``C(z) = k_p + k_i T_s / (z - 1)``: the PI's forward-Euler integrator, unsaturated (a saturated
+      throttle opens the loop; margins are a small-signal property).
+    """
+    # imported here: the sanitized SIL runs import this module under a preloaded ASan, which
+    # aborts when scipy's C++ extensions (python-control imports them) throw during import
+    import control
+
+    lin = linearize(vehicle(op["v"]), x0={"v": op["v"]},
+                    u0={"u": op["throttle"], "theta": math.radians(op.get("grade", 0.0))})
+    plant = control.ss(lin.A, lin.B[:, [0]], lin.C, lin.D[:, [0]])
+    z = control.tf([1.0, 0.0], [1.0], TS)
+    return control.tf(control.c2d(plant, TS, "zoh")) * (KP + KI * TS / (z - 1.0))
+
+
+LOOPS = {"speed": Loop("speed", "throttle -> vehicle speed -> PI -> throttle (broken at the throttle)",
+                       speed_loop)}
+
 SCENARIOS = {
     "hill_4deg": Scenario("hill_4deg", "20 m/s in 4th gear; the grade ramps to 4 deg between 5 and 6 s",
                           40.0, functools.partial(closed_loop, 4.0), dt=DT),
@@ -138,4 +189,10 @@ SCENARIOS = {
                           functools.partial(closed_loop, 6.0), dt=DT),
     "set_speed_step": Scenario("set_speed_step", "the set speed steps from 20 to 25 m/s at 5 s", 100.0,
                                functools.partial(closed_loop, 0.0, SET_SPEED_STEP), dt=DT),
+    "ctrl_windup": Scenario("ctrl_windup", "controller alone: 5 m/s too slow for 10 s (saturated), then "
+                            "at the set speed", 20.0, functools.partial(controller_harness, WINDUP_PROFILE),
+                            tags=("unit",)),
+    "ctrl_extremes": Scenario("ctrl_extremes", "controller alone: the measured speed sweeps the sensor "
+                              "range [-127, 127] m/s", 40.0,
+                              functools.partial(controller_harness, EXTREMES_PROFILE), tags=("unit",)),
 }
