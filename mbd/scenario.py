@@ -1,8 +1,9 @@
-"""Scenarios: what a model module offers to ``mbd sim``.
+"""Scenarios and loops: what a model module offers to ``mbd sim``, ``mbd sil`` and ``mbd verify``.
 
 A model module (e.g. ``models.cruise_control``) defines ``SCENARIOS``, a dict of name ->
 :class:`Scenario`. Each scenario builds its own closed-loop diagram, so the same harness can be
-run with the controller component in any mode.
+run with the controller component in any mode. It may define ``LOOPS``, a dict of name ->
+:class:`Loop`, the feedback loops that frequency-domain requirements linearize.
 """
 from __future__ import annotations
 

@@ -1,0 +1,183 @@
+"""Requirement files: loading, the schema, and errors that name file, line, ID and field."""
+from __future__ import annotations
+
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from mbd.errors import RequirementError
+from mbd.requirements import (LEVELS, MODES, component_traces, load_feature, load_requirements,
+                              load_traces)
+
+ROOT = Path(__file__).resolve().parents[2]
+
+BASE = """\
+feature: demo
+model: models.cruise_control
+requirements:
+  - id: D-SYS-001
+    level: system
+    text: The speed stays close to the set speed.
+    rationale: Drivers notice more.
+    traces: [vehicle, cruise_ctrl]
+    verified_by:
+      scenario: hill_4deg
+      assessment: always
+      expr: abs(v - v_ref) < 1.0
+  - id: D-SW-001
+    level: software
+    parent: D-SYS-001
+    text: The throttle stays in range.
+    rationale: The actuator's range.
+    traces: [cruise_ctrl/pi]
+    verified_by:
+      - {scenario: hill_4deg, assessment: always, expr: "0 <= throttle <= 1", modes: [mil-fixed]}
+      - {assessment: bit_exact}
+"""
+
+
+def write(tmp_path: Path, text: str, name: str = "demo.yaml") -> Path:
+    p = tmp_path / name
+    p.write_text(textwrap.dedent(text))
+    return p
+
+
+def line_of(text: str, needle: str, nth: int = 0) -> int:
+    lines = [i + 1 for i, line in enumerate(text.splitlines()) if needle in line]
+    return lines[nth]
+
+
+def error_of(tmp_path: Path, text: str, *, model: bool = False) -> RequirementError:
+    p = write(tmp_path, text)
+    with pytest.raises(RequirementError) as info:
+        (load_feature if model else load_requirements)(p)
+    return info.value
+
+
+def test_the_base_file_loads_and_resolves_against_the_model(tmp_path):
+    rs = load_feature(write(tmp_path, BASE))
+    assert [r.id for r in rs] == ["D-SYS-001", "D-SW-001"]
+    sys_req, sw_req = rs.requirements
+    assert sys_req.level == "system" and sys_req.parent is None and sw_req.parent == "D-SYS-001"
+    assert sys_req.line == line_of(BASE, "id: D-SYS-001")
+    (v,) = sys_req.verified_by
+    assert v.modes == MODES and v.expr.names == frozenset({"v", "v_ref"})
+    assert sw_req.verified_by[0].modes == ("mil-fixed",)
+    # an equivalence without 'scenarios' covers every scenario of the model
+    from models.cruise_control import SCENARIOS
+    assert sw_req.verified_by[1].scenarios == tuple(SCENARIOS)
+
+
+@pytest.mark.parametrize("old, new, needle, req_id, field, words", [
+    # an unknown assessment, a wrong type, a missing field, an unknown field
+    ("assessment: always\n", "assessment: sometimes\n", "assessment: sometimes", "D-SYS-001",
+     "verified_by.assessment", "unknown assessment"),
+    ("level: system", "level: 3", "level: 3", "D-SYS-001", "level", "must be one of"),
+    ("    rationale: Drivers notice more.\n", "", "id: D-SYS-001", "D-SYS-001", "rationale", "missing field"),
+    ("    text: The speed stays", "    txt: oops\n    text: The speed stays", "txt: oops", "D-SYS-001", "txt",
+     "unknown field"),
+    ("expr: abs(v - v_ref) < 1.0", "expr: [1, 2]", "expr: [1, 2]", "D-SYS-001", "verified_by.expr",
+     "expression string"),
+    ("expr: abs(v - v_ref) < 1.0", "expr: abs(v - v_ref)", "expr: abs(v - v_ref)", "D-SYS-001",
+     "verified_by.expr", "not a condition"),
+    ("expr: abs(v - v_ref) < 1.0", "expr: __import__('os').system('true') < 1", "expr: __import__",
+     "D-SYS-001", "verified_by.expr", ""),
+    ("expr: abs(v - v_ref) < 1.0", "expr: abs(v - v_ref) < 1.0\n      window: [10, 5]", "window:", "D-SYS-001",
+     "verified_by.window", "t0 <= t1"),
+    ('modes: [mil-fixed]', 'modes: [hil]', "modes: [hil]", "D-SW-001", "verified_by.modes", "non-empty list"),
+    # the V's structure: a parent that does not exist, a duplicate ID, a level above its parent
+    ("parent: D-SYS-001", "parent: D-SYS-404", "parent: D-SYS-404", "D-SW-001", "parent", "does not exist"),
+    ("id: D-SW-001", "id: D-SYS-001", "id: D-SYS-001", "D-SYS-001", "id", "duplicate ID"),
+    ("level: software", "level: system\n    parent_of_nothing: 1", "parent_of_nothing", "D-SW-001",
+     "parent_of_nothing", "unknown field"),
+])
+def test_a_malformed_file_names_file_line_id_and_field(tmp_path, old, new, needle, req_id, field, words):
+    assert old in BASE
+    text = BASE.replace(old, new, 1)
+    err = error_of(tmp_path, text)
+    nth = 1 if needle == "id: D-SYS-001" and "duplicate" in words else 0
+    assert err.file.endswith("demo.yaml") and err.line == line_of(text, needle, nth), str(err)
+    assert err.req_id == req_id and err.field == field, str(err)
+    assert words in str(err)
+    assert str(err).startswith(f"{err.file}:{err.line}: {req_id}: {field}: ")
+
+
+def test_a_unit_cannot_be_the_parent_of_a_system_requirement(tmp_path):
+    text = BASE.replace("level: system", "level: unit").replace("level: software", "level: system")
+    err = error_of(tmp_path, text)
+    assert err.req_id == "D-SW-001" and err.field == "parent" and "cannot refine" in str(err)
+
+
+def test_a_cycle_of_parents_is_named(tmp_path):
+    text = BASE.replace("    level: system\n", "    level: system\n    parent: D-SW-001\n", 1)
+    text = text.replace("level: system", "level: software", 1)
+    err = error_of(tmp_path, text)
+    assert err.field == "parent" and "cycle of parents" in str(err)
+    assert "D-SYS-001 -> D-SW-001 -> D-SYS-001" in str(err) or "D-SW-001 -> D-SYS-001 -> D-SW-001" in str(err)
+
+
+@pytest.mark.parametrize("old, new, field, words", [
+    ("scenario: hill_4deg\n      assessment: always", "scenario: hill_40deg\n      assessment: always",
+     "verified_by.scenario", "unknown scenario 'hill_40deg'"),
+    ("expr: abs(v - v_ref) < 1.0", "expr: abs(speed - v_ref) < 1.0", "verified_by.expr", "unknown signal 'speed'"),
+    ("traces: [vehicle, cruise_ctrl]", "traces: [vehicle, pi]", "traces", "no block 'pi'"),
+    ("- {assessment: bit_exact}", "- {assessment: rom, component: brake_ctrl, max: 10}", "verified_by.component",
+     "no ECU runs a component 'brake_ctrl'"),
+    ("- {assessment: bit_exact}", "- {assessment: margin, scenario: hill_4deg, loop: yaw, at: 10, "
+     "metric: phase_margin, min: 45}", "verified_by.loop", "unknown loop 'yaw'"),
+    ("- {assessment: bit_exact}", "- {assessment: bit_exact, scenarios: [hill_4deg, moon]}",
+     "verified_by.scenarios", "unknown scenario 'moon'"),
+])
+def test_names_are_checked_against_the_model(tmp_path, old, new, field, words):
+    assert old in BASE
+    text = BASE.replace(old, new, 1)
+    err = error_of(tmp_path, text, model=True)
+    assert err.field == field and words in str(err), str(err)
+    assert err.req_id in ("D-SYS-001", "D-SW-001")
+    # the line of the field at fault (a flow mapping is one line)
+    first_new_line = new.splitlines()[0] if field != "traces" else "traces:"
+    assert err.line == line_of(text, first_new_line.strip()), str(err)
+
+
+def test_the_pi_hint_suggests_the_full_block_path(tmp_path):
+    err = error_of(tmp_path, BASE.replace("traces: [vehicle, cruise_ctrl]", "traces: [pi]"), model=True)
+    assert "did you mean cruise_ctrl/pi?" in str(err)
+
+
+def test_invalid_yaml_and_not_a_mapping(tmp_path):
+    err = error_of(tmp_path, "feature: demo\nrequirements: [\n")
+    assert "not valid YAML" in str(err) and err.line is not None
+    err = error_of(tmp_path, "- just\n- a list\n")
+    assert "must be a mapping" in str(err)
+
+
+def test_yaml_tags_that_construct_python_objects_are_refused(tmp_path):
+    """safe_load: a !!python/object tag is a YAML error, never an object."""
+    err = error_of(tmp_path, BASE.replace("text: The speed stays close to the set speed.",
+                                          "text: !!python/object/apply:os.system ['true']"))
+    assert "not valid YAML" in str(err)
+
+
+def test_levels_and_modes_are_the_documented_ones():
+    assert LEVELS == ("system", "software", "unit")
+    assert MODES == ("mil-float", "mil-fixed", "sil")
+
+
+def test_traces_map_component_instances_to_component_names(tmp_path):
+    rs = load_requirements(write(tmp_path, BASE))
+    traces = component_traces([rs], {"ctrl_instance": "cruise_ctrl"})
+    assert traces["cruise_ctrl"] == ("D-SYS-001",) and traces["cruise_ctrl/pi"] == ("D-SW-001",)
+    renamed = BASE.replace("cruise_ctrl/pi", "ctrl_instance/pi")
+    traces = component_traces([load_requirements(write(tmp_path, renamed, "b.yaml"))], {"ctrl_instance": "cruise_ctrl"})
+    assert traces["cruise_ctrl/pi"] == ("D-SW-001",)
+
+
+def test_the_shipped_requirements_load_and_cover_every_level():
+    rs = load_feature(ROOT / "requirements" / "cruise_control.yaml")
+    assert len(rs.requirements) >= 10
+    assert {r.level for r in rs} == set(LEVELS)
+    assert all(r.rationale for r in rs)
+    assert all(r.parent is not None for r in rs if r.level != "system")
+    traces = load_traces(ROOT / "requirements")
+    assert "CC-UNIT-002" in traces["cruise_ctrl/pi"]
