@@ -52,16 +52,18 @@ def _cmd_sim(args: argparse.Namespace) -> int:
 def _cmd_codegen(args: argparse.Namespace) -> int:
     from codegen.package import check_ecu, generate_ecu, measure_ecu_sizes, summary_line
     from mbd.errors import ModelError
+    from mbd.requirements import load_traces
     from models.ecus import ECUS
 
     if args.ecu is not None and args.ecu not in ECUS:
         raise ModelError(f"unknown ECU {args.ecu!r}; the ECUs are: {', '.join(sorted(ECUS))}")
     names = [args.ecu] if args.ecu is not None else list(ECUS)
     out = Path(args.out)
+    traces = load_traces(args.requirements)
     if args.check:
         stale = []
         for name in names:
-            diffs = check_ecu(ECUS[name], out)
+            diffs = check_ecu(ECUS[name], out, traces=traces)
             if diffs:
                 stale.append(name)
                 print(f"{name}: stale, {len(diffs)} difference{'s' if len(diffs) != 1 else ''} in {out / name}")
@@ -74,26 +76,9 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
             return EXIT_FAIL
         return EXIT_OK
     for name in names:
-        gen = generate_ecu(ECUS[name], out)
+        gen = generate_ecu(ECUS[name], out, traces=traces)
         print(summary_line(gen, measure_ecu_sizes(gen)))
     return EXIT_OK
-
-
-def _reader_tolerances(program, result) -> dict[str, tuple[float, float]]:
-    """The tolerance of each logged signal (sil.compare.type_tolerance): a double signal that
-    drives a component inport gets that inport's LSB."""
-    from mbd.diagram import Inport
-    from sil.compare import type_tolerance
-
-    reader_lsb: dict[int, float] = {}
-    for code in program.blocks:
-        if isinstance(code.block, Inport) and code.component is not None:
-            for op in code.output_ops:
-                if op.kind == "convert" and op.dst.type.is_fixed:
-                    reader_lsb[op.args[0].id] = 2.0 ** -op.dst.type.frac
-    by_name = {sig.name: sig.var for sig in program.signals}
-    return {n: type_tolerance(result.types[n] if result.types[n].is_fixed else None,
-                              reader_lsb.get(by_name[n].id)) for n in result.names}
 
 
 def _sanitized_sil(module: str, scenario: str, t_end: float, dt, accelerated: bool):
@@ -126,7 +111,7 @@ def _cmd_sil(args: argparse.Namespace) -> int:
     from mbd.simulate import SimResult, Simulator
     from sil import harness
     from sil.baseline import check_baseline, save_baseline
-    from sil.compare import compare_bitexact, compare_tolerance
+    from sil.compare import compare_bitexact, compare_tolerance, reader_tolerances
 
     module = load_model_module(args.module)
     names = [args.scenario] if args.scenario else list(scenarios_of(module))
@@ -156,7 +141,7 @@ def _cmd_sil(args: argparse.Namespace) -> int:
                 built_for_coverage = [build_component(w.ecu_dir, w.name, "coverage")
                                       for w in harness.find_placements(model).values()]
         exact = compare_bitexact(mil_fixed, sil, names=("MIL-fixed", impl.upper()))
-        tol = compare_tolerance(mil_float, sil, _reader_tolerances(fixed_sim.program, sil),
+        tol = compare_tolerance(mil_float, sil, reader_tolerances(fixed_sim.program, sil),
                                 names=("MIL-float", impl.upper()))
         print(f"== {name} ({sc.t_end:g} s, {variant} build, {time.perf_counter() - t0:.2f} s)")
         print(exact.table())
@@ -179,6 +164,27 @@ def _cmd_sil(args: argparse.Namespace) -> int:
             print(f"coverage of {b.component}: statements {cov.statements_pct:.1f} %, "
                   f"branches {cov.branches_pct:.1f} % -> {cov_dir}")
     return EXIT_FAIL if failed else EXIT_OK
+
+
+def _cmd_verify(args: argparse.Namespace) -> int:
+    from mbd.report import render_verdict_table, write_report
+    from mbd.verify import Options, progress_to_stderr, verify
+
+    opts = Options(features=tuple(args.feature or ()), ecus=tuple(args.ecu or ()),
+                   requirements_dir=Path(args.requirements), generated_dir=Path(args.generated),
+                   report_dir=Path(args.out), coverage=not args.no_coverage,
+                   progress=None if args.quiet else progress_to_stderr)
+    report = verify(opts)
+    t0 = time.perf_counter()
+    files = write_report(report, args.out, root=Path.cwd())
+    report.timings["report"] = time.perf_counter() - t0
+    print(render_verdict_table(report))
+    print(f"report: {files.index_html}, {files.report_md}; JUnit XML: {files.junit_xml}")
+    stale = [e for e, d in report.codegen.items() if d]
+    if stale:
+        print(f"generated code is stale for {', '.join(stale)}: run 'mbd codegen'")
+    print(f"mbd verify: {'PASS' if report.ok else 'FAIL'} in {report.timings.get('total', 0.0):.1f} s")
+    return EXIT_OK if report.ok else EXIT_FAIL
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -215,9 +221,25 @@ def build_parser() -> argparse.ArgumentParser:
                          "pair, the scheduler, the target header and manifest.json, atomically.")
     gen.add_argument("--ecu", help="only this ECU (default: all)")
     gen.add_argument("--out", default="generated_c", help="output folder (default: generated_c)")
+    gen.add_argument("--requirements", default="requirements",
+                     help="requirement folder whose IDs the traceability comments carry (default: requirements)")
     gen.add_argument("--check", action="store_true",
                      help="regenerate into a temporary folder and exit 1 if the output in --out is stale")
     gen.set_defaults(func=_cmd_codegen)
+    ver = sub.add_parser("verify", help="the whole V: MIL, codegen check, SIL, back-to-back and every "
+                         "requirement; writes build/report/", description="Run the V for every feature "
+                         "(requirements/<feature>.yaml) and ECU (models/ecus.py): MIL-float and MIL-fixed runs of "
+                         "every scenario, 'codegen --check', SIL builds and runs, back-to-back comparisons and "
+                         "every requirement's assessments. Prints the verdict table and writes index.html, "
+                         "report.md and junit.xml. Exit 0: everything passes; 1: something fails; 2: bad input.")
+    ver.add_argument("--feature", action="append", help="only this feature (repeatable; default: all)")
+    ver.add_argument("--ecu", action="append", help="only this ECU (repeatable; default: all)")
+    ver.add_argument("--requirements", default="requirements", help="requirement folder (default: requirements)")
+    ver.add_argument("--generated", default="generated_c", help="generated C folder (default: generated_c)")
+    ver.add_argument("--out", default="build/report", help="report folder (default: build/report)")
+    ver.add_argument("--no-coverage", action="store_true", help="skip the coverage build and runs")
+    ver.add_argument("--quiet", action="store_true", help="no progress lines")
+    ver.set_defaults(func=_cmd_verify)
     return p
 
 

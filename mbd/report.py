@@ -645,16 +645,16 @@ def render_verdict_table(report: VerifyReport) -> str:
     requirement, grouped by feature, then the totals, what else failed (comparisons, scenarios
     that could not run, stale generated code) and the overall verdict. ASCII only, so it survives
     any terminal and CI log."""
-    header = ("Requirement", "Mode", "Verdict", "Measured", "Margin", "Scenario")
+    header = ("Requirement", "Mode", "Check", "Verdict", "Measured", "Margin", "Scenario")
     body: list[tuple[str, ...] | str] = []
     for feature in report.features:
         body.append(f"[{feature.name}] {feature.title}".rstrip())
         for req in feature.requirements:
             for ev in req.evidence:
-                body.append((req.id, ev.mode, _verdict_word(ev.verdict), _fmt(ev.measured, ev.unit, ascii=True),
+                body.append((req.id, ev.mode, ev.kind, _verdict_word(ev.verdict), _fmt(ev.measured, ev.unit, ascii=True),
                              _fmt(ev.margin, ev.unit, signed=True, ascii=True), ev.scenario or "-"))
             if req.untested:
-                body.append((req.id, "-", _verdict_word(None), "-", "-", "-"))
+                body.append((req.id, "-", "-", _verdict_word(None), "-", "-", "-"))
     rows = [r for r in body if isinstance(r, tuple)]
     widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
 

@@ -127,3 +127,61 @@ def compare_tolerance(ref: SimResult, got: SimResult, tolerances: dict[str, tupl
                                             float(err[worst]) / lsb if lsb else None, float(ref.time[worst]),
                                             (tol_abs, tol_rel), first))
     return cmp
+
+
+def reader_tolerances(program, result: SimResult) -> dict[str, tuple[float, float]]:
+    """The tolerance of each logged signal of ``result`` (:func:`type_tolerance`): a double signal
+    that drives a component inport gets that inport's LSB. ``program`` is the MIL-fixed program
+    of the same model (``mbd.compiler.Program``), where the inports' conversions are visible."""
+    from mbd.diagram import Inport
+
+    reader_lsb: dict[int, float] = {}
+    for code in program.blocks:
+        if isinstance(code.block, Inport) and code.component is not None:
+            for op in code.output_ops:
+                if op.kind == "convert" and op.dst.type.is_fixed:
+                    reader_lsb[op.args[0].id] = 2.0 ** -op.dst.type.frac
+    by_name = {sig.name: sig.var for sig in program.signals}
+    return {n: type_tolerance(result.types[n] if result.types[n].is_fixed else None,
+                              reader_lsb.get(by_name[n].id)) for n in result.names}
+
+
+@dataclass(frozen=True)
+class ToleranceMargin:
+    """How far a tolerance comparison is from failing: the smallest ``bound - |got - ref|`` over
+    every signal and sample, in LSBs of that signal (its type's, or its reader's)."""
+
+    margin_lsb: float
+    signal: str
+    time: float
+    error: float          # |got - ref| there, physical units
+    bound: float          # the allowed error there, physical units
+
+
+def tolerance_margin(ref: SimResult, got: SimResult, tolerances: dict[str, tuple[float, float]],
+                     signals: list[str] | None = None) -> ToleranceMargin:
+    """The worst point of :func:`compare_tolerance` (negative margin: violated by that much).
+
+    The margin is taken over the signals with an LSB (their own type's or their reader's): a
+    signal without one (a scenario source such as a set speed, identical in both runs) has only
+    the relative tolerance, which is 0 wherever the signal is 0, and would report a margin of 0
+    that says nothing about the implementation; it is still checked by :func:`compare_tolerance`.
+    With no signal with an LSB, every signal counts, in its own units."""
+    worst: ToleranceMargin | None = None
+    names = list(signals or ref.names)
+    with_lsb = [n for n in names if tolerances[n][0] > 0]
+    for name in with_lsb or names:
+        a, b = ref.signals[name], got.signals[name]
+        n = min(len(a), len(b))
+        tol_abs, tol_rel = tolerances[name]
+        lsb = tol_abs / TOLERANCE_LSB if tol_abs > 0 else 1.0
+        bound = np.maximum(tol_abs, tol_rel * np.abs(a[:n]))
+        err = np.abs(b[:n] - a[:n])
+        room = (bound - err) / lsb
+        k = int(np.argmin(room))
+        cand = ToleranceMargin(float(room[k]), name, float(ref.time[k]), float(err[k]), float(bound[k]))
+        if worst is None or cand.margin_lsb < worst.margin_lsb:
+            worst = cand
+    if worst is None:
+        raise ValueError("no signals to compare")
+    return worst

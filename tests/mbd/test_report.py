@@ -398,10 +398,10 @@ def test_verdict_table(report):
         for req in feature.requirements:
             assert any(line.startswith(req.id + " ") for line in lines), req.id
     row = next(line for line in lines if line.startswith("CC-SW-001") and "mil-fixed" in line)
-    assert row.split() == ["CC-SW-001", "mil-fixed", "FAIL", "1.2", "-0.2", "step_50"]
+    assert row.split() == ["CC-SW-001", "mil-fixed", "always", "FAIL", "1.2", "-0.2", "step_50"]
     lk = next(line for line in lines if line.startswith("LK-SYS-001"))
-    assert lk.split() == ["LK-SYS-001", "code", "PASS", "-", "+inf", "-"]
-    assert next(line for line in lines if line.startswith("CC-UNIT-002")).split()[2] == "UNTESTED"
+    assert lk.split()[:2] == ["LK-SYS-001", "code"] and lk.split()[3:] == ["PASS", "-", "+inf", "-"]
+    assert next(line for line in lines if line.startswith("CC-UNIT-002")).split()[3] == "UNTESTED"
 
     totals = next(line for line in lines if re.match(r"\d+ checks?:", line))
     m = re.fullmatch(r"(\d+) checks?: (\d+) pass, (\d+) fail, (\d+) error; (\d+) untested requirements?", totals)

@@ -1,0 +1,537 @@
+"""``mbd verify``: the whole V for every feature and ECU, and the evidence for every requirement.
+
+Like :mod:`mbd.cli` this sits on top of everything (it is the only module of ``mbd`` besides the
+command line that imports ``codegen``, ``sil`` and ``models``). For the selected features
+(``requirements/<feature>.yaml``) and ECUs (``models/ecus.py``), in this order:
+
+1. load and validate every requirement file against its model (bad input: ``MbdError``, exit 2);
+2. ``codegen --check``: regenerate every ECU (with the requirement IDs in the traceability
+   comments) and compare it byte for byte with ``generated_c/``;
+3. per scenario of the feature's model: a MIL-float and a MIL-fixed run; if the scenario has a
+   component on a selected ECU, a SIL run (the generated C built with cffi, from the build cache);
+4. back-to-back: MIL-fixed against SIL bit for bit, MIL-float against SIL within the type-derived
+   tolerance (``sil.compare``);
+5. every assessment of every requirement in each of its modes, on those very traces; frequency
+   margins on the model's loop linearized at the scenario's operating point; code properties on
+   the generated C;
+6. code metrics per component: lines, ROM/RAM on the ECU's compiler, and statement and branch
+   coverage of a coverage build run through every scenario.
+
+The result is a :class:`mbd.verdicts.VerifyReport`; :func:`mbd.report.write_report` renders it.
+"""
+from __future__ import annotations
+
+import datetime as _dt
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from mbd.errors import MbdError, VerificationError
+from mbd.requirements import (CODE_ASSESSMENTS, EQUIVALENCE_ASSESSMENTS, MODES, RequirementSet,
+                              Verification, discover, load_feature, load_traces)
+from mbd.verdicts import (ERROR, FAIL, PASS, CodeLocation, ComparisonSummary, ComponentMetrics,
+                          Evidence, FeatureReport, RequirementRecord, ScenarioRun, VerifyReport)
+
+ROOT = Path(__file__).resolve().parents[1]
+#: the simulator's mode name of each MIL mode
+_SIM_MODE = {"mil-float": "float", "mil-fixed": "fixed"}
+_LABEL = {"mil-float": "MIL-float", "mil-fixed": "MIL-fixed", "sil": "SIL"}
+
+
+@dataclass
+class Options:
+    """What to verify and where. Empty ``features`` / ``ecus``: all of them."""
+
+    features: tuple[str, ...] = ()
+    ecus: tuple[str, ...] = ()
+    requirements_dir: Path = Path("requirements")
+    generated_dir: Path = Path("generated_c")
+    report_dir: Path | None = Path("build/report")
+    coverage: bool = True
+    plots: bool = True
+    #: receives one line per finished step (the command line prints them to stderr)
+    progress: Callable[[str], None] | None = None
+
+
+@dataclass
+class _Placed:
+    """A component of a scenario on a selected ECU."""
+
+    instance: str          # its path below the scenario diagram's root, e.g. "cruise_ctrl"
+    component: str         # its name, which is its C name
+    ecu: str
+    ecu_dir: Path
+
+
+@dataclass
+class _Context:
+    opts: Options
+    report: VerifyReport
+    ecus: dict                                     # selected ECUs, by name
+    components: dict[str, tuple[str, Path]] = field(default_factory=dict)   # component -> (ecu, ecu dir)
+    runs: dict[tuple[str, str], dict] = field(default_factory=dict)       # (feature, scenario) -> mode -> SimResult
+    comparisons: dict[tuple[str, str], dict] = field(default_factory=dict)
+    memory: dict[str, object] = field(default_factory=dict)
+    floats: dict[str, list[str]] = field(default_factory=dict)
+    started: float = field(default_factory=time.perf_counter)
+    step: int = 0
+
+    def say(self, text: str) -> None:
+        if self.opts.progress is not None:
+            self.opts.progress(f"[{time.perf_counter() - self.started:6.1f} s] {text}")
+
+    def timed(self, stage: str, seconds: float) -> None:
+        self.report.timings[stage] = self.report.timings.get(stage, 0.0) + seconds
+
+
+def _relative(path: Path) -> str:
+    for base in (Path.cwd(), ROOT):
+        try:
+            return Path(path).resolve().relative_to(base.resolve()).as_posix()
+        except ValueError:
+            continue
+    return str(path)
+
+
+# ===================================================================== selection
+def _select_features(opts: Options) -> list[RequirementSet]:
+    files = discover(opts.requirements_dir)
+    if not files:
+        raise VerificationError(f"no requirement files in {_relative(opts.requirements_dir)}")
+    by_name = {f.stem: f for f in files}
+    for name in opts.features:
+        if name not in by_name:
+            raise VerificationError(f"unknown feature {name!r}; the features are {', '.join(sorted(by_name))} "
+                                    f"({_relative(opts.requirements_dir)}/*.yaml)")
+    chosen = [by_name[n] for n in opts.features] if opts.features else files
+    sets = [load_feature(f) for f in chosen]
+    for f, rs in zip(chosen, sets):
+        if rs.feature != f.stem:
+            raise VerificationError(f"{rs.file}: 'feature: {rs.feature}' must match the file name ({f.stem})")
+    return sets
+
+
+def _select_ecus(opts: Options) -> dict:
+    from models.ecus import ECUS
+
+    for name in opts.ecus:
+        if name not in ECUS:
+            raise VerificationError(f"unknown ECU {name!r}; the ECUs are {', '.join(sorted(ECUS))} (models/ecus.py)")
+    return {n: ECUS[n] for n in (opts.ecus or ECUS)}
+
+
+# ===================================================================== 2. codegen --check
+def _codegen_check(ctx: _Context, traces: dict[str, tuple[str, ...]]) -> None:
+    from codegen.package import check_ecu
+
+    for name, ecu in ctx.ecus.items():
+        t0 = time.perf_counter()
+        diffs = check_ecu(ecu, ctx.opts.generated_dir, traces=traces)
+        ctx.report.codegen[name] = diffs
+        ctx.timed("codegen --check", time.perf_counter() - t0)
+        ctx.say(f"codegen --check {name}: " + ("up to date" if not diffs else f"STALE ({len(diffs)} differences)"))
+        for entry in ecu.components:
+            ctx.components[entry.build().name] = (name, Path(ctx.opts.generated_dir) / name)
+
+
+# ===================================================================== 3-4. runs, back-to-back
+def _placements(ctx: _Context, model) -> list[_Placed]:
+    from mbd.diagram import Component
+
+    found = []
+
+    def walk(d, prefix: str) -> None:
+        from mbd.diagram import Diagram
+
+        for name, child in d.children.items():
+            if isinstance(child, Component):
+                if child.name in ctx.components:
+                    ecu, ecu_dir = ctx.components[child.name]
+                    found.append(_Placed(prefix + name, child.name, ecu, ecu_dir))
+            elif isinstance(child, Diagram):
+                walk(child, prefix + name + "/")
+
+    walk(model, "")
+    return found
+
+
+def _run_scenarios(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> None:
+    from mbd.scenario import build_scenario, load_model_module, scenarios_of
+    from mbd.simulate import Simulator
+    from sil import harness
+    from sil.compare import compare_bitexact, compare_tolerance, reader_tolerances
+
+    module = load_model_module(rs.model)
+    for name, sc in scenarios_of(module).items():
+        runs: dict[str, object] = {}
+        run = ScenarioRun(name, sc.description, sc.t_end, ())
+        feature.scenarios.append(run)
+        programs = {}
+        for mode, sim_mode in _SIM_MODE.items():
+            t0 = time.perf_counter()
+            sim = Simulator(build_scenario(module, sc), mode=sim_mode, dt=sc.dt)
+            programs[mode] = sim.program
+            runs[mode] = sim.run(sc.t_end)
+            ctx.timed("MIL", time.perf_counter() - t0)
+            ctx.say(f"{rs.feature}/{name}: {_LABEL[mode]} {sc.t_end:g} s simulated")
+        model = build_scenario(module, sc)
+        placed = _placements(ctx, model)
+        if placed:
+            t0 = time.perf_counter()
+            try:
+                runs["sil"] = harness.run(model, sc.t_end, "sil", dt=sc.dt, generated=Path(ctx.opts.generated_dir))
+            except MbdError as e:
+                run.error = f"SIL: {e}"
+                ctx.say(f"{rs.feature}/{name}: SIL FAILED: {e}")
+            else:
+                ctx.say(f"{rs.feature}/{name}: SIL (C of {', '.join(p.component for p in placed)}) run")
+            ctx.timed("SIL", time.perf_counter() - t0)
+        run.modes = tuple(runs)
+        ctx.runs[(rs.feature, name)] = runs
+        cmps = {}
+        if "sil" in runs:
+            exact = compare_bitexact(runs["mil-fixed"], runs["sil"], names=("MIL-fixed", "SIL"))
+            tolerances = reader_tolerances(programs["mil-fixed"], runs["sil"])
+            tol = compare_tolerance(runs["mil-float"], runs["sil"], tolerances, names=("MIL-float", "SIL"))
+            cmps = {"bit_exact": exact, "tolerance": tol, "tolerances": tolerances}
+            for c in (exact, tol):
+                run.comparisons.append(ComparisonSummary(c.kind, c.reference, c.candidate, c.ok, c.table()))
+        ctx.comparisons[(rs.feature, name)] = cmps
+        if ctx.opts.plots:
+            from mbd.report import overlay_plot
+
+            series = {_LABEL[m]: (r.time, r.signals) for m, r in runs.items()}
+            first = next(iter(runs.values()))
+            signals = list(sc.plot) if sc.plot else first.names
+            run.overlay = overlay_plot(series, signals, f"{rs.feature}: {name}", units=first.units)
+
+
+# ===================================================================== 5. assessments
+def _env(result) -> tuple[np.ndarray, dict[str, np.ndarray]]:
+    return result.time, dict(result.signals)
+
+
+def _evidence(v: Verification, rid: str, mode: str, outcome, scenario: str | None) -> Evidence:
+    verdict = PASS if outcome.passed and not getattr(outcome, "vacuous", False) else FAIL
+    detail = outcome.detail
+    if getattr(outcome, "vacuous", False):
+        detail = f"vacuous: {detail} (the scenario never exercised the requirement)"
+    return Evidence(rid, mode, verdict, v.assessment, detail, scenario, outcome.measured, outcome.unit,
+                    outcome.margin, outcome.worst_time)
+
+
+def _scenario_evidence(ctx: _Context, rs: RequirementSet, rid: str, v: Verification) -> list[Evidence]:
+    from mbd import assessments as A
+
+    out = []
+    runs = ctx.runs.get((rs.feature, v.scenario), {})
+    for mode in v.modes:
+        if mode not in runs:
+            if mode == "sil":
+                err = next((s.error for f in ctx.report.features for s in f.scenarios
+                            if s.name == v.scenario and s.error), None)
+                if err:
+                    out.append(Evidence(rid, mode, ERROR, v.assessment, err, v.scenario))
+                # else: no component of the scenario is on a selected ECU: not run, no evidence
+            continue
+        result = runs[mode]
+        t, env = _env(result)
+        try:
+            if v.assessment == "always":
+                o = A.assess_always(t, v.expr, env, v.window)
+            elif v.assessment == "eventually":
+                o = A.assess_eventually(t, v.expr, env, v.window)
+            elif v.assessment == "trigger_response":
+                o = A.assess_trigger_response(t, v.trigger, v.response, env, v.within, v.hold, v.window)
+            else:  # step
+                reference = float(env[v.reference][-1]) if v.reference else None
+                o = A.assess_step(t, env[v.signal], v.at, v.metric, minimum=v.minimum, maximum=v.maximum,
+                                  reference=reference, unit=result.units.get(v.signal) or "",
+                                  settling_band=v.band, rise_limits=v.rise)
+        except MbdError as e:
+            out.append(Evidence(rid, mode, ERROR, v.assessment, str(e), v.scenario))
+            continue
+        ev = _evidence(v, rid, mode, o, v.scenario)
+        if ctx.opts.plots:
+            ev.plot = _evidence_plot(v, rid, mode, t, env, result.units, o)
+        out.append(ev)
+    return out
+
+
+def _evidence_plot(v: Verification, rid: str, mode: str, t, env, units, outcome) -> bytes:
+    """What the assessment read: the robustness of its condition over time (0 is the boundary
+    of violation; for a trigger-response the response's, the worst trigger event marked), or for a
+    step metric the signal and its reference."""
+    from mbd.report import evidence_plot
+
+    bounds: list[float] = []
+    if v.assessment == "step":
+        traces = {n: env[n] for n in (v.signal, v.reference) if n}
+        unit = units.get(v.signal) or ""
+    else:
+        cond = v.response if v.assessment == "trigger_response" else v.expr
+        # (the trigger's own robustness is in its own units; the worst point marks its event)
+        traces = {f"margin of {cond}": cond.robustness(env, t)}
+        bounds = [0.0]
+        unit = next((units.get(n) or "" for n in sorted(cond.names) if units.get(n)), "")
+    where = f" {v.scenario}" if v.scenario else ""
+    return evidence_plot(t, traces, f"{rid} [{_LABEL.get(mode, mode)}]{where}: {v.assessment}", window=v.window,
+                         worst_time=outcome.worst_time, bounds=bounds, unit=unit,
+                         passed=outcome.passed and not getattr(outcome, "vacuous", False))
+
+
+def _margin_evidence(ctx: _Context, rs: RequirementSet, rid: str, v: Verification) -> list[Evidence]:
+    from mbd import assessments as A
+    from mbd.scenario import load_model_module, loops_of
+
+    result = ctx.runs[(rs.feature, v.scenario)]["mil-float"]
+    k = int(np.argmin(np.abs(result.time - v.at)))
+    op = {n: float(result.signals[n][k]) for n in result.names}
+    try:
+        loop = loops_of(load_model_module(rs.model))[v.loop].build(op)
+        o = A.assess_margin(loop, v.metric, minimum=v.minimum, maximum=v.maximum)
+    except MbdError as e:
+        return [Evidence(rid, "model", ERROR, v.assessment, str(e), v.scenario)]
+    except Exception as e:  # the model's own loop function failed
+        return [Evidence(rid, "model", ERROR, v.assessment, f"loop {v.loop!r}: {type(e).__name__}: {e}", v.scenario)]
+    ev = _evidence(v, rid, "model", o, v.scenario)
+    point = ", ".join(f"{n} = {x:.4g}" for n, x in op.items())
+    ev.detail = f"{ev.detail} (linearized at t = {result.time[k]:g} s of MIL-float: {point})"
+    return [ev]
+
+
+def _equivalence_evidence(ctx: _Context, rs: RequirementSet, rid: str, v: Verification) -> list[Evidence]:
+    from sil.compare import tolerance_margin
+
+    out = []
+    for name in v.scenarios:
+        runs = ctx.runs.get((rs.feature, name), {})
+        cmps = ctx.comparisons.get((rs.feature, name), {})
+        if "sil" not in runs:
+            err = next((s.error for s in _feature_scenarios(ctx, rs.feature) if s.name == name and s.error), None)
+            if err:
+                out.append(Evidence(rid, "sil", ERROR, v.assessment, err, name))
+            continue
+        if v.assessment == "bit_exact":
+            c = cmps["bit_exact"]
+            worst = max(c.signals, key=lambda s: (s.max_error_lsb or 0.0, s.max_error))
+            lsb = worst.max_error_lsb if worst.max_error_lsb is not None else worst.max_error
+            detail = ("every stored value of " + ", ".join(s.name for s in c.signals) + " equal"
+                      if c.ok else f"first divergence: {c.first_divergence}")
+            out.append(Evidence(rid, "sil", PASS if c.ok else FAIL, v.assessment, detail, name, lsb, "LSB",
+                                -lsb, c.first_divergence.time if c.first_divergence else None))
+        else:
+            c = cmps["tolerance"]
+            m = tolerance_margin(runs["mil-float"], runs["sil"], cmps["tolerances"])
+            worst = max(c.signals, key=lambda s: s.max_error_lsb or 0.0)
+            detail = (f"worst {m.signal} at t = {m.time:g} s: |MIL-float - SIL| = {m.error:.4g}, allowed "
+                      f"{m.bound:.4g}; largest error {worst.name} {worst.max_error_lsb or 0:.1f} LSB")
+            out.append(Evidence(rid, "sil", PASS if c.ok else FAIL, v.assessment, detail, name,
+                                worst.max_error_lsb, "LSB", m.margin_lsb, m.time))
+    return out
+
+
+def _feature_scenarios(ctx: _Context, feature: str) -> list[ScenarioRun]:
+    return next((f.scenarios for f in ctx.report.features if f.name == feature), [])
+
+
+def _code_evidence(ctx: _Context, rid: str, v: Verification) -> list[Evidence]:
+    from mbd import assessments as A
+
+    if v.component not in ctx.components:
+        return []  # its ECU is not selected
+    ecu, ecu_dir = ctx.components[v.component]
+    try:
+        if v.assessment == "no_float":
+            found = _floats(ctx, v.component)
+            c_file = _relative(ecu_dir / f"{v.component}.c")
+            detail = f"no float or double type or constant in {c_file}" if not found else \
+                f"floating point in {c_file}: {', '.join(found[:5])}"
+            return [Evidence(rid, "code", PASS if not found else FAIL, v.assessment, detail, None,
+                             float(len(found)), "uses", -float(len(found)))]
+        mem = _memory(ctx, v.component)
+        if mem is None:
+            return [Evidence(rid, "code", ERROR, v.assessment, f"{v.component}: no compiler to measure its size")]
+        measured = float(mem.rom if v.assessment == "rom" else mem.ram)
+        o = A.assess_bound(measured, maximum=v.maximum, unit="B",
+                           what=f"{v.assessment.upper()} of {v.component} ({mem.compiler})")
+    except MbdError as e:
+        return [Evidence(rid, "code", ERROR, v.assessment, str(e))]
+    return [_evidence(v, rid, "code", o, None)]
+
+
+def _floats(ctx: _Context, component: str) -> list[str]:
+    from codegen.inspect import find_floating_point
+
+    if component not in ctx.floats:
+        ecu, ecu_dir = ctx.components[component]
+        ctx.floats[component] = find_floating_point(ecu_dir / f"{component}.c", ecu_dir, ctx.ecus[ecu].profile)
+    return ctx.floats[component]
+
+
+def _memory(ctx: _Context, component: str):
+    from codegen.inspect import measure_component_memory
+
+    if component not in ctx.memory:
+        ecu, ecu_dir = ctx.components[component]
+        ctx.memory[component] = measure_component_memory(ecu_dir, component, ctx.ecus[ecu].profile)
+    return ctx.memory[component]
+
+
+def _assess(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> None:
+    t0 = time.perf_counter()
+    for r in rs.requirements:
+        rec = next(x for x in feature.requirements if x.id == r.id)
+        for v in r.verified_by:
+            if v.assessment in CODE_ASSESSMENTS:
+                rec.evidence += _code_evidence(ctx, r.id, v)
+            elif v.assessment in EQUIVALENCE_ASSESSMENTS:
+                rec.evidence += _equivalence_evidence(ctx, rs, r.id, v)
+            elif v.assessment == "margin":
+                rec.evidence += _margin_evidence(ctx, rs, r.id, v)
+            else:
+                rec.evidence += _scenario_evidence(ctx, rs, r.id, v)
+        verdict = rec.verdict
+        ctx.say(f"{r.id}: {verdict.upper() if verdict else 'UNTESTED'} ({len(rec.evidence)} checks)")
+    ctx.timed("assessments", time.perf_counter() - t0)
+
+
+# ===================================================================== traceability, metrics
+def _trace_code(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> None:
+    from codegen.package import locate_blocks
+    from mbd.scenario import build_scenario, load_model_module, scenarios_of
+
+    module = load_model_module(rs.model)
+    instances: dict[str, str] = {}
+    for sc in scenarios_of(module).values():
+        for p in _placements(ctx, build_scenario(module, sc)):
+            instances[p.instance] = p.component
+    located: dict[str, list] = {}
+    for rec in feature.requirements:
+        for t in rec.traces:
+            inst = next((i for i in instances if t == i or t.startswith(i + "/")), None)
+            if inst is None:
+                continue  # a plant or a source: no generated code
+            comp = instances[inst]
+            if comp not in located:
+                ecu, ecu_dir = ctx.components[comp]
+                located[comp] = [(loc, ecu_dir) for loc in locate_blocks(ecu_dir, comp)]
+            block = comp + t[len(inst):]
+            for loc, ecu_dir in located[comp]:
+                # the component itself: its file header, which lists the requirements on it
+                if (loc.kind == "component") if block == comp else \
+                        (loc.kind != "component" and (loc.block == block or loc.block.startswith(block + "/"))):
+                    where = CodeLocation(loc.block, _relative(ecu_dir / loc.file), loc.line, loc.function)
+                    if where not in rec.code:
+                        rec.code.append(where)
+
+
+def _metrics(ctx: _Context) -> None:
+    from codegen.inspect import component_lines
+
+    for comp, (ecu, ecu_dir) in ctx.components.items():
+        mem = _memory(ctx, comp)
+        ctx.report.components.append(ComponentMetrics(
+            ecu, comp, ctx.ecus[ecu].profile.name, _relative(ecu_dir / f"{comp}.c"), component_lines(ecu_dir, comp),
+            mem.rom if mem else None, mem.ram if mem else None, mem.compiler if mem else "",
+            functions=tuple(sorted({loc.function for loc in _locations(ecu_dir, comp)}))))
+
+
+def _locations(ecu_dir: Path, comp: str):
+    from codegen.package import locate_blocks
+
+    return locate_blocks(ecu_dir, comp)
+
+
+def _coverage(ctx: _Context, sets: list[RequirementSet]) -> None:
+    """Run every scenario once more with the components built for coverage; gcovr reads it."""
+    from mbd.scenario import build_scenario, load_model_module, scenarios_of
+    from sil import harness
+    from sil.build import build_component, coverage_report, reset_coverage
+
+    t0 = time.perf_counter()
+    builds = {}
+    for comp, (ecu, ecu_dir) in ctx.components.items():
+        try:
+            builds[comp] = build_component(ecu_dir, comp, "coverage")
+            reset_coverage(builds[comp])
+        except MbdError as e:
+            ctx.say(f"coverage build of {comp} failed: {e}")
+    ran = set()
+    for rs in sets:
+        module = load_model_module(rs.model)
+        for sc in scenarios_of(module).values():
+            model = build_scenario(module, sc)
+            placed = {p.component for p in _placements(ctx, model)} & set(builds)
+            if placed:
+                try:
+                    harness.run(model, sc.t_end, "sil", dt=sc.dt, variant="coverage",
+                                generated=Path(ctx.opts.generated_dir))
+                    ran |= placed
+                except MbdError as e:
+                    ctx.say(f"coverage run of {sc.name} failed: {e}")
+    out = (Path(ctx.opts.report_dir) if ctx.opts.report_dir else Path("build/report")).parent / "coverage"
+    for m in ctx.report.components:
+        if m.component in builds and m.component in ran:
+            try:
+                cov = coverage_report(builds[m.component], out / m.component)
+            except MbdError as e:
+                ctx.say(f"coverage report of {m.component} failed: {e}")
+                continue
+            m.statements_pct, m.branches_pct = cov.statements_pct, cov.branches_pct
+            ctx.say(f"coverage of {m.component}: statements {cov.statements_pct:.1f} %, "
+                    f"branches {cov.branches_pct:.1f} %")
+    ctx.timed("coverage", time.perf_counter() - t0)
+
+
+# ===================================================================== the job
+def verify(opts: Options | None = None) -> VerifyReport:
+    """Run the V (see the module docstring) and return what it found. Raises ``MbdError`` on bad
+    input (unknown feature or ECU, malformed requirement file); failing requirements are not
+    errors: they are in the report."""
+    opts = opts or Options()
+    report = VerifyReport(started=_dt.datetime.now().astimezone().isoformat(timespec="seconds"),
+                          tool_version=_tool_version())
+    t_start = time.perf_counter()
+    t0 = time.perf_counter()
+    sets = _select_features(opts)
+    ctx = _Context(opts, report, _select_ecus(opts))
+    # the traces of every feature in the folder, not only the selected ones: the generated C is one
+    # artefact, and its comments must not depend on what this run verifies
+    traces = load_traces(opts.requirements_dir)
+    ctx.timed("load", time.perf_counter() - t0)
+    ctx.say(f"{sum(len(rs.requirements) for rs in sets)} requirements of {len(sets)} feature(s) loaded and "
+            f"checked against their models")
+    _codegen_check(ctx, traces)
+    for rs in sets:
+        feature = FeatureReport(rs.feature, rs.model, rs.file, rs.title)
+        feature.requirements = [RequirementRecord(r.id, r.text, r.level, r.parent, r.rationale, r.traces,
+                                                  "; ".join(v.summary() for v in r.verified_by), r.source)
+                                for r in rs.requirements]
+        report.features.append(feature)
+        _run_scenarios(ctx, rs, feature)
+        _trace_code(ctx, rs, feature)
+        _assess(ctx, rs, feature)
+    _metrics(ctx)
+    if opts.coverage:
+        _coverage(ctx, sets)
+    report.timings["total"] = time.perf_counter() - t_start
+    return report
+
+
+def _tool_version() -> str:
+    from importlib import metadata
+
+    try:
+        return f"mbd {metadata.version('mbd')}"
+    except metadata.PackageNotFoundError:
+        return "mbd (not installed)"
+
+
+def progress_to_stderr(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)

@@ -1,0 +1,101 @@
+"""``mbd verify``: the whole V from the command line, its exit codes and what it writes."""
+from __future__ import annotations
+
+import shutil
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+from mbd.cli import main
+
+ROOT = Path(__file__).resolve().parents[2]
+REQUIREMENTS = ROOT / "requirements"
+
+
+def run_cli(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "mbd.cli", *args], cwd=cwd, capture_output=True, text=True)
+
+
+def copy_requirements(tmp_path: Path, edit=None) -> Path:
+    folder = tmp_path / "requirements"
+    shutil.copytree(REQUIREMENTS, folder)
+    if edit is not None:
+        path = folder / "cruise_control.yaml"
+        path.write_text(edit(path.read_text()))
+    return folder
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--feature", "brakes"], "unknown feature 'brakes'"),
+    (["--ecu", "chassis"], "unknown ECU 'chassis'"),
+    (["--requirements", "no/such/folder"], "no requirements folder"),
+])
+def test_bad_selection_exits_2_with_one_message(args, words, tmp_path):
+    r = run_cli("verify", "--quiet", "--out", str(tmp_path / "report"), *args)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert words in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "report").exists()
+
+
+def test_a_malformed_requirement_file_exits_2_naming_file_line_id_and_field(tmp_path):
+    folder = copy_requirements(tmp_path, lambda t: t.replace("scenario: hill_6deg", "scenario: hill_60deg", 1))
+    text = (folder / "cruise_control.yaml").read_text()
+    line = next(i + 1 for i, s in enumerate(text.splitlines()) if "hill_60deg" in s)
+    r = run_cli("verify", "--quiet", "--requirements", str(folder), "--out", str(tmp_path / "report"))
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert f"cruise_control.yaml:{line}: CC-SYS-003: verified_by.scenario: unknown scenario 'hill_60deg'" in r.stderr
+
+
+def test_a_failing_requirement_exits_1_and_is_reported(tmp_path):
+    """A bound the design cannot meet (the 4 degree hill costs 0.73 m/s): the run completes, the
+    verdict table, the report and the JUnit XML show the failure, and the exit status is 1."""
+    folder = copy_requirements(tmp_path, lambda t: t.replace("expr: abs(v - v_ref) < 1.0", "expr: abs(v - v_ref) < 0.2", 1))
+    out = tmp_path / "report"
+    code = main(["verify", "--quiet", "--no-coverage", "--requirements", str(folder), "--out", str(out)])
+    assert code == 1
+    junit = ET.parse(out / "junit.xml").getroot()
+    failed = {c.get("name") for c in junit.iter("testcase") if c.find("failure") is not None}
+    assert failed == {f"CC-SYS-001 [{m}] hill_4deg" for m in ("mil-float", "mil-fixed", "sil")}
+    html = (out / "index.html").read_text()
+    assert "CC-SYS-001" in html and "FAIL" in html
+
+
+def test_the_shipped_feature_passes_and_writes_the_report(tmp_path, capsys):
+    out = tmp_path / "report"
+    code = main(["verify", "--no-coverage", "--out", str(out)])
+    captured = capsys.readouterr()
+    assert code == 0, captured.out
+    # progress while it runs, the verdict table at the end
+    assert "hill_4deg: SIL" in captured.err and "codegen --check adas: up to date" in captured.err
+    table = captured.out
+    for rid in ("CC-SYS-001", "CC-SW-002", "CC-UNIT-002"):
+        assert rid in table
+    assert "mbd verify: PASS" in table
+    for name in ("index.html", "report.md", "junit.xml"):
+        assert (out / name).is_file()
+    html = (out / "index.html").read_text()
+    assert "data:image/png;base64," in html and 'src="http' not in html
+    # the traceability matrix reaches the generated C at file:line
+    assert "generated_c/adas/cruise_ctrl.c" in html and "cruise_ctrl_step_10ms" in html
+    junit = ET.parse(out / "junit.xml").getroot()
+    assert int(junit.get("failures")) == 0 and int(junit.get("errors")) == 0 and int(junit.get("tests")) >= 30
+
+
+def test_code_locations_point_at_the_block_comments(tmp_path):
+    """Every file:line of the traceability matrix is a line of the generated C whose comment
+    names the traced block and the requirement."""
+    from mbd.verify import Options, verify
+
+    report = verify(Options(features=("cruise_control",), requirements_dir=REQUIREMENTS,
+                            generated_dir=ROOT / "generated_c", report_dir=None, coverage=False, plots=False))
+    (feature,) = report.features
+    checked = 0
+    for rec in feature.requirements:
+        for loc in rec.code:
+            line = (ROOT / loc.file).read_text().splitlines()[loc.line - 1]
+            assert loc.block in line and rec.id in line, (rec.id, loc, line)
+            checked += 1
+    assert checked >= 5
