@@ -17,6 +17,7 @@ Everything is numpy/scipy over whole arrays; the only Python loop is over trigge
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -449,13 +450,27 @@ def _bandwidth(closed: control.LTI, dbdrop: float = -3.0) -> float:
 
 def loop_margins(loop: control.LTI) -> LoopMargins:
     """The margins of a SISO open loop (continuous or discrete ``control`` system): from
-    ``control.stability_margins(loop)`` and the bandwidth of ``control.feedback(loop, 1)``."""
+    ``control.stability_margins(loop)`` and the bandwidth of ``control.feedback(loop, 1)``; for a
+    discrete loop a phase crossover exactly at the Nyquist frequency is included (python-control
+    misses it)."""
     if not isinstance(loop, control.LTI) or not loop.issiso():
         raise AssessmentError(f"loop margins need a SISO python-control LTI system, got {type(loop).__name__}")
     if loop.isdtime() and loop.dt is True:
         raise AssessmentError("a discrete loop needs a sampling time (dt) for margins in rad/s")
-    gm, pm, _, wpc, wgc, _ = control.stability_margins(loop)
-    gm, pm = float(gm), float(pm)
+    with warnings.catch_warnings():
+        # python-control says when it switches from the polynomial to the frequency-response
+        # method for accuracy; that is its business, not a finding about the loop
+        warnings.filterwarnings("ignore", message="stability_margins: Falling back", category=UserWarning)
+        gm, pm, _, wpc, wgc, _ = control.stability_margins(loop)
+    gm, pm, wpc = float(gm), float(pm), float(wpc)
+    if loop.isdtime() and math.isinf(gm):
+        # A discrete loop's phase can reach -180 deg exactly at the Nyquist frequency (z = -1),
+        # the end of the frequency axis, where control 0.10.2 finds no crossing and reports an
+        # infinite gain margin (a ZOH-sampled lag times a PI does this). L(-1) is real; negative
+        # means a phase crossover there, with the gain margin -1 / L(-1).
+        at_nyquist = complex(loop(-1.0))
+        if at_nyquist.real < 0 and abs(at_nyquist.imag) <= 1e-9 * abs(at_nyquist.real):
+            gm, wpc = -1.0 / at_nyquist.real, math.pi / float(loop.dt)
     closed = control.feedback(loop, 1)
     poles = np.asarray(closed.poles())
     stable = bool(np.all(np.abs(poles) < 1) if closed.isdtime() else np.all(poles.real < 0))

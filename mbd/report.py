@@ -698,6 +698,30 @@ def _new_figure(height_in: float):
     return fig
 
 
+#: at most this many points per drawn trace: a plot is 900 px wide, and drawing (and placing the
+#: legend "best" around) 100,000 samples costs seconds per figure
+_MAX_PLOT_POINTS = 4000
+
+
+def _envelope(t: np.ndarray, y: np.ndarray, max_points: int = _MAX_PLOT_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, y)`` thinned to at most ``max_points`` samples for drawing, keeping each bucket's
+    minimum and maximum (in time order), so no peak, spike or saturation disappears from the
+    plot; the first and last samples are always kept."""
+    n = len(y)
+    if n <= max_points:
+        return t, y
+    buckets = max_points // 2
+    size = -(-n // buckets)
+    pad = buckets * size - n
+    ys = np.concatenate([y, np.full(pad, y[-1])]).reshape(buckets, size)
+    base = np.arange(buckets) * size
+    # NaN-aware: a NaN sample is neither the minimum nor the maximum of its bucket unless all are
+    lo = base + np.nanargmin(np.where(np.isnan(ys).all(axis=1, keepdims=True), 0.0, ys), axis=1)
+    hi = base + np.nanargmax(np.where(np.isnan(ys).all(axis=1, keepdims=True), 0.0, ys), axis=1)
+    keep = np.unique(np.concatenate([[0, n - 1], np.minimum(lo, n - 1), np.minimum(hi, n - 1)]))
+    return t[keep], y[keep]
+
+
 def _png(fig) -> bytes:
     buffer = io.BytesIO()
     # no "Software" entry: the PNG then depends on the data, not on the matplotlib version
@@ -735,7 +759,7 @@ def overlay_plot(t_series: Mapping[str, tuple[np.ndarray, Mapping[str, np.ndarra
             if signal not in traces:
                 continue
             style = _RUN_STYLES[k % len(_RUN_STYLES)]
-            ax.plot(np.asarray(t, dtype=float), np.asarray(traces[signal], dtype=float),
+            ax.plot(*_envelope(np.asarray(t, dtype=float), np.asarray(traces[signal], dtype=float)),
                     label=run, color=f"C{k}", zorder=2 + k, **style)
             drawn = True
         if not drawn:
@@ -765,7 +789,7 @@ def evidence_plot(t: np.ndarray, traces: Mapping[str, np.ndarray], title: str, *
     first = None
     for k, (name, values) in enumerate(traces.items()):
         values = np.asarray(values, dtype=float)
-        ax.plot(t, values, color=f"C{k}", linewidth=1.5, label=name)
+        ax.plot(*_envelope(t, values), color=f"C{k}", linewidth=1.5, label=name)
         first = values if first is None else first
     for k, bound in enumerate(b for b in bounds if math.isfinite(b)):
         ax.axhline(bound, color="0.35", linestyle="--", linewidth=1.0,

@@ -328,11 +328,13 @@ def _equivalence_evidence(ctx: _Context, rs: RequirementSet, rid: str, v: Verifi
         else:
             c = cmps["tolerance"]
             m = tolerance_margin(runs["mil-float"], runs["sil"], cmps["tolerances"])
-            worst = max(c.signals, key=lambda s: s.max_error_lsb or 0.0)
-            detail = (f"worst {m.signal} at t = {m.time:g} s: |MIL-float - SIL| = {m.error:.4g}, allowed "
-                      f"{m.bound:.4g}; largest error {worst.name} {worst.max_error_lsb or 0:.1f} LSB")
+            largest = max(c.signals, key=lambda s: s.max_error_lsb or 0.0)
+            detail = (f"closest to the tolerance: {m.signal} at t = {m.time:g} s, |MIL-float - SIL| = "
+                      f"{m.error / m.lsb:.4g} of {m.bound / m.lsb:.4g} LSB allowed; largest error "
+                      f"{largest.name} {largest.max_error_lsb or 0:.1f} LSB"
+                      + ("" if c.ok else f"; first violation: {c.first_divergence}"))
             out.append(Evidence(rid, "sil", PASS if c.ok else FAIL, v.assessment, detail, name,
-                                worst.max_error_lsb, "LSB", m.margin_lsb, m.time))
+                                m.error / m.lsb, "LSB", m.margin_lsb, m.time))
     return out
 
 

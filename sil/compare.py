@@ -156,6 +156,7 @@ class ToleranceMargin:
     time: float
     error: float          # |got - ref| there, physical units
     bound: float          # the allowed error there, physical units
+    lsb: float            # the LSB the margin is counted in (1.0: the signal's own units)
 
 
 def tolerance_margin(ref: SimResult, got: SimResult, tolerances: dict[str, tuple[float, float]],
@@ -179,7 +180,7 @@ def tolerance_margin(ref: SimResult, got: SimResult, tolerances: dict[str, tuple
         err = np.abs(b[:n] - a[:n])
         room = (bound - err) / lsb
         k = int(np.argmin(room))
-        cand = ToleranceMargin(float(room[k]), name, float(ref.time[k]), float(err[k]), float(bound[k]))
+        cand = ToleranceMargin(float(room[k]), name, float(ref.time[k]), float(err[k]), float(bound[k]), lsb)
         if worst is None or cand.margin_lsb < worst.margin_lsb:
             worst = cand
     if worst is None:

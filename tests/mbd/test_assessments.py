@@ -485,6 +485,25 @@ def test_discrete_pi_on_a_zoh_lag_against_a_frequency_sweep(Kp, Ki) -> None:
     assert out.unit == "rad/s" and out.measured == pytest.approx(wb, rel=1e-4)
 
 
+@pytest.mark.parametrize("Kp, Ki", [(0.5, 0.1), (2.0, 1.0)])
+def test_a_phase_crossover_at_the_nyquist_frequency_gives_a_finite_gain_margin(Kp, Ki) -> None:
+    """A PI on a ZOH-sampled lag with no computation delay: the phase reaches -180 deg only at
+    z = -1, where python-control 0.10.2 reports no crossover. By hand, with a = exp(-Ts/tau) and
+    the PI Kp + Ki Ts z / (z - 1): L(-1) = (Kp + Ki Ts / 2) (1 - a) / (-1 - a), and the gain margin
+    is 1 / |L(-1)|."""
+    tau, Ts = 2.0, 0.05
+    a = math.exp(-Ts / tau)
+    loop = control.tf([Kp + Ki * Ts, -Kp], [1, -1], Ts) * control.tf([1 - a], [1, -a], Ts)
+    at_nyquist = (Kp + Ki * Ts / 2) * (1 - a) / (-1 - a)
+    assert at_nyquist < 0
+    lm = loop_margins(loop)
+    assert lm.gain_margin_db == pytest.approx(-20 * math.log10(-at_nyquist), rel=1e-9)
+    assert lm.phase_crossover == pytest.approx(math.pi / Ts)
+    # the sweep agrees: the phase never passes -180 deg before the Nyquist frequency
+    w, L = _sweep(np.polymul([Kp + Ki * Ts, -Kp], [1 - a]), np.polymul([1, -1], [1, -a]), Ts)
+    assert np.unwrap(np.angle(L))[:-1].min() > -math.pi
+
+
 def test_margin_errors() -> None:
     with pytest.raises(AssessmentError, match="unknown margin"):
         assess_margin(1 / (s + 1), "delay_margin", minimum=1.0)
