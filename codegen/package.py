@@ -28,7 +28,6 @@ import importlib
 import inspect
 import json
 import math
-import os
 import re
 import shutil
 import subprocess
@@ -47,6 +46,7 @@ from codegen.names import (NameTable, c_comment, is_c_identifier, is_safe_identi
 from codegen.profiles import TargetProfile
 from mbd.block import SampleTime, seconds_to_fraction
 from mbd.errors import CodegenError
+from mbd.files import staged_folder
 from mbd.ir import Op, Param, State, Var
 from mbd.types import DataType, parse_type
 
@@ -733,31 +733,11 @@ def _write_file(path: Path, data: bytes) -> None:
 
 
 def _install(files: dict[str, bytes], target: Path) -> None:
-    """Write ``files`` into a fresh folder next to ``target`` and rename it into place. Until the
-    final rename the previous ``target`` is untouched; on an error it is restored."""
-    parent = target.parent
-    parent.mkdir(parents=True, exist_ok=True)
-    if target.exists() and not target.is_dir():
-        raise CodegenError(f"{target} exists and is not a folder")
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.new-", dir=parent))
-    old = parent / f".{target.name}.old-{tmp.name.rsplit('-', 1)[-1]}"
-    moved_old = False
-    try:
+    """Write ``files`` into a fresh folder next to ``target`` and rename it into place
+    (:func:`mbd.files.staged_folder`): until then the previous ``target`` is untouched."""
+    with staged_folder(target, CodegenError) as tmp:
         for name in sorted(files):
             _write_file(tmp / name, files[name])
-        os.chmod(tmp, 0o755)  # mkdtemp makes it private; the output is an ordinary folder
-        if target.exists():
-            os.rename(target, old)
-            moved_old = True
-        os.rename(tmp, target)
-    except BaseException:
-        if moved_old and not target.exists():
-            os.rename(old, target)
-            moved_old = False
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    if moved_old:
-        shutil.rmtree(old, ignore_errors=True)
 
 
 def generate_ecu(ecu, out_dir: "str | Path", printer: Printer | None = None, *,

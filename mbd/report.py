@@ -32,10 +32,7 @@ import itertools
 import math
 import os
 import re
-import shutil
-import tempfile
 import xml.etree.ElementTree as ET
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator, Mapping, Sequence
@@ -44,7 +41,7 @@ from urllib.parse import quote
 import jinja2
 import numpy as np
 
-from mbd.errors import MbdError
+from mbd.files import staged_folder
 from mbd.verdicts import (ERROR, FAIL, LEVELS, MODES, PASS, ComponentMetrics, Evidence,
                           FeatureReport, RequirementRecord, ScenarioRun, VerifyReport)
 
@@ -580,35 +577,6 @@ def _render_junit(report: VerifyReport) -> bytes:
 # writing
 
 
-@contextmanager
-def _staged_dir(target: Path) -> Iterator[Path]:
-    """A fresh folder next to ``target`` to write into; on a clean exit it replaces ``target`` by
-    rename. Until then ``target`` is untouched; if anything fails it is left (or put back) as it
-    was and the staging folder is removed."""
-    parent = target.parent
-    parent.mkdir(parents=True, exist_ok=True)
-    if target.exists() and not target.is_dir():
-        raise MbdError(f"{target} exists and is not a folder")
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.new-", dir=parent))
-    old = parent / f".{target.name}.old-{tmp.name.rsplit('-', 1)[-1]}"
-    moved_old = False
-    try:
-        yield tmp
-        os.chmod(tmp, 0o755)  # mkdtemp makes it private; a report is an ordinary folder
-        if target.exists():
-            os.rename(target, old)
-            moved_old = True
-        os.rename(tmp, target)
-    except BaseException:
-        if moved_old and not target.exists():
-            os.rename(old, target)
-            moved_old = False
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    if moved_old:
-        shutil.rmtree(old, ignore_errors=True)
-
-
 def _write_file(path: Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "wb") as fh:
@@ -625,7 +593,7 @@ def write_report(report: VerifyReport, out_dir: Path | str, root: Path | None = 
     target = Path(out_dir).absolute()
     root = Path(root).absolute() if root is not None else None
     view = _build_view(report, target, root)
-    with _staged_dir(target) as tmp:
+    with staged_folder(target) as tmp:
         (tmp / IMAGES_NAME).mkdir()
         _write_file(tmp / HTML_NAME, _render_html(view).encode("utf-8"))
         for image in view["images"]:

@@ -22,7 +22,6 @@ The result is a :class:`mbd.verdicts.VerifyReport`; :func:`mbd.report.write_repo
 from __future__ import annotations
 
 import datetime as _dt
-import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -32,7 +31,7 @@ from typing import Callable
 import numpy as np
 
 from mbd.errors import MbdError, VerificationError
-from mbd.requirements import (CODE_ASSESSMENTS, EQUIVALENCE_ASSESSMENTS, MODES, RequirementSet,
+from mbd.requirements import (CODE_ASSESSMENTS, EQUIVALENCE_ASSESSMENTS, RequirementSet,
                               Verification, discover, load_feature, load_traces)
 from mbd.verdicts import (ERROR, FAIL, PASS, CodeLocation, ComparisonSummary, ComponentMetrics,
                           Evidence, FeatureReport, RequirementRecord, ScenarioRun, VerifyReport)

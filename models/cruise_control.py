@@ -48,6 +48,7 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import TYPE_CHECKING
 
 import sympy as sp
 
@@ -55,6 +56,9 @@ from mbd.blocks import Constant, DiscretePID, Gain, PiecewiseLinear, Step, Sum
 from mbd.diagram import Component, Diagram
 from mbd.plant import SymbolicPlant, equilibrium, linearize
 from mbd.scenario import Loop, Scenario
+
+if TYPE_CHECKING:
+    import control
 
 #: vehicle parameters (Åström & Murray §4.1)
 VEHICLE = dict(m=1600.0, g=9.8, Cr=0.01, Cd=0.32, rho=1.3, A=2.4, Tm=190.0, wm=420.0, beta=0.4)

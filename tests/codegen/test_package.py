@@ -22,6 +22,7 @@ from pathlib import Path
 import pytest
 
 import codegen.package as package
+import mbd.files
 import models.ecus
 from codegen.ccode import CField, ComponentCode, CRate
 from codegen.names import NameTable, c_comment, c_identifier
@@ -207,7 +208,7 @@ def test_failed_final_rename_restores_previous_output(tmp_path, monkeypatch):
             raise OSError(18, "Invalid cross-device link")
         real(src, dst)
 
-    monkeypatch.setattr(package.os, "rename", failing)
+    monkeypatch.setattr(mbd.files.os, "rename", failing)
     with pytest.raises(OSError):
         generate_ecu(two_component_ecu(k=0.25), tmp_path, stand_in_printer)
     assert _tree(tmp_path / "sched") == before

@@ -7,7 +7,7 @@ import math
 import control
 import numpy as np
 import pytest
-import rtamt
+from _stl_oracle import rtamt_robustness
 
 from mbd.assessments import (
     Outcome, assess_always, assess_bound, assess_eventually, assess_margin, assess_step, assess_trigger_response,
@@ -185,18 +185,7 @@ def test_trigger_response_against_brute_force() -> None:
             assert out.vacuous
 
 
-def _rtamt(spec_text: str, t: np.ndarray, env: dict, dt_ms: int) -> np.ndarray:
-    spec = rtamt.StlDiscreteTimeSpecification()
-    for name in env:
-        spec.declare_var(name, "float")
-    spec.spec = spec_text
-    spec.set_sampling_period(dt_ms, "ms", 0.1)
-    spec.parse()
-    out = spec.evaluate({"time": t.tolist(), **{k: v.tolist() for k, v in env.items()}})
-    return np.array([v for _, v in out], dtype=np.float64)
-
-
-def test_trigger_response_agrees_with_rtamt() -> None:
+def test_trigger_response_agrees_withrtamt_robustness() -> None:
     """Per trigger event t_k, the robustness is rtamt's ``eventually[0,T](always[0,D](response))``
     at t_k; rtamt's ``rise`` is positive exactly at our events; and the sign of the whole STL
     requirement ``always(rise(A) -> eventually[0,T] always[0,D] B)`` is our verdict. Its value is
@@ -212,12 +201,12 @@ def test_trigger_response_agrees_with_rtamt() -> None:
         kw, kh = int(rng.integers(0, 10)), int(rng.integers(0, 6))
         T, D = kw * dt_ms, kh * dt_ms
         ev = trigger_response_events(t, P("a > 0.2"), P("b < 0.5"), env, within=T / 1000, hold=D / 1000)
-        target = _rtamt(f"eventually[0ms:{T}ms](always[0ms:{D}ms](b < 0.5))", t, env, dt_ms)
+        target = rtamt_robustness(f"eventually[0ms:{T}ms](always[0ms:{D}ms](b < 0.5))", t, env, dt_ms)
         idx = np.rint(ev.times / (dt_ms / 1000)).astype(int)
         np.testing.assert_allclose(ev.robustness, target[idx], rtol=0, atol=1e-12)
-        rise = _rtamt("rise(a > 0.2)", t, env, dt_ms)
+        rise = rtamt_robustness("rise(a > 0.2)", t, env, dt_ms)
         np.testing.assert_array_equal(np.flatnonzero(rise > 0), idx)
-        whole = _rtamt(f"always((rise(a > 0.2)) -> (eventually[0ms:{T}ms](always[0ms:{D}ms](b < 0.5))))",
+        whole = rtamt_robustness(f"always((rise(a > 0.2)) -> (eventually[0ms:{T}ms](always[0ms:{D}ms](b < 0.5))))",
                        t, env, dt_ms)[0]
         out = assess_trigger_response(t, P("a > 0.2"), P("b < 0.5"), env, within=T / 1000, hold=D / 1000)
         if whole != 0 and out.margin != 0:

@@ -9,7 +9,7 @@ import builtins
 
 import numpy as np
 import pytest
-import rtamt
+from _stl_oracle import rtamt_robustness
 
 from mbd.errors import AssessmentError, ExpressionError
 from mbd.expr import always, eventually, parse_expression, sample_period
@@ -381,18 +381,6 @@ def test_robustness_of_a_number_is_refused() -> None:
 # mbd.expr; its != is spelled !==.
 
 
-def _rtamt(spec_text: str, t: np.ndarray, env: dict[str, np.ndarray], dt_ms: int) -> np.ndarray:
-    spec = rtamt.StlDiscreteTimeSpecification()
-    for name in env:
-        spec.declare_var(name, "float")
-    spec.spec = spec_text
-    spec.set_sampling_period(dt_ms, "ms", 0.1)
-    spec.parse()
-    out = spec.evaluate({"time": t.tolist(), **{k: v.tolist() for k, v in env.items()}})
-    assert len(out) == t.size             # one robustness value per sample, the end included
-    return np.array([v for _, v in out], dtype=np.float64)
-
-
 def _formulas(rng: np.random.Generator, n: int, dt_ms: int):
     """(mbd expression, rtamt spec) pairs with random constants and windows (some past the end)."""
     def window():
@@ -427,7 +415,7 @@ def test_robustness_agrees_with_rtamt_on_random_traces() -> None:
         # quantized values make ties, so == and the boundary cases are exercised
         env = {"x": np.round(rng.normal(size=n), 1), "y": rng.normal(size=n)}
         for ours, theirs in _formulas(rng, n, dt_ms):
-            expected = _rtamt(theirs, t, env, dt_ms)
+            expected = rtamt_robustness(theirs, t, env, dt_ms)
             got = parse_expression(ours).robustness(env, t)
             np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12, err_msg=f"{ours} vs {theirs}")
             compared += 1
@@ -444,7 +432,7 @@ def test_boolean_value_agrees_with_rtamt_where_robustness_is_not_zero() -> None:
         t = np.arange(n) * dt_ms / 1000
         env = {"x": rng.normal(size=n), "y": rng.normal(size=n)}
         for ours, theirs in _formulas(rng, n, dt_ms):
-            rob = _rtamt(theirs, t, env, dt_ms)
+            rob = rtamt_robustness(theirs, t, env, dt_ms)
             got = parse_expression(ours).value(env, t)
             decided = rob != 0
             np.testing.assert_array_equal(got[decided], rob[decided] > 0, err_msg=ours)

@@ -10,7 +10,9 @@ import matplotlib.image
 import numpy as np
 import pytest
 
+import mbd.files
 from mbd import report as report_mod
+from mbd.errors import MbdError
 from mbd.report import (ReportFiles, _fmt, evidence_plot, overlay_plot, render_verdict_table,
                         write_report)
 from mbd.verdicts import (ERROR, FAIL, PASS, CodeLocation, ComparisonSummary, ComponentMetrics,
@@ -368,7 +370,7 @@ def test_failure_while_swapping_restores_previous_report(report, tmp_path, monke
     out = tmp_path / "report"
     write_report(report, out)
     before = (out / "index.html").read_bytes()
-    real_rename = report_mod.os.rename
+    real_rename = mbd.files.os.rename
     calls = []
 
     def rename(src, dst):
@@ -377,7 +379,7 @@ def test_failure_while_swapping_restores_previous_report(report, tmp_path, monke
             raise OSError("disk full")
         real_rename(src, dst)
 
-    monkeypatch.setattr(report_mod.os, "rename", rename)
+    monkeypatch.setattr(mbd.files.os, "rename", rename)
     with pytest.raises(OSError, match="disk full"):
         write_report(report, out)
     assert (out / "index.html").read_bytes() == before
@@ -386,7 +388,7 @@ def test_failure_while_swapping_restores_previous_report(report, tmp_path, monke
 
 def test_out_dir_that_is_a_file_is_refused(report, tmp_path):
     (tmp_path / "report").write_text("not a folder")
-    with pytest.raises(report_mod.MbdError, match="not a folder"):
+    with pytest.raises(MbdError, match="not a folder"):
         write_report(report, tmp_path / "report")
 
 
@@ -485,3 +487,19 @@ def test_overlay_keeps_identical_runs_visible():
 def test_overlay_needs_a_signal():
     with pytest.raises(ValueError):
         overlay_plot({}, [], "nothing")
+
+
+def test_the_plot_envelope_keeps_every_extreme():
+    """Long traces are thinned for drawing; each bucket keeps its minimum and maximum, so a
+    one-sample spike and the global extremes survive, and short traces are drawn as they are."""
+    from mbd.report import _MAX_PLOT_POINTS, _envelope
+
+    t = np.arange(100_001) * 1e-3
+    y = np.sin(t)
+    y[31_337], y[77_777] = 5.0, -7.0
+    tt, yy = _envelope(t, y)
+    assert len(yy) <= _MAX_PLOT_POINTS + 2 and np.all(np.diff(tt) > 0)
+    assert yy.max() == 5.0 and yy.min() == -7.0 and tt[np.argmax(yy)] == t[31_337]
+    assert tt[0] == t[0] and tt[-1] == t[-1]
+    short = np.arange(10.0)
+    assert _envelope(short, short)[1] is short

@@ -1,0 +1,46 @@
+"""Writing output folders whole: nothing is ever left half-written.
+
+Every command that writes a folder of results (``mbd codegen``'s ``generated_c/<ecu>/``,
+``mbd verify``'s ``build/report/``) writes it into a fresh sibling folder and renames that into
+place, so a reader sees either the old folder or the new one, never a mixture.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import tempfile
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Iterator
+
+from mbd.errors import MbdError
+
+
+@contextmanager
+def staged_folder(target: Path, error: type[MbdError] = MbdError) -> Iterator[Path]:
+    """A fresh folder next to ``target`` to write into; on a clean exit it replaces ``target`` by
+    rename. Until then ``target`` is untouched; if anything fails it is left (or put back) as it
+    was and the staging folder is removed. ``error`` is raised when ``target`` is not a folder."""
+    target = Path(target)
+    parent = target.parent
+    parent.mkdir(parents=True, exist_ok=True)
+    if target.exists() and not target.is_dir():
+        raise error(f"{target} exists and is not a folder")
+    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.new-", dir=parent))
+    old = parent / f".{target.name}.old-{tmp.name.rsplit('-', 1)[-1]}"
+    moved_old = False
+    try:
+        yield tmp
+        os.chmod(tmp, 0o755)  # mkdtemp makes it private; the output is an ordinary folder
+        if target.exists():
+            os.rename(target, old)
+            moved_old = True
+        os.rename(tmp, target)
+    except BaseException:
+        if moved_old and not target.exists():
+            os.rename(old, target)
+            moved_old = False
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    if moved_old:
+        shutil.rmtree(old, ignore_errors=True)
