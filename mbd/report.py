@@ -483,7 +483,7 @@ def _evidence_text(ev: Evidence) -> str:
     if ev.scenario:
         parts.append(f"scenario: {ev.scenario}")
     if ev.measured is not None:
-        parts.append(f"measured: {_fmt(ev.measured, ev.unit, ascii=True)}")
+        parts.append(f"measured: {_fmt(ev.measured, ev.measured_with_unit, ascii=True)}")
     if ev.margin is not None:
         parts.append(f"margin: {_fmt(ev.margin, ev.unit, signed=True, ascii=True)}")
     if ev.worst_time is not None:
@@ -619,7 +619,8 @@ def render_verdict_table(report: VerifyReport) -> str:
         body.append(f"[{feature.name}] {feature.title}".rstrip())
         for req in feature.requirements:
             for ev in req.evidence:
-                body.append((req.id, ev.mode, ev.kind, _verdict_word(ev.verdict), _fmt(ev.measured, ev.unit, ascii=True),
+                body.append((req.id, ev.mode, ev.kind, _verdict_word(ev.verdict),
+                             _fmt(ev.measured, ev.measured_with_unit, ascii=True),
                              _fmt(ev.margin, ev.unit, signed=True, ascii=True), ev.scenario or "-"))
             if req.untested:
                 body.append((req.id, "-", "-", _verdict_word(None), "-", "-", "-"))

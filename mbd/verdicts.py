@@ -40,6 +40,13 @@ class Evidence:
     margin: float | None = None
     worst_time: float | None = None
     plot: bytes | None = None
+    #: the unit of ``measured`` when it differs from the margin's (a trigger-response measures
+    #: its response delay in s; its margin is in the response signal's unit)
+    measured_unit: str | None = None
+
+    @property
+    def measured_with_unit(self) -> str:
+        return self.unit if self.measured_unit is None else self.measured_unit
 
     @property
     def passed(self) -> bool:

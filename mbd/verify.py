@@ -242,11 +242,12 @@ def _scenario_evidence(ctx: _Context, rs: RequirementSet, rid: str, v: Verificat
         t, env = _env(result)
         try:
             if v.assessment == "always":
-                o = A.assess_always(t, v.expr, env, v.window)
+                o = A.assess_always(t, v.expr, env, v.window, unit=_unit_of(v.expr, result.units))
             elif v.assessment == "eventually":
-                o = A.assess_eventually(t, v.expr, env, v.window)
+                o = A.assess_eventually(t, v.expr, env, v.window, unit=_unit_of(v.expr, result.units))
             elif v.assessment == "trigger_response":
-                o = A.assess_trigger_response(t, v.trigger, v.response, env, v.within, v.hold, v.window)
+                o = A.assess_trigger_response(t, v.trigger, v.response, env, v.within, v.hold, v.window,
+                                              unit=_unit_of(v.response, result.units))
             else:  # step
                 reference = float(env[v.reference][-1]) if v.reference else None
                 o = A.assess_step(t, env[v.signal], v.at, v.metric, minimum=v.minimum, maximum=v.maximum,
@@ -256,10 +257,20 @@ def _scenario_evidence(ctx: _Context, rs: RequirementSet, rid: str, v: Verificat
             out.append(Evidence(rid, mode, ERROR, v.assessment, str(e), v.scenario))
             continue
         ev = _evidence(v, rid, mode, o, v.scenario)
+        if v.assessment == "trigger_response":
+            ev.measured_unit = "s"                    # the longest response delay
         if ctx.opts.plots:
             ev.plot = _evidence_plot(v, rid, mode, t, env, result.units, o)
         out.append(ev)
     return out
+
+
+def _unit_of(expr, units) -> str:
+    """The unit of a condition's robustness: that of the signals it compares, when they agree
+    (``abs(v - v_ref) < 1`` is in m/s); empty when they differ or have none."""
+    found = {units.get(n) or "" for n in expr.names}
+    unit = found.pop() if len(found) == 1 else ""
+    return "" if unit == "1" else unit            # "1": dimensionless (a throttle fraction)
 
 
 def _evidence_plot(v: Verification, rid: str, mode: str, t, env, units, outcome) -> bytes:
