@@ -152,6 +152,9 @@ class TriggerEvents:
     passed: np.ndarray
     robustness: np.ndarray
     delays: np.ndarray
+    #: the event passed only because the trace ends inside its hold (``t' + hold`` after the
+    #: last sample): the run does not show that the response held, so it is no evidence
+    inconclusive: np.ndarray | None = None
 
 
 def _check_duration(what: str, x: float) -> float:
@@ -187,19 +190,23 @@ def trigger_response_events(t: Any, trigger: Expr, response: Expr, env: Mapping[
     target = eventually(held, 0.0, within)
     if idx.size == 0:
         empty = np.empty(0)
-        return TriggerEvents(empty, empty.astype(bool), empty, empty)
+        return TriggerEvents(empty, empty.astype(bool), empty, empty, empty.astype(bool))
     # Every event needs the windows: time must be uniform even if only one sample triggers.
     _, nw = window_samples(0.0, within, sample_period(t))
     held_ok = held.value(env, t)
     passed = target.value(env, t)[idx]
     rob = target.robustness(env, t)[idx]
     delays = np.full(idx.size, np.nan)
+    # a start t' whose whole hold lies inside the trace (half a sample of slack for rounding)
+    whole_hold = t + hold <= t[-1] + 0.5 * sample_period(t)
+    inconclusive = np.zeros(idx.size, dtype=bool)
     for k, i in enumerate(idx):
         answer = held_ok[i:i + nw + 1]
         first = int(np.argmax(answer))
         if answer[first]:
             delays[k] = t[i + first] - t[i]
-    return TriggerEvents(t[idx], passed, rob, delays)
+            inconclusive[k] = not (answer & whole_hold[i:i + nw + 1]).any()
+    return TriggerEvents(t[idx], passed, rob, delays, inconclusive)
 
 
 def assess_trigger_response(t: Any, trigger: Expr, response: Expr, env: Mapping[str, Any], within: float,
@@ -211,7 +218,9 @@ def assess_trigger_response(t: Any, trigger: Expr, response: Expr, env: Mapping[
     passed = every trigger event passes (:func:`trigger_response_events`); margin = the minimum
     per-event robustness (in the unit of the response's comparison), worst_time = the time of
     that worst event; measured = the latest response delay [s] among the passing events (nan if
-    none passed). No event at all: passed, vacuous, margin +inf, measured nan."""
+    none passed). No event at all: passed, vacuous, margin +inf, measured nan. An event that
+    passes only because the trace ends inside its hold is inconclusive, and fails: the run does
+    not show the response held."""
     ev = trigger_response_events(t, trigger, response, env, within, hold, window)
     if ev.times.size == 0:
         return Outcome(True, math.inf, None, math.nan, unit,
@@ -219,6 +228,13 @@ def assess_trigger_response(t: Any, trigger: Expr, response: Expr, env: Mapping[
     k = int(np.argmin(ev.robustness))
     margin, worst = float(ev.robustness[k]), float(ev.times[k])
     good = ev.passed.astype(bool)
+    cut = good & ev.inconclusive
+    if cut.any():
+        first = float(ev.times[np.flatnonzero(cut)[0]])
+        return Outcome(False, margin, first, math.nan, unit,
+                       f"inconclusive: the trace ends before the {_num(hold)} s hold of the response to the "
+                       f"trigger at t={_num(first)} s ({int(cut.sum())} of {ev.times.size} triggers); "
+                       "lengthen the scenario")
     latest = float(np.max(ev.delays[good])) if good.any() else math.nan
     n, n_ok = ev.times.size, int(good.sum())
     detail = (f"{n_ok}/{n} triggers answered within {_num(within)} s" + (f" for {_num(hold)} s" if hold else "")

@@ -32,6 +32,9 @@ from mbd.errors import AssessmentError, ExpressionError
 __all__ = ["Expr", "parse_expression", "always", "eventually", "sample_period", "window_samples",
            "MAX_LENGTH", "UNIFORM_TOLERANCE"]
 
+#: The largest temporal bound accepted [s] (11.6 days): a bound is a window over a simulated
+#: scenario, and a larger one would only overflow the sample arithmetic.
+MAX_BOUND = 1e6
 #: The longest expression text accepted; requirements are one-liners, and it bounds the parser's work.
 MAX_LENGTH = 10_000
 #: Sample times are uniform if every step is within this fraction of the mean step. Simulation
@@ -478,7 +481,7 @@ def _temporal(op: str, phi: Expr, a: float, b: float) -> Expr:
         raise ExpressionError(f"{op}() needs a predicate", str(phi))
     bounds = []
     for x in (a, b):
-        if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x) or x < 0:
+        if isinstance(x, bool) or not isinstance(x, (int, float)) or not 0 <= x <= MAX_BOUND:
             raise ExpressionError(f"{op}() bounds must be finite non-negative numbers of seconds, got {x!r}",
                                   str(phi))
         bounds.append(x)
@@ -622,9 +625,12 @@ class _Parser:
             if not (isinstance(a, ast.Constant) and isinstance(a.value, (int, float))
                     and not isinstance(a.value, bool)):
                 raise self.fail(f"{name}() bounds must be non-negative number literals (seconds)", a)
-            x = float(a.value)
-            if not (math.isfinite(x) and x >= 0):
-                raise self.fail(f"{name}() bounds must be finite and non-negative", a)
+            try:
+                x = float(a.value)
+            except OverflowError:
+                x = math.inf
+            if not (math.isfinite(x) and 0 <= x <= MAX_BOUND):
+                raise self.fail(f"{name}() bounds must be non-negative and at most {MAX_BOUND:g} s", a)
             bounds.append((x, repr(a.value)))
         (lo, lo_text), (hi, hi_text) = bounds
         if lo > hi:

@@ -61,7 +61,10 @@ STEP_METRICS = ("rise_time", "settling_time", "overshoot", "undershoot", "peak",
                 "steady_state_error")
 MARGIN_METRICS = ("gain_margin", "phase_margin", "bandwidth")
 #: an ID becomes part of C comments and file names of the report: a conservative alphabet
-ID_PATTERN = re.compile(r"^[A-Za-z][A-Za-z0-9_.-]*$")
+#: (used with fullmatch: ``$`` would accept a trailing newline)
+ID_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_.-]*")
+#: the largest magnitude of a number in a requirement (a bound, a time): beyond it a number is a typo
+MAX_NUMBER = 1e12
 
 _COMMON = {"assessment", "description"}
 _FIELDS: dict[str, tuple[set[str], set[str]]] = {
@@ -192,6 +195,7 @@ class RequirementSet:
     model: str
     file: str
     requirements: list[Requirement] = field(default_factory=list)
+    model_line: int | None = None
 
     def __iter__(self) -> Iterator[Requirement]:
         return iter(self.requirements)
@@ -264,6 +268,7 @@ def load_requirements(path: str | Path) -> RequirementSet:
         problem = getattr(e, "problem", None) or str(e)
         raise RequirementError(f"not valid YAML: {problem}", name, mark.line + 1 if mark else None) from None
     ctx = _Context(name, lines)
+    _refuse_duplicate_keys(ctx, lines.node, (), data)
     if not isinstance(data, dict):
         raise ctx.error("the file must be a mapping with 'feature', 'model' and 'requirements'", ())
     for key in data:
@@ -271,14 +276,14 @@ def load_requirements(path: str | Path) -> RequirementSet:
             raise ctx.error(f"unknown field {key!r}; the fields are {', '.join(sorted(_FILE_FIELDS))}", (key,),
                             field=str(key))
     feature = _string(ctx, data, "feature", (), None, required=True)
-    if not ID_PATTERN.match(feature):
+    if not ID_PATTERN.fullmatch(feature):
         raise ctx.error(f"feature name {feature!r} must be an identifier", ("feature",), field="feature")
     model = _string(ctx, data, "model", (), None, required=True)
     title = _string(ctx, data, "title", (), None) or feature
     reqs = data.get("requirements")
     if not isinstance(reqs, list) or not reqs:
         raise ctx.error("'requirements' must be a non-empty list", ("requirements",), field="requirements")
-    out = RequirementSet(feature, title, model, name)
+    out = RequirementSet(feature, title, model, name, model_line=lines.line("model"))
     seen: dict[str, int] = {}
     for i, entry in enumerate(reqs):
         r = _requirement(ctx, entry, ("requirements", i))
@@ -289,6 +294,33 @@ def load_requirements(path: str | Path) -> RequirementSet:
         out.requirements.append(r)
     _check_parents(ctx, out)
     return out
+
+
+def _refuse_duplicate_keys(ctx: _Context, node: yaml.Node | None, path: tuple, data: Any) -> None:
+    """YAML lets a mapping repeat a key and keeps the last value: two ``max:`` lines would
+    silently drop one bound. Refuse it, naming both lines."""
+    if isinstance(node, yaml.MappingNode):
+        seen: dict[str, int] = {}
+        for k, v in node.value:
+            key = k.value if isinstance(k, yaml.ScalarNode) else None
+            if key is not None and key in seen:
+                req = None
+                if len(path) >= 2 and path[0] == "requirements" and isinstance(data, dict):
+                    entries = data.get("requirements")
+                    if isinstance(entries, list) and path[1] < len(entries) and isinstance(entries[path[1]], dict):
+                        req = entries[path[1]].get("id")
+                field = ".".join(str(p) for p in path[2:] if not isinstance(p, int)) if path[:1] == ("requirements",) \
+                    else ".".join(str(p) for p in path if not isinstance(p, int))
+                field = f"{field}.{key}" if field else key
+                raise RequirementError(f"duplicate key {key!r} (first on line {seen[key]}); YAML would keep only "
+                                       "the last", ctx.file, k.start_mark.line + 1, req if isinstance(req, str) else None,
+                                       field)
+            if key is not None:
+                seen[key] = k.start_mark.line + 1
+            _refuse_duplicate_keys(ctx, v, path + (key,), data)
+    elif isinstance(node, yaml.SequenceNode):
+        for i, item in enumerate(node.value):
+            _refuse_duplicate_keys(ctx, item, path + (i,), data)
 
 
 def _string(ctx: _Context, m: Mapping, key: str, path: tuple, req_id: str | None, *,
@@ -310,8 +342,14 @@ def _kind(v: Any) -> str:
 
 def _number(ctx: _Context, v: Any, path: tuple, req_id: str, name: str, *, positive: bool = False,
             nonnegative: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise ctx.error(f"must be a finite number, got {_kind(v)}", path, req_id, name)
+    try:
+        v = float(v)
+    except OverflowError:  # an integer of hundreds of digits
+        v = math.inf
+    if not math.isfinite(v) or abs(v) > MAX_NUMBER:
+        raise ctx.error(f"must be a finite number of at most {MAX_NUMBER:g} in magnitude", path, req_id, name)
     if positive and v <= 0:
         raise ctx.error(f"must be positive, got {v!r}", path, req_id, name)
     if nonnegative and v < 0:
@@ -323,7 +361,7 @@ def _requirement(ctx: _Context, entry: Any, path: tuple) -> Requirement:
     if not isinstance(entry, dict):
         raise ctx.error(f"a requirement must be a mapping, got {_kind(entry)}", path)
     rid = entry.get("id")
-    if not isinstance(rid, str) or not ID_PATTERN.match(rid):
+    if not isinstance(rid, str) or not ID_PATTERN.fullmatch(rid):
         raise ctx.error(f"missing or malformed 'id' ({rid!r}): a letter, then letters, digits, '_', '.', '-'",
                         path + ("id",) if "id" in entry else path, field="id")
     for key in entry:
@@ -438,10 +476,14 @@ def _verification(ctx: _Context, v: Any, path: tuple, rid: str) -> Verification:
                         f("metric"), rid, fname("metric"))
     if kind in ("rom", "ram"):
         _number(ctx, v["max"], f("max"), rid, fname("max"), positive=True)
-    for key, want_predicate in (("expr", True), ("trigger", True), ("response", True)):
+    for key in ("expr", "trigger", "response"):
         e = kw.get(key)
-        if e is not None and want_predicate and not e.is_predicate:
+        if e is not None and not e.is_predicate:
             raise ctx.error(f"{str(e)!r} is not a condition (a comparison, and/or/not)", f(key), rid, fname(key))
+        if e is not None and not e.names:
+            # "1 < 2" holds whatever the system does: it would pass and verify nothing
+            raise ctx.error(f"{str(e)!r} reads no signal, so it says nothing about the system", f(key), rid,
+                            fname(key))
     return Verification(**kw)
 
 
@@ -535,12 +577,15 @@ def check_against_model(rs: RequirementSet, facts: ModelFacts) -> RequirementSet
             if v.window is not None and v.scenario is not None and v.window[1] > facts.scenarios[v.scenario].t_end:
                 raise err(f"the window ends at {v.window[1]:g} s, after the scenario's end "
                           f"({facts.scenarios[v.scenario].t_end:g} s)", v.line_of("window"), "verified_by.window")
-            if v.at is not None and v.scenario is not None and v.at > facts.scenarios[v.scenario].t_end:
-                raise err(f"{v.at:g} s is after the scenario's end ({facts.scenarios[v.scenario].t_end:g} s)",
+            if v.at is not None and v.scenario is not None and (
+                    v.at >= facts.scenarios[v.scenario].t_end if v.assessment == "step"
+                    else v.at > facts.scenarios[v.scenario].t_end):
+                raise err(f"{v.at:g} s is not inside the scenario ({facts.scenarios[v.scenario].t_end:g} s"
+                          + (", and a step needs a response after it)" if v.assessment == "step" else ")"),
                           v.line_of("at"), "verified_by.at")
             vs.append(v)
         fixed.append(_replace(r, verified_by=tuple(vs)))
-    return RequirementSet(rs.feature, rs.title, rs.model, rs.file, fixed)
+    return RequirementSet(rs.feature, rs.title, rs.model, rs.file, fixed, rs.model_line)
 
 
 def _field_naming(v: Verification, signal: str) -> str:
@@ -605,7 +650,7 @@ def load_feature(path: str | Path) -> RequirementSet:
     try:
         module = load_model_module(rs.model)
     except MbdError as e:
-        raise RequirementError(str(e), rs.file, None, None, "model") from None
+        raise RequirementError(str(e), rs.file, rs.model_line, None, "model") from None
     return check_against_model(rs, model_facts(module))
 
 
@@ -660,5 +705,18 @@ def load_traces(folder: str | Path = "requirements") -> dict[str, tuple[str, ...
         try:
             instances.update(component_instances(load_model_module(rs.model)))
         except MbdError as e:
-            raise RequirementError(str(e), rs.file, None, None, "model") from None
+            raise RequirementError(str(e), rs.file, rs.model_line, None, "model") from None
+    check_unique_ids(sets)
     return component_traces(sets, instances)
+
+
+def check_unique_ids(sets: list[RequirementSet]) -> None:
+    """A requirement ID names one requirement across every feature: the generated C and the
+    report print IDs without their feature."""
+    seen: dict[str, Requirement] = {}
+    for rs in sets:
+        for r in rs.requirements:
+            if r.id in seen and seen[r.id].file != r.file:
+                raise RequirementError(f"duplicate ID: also defined at {seen[r.id].source}", r.file, r.line, r.id,
+                                       "id")
+            seen.setdefault(r.id, r)

@@ -515,7 +515,7 @@ def verify(opts: Options | None = None) -> VerifyReport:
     ctx = _Context(opts, report, _select_ecus(opts))
     # the traces of every feature in the folder, not only the selected ones: the generated C is one
     # artefact, and its comments must not depend on what this run verifies
-    traces = load_traces(opts.requirements_dir)
+    traces = load_traces(opts.requirements_dir)     # also: IDs unique across every file
     ctx.timed("load", time.perf_counter() - t0)
     ctx.say(f"{sum(len(rs.requirements) for rs in sets)} requirements of {len(sets)} feature(s) loaded and "
             f"checked against their models")

@@ -122,11 +122,16 @@ def test_trigger_never_occurs_is_vacuous() -> None:
     assert math.isnan(out.measured) and "never occurred" in out.detail
 
 
-def test_trigger_near_the_end_uses_the_truncated_window() -> None:
+def test_a_hold_cut_off_by_the_end_of_the_trace_is_inconclusive() -> None:
     t = np.arange(10.0)
     a = np.zeros(10); a[8] = 1
     b = np.zeros(10); b[9] = 1
-    # the hold of 3 s would end past the trace: the one sample that exists decides
+    # the hold of 3 s would end past the trace: the one sample that exists shows nothing held
+    out = assess_trigger_response(t, P("a > 0.5"), P("b > 0.5"), {"a": a, "b": b}, within=2.0, hold=3.0)
+    assert not out.passed and out.detail.startswith("inconclusive") and out.worst_time == 8.0
+    # the same response with its whole hold inside the trace passes
+    a = np.zeros(10); a[2] = 1
+    b = np.zeros(10); b[3:7] = 1
     out = assess_trigger_response(t, P("a > 0.5"), P("b > 0.5"), {"a": a, "b": b}, within=2.0, hold=3.0)
     assert out.passed and out.measured == 1.0
 
@@ -178,8 +183,14 @@ def test_trigger_response_against_brute_force() -> None:
             assert ev.times[k] == tk and bool(ev.passed[k]) == ok and ev.robustness[k] == pytest.approx(r)
             assert (math.isnan(ev.delays[k]) and math.isnan(delay)) or ev.delays[k] == pytest.approx(delay)
         out = assess_trigger_response(t, trig, resp, env, within=nw * dt, hold=nh * dt)
+        good = env["b"] >= -0.2
+
+        def conclusive(k: int) -> bool:   # a whole hold [j, j + nh] inside the trace answers it
+            return any(good[j:j + nh + 1].all() for j in range(k, min(k + nw, n - 1) + 1) if j + nh <= n - 1)
+
         if expected:
-            assert out.passed == all(e[1] for e in expected)
+            ks = [int(round(e[0] / dt)) for e in expected]
+            assert out.passed == all(e[1] and conclusive(k) for e, k in zip(expected, ks))
             assert out.margin == pytest.approx(min(e[2] for e in expected))
         else:
             assert out.vacuous
@@ -210,7 +221,9 @@ def test_trigger_response_agrees_withrtamt_robustness() -> None:
                        t, env, dt_ms)[0]
         out = assess_trigger_response(t, P("a > 0.2"), P("b < 0.5"), env, within=T / 1000, hold=D / 1000)
         if whole != 0 and out.margin != 0:
-            assert out.passed == (whole > 0)
+            assert bool(ev.passed.all()) == (whole > 0)
+        # the verdict also refuses a hold the trace cuts off, which STL's finite-trace rule accepts
+        assert out.passed == bool(ev.passed.all() and not ev.inconclusive.any()) or ev.times.size == 0
         checked += idx.size
     assert checked > 100
 

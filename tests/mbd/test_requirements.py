@@ -181,3 +181,49 @@ def test_the_shipped_requirements_load_and_cover_every_level():
     assert all(r.parent is not None for r in rs if r.level != "system")
     traces = load_traces(ROOT / "requirements")
     assert "CC-UNIT-002" in traces["cruise_ctrl/pi"]
+
+
+@pytest.mark.parametrize("old, new, needle, field, words", [
+    ("rationale: Drivers notice more.\n", "rationale: Drivers notice more.\n    rationale: again\n",
+     "rationale: again", "rationale", "duplicate key 'rationale' (first on line"),
+    ("assessment: always\n", "assessment: always\n      assessment: eventually\n", "assessment: eventually",
+     "verified_by.assessment", "duplicate key"),
+    ("expr: abs(v - v_ref) < 1.0", "expr: abs(v - v_ref) < 1.0\n      window: [0, " + "9" * 400 + "]", "window:",
+     "verified_by.window", "finite number of at most"),
+    ("expr: abs(v - v_ref) < 1.0", "expr: always(abs(v - v_ref) < 1.0, 0, 1e308)", "expr: always",
+     "verified_by.expr", "at most"),
+    ("expr: abs(v - v_ref) < 1.0", "expr: 1 < 2", "expr: 1 < 2", "verified_by.expr", "reads no signal"),
+])
+def test_adversarial_values_are_refused_with_their_place(tmp_path, old, new, needle, field, words):
+    assert old in BASE
+    text = BASE.replace(old, new, 1)
+    err = error_of(tmp_path, text)
+    assert err.field == field and words in str(err), str(err)
+    assert err.line == line_of(text, needle) and err.req_id == "D-SYS-001", str(err)
+
+
+def test_an_id_with_a_trailing_newline_is_refused(tmp_path):
+    err = error_of(tmp_path, BASE.replace("- id: D-SYS-001", '- id: "D-SYS-001\\n"'))
+    assert err.field == "id" and "malformed" in str(err)
+
+
+def test_an_id_defined_in_two_files_is_refused(tmp_path):
+    folder = tmp_path / "reqs"
+    folder.mkdir()
+    write(folder, BASE, "demo.yaml")
+    write(folder, BASE.replace("feature: demo", "feature: other").replace("D-SW-001", "O-SW-001"), "other.yaml")
+    with pytest.raises(RequirementError, match="duplicate ID: also defined at") as info:
+        load_traces(folder)
+    assert info.value.req_id == "D-SYS-001" and info.value.file.endswith("other.yaml")
+
+
+def test_a_model_that_does_not_import_names_the_file_and_line(tmp_path):
+    err = error_of(tmp_path, BASE.replace("model: models.cruise_control", "model: models.no_such_model"), model=True)
+    assert err.field == "model" and err.line == line_of(BASE, "model:") and "no model module" in str(err)
+
+
+def test_a_step_at_the_end_of_its_scenario_is_refused(tmp_path):
+    text = BASE.replace("- {assessment: bit_exact}", "- {scenario: hill_4deg, assessment: step, signal: v, at: 40, "
+                        "metric: overshoot, max: 2}")
+    err = error_of(tmp_path, text, model=True)
+    assert err.field == "verified_by.at" and "a step needs a response after it" in str(err)
