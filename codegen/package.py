@@ -735,7 +735,7 @@ def _write_file(path: Path, data: bytes) -> None:
 def _install(files: dict[str, bytes], target: Path) -> None:
     """Write ``files`` into a fresh folder next to ``target`` and rename it into place
     (:func:`mbd.files.staged_folder`): until then the previous ``target`` is untouched."""
-    with staged_folder(target, CodegenError) as tmp:
+    with staged_folder(target, CodegenError, marker=MANIFEST) as tmp:
         for name in sorted(files):
             _write_file(tmp / name, files[name])
 

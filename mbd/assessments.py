@@ -107,9 +107,11 @@ def assess_always(t: Any, expr: Expr, env: Mapping[str, Any], window: tuple[floa
                   *, unit: str = "") -> Outcome:
     """``expr`` holds at every sample with time in ``window`` (None: the whole trace).
 
-    passed = all of ``expr.value`` in the window; margin = measured = the minimum robustness in the
-    window, worst_time its (first) time. Temporal operators inside ``expr`` see the whole trace,
-    not just the window."""
+    passed = all of ``expr.value`` in the window; margin = the minimum robustness in the window,
+    worst_time its (first) time. measured = the extreme of the bounded quantity when ``expr`` is
+    one comparison with a number (``abs(v - v_ref) < 1``: the largest ``abs(v - v_ref)`` in the
+    window, :meth:`Expr.bounded_quantity`), else the margin. Temporal operators inside ``expr``
+    see the whole trace, not just the window."""
     t = _time_vector(t)
     _need_predicate(expr, "expression")
     mask = _window_mask(t, window)
@@ -117,16 +119,18 @@ def assess_always(t: Any, expr: Expr, env: Mapping[str, Any], window: tuple[floa
     rob = expr.robustness(env, t)[mask]
     i = int(np.argmin(rob))
     margin, worst = float(rob[i]), float(t[mask][i])
-    return Outcome(bool(ok.all()), margin, worst, margin, unit,
-                   f"min robustness {_with_unit(margin, unit)} at t={_num(worst)} s{_window_text(window)}")
+    measured, what = _extreme(expr, env, t, mask, worst=True)
+    return Outcome(bool(ok.all()), margin, worst, margin if measured is None else measured, unit,
+                   f"{what}min robustness {_with_unit(margin, unit)} at t={_num(worst)} s{_window_text(window)}")
 
 
 def assess_eventually(t: Any, expr: Expr, env: Mapping[str, Any], window: tuple[float, float] | None = None,
                       *, unit: str = "") -> Outcome:
     """``expr`` holds at some sample with time in ``window``.
 
-    passed = any of ``expr.value``; margin = measured = the maximum robustness, worst_time the
-    (first) time of that best point."""
+    passed = any of ``expr.value``; margin = the maximum robustness, worst_time the (first) time
+    of that best point; measured = the bounded quantity's best value (as :func:`assess_always`,
+    the smallest of a quantity bounded from above), else the margin."""
     t = _time_vector(t)
     _need_predicate(expr, "expression")
     mask = _window_mask(t, window)
@@ -134,8 +138,23 @@ def assess_eventually(t: Any, expr: Expr, env: Mapping[str, Any], window: tuple[
     rob = expr.robustness(env, t)[mask]
     i = int(np.argmax(rob))
     margin, best = float(rob[i]), float(t[mask][i])
-    return Outcome(bool(ok.any()), margin, best, margin, unit,
-                   f"max robustness {_with_unit(margin, unit)} at t={_num(best)} s{_window_text(window)}")
+    measured, what = _extreme(expr, env, t, mask, worst=False)
+    return Outcome(bool(ok.any()), margin, best, margin if measured is None else measured, unit,
+                   f"{what}max robustness {_with_unit(margin, unit)} at t={_num(best)} s{_window_text(window)}")
+
+
+def _extreme(expr: Expr, env: Mapping[str, Any], t: np.ndarray, mask: np.ndarray,
+             worst: bool) -> tuple[float | None, str]:
+    """The worst (or best) value in the window of the quantity a one-sided comparison bounds,
+    and its text for the detail line; (None, "") when ``expr`` is not such a comparison."""
+    form = expr.bounded_quantity()
+    if form is None:
+        return None, ""
+    quantity, side, bound = form
+    values = quantity.value(env, t)[mask]
+    take_max = (side == "max") == worst
+    x = float(np.max(values) if take_max else np.min(values))
+    return x, f"{'max' if take_max else 'min'} {quantity} = {_num(x)} (bound {_num(bound)}); "
 
 
 # ---------------------------------------------------------------------------------------------

@@ -443,6 +443,29 @@ class Expr:
     def __str__(self) -> str:
         return self.root.text()
 
+    def bounded_quantity(self) -> "tuple[Expr, str, float] | None":
+        """For one comparison with a number on one side (``abs(v - v_ref) < 1``, ``0.5 <= u``):
+        the other side as an expression, ``"max"`` if the condition bounds it from above or
+        ``"min"`` from below, and the number; None for anything else (a conjunction, ``==``)."""
+        def number(node: _Node) -> float | None:   # a literal, or a negated one (-3)
+            if isinstance(node, _Number):
+                return node.number
+            if isinstance(node, _Negate) and isinstance(node.operand, _Number):
+                return -node.operand.number
+            return None
+
+        r = self.root
+        if not isinstance(r, _Compare) or r.op in ("==", "!="):
+            return None
+        left, right = number(r.left), number(r.right)
+        if right is not None and left is None:
+            side, bound, upper = r.left, right, r.op in ("<", "<=")
+        elif left is not None and right is None:
+            side, bound, upper = r.right, left, r.op in (">", ">=")
+        else:
+            return None
+        return Expr(side.text(), side), ("max" if upper else "min"), bound
+
     def value(self, env: Mapping[str, Any], t: Any) -> np.ndarray:
         """The value at every sample of ``t``: float64 for a numeric expression, bool for a
         predicate (boolean semantics: ``always`` is "all" over the window, ``eventually`` "any").

@@ -17,15 +17,22 @@ from mbd.errors import MbdError
 
 
 @contextmanager
-def staged_folder(target: Path, error: type[MbdError] = MbdError) -> Iterator[Path]:
+def staged_folder(target: Path, error: type[MbdError] = MbdError, marker: str | None = None) -> Iterator[Path]:
     """A fresh folder next to ``target`` to write into; on a clean exit it replaces ``target`` by
     rename. Until then ``target`` is untouched; if anything fails it is left (or put back) as it
-    was and the staging folder is removed. ``error`` is raised when ``target`` is not a folder."""
+    was and the staging folder is removed. ``error`` is raised when ``target`` is not a folder.
+
+    ``marker`` names a file that every folder this writer produces contains: an existing
+    non-empty ``target`` without it is refused, so that ``--out ~`` or a mistyped path never
+    deletes a folder the tool did not write."""
     target = Path(target)
     parent = target.parent
     parent.mkdir(parents=True, exist_ok=True)
     if target.exists() and not target.is_dir():
         raise error(f"{target} exists and is not a folder")
+    if marker is not None and target.is_dir() and any(target.iterdir()) and not (target / marker).exists():
+        raise error(f"{target} is a folder this tool did not write (it has no {marker}); refusing to replace it: "
+                    "choose another output folder or empty this one")
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.new-", dir=parent))
     old = parent / f".{target.name}.old-{tmp.name.rsplit('-', 1)[-1]}"
     moved_old = False

@@ -499,9 +499,16 @@ class _Suite:
         if timestamp:
             self.element.set("timestamp", _xml_text(timestamp))
         self.tests = self.failures = self.errors = self.skipped = 0
+        self._names: dict[tuple[str, str], int] = {}
 
     def case(self, name: str, classname: str, *, failure: str | None = None, error: str | None = None,
              skipped: str | None = None, text: str = "") -> None:
+        # CI systems merge test cases of the same name: a requirement checked twice on one
+        # scenario (margins at two operating points) gets "#2", "#3"
+        seen = self._names.get((classname, name), 0) + 1
+        self._names[(classname, name)] = seen
+        if seen > 1:
+            name = f"{name} #{seen}"
         case = ET.SubElement(self.element, "testcase", name=_xml_text(name), classname=_xml_text(classname))
         self.tests += 1
         for tag, message, counter in (("failure", failure, "failures"), ("error", error, "errors"),
@@ -521,7 +528,7 @@ class _Suite:
 
 
 def _render_junit(report: VerifyReport) -> bytes:
-    """JUnit XML: per feature a <testsuite> with a testcase per evidence (``<ID> [<mode>] <scenario>``), a
+    """JUnit XML: per feature a <testsuite> with a testcase per evidence (``<ID> [<mode>] <kind> <scenario>``), a
     skipped testcase per untested requirement, a testcase per back-to-back comparison and one per
     scenario that could not run; a "codegen" suite with one testcase per ECU."""
     root = ET.Element("testsuites", name="mbd verify")
@@ -532,7 +539,7 @@ def _render_junit(report: VerifyReport) -> bytes:
         for req in feature.requirements:
             for ev in req.evidence:
                 # the scenario makes the name unique when a requirement is checked on several
-                name = f"{req.id} [{ev.mode}]" + (f" {ev.scenario}" if ev.scenario else "")
+                name = f"{req.id} [{ev.mode}] {ev.kind}" + (f" {ev.scenario}" if ev.scenario else "")
                 text = _evidence_text(ev)
                 if ev.verdict == PASS:
                     suite.case(name, feature.name, text=text)
@@ -576,6 +583,9 @@ def _render_junit(report: VerifyReport) -> bytes:
 # --------------------------------------------------------------------------------------------
 # writing
 
+#: the file that marks a folder as a report this writer made (and may replace)
+REPORT_MARKER = ".mbd-report"
+
 
 def _write_file(path: Path, data: bytes) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -593,7 +603,8 @@ def write_report(report: VerifyReport, out_dir: Path | str, root: Path | None = 
     target = Path(out_dir).absolute()
     root = Path(root).absolute() if root is not None else None
     view = _build_view(report, target, root)
-    with staged_folder(target) as tmp:
+    with staged_folder(target, marker=REPORT_MARKER) as tmp:
+        (tmp / REPORT_MARKER).write_text("written by mbd verify; the whole folder is replaced on the next run\n")
         (tmp / IMAGES_NAME).mkdir()
         _write_file(tmp / HTML_NAME, _render_html(view).encode("utf-8"))
         for image in view["images"]:

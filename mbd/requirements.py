@@ -672,10 +672,9 @@ def component_traces(sets: list[RequirementSet], component_paths: Mapping[str, s
     return {k: tuple(sorted(v)) for k, v in sorted(out.items())}
 
 
-def component_instances(module: ModuleType) -> dict[str, str]:
-    """Instance path (below a scenario diagram's root) -> component name, over every scenario."""
+def component_instances_of(diagram) -> dict[str, str]:
+    """Instance path (below the diagram's root) -> component name, of every component in it."""
     from mbd.diagram import Component, Diagram
-    from mbd.scenario import build_scenario, scenarios_of
 
     found: dict[str, str] = {}
 
@@ -686,8 +685,17 @@ def component_instances(module: ModuleType) -> dict[str, str]:
             elif isinstance(child, Diagram):
                 walk(child, prefix + name + "/")
 
+    walk(diagram, "")
+    return found
+
+
+def component_instances(module: ModuleType) -> dict[str, str]:
+    """Instance path (below a scenario diagram's root) -> component name, over every scenario."""
+    from mbd.scenario import build_scenario, scenarios_of
+
+    found: dict[str, str] = {}
     for sc in scenarios_of(module).values():
-        walk(build_scenario(module, sc), "")
+        found.update(component_instances_of(build_scenario(module, sc)))
     return found
 
 

@@ -156,9 +156,14 @@ class VerifyReport:
         return [e for f in self.features for r in f.requirements for e in r.evidence]
 
     @property
+    def untested(self) -> list[RequirementRecord]:
+        return [r for f in self.features for r in f.untested]
+
+    @property
     def ok(self) -> bool:
-        """Everything passed: every piece of evidence, every comparison, generated code current."""
-        return (all(e.passed for e in self.evidence)
+        """Everything passed: every piece of evidence, every comparison, generated code current,
+        and no requirement left untested (a requirement nothing checked has not passed)."""
+        return (all(e.passed for e in self.evidence) and not self.untested
                 and all(c.ok for f in self.features for s in f.scenarios for c in s.comparisons)
                 and not any(s.error for f in self.features for s in f.scenarios)
                 and not any(self.codegen.values()))

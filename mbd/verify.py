@@ -32,7 +32,7 @@ import numpy as np
 
 from mbd.errors import MbdError, VerificationError
 from mbd.requirements import (CODE_ASSESSMENTS, EQUIVALENCE_ASSESSMENTS, RequirementSet,
-                              Verification, discover, load_feature, load_traces)
+                              Verification, component_instances_of, discover, load_feature, load_traces)
 from mbd.verdicts import (ERROR, FAIL, PASS, CodeLocation, ComparisonSummary, ComponentMetrics,
                           Evidence, FeatureReport, RequirementRecord, ScenarioRun, VerifyReport)
 
@@ -75,6 +75,8 @@ class _Context:
     components: dict[str, tuple[str, Path]] = field(default_factory=dict)   # component -> (ecu, ecu dir)
     runs: dict[tuple[str, str], dict] = field(default_factory=dict)       # (feature, scenario) -> mode -> SimResult
     comparisons: dict[tuple[str, str], dict] = field(default_factory=dict)
+    #: (feature, scenario) -> True when the scenario's diagram holds no component at all
+    component_free: dict[tuple[str, str], bool] = field(default_factory=dict)
     memory: dict[str, object] = field(default_factory=dict)
     floats: dict[str, list[str]] = field(default_factory=dict)
     started: float = field(default_factory=time.perf_counter)
@@ -140,23 +142,9 @@ def _codegen_check(ctx: _Context, traces: dict[str, tuple[str, ...]]) -> None:
 
 # ===================================================================== 3-4. runs, back-to-back
 def _placements(ctx: _Context, model) -> list[_Placed]:
-    from mbd.diagram import Component
-
-    found = []
-
-    def walk(d, prefix: str) -> None:
-        from mbd.diagram import Diagram
-
-        for name, child in d.children.items():
-            if isinstance(child, Component):
-                if child.name in ctx.components:
-                    ecu, ecu_dir = ctx.components[child.name]
-                    found.append(_Placed(prefix + name, child.name, ecu, ecu_dir))
-            elif isinstance(child, Diagram):
-                walk(child, prefix + name + "/")
-
-    walk(model, "")
-    return found
+    """The components of ``model`` that a selected ECU runs."""
+    return [_Placed(inst, comp, *ctx.components[comp]) for inst, comp in component_instances_of(model).items()
+            if comp in ctx.components]
 
 
 def _run_scenarios(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> None:
@@ -180,6 +168,7 @@ def _run_scenarios(ctx: _Context, rs: RequirementSet, feature: FeatureReport) ->
             ctx.say(f"{rs.feature}/{name}: {_LABEL[mode]} {sc.t_end:g} s simulated")
         model = build_scenario(module, sc)
         placed = _placements(ctx, model)
+        ctx.component_free[(rs.feature, name)] = not component_instances_of(model)
         if placed:
             t0 = time.perf_counter()
             try:
@@ -232,11 +221,10 @@ def _scenario_evidence(ctx: _Context, rs: RequirementSet, rid: str, v: Verificat
     for mode in v.modes:
         if mode not in runs:
             if mode == "sil":
-                err = next((s.error for f in ctx.report.features for s in f.scenarios
-                            if s.name == v.scenario and s.error), None)
-                if err:
-                    out.append(Evidence(rid, mode, ERROR, v.assessment, err, v.scenario))
-                # else: no component of the scenario is on a selected ECU: not run, no evidence
+                why = _no_sil_reason(ctx, rs.feature, v.scenario)
+                if why is not None:
+                    out.append(Evidence(rid, mode, ERROR, v.assessment, why, v.scenario))
+                # else: its components are on ECUs this run does not select: no evidence here
             continue
         result = runs[mode]
         t, env = _env(result)
@@ -323,18 +311,22 @@ def _equivalence_evidence(ctx: _Context, rs: RequirementSet, rid: str, v: Verifi
         runs = ctx.runs.get((rs.feature, name), {})
         cmps = ctx.comparisons.get((rs.feature, name), {})
         if "sil" not in runs:
-            err = next((s.error for s in _feature_scenarios(ctx, rs.feature) if s.name == name and s.error), None)
-            if err:
-                out.append(Evidence(rid, "sil", ERROR, v.assessment, err, name))
+            why = _no_sil_reason(ctx, rs.feature, name)
+            if why is not None:
+                out.append(Evidence(rid, "sil", ERROR, v.assessment, why, name))
             continue
         if v.assessment == "bit_exact":
             c = cmps["bit_exact"]
+            # in LSBs where the signal has a fixed-point type, else in its own unit (a plant output)
             worst = max(c.signals, key=lambda s: (s.max_error_lsb or 0.0, s.max_error))
-            lsb = worst.max_error_lsb if worst.max_error_lsb is not None else worst.max_error
+            if worst.max_error_lsb is not None:
+                size, unit = worst.max_error_lsb, "LSB"
+            else:
+                size, unit = worst.max_error, runs["sil"].units.get(worst.name) or ""
             detail = ("every stored value of " + ", ".join(s.name for s in c.signals) + " equal"
-                      if c.ok else f"first divergence: {c.first_divergence}")
-            out.append(Evidence(rid, "sil", PASS if c.ok else FAIL, v.assessment, detail, name, lsb, "LSB",
-                                -lsb, c.first_divergence.time if c.first_divergence else None))
+                      if c.ok else f"first divergence: {c.first_divergence}; largest difference {worst.name}")
+            out.append(Evidence(rid, "sil", PASS if c.ok else FAIL, v.assessment, detail, name, size, unit,
+                                -size, c.first_divergence.time if c.first_divergence else None))
         else:
             c = cmps["tolerance"]
             m = tolerance_margin(runs["mil-float"], runs["sil"], cmps["tolerances"])
@@ -346,6 +338,18 @@ def _equivalence_evidence(ctx: _Context, rs: RequirementSet, rid: str, v: Verifi
             out.append(Evidence(rid, "sil", PASS if c.ok else FAIL, v.assessment, detail, name,
                                 m.error / m.lsb, "LSB", m.margin_lsb, m.time))
     return out
+
+
+def _no_sil_reason(ctx: _Context, feature: str, scenario: str) -> str | None:
+    """Why a scenario has no SIL run: its run failed, or it has no component at all (a SIL
+    requirement on it can never be met); None when its components are only on ECUs that this
+    run does not select."""
+    run = next((s for s in _feature_scenarios(ctx, feature) if s.name == scenario), None)
+    if run is not None and run.error:
+        return run.error
+    if ctx.component_free.get((feature, scenario)):
+        return f"scenario {scenario} has no component that an ECU runs: there is no SIL to check"
+    return None
 
 
 def _feature_scenarios(ctx: _Context, feature: str) -> list[ScenarioRun]:
@@ -434,13 +438,32 @@ def _trace_code(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> No
                 ecu, ecu_dir = ctx.components[comp]
                 located[comp] = [(loc, ecu_dir) for loc in locate_blocks(ecu_dir, comp)]
             block = comp + t[len(inst):]
+            found = []
             for loc, ecu_dir in located[comp]:
                 # the component itself: its file header, which lists the requirements on it
                 if (loc.kind == "component") if block == comp else \
                         (loc.kind != "component" and (loc.block == block or loc.block.startswith(block + "/"))):
-                    where = CodeLocation(loc.block, _relative(ecu_dir / loc.file), loc.line, loc.function)
-                    if where not in rec.code:
-                        rec.code.append(where)
+                    found.append(CodeLocation(loc.block, _relative(ecu_dir / loc.file), loc.line, loc.function))
+            if block == comp:
+                # ... and every function of it: a requirement on the whole component is on all of its code
+                ecu_dir = ctx.components[comp][1]
+                found += [CodeLocation(comp, _relative(ecu_dir / f"{comp}.c"), line, fn)
+                          for fn, line in _function_lines(ecu_dir / f"{comp}.c", comp)]
+            rec.code += [w for w in found if w not in rec.code]
+
+
+def _function_lines(c_file: Path, comp: str) -> list[tuple[str, int]]:
+    """(name, 1-based line) of each function the generated ``<comp>.c`` defines: a line at column
+    0 that declares ``<comp>_...(`` and is not a prototype."""
+    import re
+
+    pattern = re.compile(rf"^[A-Za-z_][\w \*]*?\b({re.escape(comp)}_\w+)\s*\(")
+    out = []
+    for i, line in enumerate(c_file.read_text().splitlines(), start=1):
+        m = pattern.match(line)
+        if m and not line.rstrip().endswith(";"):
+            out.append((m.group(1), i))
+    return out
 
 
 def _metrics(ctx: _Context) -> None:
@@ -451,13 +474,7 @@ def _metrics(ctx: _Context) -> None:
         ctx.report.components.append(ComponentMetrics(
             ecu, comp, ctx.ecus[ecu].profile.name, _relative(ecu_dir / f"{comp}.c"), component_lines(ecu_dir, comp),
             mem.rom if mem else None, mem.ram if mem else None, mem.compiler if mem else "",
-            functions=tuple(sorted({loc.function for loc in _locations(ecu_dir, comp)}))))
-
-
-def _locations(ecu_dir: Path, comp: str):
-    from codegen.package import locate_blocks
-
-    return locate_blocks(ecu_dir, comp)
+            functions=tuple(fn for fn, _ in _function_lines(ecu_dir / f"{comp}.c", comp))))
 
 
 def _coverage(ctx: _Context, sets: list[RequirementSet]) -> None:

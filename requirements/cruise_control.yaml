@@ -107,32 +107,31 @@ requirements:
   - id: CC-SW-002
     level: software
     parent: CC-SYS-004
-    text: The speed loop, linearized at the 4 degree hill's operating point, has a phase margin of at least 45 degrees.
+    text: >
+      The speed loop has a phase margin of at least 45 degrees at every operating point of the
+      scenarios: 20 m/s on the flat, 20 m/s on the 4 degree hill and 25 m/s on the flat.
     rationale: >
       45 degrees is the classical margin for a well-damped response (damping ratio about 0.4 or
-      more) that tolerates the unmodelled throttle and engine lag.
+      more) that tolerates the unmodelled throttle and engine lag. The vehicle's gain and drag
+      change with speed and throttle, so the margin is checked where the car operates.
     traces: [cruise_ctrl/pi, vehicle]
     verified_by:
-      scenario: hill_4deg
-      assessment: margin
-      loop: speed
-      at: 40
-      metric: phase_margin
-      min: 45
+      - {scenario: set_speed_step, assessment: margin, loop: speed, at: 4, metric: phase_margin, min: 45}
+      - {scenario: hill_4deg, assessment: margin, loop: speed, at: 40, metric: phase_margin, min: 45}
+      - {scenario: set_speed_step, assessment: margin, loop: speed, at: 100, metric: phase_margin, min: 45}
 
   - id: CC-SW-003
     level: software
     parent: CC-SYS-004
-    text: The speed loop, linearized at the 4 degree hill's operating point, has a gain margin of at least 6 dB.
+    text: >
+      The speed loop has a gain margin of at least 6 dB at every operating point of the scenarios
+      (20 m/s on the flat and on the 4 degree hill, 25 m/s on the flat).
     rationale: 6 dB tolerates a doubling of the engine's torque gain (a lower gear, a lighter car) before instability.
     traces: [cruise_ctrl/pi, vehicle]
     verified_by:
-      scenario: hill_4deg
-      assessment: margin
-      loop: speed
-      at: 40
-      metric: gain_margin
-      min: 6
+      - {scenario: set_speed_step, assessment: margin, loop: speed, at: 4, metric: gain_margin, min: 6}
+      - {scenario: hill_4deg, assessment: margin, loop: speed, at: 40, metric: gain_margin, min: 6}
+      - {scenario: set_speed_step, assessment: margin, loop: speed, at: 100, metric: gain_margin, min: 6}
 
   - id: CC-SW-004
     level: software
@@ -183,8 +182,9 @@ requirements:
     level: unit
     parent: CC-SW-001
     text: >
-      For any measured speed in the sensor's range (-127 to 127 m/s), the PI unit's throttle output
-      stays within [0, 1].
+      While the measured speed sweeps the sensor's range (-127 to 127 m/s and back, at about
+      7-13 m/s per second, through both saturations), the PI unit's throttle output stays within
+      [0, 1].
     rationale: >
       The clamp must hold whatever the input, including a sensor fault at the end of its range,
       where a 16-bit intermediate would overflow.

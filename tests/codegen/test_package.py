@@ -625,3 +625,17 @@ def test_committed_generated_c_is_current():
         traces = package.recorded_traces(REPO / "generated_c" / name)
         assert check_ecu(ecu, REPO / "generated_c", printer, traces=traces) == [], \
             "generated_c is stale: run mbd codegen"
+
+
+def test_a_folder_codegen_did_not_write_is_never_replaced(tmp_path):
+    """An ECU folder name that already holds something else (no manifest): refused, untouched."""
+    ecu = two_component_ecu()
+    victim = tmp_path / ecu.name
+    victim.mkdir()
+    (victim / "notes.txt").write_text("mine")
+    with pytest.raises(CodegenError, match="did not write"):
+        generate_ecu(ecu, tmp_path, stand_in_printer)
+    assert (victim / "notes.txt").read_text() == "mine"
+    (victim / "notes.txt").unlink()        # empty: replaced, and then replaced again
+    generate_ecu(ecu, tmp_path, stand_in_printer)
+    generate_ecu(ecu, tmp_path, stand_in_printer)

@@ -34,11 +34,29 @@ def test_always_margin_and_worst_time() -> None:
     inside = t <= 1.0
     assert out.passed
     assert out.margin == pytest.approx(0.9 - np.sin(t[inside]).max())
-    assert out.worst_time == pytest.approx(1.0) and out.measured == out.margin and out.unit == "m"
-    assert "m at t=1 s" in out.detail
+    assert out.worst_time == pytest.approx(1.0) and out.unit == "m"
+    # measured: the bounded quantity's worst value, the largest x in the window
+    assert out.measured == pytest.approx(np.sin(t[inside]).max())
+    assert "m at t=1 s" in out.detail and "max x = " in out.detail
     out = assess_always(t, P("x < 0.9"), env)
     i = int(np.argmax(np.sin(t)))
     assert not out.passed and out.margin == pytest.approx(0.9 - np.sin(t[i])) and out.worst_time == t[i]
+
+
+@pytest.mark.parametrize("text, worst, best", [
+    ("abs(x) < 2", lambda x: np.abs(x).max(), lambda x: np.abs(x).min()),
+    ("0.2 < x", lambda x: x.min(), lambda x: x.max()),
+    ("x >= -3", lambda x: x.min(), lambda x: x.max()),
+])
+def test_measured_is_the_extreme_of_the_bounded_quantity(text, worst, best) -> None:
+    t, env = _sine()
+    x = env["x"]
+    q = np.abs(x) if "abs" in text else x
+    assert assess_always(t, P(text), env).measured == pytest.approx(worst(q))
+    assert assess_eventually(t, P(text), env).measured == pytest.approx(best(q))
+    # no single bounded quantity: the margin is what is measured
+    out = assess_always(t, P("x < 2 and v > -2"), env)
+    assert out.measured == out.margin
 
 
 def test_always_strict_boundary_fails_with_margin_zero() -> None:

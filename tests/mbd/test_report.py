@@ -150,7 +150,8 @@ def test_files_exist(files, tmp_path):
     assert files.images.is_dir()
     # two evidence plots and the overlay; the SIL pass of CC-SW-001 has no plot
     assert len(list(files.images.glob("*.png"))) == 4
-    assert sorted(p.name for p in files.out_dir.iterdir()) == ["img", "index.html", "junit.xml", "report.md"]
+    assert sorted(p.name for p in files.out_dir.iterdir()) == [".mbd-report", "img", "index.html", "junit.xml",
+                                                              "report.md"]
 
 
 def test_html_is_self_contained(files):
@@ -321,8 +322,8 @@ def test_junit_counts_match_the_report(files, report):
         assert int(suite.get("tests")) == len(suite.findall("testcase"))
         assert int(suite.get("failures")) == len(suite.findall("testcase/failure"))
     cases = {(c.get("classname"), c.get("name")): c for c in root.iter("testcase")}
-    assert cases[("cruise_control", "CC-SW-001 [mil-fixed] step_50")].find("failure").get("message") == "max u = 1.2 > 1"
-    assert cases[("cruise_control", "CC-UNIT-001 [sil] brake")].find("error") is not None
+    assert cases[("cruise_control", "CC-SW-001 [mil-fixed] always step_50")].find("failure").get("message") == "max u = 1.2 > 1"
+    assert cases[("cruise_control", "CC-UNIT-001 [sil] trigger_response brake")].find("error") is not None
     assert cases[("cruise_control", "CC-UNIT-002 [untested]")].find("skipped") is not None
     assert cases[("codegen", "chassis up to date")].find("failure") is not None
     assert cases[("codegen", "adas up to date")].find("failure") is None
@@ -341,6 +342,7 @@ def test_output_is_deterministic(report, tmp_path):
 def test_existing_folder_is_replaced_entirely(report, tmp_path):
     out = tmp_path / "report"
     (out / "img").mkdir(parents=True)
+    (out / report_mod.REPORT_MARKER).write_text("an earlier report")
     (out / "stale.txt").write_text("from last week")
     (out / "img" / "old.png").write_bytes(b"old")
     files = write_report(report, out)
@@ -503,3 +505,19 @@ def test_the_plot_envelope_keeps_every_extreme():
     assert tt[0] == t[0] and tt[-1] == t[-1]
     short = np.arange(10.0)
     assert _envelope(short, short)[1] is short
+
+
+def test_a_folder_the_report_did_not_write_is_never_replaced(report, tmp_path):
+    """--out pointing at someone's folder: refused, and the folder keeps its files."""
+    victim = tmp_path / "thesis"
+    victim.mkdir()
+    (victim / "chapter1.tex").write_text("precious")
+    with pytest.raises(MbdError, match="did not write"):
+        write_report(report, victim)
+    assert (victim / "chapter1.tex").read_text() == "precious"
+    # an empty folder, or an earlier report, is replaced
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    write_report(report, empty)
+    files = write_report(report, empty)
+    assert (files.out_dir / report_mod.REPORT_MARKER).is_file()

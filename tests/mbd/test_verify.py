@@ -58,9 +58,24 @@ def test_a_failing_requirement_exits_1_and_is_reported(tmp_path):
     assert code == 1
     junit = ET.parse(out / "junit.xml").getroot()
     failed = {c.get("name") for c in junit.iter("testcase") if c.find("failure") is not None}
-    assert failed == {f"CC-SYS-001 [{m}] hill_4deg" for m in ("mil-float", "mil-fixed", "sil")}
+    assert failed == {f"CC-SYS-001 [{m}] always hill_4deg" for m in ("mil-float", "mil-fixed", "sil")}
+    names = [c.get("name") for c in junit.iter("testcase")]
+    assert len(names) == len(set(names)), "every JUnit test case has its own name"
     html = (out / "index.html").read_text()
     assert "CC-SYS-001" in html and "FAIL" in html
+
+
+def test_an_untested_requirement_fails_the_run(tmp_path):
+    """A requirement nothing verifies has not passed: it is listed untested and the exit is 1."""
+    extra = ("\n  - id: CC-SYS-099\n    level: system\n    text: Something nobody checks.\n"
+             "    rationale: To see it reported.\n    verified_by: []\n")
+    folder = copy_requirements(tmp_path, lambda t: t + extra)
+    out = tmp_path / "report"
+    assert main(["verify", "--quiet", "--no-coverage", "--requirements", str(folder), "--out", str(out)]) == 1
+    junit = ET.parse(out / "junit.xml").getroot()
+    skipped = [c.get("name") for c in junit.iter("testcase") if c.find("skipped") is not None]
+    assert skipped == ["CC-SYS-099 [untested]"]
+    assert "CC-SYS-099" in (out / "report.md").read_text().split("Untested", 1)[1]
 
 
 def test_the_shipped_feature_passes_and_writes_the_report(tmp_path, capsys):
@@ -86,16 +101,21 @@ def test_the_shipped_feature_passes_and_writes_the_report(tmp_path, capsys):
 
 def test_code_locations_point_at_the_block_comments(tmp_path):
     """Every file:line of the traceability matrix is a line of the generated C whose comment
-    names the traced block and the requirement."""
+    names the traced block and the requirement, or, for a requirement on the whole component, the
+    definition of one of its functions."""
     from mbd.verify import Options, verify
 
     report = verify(Options(features=("cruise_control",), requirements_dir=REQUIREMENTS,
                             generated_dir=ROOT / "generated_c", report_dir=None, coverage=False, plots=False))
     (feature,) = report.features
-    checked = 0
+    checked = functions = 0
     for rec in feature.requirements:
         for loc in rec.code:
             line = (ROOT / loc.file).read_text().splitlines()[loc.line - 1]
-            assert loc.block in line and rec.id in line, (rec.id, loc, line)
-            checked += 1
-    assert checked >= 5
+            if loc.function and line.startswith("void " + loc.function + "("):
+                assert loc.function.startswith(loc.block + "_")
+                functions += 1
+            else:
+                assert loc.block in line and rec.id in line, (rec.id, loc, line)
+                checked += 1
+    assert checked >= 5 and functions >= 2

@@ -23,7 +23,8 @@ def _cases():
         rs = load_requirements(path)
         for r in rs:
             modes = dict.fromkeys(m for v in r.verified_by for m in v.evidence_modes)
-            for mode in modes:
+            # a requirement nothing verifies is a test too, and it fails: untested is not passed
+            for mode in modes or ("untested",):
                 yield pytest.param(rs.feature, r.id, mode, id=f"{r.id}[{mode}]")
 
 
@@ -42,6 +43,7 @@ def _verified(feature: str):
 def test_requirement(feature, req_id, mode):
     report = _verified(feature)
     (rec,) = [r for f in report.features for r in f.requirements if r.id == req_id]
+    assert not rec.untested, f"{req_id}: untested: nothing verifies it ({rec.source})"
     evidence = [e for e in rec.evidence if e.mode == mode]
     assert evidence, f"{req_id}: nothing was checked in mode {mode}"
     bad = [e for e in evidence if not e.passed]
