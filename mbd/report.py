@@ -721,44 +721,51 @@ _RUN_STYLES = (
 
 
 def overlay_plot(t_series: Mapping[str, tuple[np.ndarray, Mapping[str, np.ndarray]]], signals: Sequence[str],
-                 title: str, units: Mapping[str, str] | None = None) -> bytes:
+                 title: str, units: Mapping[str, str] | None = None,
+                 styles: Mapping[str, Mapping] | None = None) -> bytes:
     """One axis per signal, the runs (``{"MIL-float": (t, {"v": ...}), "SIL": ...}``) overlaid;
     PNG bytes, 900 px wide, 350 px high for one signal plus 200 px per further one.
 
     The runs are drawn in the mapping's order, each later one on top, thinner and dashed: put the
-    reference first and SIL last."""
+    reference first and SIL last. ``styles`` gives a run its own matplotlib line style (a
+    tolerance band drawn thin and grey, say). Each axis whose runs differ from the axis above it
+    gets its own legend."""
     if not signals:
         raise ValueError("overlay_plot needs at least one signal")
     units = units or {}
     fig = _new_figure(_PLOT_HEIGHT_IN + _EXTRA_AXIS_HEIGHT_IN * (len(signals) - 1))
     axes = fig.subplots(len(signals), 1, sharex=True, squeeze=False)[:, 0]
     fig.suptitle(title)
+    legend_above: tuple[str, ...] = ()
     for ax, signal in zip(axes, signals):
         drawn = False
         for k, (run, (t, traces)) in enumerate(t_series.items()):
             if signal not in traces:
                 continue
-            style = _RUN_STYLES[k % len(_RUN_STYLES)]
+            style = {"label": run, **((styles or {}).get(run) or {"color": f"C{k}", **_RUN_STYLES[k % len(_RUN_STYLES)]})}
             ax.plot(*_envelope(np.asarray(t, dtype=float), np.asarray(traces[signal], dtype=float)),
-                    label=run, color=f"C{k}", zorder=2 + k, **style)
+                    zorder=2 + k, **style)
             drawn = True
         if not drawn:
             ax.text(0.5, 0.5, f"{signal}: not recorded", transform=ax.transAxes, ha="center", va="center")
         unit = units.get(signal, "")
         ax.set_ylabel(f"{signal} [{unit}]" if unit else signal)
         ax.grid(True, alpha=0.3)
-        if drawn and ax is axes[0]:
+        labels = tuple(ax.get_legend_handles_labels()[1])
+        if drawn and labels != legend_above:
             ax.legend(loc="best", fontsize="small")
+            legend_above = labels
     axes[-1].set_xlabel("t [s]")
     return _png(fig)
 
 
 def evidence_plot(t: np.ndarray, traces: Mapping[str, np.ndarray], title: str, *,
                   window: tuple[float, float] | None = None, worst_time: float | None = None,
-                  bounds: Sequence[float] = (), unit: str = "", passed: bool = True) -> bytes:
+                  bounds: Sequence[float] = (), unit: str = "", passed: bool = True,
+                  spans: Sequence[tuple[float, float, str]] = ()) -> bytes:
     """The signals an assessment read, over time: its window shaded, its bounds as horizontal
-    lines, its worst point marked, green when the check passed and red when it failed. PNG
-    bytes, 900 x 350 px."""
+    lines, its worst point marked, green when the check passed and red when it failed; ``spans``
+    are further labelled intervals to shade. PNG bytes, 900 x 350 px."""
     t = np.asarray(t, dtype=float)
     fig = _new_figure(_PLOT_HEIGHT_IN)
     ax = fig.subplots()
@@ -766,6 +773,8 @@ def evidence_plot(t: np.ndarray, traces: Mapping[str, np.ndarray], title: str, *
     colour = "tab:green" if passed else "tab:red"
     if window is not None:
         ax.axvspan(window[0], window[1], color="tab:blue", alpha=0.08, label="window")
+    for k, (t0, t1, label) in enumerate(spans):  # e.g. a trigger's response deadline
+        ax.axvspan(t0, t1, color=f"C{k + 4}", alpha=0.12, label=label)
     first = None
     for k, (name, values) in enumerate(traces.items()):
         values = np.asarray(values, dtype=float)

@@ -191,12 +191,38 @@ def _run_scenarios(ctx: _Context, rs: RequirementSet, feature: FeatureReport) ->
                 run.comparisons.append(ComparisonSummary(c.kind, c.reference, c.candidate, c.ok, c.table()))
         ctx.comparisons[(rs.feature, name)] = cmps
         if ctx.opts.plots:
-            from mbd.report import overlay_plot
+            run.overlay = _overlay(runs, cmps.get("tolerances"), list(sc.plot) if sc.plot else None,
+                                   f"{rs.feature}: {name}")
 
-            series = {_LABEL[m]: (r.time, r.signals) for m, r in runs.items()}
-            first = next(iter(runs.values()))
-            signals = list(sc.plot) if sc.plot else first.names
-            run.overlay = overlay_plot(series, signals, f"{rs.feature}: {name}", units=first.units)
+
+def _overlay(runs: dict, tolerances: dict | None, signals: list[str] | None, title: str) -> bytes:
+    """The runs on top of each other, and below them, for every signal where SIL and MIL-float
+    differ, that difference inside its tolerance band (identical traces hide each other)."""
+    from mbd.report import overlay_plot
+
+    series = {_LABEL[m]: (r.time, r.signals) for m, r in runs.items()}
+    first = next(iter(runs.values()))
+    signals = signals or first.names
+    units = dict(first.units)
+    shown = list(signals)
+    if "sil" in runs and tolerances:
+        sil, flt = runs["sil"], runs["mil-float"]
+        diffs, plus, minus = {}, {}, {}
+        for n in signals:
+            d = sil.signals[n] - flt.signals[n]
+            if np.any(d != 0):
+                key = f"{n}: SIL - MIL-float"
+                bound = np.maximum(tolerances[n][0], tolerances[n][1] * np.abs(flt.signals[n]))
+                diffs[key], plus[key], minus[key] = d, bound, -bound
+                units[key] = units.get(n) or ""
+                shown.append(key)
+        series["SIL - MIL-float"] = (sil.time, diffs)
+        series["tolerance"] = (sil.time, plus)
+        series["-tolerance"] = (sil.time, minus)
+    band = {"color": "0.45", "linestyle": "--", "linewidth": 1.0}
+    return overlay_plot(series, shown, title, units=units,
+                        styles={"SIL - MIL-float": {"color": "tab:red", "linewidth": 1.0}, "tolerance": band,
+                                "-tolerance": {**band, "label": "_nolegend_"}})
 
 
 # ===================================================================== 5. assessments
@@ -268,18 +294,33 @@ def _evidence_plot(v: Verification, rid: str, mode: str, t, env, units, outcome)
     from mbd.report import evidence_plot
 
     bounds: list[float] = []
+    spans: list[tuple[float, float, str]] = []
     if v.assessment == "step":
         traces = {n: env[n] for n in (v.signal, v.reference) if n}
         unit = units.get(v.signal) or ""
+        y = env[v.signal]
+        before = t <= v.at
+        y0 = float(y[before][-1]) if before.any() else float(y[0])
+        target = float(env[v.reference][-1]) if v.reference else float(y[-1])
+        step = abs(target - y0)
+        if v.metric == "settling_time":
+            bounds = [target - v.band * step, target + v.band * step]
+        elif v.metric == "overshoot" and v.maximum is not None:
+            bounds = [target + np.sign(target - y0) * v.maximum / 100.0 * step]
     else:
         cond = v.response if v.assessment == "trigger_response" else v.expr
         # (the trigger's own robustness is in its own units; the worst point marks its event)
         traces = {f"margin of {cond}": cond.robustness(env, t)}
         bounds = [0.0]
+        if v.assessment == "trigger_response" and outcome.worst_time is not None:
+            t0 = outcome.worst_time
+            spans = [(t0, t0 + v.within, f"response due (worst trigger, {v.within:g} s)")]
+            if v.hold:
+                spans.append((t0 + v.within, t0 + v.within + v.hold, f"latest hold ({v.hold:g} s)"))
         unit = next((units.get(n) or "" for n in sorted(cond.names) if units.get(n)), "")
     where = f" {v.scenario}" if v.scenario else ""
     return evidence_plot(t, traces, f"{rid} [{_LABEL.get(mode, mode)}]{where}: {v.assessment}", window=v.window,
-                         worst_time=outcome.worst_time, bounds=bounds, unit=unit,
+                         worst_time=outcome.worst_time, bounds=bounds, unit=unit, spans=spans,
                          passed=outcome.passed and not getattr(outcome, "vacuous", False))
 
 
