@@ -3,6 +3,7 @@ packages together. Bad input prints one clear message and exits 2, without a tra
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -176,8 +177,15 @@ def _cmd_verify(args: argparse.Namespace) -> int:
                    progress=None if args.quiet else progress_to_stderr)
     report = verify(opts)
     t0 = time.perf_counter()
-    files = write_report(report, args.out, root=Path.cwd())
+    try:
+        files = write_report(report, args.out, root=Path.cwd())
+    finally:
+        for m in report.components:       # the coverage scratch folders, copied into the report
+            if m.coverage_dir:
+                shutil.rmtree(m.coverage_dir, ignore_errors=True)
     report.timings["report"] = time.perf_counter() - t0
+    for note in report.notes:
+        print(f"note: {note}", file=sys.stderr)
     print(render_verdict_table(report))
     print(f"report: {files.index_html}, {files.report_md}; JUnit XML: {files.junit_xml}")
     stale = [e for e, d in report.codegen.items() if d]

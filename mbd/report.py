@@ -32,6 +32,7 @@ import itertools
 import math
 import os
 import re
+import shutil
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -611,6 +612,9 @@ def write_report(report: VerifyReport, out_dir: Path | str, root: Path | None = 
             _write_file(tmp / image.file, image.data)
         _write_file(tmp / MARKDOWN_NAME, _render_markdown(view).encode("utf-8"))
         _write_file(tmp / JUNIT_NAME, _render_junit(report))
+        for c in report.components:
+            if c.coverage_dir and Path(c.coverage_dir).is_dir():
+                shutil.copytree(c.coverage_dir, tmp / "coverage" / c.component)
     return ReportFiles(target, target / HTML_NAME, target / MARKDOWN_NAME, target / JUNIT_NAME,
                        target / IMAGES_NAME)
 

@@ -124,6 +124,9 @@ class ComponentMetrics:
     statements_pct: float | None = None
     branches_pct: float | None = None
     functions: tuple[str, ...] = ()
+    #: gcovr's output (coverage.html with annotated sources), copied into the report as
+    #: ``coverage/<component>/``; a scratch folder the caller removes after writing the report
+    coverage_dir: str | None = None
 
 
 @dataclass
@@ -150,6 +153,8 @@ class VerifyReport:
     timings: dict[str, float] = field(default_factory=dict)
     started: str = ""                 # ISO 8601 time of the run
     tool_version: str = ""
+    #: what went wrong outside the checks (a coverage build that failed): shown, not a verdict
+    notes: list[str] = field(default_factory=list)
 
     @property
     def evidence(self) -> list[Evidence]:

@@ -532,6 +532,7 @@ def _coverage(ctx: _Context, sets: list[RequirementSet]) -> None:
             reset_coverage(builds[comp])
         except MbdError as e:
             ctx.say(f"coverage build of {comp} failed: {e}")
+            ctx.report.notes.append(f"coverage build of {comp} failed: {e}")
     ran = set()
     for rs in sets:
         module = load_model_module(rs.model)
@@ -545,15 +546,21 @@ def _coverage(ctx: _Context, sets: list[RequirementSet]) -> None:
                     ran |= placed
                 except MbdError as e:
                     ctx.say(f"coverage run of {sc.name} failed: {e}")
-    out = (Path(ctx.opts.report_dir) if ctx.opts.report_dir else Path("build/report")).parent / "coverage"
+                    ctx.report.notes.append(f"coverage run of {sc.name} failed: {e}")
+    import tempfile
+
+    # a scratch folder, copied into the report (coverage/<component>/) by mbd.report.write_report
+    out = Path(tempfile.mkdtemp(prefix="mbd-coverage-"))
     for m in ctx.report.components:
         if m.component in builds and m.component in ran:
             try:
                 cov = coverage_report(builds[m.component], out / m.component)
             except MbdError as e:
                 ctx.say(f"coverage report of {m.component} failed: {e}")
+                ctx.report.notes.append(f"coverage report of {m.component} failed: {e}")
                 continue
             m.statements_pct, m.branches_pct = cov.statements_pct, cov.branches_pct
+            m.coverage_dir = str(out / m.component)
             ctx.say(f"coverage of {m.component}: statements {cov.statements_pct:.1f} %, "
                     f"branches {cov.branches_pct:.1f} %")
     ctx.timed("coverage", time.perf_counter() - t0)

@@ -1054,7 +1054,7 @@ def coverage_report(built: _Built, out_dir: "str | Path", *, include_runtime: bo
     built.flush_coverage()
     if not any(built.path.rglob("*.gcda")):
         raise SilError(f"{built.name}: no coverage data in {built.path}: nothing of the build has run yet")
-    out = Path(out_dir)
+    out = Path(out_dir).resolve()  # gcovr runs in the build's folder: a relative path would land there
     out.mkdir(parents=True, exist_ok=True)
     if isinstance(built, BuiltComponent):
         root = built.ecu_dir

@@ -521,3 +521,19 @@ def test_a_folder_the_report_did_not_write_is_never_replaced(report, tmp_path):
     write_report(report, empty)
     files = write_report(report, empty)
     assert (files.out_dir / report_mod.REPORT_MARKER).is_file()
+
+
+def test_coverage_details_are_copied_into_the_report_and_linked(report, tmp_path):
+    import dataclasses
+
+    cov = tmp_path / "scratch" / "cruise_ctrl"
+    cov.mkdir(parents=True)
+    (cov / "coverage.html").write_text("<html>gcovr</html>")
+    with_cov = dataclasses.replace(report, components=[dataclasses.replace(report.components[0], coverage_dir=str(cov))],
+                                   notes=["coverage run of curve failed: no compiler"])
+    files = write_report(with_cov, tmp_path / "out")
+    copied = files.out_dir / "coverage" / report.components[0].component / "coverage.html"
+    assert copied.read_text() == "<html>gcovr</html>"
+    link = f'coverage/{report.components[0].component}/coverage.html'
+    assert f'href="{link}"' in files.index_html.read_text() and f"]({link})" in files.report_md.read_text()
+    assert "coverage run of curve failed" in files.index_html.read_text()
