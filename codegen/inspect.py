@@ -137,9 +137,13 @@ class MemoryUse:
 
     ``rom`` is text + data of the component's object (Berkeley ``size``: text includes rodata, so
     the calibration defaults and lookup tables are in it; initialized data is stored in flash).
-    ``ram`` is data + bss of the object plus one instance of each struct the caller allocates for
+    ``ram`` is data + bss of the object, plus one instance of each struct the caller allocates for
     it: state, inputs, outputs and calibration (``interface_bytes``, the sum of their ``sizeof``
-    on that compiler). ``compiler`` and ``flags`` are what was run; ``object_size`` the raw sizes."""
+    on that compiler), plus the deepest stack frame of its functions (``stack_bytes``, from the
+    compiler's ``-fstack-usage``: the scheduler calls one step at a time and the steps call no
+    function of the component, so the largest frame is what the component adds to the stack; 0
+    when the compiler does not report it). ``compiler`` and ``flags`` are what was run;
+    ``object_size`` the raw sizes."""
 
     rom: int
     ram: int
@@ -147,6 +151,9 @@ class MemoryUse:
     flags: tuple[str, ...]
     object_size: ObjectSize
     interface_bytes: int
+    stack_bytes: int = 0
+    #: the frame of each function, bytes (``-fstack-usage``)
+    frames: tuple[tuple[str, int], ...] = ()
 
 
 def _profile(profile: "TargetProfile | str") -> TargetProfile:
@@ -206,8 +213,37 @@ def measure_component_memory(ecu_dir: "str | Path", component: str,
     if structs is None:
         return None
     interface = structs.data + structs.bss
-    return MemoryUse(rom=obj.rom, ram=obj.ram + interface, compiler=tc.cc, flags=tc.flags, object_size=obj,
-                     interface_bytes=interface)
+    frames = stack_frames(c_file, ecu_dir, tc)
+    stack = max((n for _, n in frames), default=0)
+    return MemoryUse(rom=obj.rom, ram=obj.ram + interface + stack, compiler=tc.cc, flags=tc.flags, object_size=obj,
+                     interface_bytes=interface, stack_bytes=stack, frames=frames)
+
+
+def stack_frames(c_file: "str | Path", include_dir: "str | Path", tc: Toolchain) -> tuple[tuple[str, int], ...]:
+    """The stack frame of each function of ``c_file`` in bytes, as ``tc``'s compiler reports it
+    with ``-fstack-usage`` (gcc's ``.su`` file: ``file:line:col:function  bytes  qualifier``).
+    Empty when the compiler does not support it. A frame the compiler calls ``dynamic`` (its size
+    depends on the arguments: an alloca, a variable-length array, which generated code never has)
+    is a :class:`CodegenError`: its worst case is unknown."""
+    c_file = Path(c_file)
+    with tempfile.TemporaryDirectory(prefix="mbd-stack-") as tmp:
+        obj = Path(tmp) / (c_file.stem + ".o")
+        cmd = [tc.cc, *tc.flags, "-fstack-usage", "-c", str(c_file), "-o", str(obj), "-I", str(include_dir)]
+        if subprocess.run(cmd, capture_output=True, text=True).returncode != 0:
+            return ()
+        su = obj.with_suffix(".su")
+        if not su.is_file():
+            return ()
+        frames = []
+        for line in su.read_text().splitlines():
+            parts = line.split("\t")
+            if len(parts) < 3:
+                continue
+            function = parts[0].rsplit(":", 1)[-1]
+            if "dynamic" in parts[2] and "bounded" not in parts[2]:
+                raise CodegenError(f"{c_file.name}: {function} has a stack frame of unbounded size ({parts[2]})")
+            frames.append((function, int(parts[1])))
+    return tuple(frames)
 
 
 # ===================================================================== size of the source

@@ -115,8 +115,13 @@ def test_rom_and_ram_match_an_independent_build(tmp_path, profile_name):
         _compile(cc, flags, gen.path / f"{comp}.c", gen.path, obj)
         text, data, bss = _berkeley(size_tool, obj)
         structs = _struct_sizes(cc, size_tool, flags, gen.path, comp, work)
+        # the deepest frame, from the compiler's own stack-usage file of an independent build
+        subprocess.run([cc, *flags, "-fstack-usage", "-c", str(gen.path / f"{comp}.c"), "-o", str(obj),
+                        "-I", str(gen.path)], check=True, capture_output=True)
+        deepest = max(int(line.split("\t")[1]) for line in obj.with_suffix(".su").read_text().splitlines())
         assert mem.rom == text + data, comp
-        assert mem.ram == data + bss + sum(structs.values()), (comp, structs)
+        assert mem.stack_bytes == deepest and mem.stack_bytes > 0, comp
+        assert mem.ram == data + bss + sum(structs.values()) + deepest, (comp, structs)
         assert mem.interface_bytes == sum(structs.values())
         assert mem.rom > 100 and mem.interface_bytes > 0
 
@@ -138,9 +143,22 @@ def test_ram_is_the_sizeof_of_the_four_structs_as_a_host_program_prints_them(tmp
         structs = int(subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout)
         mem = measure_component_memory(gen.path, comp, HOST_X86_64)
         assert mem.interface_bytes == structs
-        assert mem.ram == mem.object_size.data + mem.object_size.bss + structs
+        assert mem.ram == mem.object_size.data + mem.object_size.bss + structs + mem.stack_bytes
     # the cruise controller: in {v_ref, v}, out {u} int16_t; state {xi} int32_t; cal 3 x uint16_t
     assert measure_component_memory(gen.path, "cruise_ctrl", HOST_X86_64).interface_bytes == 4 + 2 + 4 + 6
+
+
+@needs_gcc
+def test_a_large_local_shows_in_the_stack_frame(tmp_path):
+    """An independent expectation: a function with a 400-byte local array needs at least that."""
+    from codegen.inspect import stack_frames
+
+    src = tmp_path / "deep.c"
+    src.write_text("void touch(volatile unsigned char *p);\n"
+                   "void deep(void)\n{\n    volatile unsigned char buf[400];\n    touch(buf);\n}\n"
+                   "int shallow(int x)\n{\n    return x + 1;\n}\n")
+    frames = dict(stack_frames(src, tmp_path, HOST_TOOLCHAIN))
+    assert frames["deep"] >= 400 and frames["shallow"] < 64
 
 
 @needs_gcc
