@@ -13,6 +13,7 @@ inside ``codegen/``; imported as ``codegen.inspect`` (absolute imports) it shado
 """
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 import tempfile
@@ -128,6 +129,40 @@ def find_floating_point(c_file: "str | Path", include_dir: "str | Path", profile
 
     Floats().visit(ast)
     return found
+
+
+# ===================================================================== floating point in the object
+#: runtime-library routines a compiler calls for float or double arithmetic and conversions on a
+#: target without (or not using) an FPU: ARM's EABI helpers (__aeabi_dadd, __aeabi_f2iz, ...)
+#: and libgcc's soft-float ones (__adddf3, __mulsf3, __fixdfsi, __floatsidf, ... on AVR and hosts)
+_SOFT_FLOAT = re.compile(r"^(__aeabi_(d|f|[lu]?[il]2[df]|[df]2)\w*|__\w*(sf|df|tf)\d?|__(fix|float)\w*(sf|df)\w*)$")
+
+
+def find_float_calls(c_file: "str | Path", include_dir: "str | Path", profile: "TargetProfile | str") -> list[str] | None:
+    """The floating-point runtime routines the compiled object of ``c_file`` calls, on the
+    profile's compiler (:func:`toolchain_for`): a second, object-level check beside
+    :func:`find_floating_point`, which reads the source. A float operation the source check could
+    miss (one hidden in a macro of a header it does not parse) still ends up as a call on a
+    soft-float target such as the Cortex-M4 ABI ``arm-none-eabi-gcc`` defaults to. Reads the
+    undefined symbols with the toolchain's ``nm``. None when no compiler or ``nm`` is installed or
+    the file does not build there."""
+    tc = toolchain_for(_profile(profile))
+    if tc is None:
+        return None
+    nm = shutil.which(tc.size[:-len("size")] + "nm") if tc.size.endswith("size") else None
+    if nm is None:
+        return None
+    c_file = Path(c_file)
+    with tempfile.TemporaryDirectory(prefix="mbd-nm-") as tmp:
+        obj = Path(tmp) / (c_file.stem + ".o")
+        cmd = [tc.cc, *tc.flags, "-c", str(c_file), "-o", str(obj), "-I", str(include_dir)]
+        if subprocess.run(cmd, capture_output=True, text=True).returncode != 0:
+            return None
+        out = subprocess.run([nm, "-u", str(obj)], capture_output=True, text=True)
+    if out.returncode != 0:
+        return None
+    symbols = [line.split()[-1] for line in out.stdout.splitlines() if line.strip()]
+    return sorted(s for s in symbols if _SOFT_FLOAT.match(s))
 
 
 # ===================================================================== ROM and RAM

@@ -407,7 +407,7 @@ def _code_evidence(ctx: _Context, rid: str, v: Verification) -> list[Evidence]:
         if v.assessment == "no_float":
             found = _floats(ctx, v.component)
             c_file = _relative(ecu_dir / f"{v.component}.c")
-            detail = f"no float or double type or constant in {c_file}" if not found else \
+            detail = f"no float or double type, constant or soft-float call in {c_file}" if not found else \
                 f"floating point in {c_file}: {', '.join(found[:5])}"
             return [Evidence(rid, "code", PASS if not found else FAIL, v.assessment, detail, None,
                              float(len(found)), "uses", -float(len(found)))]
@@ -423,11 +423,20 @@ def _code_evidence(ctx: _Context, rid: str, v: Verification) -> list[Evidence]:
 
 
 def _floats(ctx: _Context, component: str) -> list[str]:
-    from codegen.inspect import find_floating_point
+    """Floating point in the component: in its preprocessed source (types and constants), and in
+    its object on the ECU's compiler (calls of the soft-float runtime)."""
+    from codegen.inspect import find_float_calls, find_floating_point
 
     if component not in ctx.floats:
         ecu, ecu_dir = ctx.components[component]
-        ctx.floats[component] = find_floating_point(ecu_dir / f"{component}.c", ecu_dir, ctx.ecus[ecu].profile)
+        profile = ctx.ecus[ecu].profile
+        c_file = ecu_dir / f"{component}.c"
+        found = find_floating_point(c_file, ecu_dir, profile)
+        calls = find_float_calls(c_file, ecu_dir, profile)
+        if calls is None:
+            ctx.report.notes.append(f"{component}: no compiler and nm for {profile.name}: only the source was "
+                                    "checked for floating point")
+        ctx.floats[component] = found + [f"{c_file.name}: calls {s}" for s in calls or ()]
     return ctx.floats[component]
 
 

@@ -232,6 +232,23 @@ def test_float_check_finds_the_doubles_of_a_double_component_and_none_in_the_fix
     assert find_floating_point(committed / "cruise_ctrl.c", committed, ECUS["adas"].profile) == []
 
 
+@pytest.mark.parametrize("profile, expected", [
+    (CORTEX_M4, {"__aeabi_dmul", "__aeabi_dadd", "__aeabi_i2d", "__aeabi_f2iz"}),   # ARM RTABI names
+    (ECM16, {"__mulsf3", "__addsf3", "__floatsisf", "__fixsfsi"}),                  # avr-gcc: double is float
+])
+def test_the_object_check_sees_the_soft_float_calls_of_the_target(tmp_path, profile, expected):
+    from codegen.inspect import find_float_calls, toolchain_for
+
+    tc = toolchain_for(profile)
+    if tc is None or tc.cc == HOST_TOOLCHAIN.cc:
+        pytest.skip(f"no cross compiler for {profile.name}")
+    src = tmp_path / "f.c"
+    src.write_text("double f(double x, int i) { return x * 2.5 + (double)i; }\nint g(float y) { return (int)y; }\n")
+    assert set(find_float_calls(src, tmp_path, profile)) == expected
+    committed = REPO / "generated_c" / "adas"
+    assert find_float_calls(committed / "cruise_ctrl.c", committed, ECUS["adas"].profile) == []
+
+
 def test_float_check_errors(tmp_path, monkeypatch):
     bad = tmp_path / "bad.c"
     bad.write_text("int f( {\n")
