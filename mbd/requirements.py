@@ -56,7 +56,10 @@ SCENARIO_ASSESSMENTS = ("always", "eventually", "trigger_response", "step")
 MODEL_ASSESSMENTS = ("margin",)
 EQUIVALENCE_ASSESSMENTS = ("bit_exact", "tolerance")
 CODE_ASSESSMENTS = ("no_float", "rom", "ram")
-ASSESSMENTS = SCENARIO_ASSESSMENTS + MODEL_ASSESSMENTS + EQUIVALENCE_ASSESSMENTS + CODE_ASSESSMENTS
+#: verified by the requirements that refine it: it passes when every child has evidence and passes
+DECOMPOSITION_ASSESSMENTS = ("children",)
+ASSESSMENTS = (SCENARIO_ASSESSMENTS + MODEL_ASSESSMENTS + EQUIVALENCE_ASSESSMENTS + CODE_ASSESSMENTS
+               + DECOMPOSITION_ASSESSMENTS)
 STEP_METRICS = ("rise_time", "settling_time", "overshoot", "undershoot", "peak", "peak_time",
                 "steady_state_error")
 MARGIN_METRICS = ("gain_margin", "phase_margin", "bandwidth")
@@ -79,6 +82,7 @@ _FIELDS: dict[str, tuple[set[str], set[str]]] = {
     "no_float": ({"component"}, set()),
     "rom": ({"component", "max"}, set()),
     "ram": ({"component", "max"}, set()),
+    "children": (set(), set()),
 }
 _REQUIREMENT_FIELDS = {"id", "text", "level", "parent", "rationale", "traces", "verified_by"}
 _FILE_FIELDS = {"feature", "title", "model", "requirements"}
@@ -125,6 +129,8 @@ class Verification:
             return self.modes
         if self.assessment in EQUIVALENCE_ASSESSMENTS:
             return ("sil",)
+        if self.assessment in DECOMPOSITION_ASSESSMENTS:
+            return ("children",)
         return ("model",) if self.assessment in MODEL_ASSESSMENTS else ("code",)
 
     @property
@@ -165,6 +171,8 @@ class Verification:
             return f"MIL-float vs SIL within the type tolerance on {', '.join(self.scenarios)}"
         if a == "no_float":
             return f"no floating point in the C of {self.component}"
+        if a == "children":
+            return "every requirement that refines it"
         return f"{a.upper()} of {self.component} <= {self.maximum:g} B"
 
 
@@ -386,6 +394,8 @@ def _requirement(ctx: _Context, entry: Any, path: tuple) -> Requirement:
     if vb is None:
         raise ctx.error("missing field 'verified_by' (a requirement nothing verifies cannot pass; list it "
                         "with verified_by: [] to report it as untested)", path, rid, "verified_by")
+    if vb == "children":  # the shorthand of {assessment: children}
+        vb = {"assessment": "children"}
     items = vb if isinstance(vb, list) else [vb]
     vpath = path + ("verified_by",)
     verifications = tuple(_verification(ctx, v, vpath + ((i,) if isinstance(vb, list) else ()), rid)
@@ -501,6 +511,11 @@ def _expression(ctx: _Context, text: Any, path: tuple, rid: str, name: str):
 def _check_parents(ctx: _Context, rs: RequirementSet) -> None:
     ids = rs.by_id()
     index = {r.id: i for i, r in enumerate(rs.requirements)}
+    parents = {r.parent for r in rs.requirements}
+    for r in rs.requirements:
+        if any(v.assessment == "children" for v in r.verified_by) and r.id not in parents:
+            raise ctx.error("verified by its children, but no requirement names it as parent",
+                            ("requirements", index[r.id], "verified_by"), r.id, "verified_by")
     for r in rs.requirements:
         if r.parent is None:
             continue

@@ -449,12 +449,36 @@ def _memory(ctx: _Context, component: str):
     return ctx.memory[component]
 
 
+def _children_evidence(rid: str, feature: FeatureReport) -> list[Evidence]:
+    """A requirement verified by its decomposition: one piece of evidence that passes when every
+    child (a requirement naming it as parent) has evidence and passes."""
+    children = [c for c in feature.requirements if c.parent == rid]
+    verdicts = {c.id: c.verdict for c in children}
+    bad = [f"{i} {(v or 'untested').upper()}" for i, v in verdicts.items() if v != PASS]
+    verdict = PASS if not bad else (ERROR if any(v == ERROR for v in verdicts.values()) else FAIL)
+    detail = (f"every refining requirement passes: {', '.join(verdicts)}" if not bad
+              else f"refining requirements that do not pass: {', '.join(bad)}")
+    return [Evidence(rid, "children", verdict, "children", detail, None, float(len(children) - len(bad)),
+                     "children", None)]
+
+
 def _assess(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> None:
     t0 = time.perf_counter()
-    for r in rs.requirements:
+    # children before parents: a requirement verified by its decomposition reads their verdicts
+    depth: dict[str, int] = {}
+
+    def level(r) -> int:
+        if r.id not in depth:
+            kids = [c for c in rs.requirements if c.parent == r.id]
+            depth[r.id] = 1 + max((level(c) for c in kids), default=0)
+        return depth[r.id]
+
+    for r in sorted(rs.requirements, key=level):
         rec = next(x for x in feature.requirements if x.id == r.id)
         for v in r.verified_by:
-            if v.assessment in CODE_ASSESSMENTS:
+            if v.assessment == "children":
+                rec.evidence += _children_evidence(r.id, feature)
+            elif v.assessment in CODE_ASSESSMENTS:
                 rec.evidence += _code_evidence(ctx, r.id, v)
             elif v.assessment in EQUIVALENCE_ASSESSMENTS:
                 rec.evidence += _equivalence_evidence(ctx, rs, r.id, v)

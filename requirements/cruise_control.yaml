@@ -87,10 +87,9 @@ requirements:
     text: The cruise controller runs on the adas ECU (a Cortex-M4 class MCU) in fixed point, within its resource budget.
     rationale: The ECU is shared with other driver-assistance functions; its FPU is reserved for them.
     traces: [cruise_ctrl]
-    verified_by:
-      - {assessment: no_float, component: cruise_ctrl}
-      - {assessment: rom, component: cruise_ctrl, max: 1024}
-      - {assessment: ram, component: cruise_ctrl, max: 64}
+    # what "fixed point, within budget, as the model says" means is refined below (CC-SW-004,
+    # CC-SW-006, CC-SW-007): this one passes when all of them do
+    verified_by: children
 
   # ------------------------------------------------------------------ software: the controller component
   - id: CC-SW-001

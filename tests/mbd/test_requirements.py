@@ -227,3 +227,12 @@ def test_a_step_at_the_end_of_its_scenario_is_refused(tmp_path):
                         "metric: overshoot, max: 2}")
     err = error_of(tmp_path, text, model=True)
     assert err.field == "verified_by.at" and "a step needs a response after it" in str(err)
+
+
+def test_verified_by_children_needs_children(tmp_path):
+    rs = load_requirements(write(tmp_path, BASE.replace(
+        "    verified_by:\n      scenario: hill_4deg\n      assessment: always\n      expr: abs(v - v_ref) < 1.0\n",
+        "    verified_by: children\n")))
+    assert rs.requirements[0].verified_by[0].evidence_modes == ("children",)
+    err = error_of(tmp_path, BASE.replace("- {assessment: bit_exact}", "- {assessment: children}"))
+    assert err.req_id == "D-SW-001" and err.field == "verified_by" and "no requirement names it as parent" in str(err)

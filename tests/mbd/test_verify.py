@@ -65,6 +65,21 @@ def test_a_failing_requirement_exits_1_and_is_reported(tmp_path):
     assert "CC-SYS-001" in html and "FAIL" in html
 
 
+def test_a_failing_child_fails_the_requirement_it_refines(tmp_path):
+    """CC-SYS-006 is verified by its children: a ROM budget the code cannot meet fails CC-SW-007,
+    and with it CC-SYS-006, naming the child."""
+    folder = copy_requirements(tmp_path, lambda t: t.replace("{assessment: rom, component: cruise_ctrl, max: 1024}",
+                                                             "{assessment: rom, component: cruise_ctrl, max: 100}"))
+    from mbd.verify import Options, verify
+
+    report = verify(Options(requirements_dir=folder, generated_dir=ROOT / "generated_c", report_dir=None,
+                            coverage=False, plots=False))
+    recs = {r.id: r for r in report.features[0].requirements}
+    assert recs["CC-SW-007"].verdict == "fail" and recs["CC-SYS-006"].verdict == "fail"
+    (parent,) = recs["CC-SYS-006"].evidence
+    assert parent.kind == "children" and "CC-SW-007 FAIL" in parent.detail and not report.ok
+
+
 def test_an_untested_requirement_fails_the_run(tmp_path):
     """A requirement nothing verifies has not passed: it is listed untested and the exit is 1."""
     extra = ("\n  - id: CC-SYS-099\n    level: system\n    text: Something nobody checks.\n"
