@@ -189,6 +189,13 @@ class _RequirementView:
     def verdict(self) -> str | None:
         return self.req.verdict
 
+    @property
+    def mode_verdicts(self) -> list[tuple[str, str | None]]:
+        """One combined verdict per mode, in the report's mode order (a requirement checked on
+        three scenarios in SIL is one "sil" entry in the V-model outline)."""
+        return [(m, _combine([e.ev.verdict for e in self.evidence if e.ev.mode == m]))
+                for m in _ordered_modes([e.ev for e in self.evidence])]
+
 
 @dataclass
 class _TreeRow:

@@ -358,16 +358,16 @@ def _equivalence_evidence(ctx: _Context, rs: RequirementSet, rid: str, v: Verifi
             continue
         if v.assessment == "bit_exact":
             c = cmps["bit_exact"]
-            # in LSBs where the signal has a fixed-point type, else in its own unit (a plant output)
-            worst = max(c.signals, key=lambda s: (s.max_error_lsb or 0.0, s.max_error))
-            if worst.max_error_lsb is not None:
-                size, unit = worst.max_error_lsb, "LSB"
-            else:
-                size, unit = worst.max_error, runs["sil"].units.get(worst.name) or ""
-            detail = ("every stored value of " + ", ".join(s.name for s in c.signals) + " equal"
-                      if c.ok else f"first divergence: {c.first_divergence}; largest difference {worst.name}")
-            out.append(Evidence(rid, "sil", PASS if c.ok else FAIL, v.assessment, detail, name, size, unit,
-                                -size, c.first_divergence.time if c.first_divergence else None))
+            # how many stored values differ (0: bit for bit), and the largest difference for the detail
+            a, b = runs["mil-fixed"], runs["sil"]
+            differ = sum(int(np.count_nonzero(a.stored[n][:min(len(a.stored[n]), len(b.stored[n]))]
+                                              != b.stored[n][:min(len(a.stored[n]), len(b.stored[n]))]))
+                         + abs(len(a.stored[n]) - len(b.stored[n])) for n in a.names)
+            total = sum(len(a.stored[n]) for n in a.names)
+            detail = (f"all {total} stored values of {', '.join(a.names)} equal" if c.ok else
+                      f"{differ} of {total} stored values differ; first divergence: {c.first_divergence}")
+            out.append(Evidence(rid, "sil", PASS if c.ok else FAIL, v.assessment, detail, name, float(differ),
+                                "values", -float(differ), c.first_divergence.time if c.first_divergence else None))
         else:
             c = cmps["tolerance"]
             m = tolerance_margin(runs["mil-float"], runs["sil"], cmps["tolerances"])
