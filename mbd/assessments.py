@@ -112,16 +112,7 @@ def assess_always(t: Any, expr: Expr, env: Mapping[str, Any], window: tuple[floa
     one comparison with a number (``abs(v - v_ref) < 1``: the largest ``abs(v - v_ref)`` in the
     window, :meth:`Expr.bounded_quantity`), else the margin. Temporal operators inside ``expr``
     see the whole trace, not just the window."""
-    t = _time_vector(t)
-    _need_predicate(expr, "expression")
-    mask = _window_mask(t, window)
-    ok = expr.value(env, t)[mask]
-    rob = expr.robustness(env, t)[mask]
-    i = int(np.argmin(rob))
-    margin, worst = float(rob[i]), float(t[mask][i])
-    measured, what = _extreme(expr, env, t, mask, worst=True)
-    return Outcome(bool(ok.all()), margin, worst, margin if measured is None else measured, unit,
-                   f"{what}min robustness {_with_unit(margin, unit)} at t={_num(worst)} s{_window_text(window)}")
+    return _assess_window(t, expr, env, window, unit, always=True)
 
 
 def assess_eventually(t: Any, expr: Expr, env: Mapping[str, Any], window: tuple[float, float] | None = None,
@@ -131,16 +122,23 @@ def assess_eventually(t: Any, expr: Expr, env: Mapping[str, Any], window: tuple[
     passed = any of ``expr.value``; margin = the maximum robustness, worst_time the (first) time
     of that best point; measured = the bounded quantity's best value (as :func:`assess_always`,
     the smallest of a quantity bounded from above), else the margin."""
+    return _assess_window(t, expr, env, window, unit, always=False)
+
+
+def _assess_window(t: Any, expr: Expr, env: Mapping[str, Any], window: tuple[float, float] | None, unit: str,
+                   always: bool) -> Outcome:
+    """always: all samples and the least robust one; eventually: any sample and the most robust."""
     t = _time_vector(t)
     _need_predicate(expr, "expression")
     mask = _window_mask(t, window)
     ok = expr.value(env, t)[mask]
     rob = expr.robustness(env, t)[mask]
-    i = int(np.argmax(rob))
-    margin, best = float(rob[i]), float(t[mask][i])
-    measured, what = _extreme(expr, env, t, mask, worst=False)
-    return Outcome(bool(ok.any()), margin, best, margin if measured is None else measured, unit,
-                   f"{what}max robustness {_with_unit(margin, unit)} at t={_num(best)} s{_window_text(window)}")
+    i = int(np.argmin(rob) if always else np.argmax(rob))
+    margin, when = float(rob[i]), float(t[mask][i])
+    measured, what = _extreme(expr, env, t, mask, worst=always)
+    return Outcome(bool(ok.all() if always else ok.any()), margin, when, margin if measured is None else measured,
+                   unit, f"{what}{'min' if always else 'max'} robustness {_with_unit(margin, unit)} at "
+                         f"t={_num(when)} s{_window_text(window)}")
 
 
 def _extreme(expr: Expr, env: Mapping[str, Any], t: np.ndarray, mask: np.ndarray,
