@@ -684,7 +684,11 @@ def _new_figure(height_in: float):
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(_PLOT_WIDTH_IN, height_in), dpi=_PLOT_DPI, layout="constrained")
+    # fixed margins, in inches (room for the title, tick labels and an axis label), rather than
+    # matplotlib's constrained layout, which draws every figure twice: half the plotting time
+    fig = Figure(figsize=(_PLOT_WIDTH_IN, height_in), dpi=_PLOT_DPI)
+    fig.subplots_adjust(left=1.0 / _PLOT_WIDTH_IN, right=1 - 0.15 / _PLOT_WIDTH_IN, top=1 - 0.45 / height_in,
+                        bottom=0.5 / height_in, hspace=0.35 * _PLOT_HEIGHT_IN / height_in + 0.1)
     FigureCanvasAgg(fig)
     return fig
 
