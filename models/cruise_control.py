@@ -35,7 +35,8 @@ Fixed-point types of the component, and why:
   in ``ufix16_En25``, relative error 1.3e-5; k_aw·T_s = 0.02 in ``ufix16_En21``).
 
 Scenarios (``SCENARIOS``): ``hill_4deg`` and ``hill_6deg`` (20 m/s in 4th gear; the grade ramps
-from 0 to 4° or 6° between t = 5 s and 6 s; on 6° the throttle saturates) and ``set_speed_step``
+from 0 to 4° or 6° between t = 5 s and 6 s; on 6° the throttle saturates while the speed
+recovers), ``hill_4deg_crest`` (the 4° hill, level again from 25 to 26 s) and ``set_speed_step``
 (the set speed steps from 20 to 25 m/s at t = 5 s) are closed loops. ``ctrl_windup`` and
 ``ctrl_extremes`` are unit-test harnesses of the controller alone, its measured speed driven by a
 piecewise-linear source: a 10 s stretch of saturation, and a sweep over the whole sensor range.
@@ -118,12 +119,16 @@ def cruise_controller(u0: float | None = None) -> Component:
 
 
 def closed_loop(grade_deg: float = 0.0, set_speed: tuple[float, float, float] | None = None,
-                name: str = "cruise") -> Diagram:
-    """Vehicle + cruise controller + scenario sources (grade ramp from 5 to 6 s, set speed)."""
+                name: str = "cruise", crest: float | None = None) -> Diagram:
+    """Vehicle + cruise controller + scenario sources (grade ramp from 5 to 6 s, and with
+    ``crest`` back to level from ``crest`` to ``crest`` + 1 s; set speed)."""
     d = Diagram(name)
     plant = d.add(vehicle(), "vehicle")
     ctrl = d.add(cruise_controller(), "cruise_ctrl")
-    grade = d.add(PiecewiseLinear([0.0, 5.0, 6.0], [0.0, 0.0, grade_deg]), "grade_deg")
+    times, grades = [0.0, 5.0, 6.0], [0.0, 0.0, grade_deg]
+    if crest is not None:
+        times, grades = times + [crest, crest + 1.0], grades + [grade_deg, 0.0]
+    grade = d.add(PiecewiseLinear(times, grades), "grade_deg")
     to_rad = d.add(Gain(math.pi / 180.0), "deg_to_rad")
     if set_speed is None:
         v_ref = d.add(Constant(V0), "v_ref")
@@ -191,6 +196,8 @@ SCENARIOS = {
                           40.0, functools.partial(closed_loop, 4.0), dt=DT),
     "hill_6deg": Scenario("hill_6deg", "as hill_4deg on 6 deg: the throttle saturates", 40.0,
                           functools.partial(closed_loop, 6.0), dt=DT),
+    "hill_4deg_crest": Scenario("hill_4deg_crest", "as hill_4deg; at 25 s the road levels off again (the crest)",
+                                60.0, functools.partial(closed_loop, 4.0, crest=25.0), dt=DT),
     "set_speed_step": Scenario("set_speed_step", "the set speed steps from 20 to 25 m/s at 5 s", 100.0,
                                functools.partial(closed_loop, 0.0, SET_SPEED_STEP), dt=DT),
     "ctrl_windup": Scenario("ctrl_windup", "controller alone: 5 m/s too slow for 10 s (saturated), then "

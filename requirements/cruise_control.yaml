@@ -41,17 +41,33 @@ requirements:
   - id: CC-SYS-003
     level: system
     text: >
-      On a 6 degree hill, where the engine cannot hold the set speed and the throttle saturates,
-      the speed does not overshoot the set speed by more than 0.1 m/s once the climb levels off.
+      On a 6 degree hill, steep enough that the throttle saturates at full while the speed drops,
+      the speed recovers to the set speed without overshooting it by more than 0.1 m/s.
     rationale: >
-      A wound-up integrator makes the car surge past the set speed after a saturated climb; the
-      anti-windup must prevent it. 0.1 m/s (0.36 km/h) is invisible to the driver.
+      While the throttle is saturated the error persists; a wound-up integrator then carries the
+      car past the set speed as it recovers (without anti-windup: 0.4 m/s). The anti-windup must
+      prevent it. 0.1 m/s (0.36 km/h) is invisible to the driver.
     traces: [cruise_ctrl/pi]
     verified_by:
       scenario: hill_6deg
       assessment: always
       expr: v - v_ref < 0.1
       window: [5, 40]
+
+  - id: CC-SYS-007
+    level: system
+    text: >
+      When the road levels off after a 4 degree climb, the speed stays within 1 m/s of the set
+      speed, and is back within 0.05 m/s of it within 20 s of the crest, for at least 10 s.
+    rationale: >
+      The mirror of CC-SYS-001 and CC-SYS-002 at the crest: the integrator holds the climb's
+      throttle when the grade disappears, so the car speeds up until the integral action removes
+      it. The driver notices 1 m/s as on the climb.
+    traces: [vehicle, cruise_ctrl/pi]
+    verified_by:
+      - {scenario: hill_4deg_crest, assessment: always, expr: abs(v - v_ref) < 1.0, window: [25, 60]}
+      - {scenario: hill_4deg_crest, assessment: trigger_response, trigger: grade < 3.9, window: [20, 60],
+         response: abs(v - v_ref) < 0.05, within: 20, hold: 10}
 
   - id: CC-SYS-004
     level: system

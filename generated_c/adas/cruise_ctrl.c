@@ -17,7 +17,7 @@ const cruise_ctrl_cal_t cruise_ctrl_cal_default = {
 
 void cruise_ctrl_init(cruise_ctrl_state_t *s)
 {
-    s->pi_xi = INT32_C(2831134);  /* cruise_ctrl/pi/xi: initial value 0.16874873638153076 [CC-SW-001, CC-SW-002, CC-SW-003, CC-SYS-002, CC-SYS-003, CC-UNIT-001, CC-UNIT-002] */
+    s->pi_xi = INT32_C(2831134);  /* cruise_ctrl/pi/xi: initial value 0.16874873638153076 [CC-SW-001, CC-SW-002, CC-SW-003, CC-SYS-002, CC-SYS-003, CC-SYS-007, CC-UNIT-001, CC-UNIT-002] */
 }
 
 /* One step of the 10 ms rate (1 base tick): outputs, then the state updates. */
@@ -26,7 +26,7 @@ void cruise_ctrl_step_10ms(cruise_ctrl_state_t *s, const cruise_ctrl_cal_t *cal,
 {
     /* cruise_ctrl/error [CC-UNIT-001] */
     const int16_t error_v = (int16_t)mbd_sat_i32(((int32_t)in->v_ref - (int32_t)in->v), INT32_C(-32768), 32767);  /* sub -> sfix16_En8, floor, saturate */
-    /* cruise_ctrl/pi [CC-SW-001, CC-SW-002, CC-SW-003, CC-SYS-002, CC-SYS-003, CC-UNIT-001, CC-UNIT-002] */
+    /* cruise_ctrl/pi [CC-SW-001, CC-SW-002, CC-SW-003, CC-SYS-002, CC-SYS-003, CC-SYS-007, CC-UNIT-001, CC-UNIT-002] */
     const int32_t pi_p = ((int32_t)cal->pi_kp * (int32_t)error_v);  /* mul -> sfix32_En24, floor, saturate */
     const int32_t pi_pi = (int32_t)mbd_sat_i64(((int64_t)pi_p + (int64_t)s->pi_xi), INT64_C(-2147483648), INT64_C(2147483647));  /* add -> sfix32_En24, floor, saturate */
     const int32_t pi_lower = 0;  /* 0.0 in sfix32_En24 */
@@ -35,7 +35,7 @@ void cruise_ctrl_step_10ms(cruise_ctrl_state_t *s, const cruise_ctrl_cal_t *cal,
     const int32_t pi_v_2 = (pi_v <= pi_upper ? pi_v : pi_upper);  /* min -> sfix32_En24, floor, saturate */
     const int16_t pi_v_3 = (int16_t)mbd_sat_i32((int32_t)(mbd_shr_floor_i64((int64_t)pi_v_2, 10u)), INT32_C(-32768), 32767);  /* convert -> sfix16_En14, floor, saturate */
     out->u = pi_v_3;
-    /* cruise_ctrl/pi (update) [CC-SW-001, CC-SW-002, CC-SW-003, CC-SYS-002, CC-SYS-003, CC-UNIT-001, CC-UNIT-002] */
+    /* cruise_ctrl/pi (update) [CC-SW-001, CC-SW-002, CC-SW-003, CC-SYS-002, CC-SYS-003, CC-SYS-007, CC-UNIT-001, CC-UNIT-002] */
     const int32_t pi_ki_e = (mbd_shr_floor_i32(((int32_t)cal->pi_ki_ts * (int32_t)error_v), 9u));  /* mul -> sfix32_En24, floor, saturate */
     const int32_t pi_sat_minus_unsat = (int32_t)mbd_sat_i64(((int64_t)pi_v_2 - (int64_t)pi_pi), INT64_C(-2147483648), INT64_C(2147483647));  /* sub -> sfix32_En24, floor, saturate */
     const int32_t pi_v_4 = (int32_t)(mbd_shr_floor_i64(((int64_t)cal->pi_kb_ts * (int64_t)pi_sat_minus_unsat), 21u));  /* mul -> sfix32_En24, floor, saturate */
