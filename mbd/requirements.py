@@ -269,13 +269,18 @@ def load_requirements(path: str | Path) -> RequirementSet:
     except UnicodeDecodeError as e:
         raise RequirementError(f"not UTF-8 text: {e}", name) from None
     try:
-        data = yaml.safe_load(text)
-        lines = _Lines(yaml.compose(text, Loader=yaml.SafeLoader))
+        node = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.YAMLError as e:
-        mark = getattr(e, "problem_mark", None)
-        problem = getattr(e, "problem", None) or str(e)
-        raise RequirementError(f"not valid YAML: {problem}", name, mark.line + 1 if mark else None) from None
+        raise _yaml_error(e, name) from None
+    lines = _Lines(node)
     ctx = _Context(name, lines)
+    # before constructing anything: an alias can make the document recursive or exponentially
+    # large, and a merge key can hide a bound behind another
+    _refuse_aliases_and_merges(ctx, node)
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as e:  # e.g. a !!python/object tag, which safe_load refuses to construct
+        raise _yaml_error(e, name) from None
     _refuse_duplicate_keys(ctx, lines.node, (), data)
     if not isinstance(data, dict):
         raise ctx.error("the file must be a mapping with 'feature', 'model' and 'requirements'", ())
@@ -302,6 +307,33 @@ def load_requirements(path: str | Path) -> RequirementSet:
         out.requirements.append(r)
     _check_parents(ctx, out)
     return out
+
+
+def _yaml_error(e: yaml.YAMLError, file: str) -> RequirementError:
+    mark = getattr(e, "problem_mark", None)
+    problem = getattr(e, "problem", None) or str(e)
+    return RequirementError(f"not valid YAML: {problem}", file, mark.line + 1 if mark else None)
+
+
+def _refuse_aliases_and_merges(ctx: _Context, root: yaml.Node | None) -> None:
+    """Requirement files are plain data: anchors/aliases (``&a``, ``*a``) and merge keys (``<<``)
+    are refused. A composed alias is the very node it refers to, so a node met twice is one."""
+    seen: set[int] = set()
+    stack = [root] if root is not None else []
+    while stack:
+        node = stack.pop()
+        if id(node) in seen:
+            raise RequirementError("YAML anchors and aliases are not allowed in requirement files (write the "
+                                   "value out)", ctx.file, node.start_mark.line + 1)
+        seen.add(id(node))
+        if isinstance(node, yaml.MappingNode):
+            for k, v in node.value:
+                if k.tag == "tag:yaml.org,2002:merge":
+                    raise RequirementError("YAML merge keys (<<) are not allowed in requirement files", ctx.file,
+                                           k.start_mark.line + 1)
+                stack += [k, v]
+        elif isinstance(node, yaml.SequenceNode):
+            stack += list(node.value)
 
 
 def _refuse_duplicate_keys(ctx: _Context, node: yaml.Node | None, path: tuple, data: Any) -> None:
@@ -350,6 +382,14 @@ def _kind(v: Any) -> str:
 
 def _number(ctx: _Context, v: Any, path: tuple, req_id: str, name: str, *, positive: bool = False,
             nonnegative: bool = False) -> float:
+    if isinstance(v, str):
+        try:
+            float(v)
+        except ValueError:
+            pass
+        else:  # YAML 1.1 reads 1e9 (no point) as text
+            raise ctx.error(f"must be a number, got the text {v!r}: YAML needs a decimal point in an exponent "
+                            f"(write {float(v)!r})", path, req_id, name)
     if isinstance(v, bool) or not isinstance(v, (int, float)):
         raise ctx.error(f"must be a finite number, got {_kind(v)}", path, req_id, name)
     try:
@@ -478,6 +518,12 @@ def _verification(ctx: _Context, v: Any, path: tuple, rid: str) -> Verification:
         kw["rise"] = (lo, hi)
     if kind in ("step", "margin") and kw.get("minimum") is None and kw.get("maximum") is None:
         raise ctx.error(f"a {kind!r} assessment needs a bound: 'min' or 'max'", path, rid, fname("max"))
+    if kw.get("band", 0.02) >= 1:
+        raise ctx.error(f"the settling band is a fraction of the step, below 1, got {kw['band']!r}", f("band"), rid,
+                        fname("band"))
+    if kind == "step" and kw["metric"] == "steady_state_error" and not kw.get("reference"):
+        raise ctx.error("steady_state_error needs 'reference', the signal whose final value is the target", path,
+                        rid, fname("reference"))
     if kind == "step" and kw["metric"] not in STEP_METRICS:
         raise ctx.error(f"unknown step metric {kw['metric']!r}; the metrics are {', '.join(STEP_METRICS)}",
                         f("metric"), rid, fname("metric"))

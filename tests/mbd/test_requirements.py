@@ -236,3 +236,39 @@ def test_verified_by_children_needs_children(tmp_path):
     assert rs.requirements[0].verified_by[0].evidence_modes == ("children",)
     err = error_of(tmp_path, BASE.replace("- {assessment: bit_exact}", "- {assessment: children}"))
     assert err.req_id == "D-SW-001" and err.field == "verified_by" and "no requirement names it as parent" in str(err)
+
+
+@pytest.mark.parametrize("old, new, words", [
+    ("    traces: [vehicle, cruise_ctrl]\n", "    traces: &t [vehicle, cruise_ctrl]\n    rationale2: *t\n",
+     "anchors and aliases"),
+    ("    verified_by:\n      - {scenario", "    verified_by: &a [*a]\n    x:\n      - {scenario", "anchors and aliases"),
+    ("      expr: abs(v - v_ref) < 1.0\n", "      expr: abs(v - v_ref) < 1.0\n      <<: {window: [0, 1]}\n",
+     "merge keys"),
+])
+def test_aliases_and_merge_keys_are_refused_before_anything_is_built(tmp_path, old, new, words):
+    assert old in BASE
+    err = error_of(tmp_path, BASE.replace(old, new, 1))
+    assert words in str(err) and err.line is not None
+
+
+def test_a_billion_laughs_is_refused_at_once(tmp_path):
+    import time
+
+    lol = "a0: &a0 [x, x, x, x, x, x, x, x, x, x]\n" + "".join(
+        f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]\n" for i in range(1, 10))
+    t0 = time.perf_counter()
+    err = error_of(tmp_path, lol + BASE)
+    assert "anchors and aliases" in str(err) and time.perf_counter() - t0 < 2.0
+
+
+@pytest.mark.parametrize("old, new, field, words", [
+    ("- {assessment: bit_exact}", "- {scenario: hill_4deg, assessment: step, signal: v, at: 5, metric: settling_time, "
+     "band: 1.5, max: 10}", "verified_by.band", "below 1"),
+    ("- {assessment: bit_exact}", "- {scenario: hill_4deg, assessment: step, signal: v, at: 5, "
+     "metric: steady_state_error, max: 0.1}", "verified_by.reference", "needs 'reference'"),
+    ("- {assessment: bit_exact}", "- {scenario: hill_4deg, assessment: trigger_response, trigger: v > 1, "
+     "response: v > 2, within: 1e9}", "verified_by.within", "write 1000000000.0"),
+])
+def test_bad_step_and_trigger_fields_are_load_errors(tmp_path, old, new, field, words):
+    err = error_of(tmp_path, BASE.replace(old, new, 1))
+    assert err.field == field and words in str(err), str(err)
