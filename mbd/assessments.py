@@ -234,8 +234,8 @@ def assess_trigger_response(t: Any, trigger: Expr, response: Expr, env: Mapping[
 
     passed = every trigger event passes (:func:`trigger_response_events`); margin = the minimum
     per-event robustness (in the unit of the response's comparison), worst_time = the time of
-    that worst event; measured = the latest response delay [s] among the passing events (nan if
-    none passed). No event at all: passed, vacuous, margin +inf, measured nan. An event that
+    that worst event; measured = the latest response delay [s] when every event passed (nan when
+    one failed: the delays of the others say nothing about it). No event at all: passed, vacuous, margin +inf, measured nan. An event that
     passes only because the trace ends inside its hold is inconclusive, and fails: the run does
     not show the response held."""
     ev = trigger_response_events(t, trigger, response, env, within, hold, window)
@@ -257,7 +257,8 @@ def assess_trigger_response(t: Any, trigger: Expr, response: Expr, env: Mapping[
     detail = (f"{n_ok}/{n} triggers answered within {_num(within)} s" + (f" for {_num(hold)} s" if hold else "")
               + f"; worst robustness {_with_unit(margin, unit)} at trigger t={_num(worst)} s"
               + (f"; latest delay {_num(latest)} s" if good.any() else ""))
-    return Outcome(bool(good.all()), margin, worst, latest, unit, detail)
+    # a failing check's measured value is not the delay of some event that passed
+    return Outcome(bool(good.all()), margin, worst, latest if good.all() else math.nan, unit, detail)
 
 
 # ---------------------------------------------------------------------------------------------

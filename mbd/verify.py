@@ -22,6 +22,7 @@ The result is a :class:`mbd.verdicts.VerifyReport`; :func:`mbd.report.write_repo
 from __future__ import annotations
 
 import datetime as _dt
+import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -231,12 +232,19 @@ def _env(result) -> tuple[np.ndarray, dict[str, np.ndarray]]:
 
 
 def _evidence(v: Verification, rid: str, mode: str, outcome, scenario: str | None) -> Evidence:
-    verdict = PASS if outcome.passed and not getattr(outcome, "vacuous", False) else FAIL
+    vacuous = getattr(outcome, "vacuous", False)
+    verdict = PASS if outcome.passed and not vacuous else FAIL
     detail = outcome.detail
-    if getattr(outcome, "vacuous", False):
-        detail = f"vacuous: {detail} (the scenario never exercised the requirement)"
-    return Evidence(rid, mode, verdict, v.assessment, detail, scenario, outcome.measured, outcome.unit,
-                    outcome.margin, outcome.worst_time)
+    margin = outcome.margin
+    if vacuous:
+        detail = f"{detail} (the scenario never exercised the requirement)"
+    if vacuous or detail.startswith("inconclusive"):
+        margin = None                     # no margin to speak of: nothing was shown either way
+    measured = outcome.measured
+    if measured is not None and not math.isfinite(measured) and math.isnan(measured):
+        measured = None
+    return Evidence(rid, mode, verdict, v.assessment, detail, scenario, measured, outcome.unit, margin,
+                    outcome.worst_time)
 
 
 def _scenario_evidence(ctx: _Context, rs: RequirementSet, rid: str, v: Verification) -> list[Evidence]:
@@ -263,10 +271,13 @@ def _scenario_evidence(ctx: _Context, rs: RequirementSet, rid: str, v: Verificat
                 o = A.assess_trigger_response(t, v.trigger, v.response, env, v.within, v.hold, v.window,
                                               unit=_unit_of(v.response, result.units))
             else:  # step
+                # with a reference, the step goes to its final value (the set speed), not to
+                # wherever the response happens to end: a response settling off target must fail
                 reference = float(env[v.reference][-1]) if v.reference else None
                 o = A.assess_step(t, env[v.signal], v.at, v.metric, minimum=v.minimum, maximum=v.maximum,
                                   reference=reference, unit=result.units.get(v.signal) or "",
-                                  settling_band=v.band, rise_limits=v.rise)
+                                  settling_band=v.band, rise_limits=v.rise,
+                                  **({"y_final": reference} if reference is not None else {}))
         except MbdError as e:
             out.append(Evidence(rid, mode, ERROR, v.assessment, str(e), v.scenario))
             continue

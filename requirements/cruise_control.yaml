@@ -78,6 +78,7 @@ requirements:
       scenario: set_speed_step
       assessment: step
       signal: v
+      reference: v_ref
       at: 5
       metric: overshoot
       max: 2
@@ -93,6 +94,7 @@ requirements:
       scenario: set_speed_step
       assessment: step
       signal: v
+      reference: v_ref
       at: 5
       metric: settling_time
       band: 0.02

@@ -116,7 +116,8 @@ def test_trigger_response_delays_by_hand() -> None:
     assert ok.margin == pytest.approx(0.5)                 # the response's robustness, lamp = 1 > 0.5
     late = assess_trigger_response(t, P("brake > 0.5"), P("lamp > 0.5"), env, within=0.5, hold=1.0)
     assert not late.passed and late.worst_time == pytest.approx(5.0) and late.margin == pytest.approx(-0.5)
-    assert late.measured == pytest.approx(0.3)             # only the first trigger was answered
+    # only the first trigger was answered: a failing check reports no delay (0.3 s is the other event's)
+    assert math.isnan(late.measured)
     short = assess_trigger_response(t, P("brake > 0.5"), P("lamp > 0.5"), env, within=0.8, hold=1.3)
     assert not short.passed and short.worst_time == pytest.approx(1.0)
     ev = trigger_response_events(t, P("brake > 0.5"), P("lamp > 0.5"), env, within=0.8, hold=1.0)
@@ -553,3 +554,15 @@ def test_assess_bound() -> None:
         assess_bound(1.0, minimum=2.0, maximum=1.0)
     with pytest.raises(AssessmentError):
         assess_bound("big", maximum=1.0)  # type: ignore[arg-type]
+
+
+def test_a_response_settling_off_its_reference_fails_against_the_reference() -> None:
+    """A first-order response from 20 that settles at 24 while the set speed is 25: against its own
+    final value it settles (tau ln 50 after the step), against the reference it never does."""
+    tau = 2.0
+    t = np.arange(0, 60.0, 0.01)
+    y = np.where(t < 5, 20.0, 24.0 - 4.0 * np.exp(-(t - 5) / tau))
+    own = assess_step(t, y, 5.0, "settling_time", maximum=15.0)
+    assert own.passed and own.measured == pytest.approx(tau * math.log(50), abs=0.011)
+    ref = assess_step(t, y, 5.0, "settling_time", maximum=15.0, y_final=25.0, reference=25.0)
+    assert not ref.passed and math.isinf(ref.measured)

@@ -134,3 +134,4 @@ def test_code_locations_point_at_the_block_comments(tmp_path):
                 assert loc.block in line and rec.id in line, (rec.id, loc, line)
                 checked += 1
     assert checked >= 5 and functions >= 2
+
