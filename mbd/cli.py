@@ -168,10 +168,14 @@ def _cmd_sil(args: argparse.Namespace) -> int:
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-    from mbd.report import render_verdict_table, write_report
+    from mbd.files import check_replaceable
+    from mbd.report import REPORT_MARKER, render_verdict_table, write_report
     from mbd.verify import Options, progress_to_stderr, verify
 
-    opts = Options(features=tuple(args.feature or ()), ecus=tuple(args.ecu or ()),
+    # before the run, not after it: a minute of work must not end in "cannot write there"
+    check_replaceable(Path(args.out), marker=REPORT_MARKER)
+
+    opts = Options(features=tuple(dict.fromkeys(args.feature or ())), ecus=tuple(dict.fromkeys(args.ecu or ())),
                    requirements_dir=Path(args.requirements), generated_dir=Path(args.generated),
                    report_dir=Path(args.out), coverage=not args.no_coverage,
                    progress=None if args.quiet else progress_to_stderr)
@@ -182,7 +186,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     finally:
         for m in report.components:       # the coverage scratch folders, copied into the report
             if m.coverage_dir:
-                shutil.rmtree(m.coverage_dir, ignore_errors=True)
+                shutil.rmtree(Path(m.coverage_dir).parent, ignore_errors=True)
     report.timings["report"] = time.perf_counter() - t0
     for note in report.notes:
         print(f"note: {note}", file=sys.stderr)

@@ -16,6 +16,20 @@ from typing import Iterator
 from mbd.errors import MbdError
 
 
+def check_replaceable(target: Path, error: type[MbdError] = MbdError, marker: str | None = None) -> None:
+    """Raise ``error`` unless :func:`staged_folder` may replace ``target``: a missing or empty
+    folder, or one holding ``marker`` (a folder this writer made). Called up front by commands
+    that run long before they write."""
+    target = Path(target)
+    if str(target) in ("", "."):
+        raise error("the output folder must be named (not empty, not '.')")
+    if target.exists() and not target.is_dir():
+        raise error(f"{target} exists and is not a folder")
+    if marker is not None and target.is_dir() and any(target.iterdir()) and not (target / marker).exists():
+        raise error(f"{target} is a folder this tool did not write (it has no {marker}); refusing to replace it: "
+                    "choose another output folder or empty this one")
+
+
 @contextmanager
 def staged_folder(target: Path, error: type[MbdError] = MbdError, marker: str | None = None) -> Iterator[Path]:
     """A fresh folder next to ``target`` to write into; on a clean exit it replaces ``target`` by
@@ -26,13 +40,9 @@ def staged_folder(target: Path, error: type[MbdError] = MbdError, marker: str | 
     non-empty ``target`` without it is refused, so that ``--out ~`` or a mistyped path never
     deletes a folder the tool did not write."""
     target = Path(target)
+    check_replaceable(target, error, marker)
     parent = target.parent
     parent.mkdir(parents=True, exist_ok=True)
-    if target.exists() and not target.is_dir():
-        raise error(f"{target} exists and is not a folder")
-    if marker is not None and target.is_dir() and any(target.iterdir()) and not (target / marker).exists():
-        raise error(f"{target} is a folder this tool did not write (it has no {marker}); refusing to replace it: "
-                    "choose another output folder or empty this one")
     tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.new-", dir=parent))
     old = parent / f".{target.name}.old-{tmp.name.rsplit('-', 1)[-1]}"
     moved_old = False

@@ -119,7 +119,7 @@ class ComponentMetrics:
     c_file: str                       # relative to the project root
     lines: int                        # lines of the component's .c and .h
     rom: int | None                   # bytes on the ECU's target compiler (text + rodata + data)
-    ram: int | None                   # bytes (state, inputs, outputs, calibrations, statics)
+    ram: int | None                   # bytes (state, inputs, outputs, calibrations, statics, deepest stack frame)
     compiler: str = ""
     statements_pct: float | None = None
     branches_pct: float | None = None

@@ -110,7 +110,7 @@ def _select_features(opts: Options) -> list[RequirementSet]:
         if name not in by_name:
             raise VerificationError(f"unknown feature {name!r}; the features are {', '.join(sorted(by_name))} "
                                     f"({_relative(opts.requirements_dir)}/*.yaml)")
-    chosen = [by_name[n] for n in opts.features] if opts.features else files
+    chosen = [by_name[n] for n in dict.fromkeys(opts.features)] if opts.features else files
     sets = [load_feature(f) for f in chosen]
     for f, rs in zip(chosen, sets):
         if rs.feature != f.stem:
@@ -124,7 +124,7 @@ def _select_ecus(opts: Options) -> dict:
     for name in opts.ecus:
         if name not in ECUS:
             raise VerificationError(f"unknown ECU {name!r}; the ECUs are {', '.join(sorted(ECUS))} (models/ecus.py)")
-    return {n: ECUS[n] for n in (opts.ecus or ECUS)}
+    return {n: ECUS[n] for n in dict.fromkeys(opts.ecus or ECUS)}
 
 
 # ===================================================================== 2. codegen --check
@@ -198,7 +198,8 @@ def _run_scenarios(ctx: _Context, rs: RequirementSet, feature: FeatureReport) ->
 
 def _overlay(runs: dict, tolerances: dict | None, signals: list[str] | None, title: str) -> bytes:
     """The runs on top of each other, and below them, for every signal where SIL and MIL-float
-    differ, that difference inside its tolerance band (identical traces hide each other)."""
+    differ, that difference as a fraction of its tolerance (identical traces hide each other;
+    within +-1 is within tolerance, whatever the signal's scale)."""
     from mbd.report import overlay_plot
 
     series = {_LABEL[m]: (r.time, r.signals) for m, r in runs.items()}
@@ -208,22 +209,24 @@ def _overlay(runs: dict, tolerances: dict | None, signals: list[str] | None, tit
     shown = list(signals)
     if "sil" in runs and tolerances:
         sil, flt = runs["sil"], runs["mil-float"]
-        diffs, plus, minus = {}, {}, {}
+        ratios, plus, minus = {}, {}, {}
         for n in signals:
             d = sil.signals[n] - flt.signals[n]
             if np.any(d != 0):
-                key = f"{n}: SIL - MIL-float"
+                key = f"\u0394{n} / tol"      # shown as an axis label: short
                 bound = np.maximum(tolerances[n][0], tolerances[n][1] * np.abs(flt.signals[n]))
-                diffs[key], plus[key], minus[key] = d, bound, -bound
-                units[key] = units.get(n) or ""
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    ratios[key] = np.where(bound > 0, d / bound, np.sign(d) * np.inf)
+                plus[key], minus[key] = np.ones_like(d), -np.ones_like(d)
+                units[key] = ""
                 shown.append(key)
-        series["SIL - MIL-float"] = (sil.time, diffs)
+        series["(SIL - MIL-float) / tolerance"] = (sil.time, ratios)
         series["tolerance"] = (sil.time, plus)
         series["-tolerance"] = (sil.time, minus)
     band = {"color": "0.45", "linestyle": "--", "linewidth": 1.0}
     return overlay_plot(series, shown, title, units=units,
-                        styles={"SIL - MIL-float": {"color": "tab:red", "linewidth": 1.0}, "tolerance": band,
-                                "-tolerance": {**band, "label": "_nolegend_"}})
+                        styles={"(SIL - MIL-float) / tolerance": {"color": "tab:red", "linewidth": 1.0},
+                                "tolerance": band, "-tolerance": {**band, "label": "_nolegend_"}})
 
 
 # ===================================================================== 5. assessments
@@ -349,7 +352,8 @@ def _margin_evidence(ctx: _Context, rs: RequirementSet, rid: str, v: Verificatio
         return [Evidence(rid, "model", ERROR, v.assessment, str(e), v.scenario)]
     except Exception as e:  # the model's own loop function failed
         return [Evidence(rid, "model", ERROR, v.assessment, f"loop {v.loop!r}: {type(e).__name__}: {e}", v.scenario)]
-    ev = _evidence(v, rid, "model", o, v.scenario)
+    # the operating point names the evidence: one loop is checked at several
+    ev = _evidence(v, rid, "model", o, f"{v.scenario} at {v.at:g} s")
     point = ", ".join(f"{n} = {x:.4g}" for n, x in op.items())
     ev.detail = f"{ev.detail} (linearized at t = {result.time[k]:g} s of MIL-float: {point})"
     return [ev]
