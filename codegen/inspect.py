@@ -144,8 +144,8 @@ def find_float_calls(c_file: "str | Path", include_dir: "str | Path", profile: "
     :func:`find_floating_point`, which reads the source. A float operation the source check could
     miss (one hidden in a macro of a header it does not parse) still ends up as a call on a
     soft-float target such as the Cortex-M4 ABI ``arm-none-eabi-gcc`` defaults to. Reads the
-    undefined symbols with the toolchain's ``nm``. None when no compiler or ``nm`` is installed or
-    the file does not build there."""
+    undefined symbols with the toolchain's ``nm``. None when no compiler or ``nm`` is installed; a
+    file that does not build there is a :class:`CodegenError`."""
     tc = toolchain_for(_profile(profile))
     if tc is None:
         return None
@@ -156,8 +156,11 @@ def find_float_calls(c_file: "str | Path", include_dir: "str | Path", profile: "
     with tempfile.TemporaryDirectory(prefix="mbd-nm-") as tmp:
         obj = Path(tmp) / (c_file.stem + ".o")
         cmd = [tc.cc, *tc.flags, "-c", str(c_file), "-o", str(obj), "-I", str(include_dir)]
-        if subprocess.run(cmd, capture_output=True, text=True).returncode != 0:
-            return None
+        built = subprocess.run(cmd, capture_output=True, text=True)
+        if built.returncode != 0:
+            # not "no tool": the object check could not be made, and a caller must not pass it
+            raise CodegenError(f"{c_file.name} does not compile with {tc.cc} for the float check:\n"
+                               f"{built.stderr.strip()[:2000]}")
         out = subprocess.run([nm, "-u", str(obj)], capture_output=True, text=True)
     if out.returncode != 0:
         return None
@@ -174,10 +177,10 @@ class MemoryUse:
     the calibration defaults and lookup tables are in it; initialized data is stored in flash).
     ``ram`` is data + bss of the object, plus one instance of each struct the caller allocates for
     it: state, inputs, outputs and calibration (``interface_bytes``, the sum of their ``sizeof``
-    on that compiler), plus the deepest stack frame of its functions (``stack_bytes``, from the
-    compiler's ``-fstack-usage``: the scheduler calls one step at a time and the steps call no
-    function of the component, so the largest frame is what the component adds to the stack; 0
-    when the compiler does not report it). ``compiler`` and ``flags`` are what was run;
+    on that compiler), plus its stack (``stack_bytes``, from the compiler's ``-fstack-usage``: the
+    scheduler enters one ``<component>_...`` function at a time, which may call a runtime helper
+    the compiler did not inline, which calls nothing; so the deepest entry frame plus the deepest
+    helper frame; 0 when the compiler does not report frames). ``compiler`` and ``flags`` are what was run;
     ``object_size`` the raw sizes."""
 
     rom: int
@@ -249,7 +252,12 @@ def measure_component_memory(ecu_dir: "str | Path", component: str,
         return None
     interface = structs.data + structs.bss
     frames = stack_frames(c_file, ecu_dir, tc)
-    stack = max((n for _, n in frames), default=0)
+    # the component's own functions are entered one at a time (by the scheduler); anything else in
+    # the object is a runtime helper the compiler did not inline, which an entry may call: the
+    # deepest entry frame plus the deepest helper frame bounds the stack (helpers call nothing)
+    entries = [n for f, n in frames if f.startswith(f"{component}_")]
+    helpers = [n for f, n in frames if not f.startswith(f"{component}_")]
+    stack = max(entries, default=0) + max(helpers, default=0)
     return MemoryUse(rom=obj.rom, ram=obj.ram + interface + stack, compiler=tc.cc, flags=tc.flags, object_size=obj,
                      interface_bytes=interface, stack_bytes=stack, frames=frames)
 

@@ -449,7 +449,7 @@ def _floats(ctx: _Context, component: str) -> list[str]:
         found = find_floating_point(c_file, ecu_dir, profile)
         calls = find_float_calls(c_file, ecu_dir, profile)
         if calls is None:
-            ctx.report.notes.append(f"{component}: no compiler and nm for {profile.name}: only the source was "
+            ctx.report.notes.append(f"{component}: no compiler or nm for {profile.name}: only the source was "
                                     "checked for floating point")
         ctx.floats[component] = found + [f"{c_file.name}: calls {s}" for s in calls or ()]
     return ctx.floats[component]

@@ -162,6 +162,29 @@ def test_a_large_local_shows_in_the_stack_frame(tmp_path):
 
 
 @needs_gcc
+def test_a_helper_that_was_not_inlined_adds_its_frame_to_the_stack(tmp_path):
+    """The bound is the deepest entry frame plus the deepest helper frame, each as gcc's own
+    stack-usage file reports it for an independent build."""
+    (tmp_path / "comp.h").write_text(
+        "typedef struct { int x; } comp_state_t;\ntypedef struct { int u; } comp_in_t;\n"
+        "typedef struct { int y; } comp_out_t;\ntypedef struct { int k; } comp_cal_t;\n"
+        "void comp_step(comp_state_t *s);\n")
+    (tmp_path / "comp.c").write_text(
+        '#include "comp.h"\nvoid sink(volatile char *p);\n'
+        "static __attribute__((noinline)) void helper(void)\n{\n    volatile char b[300];\n    sink(b);\n}\n"
+        "void comp_step(comp_state_t *s)\n{\n    volatile char a[100];\n    sink(a);\n    helper();\n"
+        "    s->x++;\n}\n")
+    mem = measure_component_memory(tmp_path, "comp", HOST_X86_64)
+    obj = tmp_path / "indep.o"
+    subprocess.run(["gcc", *HOST_TOOLCHAIN.flags, "-fstack-usage", "-c", str(tmp_path / "comp.c"), "-o", str(obj)],
+                   check=True, capture_output=True)
+    frames = {line.split("\t")[0].rsplit(":", 1)[-1]: int(line.split("\t")[1])
+              for line in obj.with_suffix(".su").read_text().splitlines()}
+    assert frames["helper"] >= 300 and frames["comp_step"] >= 100
+    assert mem.stack_bytes == frames["comp_step"] + frames["helper"]
+
+
+@needs_gcc
 def test_without_the_cross_compiler_the_host_gcc_measures(tmp_path, monkeypatch):
     gen = _generate(tmp_path / "gen", CORTEX_M4)
     real = shutil.which
