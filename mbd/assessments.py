@@ -135,19 +135,26 @@ def _assess_window(t: Any, expr: Expr, env: Mapping[str, Any], window: tuple[flo
     rob = expr.robustness(env, t)[mask]
     i = int(np.argmin(rob) if always else np.argmax(rob))
     margin, when = float(rob[i]), float(t[mask][i])
-    measured, what = _extreme(expr, env, t, mask, worst=always)
+    measured, what = _extreme(expr, env, t, mask, worst=always, at=i)
     return Outcome(bool(ok.all() if always else ok.any()), margin, when, margin if measured is None else measured,
                    unit, f"{what}{'min' if always else 'max'} robustness {_with_unit(margin, unit)} at "
                          f"t={_num(when)} s{_window_text(window)}")
 
 
 def _extreme(expr: Expr, env: Mapping[str, Any], t: np.ndarray, mask: np.ndarray,
-             worst: bool) -> tuple[float | None, str]:
-    """The worst (or best) value in the window of the quantity a one-sided comparison bounds,
-    and its text for the detail line; (None, "") when ``expr`` is not such a comparison."""
+             worst: bool, at: int) -> tuple[float | None, str]:
+    """The worst (or best) value in the window of the quantity a one-sided comparison bounds, or
+    for a range (``0 <= u <= 1``) the quantity's value at the window's sample ``at`` (the least or
+    most robust one), and its text for the detail line; (None, "") for any other condition."""
     form = expr.bounded_quantity()
     if form is None:
-        return None, ""
+        ranged = expr.ranged_quantity()
+        if ranged is None:
+            return None, ""
+        values = ranged.value(env, t)[mask]
+        lo, hi = float(np.min(values)), float(np.max(values))
+        x = float(values[at])
+        return x, f"{ranged} = {_num(x)} there, range seen [{_num(lo)}, {_num(hi)}]; "
     quantity, side, bound = form
     values = quantity.value(env, t)[mask]
     take_max = (side == "max") == worst

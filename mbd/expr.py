@@ -466,6 +466,20 @@ class Expr:
             return None
         return Expr(side.text(), side), ("max" if upper else "min"), bound
 
+    def ranged_quantity(self) -> "Expr | None":
+        """For a range, a conjunction of one-sided comparisons of one quantity with numbers
+        (``0 <= u <= 1``, ``u > -1 and u < 1``): that quantity; None for anything else."""
+        r = self.root
+        if not (isinstance(r, _Junction) and r.conjunction):
+            return None
+        sides = []
+        for op in r.operands:
+            form = Expr(op.text(), op).bounded_quantity()
+            if form is None:
+                return None
+            sides.append(form[0])
+        return sides[0] if all(s == sides[0] for s in sides) else None
+
     def value(self, env: Mapping[str, Any], t: Any) -> np.ndarray:
         """The value at every sample of ``t``: float64 for a numeric expression, bool for a
         predicate (boolean semantics: ``always`` is "all" over the window, ``eventually`` "any").

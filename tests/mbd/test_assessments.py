@@ -57,6 +57,10 @@ def test_measured_is_the_extreme_of_the_bounded_quantity(text, worst, best) -> N
     # no single bounded quantity: the margin is what is measured
     out = assess_always(t, P("x < 2 and v > -2"), env)
     assert out.measured == out.margin
+    # a range of one quantity: its value at the least robust sample, where it is nearest a bound
+    out = assess_always(t, P("-0.9 <= x <= 0.95"), env)
+    k = int(np.argmin(np.minimum(x + 0.9, 0.95 - x)))
+    assert out.measured == pytest.approx(x[k]) and out.worst_time == t[k]
 
 
 def test_always_strict_boundary_fails_with_margin_zero() -> None:
