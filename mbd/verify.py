@@ -327,10 +327,15 @@ def _evidence_plot(v: Verification, rid: str, mode: str, t, env, units, outcome)
         traces = {f"margin of {cond}": cond.robustness(env, t)}
         bounds = [0.0]
         if v.assessment == "trigger_response" and outcome.worst_time is not None:
+            from mbd.assessments import trigger_response_events
+
             t0 = outcome.worst_time
-            spans = [(t0, t0 + v.within, f"response due (worst trigger, {v.within:g} s)")]
-            if v.hold:
-                spans.append((t0 + v.within, t0 + v.within + v.hold, f"latest hold ({v.hold:g} s)"))
+            spans = [(t0, t0 + v.within, f"response due (worst trigger at {t0:g} s, {v.within:g} s)")]
+            events = trigger_response_events(t, v.trigger, v.response, env, v.within, v.hold, v.window)
+            k = int(np.argmin(np.abs(events.times - t0)))
+            if np.isfinite(events.delays[k]):
+                start = t0 + float(events.delays[k])
+                spans.append((start, start + v.hold, f"answered at {start:g} s, held {v.hold:g} s"))
         unit = next((units.get(n) or "" for n in sorted(cond.names) if units.get(n)), "")
     where = f" {v.scenario}" if v.scenario else ""
     return evidence_plot(t, traces, f"{rid} [{_LABEL.get(mode, mode)}]{where}: {v.assessment}", window=v.window,
