@@ -13,7 +13,7 @@ requirements::
         text: On a 4 degree hill the speed stays within 1 m/s of the set speed.
         rationale: Why the bound is what it is.
         traces: [vehicle, cruise_ctrl] # block paths below the scenario diagram's root
-        verified_by:                   # one verification, or a list of them
+        verified_by:                   # one verification, a list of them, or "children"
           scenario: hill_4deg
           modes: [mil-float, mil-fixed, sil]
           assessment: always
@@ -30,7 +30,9 @@ The assessments (``docs/requirements.md`` lists every field):
   the operating point in its MIL-float run; ``metric``, ``min``/``max``);
 * equivalence of implementations: ``bit_exact`` (MIL-fixed against SIL) and ``tolerance``
   (MIL-float against SIL, within the type-derived tolerance), over ``scenarios`` (default all);
-* code properties: ``no_float`` and ``rom`` / ``ram`` (``component``, ``max`` in bytes).
+* code properties: ``no_float`` and ``rom`` / ``ram`` (``component``, ``max`` in bytes);
+* decomposition: ``children`` (or ``verified_by: children``): it passes when every requirement
+  naming it as ``parent`` has evidence and passes.
 
 Files are read with ``yaml.safe_load``; the line of every field comes from composing the same
 text (``yaml.compose``), so each :class:`~mbd.errors.RequirementError` names the file, the line,
