@@ -161,6 +161,21 @@ class Diagram(Block):
             node = node.children[part]
         return node
 
+    def components(self) -> "dict[str, Component]":
+        """Every component below this diagram, by its path relative to it (``cruise_ctrl``,
+        ``chassis/abs_ctrl``), in insertion order; a component's own inside is not searched."""
+        found: dict[str, Component] = {}
+
+        def walk(d: Diagram, prefix: str) -> None:
+            for name, child in d.children.items():
+                if isinstance(child, Component):
+                    found[prefix + name] = child
+                elif isinstance(child, Diagram):
+                    walk(child, prefix + name + "/")
+
+        walk(self, "")
+        return found
+
     def output_types(self, input_types):  # a diagram is flattened; never asked
         raise AssertionError("diagrams are flattened before type propagation")
 

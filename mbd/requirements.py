@@ -737,19 +737,7 @@ def component_traces(sets: list[RequirementSet], component_paths: Mapping[str, s
 
 def component_instances_of(diagram) -> dict[str, str]:
     """Instance path (below the diagram's root) -> component name, of every component in it."""
-    from mbd.diagram import Component, Diagram
-
-    found: dict[str, str] = {}
-
-    def walk(d, prefix: str) -> None:
-        for name, child in d.children.items():
-            if isinstance(child, Component):
-                found[prefix + name] = child.name
-            elif isinstance(child, Diagram):
-                walk(child, prefix + name + "/")
-
-    walk(diagram, "")
-    return found
+    return {path: comp.name for path, comp in diagram.components().items()}
 
 
 def component_instances(module: ModuleType) -> dict[str, str]:

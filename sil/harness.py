@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from mbd.compiler import component_interface
-from mbd.diagram import Component, Diagram
+from mbd.diagram import Diagram
 from mbd.errors import SilError
 from mbd.pybackend import ExternalComponent
 from mbd.simulate import SimResult, Simulator, result_from_logs
@@ -48,23 +48,14 @@ def find_placements(model: Diagram, generated: Path | None = None) -> dict[str, 
     by_name = {}
     for ecu in ECUS.values():
         for entry in ecu.components:
-            by_name[entry.build().name] = Placement(generated / ecu.name, entry.build().name)
+            name = entry.build().name
+            by_name[name] = Placement(generated / ecu.name, name)
     found = {}
-    for comp in _components(model):
+    for comp in model.components().values():
         if comp.name not in by_name:
             raise SilError(f"{comp.path}: no ECU in models/ecus.py runs a component named {comp.name!r}")
         found[comp.path] = by_name[comp.name]
     return found
-
-
-def _components(d: Diagram) -> list[Component]:
-    out = []
-    for child in d.children.values():
-        if isinstance(child, Component):
-            out.append(child)
-        elif isinstance(child, Diagram):
-            out.extend(_components(child))
-    return out
 
 
 def _external(built: Any, program, path: str) -> ExternalComponent:

@@ -248,3 +248,19 @@ def test_component_blocks_run_after_its_inputs_and_before_its_readers():
     inside = [k for k, p in enumerate(order) if p.startswith("top/ctrl/")]
     assert order.index("top/pre") < min(inside) and max(inside) < order.index("top/post")
     assert inside == list(range(min(inside), max(inside) + 1))      # contiguous
+
+
+def test_components_are_found_by_path_below_the_diagram():
+    def comp(name: str) -> Component:
+        c = Component(name, 0.01)
+        c.connect(c.inport("u", "sfix16_En8"), c.add(Gain(1.0), "g"), c.outport("y", "sfix16_En8"))
+        return c
+
+    root = Diagram("car")
+    sub = root.add(Diagram("chassis"))
+    root.add(comp("cruise_ctrl"), "cc")
+    sub.add(comp("abs_ctrl"))
+    found = root.components()
+    assert list(found) == ["chassis/abs_ctrl", "cc"]       # insertion order: chassis came first
+    assert [c.name for c in found.values()] == ["abs_ctrl", "cc"] and found["cc"].path == "car/cc"
+    assert sub.components() == {"abs_ctrl": found["chassis/abs_ctrl"]}
