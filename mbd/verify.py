@@ -78,6 +78,8 @@ class _Context:
     comparisons: dict[tuple[str, str], dict] = field(default_factory=dict)
     #: (feature, scenario) -> True when the scenario's diagram holds no component at all
     component_free: dict[tuple[str, str], bool] = field(default_factory=dict)
+    #: (feature, scenario) -> its components on selected ECUs, found once when it is run
+    placed: dict[tuple[str, str], list[_Placed]] = field(default_factory=dict)
     memory: dict[str, object] = field(default_factory=dict)
     floats: dict[str, list[str]] = field(default_factory=dict)
     started: float = field(default_factory=time.perf_counter)
@@ -168,8 +170,8 @@ def _run_scenarios(ctx: _Context, rs: RequirementSet, feature: FeatureReport) ->
             ctx.timed("MIL", time.perf_counter() - t0)
             ctx.say(f"{rs.feature}/{name}: {_LABEL[mode]} {sc.t_end:g} s simulated")
         model = build_scenario(module, sc)
-        placed = _placements(ctx, model)
-        ctx.component_free[(rs.feature, name)] = not component_instances_of(model)
+        placed = ctx.placed[(rs.feature, name)] = _placements(ctx, model)
+        ctx.component_free[(rs.feature, name)] = not model.components()
         if placed:
             t0 = time.perf_counter()
             try:
@@ -514,13 +516,9 @@ def _assess(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> None:
 # ===================================================================== traceability, metrics
 def _trace_code(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> None:
     from codegen.package import locate_blocks
-    from mbd.scenario import build_scenario, load_model_module, scenarios_of
 
-    module = load_model_module(rs.model)
-    instances: dict[str, str] = {}
-    for sc in scenarios_of(module).values():
-        for p in _placements(ctx, build_scenario(module, sc)):
-            instances[p.instance] = p.component
+    instances = {p.instance: p.component for (feature_name, _), placed in ctx.placed.items()
+                 if feature_name == rs.feature for p in placed}
     located: dict[str, list] = {}
     for rec in feature.requirements:
         for t in rec.traces:
@@ -590,11 +588,10 @@ def _coverage(ctx: _Context, sets: list[RequirementSet]) -> None:
     for rs in sets:
         module = load_model_module(rs.model)
         for sc in scenarios_of(module).values():
-            model = build_scenario(module, sc)
-            placed = {p.component for p in _placements(ctx, model)} & set(builds)
+            placed = {p.component for p in ctx.placed.get((rs.feature, sc.name), [])} & set(builds)
             if placed:
                 try:
-                    harness.run(model, sc.t_end, "sil", dt=sc.dt, variant="coverage",
+                    harness.run(build_scenario(module, sc), sc.t_end, "sil", dt=sc.dt, variant="coverage",
                                 generated=Path(ctx.opts.generated_dir))
                     ran |= placed
                 except MbdError as e:
