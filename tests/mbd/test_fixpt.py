@@ -1,7 +1,7 @@
 """Unit tests of mbd.fixpt, one or more per rule of docs/fixed-point.md (rule ID in each name).
 
 Expected values are worked out by hand (the arithmetic is in the comments) or by an independent
-formula over ``fractions.Fraction`` (``ref_round`` below), never copied from the code's output.
+formula over ``fractions.Fraction`` (``ref_round``, in ``_exact.py``), never copied from the code's output.
 """
 from __future__ import annotations
 
@@ -17,26 +17,11 @@ from mbd.errors import DataTypeError, ParameterError
 from mbd.types import (BOOLEAN, DOUBLE, INT8, INT16, INT32, SINGLE, UINT8, fixdt,
                        parse_type)
 
+from _exact import ref_round
+
 T = parse_type
 MODES = fx.ROUNDING_MODES
 INF, NAN = math.inf, math.nan
-
-
-def ref_round(x: Fraction, mode: str) -> int:
-    """Independent reference for the six rounding modes, straight from their definitions."""
-    lo, hi = math.floor(x), math.ceil(x)
-    if mode == "floor":
-        return lo
-    if mode == "ceiling":
-        return hi
-    if mode == "zero":
-        return lo if x >= 0 else hi
-    rest = x - lo
-    if rest < Fraction(1, 2):
-        return lo
-    if rest > Fraction(1, 2):
-        return hi
-    return {"nearest": hi, "round": hi if x > 0 else lo, "convergent": lo if lo % 2 == 0 else hi}[mode]
 
 
 def ref_fit(q: int, signed: bool, word: int, ovf: str) -> int:

@@ -56,7 +56,6 @@ fxpmath corners worked around (not bugs of mbd.fixpt):
 """
 from __future__ import annotations
 
-import math
 import time
 import warnings
 from fractions import Fraction
@@ -69,6 +68,8 @@ from fxpmath import Fxp  # noqa: E402
 
 from mbd import fixpt as fx  # noqa: E402
 from mbd.types import DataType, fixdt  # noqa: E402
+
+from _exact import ref_round  # noqa: E402
 
 SEED = 2026
 BATCH = 48
@@ -93,20 +94,6 @@ FXP_SUPPORTED = {m: _fxpmath_supports(FXP_ROUNDING[m]) for m in fx.ROUNDING_MODE
 
 
 # ------------------------------------------------------------------ independent exact reference
-def ref_round(x: Fraction, mode: str) -> int:
-    lo, hi = math.floor(x), math.ceil(x)
-    if mode == "floor":
-        return lo
-    if mode == "ceiling":
-        return hi
-    if mode == "zero":
-        return lo if x >= 0 else hi
-    rest = x - lo
-    if rest != Fraction(1, 2):
-        return lo if rest < Fraction(1, 2) else hi
-    return {"nearest": hi, "round": hi if x > 0 else lo, "convergent": lo if lo % 2 == 0 else hi}[mode]
-
-
 def ref_fit(q: int, t: DataType, ovf: str) -> int:
     lo, hi = t.min_stored, t.max_stored
     if ovf == "saturate":
