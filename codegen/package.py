@@ -844,6 +844,51 @@ def _split_tag(text: str) -> tuple[str, tuple[str, ...]]:
     return m.group("text"), tuple(m.group("ids").split(", ")) if m.group("ids") else ()
 
 
+@dataclass(frozen=True)
+class FunctionSpan:
+    """A function definition of a generated file: its name, the 1-based line its signature starts
+    on, and its body's lines ``body_start`` (the line after the ``{``) up to ``body_end`` (the
+    closing ``}``, exclusive)."""
+
+    name: str
+    line: int
+    body_start: int
+    body_end: int
+
+
+def _function_spans(source: list[str]) -> list[FunctionSpan]:
+    """The function definitions of generated C, read as the templates write it: a signature at
+    column 0 (possibly over several lines), a ``{`` line, the body, a ``}`` line; a signature that
+    ends in ``;`` is a prototype."""
+    spans: list[FunctionSpan] = []
+    pending: tuple[str, int] | None = None   # a signature that has started, before its "{"
+    current: tuple[str, int, int] | None = None
+    for n, line in enumerate(source, start=1):
+        if current is None:
+            if line == "{" and pending:
+                current, pending = (pending[0], pending[1], n + 1), None
+                continue
+            m = _FUNCTION_LINE_RE.match(line)
+            if m and not line.startswith(("typedef", "extern")):
+                pending = (m.group(1), n)
+            if pending and _strip_comments_and_literals(line).rstrip().endswith(";"):
+                pending = None  # a prototype, not a definition
+        elif line == "}":
+            spans.append(FunctionSpan(current[0], current[1], current[2], n))
+            current = None
+    return spans
+
+
+def locate_functions(ecu_dir: "str | Path", component: str) -> list[FunctionSpan]:
+    """The functions ``<ecu_dir>/<component>.c`` defines (``cruise_ctrl_init``,
+    ``cruise_ctrl_step_10ms``, and any static helper), in file order."""
+    path = Path(ecu_dir) / f"{component}.c"
+    try:
+        return _function_spans(path.read_text(encoding="ascii").splitlines())
+    except OSError as e:
+        raise CodegenError(f"{path}: cannot read the generated component: {e.strerror or e}") from None
+
+
 def locate_blocks(ecu_dir: "str | Path", component: str) -> list[BlockLocation]:
     """Where each block of a generated component is: every block comment of ``<component>.c``
     with its 1-based line, the function it is in and the requirement IDs it lists, in file order.
@@ -869,44 +914,32 @@ def locate_blocks(ecu_dir: "str | Path", component: str) -> list[BlockLocation]:
     model_path = _component_model_path(ecu_dir, component, source)
     inside = model_path + "/"
     header = BlockLocation(model_path, name, 1, "", (), "component")
+    for n, line in enumerate(source[:12], start=1):
+        h = _HEADER_REQUIREMENTS_RE.fullmatch(line)
+        if h and h.group("path") == model_path:
+            header = BlockLocation(model_path, name, n, "", tuple(h.group("ids").split(", ")), "component")
+            break
     found: list[BlockLocation] = []
-    pending: str | None = None   # a function whose signature has started, before its "{"
-    current: str | None = None   # the function whose body this line is in
     step_prefix, init = f"{component}_step_", f"{component}_init"
-    for n, line in enumerate(source, start=1):
-        if current is None:
-            if line == "{" and pending:
-                current, pending = pending, None
-                continue
-            m = _FUNCTION_LINE_RE.match(line)
-            if m and not line.startswith(("typedef", "extern")):
-                pending = m.group(1)
-            if pending and _strip_comments_and_literals(line).rstrip().endswith(";"):
-                pending = None  # a prototype, not a definition
-            if n <= 12 and header.line == 1:
-                h = _HEADER_REQUIREMENTS_RE.fullmatch(line)
-                if h and h.group("path") == model_path:
-                    header = BlockLocation(model_path, name, n, "", tuple(h.group("ids").split(", ")), "component")
-            continue
-        if line == "}":
-            current = None
-            continue
-        if current.startswith(step_prefix):
-            m = _BLOCK_COMMENT_RE.fullmatch(line)
-            if not m:
-                continue
-            text, ids = _split_tag(m.group("body"))
-            kind = "output"
-            if text.endswith(" (update)"):
-                text, kind = text[:-len(" (update)")], "update"
-            if text == model_path or text.startswith(inside):
-                found.append(BlockLocation(text, name, n, current, ids, kind))
-        elif current == init:
-            m = _INIT_COMMENT_RE.fullmatch(line)
-            if not m or not m.group("label").startswith(inside):
-                continue
-            block = m.group("label").rsplit("/", 1)[0]
-            found.append(BlockLocation(block, name, n, current, _split_tag(m.group("rest"))[1], "init"))
+    for fn in _function_spans(source):
+        for n in range(fn.body_start, fn.body_end):
+            line = source[n - 1]
+            if fn.name.startswith(step_prefix):
+                m = _BLOCK_COMMENT_RE.fullmatch(line)
+                if not m:
+                    continue
+                text, ids = _split_tag(m.group("body"))
+                kind = "output"
+                if text.endswith(" (update)"):
+                    text, kind = text[:-len(" (update)")], "update"
+                if text == model_path or text.startswith(inside):
+                    found.append(BlockLocation(text, name, n, fn.name, ids, kind))
+            elif fn.name == init:
+                m = _INIT_COMMENT_RE.fullmatch(line)
+                if not m or not m.group("label").startswith(inside):
+                    continue
+                block = m.group("label").rsplit("/", 1)[0]
+                found.append(BlockLocation(block, name, n, fn.name, _split_tag(m.group("rest"))[1], "init"))
     return [header, *found]
 
 

@@ -539,23 +539,16 @@ def _trace_code(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> No
             if block == comp:
                 # ... and every function of it: a requirement on the whole component is on all of its code
                 ecu_dir = ctx.components[comp][1]
-                found += [CodeLocation(comp, _relative(ecu_dir / f"{comp}.c"), line, fn)
-                          for fn, line in _function_lines(ecu_dir / f"{comp}.c", comp)]
+                found += [CodeLocation(comp, _relative(ecu_dir / f"{comp}.c"), fn.line, fn.name)
+                          for fn in _entry_points(ecu_dir, comp)]
             rec.code += [w for w in found if w not in rec.code]
 
 
-def _function_lines(c_file: Path, comp: str) -> list[tuple[str, int]]:
-    """(name, 1-based line) of each function the generated ``<comp>.c`` defines: a line at column
-    0 that declares ``<comp>_...(`` and is not a prototype."""
-    import re
+def _entry_points(ecu_dir: Path, comp: str):
+    """The component's own functions (``<comp>_init``, ``<comp>_step_<rate>``), not its helpers."""
+    from codegen.package import locate_functions
 
-    pattern = re.compile(rf"^[A-Za-z_][\w \*]*?\b({re.escape(comp)}_\w+)\s*\(")
-    out = []
-    for i, line in enumerate(c_file.read_text().splitlines(), start=1):
-        m = pattern.match(line)
-        if m and not line.rstrip().endswith(";"):
-            out.append((m.group(1), i))
-    return out
+    return [fn for fn in locate_functions(ecu_dir, comp) if fn.name.startswith(comp + "_")]
 
 
 def _metrics(ctx: _Context) -> None:
@@ -566,7 +559,7 @@ def _metrics(ctx: _Context) -> None:
         ctx.report.components.append(ComponentMetrics(
             ecu, comp, ctx.ecus[ecu].profile.name, _relative(ecu_dir / f"{comp}.c"), component_lines(ecu_dir, comp),
             mem.rom if mem else None, mem.ram if mem else None, mem.compiler if mem else "",
-            functions=tuple(fn for fn, _ in _function_lines(ecu_dir / f"{comp}.c", comp))))
+            functions=tuple(fn.name for fn in _entry_points(ecu_dir, comp))))
 
 
 def _coverage(ctx: _Context, sets: list[RequirementSet]) -> None:

@@ -346,3 +346,18 @@ def test_locate_blocks_without_a_manifest_reads_the_header(tmp_path):
     assert locate_blocks(folder, "cruise_ctrl") == locate_blocks(COMMITTED / "adas", "cruise_ctrl")
     with pytest.raises(CodegenError, match="cannot read"):
         locate_blocks(folder, "nope")
+
+
+def test_locate_functions_finds_each_definition_and_its_body(traced, tmp_path):
+    from codegen.package import locate_functions
+
+    lines = (traced.path / "cruise_ctrl.c").read_text().splitlines()
+    spans = locate_functions(traced.path, "cruise_ctrl")
+    assert [f.name for f in spans] == ["cruise_ctrl_init", "cruise_ctrl_step_10ms"]
+    for f in spans:
+        assert lines[f.line - 1].startswith(f"void {f.name}(")      # the signature's first line
+        assert lines[f.body_start - 2] == "{" and lines[f.body_end - 1] == "}"
+    # a prototype is not a definition
+    (tmp_path / "proto.c").write_text("void f(int x);\nint g(void)\n{\n    return 1;\n}\n")
+    assert [(f.name, f.line, f.body_start, f.body_end) for f in locate_functions(tmp_path, "proto")] == \
+        [("g", 2, 4, 5)]
