@@ -60,12 +60,10 @@ class Options:
 
 @dataclass
 class _Placed:
-    """A component of a scenario on a selected ECU."""
+    """A component of a scenario on a selected ECU (which, and where its C is: ``_Context.components``)."""
 
     instance: str          # its path below the scenario diagram's root, e.g. "cruise_ctrl"
     component: str         # its name, which is its C name
-    ecu: str
-    ecu_dir: Path
 
 
 @dataclass
@@ -83,7 +81,6 @@ class _Context:
     memory: dict[str, object] = field(default_factory=dict)
     floats: dict[str, list[str]] = field(default_factory=dict)
     started: float = field(default_factory=time.perf_counter)
-    step: int = 0
 
     def say(self, text: str) -> None:
         if self.opts.progress is not None:
@@ -146,8 +143,7 @@ def _codegen_check(ctx: _Context, traces: dict[str, tuple[str, ...]]) -> None:
 # ===================================================================== 3-4. runs, back-to-back
 def _placements(ctx: _Context, model) -> list[_Placed]:
     """The components of ``model`` that a selected ECU runs."""
-    return [_Placed(inst, comp, *ctx.components[comp]) for inst, comp in component_instances_of(model).items()
-            if comp in ctx.components]
+    return [_Placed(inst, comp) for inst, comp in component_instances_of(model).items() if comp in ctx.components]
 
 
 def _run_scenarios(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> None:
