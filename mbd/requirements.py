@@ -43,7 +43,7 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from types import ModuleType
 from typing import Any, Iterator, Mapping
@@ -623,7 +623,7 @@ def check_against_model(rs: RequirementSet, facts: ModelFacts) -> RequirementSet
                     if s not in facts.scenarios:
                         raise err(f"unknown scenario {s!r}; {rs.model} has {', '.join(facts.scenarios)}",
                                   v.line_of("scenarios"), "verified_by.scenarios")
-                v = _replace(v, scenarios=names)
+                v = replace(v, scenarios=names)
             if v.assessment in SCENARIO_ASSESSMENTS:
                 known = facts.signals[v.scenario]
                 for s in sorted(v.signals):
@@ -647,7 +647,7 @@ def check_against_model(rs: RequirementSet, facts: ModelFacts) -> RequirementSet
                           + (", and a step needs a response after it)" if v.assessment == "step" else ")"),
                           v.line_of("at"), "verified_by.at")
             vs.append(v)
-        fixed.append(_replace(r, verified_by=tuple(vs)))
+        fixed.append(replace(r, verified_by=tuple(vs)))
     return RequirementSet(rs.feature, rs.title, rs.model, rs.file, fixed, rs.model_line)
 
 
@@ -658,12 +658,6 @@ def _field_naming(v: Verification, signal: str) -> str:
         if e is not None and signal in e.names:
             return name
     return "reference" if v.reference == signal else "signal"
-
-
-def _replace(obj, **changes):
-    import dataclasses
-
-    return dataclasses.replace(obj, **changes)
 
 
 def model_facts(module: ModuleType) -> ModelFacts:
