@@ -149,7 +149,7 @@ def find_float_calls(c_file: "str | Path", include_dir: "str | Path", profile: "
     tc = toolchain_for(_profile(profile))
     if tc is None:
         return None
-    nm = shutil.which(tc.size[:-len("size")] + "nm") if tc.size.endswith("size") else None
+    nm = shutil.which(tc.nm)
     if nm is None:
         return None
     c_file = Path(c_file)

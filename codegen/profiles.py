@@ -112,6 +112,12 @@ class Toolchain:
     size: str
     flags: tuple[str, ...]
 
+    @property
+    def nm(self) -> str:
+        """The toolchain's ``nm``: binutils name their tools with one prefix (``arm-none-eabi-size``,
+        ``arm-none-eabi-nm``)."""
+        return self.size.removesuffix("size") + "nm"
+
 
 #: the flags every measurement uses: C99 like the strict builds, and no common symbols (so that a
 #: tentative definition is counted in ``.bss``, whatever the compiler's default)
