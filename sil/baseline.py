@@ -1,9 +1,17 @@
-"""Regression baselines: SIL traces stored per scenario, compared with the back-to-back rule.
+"""Regression baselines: SIL traces stored per scenario, compared with a new run of the same code.
 
-``sil/baselines/<model module>/<scenario>.npz`` holds the time and the stored values of every logged
-signal of a SIL run (compressed). A check compares a new run against it signal by signal with the
-tolerance of :mod:`sil.compare` (``max(abs, rel * |ref|)``, from the types), and reports the first
-divergence and the maximum error.
+``sil/baselines/<model module>/<scenario>.npz`` holds the time, the stored values (``stored/<name>``)
+and the real values (``real/<name>``) of every logged signal of a SIL run, and each signal's type
+(``types``: ``<name>=<type>``), compressed. A baseline is the same deterministic code on the same
+inputs, so the check (:func:`check_baseline`, :func:`sil.compare.compare_baseline`) is not a
+tolerance: the stored integers of every fixed-point, integer and boolean signal must be equal at
+every sample, and a double signal (a plant output) within ``sil.compare.BASELINE_ULPS`` (4) units
+in the last place, the room libm's rounding differences between machines need. A mismatch names the
+signal, the time of its first differing sample and both values.
+
+Regenerating (after an intended change of the model, the generator or the simulation semantics):
+``mbd sil MODULE --update-baseline`` (every scenario, or ``--scenario NAME``) rewrites the files
+through :func:`save_baseline`; review the change of the traces before committing them.
 """
 from __future__ import annotations
 
@@ -15,9 +23,15 @@ import numpy as np
 
 from mbd.errors import SilError
 from mbd.simulate import SimResult
-from sil.compare import Comparison, compare_tolerance, type_tolerance
+from mbd.types import parse_type
+from sil.compare import BASELINE_ULPS, Comparison, compare_baseline
 
 BASELINES = Path(__file__).resolve().parent / "baselines"
+
+
+class BaselineError(SilError):
+    """A baseline cannot be compared with a run: it is missing, or it records other signals, another
+    time axis or other types than the run has (a changed model: regenerate it)."""
 
 
 def baseline_path(module: str, scenario: str, root: Path | None = None) -> Path:
@@ -44,19 +58,37 @@ def save_baseline(result: SimResult, module: str, scenario: str, root: Path | No
     return path
 
 
-def check_baseline(result: SimResult, module: str, scenario: str, root: Path | None = None) -> Comparison:
-    """Compare a run with its stored baseline (SilError if there is none or its signals differ)."""
-    path = baseline_path(module, scenario, root)
-    if not path.exists():
-        raise SilError(f"no baseline {path} (record it with --update-baseline)")
+def load_baseline(path: Path, like: SimResult) -> SimResult:
+    """The run stored at ``path`` as a :class:`SimResult` (units and name taken from ``like``)."""
     with np.load(path) as z:
         names = [k[len("real/"):] for k in z.files if k.startswith("real/")]
-        if sorted(names) != sorted(result.names):
-            raise SilError(f"{path}: baseline signals {sorted(names)} differ from the run's {sorted(result.names)}")
-        if len(z["time"]) != len(result.time) or not np.array_equal(z["time"], result.time):
-            raise SilError(f"{path}: the baseline's time axis differs from the run's ({len(z['time'])} vs "
-                           f"{len(result.time)} samples)")
-        ref = SimResult(z["time"], {n: z[f"real/{n}"] for n in names}, {n: z[f"stored/{n}"] for n in names},
-                        dict(result.units), dict(result.types), "baseline", {}, result.name)
-    tolerances = {n: type_tolerance(result.types[n]) for n in names}
-    return compare_tolerance(ref, result, tolerances, names=("baseline", "SIL"))
+        types = dict(entry.split("=", 1) for entry in (str(x) for x in z["types"])) if "types" in z.files else {}
+        missing = [n for n in names if n not in types]
+        if missing:
+            raise BaselineError(f"{path}: no type recorded for {', '.join(missing)} (regenerate it with "
+                                "--update-baseline)")
+        return SimResult(z["time"].copy(), {n: z[f"real/{n}"].copy() for n in names},
+                         {n: z[f"stored/{n}"].copy() for n in names}, {n: like.units.get(n) for n in names},
+                         {n: parse_type(types[n]) for n in names}, "baseline", {}, like.name)
+
+
+def check_baseline(result: SimResult, module: str, scenario: str, root: Path | None = None,
+                   ulps: int = BASELINE_ULPS) -> Comparison:
+    """Compare a run with its stored baseline (:func:`sil.compare.compare_baseline`): stored
+    integers equal, doubles within ``ulps`` ulps. :class:`BaselineError` if there is none, or if it
+    records other signals, another time axis or another type of a signal than the run."""
+    path = baseline_path(module, scenario, root)
+    if not path.exists():
+        raise BaselineError(f"no baseline {path} (record it with `mbd sil {module} --scenario {scenario} "
+                            "--update-baseline`)")
+    ref = load_baseline(path, result)
+    if sorted(ref.names) != sorted(result.names):
+        raise BaselineError(f"{path}: baseline signals {sorted(ref.names)} differ from the run's {sorted(result.names)}")
+    if len(ref.time) != len(result.time) or not np.array_equal(ref.time, result.time):
+        raise BaselineError(f"{path}: the baseline's time axis differs from the run's ({len(ref.time)} vs "
+                            f"{len(result.time)} samples)")
+    for n in ref.names:
+        if ref.types[n] != result.types[n]:
+            raise BaselineError(f"{path}: signal {n} is {ref.types[n].name} in the baseline but "
+                                f"{result.types[n].name} in the run")
+    return compare_baseline(ref, result, ref.names, ulps, names=("baseline", result.mode.upper() or "run"))

@@ -6,7 +6,7 @@ import pytest
 
 from mbd.simulate import SimResult
 from mbd.types import parse_type
-from sil.compare import TOLERANCE_LSB, compare_tolerance, tolerance_margin
+from sil.compare import TOLERANCE_LSB, compare_bitexact, compare_tolerance, tolerance_margin
 
 
 def result(signals: dict[str, np.ndarray], types: dict[str, str]) -> SimResult:
@@ -38,3 +38,77 @@ def test_a_violation_gives_a_negative_margin():
     m = tolerance_margin(ref, got, {"u": (TOLERANCE_LSB * lsb, 0.0)})
     assert m.margin_lsb == pytest.approx(TOLERANCE_LSB - 70)
     assert not compare_tolerance(ref, got, {"u": (TOLERANCE_LSB * lsb, 0.0)}).ok
+
+
+# ===================================================================== non-finite doubles
+def _double(values) -> SimResult:
+    x = np.asarray(values, dtype=np.float64)
+    return result({"d": x}, {"d": "double"})
+
+
+def test_identical_nans_are_bit_exact():
+    """Regression: two runs that both hold [0.0, nan] were reported as diverging (nan != nan)."""
+    cmp = compare_bitexact(_double([0.0, np.nan]), _double([0.0, np.nan]))
+    assert cmp.ok, cmp.table()
+    assert cmp.signals[0].max_error == 0.0 and cmp.first_divergence is None
+
+
+def test_bit_exact_is_the_bit_pattern_of_a_double():
+    quiet = np.float64(np.nan)
+    other = np.array([0x7FF8000000000001], dtype=np.int64).view(np.float64)[0]  # another NaN payload
+    assert np.isnan(other) and quiet.view(np.int64) != other.view(np.int64)
+    for a, b in [([0.0, quiet], [0.0, other]), ([1.0, 0.0], [1.0, -0.0]), ([np.nan], [1.0]), ([np.inf], [-np.inf]),
+                 ([1.0], [np.nextafter(1.0, 2.0)])]:
+        cmp = compare_bitexact(_double(a), _double(b))
+        assert not cmp.ok, (a, b)
+        assert cmp.first_divergence.time == 0.01 * (len(a) - 1)
+    assert compare_bitexact(_double([np.inf, -np.inf, -0.0]), _double([np.inf, -np.inf, -0.0])).ok
+    # NaN against a number: the maximum error says how far apart, not NaN
+    assert compare_bitexact(_double([np.nan]), _double([1.0])).signals[0].max_error == np.inf
+
+
+def test_bit_exact_reports_a_missing_sample():
+    cmp = compare_bitexact(_double([0.0, 1.0, 2.0]), _double([0.0, 1.0]))
+    assert not cmp.ok and cmp.first_divergence.time == 0.02 and cmp.signals[0].differing == 1
+
+
+@pytest.mark.parametrize("ref, got, ok", [
+    ([np.nan], [np.nan], True),           # the same failure in both runs
+    ([np.nan], [0.0], False),             # a NaN compares false: it used to pass every bound
+    ([0.0], [np.nan], False),
+    ([np.inf], [np.inf], True),
+    ([-np.inf], [-np.inf], True),
+    ([np.inf], [-np.inf], False),
+    ([np.inf], [1e300], False),           # rel * |inf| is an infinite bound: it used to pass
+    ([1e300], [np.inf], False),
+    ([1.0], [1.0 + 0.5], True),           # finite values: the bound as before
+    ([1.0], [1.0 + 2.0], False),
+])
+def test_the_tolerance_compare_of_non_finite_values(ref, got, ok):
+    cmp = compare_tolerance(_double(ref), _double(got), {"d": (1.0, 0.01)})
+    assert cmp.ok is ok, cmp.table()
+    assert not np.isnan(cmp.signals[0].max_error)
+    if not ok:
+        assert cmp.first_divergence.signal == "d" and cmp.signals[0].max_error > 1.0
+
+
+def test_the_margin_of_non_finite_values():
+    tol = {"d": (TOLERANCE_LSB * 2.0 ** -8, 0.0)}
+    same = tolerance_margin(_double([np.nan, np.inf, 0.0]), _double([np.nan, np.inf, 0.0]), tol)
+    assert same.margin_lsb == pytest.approx(TOLERANCE_LSB)       # nothing used up anywhere
+    assert tolerance_margin(_double([0.0, np.nan]), _double([0.0, 1.0]), tol).margin_lsb == -np.inf
+
+
+def test_ulp_distance_counts_doubles_between():
+    from sil.compare import ulp_distance
+
+    tiny = np.nextafter(0.0, 1.0)
+    a = np.array([1.0, 1.0, -0.0, tiny, 1e308, np.nan, np.inf, np.inf, 2.0])
+    b = np.array([np.nextafter(1.0, 2.0), 1.0 + 3 * np.spacing(1.0), 0.0, -tiny, -1e308, np.nan, np.inf,
+                  np.finfo(float).max, 2.0])
+    d = ulp_distance(a, b)
+    big = np.iinfo(np.int64).max
+    assert list(d[:4]) == [1, 3, 0, 2] and d[5] == 0 and d[6] == 0 and d[7] == big and d[8] == 0
+    # +-1e308: each is its bit pattern's worth of steps from zero; the sum exceeds an int64 and saturates
+    assert 2 * int(np.float64(1e308).view(np.int64)) > big and d[4] == big
+    assert ulp_distance(np.array([1e-300]), np.array([-1e-300]))[0] == 2 * int(np.float64(1e-300).view(np.int64))
