@@ -56,7 +56,13 @@ RUNTIME_HEADER = "mbd_fixpt.h"
 TARGET_HEADER = "mbd_target.h"
 MANIFEST = "manifest.json"
 EXAMPLE_MAIN = "main.c"
-MANIFEST_VERSION = 1
+#: 2: every entry of a component's ``states`` has a ``role`` (:data:`STATE_ROLES`)
+MANIFEST_VERSION = 2
+#: what a member of a component's state struct is, in the manifest's ``states`` entries:
+#: ``"state"``, a state of the model (``<block path>/<state name>``, in the program's order);
+#: ``"held"``, a value one rate computes and another reads, kept in the struct between the two
+#: step functions (the printer adds these; the model has no such state)
+STATE_ROLES = ("state", "held")
 #: the parameters of every step function; a body that does not use one gets a ``(void)`` cast
 STEP_PARAMS = ("s", "cal", "in", "out")
 #: the column the scheduler's calls are wrapped at
@@ -585,20 +591,41 @@ def _json_number(x: float | None) -> Any:
     return float(x) if math.isfinite(x) else repr(float(x))
 
 
-def _field_entry(f: CField, *, init: bool = False, value: bool = False) -> dict:
+def _field_entry(f: CField, *, init: bool = False, value: bool = False, role: str | None = None) -> dict:
     e = {"name": f.model_name or f.name, "c_name": f.name, "ctype": f.ctype, "type": f.type_name or None,
          "frac": f.frac, "unit": f.unit}
     if init:
         e["init"] = f.init
     if value:
         e["value"] = _json_number(f.value)
+    if role is not None:
+        e["role"] = role
     return e
 
 
+def state_roles(code: ComponentCode, program) -> tuple[str, ...]:
+    """The role (:data:`STATE_ROLES`) of each of ``code.states``: ``"state"`` for the member whose
+    model name is a state of ``program`` (``<origin>/<name>``), ``"held"`` for any other. Every
+    state of the program must be exactly one member, and a held member must have a type (it holds
+    a value of the model), or the printer's struct is refused (:class:`CodegenError`)."""
+    model = {f"{st.origin}/{st.name}" for st in program.states}
+    roles = tuple("state" if f.model_name in model else "held" for f in code.states)
+    laid_out = [f.model_name for f, r in zip(code.states, roles) if r == "state"]
+    for name in sorted(model):
+        if laid_out.count(name) != 1:
+            raise CodegenError(f"{code.name}: the model state {name} is {laid_out.count(name)} members of the state "
+                               "struct, not one")
+    for f, r in zip(code.states, roles):
+        if r == "held" and not f.type_name:
+            raise CodegenError(f"{code.name}: state member {f.name} is no state of the model and has no type; "
+                               "a value held between rates must say its type")
+    return roles
+
+
 def _manifest(ecu, codes: list[ComponentCode], hashes: list[str], offsets: dict[tuple[str, str], int],
-              groups_source: list[dict], files: dict[str, bytes]) -> dict:
+              groups_source: list[dict], files: dict[str, bytes], roles: list[tuple[str, ...]]) -> dict:
     comps = []
-    for code, h in zip(codes, hashes):
+    for code, h, role in zip(codes, hashes, roles):
         comps.append({
             "name": code.name, "model_path": code.model_path, "model_sha256": h,
             "files": [f"{code.name}.h", f"{code.name}.c"],
@@ -607,7 +634,7 @@ def _manifest(ecu, codes: list[ComponentCode], hashes: list[str], offsets: dict[
                        "offset_ticks": offsets[(code.name, r.suffix)]} for r in code.rates],
             "inputs": [_field_entry(f) for f in code.inputs],
             "outputs": [_field_entry(f) for f in code.outputs],
-            "states": [_field_entry(f, init=True) for f in code.states],
+            "states": [_field_entry(f, init=True, role=r) for f, r in zip(code.states, role)],
             "calibrations": [_field_entry(f, init=True, value=True) for f in code.calibrations],
             "helpers": sorted(code.helpers), "uses_float": bool(code.uses_float),
             "requirements": {k: list(v) for k, v in sorted(code.requirements.items())},
@@ -693,12 +720,14 @@ def _render_ecu(ecu, printer: Printer | None = None, traces: Traces | None = Non
     env = template_environment()
     codes: list[ComponentCode] = []
     hashes: list[str] = []
+    roles: list[tuple[str, ...]] = []
     offsets: dict[tuple[str, str], int] = {}
     for entry in ecu.components:
         comp = entry.build()
         program = component_interface(comp, "fixed").program
         code = _call_printer(printer, program, profile, comp, traces)
         _check_code(code, runtime)
+        roles.append(state_roles(code, program))
         rates = []
         for r in code.rates:
             what = f"ECU {ecu.name}: {code.name}_step_{r.suffix}"
@@ -721,7 +750,7 @@ def _render_ecu(ecu, printer: Printer | None = None, traces: Traces | None = Non
         files[RUNTIME_HEADER] = (RUNTIME_DIR / RUNTIME_HEADER).read_bytes()
     instances = [{"name": c.name} for c in codes]
     groups = _schedule(ecu.name, codes, offsets, instances)
-    manifest = _manifest(ecu, codes, hashes, offsets, groups, files)
+    manifest = _manifest(ecu, codes, hashes, offsets, groups, files, roles)
     files[MANIFEST] = (json.dumps(manifest, indent=2, sort_keys=True, ensure_ascii=True, allow_nan=False)
                        + "\n").encode("ascii")
     return _Rendered(files, tuple(codes), manifest)

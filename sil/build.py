@@ -15,7 +15,10 @@ model, in a plain, a sanitized and a coverage variant.
   finds the other's result.
 * :func:`check_interface` refuses built code whose manifest does not match what the model compiles
   to now: model hash, signal, state and calibration names and types, the struct members that were
-  built and the file hashes.
+  built (names and C types) and the file hashes. The manifest gives every state member a role
+  (``codegen.package.STATE_ROLES``): the members of role ``state`` are checked against the model's
+  states, those of role ``held`` (values one rate computes and another reads) against the built
+  struct, where they must be too.
 * The ``sanitize`` variant (ASan + UBSan) can only be loaded into a process that preloads the ASan
   runtime: :func:`run_in_sanitized_subprocess` / :func:`run_sanitized` start one and turn any
   sanitizer report into a :class:`SanitizerError`.
@@ -644,6 +647,20 @@ class BuiltComponent(_Built):
             self._fields[k] = tuple(n for n, _ in self.declarations.typeof(self.struct_types[k]).fields)
         return self._fields[k]
 
+    def member_ctypes(self, kind: str) -> tuple[tuple[str, str], ...]:
+        """(member name, C type as cffi spells it) of a struct, in order (see :meth:`fields`)."""
+        k = _KINDS.get(kind)
+        if k is None:
+            raise SilError(f"{self.component}: unknown struct kind {kind!r}; use in, out, state or cal")
+        return tuple((n, f.type.cname) for n, f in self.declarations.typeof(self.struct_types[k]).fields)
+
+    def state_members(self, role: str) -> tuple[str, ...]:
+        """The state struct's members of a manifest role: ``"state"`` (the model's states, in the
+        program's order) or ``"held"`` (values held between rates), in struct order."""
+        if role not in STATE_ROLES:
+            raise SilError(f"{self.component}: unknown state role {role!r}; use {' or '.join(STATE_ROLES)}")
+        return tuple(e["c_name"] for e in (self.manifest or {}).get("states", []) if e.get("role") == role)
+
     def new_state(self):
         """A state struct set by ``<comp>_init``."""
         s = self.ffi.new(f"{self.state_type} *")
@@ -798,8 +815,8 @@ def _as_interface(model: Any):
     raise SilError(f"expected a Component or a ComponentInterface to check against, got {type(model).__name__}")
 
 
-def _pairs(entries: Iterable[dict], typed_only: bool = False) -> list[tuple[str, str | None]]:
-    return [(e.get("name"), e.get("type")) for e in entries if not typed_only or e.get("type")]
+def _pairs(entries: Iterable[dict]) -> list[tuple[str, str | None]]:
+    return [(e.get("name"), e.get("type")) for e in entries]
 
 
 def _list_diff(kind: str, have: list, want: list) -> str:
@@ -813,35 +830,79 @@ def _list_diff(kind: str, have: list, want: list) -> str:
     return ""
 
 
+#: the manifest format this module reads (``codegen.package.MANIFEST_VERSION``): 2 gives every
+#: state member a role, without which a value held between rates cannot be told from a model state
+MANIFEST_VERSION = 2
+STATE_ROLES = ("state", "held")
+
+
+def _state_role_diffs(entry: dict) -> list[str]:
+    """Every state member must say whether it is a model state or a value held between rates,
+    and a held one must have a C name and a type (it holds a value of the model)."""
+    diffs = []
+    for i, e in enumerate(entry.get("states", [])):
+        role = e.get("role")
+        if role not in STATE_ROLES:
+            diffs.append(f"states[{i}] ({e.get('c_name')}): role {role!r} is neither 'state' nor 'held' "
+                         f"(a manifest older than version {MANIFEST_VERSION})")
+        elif role == "held" and not (e.get("c_name") and e.get("type") and e.get("ctype")):
+            diffs.append(f"states[{i}]: the held member {e.get('c_name')!r} has no C name, C type or type")
+    return diffs
+
+
 def _manifest_vs_model(entry: dict, interface) -> list[str]:
-    """Differences between a manifest's component entry and what the model compiles to now."""
+    """Differences between a manifest's component entry and what the model compiles to now: the
+    inputs, outputs and calibrations, the members of role ``state`` against the model's states
+    (names relative to the component's parent, and types, in order), and the model hash. The
+    members of role ``held`` have no counterpart in the model (the printer makes them from which
+    rate reads which value); they must be well formed here and are checked against the built
+    struct by :func:`_built_vs_manifest`."""
     from codegen.package import model_hash, placement_prefix, relative_path
 
     p = interface.program
     want = {
         "inputs": [(s.name, s.type.name) for s in interface.inports],
         "outputs": [(s.name, s.type.name) for s in interface.outports],
-        # held-between-rates members have no model type: they are not part of the interface
         "states": [(relative_path(f"{s.origin}/{s.name}", placement_prefix(p)), s.type.name) for s in p.states],
         "calibrations": [(prm.name, prm.type.name) for prm in interface.calibrations],
     }
-    have = {k: _pairs(entry.get(k, []), typed_only=(k == "states")) for k in want}
-    diffs = [d for k in want if (d := _list_diff(k, have[k], want[k]))]
+    have = {k: _pairs(entry.get(k, [])) for k in want}
+    have["states"] = _pairs(e for e in entry.get("states", []) if e.get("role") == "state")
+    diffs = _state_role_diffs(entry)
+    diffs += [d for k in want if (d := _list_diff(k, have[k], want[k]))]
     h = model_hash(p)
     if entry.get("model_sha256") != h:
         diffs.append(f"model_sha256: manifest {entry.get('model_sha256')} vs model {h}")
     return diffs
 
 
+def _ctype_name(ctype: str | None) -> str | None:
+    """A manifest's C type as cffi spells the member's type (``bool`` is ``_Bool``)."""
+    return "_Bool" if ctype == "bool" else ctype
+
+
 def _built_vs_manifest(built: BuiltComponent) -> list[str]:
-    """Differences between the code that was built and the manifest that describes it."""
+    """Differences between the code that was built and the manifest that describes it: the
+    manifest version; every struct's members (names and C types, in order: the state struct holds
+    the model's states and the held values, each where the manifest says); the file hashes."""
     entry = built.manifest or {}
     diffs = []
+    version = (built.ecu_manifest or {}).get("manifest_version")
+    if version != MANIFEST_VERSION:
+        diffs.append(f"manifest_version: {version!r}, this build reads {MANIFEST_VERSION}")
+    diffs += _state_role_diffs(entry)
     for kind, k in (("inputs", "in"), ("outputs", "out"), ("states", "state"), ("calibrations", "cal")):
         members = list(built.fields(k))
         names = [e.get("c_name") for e in entry.get(kind, [])]
         if members != names and not (not names and members == ["reserved"]):
             diffs.append(f"{kind} members: built {members} vs manifest {names}")
+            continue
+        types = dict(built.member_ctypes(k))
+        for e in entry.get(kind, []):
+            if types.get(e.get("c_name")) != _ctype_name(e.get("ctype")):
+                role = f" ({e['role']})" if kind == "states" and e.get("role") else ""
+                diffs.append(f"{kind} member {e.get('c_name')}{role}: built C type {types.get(e.get('c_name'))} "
+                             f"vs manifest {e.get('ctype')}")
     files = (built.ecu_manifest or {}).get("files", {})
     built_files = {Path(p).name: h for p, h in {**built.info.get("sources", {}), **built.info.get("headers", {})}.items()
                    if Path(p).parent == built.ecu_dir}

@@ -257,6 +257,42 @@ def test_manifest_describes_interface_calibrations_and_files(tmp_path):
     assert text == json.dumps(m, indent=2, sort_keys=True) + "\n"  # sorted keys, stable layout
 
 
+def _with_states(extra=(), keep=lambda states: states):
+    """The stand-in printer with its state members filtered by ``keep`` and ``extra`` appended."""
+    def printer(program, profile):
+        code = stand_in_printer(program, profile)
+        return replace(code, states=tuple(keep(code.states)) + tuple(extra))
+    return printer
+
+
+HELD = CField("held_gain_v", "int16_t", "held between rates", init="0", type_name="sfix16_En8", frac=8)
+
+
+def test_manifest_gives_every_state_member_a_role(tmp_path):
+    """A member that is a state of the model (its model name is ``<block>/<state>``) has role
+    "state"; any other member the printer adds (a value held between rates) has role "held"."""
+    gen = generate_ecu(two_component_ecu(), tmp_path, _with_states(extra=(HELD,)))
+    m = json.loads((gen.path / "manifest.json").read_text())
+    assert m["manifest_version"] == 2 == package.MANIFEST_VERSION
+    states = m["components"][0]["states"]
+    assert [(e["name"], e["c_name"], e["role"]) for e in states] == [
+        ("fast/delay/x", "fast_delay_x", "state"), ("held_gain_v", "held_gain_v", "held")]
+    assert states[1]["type"] == "sfix16_En8" and states[1]["ctype"] == "int16_t"
+
+
+@pytest.mark.parametrize("printer, message", [
+    (_with_states(keep=lambda states: ()), r"fast: the model state fast/delay/x is 0 members of the state struct"),
+    (_with_states(keep=lambda states: states + tuple(replace(f, name=f.name + "_2") for f in states)),
+     r"the model state fast/delay/x is 2 members"),
+    (_with_states(extra=(replace(HELD, type_name=""),)), r"state member held_gain_v is no state of the model and "
+                                                          r"has no type"),
+])
+def test_a_state_struct_that_misrepresents_the_model_states_is_refused(tmp_path, printer, message):
+    with pytest.raises(CodegenError, match=message):
+        generate_ecu(two_component_ecu(), tmp_path, printer)
+    assert not (tmp_path / "sched").exists()
+
+
 def test_model_hash_follows_the_model_only(tmp_path):
     base = generate_ecu(two_component_ecu(k=0.5), tmp_path / "a", stand_in_printer).manifest
     same = generate_ecu(two_component_ecu(k=0.5), tmp_path / "b", stand_in_printer).manifest
