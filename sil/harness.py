@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from mbd.block import seconds_to_fraction
 from mbd.compiler import component_interface
 from mbd.diagram import Diagram
 from mbd.errors import SilError
@@ -59,20 +60,29 @@ def find_placements(model: Diagram, generated: Path | None = None) -> dict[str, 
 
 
 def _external(built: Any, program, path: str) -> ExternalComponent:
-    """Adapt a built component to the Python backend: inports in, outports of the rate out."""
+    """Adapt a built component to the Python backend: inports in, outports of the rate out.
+
+    Ports are matched to struct members by name (the manifest's ``name`` -> ``c_name``), never by
+    position: the closed loop lists a component's ports in its own order (``ComponentIO``), which
+    need not be the order of the generated structs (the component program's)."""
     io = program.component_io[path]
-    rate_index = {(r.period, r.offset): i for i, r in enumerate(program.rates)}
+    rate_index = {(seconds_to_fraction(r.period), seconds_to_fraction(r.offset)): i
+                  for i, r in enumerate(program.rates)}
     block_rate = {v.id: c.rate for c in program.blocks for v in c.outputs.values()}
-    in_names = built.fields("in")
-    out_names = built.fields("out")
+    in_member = _members_by_port(built, "inputs", [n for n, _ in io.inports])
+    out_member = _members_by_port(built, "outputs", [n for n, _ in io.outports])
     inp, out, state, cal = built.new_inputs(), built.new_outputs(), built.new_state(), built.default_cal()
     calls, outputs = [], {}
     for suffix in built.rates:
         period, offset = _rate_of_suffix(built, suffix)
-        ri = rate_index[(period, offset)]
+        key = (seconds_to_fraction(period), seconds_to_fraction(offset))
+        if key not in rate_index:
+            raise SilError(f"{built.component}: the rate {period:g} s (offset {offset:g} s) of "
+                           f"{built.component}_step_{suffix} is not a rate of the model")
+        ri = rate_index[key]
         step = built.step(suffix)
-        outs = [(m, n) for (n, v), m in zip(io.outports, out_names) if block_rate.get(v.id) == ri]
-        setters = list(zip(in_names, range(len(in_names))))
+        outs = [(out_member[n], n) for n, v in io.outports if block_rate.get(v.id) == ri]
+        setters = [(in_member[n], j) for j, (n, _) in enumerate(io.inports)]
 
         def call(*values, step=step, outs=outs, setters=setters):
             for member, j in setters:
@@ -81,12 +91,24 @@ def _external(built: Any, program, path: str) -> ExternalComponent:
             return tuple(getattr(out, m) for m, _ in outs)
         calls.append((ri, call))
         outputs[ri] = [n for _, n in outs]
-    calls.sort(key=lambda c: program.rates[c[0]].period)
+    # the ECU scheduler's order at a tick where several rates hit: fastest first, then by offset
+    calls.sort(key=lambda c: (program.rates[c[0]].period, program.rates[c[0]].offset))
     init = getattr(built.lib, f"{built.component}_init")
     ext = ExternalComponent(calls, outputs)
     ext.state = state  # type: ignore[attr-defined]
     ext.reset = lambda: (init(state), ffi_zero(built, inp), ffi_zero(built, out))  # type: ignore[attr-defined]
     return ext
+
+
+def _members_by_port(built: Any, kind: str, ports: list[str]) -> dict[str, str]:
+    """Port name -> struct member, from the manifest's ``inputs`` or ``outputs``; every port of the
+    model's component must be one (the interface check has compared the lists already)."""
+    member = {e["name"]: e["c_name"] for e in built.manifest.get(kind, [])}
+    missing = [p for p in ports if p not in member]
+    if missing:
+        raise SilError(f"ECU {built.ecu}, component {built.component}: the manifest's {kind} have no "
+                       f"{', '.join(missing)}")
+    return member
 
 
 def ffi_zero(built: Any, struct: Any) -> None:
@@ -105,7 +127,8 @@ class Runner:
     """A model prepared once for an implementation; :meth:`run` can be timed on its own."""
 
     def __init__(self, model: Diagram, implementation: str, dt: float | None, variant: str,
-                 generated: Path | None, cache_dir: Path | None):
+                 generated: Path | None, cache_dir: Path | None,
+                 placements: dict[str, Placement] | None = None):
         from sil.build import build_component, check_interface
 
         if implementation not in IMPLEMENTATIONS:
@@ -114,7 +137,7 @@ class Runner:
         if implementation in ("mil-float", "mil-fixed"):
             self.sim = Simulator(model, mode=implementation[4:], dt=dt)
             return
-        placements = find_placements(model, generated)
+        placements = placements if placements is not None else find_placements(model, generated)
         self.probe = Simulator(model, mode="fixed", dt=dt)
         built = {}
         for path, where in placements.items():
@@ -147,15 +170,19 @@ class Runner:
 
 
 def prepare(model: Diagram, implementation: str = "sil", dt: float | None = None, variant: str = "default",
-            generated: Path | None = None, cache_dir: Path | None = None) -> Runner:
-    """Compile and build once (interface checked); then ``.run(t_end)``."""
-    return Runner(model, implementation, dt, variant, generated, cache_dir)
+            generated: Path | None = None, cache_dir: Path | None = None,
+            placements: dict[str, Placement] | None = None) -> Runner:
+    """Compile and build once (interface checked); then ``.run(t_end)``. ``placements`` (component
+    path -> :class:`Placement`) says where each component's generated code is; by default
+    :func:`find_placements` looks it up in the ECU map under ``generated``."""
+    return Runner(model, implementation, dt, variant, generated, cache_dir, placements)
 
 
 def run(model: Diagram, t_end: float, implementation: str = "sil", dt: float | None = None,
-        variant: str = "default", generated: Path | None = None, cache_dir: Path | None = None) -> SimResult:
+        variant: str = "default", generated: Path | None = None, cache_dir: Path | None = None,
+        placements: dict[str, Placement] | None = None) -> SimResult:
     """Run ``model`` to ``t_end`` with its components implemented as ``implementation``."""
-    return prepare(model, implementation, dt, variant, generated, cache_dir).run(t_end)
+    return prepare(model, implementation, dt, variant, generated, cache_dir, placements).run(t_end)
 
 
 def _accelerated_unit(model: Diagram, probe: Simulator, placements: dict[str, Placement], variant: str,
