@@ -34,6 +34,8 @@ from sil import harness
 from sil.build import build_component, check_interface
 from sil.compare import compare_bitexact
 
+import _helpers
+
 pytestmark = [pytest.mark.sil, pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")]
 
 BASE = 0.01
@@ -184,10 +186,14 @@ def _stepped_both(ecu_dir: Path, cache: Path, name: str, n: int, seed: int):
     S = ref.init()
     mil_out = {n_: 0 for n_, _, _ in program.outputs}
     in_ports = [n_ for n_, _, _ in program.inputs]
+    # stored inputs over at most +-6000 (about +-23 in sfix16_En8: the gains saturate some of the
+    # time, not all of it), within each member's C type
+    limits = {e["name"]: _helpers.CTYPE_RANGE[e["ctype"]] for e in m["inputs"]}
+    bounds = {p: (max(limits[p][0], -6000), min(limits[p][1], 6000)) for p in in_ports}
     rng = random.Random(seed)
     rows = []
     for k in range(n):
-        values = {p: rng.randint(-6000, 6000) for p in in_ports}
+        values = {p: rng.randint(*bounds[p]) for p in in_ports}
         for p, v in values.items():
             setattr(inp, c_of_port[p], v)
         for ((period, offset), step), (_, ri) in zip(c_rates, mil_rates):
