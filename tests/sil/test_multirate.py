@@ -259,3 +259,13 @@ def test_a_closed_loop_with_a_multi_rate_component_is_bit_exact_with_mil_fixed(e
     assert set(got.names) == set(ref.names)
     for name in got.names:   # every signal moved: the loop ran, it did not sit at zero
         assert np.ptp(got.signals[name]) > 0.1, name
+
+
+def test_the_build_reads_the_manifest_format_codegen_writes():
+    """sil.build keeps its own copy of the format constants (it is imported by sanitized child
+    processes without codegen); the two must be the same format."""
+    import codegen.package as package
+    import sil.build as sb
+
+    assert sb.MANIFEST_VERSION == package.MANIFEST_VERSION
+    assert sb.STATE_ROLES == package.STATE_ROLES
