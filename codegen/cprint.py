@@ -392,7 +392,12 @@ class _Printer:
 
     # ----------------------------------------------------------------- floating point
     def to_double(self, v: Var) -> str:
-        """A double expression for the real value of ``v`` (exact for every type up to 32 bits)."""
+        """A double expression for the real value of ``v`` (exact for every type up to 32 bits),
+        the same computation as ``fixpt._make_to_double``: ``q * 2^-F`` for fixed point.
+
+        The expression is an operand: a name, a cast of a name, or parenthesized, so it can be
+        placed next to any operator (``a / b`` of a fixed-point ``b`` must divide by the whole
+        ``((double)b * 2^-F)``, not by ``(double)b`` and then multiply)."""
         name = self.names[v.id]
         t = v.type
         if t == DOUBLE:
@@ -404,7 +409,7 @@ class _Printer:
             return f"({name} ? 1.0 : 0.0)"
         if t.frac == 0:
             return f"(double){name}"
-        return f"(double){name} * {float_literal(2.0 ** -t.frac)}"
+        return f"((double){name} * {float_literal(2.0 ** -t.frac)})"
 
     def from_double(self, e: str, out: DataType, rnd: str, ovf: str) -> str:
         """The stored value of ``out`` for the double expression ``e`` (fixpt.quantize)."""
@@ -414,17 +419,22 @@ class _Printer:
         if out.is_float:
             return f"(float)({e})"
         if out.is_bool:
-            return f"({e}) != 0.0"
-        scaled = f"({e}) * {float_literal(2.0 ** out.frac)}" if out.frac else f"({e})"
+            # nonzero and not NaN (R7, R11): `e != 0.0` would be true for NaN
+            self.helpers.add("mbd_d2b")
+            return f"mbd_d2b({e}) != 0"
+        # the helper gets the fraction length, not e * 2^F: that product over- or underflows in
+        # double where fixpt.quantize is exact (mbd_fixpt.h splits e into an integer mantissa)
+        if abs(out.frac) > 16384:
+            raise CodegenError(f"fraction length {out.frac} of {out.name} is beyond the runtime's 16384")
         ct = ctype(out)
         if ovf == "saturate":
             name = f"mbd_d2q_{rnd}"
             self.helpers.add(name)
-            return (f"({ct}){name}({scaled}, {int_literal(out.min_stored, 'int64_t')}, "
+            return (f"({ct}){name}({e}, {out.frac}, {int_literal(out.min_stored, 'int64_t')}, "
                     f"{int_literal(out.max_stored, 'int64_t')})")
         name = f"mbd_d2q_wrap_{rnd}"
         self.helpers.add(name)
-        return f"({ct}){name}({scaled}, {out.word}u, {1 if out.signed else 0})"
+        return f"({ct}){name}({e}, {out.frac}, {out.word}u, {1 if out.signed else 0})"
 
     def float_op(self, op: Op) -> str:
         k, d, a, at = op.kind, op.dst, op.args, op.attrs

@@ -73,11 +73,17 @@ for _w in (32, 64):
     API[f"mbd_sat_i{_w}"] = (_t, ((_t, "x"), (_t, "lo"), (_t, "hi")))
 API["mbd_wrap_s_i64"] = ("int64_t", (("int64_t", "x"), ("unsigned", "w")))
 API["mbd_wrap_u_i64"] = ("int64_t", (("int64_t", "x"), ("unsigned", "w")))
+API["mbd_d2b"] = ("int", (("double", "v"),))
+API["mbd_d2q_mant"] = ("int64_t", (("double", "x"),))
+API["mbd_d2q_exp"] = ("int", (("double", "x"),))
+API["mbd_d2q_lsat"] = ("int64_t", (("int64_t", "m"), ("unsigned", "k"), ("int64_t", "lo"), ("int64_t", "hi")))
+API["mbd_d2q_lwrap"] = ("int64_t", (("int64_t", "m"), ("unsigned", "k"), ("unsigned", "w"), ("int", "is_signed")))
+API["mbd_d2q_inf"] = ("int64_t", (("double", "x"), ("unsigned", "w"), ("int", "is_signed")))
 for _m in MODES:
-    API[f"mbd_d2q_{_m}"] = ("int64_t", (("double", "v"), ("int64_t", "lo"), ("int64_t", "hi")))
-    API[f"mbd_d2q_wrap_{_m}"] = ("int64_t", (("double", "v"), ("unsigned", "w"),
+    API[f"mbd_d2q_{_m}"] = ("int64_t", (("double", "x"), ("int", "f"), ("int64_t", "lo"), ("int64_t", "hi")))
+    API[f"mbd_d2q_wrap_{_m}"] = ("int64_t", (("double", "x"), ("int", "f"), ("unsigned", "w"),
                                              ("int", "is_signed")))
-FLOAT_API = {name for name in API if name.startswith("mbd_d2q_")}
+FLOAT_API = {name for name in API if name.startswith(("mbd_d2q_", "mbd_d2b"))}
 
 _SIG_RE = re.compile(r"^static inline (\w+) (\w+)\(([^)]*)\)$", re.MULTILINE)
 
@@ -127,16 +133,19 @@ def use_all_source() -> str:
     """A translation unit that calls every helper with run-time (volatile) arguments."""
     names = {"int64_t": {"x": "x64", "n": "x64", "d": "d64", "lo": "lo64", "hi": "hi64"},
              "int32_t": {"x": "x32", "n": "x32", "d": "d32", "lo": "lo32", "hi": "hi32"},
-             "unsigned": {"s": "sh", "w": "wb"}, "double": {"v": "dv"}, "int": {"is_signed": "sg"}}
+             "unsigned": {"s": "sh", "w": "wb", "k": "sh"}, "double": {"v": "dv", "x": "dv"},
+             "int": {"is_signed": "sg", "f": "fl"}}
+    names["int64_t"]["m"] = "m64"
     lines = ['#include "mbd_target.h"', '#include "mbd_fixpt.h"', "",
              "volatile int64_t x64 = -12345, d64 = 7, lo64 = -128, hi64 = 127, sink64;",
              "volatile int32_t x32 = -12345, d32 = 7, lo32 = -128, hi32 = 127, sink32;",
-             "volatile unsigned sh = 3u, wb = 8u;", "volatile int sg = 1;",
+             "volatile unsigned sh = 3u, wb = 8u;", "volatile int sg = 1, fl = 4, sinkint;",
+             "volatile int64_t m64 = INT64_C(4503599627370497);",
              "#if MBD_USE_FLOAT", "volatile double dv = -2.5;", "#endif", "",
              "int main(void)", "{"]
     for name, (ret, params) in API.items():
         args = ", ".join(names[t][p] for t, p in params)
-        call = f"    sink{ret[3:5]} = {name}({args});"
+        call = f"    sink{'int' if ret == 'int' else ret[3:5]} = {name}({args});"
         if name in FLOAT_API:
             call = f"#if MBD_USE_FLOAT\n{call}\n#endif"
         lines.append(call)
@@ -181,7 +190,7 @@ class Runtime:
             arr = np.ascontiguousarray(a, dtype=dtype)
             assert len(arr) == n
             bufs.append(self.ffi.from_buffer(f"{t}[]", arr))
-        out = np.empty(n, dtype=np.int32 if ret == "int32_t" else np.int64)
+        out = np.empty(n, dtype={"int32_t": np.int32, "int": np.intc}.get(ret, np.int64))
         with stderr_fd_captured() as err:
             getattr(self.lib, f"t_{helper[4:]}")(*bufs, self.ffi.from_buffer(f"{ret}[]", out), n)
         assert "runtime error" not in err[0], f"UBSan in {helper}:\n{err[0][:4000]}"
@@ -427,13 +436,42 @@ _SPECIAL_DOUBLES = [0.0, -0.0, math.inf, -math.inf, math.nan, 0.5, -0.5, 1.5, -1
                     2.2250738585072014e-308, 3 * 2.0**32 + 0.5, 3 * 2.0**40 + 2**31 + 0.5]
 
 
+def _extreme_d2q_cases() -> tuple[list[float], list[int], list[tuple[bool, int]]]:
+    """(x, F, (signed, w)) for extreme doubles and fraction lengths, every combination: the
+    cases where scaling by 2^F in double would overflow or underflow (the bug of the former
+    helpers, which took the scaled double), plus ties of subnormals scaled up to half-integers."""
+    tiny = 5e-324
+    big = 1.7976931348623157e308
+    xs = [big, -big, tiny, -tiny, 3 * tiny, -3 * tiny, 5 * tiny, -5 * tiny, 2.2250738585072014e-308,
+          -2.2250738585072014e-308, 2.225073858507201e-308, 1e308, -1e308, 1e-300, 2.0**63, -(2.0**63),
+          math.nextafter(2.0**63, 0.0), -math.nextafter(2.0**63, 0.0), math.nextafter(2.0**63, math.inf),
+          2.0**64, 2.0**62 + 2.0**10, -(2.0**53 - 1), 0.5, -0.5, 2.5, -2.5, 1.5, 0.25, -0.75,
+          0.49999999999999994, -0.49999999999999994, 1e-5, -1e-5, 1e5, 0.0, -0.0, math.inf, -math.inf,
+          math.nan]
+    fs = [-1100, -1075, -1024, -200, -64, -63, -62, -54, -53, -52, -33, -32, -31, -11, -10, -2, -1, 0,
+          1, 2, 10, 11, 31, 32, 33, 52, 53, 54, 62, 63, 64, 1000, 1072, 1073, 1074, 1075, 1100]
+    types = [(True, 2), (True, 3), (True, 8), (True, 16), (True, 31), (True, 32),
+             (False, 1), (False, 2), (False, 8), (False, 12), (False, 16), (False, 32)]
+    out_x, out_f, out_t = [], [], []
+    for x in xs:
+        for f in fs:
+            for ty in types:
+                out_x.append(x)
+                out_f.append(f)
+                out_t.append(ty)
+    return out_x, out_f, out_t
+
+
 @lru_cache(maxsize=None)
 def d2q_cases(ovf: str) -> Cases:
-    """Double inputs v with the w-bit integer type (signed or not) they are quantized into.
+    """Double inputs x with the fixed-point type ``fixdt(signed, w, F)`` they are quantized into.
 
-    Each case is (x, F, type): the C helper gets the already scaled ``v = ldexp(x, F)`` (exact:
-    F is 0 where scaling would round) and the range of ``fixdt(signed, w, 0)``; the reference
-    is ``fixpt.quantize(x, fixdt(signed, w, F), mode, ovf)``.
+    Each case is (x, F, type): the C helper gets x, F and the range (or word length) of the type;
+    the reference is ``fixpt.quantize(x, fixdt(signed, w, F), mode, ovf)``. ``v = ldexp(x, F)``
+    is the scaled value where that is exact (the exhaustive, edge and random cases); the extreme
+    cases (:func:`_extreme_d2q_cases`) combine doubles such as +-DBL_MAX, subnormals, ties,
+    values around 2^63, -0, inf and NaN with fraction lengths from -1100 to 1100, where
+    ``ldexp(x, F)`` over- or underflows and only an exact computation is right.
     """
     rng = np.random.default_rng(SEED)
     vs: list[float] = []
@@ -486,6 +524,13 @@ def d2q_cases(ovf: str) -> Cases:
     fr[-n:] = np.where(exact, f_rand, 0)
     x_arr = v_arr.copy()
     x_arr[-n:] = np.where(exact, xr, v_arr[-n:])
+    ext_x, ext_f, ext_t = _extreme_d2q_cases()
+    n_ed += len(ext_x)
+    with np.errstate(over="ignore", under="ignore"):
+        v_arr = np.concatenate([v_arr, np.ldexp(np.array(ext_x), np.array(ext_f))])
+    x_arr = np.concatenate([x_arr, np.array(ext_x, dtype=np.float64)])
+    fr = np.concatenate([fr, np.array(ext_f, dtype=np.int64)])
+    ts += ext_t
     types = {}
     want = {}
     xl, fl = x_arr.tolist(), fr.tolist()
@@ -544,7 +589,7 @@ def test_wrap_matches_wrap(rt, signed):
 @pytest.mark.parametrize("mode", MODES)
 def test_d2q_matches_quantize_saturate(rt, mode):
     c = d2q_cases("saturate")
-    got = rt.call(f"mbd_d2q_{mode}", c.inputs["v"], c.inputs["lo"], c.inputs["hi"])
+    got = rt.call(f"mbd_d2q_{mode}", c.inputs["x"], c.inputs["F"], c.inputs["lo"], c.inputs["hi"])
     assert_same(got, c.expected[mode], f"mbd_d2q_{mode}", **c.inputs)
     assert c.n_random >= N_RANDOM
 
@@ -552,7 +597,8 @@ def test_d2q_matches_quantize_saturate(rt, mode):
 @pytest.mark.parametrize("mode", MODES)
 def test_d2q_wrap_matches_quantize_wrap(rt, mode):
     c = d2q_cases("wrap")
-    got = rt.call(f"mbd_d2q_wrap_{mode}", c.inputs["v"], c.inputs["w"], c.inputs["signed"])
+    got = rt.call(f"mbd_d2q_wrap_{mode}", c.inputs["x"], c.inputs["F"], c.inputs["w"],
+                  c.inputs["signed"])
     assert_same(got, c.expected[mode], f"mbd_d2q_wrap_{mode}", **c.inputs)
     assert c.n_random >= N_RANDOM
 
@@ -590,6 +636,44 @@ def test_d2q_cases_exercise_ties_and_scaling():
     assert ties > 20_000
     assert np.isnan(v).sum() > 0 and np.isinf(v).sum() > 0
     assert np.count_nonzero(c.inputs["F"]) > N_RANDOM // 2
+    # the extreme cases: scaling in double would overflow or underflow
+    x = c.inputs["x"]
+    assert np.sum(np.isfinite(x) & np.isinf(v)) > 1000
+    assert np.sum((x != 0) & (v == 0)) > 1000
+
+
+def test_d2q_of_the_reported_extremes():
+    """The two reported cases, by name: ufix12_En2 wrap of 1e308 is 0 (1e308 * 4 is a multiple
+    of 2^12; scaling in double gave inf and so 4095), and sfix16_E4 ceiling of 5e-324 is 1 (the
+    scaled 5e-324 * 2^-4 underflowed to 0)."""
+    assert fx.quantize(1e308, "ufix12_En2", "nearest", "wrap") == 0
+    assert fx.quantize(5e-324, "sfix16_E4", "ceiling", "saturate") == 1
+
+
+@pytest.mark.parametrize("mode", MODES)
+def test_d2q_reported_extremes_in_c(rt, mode):
+    """ufix12_En2 wrap of 1e308 and sfix16_E4 of 5e-324 in every mode, C against mbd.fixpt."""
+    x = np.array([1e308, -1e308, 5e-324, -5e-324])
+    f = np.array([2, 2, -4, -4])
+    w = np.array([12, 12, 16, 16])
+    sg = np.array([0, 0, 1, 1])
+    want = [fx.quantize(1e308, "ufix12_En2", mode, "wrap"), fx.quantize(-1e308, "ufix12_En2", mode, "wrap"),
+            fx.quantize(5e-324, "sfix16_E4", mode, "wrap"), fx.quantize(-5e-324, "sfix16_E4", mode, "wrap")]
+    assert_same(rt.call(f"mbd_d2q_wrap_{mode}", x, f, w, sg), np.array(want), f"mbd_d2q_wrap_{mode}", x=x, f=f)
+    lo = np.array([0, 0, -(2**15), -(2**15)])
+    hi = np.array([4095, 4095, 2**15 - 1, 2**15 - 1])
+    want = [fx.quantize(1e308, "ufix12_En2", mode), fx.quantize(-1e308, "ufix12_En2", mode),
+            fx.quantize(5e-324, "sfix16_E4", mode), fx.quantize(-5e-324, "sfix16_E4", mode)]
+    assert_same(rt.call(f"mbd_d2q_{mode}", x, f, lo, hi), np.array(want), f"mbd_d2q_{mode}", x=x, f=f)
+
+
+def test_d2b_is_zero_for_nan_and_zeros(rt):
+    """R7/R11: a double is true iff nonzero and not NaN (the former printed ``!= 0.0`` gave 1
+    for NaN)."""
+    v = np.array([math.nan, -math.nan, 0.0, -0.0, 5e-324, -5e-324, 1.0, -math.inf, math.inf, 1e308])
+    want = np.array([fx.quantize(float(x), "boolean") for x in v])
+    assert want.tolist() == [0, 0, 0, 0, 1, 1, 1, 1, 1, 1]
+    assert_same(rt.call("mbd_d2b", v), want, "mbd_d2b", v=v)
 
 
 def test_ubsan_is_active(runtimes):
@@ -627,7 +711,7 @@ def test_header_includes_and_guards():
     start = text.index("#if MBD_USE_FLOAT\n")
     end = text.index("#endif /* MBD_USE_FLOAT */")
     assert start < text.index("#include <math.h>") < end
-    pos = {name: text.index(f" {name}(", text.index("static inline")) for name in API}
+    pos = {name: text.index(f"static inline {API[name][0]} {name}(") for name in API}
     assert all(start < pos[name] < end for name in FLOAT_API)
     assert all(pos[name] < start for name in set(API) - FLOAT_API)
 
