@@ -97,7 +97,12 @@ def print_closed_loop(p: Program, name: str | None = None,
                     raise CodegenError(f"{op.origin}: a closed loop has no inputs")
                 else:
                     declare(op.dst, f"v{op.dst.id}")
-    pr = _Printer(names)
+    for code in components.values():
+        if code.name == cname:
+            # both would define <name>_lut_<n> (and the component's <name>_* functions would read
+            # as the loop's): refuse rather than print one translation unit that cannot compile
+            raise CodegenError(f"the closed loop {cname!r} and its component {code.name!r} have the same C name")
+    pr = _Printer(names, cname)
     lines: list[str] = []
 
     hoisted: set[int] = set()
@@ -201,7 +206,7 @@ def print_closed_loop(p: Program, name: str | None = None,
                 for op in c.output_ops + c.derivative_ops:
                     if op.kind == "time" and op.dst is not None:
                         stage_names[op.dst.id] = tname
-            sp = _Printer(stage_names)
+            sp = _Printer(stage_names, cname)
             sp.tables, sp.table_of_op = pr.tables, pr.table_of_op
             ops = [op for op in stage_ops if id(op) in derivative_only] if stage == 1 else stage_ops
             for op in ops:

@@ -146,8 +146,12 @@ def _is_atom(e: str) -> bool:
 class _Printer:
     """Prints the ops of one program; collects the runtime helpers it calls."""
 
-    def __init__(self, names: dict[int, str]):
+    def __init__(self, names: dict[int, str], prefix: str = "mbd"):
         self.names = names
+        #: the prefix of the static functions this printer defines (``<prefix>_lut_<n>``): the C
+        #: name of the component or of the closed loop, so that two printed programs compiled
+        #: into one translation unit (accelerated SIL) never define the same name
+        self.prefix = prefix
         self.helpers: set[str] = set()
         self.uses_float = False
         self.uses_math = False
@@ -301,7 +305,7 @@ class _Printer:
             if floating:
                 return self.from_double(f"{fn}({self.to_double(x)})", out, at["rnd"], "saturate")
             return f"{fn}({self.names[x.id]})"
-        fn = self.table_of_op[id(op)] = f"mbd_lut_{len(self.tables) + 1}"
+        fn = self.table_of_op[id(op)] = f"{self.prefix}_lut_{len(self.tables) + 1}"
         n = len(bp)
         if floating:
             self.uses_float = True
@@ -564,7 +568,7 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
             init=literal(prm.stored, t), model_name=prm.name, type_name=t.name,
             frac=t.frac if t.is_fixed else 0, unit=prm.unit, value=prm.value))
     out_fields = _outputs(p)
-    pr = _Printer(names)
+    pr = _Printer(names, cname)
     # ---- locals: one const per op result, named after block and hint
     rate_of_var: dict[int, Any] = {}
     for code in p.blocks:

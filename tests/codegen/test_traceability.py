@@ -324,7 +324,7 @@ def test_locate_blocks_on_a_multirate_component_with_lookup_tables(tmp_path):
     lines = (gen.path / "sink.c").read_text().splitlines()
     functions = _functions_by_pycparser(gen.path, "sink", HOST_X86_64, tmp_path)
     names = {name for _, name in functions}
-    assert {"sink_step_10ms", "sink_step_30ms", "sink_init"} <= names and any(n.startswith("mbd_lut_") for n in names)
+    assert {"sink_step_10ms", "sink_step_30ms", "sink_init"} <= names and any(n.startswith("sink_lut_") for n in names)
     steps = [l for l in locs if l.kind in ("output", "update")]
     # every whole-line block comment of the step functions is found, nothing else
     expected = [i for i, line in enumerate(lines, start=1)
@@ -335,7 +335,7 @@ def test_locate_blocks_on_a_multirate_component_with_lookup_tables(tmp_path):
         assert _enclosing(functions, loc.line) == loc.function
     assert {l.function for l in steps} == {"sink_step_10ms", "sink_step_30ms"}
     assert ("sink/slow", "sink_step_30ms") in {(l.block, l.function) for l in steps}
-    assert not any(l.function.startswith("mbd_lut_") for l in locs)
+    assert not any(l.function.startswith("sink_lut_") for l in locs)
     blocks = {b.path for b in component_interface(kitchen_sink(), "fixed").program.blocks}
     assert {l.block for l in locs[1:]} <= blocks
 
