@@ -516,6 +516,23 @@ def trace_requirements(block_paths: Sequence[str], comp_path: str,
     return out
 
 
+def refuse_simulation_time(p: Program) -> None:
+    """Raise :class:`CodegenError` naming every block of ``p`` that reads the simulation time
+    (the IR's ``time`` op: the ``Step``, ``Ramp``, ``Sine``, ``Pulse`` and ``PiecewiseLinear``
+    sources, among others). An ECU has no simulation clock, so such a component has no C
+    meaning; a time base inside the component is a tick counter at its rate (a ``UnitDelay``
+    fed back through a ``Sum`` with a ``Constant`` increment), which simulates and prints alike.
+    Called by :func:`print_component` before it prints anything."""
+    paths = sorted({code.path for code in p.blocks
+                    for op in code.output_ops + code.update_ops + code.derivative_ops if op.kind == "time"})
+    if paths:
+        raise CodegenError(
+            f"{', '.join(paths)}: a component cannot read the simulation time in C (the ECU has no "
+            "simulation clock); count the component's ticks instead, e.g. a UnitDelay fed back through "
+            "a Sum with a Constant increment at the component's rate, or move the time source outside "
+            "the component and give the component an inport")
+
+
 def print_component(p: Program, profile: Any = None, comp_path: str | None = None,
                     name: str | None = None, *,
                     traces: "Mapping[str, Sequence[str]] | None" = None) -> ComponentCode:
@@ -533,6 +550,7 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
     :attr:`ComponentCode.requirements` holds the IDs per block path and for the component; without
     it (or with no key covering this component) the output is exactly what it is without traces.
     Traces are not part of the model: they do not change the model hash."""
+    refuse_simulation_time(p)
     comp_path = comp_path or (p.components[0] if p.components else p.name)
     requirements = trace_requirements([b.path for b in p.blocks], comp_path, traces)
     cname = c_identifier(name or p.name)
