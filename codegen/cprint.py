@@ -240,16 +240,24 @@ class _Printer:
             raise CodegenError(f"{op.origin}: a component cannot read the simulation time in C")
         if k == "not":
             return f"!{n[0]}"
+        same = len(a) == 2 and a[0].id == a[1].id
         if k in ("and", "or"):
-            return f"{n[0]} {'&&' if k == 'and' else '||'} {n[1]}"
+            return n[0] if same else f"{n[0]} {'&&' if k == 'and' else '||'} {n[1]}"
         if k == "xor":
-            return f"{n[0]} != {n[1]}"
+            # x != x would be a self-comparison (-Wtautological-compare): x xor x is false
+            return "false" if same else f"{n[0]} != {n[1]}"
         if k == "select":
             return f"{n[0]} ? {n[1]} : {n[2]}"
         floating = dt.is_float or any(v.type.is_float for v in a)
         if k == "cmp":
             if floating:
+                # a double compared with itself stays a comparison: x == x is false for NaN (and
+                # compilers do not call a floating self-comparison tautological)
                 return f"{self.to_double(a[0])} {at['op']} {self.to_double(a[1])}"
+            if same:
+                # an integer compared with itself (one signal on both inputs): the constant
+                # result, instead of a self-comparison compilers warn about
+                return "true" if at["op"] in ("==", "<=", ">=") else "false"
             x, y = self.align(self.val(a[0]), self.val(a[1]))
             ct = _int_ctype(min(x.lo, y.lo), max(x.hi, y.hi))
             return f"{_cast(x, ct)} {at['op']} {_cast(y, ct)}"
@@ -261,6 +269,13 @@ class _Printer:
             self.uses_float = self.uses_math = True
             call = f"{_C_MATH[at['func']]}({', '.join(self.to_double(v) for v in a)})"
             return self.from_double(call, dt, "nearest", "saturate")
+        if k in ("min", "max") and same:
+            # min(x, x) = max(x, x) = x (also NaN for NaN), converted to the output type: no
+            # self-comparison in the C
+            if floating:
+                self.uses_float = True
+                return self.from_double(self.to_double(a[0]), dt, at["rnd"], at["ovf"])
+            return self.requantize(self.val(a[0]), dt, at["rnd"], at["ovf"])
         if floating:
             return self.float_op(op)
         r, o = at["rnd"], at["ovf"]
