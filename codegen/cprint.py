@@ -264,7 +264,7 @@ class _Printer:
         if k == "lookup1d":
             return self.lookup1d(op)
         if k == "lookup2d":
-            raise CodegenError(f"{op.origin}: 2-D lookup tables are not yet printed as C")
+            return self.lookup2d(op)
         if k == "call":
             self.uses_float = self.uses_math = True
             call = f"{_C_MATH[at['func']]}({', '.join(self.to_double(v) for v in a)})"
@@ -390,6 +390,151 @@ class _Printer:
                 "}"]
         self.tables.append("\n".join(body))
         return f"{fn}({self.names[x.id]})"
+
+    def _grid(self, v: Var, bp_type: DataType, bp: Sequence[int]) -> tuple[list[int], str, int, str]:
+        """One input of an integer lookup: the breakpoints on the common grid of the input and the
+        breakpoint type, the C type holding both, the input's scale factor to that grid, and the
+        clamp expression of ``x0`` (the scaled input) into ``[bp[0], bp[-1]]``, written ``{a}``
+        for the breakpoint array (only the ends the input can pass are tested: a comparison
+        that is always false is noise)."""
+        xt = _UFIX1 if v.type.is_bool else v.type
+        f = max(xt.frac, bp_type.frac)
+        sx, sb = f - xt.frac, f - bp_type.frac
+        b = [q << sb for q in bp]
+        x_lo, x_hi = xt.min_stored << sx, xt.max_stored << sx
+        xs = _int_ctype(min(b[0], x_lo), max(b[-1], x_hi))
+        clamp = "x0"
+        if x_hi > b[-1]:
+            clamp = f"(x0 > {{a}}[{len(b) - 1}] ? {{a}}[{len(b) - 1}] : x0)"
+        if x_lo < b[0]:
+            clamp = f"x0 < {{a}}[0] ? {{a}}[0] : {clamp}"
+        return b, xs, sx, clamp
+
+    def lookup2d(self, op: Op) -> str:
+        """A call of a static function holding the 2-D table: fixpt.interpolator2d, exactly (R14).
+
+        Integer types: both inputs are clamped to their breakpoints; with x in segment i and y in
+        segment j the numerator ``(dx-ex)(dy-ey) t_ij + ex(dy-ey) t_i+1,j + (dx-ex)ey t_i,j+1 +
+        ex ey t_i+1,j+1`` and the denominator ``dx dy`` are exact integers, rounded once by one
+        rounding division and saturated. The weights are non-negative and sum to ``dx dy``, so
+        every partial sum is bounded by ``dx dy max|t|`` of the segment's corners: the C type is
+        chosen for the largest such bound (and the scaling by ``2^k`` of the output grid), and an
+        intermediate beyond 64 bits is a CodegenError. Floating types: the double evaluation of
+        ``fixpt`` in its order (along x at columns j and j+1, then along y), NaN in -> NaN."""
+        at, (x, y), out = op.attrs, op.args, op.dst.type
+        bx, by, tab = at["bpx"], at["bpy"], at["table"]
+        tbx, tby, tt = at["bpx_type"], at["bpy_type"], at["table_type"]
+        floating = any(ty.is_float for ty in (x.type, y.type, tbx, tby, tt, out))
+        call_args = (f"{self.to_double(x)}, {self.to_double(y)}" if floating
+                     else f"{self.names[x.id]}, {self.names[y.id]}")
+        if id(op) in self.table_of_op:  # the same op printed again (an RK4 stage): one table
+            fn = self.table_of_op[id(op)]
+            return self.from_double(f"{fn}({call_args})", out, at["rnd"], "saturate") if floating \
+                else f"{fn}({call_args})"
+        fn = self.table_of_op[id(op)] = f"{self.prefix}_lut_{len(self.tables) + 1}"
+        nx, ny = len(bx), len(by)
+        origin = c_comment(op.origin)
+        if floating:
+            self.uses_float = True
+
+            def real(q: Any, ty: DataType) -> float:
+                return float(q) * (2.0 ** -ty.frac if ty.is_fixed else 1.0)
+
+            rows = ",\n        ".join("{" + ", ".join(float_literal(real(q, tt)) for q in row) + "}" for row in tab)
+            body = [f"static double {fn}(double x, double y)",
+                    "{",
+                    f"    /* {origin}: bilinear interpolation, both inputs clamped; along x, then along y */",
+                    f"    static const double bx[{nx}] = {{{', '.join(float_literal(real(q, tbx)) for q in bx)}}};",
+                    f"    static const double by[{ny}] = {{{', '.join(float_literal(real(q, tby)) for q in by)}}};",
+                    f"    static const double tv[{nx}][{ny}] = {{",
+                    f"        {rows}",
+                    "    };",
+                    "    unsigned i = 0u;",
+                    "    unsigned j = 0u;",
+                    "    double u;",
+                    "    double z0;",
+                    "    double z1;",
+                    "    if (x != x) {",
+                    "        return x;",
+                    "    }",
+                    "    if (y != y) {",
+                    "        return y;",
+                    "    }",
+                    f"    x = x < bx[0] ? bx[0] : (x > bx[{nx - 1}] ? bx[{nx - 1}] : x);",
+                    f"    y = y < by[0] ? by[0] : (y > by[{ny - 1}] ? by[{ny - 1}] : y);",
+                    *([f"    while (i + 2u < {nx}u && bx[i + 1u] <= x) {{", "        ++i;", "    }"] if nx > 2 else []),
+                    *([f"    while (j + 2u < {ny}u && by[j + 1u] <= y) {{", "        ++j;", "    }"] if ny > 2 else []),
+                    "    u = (x - bx[i]) / (bx[i + 1u] - bx[i]);",
+                    "    z0 = tv[i][j] + u * (tv[i + 1u][j] - tv[i][j]);",
+                    "    z1 = tv[i][j + 1u] + u * (tv[i + 1u][j + 1u] - tv[i][j + 1u]);",
+                    "    return z0 + (y - by[j]) * (z1 - z0) / (by[j + 1u] - by[j]);",
+                    "}"]
+            self.tables.append("\n".join(body))
+            return self.from_double(f"{fn}({call_args})", out, at["rnd"], "saturate")
+        if out.is_bool:
+            raise CodegenError(f"{op.origin}: a lookup table with a boolean output is not printed as C")
+        gx, xs, sx, clamp_x = self._grid(x, tbx, bx)
+        gy, ys, sy, clamp_y = self._grid(y, tby, by)
+        k = out.frac - tt.frac
+        dxs = [gx[i + 1] - gx[i] for i in range(nx - 1)]
+        dys = [gy[j + 1] - gy[j] for j in range(ny - 1)]
+        num_max = max(dxs[i] * dys[j] * max(abs(tab[i][j]), abs(tab[i + 1][j]), abs(tab[i][j + 1]),
+                                            abs(tab[i + 1][j + 1]))
+                      for i in range(nx - 1) for j in range(ny - 1))
+        den_max = max(dxs) * max(dys)
+        big = max(num_max << max(k, 0), 2 * (den_max << max(-k, 0)), abs(out.min_stored), out.max_stored)
+        try:
+            ct = _int_ctype(-big, big, headroom=1)
+        except CodegenError:
+            raise CodegenError(f"{op.origin}: the 2-D lookup's exact interpolation needs an intermediate of "
+                               f"{big.bit_length() + 1} bits, more than 64 (fewer or closer breakpoints, or "
+                               "a narrower table type, fit)") from None
+        div, sat = f"mbd_div_{at['rnd']}_{_suffix(ct)}", f"mbd_sat_{_suffix(ct)}"
+        self.helpers |= {div, sat}
+        num = "num" if k == 0 else f"num * {int_literal(1 << k, ct)}" if k > 0 else "num"
+        den = "dx * dy" if k >= 0 else f"dx * dy * {int_literal(1 << -k, ct)}"
+        rows = ",\n        ".join("{" + ", ".join(int_literal(q, ct) for q in row) + "}" for row in tab)
+        body = [f"static {ctype(out)} {fn}({ctype(x.type)} x, {ctype(y.type)} y)",
+                "{",
+                f"    /* {origin}: bilinear interpolation, both inputs clamped, exact and rounded once "
+                f"({at['rnd']}) to {out.name} */",
+                f"    static const {xs} bx[{nx}] = {{{', '.join(int_literal(q, xs) for q in gx)}}};  "
+                f"/* on a 2^-{max(x.type.frac if not x.type.is_bool else 0, tbx.frac)} grid */",
+                f"    static const {ys} by[{ny}] = {{{', '.join(int_literal(q, ys) for q in gy)}}};  "
+                f"/* on a 2^-{max(y.type.frac if not y.type.is_bool else 0, tby.frac)} grid */",
+                f"    static const {ct} tv[{nx}][{ny}] = {{  /* {tt.name}, rows follow bx */",
+                f"        {rows}",
+                "    };",
+                *self._clamped_input("x", xs, sx, clamp_x.format(a="bx")),
+                *self._clamped_input("y", ys, sy, clamp_y.format(a="by")),
+                "    unsigned i = 0u;",
+                "    unsigned j = 0u;",
+                f"    {ct} dx;",
+                f"    {ct} dy;",
+                f"    {ct} ex;",
+                f"    {ct} ey;",
+                f"    {ct} num;",
+                *([f"    while (i + 2u < {nx}u && bx[i + 1u] <= xv) {{", "        ++i;", "    }"] if nx > 2 else []),
+                *([f"    while (j + 2u < {ny}u && by[j + 1u] <= yv) {{", "        ++j;", "    }"] if ny > 2 else []),
+                f"    dx = ({ct})bx[i + 1u] - ({ct})bx[i];",
+                f"    dy = ({ct})by[j + 1u] - ({ct})by[j];",
+                f"    ex = ({ct})xv - ({ct})bx[i];",
+                f"    ey = ({ct})yv - ({ct})by[j];",
+                "    /* the weights are >= 0 and sum to dx * dy: no partial sum exceeds dx * dy * max|t| */",
+                "    num = (dx - ex) * (dy - ey) * tv[i][j] + ex * (dy - ey) * tv[i + 1u][j]",
+                "        + (dx - ex) * ey * tv[i][j + 1u] + ex * ey * tv[i + 1u][j + 1u];",
+                f"    return ({ctype(out)}){sat}({div}({num}, {den}), {int_literal(out.min_stored, ct)}, "
+                f"{int_literal(out.max_stored, ct)});",
+                "}"]
+        self.tables.append("\n".join(body))
+        return f"{fn}({call_args})"
+
+    @staticmethod
+    def _clamped_input(v: str, ct: str, shift: int, clamp: str) -> list[str]:
+        """``<v>0``: the input on the common grid; ``<v>v``: clamped to the breakpoints."""
+        scale = f" * {int_literal(1 << shift, ct)}" if shift else ""
+        return [f"    const {ct} {v}0 = ({ct}){v}{scale};",
+                f"    const {ct} {v}v = {clamp.replace('x0', v + '0')};"]
 
     def fixed_div(self, va: Var, vb: Var, out: DataType, rnd: str, ovf: str) -> str:
         x, y = self.val(va), self.val(vb)

@@ -281,7 +281,7 @@ def test_no_arithmetic_depends_on_the_width_of_int(generated, tmp_path):
                 return True
             if isinstance(operand, c_ast.ID):
                 # a fixed-width local, or a small unsigned loop counter
-                return self.declared.get(operand.name) in fixed_width or operand.name in ("i", "k")
+                return self.declared.get(operand.name) in fixed_width or operand.name in ("i", "j", "k")
             if isinstance(operand, c_ast.BinaryOp) and operand.op in ("+", "-", "*"):
                 return self.ok(operand.left) and self.ok(operand.right)
             if isinstance(operand, c_ast.FuncCall):
