@@ -25,7 +25,7 @@
  *                         (floor) shift on this target, and the floor shift uses it. 0: a portable
  *                         formula that never shifts a negative value.
  *   MBD_USE_FLOAT         optional, 0 or 1 (default 0). 1 declares the double -> fixed helpers
- *                         (mbd_d2q_*); they need an IEEE 754 binary64 `double`. Its size is
+ *                         (mbd_d2q_*, mbd_d2b); they need an IEEE 754 binary64 `double`. Its size is
  *                         checked at compile time (so avr-gcc 5.4, whose double is 32 bits, fails
  *                         to compile them instead of computing wrong results).
  *
@@ -37,8 +37,10 @@
  *   mbd_div_<mode>_i32(n, d), mbd_div_<mode>_i64(n, d)   round(n / d)      = fixpt.div_round
  *   mbd_sat_i32(x, lo, hi), mbd_sat_i64(x, lo, hi)       clamp             = fixpt.saturate
  *   mbd_wrap_s_i64(x, w), mbd_wrap_u_i64(x, w)           modulo 2^w        = fixpt.wrap
- *   mbd_d2q_<mode>(v, lo, hi)                             round, saturate   = fixpt.quantize
- *   mbd_d2q_wrap_<mode>(v, w, is_signed)                  round, wrap       = fixpt.quantize
+ *   mbd_d2q_<mode>(x, f, lo, hi)                          round, saturate   = fixpt.quantize
+ *   mbd_d2q_wrap_<mode>(x, f, w, is_signed)               round, wrap       = fixpt.quantize
+ *   mbd_d2b(v)                                            double -> boolean = fixpt.quantize
+ *   (and the building blocks mbd_d2q_mant, _exp, _lsat, _lwrap, _inf of the d2q helpers)
  */
 #ifndef MBD_FIXPT_H
 #define MBD_FIXPT_H
@@ -358,30 +360,33 @@ static inline int64_t mbd_wrap_u_i64(int64_t x, unsigned w)
 }
 
 /* =============================================================================================
- * Double -> fixed (R5, R11): fixpt.quantize of an already scaled value v = x * 2^F (the caller
- * multiplies by 2^F, exact unless it over- or underflows).
+ * Double -> fixed (R5, R11): fixpt.quantize(x, t, mode, ovf) of a double x into a fixed-point
+ * type t with fraction length f, i.e. round(x * 2^f) with the mode, then saturated or wrapped.
  *
- * mbd_d2q_<mode>(v, lo, hi): NaN -> 0; otherwise v rounded with the mode, then saturated to
- * [lo, hi] (so -inf -> lo, +inf -> hi). Preconditions: lo <= 0 <= hi (every stored range holds 0)
- * and |lo|, |hi| <= 2^53 (exact in double).
- * How: rounding is monotonic and keeps the integers lo and hi, so v <= lo gives lo and v >= hi
- * gives hi whatever the mode; otherwise lo < v < hi, |v| < 2^53, and the rounding is exact in
- * double: floor(v), ceil(v) and the truncating conversion (int64_t)v are exact. The three
- * nearest modes work on a = |v|: fa = floor(a) and the fraction a - fa are exact (for a >= 0 the
- * fraction's bits are a subset of a's, so it is representable and the subtraction exact), the
- * half-way decision compares that fraction with 0.5, and the sign and the mode's tie rule are
- * applied afterwards. Neither shortcut is exact: floor(v + 0.5) gives 1 for the largest double
- * below 0.5, and for v < 0 the fraction v - floor(v) can round (-0.49999999999999994 - (-1) gives
- * 0.5, a false tie). The rounded value lies in [lo, hi].
+ * The product x * 2^f is never formed in double (it would overflow to inf or underflow to 0 for
+ * large |f| or extreme x, where fixpt.quantize is exact). Instead a finite nonzero x is split
+ * exactly into x = m * 2^e (mbd_d2q_mant, mbd_d2q_exp: frexp, exact also for subnormals), with
+ * m an integer, 2^52 <= |m| < 2^53. Then x * 2^f = m * 2^(e + f), and with s = -(e + f):
+ *   - s <= 0: an exact integer m * 2^-s; mbd_d2q_lsat saturates it, mbd_d2q_lwrap wraps it,
+ *     without ever forming a product beyond 64 bits;
+ *   - 1 <= s <= 62: the rounding right shift mbd_shr_<mode>_i64(m, s), exact; its precondition
+ *     |m| + 2^s <= INT64_MAX holds since |m| < 2^53 and 2^s <= 2^62;
+ *   - s > 62: |m * 2^-s| < 2^53 * 2^-63 = 2^-10 < 1/2, which every mode rounds like the sign
+ *     of m times 1/4 (floor: -1 or 0, ceiling: 0 or 1, all others: 0), so that value is shifted.
  *
- * mbd_d2q_wrap_<mode>(v, w, is_signed): NaN -> 0; +inf / -inf -> the largest / smallest value of
- * the w-bit type (signed if is_signed != 0), as fixpt.quantize saturates infinities even with
- * wrap; otherwise v rounded with the mode, then wrapped modulo 2^w like mbd_wrap_s_i64 /
- * mbd_wrap_u_i64. Preconditions: 2 <= w <= 32 signed, 1 <= w <= 32 unsigned.
- * How: |v| < 2^53 is rounded by mbd_d2q_<mode>(v, -2^53, 2^53) (exact in double again); a
- * double with |v| >= 2^53 is an integer already. fmod of that integer by 2^32 is exact (fmod
- * always is) and congruent to it modulo 2^32, hence modulo 2^w, and below 2^32 in magnitude,
- * so it converts to int64_t exactly and is then wrapped to w bits.
+ * mbd_d2q_<mode>(x, f, lo, hi): NaN -> 0; -inf -> lo, +inf -> hi; otherwise round(x * 2^f)
+ * with the mode, saturated to [lo, hi]. Preconditions: lo <= 0 <= hi, |lo|, |hi| <= 2^62,
+ * |f| <= 16384 (so that e + f is computed in int without overflow).
+ *
+ * mbd_d2q_wrap_<mode>(x, f, w, is_signed): NaN -> 0; +inf / -inf -> the largest / smallest value
+ * of the w-bit type (signed if is_signed != 0), as fixpt.quantize saturates infinities even with
+ * wrap; otherwise round(x * 2^f) with the mode, wrapped modulo 2^w like mbd_wrap_s_i64 /
+ * mbd_wrap_u_i64. Preconditions: 2 <= w <= 32 signed, 1 <= w <= 32 unsigned, |f| <= 16384.
+ * How: when e + f >= 0, x * 2^f is an integer already and mbd_d2q_lwrap wraps m * 2^(e + f)
+ * directly; otherwise |x * 2^f| < 2^53 * 2^-1, so mbd_d2q_<mode> with the limits +-2^53 rounds
+ * it exactly (no saturation happens) and the result is wrapped.
+ *
+ * mbd_d2b(v): the boolean of a double (R7, R11): 1 if v is nonzero and not NaN, else 0.
  * ============================================================================================= */
 #if MBD_USE_FLOAT
 #include <math.h>
@@ -390,245 +395,314 @@ static inline int64_t mbd_wrap_u_i64(int64_t x, unsigned w)
  * 8 bytes (avr-gcc's 32-bit double) at compile time. */
 typedef char mbd_fixpt_double_must_be_64_bits[(sizeof(double) == 8) ? 1 : -1];
 
-/* fixpt.quantize, floor: floor(v) saturated to [lo, hi]; NaN -> 0. */
-static inline int64_t mbd_d2q_floor(double v, int64_t lo, int64_t hi)
+/* 1 if v is nonzero and not NaN, else 0 (both comparisons are false for NaN and for -0.0). */
+static inline int mbd_d2b(double v)
 {
-    if (isnan(v)) {
-        return 0;
-    }
-    if (v <= (double)lo) {
-        return lo;
-    }
-    if (v >= (double)hi) {
-        return hi;
-    }
-    return (int64_t)floor(v);
+    return (v < 0.0 || v > 0.0) ? 1 : 0;
 }
 
-/* fixpt.quantize, ceiling: ceil(v) saturated to [lo, hi]; NaN -> 0. */
-static inline int64_t mbd_d2q_ceiling(double v, int64_t lo, int64_t hi)
+/* The integer significand m of a finite nonzero x: x = m * 2^mbd_d2q_exp(x) exactly,
+ * 2^52 <= |m| < 2^53, m with the sign of x. frexp's fraction lies in [0.5, 1); scaling it by
+ * 2^53 is exact and gives an integer, which converts to int64_t exactly. */
+static inline int64_t mbd_d2q_mant(double x)
 {
-    if (isnan(v)) {
-        return 0;
-    }
-    if (v <= (double)lo) {
-        return lo;
-    }
-    if (v >= (double)hi) {
-        return hi;
-    }
-    return (int64_t)ceil(v);
+    int e;
+    return (int64_t)ldexp(frexp(x, &e), 53);
 }
 
-/* fixpt.quantize, zero: trunc(v) saturated to [lo, hi]; NaN -> 0. (The conversion to an
- * integer type truncates toward zero, and lo < v < hi is in range.) */
-static inline int64_t mbd_d2q_zero(double v, int64_t lo, int64_t hi)
+/* The exponent e of a finite nonzero x: x = mbd_d2q_mant(x) * 2^e exactly. */
+static inline int mbd_d2q_exp(double x)
 {
-    if (isnan(v)) {
-        return 0;
-    }
-    if (v <= (double)lo) {
-        return lo;
-    }
-    if (v >= (double)hi) {
-        return hi;
-    }
-    return (int64_t)v;
+    int e;
+    (void)frexp(x, &e);
+    return e - 53;
 }
 
-/* fixpt.quantize, nearest: v to the nearest integer, ties toward +inf, saturated to [lo, hi];
- * NaN -> 0. (On |v|: a tie goes up for v > 0 and toward zero for v < 0.) */
-static inline int64_t mbd_d2q_nearest(double v, int64_t lo, int64_t hi)
+/* m * 2^k saturated to [lo, hi], for 2^52 <= |m| < 2^53, 0 <= k, |lo|, |hi| <= 2^62. For
+ * k > 10 the magnitude is at least 2^63, beyond either limit; otherwise it is below 2^63 and the
+ * product is exact in int64_t (a multiplication, never a left shift of a negative value). */
+static inline int64_t mbd_d2q_lsat(int64_t m, unsigned k, int64_t lo, int64_t hi)
 {
-    double a;
-    double fa;
-    double frac;
+    if (k > 10u) {
+        return m > 0 ? hi : lo;
+    }
+    return mbd_sat_i64(m * ((int64_t)1 << k), lo, hi);
+}
+
+/* m * 2^k wrapped modulo 2^w (signed if is_signed != 0), for any m and k, 1 <= w <= 32
+ * (2 <= w signed). For k >= 32 the value is a multiple of 2^32, hence of 2^w: 0. Otherwise the
+ * low 32 bits are computed in uint64_t (the conversion of a negative m is defined, modulo 2^64;
+ * a value below 2^32 shifted by k < 32 stays below 2^64), which is congruent modulo 2^w. */
+static inline int64_t mbd_d2q_lwrap(int64_t m, unsigned k, unsigned w, int is_signed)
+{
+    uint64_t low;
+    if (k >= 32u) {
+        return 0;
+    }
+    low = (((uint64_t)m & UINT64_C(0xFFFFFFFF)) << k) & UINT64_C(0xFFFFFFFF);
+    return is_signed ? mbd_wrap_s_i64((int64_t)low, w) : mbd_wrap_u_i64((int64_t)low, w);
+}
+
+/* The value of an infinite x in a w-bit type even in wrap mode (R11): its maximum for +inf,
+ * its minimum for -inf (signed if is_signed != 0). */
+static inline int64_t mbd_d2q_inf(double x, unsigned w, int is_signed)
+{
+    if (is_signed) {
+        return x > 0.0 ? ((int64_t)1 << (w - 1u)) - 1 : -((int64_t)1 << (w - 1u));
+    }
+    return x > 0.0 ? ((int64_t)1 << w) - 1 : 0;
+}
+
+/* fixpt.quantize(x, t, floor, saturate): round(x * 2^f) toward -inf, saturated to [lo, hi];
+ * NaN -> 0. See the section comment. */
+static inline int64_t mbd_d2q_floor(double x, int f, int64_t lo, int64_t hi)
+{
     int64_t m;
-    if (isnan(v)) {
+    int s;
+    if (isnan(x) || x == 0.0) {
         return 0;
     }
-    if (v <= (double)lo) {
-        return lo;
+    if (isinf(x)) {
+        return x > 0.0 ? hi : lo;
     }
-    if (v >= (double)hi) {
-        return hi;
+    m = mbd_d2q_mant(x);
+    s = -(mbd_d2q_exp(x) + f);  /* x * 2^f = m * 2^-s */
+    if (s <= 0) {
+        return mbd_d2q_lsat(m, (unsigned)-s, lo, hi);
     }
-    a = v < 0.0 ? -v : v;
-    fa = floor(a);
-    frac = a - fa;
-    m = (int64_t)fa;
-    if (v < 0.0) {
-        return -(m + ((frac > 0.5) ? 1 : 0));
+    if (s > 62) {
+        /* |x * 2^f| < 2^-10: rounds like sign(m) / 4 */
+        m = m > 0 ? 1 : -1;
+        s = 2;
     }
-    return m + ((frac >= 0.5) ? 1 : 0);
+    return mbd_sat_i64(mbd_shr_floor_i64(m, (unsigned)s), lo, hi);
 }
 
-/* fixpt.quantize, round: v to the nearest integer, ties away from zero, saturated to [lo, hi];
- * NaN -> 0. */
-static inline int64_t mbd_d2q_round(double v, int64_t lo, int64_t hi)
+/* fixpt.quantize(x, t, ceiling, saturate): round(x * 2^f) toward +inf, saturated to [lo, hi];
+ * NaN -> 0. See the section comment. */
+static inline int64_t mbd_d2q_ceiling(double x, int f, int64_t lo, int64_t hi)
 {
-    double a;
-    double fa;
     int64_t m;
-    if (isnan(v)) {
+    int s;
+    if (isnan(x) || x == 0.0) {
         return 0;
     }
-    if (v <= (double)lo) {
-        return lo;
+    if (isinf(x)) {
+        return x > 0.0 ? hi : lo;
     }
-    if (v >= (double)hi) {
-        return hi;
+    m = mbd_d2q_mant(x);
+    s = -(mbd_d2q_exp(x) + f);  /* x * 2^f = m * 2^-s */
+    if (s <= 0) {
+        return mbd_d2q_lsat(m, (unsigned)-s, lo, hi);
     }
-    a = v < 0.0 ? -v : v;
-    fa = floor(a);
-    m = (int64_t)fa + ((a - fa >= 0.5) ? 1 : 0);
-    return v < 0.0 ? -m : m;
+    if (s > 62) {
+        /* |x * 2^f| < 2^-10: rounds like sign(m) / 4 */
+        m = m > 0 ? 1 : -1;
+        s = 2;
+    }
+    return mbd_sat_i64(mbd_shr_ceiling_i64(m, (unsigned)s), lo, hi);
 }
 
-/* fixpt.quantize, convergent: v to the nearest integer, ties to even, saturated to [lo, hi];
- * NaN -> 0. */
-static inline int64_t mbd_d2q_convergent(double v, int64_t lo, int64_t hi)
+/* fixpt.quantize(x, t, zero, saturate): round(x * 2^f) toward zero, saturated to [lo, hi];
+ * NaN -> 0. See the section comment. */
+static inline int64_t mbd_d2q_zero(double x, int f, int64_t lo, int64_t hi)
 {
-    double a;
-    double fa;
-    double frac;
     int64_t m;
-    if (isnan(v)) {
+    int s;
+    if (isnan(x) || x == 0.0) {
         return 0;
     }
-    if (v <= (double)lo) {
-        return lo;
+    if (isinf(x)) {
+        return x > 0.0 ? hi : lo;
     }
-    if (v >= (double)hi) {
-        return hi;
+    m = mbd_d2q_mant(x);
+    s = -(mbd_d2q_exp(x) + f);  /* x * 2^f = m * 2^-s */
+    if (s <= 0) {
+        return mbd_d2q_lsat(m, (unsigned)-s, lo, hi);
     }
-    a = v < 0.0 ? -v : v;
-    fa = floor(a);
-    frac = a - fa;
-    m = (int64_t)fa;
-    m += (frac > 0.5 || (frac == 0.5 && m % 2 != 0)) ? 1 : 0;
-    return v < 0.0 ? -m : m;
+    if (s > 62) {
+        /* |x * 2^f| < 2^-10: rounds like sign(m) / 4 */
+        m = m > 0 ? 1 : -1;
+        s = 2;
+    }
+    return mbd_sat_i64(mbd_shr_zero_i64(m, (unsigned)s), lo, hi);
 }
 
-/* fixpt.quantize(v, w-bit type, floor, wrap); see the section comment. */
-static inline int64_t mbd_d2q_wrap_floor(double v, unsigned w, int is_signed)
+/* fixpt.quantize(x, t, nearest, saturate): round(x * 2^f) to nearest, ties toward +inf, saturated to [lo, hi];
+ * NaN -> 0. See the section comment. */
+static inline int64_t mbd_d2q_nearest(double x, int f, int64_t lo, int64_t hi)
 {
-    double r;
     int64_t m;
-    if (isnan(v)) {
+    int s;
+    if (isnan(x) || x == 0.0) {
         return 0;
     }
-    if (isinf(v)) {
-        if (is_signed) {
-            return v > 0.0 ? ((int64_t)1 << (w - 1u)) - 1 : -((int64_t)1 << (w - 1u));
-        }
-        return v > 0.0 ? ((int64_t)1 << w) - 1 : 0;
+    if (isinf(x)) {
+        return x > 0.0 ? hi : lo;
     }
-    r = (v > -9007199254740992.0 && v < 9007199254740992.0)
-        ? (double)mbd_d2q_floor(v, -INT64_C(9007199254740992), INT64_C(9007199254740992)) : v;
-    m = (int64_t)fmod(r, 4294967296.0);
-    return is_signed ? mbd_wrap_s_i64(m, w) : mbd_wrap_u_i64(m, w);
+    m = mbd_d2q_mant(x);
+    s = -(mbd_d2q_exp(x) + f);  /* x * 2^f = m * 2^-s */
+    if (s <= 0) {
+        return mbd_d2q_lsat(m, (unsigned)-s, lo, hi);
+    }
+    if (s > 62) {
+        /* |x * 2^f| < 2^-10: rounds like sign(m) / 4 */
+        m = m > 0 ? 1 : -1;
+        s = 2;
+    }
+    return mbd_sat_i64(mbd_shr_nearest_i64(m, (unsigned)s), lo, hi);
 }
 
-/* fixpt.quantize(v, w-bit type, ceiling, wrap); see the section comment. */
-static inline int64_t mbd_d2q_wrap_ceiling(double v, unsigned w, int is_signed)
+/* fixpt.quantize(x, t, round, saturate): round(x * 2^f) to nearest, ties away from zero, saturated to [lo, hi];
+ * NaN -> 0. See the section comment. */
+static inline int64_t mbd_d2q_round(double x, int f, int64_t lo, int64_t hi)
 {
-    double r;
     int64_t m;
-    if (isnan(v)) {
+    int s;
+    if (isnan(x) || x == 0.0) {
         return 0;
     }
-    if (isinf(v)) {
-        if (is_signed) {
-            return v > 0.0 ? ((int64_t)1 << (w - 1u)) - 1 : -((int64_t)1 << (w - 1u));
-        }
-        return v > 0.0 ? ((int64_t)1 << w) - 1 : 0;
+    if (isinf(x)) {
+        return x > 0.0 ? hi : lo;
     }
-    r = (v > -9007199254740992.0 && v < 9007199254740992.0)
-        ? (double)mbd_d2q_ceiling(v, -INT64_C(9007199254740992), INT64_C(9007199254740992)) : v;
-    m = (int64_t)fmod(r, 4294967296.0);
-    return is_signed ? mbd_wrap_s_i64(m, w) : mbd_wrap_u_i64(m, w);
+    m = mbd_d2q_mant(x);
+    s = -(mbd_d2q_exp(x) + f);  /* x * 2^f = m * 2^-s */
+    if (s <= 0) {
+        return mbd_d2q_lsat(m, (unsigned)-s, lo, hi);
+    }
+    if (s > 62) {
+        /* |x * 2^f| < 2^-10: rounds like sign(m) / 4 */
+        m = m > 0 ? 1 : -1;
+        s = 2;
+    }
+    return mbd_sat_i64(mbd_shr_round_i64(m, (unsigned)s), lo, hi);
 }
 
-/* fixpt.quantize(v, w-bit type, zero, wrap); see the section comment. */
-static inline int64_t mbd_d2q_wrap_zero(double v, unsigned w, int is_signed)
+/* fixpt.quantize(x, t, convergent, saturate): round(x * 2^f) to nearest, ties to even, saturated to [lo, hi];
+ * NaN -> 0. See the section comment. */
+static inline int64_t mbd_d2q_convergent(double x, int f, int64_t lo, int64_t hi)
 {
-    double r;
     int64_t m;
-    if (isnan(v)) {
+    int s;
+    if (isnan(x) || x == 0.0) {
         return 0;
     }
-    if (isinf(v)) {
-        if (is_signed) {
-            return v > 0.0 ? ((int64_t)1 << (w - 1u)) - 1 : -((int64_t)1 << (w - 1u));
-        }
-        return v > 0.0 ? ((int64_t)1 << w) - 1 : 0;
+    if (isinf(x)) {
+        return x > 0.0 ? hi : lo;
     }
-    r = (v > -9007199254740992.0 && v < 9007199254740992.0)
-        ? (double)mbd_d2q_zero(v, -INT64_C(9007199254740992), INT64_C(9007199254740992)) : v;
-    m = (int64_t)fmod(r, 4294967296.0);
-    return is_signed ? mbd_wrap_s_i64(m, w) : mbd_wrap_u_i64(m, w);
+    m = mbd_d2q_mant(x);
+    s = -(mbd_d2q_exp(x) + f);  /* x * 2^f = m * 2^-s */
+    if (s <= 0) {
+        return mbd_d2q_lsat(m, (unsigned)-s, lo, hi);
+    }
+    if (s > 62) {
+        /* |x * 2^f| < 2^-10: rounds like sign(m) / 4 */
+        m = m > 0 ? 1 : -1;
+        s = 2;
+    }
+    return mbd_sat_i64(mbd_shr_convergent_i64(m, (unsigned)s), lo, hi);
 }
 
-/* fixpt.quantize(v, w-bit type, nearest, wrap); see the section comment. */
-static inline int64_t mbd_d2q_wrap_nearest(double v, unsigned w, int is_signed)
+/* fixpt.quantize(x, t, floor, wrap): round(x * 2^f) toward -inf, wrapped to w bits;
+ * NaN -> 0, +-inf -> the extremes. See the section comment. */
+static inline int64_t mbd_d2q_wrap_floor(double x, int f, unsigned w, int is_signed)
 {
-    double r;
-    int64_t m;
-    if (isnan(v)) {
-        return 0;
+    int64_t q;
+    if (isinf(x)) {
+        return mbd_d2q_inf(x, w, is_signed);
     }
-    if (isinf(v)) {
-        if (is_signed) {
-            return v > 0.0 ? ((int64_t)1 << (w - 1u)) - 1 : -((int64_t)1 << (w - 1u));
-        }
-        return v > 0.0 ? ((int64_t)1 << w) - 1 : 0;
+    if (!isnan(x) && x != 0.0 && mbd_d2q_exp(x) + f >= 0) {
+        /* an integer already: no rounding, only the wrap */
+        return mbd_d2q_lwrap(mbd_d2q_mant(x), (unsigned)(mbd_d2q_exp(x) + f), w, is_signed);
     }
-    r = (v > -9007199254740992.0 && v < 9007199254740992.0)
-        ? (double)mbd_d2q_nearest(v, -INT64_C(9007199254740992), INT64_C(9007199254740992)) : v;
-    m = (int64_t)fmod(r, 4294967296.0);
-    return is_signed ? mbd_wrap_s_i64(m, w) : mbd_wrap_u_i64(m, w);
+    /* NaN, 0, or |x * 2^f| < 2^52: rounded exactly, never saturated */
+    q = mbd_d2q_floor(x, f, -INT64_C(9007199254740992), INT64_C(9007199254740992));
+    return is_signed ? mbd_wrap_s_i64(q, w) : mbd_wrap_u_i64(q, w);
 }
 
-/* fixpt.quantize(v, w-bit type, round, wrap); see the section comment. */
-static inline int64_t mbd_d2q_wrap_round(double v, unsigned w, int is_signed)
+/* fixpt.quantize(x, t, ceiling, wrap): round(x * 2^f) toward +inf, wrapped to w bits;
+ * NaN -> 0, +-inf -> the extremes. See the section comment. */
+static inline int64_t mbd_d2q_wrap_ceiling(double x, int f, unsigned w, int is_signed)
 {
-    double r;
-    int64_t m;
-    if (isnan(v)) {
-        return 0;
+    int64_t q;
+    if (isinf(x)) {
+        return mbd_d2q_inf(x, w, is_signed);
     }
-    if (isinf(v)) {
-        if (is_signed) {
-            return v > 0.0 ? ((int64_t)1 << (w - 1u)) - 1 : -((int64_t)1 << (w - 1u));
-        }
-        return v > 0.0 ? ((int64_t)1 << w) - 1 : 0;
+    if (!isnan(x) && x != 0.0 && mbd_d2q_exp(x) + f >= 0) {
+        /* an integer already: no rounding, only the wrap */
+        return mbd_d2q_lwrap(mbd_d2q_mant(x), (unsigned)(mbd_d2q_exp(x) + f), w, is_signed);
     }
-    r = (v > -9007199254740992.0 && v < 9007199254740992.0)
-        ? (double)mbd_d2q_round(v, -INT64_C(9007199254740992), INT64_C(9007199254740992)) : v;
-    m = (int64_t)fmod(r, 4294967296.0);
-    return is_signed ? mbd_wrap_s_i64(m, w) : mbd_wrap_u_i64(m, w);
+    /* NaN, 0, or |x * 2^f| < 2^52: rounded exactly, never saturated */
+    q = mbd_d2q_ceiling(x, f, -INT64_C(9007199254740992), INT64_C(9007199254740992));
+    return is_signed ? mbd_wrap_s_i64(q, w) : mbd_wrap_u_i64(q, w);
 }
 
-/* fixpt.quantize(v, w-bit type, convergent, wrap); see the section comment. */
-static inline int64_t mbd_d2q_wrap_convergent(double v, unsigned w, int is_signed)
+/* fixpt.quantize(x, t, zero, wrap): round(x * 2^f) toward zero, wrapped to w bits;
+ * NaN -> 0, +-inf -> the extremes. See the section comment. */
+static inline int64_t mbd_d2q_wrap_zero(double x, int f, unsigned w, int is_signed)
 {
-    double r;
-    int64_t m;
-    if (isnan(v)) {
-        return 0;
+    int64_t q;
+    if (isinf(x)) {
+        return mbd_d2q_inf(x, w, is_signed);
     }
-    if (isinf(v)) {
-        if (is_signed) {
-            return v > 0.0 ? ((int64_t)1 << (w - 1u)) - 1 : -((int64_t)1 << (w - 1u));
-        }
-        return v > 0.0 ? ((int64_t)1 << w) - 1 : 0;
+    if (!isnan(x) && x != 0.0 && mbd_d2q_exp(x) + f >= 0) {
+        /* an integer already: no rounding, only the wrap */
+        return mbd_d2q_lwrap(mbd_d2q_mant(x), (unsigned)(mbd_d2q_exp(x) + f), w, is_signed);
     }
-    r = (v > -9007199254740992.0 && v < 9007199254740992.0)
-        ? (double)mbd_d2q_convergent(v, -INT64_C(9007199254740992), INT64_C(9007199254740992))
-        : v;
-    m = (int64_t)fmod(r, 4294967296.0);
-    return is_signed ? mbd_wrap_s_i64(m, w) : mbd_wrap_u_i64(m, w);
+    /* NaN, 0, or |x * 2^f| < 2^52: rounded exactly, never saturated */
+    q = mbd_d2q_zero(x, f, -INT64_C(9007199254740992), INT64_C(9007199254740992));
+    return is_signed ? mbd_wrap_s_i64(q, w) : mbd_wrap_u_i64(q, w);
+}
+
+/* fixpt.quantize(x, t, nearest, wrap): round(x * 2^f) to nearest, ties toward +inf, wrapped to w bits;
+ * NaN -> 0, +-inf -> the extremes. See the section comment. */
+static inline int64_t mbd_d2q_wrap_nearest(double x, int f, unsigned w, int is_signed)
+{
+    int64_t q;
+    if (isinf(x)) {
+        return mbd_d2q_inf(x, w, is_signed);
+    }
+    if (!isnan(x) && x != 0.0 && mbd_d2q_exp(x) + f >= 0) {
+        /* an integer already: no rounding, only the wrap */
+        return mbd_d2q_lwrap(mbd_d2q_mant(x), (unsigned)(mbd_d2q_exp(x) + f), w, is_signed);
+    }
+    /* NaN, 0, or |x * 2^f| < 2^52: rounded exactly, never saturated */
+    q = mbd_d2q_nearest(x, f, -INT64_C(9007199254740992), INT64_C(9007199254740992));
+    return is_signed ? mbd_wrap_s_i64(q, w) : mbd_wrap_u_i64(q, w);
+}
+
+/* fixpt.quantize(x, t, round, wrap): round(x * 2^f) to nearest, ties away from zero, wrapped to w bits;
+ * NaN -> 0, +-inf -> the extremes. See the section comment. */
+static inline int64_t mbd_d2q_wrap_round(double x, int f, unsigned w, int is_signed)
+{
+    int64_t q;
+    if (isinf(x)) {
+        return mbd_d2q_inf(x, w, is_signed);
+    }
+    if (!isnan(x) && x != 0.0 && mbd_d2q_exp(x) + f >= 0) {
+        /* an integer already: no rounding, only the wrap */
+        return mbd_d2q_lwrap(mbd_d2q_mant(x), (unsigned)(mbd_d2q_exp(x) + f), w, is_signed);
+    }
+    /* NaN, 0, or |x * 2^f| < 2^52: rounded exactly, never saturated */
+    q = mbd_d2q_round(x, f, -INT64_C(9007199254740992), INT64_C(9007199254740992));
+    return is_signed ? mbd_wrap_s_i64(q, w) : mbd_wrap_u_i64(q, w);
+}
+
+/* fixpt.quantize(x, t, convergent, wrap): round(x * 2^f) to nearest, ties to even, wrapped to w bits;
+ * NaN -> 0, +-inf -> the extremes. See the section comment. */
+static inline int64_t mbd_d2q_wrap_convergent(double x, int f, unsigned w, int is_signed)
+{
+    int64_t q;
+    if (isinf(x)) {
+        return mbd_d2q_inf(x, w, is_signed);
+    }
+    if (!isnan(x) && x != 0.0 && mbd_d2q_exp(x) + f >= 0) {
+        /* an integer already: no rounding, only the wrap */
+        return mbd_d2q_lwrap(mbd_d2q_mant(x), (unsigned)(mbd_d2q_exp(x) + f), w, is_signed);
+    }
+    /* NaN, 0, or |x * 2^f| < 2^52: rounded exactly, never saturated */
+    q = mbd_d2q_convergent(x, f, -INT64_C(9007199254740992), INT64_C(9007199254740992));
+    return is_signed ? mbd_wrap_s_i64(q, w) : mbd_wrap_u_i64(q, w);
 }
 
 #endif /* MBD_USE_FLOAT */
