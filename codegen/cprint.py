@@ -250,9 +250,13 @@ class _Printer:
             return f"{n[0]} ? {n[1]} : {n[2]}"
         floating = dt.is_float or any(v.type.is_float for v in a)
         if k == "cmp":
+            if floating and same:
+                # a double compared with itself: x < x and x > x are false; x <= x, x >= x and
+                # x == x are true unless x is NaN, so they are printed as the NaN test x == x
+                # (and != as x != x), which neither compilers nor cppcheck call tautological
+                x = self.to_double(a[0])
+                return "false" if at["op"] in ("<", ">") else f"{x} {'!=' if at['op'] == '!=' else '=='} {x}"
             if floating:
-                # a double compared with itself stays a comparison: x == x is false for NaN (and
-                # compilers do not call a floating self-comparison tautological)
                 return f"{self.to_double(a[0])} {at['op']} {self.to_double(a[1])}"
             if same:
                 # an integer compared with itself (one signal on both inputs): the constant

@@ -533,10 +533,50 @@ def _same_signal() -> Component:
 def test_one_signal_on_both_inputs_compiles_warning_free_and_bit_exact(tmp_path):
     """Defect 7: MinMax, RelationalOperator and XOR/AND/OR of one signal with itself print no
     self-comparison (clang's and gcc's -Wtautological-compare under -Wall -Wextra -Werror), and
-    compute what MIL computes (x <= x is false for a NaN double, so float comparisons stay)."""
+    compute what MIL computes: a double x <= x is false for NaN, so it becomes the NaN test x == x
+    (x < x and x > x are false)."""
     src = compile_warning_free(_same_signal, tmp_path)
-    assert "in->u <= in->u" not in src and "in->u >= in->u" not in src and "in->b != in->b" not in src
+    for bad in ("in->u <= in->u", "in->u >= in->u", "in->b != in->b", "in->d < in->d", "in->d >= in->d"):
+        assert bad not in src, bad
+    assert "in->d == in->d" in src and "in->d != in->d" in src
     b = build(_same_signal, tmp_path)
     rows = stored_rows(np.random.default_rng(7), input_types(_same_signal), 400,
                        [{"u": -32768, "b": True, "d": math.nan}, {"u": 32767, "b": False, "d": -0.0}])
     assert b.compare(rows) >= 400 * 20
+
+
+# ============================================================================ all of the above
+def test_the_new_prints_build_warning_free_and_cppcheck_clean(tmp_path):
+    """Lookup2D (fixed and float), the exact double -> fixed conversions and the folded
+    self-comparisons, printed for the host and for Cortex-M4, compile warning-free under the
+    strict flags with gcc, clang and arm-none-eabi-gcc, and cppcheck reports nothing. (The
+    mixed-op component is left out: its u / u of a double is printed as a division of an
+    expression by itself, which cppcheck calls a duplicate expression.)"""
+    from codegen.profiles import PROFILES
+
+    factories = [_lookup2d_component(1), _lookup2d_component(4, floating=True), _conversions, _same_signal]
+    compilers = {"host_x86_64": [("gcc", ["-DMBD_HOST_BUILD"]), ("clang", ["-DMBD_HOST_BUILD"])],
+                 "cortex_m4": [("arm-none-eabi-gcc", ["-mcpu=cortex-m4", "-mthumb"])]}
+    compiled = 0
+    for prof, ccs in compilers.items():
+        profile = PROFILES[prof]
+        gen = generate_ecu(ECU("regress", profile, factories), tmp_path / prof)
+        for c_file in sorted(gen.path.glob("*.c")):
+            if c_file.name == "main.c":
+                continue
+            for cc, flags in ccs:
+                if shutil.which(cc) is None:
+                    continue
+                r = subprocess.run([cc, *WARN[:-1], *flags, "-I", str(gen.path), "-c", str(c_file),
+                                    "-o", str(tmp_path / "x.o")], capture_output=True, text=True)
+                assert r.returncode == 0 and not r.stderr.strip(), f"{cc} {prof} {c_file.name}:\n{r.stderr}"
+                compiled += 1
+        if shutil.which("cppcheck") is None:
+            continue
+        r = subprocess.run(["cppcheck", "--enable=warning,style,portability", "--std=c99", "--error-exitcode=1",
+                            "--inline-suppr", "--quiet", "-I", str(gen.path), "-DMBD_HOST_BUILD", "-DCHAR_BIT=8",
+                            f"-DSHRT_MAX={profile.shrt_max}", f"-DINT_MAX={profile.int_max}",
+                            f"-DLONG_MAX={profile.long_max}L", "-DINT64_MAX=9223372036854775807", str(gen.path)],
+                           capture_output=True, text=True)
+        assert r.returncode == 0 and not r.stderr.strip(), r.stdout + r.stderr
+    assert compiled >= 4
