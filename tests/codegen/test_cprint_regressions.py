@@ -146,9 +146,29 @@ def input_types(factory: Callable[[], Component]) -> dict[str, Any]:
 
 
 # ============================================================================ 1. precedence
+def _shift_block():
+    from mbd.blocks import Abs
+
+    class Shift(Abs):
+        """``y = u * 2**n`` converted to ``dtype``: the IR's ``shift`` op as a block (for tests)."""
+
+        def __init__(self, n: int, **kw):
+            super().__init__(**kw)
+            self.n = n
+
+        def output(self, b, u):
+            return {"y": b.shift(u["u"], self.n, b.out_type("y"), self.rnd, self.ovf)}
+
+    return Shift
+
+
+_Shift = _shift_block()
+
+
 def _mixed_ops() -> Component:
     """Every mixed fixed/float op kind with a fixed-point operand of a nonzero fraction length
-    next to a double one, both orders where the op has two operands, double and fixed outputs."""
+    next to a double one, both orders where the op has two operands, double and fixed outputs
+    (shift through a test block, since no library block emits the IR's shift op)."""
     from mbd.blocks import (Abs, DataTypeConversion, Divide, Gain, Lookup1D, MathFunction, MinMax,
                             Product, RelationalOperator, Sum, Switch)
 
@@ -196,6 +216,14 @@ def _mixed_ops() -> Component:
         bl = c.add(blk(), f"{kind}_s")
         c.connect(s, bl)
         out(bl, f"y_{kind}_s", "double")
+    # the IR's shift op (no library block emits it): a fixed value into a double, a double
+    # into a fixed type (a right shift: mbd.fixpt's math.ldexp raises OverflowError where a
+    # left shift of a huge double overflows, reported separately)
+    for name, src, n, dtype in (("shift_s", s, -3, "double"), ("shift_d", d, -4, "sfix16_En4"),
+                                ("shift_u", u, 7, "double")):
+        bl = c.add(_Shift(n, dtype=dtype, rnd="nearest"), name)
+        c.connect(src, bl)
+        out(bl, f"y_{name}", dtype)
     # a select of a double and a fixed value (the switch converts its data inputs)
     sw = c.add(Switch(0.0, ">=", dtype="double"), "sw")
     c.connect(u, sw.inp.u1)
@@ -227,8 +255,9 @@ def test_double_quotient_of_one_fixed_signal_by_itself_is_one_in_c(tmp_path):
 
 def test_every_mixed_fixed_float_op_is_bit_exact_with_mil(tmp_path):
     """Defect 1, the class: add, sub, mul, div, min, max, cmp with fixed and double operands in
-    both orders, neg, abs, convert, gain (mul by a constant), a math call and a double lookup of a
-    fixed input, a select of fixed and double data, a double quotient into a fixed output."""
+    both orders, neg, abs, convert, gain (mul by a constant), shift, a math call and a double
+    lookup of a fixed input, a select of fixed and double data, a double quotient into a fixed
+    output."""
     b = build(_mixed_ops, tmp_path)
     rng = np.random.default_rng(91)
     types = input_types(_mixed_ops)
