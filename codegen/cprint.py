@@ -535,10 +535,11 @@ class _Printer:
 
     @staticmethod
     def _clamped_input(v: str, ct: str, shift: int, clamp: str) -> list[str]:
-        """``<v>0``: the input on the common grid; ``<v>v``: clamped to the breakpoints."""
+        """``<v>g``: the input on the common grid; ``<v>v``: clamped to the breakpoints. (Not
+        ``y0``: that is a POSIX <math.h> function.)"""
         scale = f" * {int_literal(1 << shift, ct)}" if shift else ""
-        return [f"    const {ct} {v}0 = ({ct}){v}{scale};",
-                f"    const {ct} {v}v = {clamp.replace('x0', v + '0')};"]
+        return [f"    const {ct} {v}g = ({ct}){v}{scale};",
+                f"    const {ct} {v}v = {clamp.replace('x0', v + 'g')};"]
 
     def fixed_div(self, va: Var, vb: Var, out: DataType, rnd: str, ovf: str) -> str:
         x, y = self.val(va), self.val(vb)
