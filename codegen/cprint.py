@@ -146,8 +146,12 @@ def _is_atom(e: str) -> bool:
 class _Printer:
     """Prints the ops of one program; collects the runtime helpers it calls."""
 
-    def __init__(self, names: dict[int, str]):
+    def __init__(self, names: dict[int, str], prefix: str = "mbd"):
         self.names = names
+        #: the prefix of the static functions this printer defines (``<prefix>_lut_<n>``): the C
+        #: name of the component or of the closed loop, so that two printed programs compiled
+        #: into one translation unit (accelerated SIL) never define the same name
+        self.prefix = prefix
         self.helpers: set[str] = set()
         self.uses_float = False
         self.uses_math = False
@@ -236,27 +240,46 @@ class _Printer:
             raise CodegenError(f"{op.origin}: a component cannot read the simulation time in C")
         if k == "not":
             return f"!{n[0]}"
+        same = len(a) == 2 and a[0].id == a[1].id
         if k in ("and", "or"):
-            return f"{n[0]} {'&&' if k == 'and' else '||'} {n[1]}"
+            return n[0] if same else f"{n[0]} {'&&' if k == 'and' else '||'} {n[1]}"
         if k == "xor":
-            return f"{n[0]} != {n[1]}"
+            # x != x would be a self-comparison (-Wtautological-compare): x xor x is false
+            return "false" if same else f"{n[0]} != {n[1]}"
         if k == "select":
             return f"{n[0]} ? {n[1]} : {n[2]}"
         floating = dt.is_float or any(v.type.is_float for v in a)
         if k == "cmp":
+            if floating and same:
+                # a double compared with itself: x < x and x > x are false; x <= x, x >= x and
+                # x == x are true unless x is NaN, so they are printed as the NaN test x == x
+                # (and != as x != x), which neither compilers nor cppcheck call tautological
+                x = self.to_double(a[0])
+                return "false" if at["op"] in ("<", ">") else f"{x} {'!=' if at['op'] == '!=' else '=='} {x}"
             if floating:
                 return f"{self.to_double(a[0])} {at['op']} {self.to_double(a[1])}"
+            if same:
+                # an integer compared with itself (one signal on both inputs): the constant
+                # result, instead of a self-comparison compilers warn about
+                return "true" if at["op"] in ("==", "<=", ">=") else "false"
             x, y = self.align(self.val(a[0]), self.val(a[1]))
             ct = _int_ctype(min(x.lo, y.lo), max(x.hi, y.hi))
             return f"{_cast(x, ct)} {at['op']} {_cast(y, ct)}"
         if k == "lookup1d":
             return self.lookup1d(op)
         if k == "lookup2d":
-            raise CodegenError(f"{op.origin}: 2-D lookup tables are not yet printed as C")
+            return self.lookup2d(op)
         if k == "call":
             self.uses_float = self.uses_math = True
             call = f"{_C_MATH[at['func']]}({', '.join(self.to_double(v) for v in a)})"
             return self.from_double(call, dt, "nearest", "saturate")
+        if k in ("min", "max") and same:
+            # min(x, x) = max(x, x) = x (also NaN for NaN), converted to the output type: no
+            # self-comparison in the C
+            if floating:
+                self.uses_float = True
+                return self.from_double(self.to_double(a[0]), dt, at["rnd"], at["ovf"])
+            return self.requantize(self.val(a[0]), dt, at["rnd"], at["ovf"])
         if floating:
             return self.float_op(op)
         r, o = at["rnd"], at["ovf"]
@@ -301,7 +324,7 @@ class _Printer:
             if floating:
                 return self.from_double(f"{fn}({self.to_double(x)})", out, at["rnd"], "saturate")
             return f"{fn}({self.names[x.id]})"
-        fn = self.table_of_op[id(op)] = f"mbd_lut_{len(self.tables) + 1}"
+        fn = self.table_of_op[id(op)] = f"{self.prefix}_lut_{len(self.tables) + 1}"
         n = len(bp)
         if floating:
             self.uses_float = True
@@ -372,6 +395,152 @@ class _Printer:
         self.tables.append("\n".join(body))
         return f"{fn}({self.names[x.id]})"
 
+    def _grid(self, v: Var, bp_type: DataType, bp: Sequence[int]) -> tuple[list[int], str, int, str]:
+        """One input of an integer lookup: the breakpoints on the common grid of the input and the
+        breakpoint type, the C type holding both, the input's scale factor to that grid, and the
+        clamp expression of ``x0`` (the scaled input) into ``[bp[0], bp[-1]]``, written ``{a}``
+        for the breakpoint array (only the ends the input can pass are tested: a comparison
+        that is always false is noise)."""
+        xt = _UFIX1 if v.type.is_bool else v.type
+        f = max(xt.frac, bp_type.frac)
+        sx, sb = f - xt.frac, f - bp_type.frac
+        b = [q << sb for q in bp]
+        x_lo, x_hi = xt.min_stored << sx, xt.max_stored << sx
+        xs = _int_ctype(min(b[0], x_lo), max(b[-1], x_hi))
+        clamp = "x0"
+        if x_hi > b[-1]:
+            clamp = f"(x0 > {{a}}[{len(b) - 1}] ? {{a}}[{len(b) - 1}] : x0)"
+        if x_lo < b[0]:
+            clamp = f"x0 < {{a}}[0] ? {{a}}[0] : {clamp}"
+        return b, xs, sx, clamp
+
+    def lookup2d(self, op: Op) -> str:
+        """A call of a static function holding the 2-D table: fixpt.interpolator2d, exactly (R14).
+
+        Integer types: both inputs are clamped to their breakpoints; with x in segment i and y in
+        segment j the numerator ``(dx-ex)(dy-ey) t_ij + ex(dy-ey) t_i+1,j + (dx-ex)ey t_i,j+1 +
+        ex ey t_i+1,j+1`` and the denominator ``dx dy`` are exact integers, rounded once by one
+        rounding division and saturated. The weights are non-negative and sum to ``dx dy``, so
+        every partial sum is bounded by ``dx dy max|t|`` of the segment's corners: the C type is
+        chosen for the largest such bound (and the scaling by ``2^k`` of the output grid), and an
+        intermediate beyond 64 bits is a CodegenError. Floating types: the double evaluation of
+        ``fixpt`` in its order (along x at columns j and j+1, then along y), NaN in -> NaN."""
+        at, (x, y), out = op.attrs, op.args, op.dst.type
+        bx, by, tab = at["bpx"], at["bpy"], at["table"]
+        tbx, tby, tt = at["bpx_type"], at["bpy_type"], at["table_type"]
+        floating = any(ty.is_float for ty in (x.type, y.type, tbx, tby, tt, out))
+        call_args = (f"{self.to_double(x)}, {self.to_double(y)}" if floating
+                     else f"{self.names[x.id]}, {self.names[y.id]}")
+        if id(op) in self.table_of_op:  # the same op printed again (an RK4 stage): one table
+            fn = self.table_of_op[id(op)]
+            return self.from_double(f"{fn}({call_args})", out, at["rnd"], "saturate") if floating \
+                else f"{fn}({call_args})"
+        fn = self.table_of_op[id(op)] = f"{self.prefix}_lut_{len(self.tables) + 1}"
+        nx, ny = len(bx), len(by)
+        origin = c_comment(op.origin)
+        if floating:
+            self.uses_float = True
+
+            def real(q: Any, ty: DataType) -> float:
+                return float(q) * (2.0 ** -ty.frac if ty.is_fixed else 1.0)
+
+            rows = ",\n        ".join("{" + ", ".join(float_literal(real(q, tt)) for q in row) + "}" for row in tab)
+            body = [f"static double {fn}(double x, double y)",
+                    "{",
+                    f"    /* {origin}: bilinear interpolation, both inputs clamped; along x, then along y */",
+                    f"    static const double bx[{nx}] = {{{', '.join(float_literal(real(q, tbx)) for q in bx)}}};",
+                    f"    static const double by[{ny}] = {{{', '.join(float_literal(real(q, tby)) for q in by)}}};",
+                    f"    static const double tv[{nx}][{ny}] = {{",
+                    f"        {rows}",
+                    "    };",
+                    "    unsigned i = 0u;",
+                    "    unsigned j = 0u;",
+                    "    double u;",
+                    "    double z0;",
+                    "    double z1;",
+                    "    if (x != x) {",
+                    "        return x;",
+                    "    }",
+                    "    if (y != y) {",
+                    "        return y;",
+                    "    }",
+                    f"    x = x < bx[0] ? bx[0] : (x > bx[{nx - 1}] ? bx[{nx - 1}] : x);",
+                    f"    y = y < by[0] ? by[0] : (y > by[{ny - 1}] ? by[{ny - 1}] : y);",
+                    *([f"    while (i + 2u < {nx}u && bx[i + 1u] <= x) {{", "        ++i;", "    }"] if nx > 2 else []),
+                    *([f"    while (j + 2u < {ny}u && by[j + 1u] <= y) {{", "        ++j;", "    }"] if ny > 2 else []),
+                    "    u = (x - bx[i]) / (bx[i + 1u] - bx[i]);",
+                    "    z0 = tv[i][j] + u * (tv[i + 1u][j] - tv[i][j]);",
+                    "    z1 = tv[i][j + 1u] + u * (tv[i + 1u][j + 1u] - tv[i][j + 1u]);",
+                    "    return z0 + (y - by[j]) * (z1 - z0) / (by[j + 1u] - by[j]);",
+                    "}"]
+            self.tables.append("\n".join(body))
+            return self.from_double(f"{fn}({call_args})", out, at["rnd"], "saturate")
+        if out.is_bool:
+            raise CodegenError(f"{op.origin}: a lookup table with a boolean output is not printed as C")
+        gx, xs, sx, clamp_x = self._grid(x, tbx, bx)
+        gy, ys, sy, clamp_y = self._grid(y, tby, by)
+        k = out.frac - tt.frac
+        dxs = [gx[i + 1] - gx[i] for i in range(nx - 1)]
+        dys = [gy[j + 1] - gy[j] for j in range(ny - 1)]
+        num_max = max(dxs[i] * dys[j] * max(abs(tab[i][j]), abs(tab[i + 1][j]), abs(tab[i][j + 1]),
+                                            abs(tab[i + 1][j + 1]))
+                      for i in range(nx - 1) for j in range(ny - 1))
+        den_max = max(dxs) * max(dys)
+        big = max(num_max << max(k, 0), 2 * (den_max << max(-k, 0)), abs(out.min_stored), out.max_stored)
+        try:
+            ct = _int_ctype(-big, big, headroom=1)
+        except CodegenError:
+            raise CodegenError(f"{op.origin}: the 2-D lookup's exact interpolation needs an intermediate of "
+                               f"{big.bit_length() + 1} bits, more than 64 (fewer or closer breakpoints, or "
+                               "a narrower table type, fit)") from None
+        div, sat = f"mbd_div_{at['rnd']}_{_suffix(ct)}", f"mbd_sat_{_suffix(ct)}"
+        self.helpers |= {div, sat}
+        num = "num" if k == 0 else f"num * {int_literal(1 << k, ct)}" if k > 0 else "num"
+        den = "dx * dy" if k >= 0 else f"dx * dy * {int_literal(1 << -k, ct)}"
+        rows = ",\n        ".join("{" + ", ".join(int_literal(q, ct) for q in row) + "}" for row in tab)
+        body = [f"static {ctype(out)} {fn}({ctype(x.type)} x, {ctype(y.type)} y)",
+                "{",
+                f"    /* {origin}: bilinear interpolation, both inputs clamped, exact and rounded once "
+                f"({at['rnd']}) to {out.name} */",
+                f"    static const {xs} bx[{nx}] = {{{', '.join(int_literal(q, xs) for q in gx)}}};  "
+                f"/* on a 2^-{max(x.type.frac if not x.type.is_bool else 0, tbx.frac)} grid */",
+                f"    static const {ys} by[{ny}] = {{{', '.join(int_literal(q, ys) for q in gy)}}};  "
+                f"/* on a 2^-{max(y.type.frac if not y.type.is_bool else 0, tby.frac)} grid */",
+                f"    static const {ct} tv[{nx}][{ny}] = {{  /* {tt.name}, rows follow bx */",
+                f"        {rows}",
+                "    };",
+                *self._clamped_input("x", xs, sx, clamp_x.format(a="bx")),
+                *self._clamped_input("y", ys, sy, clamp_y.format(a="by")),
+                "    unsigned i = 0u;",
+                "    unsigned j = 0u;",
+                f"    {ct} dx;",
+                f"    {ct} dy;",
+                f"    {ct} ex;",
+                f"    {ct} ey;",
+                f"    {ct} num;",
+                *([f"    while (i + 2u < {nx}u && bx[i + 1u] <= xv) {{", "        ++i;", "    }"] if nx > 2 else []),
+                *([f"    while (j + 2u < {ny}u && by[j + 1u] <= yv) {{", "        ++j;", "    }"] if ny > 2 else []),
+                f"    dx = ({ct})bx[i + 1u] - ({ct})bx[i];",
+                f"    dy = ({ct})by[j + 1u] - ({ct})by[j];",
+                f"    ex = ({ct})xv - ({ct})bx[i];",
+                f"    ey = ({ct})yv - ({ct})by[j];",
+                "    /* the weights are >= 0 and sum to dx * dy: no partial sum exceeds dx * dy * max|t| */",
+                "    num = (dx - ex) * (dy - ey) * tv[i][j] + ex * (dy - ey) * tv[i + 1u][j]",
+                "        + (dx - ex) * ey * tv[i][j + 1u] + ex * ey * tv[i + 1u][j + 1u];",
+                f"    return ({ctype(out)}){sat}({div}({num}, {den}), {int_literal(out.min_stored, ct)}, "
+                f"{int_literal(out.max_stored, ct)});",
+                "}"]
+        self.tables.append("\n".join(body))
+        return f"{fn}({call_args})"
+
+    @staticmethod
+    def _clamped_input(v: str, ct: str, shift: int, clamp: str) -> list[str]:
+        """``<v>g``: the input on the common grid; ``<v>v``: clamped to the breakpoints. (Not
+        ``y0``: that is a POSIX <math.h> function.)"""
+        scale = f" * {int_literal(1 << shift, ct)}" if shift else ""
+        return [f"    const {ct} {v}g = ({ct}){v}{scale};",
+                f"    const {ct} {v}v = {clamp.replace('x0', v + 'g')};"]
+
     def fixed_div(self, va: Var, vb: Var, out: DataType, rnd: str, ovf: str) -> str:
         x, y = self.val(va), self.val(vb)
         if out.is_bool:
@@ -392,7 +561,12 @@ class _Printer:
 
     # ----------------------------------------------------------------- floating point
     def to_double(self, v: Var) -> str:
-        """A double expression for the real value of ``v`` (exact for every type up to 32 bits)."""
+        """A double expression for the real value of ``v`` (exact for every type up to 32 bits),
+        the same computation as ``fixpt._make_to_double``: ``q * 2^-F`` for fixed point.
+
+        The expression is an operand: a name, a cast of a name, or parenthesized, so it can be
+        placed next to any operator (``a / b`` of a fixed-point ``b`` must divide by the whole
+        ``((double)b * 2^-F)``, not by ``(double)b`` and then multiply)."""
         name = self.names[v.id]
         t = v.type
         if t == DOUBLE:
@@ -404,7 +578,7 @@ class _Printer:
             return f"({name} ? 1.0 : 0.0)"
         if t.frac == 0:
             return f"(double){name}"
-        return f"(double){name} * {float_literal(2.0 ** -t.frac)}"
+        return f"((double){name} * {float_literal(2.0 ** -t.frac)})"
 
     def from_double(self, e: str, out: DataType, rnd: str, ovf: str) -> str:
         """The stored value of ``out`` for the double expression ``e`` (fixpt.quantize)."""
@@ -414,17 +588,22 @@ class _Printer:
         if out.is_float:
             return f"(float)({e})"
         if out.is_bool:
-            return f"({e}) != 0.0"
-        scaled = f"({e}) * {float_literal(2.0 ** out.frac)}" if out.frac else f"({e})"
+            # nonzero and not NaN (R7, R11): `e != 0.0` would be true for NaN
+            self.helpers.add("mbd_d2b")
+            return f"mbd_d2b({e}) != 0"
+        # the helper gets the fraction length, not e * 2^F: that product over- or underflows in
+        # double where fixpt.quantize is exact (mbd_fixpt.h splits e into an integer mantissa)
+        if abs(out.frac) > 16384:
+            raise CodegenError(f"fraction length {out.frac} of {out.name} is beyond the runtime's 16384")
         ct = ctype(out)
         if ovf == "saturate":
             name = f"mbd_d2q_{rnd}"
             self.helpers.add(name)
-            return (f"({ct}){name}({scaled}, {int_literal(out.min_stored, 'int64_t')}, "
+            return (f"({ct}){name}({e}, {out.frac}, {int_literal(out.min_stored, 'int64_t')}, "
                     f"{int_literal(out.max_stored, 'int64_t')})")
         name = f"mbd_d2q_wrap_{rnd}"
         self.helpers.add(name)
-        return f"({ct}){name}({scaled}, {out.word}u, {1 if out.signed else 0})"
+        return f"({ct}){name}({e}, {out.frac}, {out.word}u, {1 if out.signed else 0})"
 
     def float_op(self, op: Op) -> str:
         k, d, a, at = op.kind, op.dst, op.args, op.attrs
@@ -502,6 +681,23 @@ def trace_requirements(block_paths: Sequence[str], comp_path: str,
     return out
 
 
+def refuse_simulation_time(p: Program) -> None:
+    """Raise :class:`CodegenError` naming every block of ``p`` that reads the simulation time
+    (the IR's ``time`` op: the ``Step``, ``Ramp``, ``Sine``, ``Pulse`` and ``PiecewiseLinear``
+    sources, among others). An ECU has no simulation clock, so such a component has no C
+    meaning; a time base inside the component is a tick counter at its rate (a ``UnitDelay``
+    fed back through a ``Sum`` with a ``Constant`` increment), which simulates and prints alike.
+    Called by :func:`print_component` before it prints anything."""
+    paths = sorted({code.path for code in p.blocks
+                    for op in code.output_ops + code.update_ops + code.derivative_ops if op.kind == "time"})
+    if paths:
+        raise CodegenError(
+            f"{', '.join(paths)}: a component cannot read the simulation time in C (the ECU has no "
+            "simulation clock); count the component's ticks instead, e.g. a UnitDelay fed back through "
+            "a Sum with a Constant increment at the component's rate, or move the time source outside "
+            "the component and give the component an inport")
+
+
 def print_component(p: Program, profile: Any = None, comp_path: str | None = None,
                     name: str | None = None, *,
                     traces: "Mapping[str, Sequence[str]] | None" = None) -> ComponentCode:
@@ -519,6 +715,7 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
     :attr:`ComponentCode.requirements` holds the IDs per block path and for the component; without
     it (or with no key covering this component) the output is exactly what it is without traces.
     Traces are not part of the model: they do not change the model hash."""
+    refuse_simulation_time(p)
     comp_path = comp_path or (p.components[0] if p.components else p.name)
     requirements = trace_requirements([b.path for b in p.blocks], comp_path, traces)
     cname = c_identifier(name or p.name)
@@ -554,7 +751,7 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
             init=literal(prm.stored, t), model_name=prm.name, type_name=t.name,
             frac=t.frac if t.is_fixed else 0, unit=prm.unit, value=prm.value))
     out_fields = _outputs(p)
-    pr = _Printer(names)
+    pr = _Printer(names, cname)
     # ---- locals: one const per op result, named after block and hint
     rate_of_var: dict[int, Any] = {}
     for code in p.blocks:
