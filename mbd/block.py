@@ -27,25 +27,75 @@ if TYPE_CHECKING:
 SampleKind = Literal["continuous", "discrete", "inherited", "constant"]
 
 
-@dataclass(frozen=True)
+def seconds_to_fraction(x: "float | int | Fraction") -> Fraction:
+    """A number of seconds as the exact fraction the user meant.
+
+    A :class:`~fractions.Fraction` or an ``int`` is taken as is. A float is read as the shortest
+    decimal that prints it (``repr``), then replaced by the fraction of smallest denominator, at
+    most ``10**9``, closest to it: ``0.01 -> 1/100``, ``3*0.1`` (``0.30000000000000004``)
+    ``-> 3/10``, ``1/3 -> 1/3``. So two floats meant as the same duration (a rounding of float
+    arithmetic apart) give the same fraction."""
+    if isinstance(x, Fraction):
+        return x
+    if isinstance(x, int) and not isinstance(x, bool):
+        return Fraction(x)
+    return Fraction(repr(float(x))).limit_denominator(10**9)
+
+
+@dataclass(frozen=True, init=False)
 class SampleTime:
     """When a block runs: ``continuous``, ``discrete`` (period and offset, seconds), ``inherited``
-    (from its inputs, or from the component it sits in) or ``constant`` (once, before the run)."""
+    (from its inputs, or from the component it sits in) or ``constant`` (once, before the run).
+
+    A discrete period and offset are held **exactly**, as fractions of a second
+    (:attr:`exact_period`, :attr:`exact_offset`, made by :func:`seconds_to_fraction`); with the
+    kind they alone define equality and hashing, so ``discrete(0.3) == discrete(3 * 0.1)``, and
+    :meth:`rank` orders rates exactly. :attr:`period` and :attr:`offset` are the floats nearest
+    those fractions (seconds), for display and for arithmetic that may round: never decide
+    whether two rates are one by comparing them."""
 
     kind: SampleKind
-    period: float = 0.0
-    offset: float = 0.0
+    exact_period: Fraction
+    exact_offset: Fraction
 
-    def __post_init__(self) -> None:
-        if self.kind == "discrete":
-            if not (self.period > 0 and math.isfinite(self.period)):
-                raise ParameterError(f"a discrete sample time needs a positive period, got {self.period}")
-            if not 0 <= self.offset < self.period:
-                raise ParameterError(f"sample offset {self.offset} must lie in [0, period={self.period})")
+    def __init__(self, kind: SampleKind, period: "float | Fraction" = 0, offset: "float | Fraction" = 0) -> None:
+        if kind not in ("continuous", "discrete", "inherited", "constant"):
+            raise ParameterError(f"unknown sample time kind {kind!r}")
+        if kind == "discrete":
+            for what, v in (("period", period), ("offset", offset)):
+                if not isinstance(v, Fraction) and not math.isfinite(float(v)):
+                    raise ParameterError(f"a discrete sample time needs a finite {what}, got {v}")
+            p, o = seconds_to_fraction(period), seconds_to_fraction(offset)
+            if not p > 0:
+                raise ParameterError(f"a discrete sample time needs a positive period, got {period}"
+                                     + (" (below the resolution of 1e-9 s)" if float(period) > 0 else ""))
+            if not 0 <= o < p:
+                raise ParameterError(f"sample offset {offset} must lie in [0, period={period})")
+        else:
+            p = o = Fraction(0)
+        object.__setattr__(self, "kind", kind)
+        object.__setattr__(self, "exact_period", p)
+        object.__setattr__(self, "exact_offset", o)
+
+    @property
+    def period(self) -> float:
+        """The period in seconds: the float nearest :attr:`exact_period` (0 unless discrete)."""
+        return float(self.exact_period)
+
+    @property
+    def offset(self) -> float:
+        """The offset in seconds: the float nearest :attr:`exact_offset` (0 unless discrete)."""
+        return float(self.exact_offset)
 
     @property
     def is_discrete(self) -> bool:
         return self.kind == "discrete"
+
+    def rank(self) -> tuple[int, Fraction, Fraction]:
+        """The exact order of rates: constant, then discrete by period then offset (fastest
+        first), then continuous; inherited last."""
+        order = {"constant": 0, "discrete": 1, "continuous": 2, "inherited": 3}
+        return (order[self.kind], self.exact_period, self.exact_offset)
 
     def __str__(self) -> str:
         if self.kind == "discrete":
@@ -58,29 +108,28 @@ INHERITED = SampleTime("inherited")
 CONSTANT = SampleTime("constant")
 
 
-def discrete(period: float, offset: float = 0.0) -> SampleTime:
-    return SampleTime("discrete", float(period), float(offset))
+def discrete(period: "float | Fraction", offset: "float | Fraction" = 0) -> SampleTime:
+    """A discrete sample time; ``period`` and ``offset`` in seconds (floats or exact fractions)."""
+    return SampleTime("discrete", period, offset)
 
 
-def as_sample_time(ts: "SampleTime | float | None") -> SampleTime:
-    """``None`` -> inherited, ``0`` -> continuous, ``inf`` -> constant, ``p > 0`` -> discrete(p)."""
+def as_sample_time(ts: "SampleTime | float | Fraction | tuple | None") -> SampleTime:
+    """``None`` -> inherited, ``0`` -> continuous, ``inf`` -> constant, ``p > 0`` -> discrete(p),
+    ``(p, o)`` -> discrete(p, offset o)."""
     if ts is None:
         return INHERITED
     if isinstance(ts, SampleTime):
         return ts
     if isinstance(ts, tuple):
         return discrete(*ts)
-    ts = float(ts)
-    if ts == 0:
+    if isinstance(ts, Fraction):
+        return CONTINUOUS if ts == 0 else discrete(ts)
+    f = float(ts)
+    if f == 0:
         return CONTINUOUS
-    if math.isinf(ts):
+    if math.isinf(f):
         return CONSTANT
     return discrete(ts)
-
-
-def seconds_to_fraction(x: float) -> Fraction:
-    """A float number of seconds as the short decimal fraction the user meant (0.01 -> 1/100)."""
-    return Fraction(repr(float(x))).limit_denominator(10**9)
 
 
 @dataclass

@@ -109,8 +109,8 @@ class Program:
 
     def rate_ticks(self, rate: SampleTime) -> tuple[int, int]:
         """(period, offset) of a discrete rate in base ticks, exact."""
-        p = seconds_to_fraction(rate.period) / self.base_tick
-        o = seconds_to_fraction(rate.offset) / self.base_tick
+        p = rate.exact_period / self.base_tick
+        o = rate.exact_offset / self.base_tick
         assert p.denominator == 1 and o.denominator == 1
         return int(p), int(o)
 
@@ -225,13 +225,13 @@ def _resolve_sample_times(leaves: list[Leaf]) -> None:
         known = [s for s in srcs if s is not None and s.kind != "constant"]
         if any(s.kind == "continuous" for s in known):
             return CONTINUOUS
-        rates = sorted({(s.period, s.offset) for s in known})
+        rates = sorted(set(known), key=SampleTime.rank)  # exact: 0.3 and 3*0.1 are one rate
         if len(rates) > 1:
-            listed = ", ".join(str(SampleTime("discrete", p, o)) for p, o in rates)
+            listed = ", ".join(str(s) for s in rates)
             raise SampleTimeError(f"inherits conflicting sample times from its inputs ({listed}); "
                                   "insert a RateTransition block", leaf.path)
         if rates:
-            return SampleTime("discrete", *rates[0])
+            return rates[0]
         if srcs and all(s is not None for s in srcs):
             return CONSTANT
         if not srcs:
@@ -254,7 +254,7 @@ def _resolve_sample_times(leaves: list[Leaf]) -> None:
     for leaf in leaves:
         for port, (drv, _) in leaf.drivers.items():
             a, b = drv.sample, leaf.sample
-            if (a.is_discrete and b.is_discrete and (a.period, a.offset) != (b.period, b.offset)
+            if (a.is_discrete and b.is_discrete and a != b  # exact fractions (SampleTime equality)
                     and not getattr(leaf.block, "rate_transition", False)):
                 raise SampleTimeError(f"runs at {b} but its input {port!r} is driven by {drv.path} at {a}; "
                                       "insert a RateTransition block", leaf.path)
@@ -346,8 +346,8 @@ def _quantize_calibrations(leaf: Leaf, override: bool, diags: list[Diagnostic]) 
 
 # ===================================================================== sorting
 def _rate_rank(ts: SampleTime) -> tuple:
-    order = {"constant": 0, "discrete": 1, "continuous": 2}
-    return (order[ts.kind], ts.period, ts.offset)
+    """Tie-break of the sort: constant, discrete fastest first (exact periods), continuous."""
+    return ts.rank()
 
 
 def _sort(leaves: list[Leaf], root: Diagram, slow_to_fast_edges: bool = False) -> list[Leaf]:
@@ -365,7 +365,8 @@ def _sort(leaves: list[Leaf], root: Diagram, slow_to_fast_edges: bool = False) -
             # slow to fast: the fast side reads what the slow rate last computed, as the faster
             # task does on the ECU (it runs first at a tick where both are due): no ordering
             ft = {port for port in ft if not (leaf.drivers[port][0].sample.is_discrete
-                                              and leaf.drivers[port][0].sample.period > leaf.sample.period)}
+                                              and leaf.drivers[port][0].sample.exact_period
+                                              > leaf.sample.exact_period)}
         feedthrough_drivers[leaf.index] = {leaf.drivers[port][0].index for port in ft}
         edges.update((d, leaf.index) for d in feedthrough_drivers[leaf.index])
     members: dict[str, list[Leaf]] = {}
@@ -428,9 +429,9 @@ def _base_tick(leaves: list[Leaf], solver_step: float | None) -> Fraction:
     vals = []
     for l in leaves:
         if l.sample.is_discrete:
-            vals.append(seconds_to_fraction(l.sample.period))
-            if l.sample.offset:
-                vals.append(seconds_to_fraction(l.sample.offset))
+            vals.append(l.sample.exact_period)
+            if l.sample.exact_offset:
+                vals.append(l.sample.exact_offset)
     if solver_step is not None:
         vals.append(seconds_to_fraction(solver_step))
     if not vals:
@@ -470,9 +471,9 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
     order = _sort(leaves, root, slow_to_fast_edges=True)
     execution = _sort(leaves, root)
 
-    rates = sorted({(l.sample.period, l.sample.offset) for l in leaves if l.sample.is_discrete})
-    rate_list = [SampleTime("discrete", p, o) for p, o in rates]
-    rate_index = {(p, o): i for i, (p, o) in enumerate(rates)}
+    # one rate per exact (period, offset): SampleTime equality and order are on fractions
+    rate_list = sorted({l.sample for l in leaves if l.sample.is_discrete}, key=SampleTime.rank)
+    rate_index = {r: i for i, r in enumerate(rate_list)}
 
     b = Builder()
     diags: list[Diagnostic] = []
@@ -493,7 +494,7 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
 
     def rate_of(leaf: Leaf) -> int | str:
         s = leaf.sample
-        return rate_index[(s.period, s.offset)] if s.is_discrete else s.kind
+        return rate_index[s] if s.is_discrete else s.kind
 
     for leaf in order:
         setup(leaf)

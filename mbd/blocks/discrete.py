@@ -318,7 +318,7 @@ class _DiscreteLinear(Block):
         if dt is None:
             return
         ts = resolved_sample_time(self)
-        if ts is not None and ts.is_discrete and seconds_to_fraction(ts.period) != seconds_to_fraction(dt):
+        if ts is not None and ts.is_discrete and ts.exact_period != seconds_to_fraction(dt):
             raise fail(self, f"the python-control system has dt={dt} s but the block runs at {ts}")
 
     def check(self) -> None:
@@ -720,11 +720,11 @@ class RateTransition(Block):
         if src is None or not src.is_discrete:
             raise fail(self, "delay=True needs the input's discrete rate to be known from the declarations "
                         "(an explicit sample time or a component)")
-        ratio = seconds_to_fraction(src.period) / seconds_to_fraction(own.period)
+        ratio = src.exact_period / own.exact_period  # exact: SampleTime holds fractions
         if ratio.denominator != 1:
             raise fail(self, f"delay=True is for slow-to-fast transitions: the input period {src.period} s "
                         f"must be an integer multiple of the block's {own.period} s")
-        if seconds_to_fraction(src.offset) != seconds_to_fraction(own.offset):
+        if src.exact_offset != own.exact_offset:
             raise fail(self, f"delay=True needs the input and the block to have the same offset "
                         f"({src.offset} s vs {own.offset} s)")
         self.ratio = int(ratio)
