@@ -200,7 +200,9 @@ def print_closed_loop(p: Program, name: str | None = None,
             for c in cont_blocks:
                 for op in c.output_ops + c.derivative_ops:
                     if op.kind == "time" and op.dst is not None:
-                        stage_names[op.dst.id] = tname
+                        # [fix9/semantics] a discontinuous source reads the major-step time t
+                        # in every stage (docs/simulation.md), as mbd.pybackend._rk4 does
+                        stage_names[op.dst.id] = "t" if op.attrs.get("major") else tname
             sp = _Printer(stage_names)
             sp.tables, sp.table_of_op = pr.tables, pr.table_of_op
             ops = [op for op in stage_ops if id(op) in derivative_only] if stage == 1 else stage_ops

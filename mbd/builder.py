@@ -120,8 +120,15 @@ class Builder:
         p = self.block_params[name]
         return self._emit("param", p.type, hint=name, param=p)
 
-    def time(self) -> Var:
-        return self._emit("time", DOUBLE, hint="t")
+    def time(self, major: bool = False) -> Var:
+        """The simulation time in seconds (double).
+
+        ``major=False``: the time at which the block is evaluated, which inside a solver step is
+        the stage time (``t + h/2``, ``t + h`` in RK4). ``major=True``: the time of the current
+        major step (the tick, ``k * base_tick``) even inside the solver step, for sources that
+        jump (docs/simulation.md, "Discontinuous sources"): their output then holds over the
+        solver step and a jump takes effect at a tick, never inside a step."""
+        return self._emit("time", DOUBLE, hint="t", major=bool(major))
 
     def keep(self, value: Any) -> None:
         """Keep vars computed by the block's ``output`` for its ``update``: the update phase of a

@@ -20,7 +20,8 @@ from mbd.types import DataType
 OP_KINDS: dict[str, tuple[str, ...]] = {
     "const": ("value",),          # dst = value (a stored value of dst.type)
     "param": ("param",),          # dst = calibration parameter (a Param)
-    "time": (),                   # dst = simulation time in seconds (double)
+    "time": ("major",),           # dst = simulation time in seconds (double); major: the tick's time
+                                  # even in a solver step's stages (sources that jump)
     "input": ("port",),           # dst = external input ``port`` of the program (a component inport)
     "state": ("state",),          # dst = current value of a State
     "convert": ("rnd", "ovf"),    # dst = convert(args[0]) to dst.type
@@ -100,6 +101,11 @@ class Param:
     origin: str
     unit: str | None = None
     description: str = ""
+
+
+def reads_major_time(op: "Op") -> bool:
+    """True for a ``time`` op that reads the major-step (tick) time in every solver stage."""
+    return op.kind == "time" and bool(op.attrs.get("major", False))
 
 
 @dataclass(frozen=True)

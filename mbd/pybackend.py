@@ -18,7 +18,7 @@ from typing import Any, Callable
 
 from mbd import fixpt
 from mbd.compiler import BlockCode, Program
-from mbd.ir import OP_KINDS, Op, State, Var
+from mbd.ir import OP_KINDS, Op, State, Var, reads_major_time
 from mbd.types import DOUBLE, DataType
 
 _INF = float("inf")
@@ -326,9 +326,10 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     replaced = replaced_blocks(p)  # folding made new BlockCodes
     const_blocks, cont_blocks, timed = split_program(p)
     cstates = p.continuous_states
-    # values computed in the continuous section get a fresh name in every RK4 stage
+    # values computed in the continuous section get a fresh name in every RK4 stage, except the
+    # major-step time (discontinuous sources): it is the tick's ``t`` in every stage
     cont_defined = {op.dst.id for c in cont_blocks for op in c.output_ops + c.derivative_ops
-                    if op.dst is not None and not _hoistable(op)}
+                    if op.dst is not None and not _hoistable(op) and not reads_major_time(op)}
 
     def vname(v: Var) -> str:
         return f"v{v.id}"
@@ -541,7 +542,9 @@ def _rk4(p, body: _Body, cont_blocks, cstates, cont_defined, vname, sname, solve
         # stage 1 reuses the tick's outputs; later stages re-evaluate what the derivatives need
         ops = [op for op in stage_ops if op in derivative_only] if stage == 1 else stage_ops
         for op in ops:
-            body.op(op, vn, tname, sn)
+            # a discontinuous source reads the major-step time t in every stage (it holds over
+            # the step: docs/simulation.md)
+            body.op(op, vn, "t" if reads_major_time(op) else tname, sn)
         for s in cstates:
             body.raw(f"d{s.id}_{stage} = {{}}", vn(deriv_of[s.id]))
         if stage < 4:
@@ -556,7 +559,9 @@ def _scipy(p, em: _Emitter, body: _Body, cont_blocks, cstates, cont_defined, vna
     from scipy.integrate import solve_ivp
     from mbd.errors import SimulationError
     deriv_of = derivative_values(cont_blocks, cstates)
-    ops = derivative_slice(cont_blocks, deriv_of)
+    # the major-step time is not re-evaluated between ticks: it is held (the tick's t), like a
+    # discrete output (it is not in cont_defined)
+    ops = [op for op in derivative_slice(cont_blocks, deriv_of) if not reads_major_time(op)]
     operands = [a for op in ops for a in op.args] + list(deriv_of.values())
     held = sorted({a.id for a in operands if a.id not in cont_defined})
     fn = _Body(em)

@@ -9,6 +9,13 @@ saturation; computed values (Ramp, Sine, PiecewiseLinear) are converted with the
 ``rnd`` (default floor) and overflow ``ovf`` (default saturate). With an inherited sample time a
 time-based source is continuous (evaluated at every base tick); inside a component it runs at the
 component's rate.
+
+**Discontinuous sources** (:class:`Step`, :class:`Pulse`: their output jumps) read the time of the
+major step (the tick ``t_k``), also in the stages of the solver step from ``t_k`` to ``t_(k+1)``,
+as Simulink's discontinuous sources do: their output holds over the solver step, and a jump at or
+before a tick takes effect from that tick on, never within a step (which would make RK4 first
+order). The continuous ones (:class:`Ramp`, :class:`Sine`, :class:`PiecewiseLinear`) read the stage
+time. See docs/simulation.md.
 """
 from __future__ import annotations
 
@@ -63,7 +70,9 @@ class Step(_TimeSource):
     """``y = initial`` for ``t < time``, ``y = final`` for ``t >= time`` (t in seconds).
 
     ``initial`` and ``final`` are quantized to ``dtype`` (default double) to nearest with
-    saturation; they must lie in its range. The comparison ``t >= time`` is done in double."""
+    saturation; they must lie in its range. The comparison ``t >= time`` is done in double, on the
+    major-step time ``t = t_k`` (held over the solver step: the jump acts at the first tick at or
+    after ``time``, see the module docstring)."""
 
     def __init__(self, time: float = 1.0, initial: float = 0.0, final: float = 1.0,
                  dtype: "DataType | str | None" = None, name: str | None = None, sample_time=None):
@@ -78,7 +87,7 @@ class Step(_TimeSource):
 
     def output(self, b, u):
         t = b.out_type("y")
-        now = b.time()
+        now = b.time(major=True)  # a jump acts at a tick (major step), never inside a solver step
         cond = b.cmp(">=", now, b.const(self.step_time, DOUBLE))
         return {"y": b.select(cond, b.const(self.final, t), b.const(self.initial, t))}
 
@@ -153,7 +162,8 @@ class Pulse(_TimeSource):
     ``f`` is computed in double; since ``t`` and ``f`` are not always exact in binary, both
     comparisons carry a tolerance of ``TOL = 1e-9`` periods so that a time that is *meant* to fall
     on an edge does: ``n = floor(f + TOL)``, on iff ``f >= -TOL`` and ``f - n < width - TOL``.
-    ``amplitude`` and 0 are quantized to ``dtype`` (default double) to nearest with saturation."""
+    ``amplitude`` and 0 are quantized to ``dtype`` (default double) to nearest with saturation.
+    ``t`` is the major-step time ``t_k``, held over the solver step (see the module docstring)."""
 
     TOL = 1e-9
 
@@ -174,7 +184,8 @@ class Pulse(_TimeSource):
 
     def output(self, b, u):
         tol = b.const(self.TOL, DOUBLE, "tol")
-        f = b.div(b.sub(b.time(), b.const(self.delay, DOUBLE, "delay"), DOUBLE),
+        # its edges are jumps: they act at a tick (major step), never inside a solver step
+        f = b.div(b.sub(b.time(major=True), b.const(self.delay, DOUBLE, "delay"), DOUBLE),
                   b.const(self.period, DOUBLE, "period"), DOUBLE, hint="phase")
         n = b.call("floor", b.add(f, tol, DOUBLE))
         frac = b.sub(f, n, DOUBLE)
