@@ -30,7 +30,7 @@ from functools import lru_cache
 from typing import Callable, Union
 
 from mbd.errors import DataTypeError, ParameterError
-from mbd.types import DOUBLE, DataType, fixdt, parse_type
+from mbd.types import DOUBLE, MAX_FRACTION_LENGTH, MIN_FRACTION_LENGTH, DataType, fixdt, parse_type
 
 __all__ = [
     "ROUNDING_MODES", "OVERFLOW_MODES", "COMPARISON_OPS", "check_rounding", "check_overflow",
@@ -947,7 +947,11 @@ def best_precision_type(value: float, word: int = 16, signed: bool | None = None
     possibly larger than ``word``) into which ``value`` quantizes to nearest without overflow (R13).
 
     ``signed`` defaults to ``value < 0``; an unsigned type for a negative value is refused.
-    ``value == 0`` gives fraction length ``word - 1`` (signed) or ``word`` (unsigned).
+    ``value == 0`` gives fraction length ``word - 1`` (signed) or ``word`` (unsigned). The fraction
+    length stays within the bounds of R1: a value so small that it wants more than
+    ``MAX_FRACTION_LENGTH`` gets that (the quantization is then lossy, a diagnostic where a
+    parameter is quantized), and a value too large for any ``word``-bit type with a fraction
+    length of at least ``MIN_FRACTION_LENGTH`` is a ParameterError.
     """
     value = _check_finite(value, "best_precision_type")
     if signed is None:
@@ -962,12 +966,14 @@ def best_precision_type(value: float, word: int = 16, signed: bool | None = None
     # [2**(w-s-1), 2**(w-s)); one more bit can still fit (a negative power of two), so start
     # two above and step down to the first that fits.
     _, e = math.frexp(value)
-    frac = word - int(signed) - e + 2
-    while True:
+    frac = min(word - int(signed) - e + 2, MAX_FRACTION_LENGTH)
+    while frac >= MIN_FRACTION_LENGTH:
         q = _float_to_fixed(value, frac, "nearest")
         if lo <= q <= hi:
             return fixdt(signed, word, frac)
         frac -= 1
+    raise ParameterError(f"value {value!r} is too large for any {word}-bit fixed-point type: it would need "
+                         f"a fraction length below {MIN_FRACTION_LENGTH} (docs/fixed-point.md R1)")
 
 
 def quantize_parameter(value: float, t: TypeLike | None = None, word: int = 16,

@@ -25,6 +25,16 @@ Kind = Literal["float", "fixed", "bool"]
 MAX_WORD_LENGTH = 32
 _STANDARD_INT_WORDS = (8, 16, 32)
 
+#: The fraction lengths F for which the real value ``q * 2**-F`` of **every** stored value ``q``
+#: of up to 32 bits is a finite binary64 number, exactly (docs/fixed-point.md R1):
+#: ``F <= 1074`` because ``1 * 2**-F`` must be a multiple of the smallest subnormal ``2**-1074``
+#: (then every ``q * 2**-F``, at most 32 significant bits, is exact, subnormal or not);
+#: ``F >= -992`` because the largest magnitude, ``(2**32 - 1) * 2**-F``, must not exceed the
+#: largest double ``(2**53 - 1) * 2**971``: ``(2**32 - 1) * 2**992 = (2**53 - 2**21) * 2**971``
+#: does, ``(2**32 - 1) * 2**993 > 2**1024`` does not.
+MIN_FRACTION_LENGTH = -992
+MAX_FRACTION_LENGTH = 1074
+
 
 @dataclass(frozen=True, order=True)
 class DataType:
@@ -40,6 +50,12 @@ class DataType:
             raise DataTypeError(f"word length {self.word} out of range 1..{MAX_WORD_LENGTH}")
         if self.kind == "fixed" and self.signed and self.word < 2:
             raise DataTypeError("a signed fixed-point type needs at least 2 bits")
+        if self.kind == "fixed" and not MIN_FRACTION_LENGTH <= self.frac <= MAX_FRACTION_LENGTH:
+            bound = MAX_FRACTION_LENGTH if self.frac > 0 else MIN_FRACTION_LENGTH
+            raise DataTypeError(
+                f"{self.name}: fraction length {self.frac} is beyond {bound}; the fraction length must "
+                f"lie in {MIN_FRACTION_LENGTH}..{MAX_FRACTION_LENGTH}, where every stored value of up to "
+                f"{MAX_WORD_LENGTH} bits times 2**-F is exact in double")
 
     # ----------------------------------------------------------------- classification
     @property
@@ -136,12 +152,18 @@ _FIX_RE = re.compile(r"^(s|u)fix(\d+)(?:_E(n?)(\d+))?$")
 
 
 def fixdt(signed: bool, word: int, frac: int) -> DataType:
-    """The fixed-point type with the given signedness, word length and fraction length."""
+    """The fixed-point type with the given signedness, word length and fraction length.
+
+    The word length must lie in 1..32 (2..32 signed) and the fraction length in
+    ``MIN_FRACTION_LENGTH..MAX_FRACTION_LENGTH`` (-992..1074); otherwise DataTypeError."""
     return DataType("fixed", bool(signed), int(word), int(frac))
 
 
 def parse_type(name: "str | DataType") -> DataType:
-    """Parse a type name such as ``sfix16_En8``; a :class:`DataType` passes through unchanged."""
+    """Parse a type name such as ``sfix16_En8``; a :class:`DataType` passes through unchanged.
+
+    An unknown name, a word length out of range or a fraction length outside
+    ``MIN_FRACTION_LENGTH..MAX_FRACTION_LENGTH`` raises DataTypeError naming the type."""
     if isinstance(name, DataType):
         return name
     if not isinstance(name, str):

@@ -46,6 +46,59 @@ def test_R1_unknown_type_names_raise(bad):
         T(bad)
 
 
+# The fraction length bound: -992 <= F <= 1074 (docs/fixed-point.md R1). At the bound every stored
+# value's real value q * 2^-F is exact in double (checked against Fraction, exactly); one past it
+# the type itself is refused with a DataTypeError naming the type and the bound.
+@pytest.mark.parametrize("name, stored", [
+    ("sfix16_En1074", [1, -1, 12345, -(2**15), 2**15 - 1]),
+    ("ufix32_En1074", [1, 2**32 - 1]),
+    ("sfix32_E992", [1, -(2**31), 2**31 - 1]),
+    ("ufix32_E992", [1, 2**32 - 1]),
+])
+def test_R1_fraction_length_at_the_bound_converts_every_stored_value_exactly(name, stored):
+    t = T(name)
+    for q in stored:
+        exact = Fraction(q) * Fraction(2) ** -t.frac
+        got = fx.convert(q, t, DOUBLE, "nearest", "saturate")
+        assert math.isfinite(got) and Fraction(got) == exact, (name, q)
+        # single: the exact value rounded once to binary32 (numpy rounds the exact double)
+        want_single = float(np.float32(float(exact))) if abs(exact) < 2**128 else math.copysign(INF, q)
+        assert fx.convert(q, t, SINGLE, "nearest", "saturate") == want_single, (name, q)
+        # and back: the exact real value quantizes to the same stored value
+        assert fx.quantize(got, t) == q
+
+
+def test_R1_smallest_and_largest_real_values_at_the_bound():
+    assert fx.convert(1, T("sfix16_En1074"), DOUBLE, "nearest", "saturate") == math.ldexp(1.0, -1074) > 0
+    biggest = fx.convert(2**32 - 1, T("ufix32_E992"), DOUBLE, "nearest", "saturate")
+    assert biggest == (2**32 - 1) * 2.0**992 < 1.7976931348623157e308
+
+
+@pytest.mark.parametrize("name, frac, bound", [
+    ("sfix16_En1075", 1075, 1074), ("ufix32_En1075", 1075, 1074), ("sfix16_En1100", 1100, 1074),
+    ("sfix16_E993", -993, -992), ("ufix32_E993", -993, -992), ("sfix16_E1100", -1100, -992),
+])
+def test_R1_fraction_length_one_past_the_bound_raises_naming_type_and_bound(name, frac, bound):
+    message = rf"^{name}: fraction length {frac} is beyond {bound}"
+    with pytest.raises(DataTypeError, match=message):
+        T(name)
+    with pytest.raises(DataTypeError, match=message):
+        fixdt(name.startswith("s"), int(name[4:6]), frac)
+    # the reported failures: an OverflowError (E1100) and a silent 0.0 (En1100) before
+    with pytest.raises(DataTypeError, match=message):
+        fx.convert(3, name, "double", "nearest", "saturate")
+
+
+def test_R13_best_precision_type_stays_within_the_fraction_length_bound():
+    tiny = fx.best_precision_type(math.ldexp(1.0, -1074), 16)
+    assert tiny.frac == 1074 and fx.quantize(math.ldexp(1.0, -1074), tiny) == 1
+    assert fx.best_precision_type(3 * math.ldexp(1.0, -1070), 16).frac == 1074   # stored 48
+    with pytest.raises(ParameterError, match="too large for any 16-bit"):
+        fx.best_precision_type(1e305, 16)     # > (2^16 - 1) * 2^992 ~ 2.7e303
+    # 1e303 / 2^992 ~ 23900 fits 15 bits, 1e303 / 2^991 ~ 47800 does not
+    assert fx.best_precision_type(1e303, 16, signed=True).frac == -992
+
+
 def test_R1_unknown_modes_raise_naming_the_mode():
     with pytest.raises(DataTypeError, match="'banker'"):
         fx.check_rounding("banker")
