@@ -152,12 +152,15 @@ def reference_run(program, n_ticks: int):
     states = {s.id: s.init for s in program.states}
     env: dict = {}
 
-    def run_ops(ops, env, state_value, t, commits=None, derivs=None):
+    def run_ops(ops, env, state_value, t, commits=None, derivs=None, t_major=None):
         for op in ops:
             if op.kind == "update":
                 commits.append((op.attrs["state"].id, env[op.args[0].id]))
             elif op.kind == "derivative":
                 derivs[op.attrs["state"].id] = env[op.args[0].id]
+            elif op.kind == "time" and op.attrs.get("major") and t_major is not None:
+                # a discontinuous source reads the major-step (tick) time in every solver stage
+                env[op.dst.id] = t_major
             else:
                 env[op.dst.id] = evaluate(op, env, state_value, t)
 
@@ -202,9 +205,9 @@ def reference_run(program, n_ticks: int):
                 d: dict = {}
                 if with_outputs:
                     for c in cont_blocks:
-                        run_ops(c.output_ops, stage_env, view, ts)
+                        run_ops(c.output_ops, stage_env, view, ts, t_major=t)
                 for c in cont_blocks:
-                    run_ops(c.derivative_ops, stage_env, view, ts, derivs=d)
+                    run_ops(c.derivative_ops, stage_env, view, ts, derivs=d, t_major=t)
                 return d
 
             x1 = {s.id: states[s.id] for s in cstates}
