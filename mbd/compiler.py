@@ -10,7 +10,9 @@ Validation happens here, once, never per step:
 4. quantize **calibration parameters** (errors if not representable; precision-loss diagnostics);
 5. **sort** by direct feedthrough (an algebraic loop names every block on it; ties are broken by
    rate, fastest first, then insertion order);
-6. **lower** each block's output, update and derivative code through a :class:`Builder`.
+6. **lower** each block's output, update and derivative code through a :class:`Builder`;
+7. remove **dead code** (docs/ir.md): blocks and ops that reach no outport, logged signal or live
+   state, each removed block reported as a :class:`Diagnostic`.
 """
 from __future__ import annotations
 
@@ -556,6 +558,7 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
 
     diags.extend(Diagnostic(path, msg) for path, msg in dict.fromkeys(b.diagnostics))
     position = {leaf.index: k for k, leaf in enumerate(execution)}
+    boundary = {id(code) for leaf, code in zip(order, codes) if leaf.role}
     codes = [code for _, code in sorted(zip(order, codes), key=lambda lc: position[lc[0].index])]
     signals = _logged_signals(root, fl, outvars)
     comps = sorted({l.component.path for l in leaves if l.component is not None})
@@ -571,8 +574,84 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
                 drv, dp = fl.resolve_input(c, "u")
                 outs.append((c.name, outvars[(id(drv), dp)]))
         io[comp.path] = ComponentIO(comp.path, ins, tuple(outs))
-    return Program(root.name, mode, codes, b.states, params, rate_list, signals, inputs, outputs, diags,
+    roots = [sig.var for sig in signals] + [v for _, v, _ in outputs]
+    roots += [v for cio in io.values() for _, v in cio.inports + cio.outports]
+    codes, states, params = _remove_dead_code(codes, b.states, params, roots, boundary, diags)
+    return Program(root.name, mode, codes, states, params, rate_list, signals, inputs, outputs, diags,
                    _base_tick(leaves, solver_step), comps, io)
+
+
+DEAD_BLOCK_MESSAGE = ("dead block removed: none of its outputs reaches an outport, a logged signal or "
+                      "the state of a live block")
+
+
+def _remove_dead_code(codes: list[BlockCode], states: list[State], params: list[Param], roots: list[Var],
+                      boundary: set[int], diags: list[Diagnostic]) -> tuple[list[BlockCode], list[State], list[Param]]:
+    """Block reduction: keep only the code that can affect what the program shows.
+
+    Liveness is the least fixed point of these rules (docs/ir.md, "Dead code"):
+
+    * the **roots** are live: the vars of the program's outports (a component's outports), of its
+      logged signals, and of the inports and outports of every component inside the model (a
+      component's interface is kept whole);
+    * the op that defines a live var is live, and so is every var it reads;
+    * a state that a live op reads (a ``state`` op) is live, and so is every ``update`` or
+      ``derivative`` op of a live state (and the vars they read).
+
+    Every other op is removed: a pure op whose value nothing live reads, and the update and
+    derivative ops of a state nothing live reads (an unobservable state). A block left with no
+    live op and no live output is removed from the program (with its states and calibration
+    parameters) and reported as a Diagnostic naming it, as Simulink's block reduction does. The
+    program's inports (and every ``boundary`` block: inports, outports) are never removed: the
+    interface of a component keeps every inport even if nothing reads it."""
+    defining: dict[int, Op] = {}
+    writers: dict[int, list[Op]] = {}
+    for code in codes:
+        for op in code.output_ops + code.update_ops + code.derivative_ops:
+            if op.dst is not None:
+                defining[op.dst.id] = op
+            if op.kind in ("update", "derivative"):
+                writers.setdefault(op.attrs["state"].id, []).append(op)
+    live_vars: set[int] = set()
+    live_states: set[int] = set()
+    live_ops: set[int] = set()
+    work: list[Var] = list(roots)
+    for code in codes:
+        if id(code) in boundary:
+            work.extend(op.dst for op in code.output_ops if op.dst is not None)
+
+    def mark(op: Op) -> None:
+        if id(op) not in live_ops:
+            live_ops.add(id(op))
+            work.extend(op.args)
+
+    while work:
+        v = work.pop()
+        if v.id in live_vars:
+            continue
+        live_vars.add(v.id)
+        op = defining.get(v.id)
+        if op is None:
+            continue
+        mark(op)
+        if op.kind == "state" and op.attrs["state"].id not in live_states:
+            live_states.add(op.attrs["state"].id)
+            for w in writers.get(op.attrs["state"].id, []):
+                mark(w)
+    kept: list[BlockCode] = []
+    dead_paths: set[str] = set()
+    for code in codes:
+        ops = [op for op in code.output_ops + code.update_ops + code.derivative_ops if id(op) in live_ops]
+        if id(code) not in boundary and not ops and not any(v.id in live_vars for v in code.outputs.values()):
+            dead_paths.add(code.path)
+            diags.append(Diagnostic(code.path, DEAD_BLOCK_MESSAGE))
+            continue
+        code.output_ops = [op for op in code.output_ops if id(op) in live_ops]
+        code.update_ops = [op for op in code.update_ops if id(op) in live_ops]
+        code.derivative_ops = [op for op in code.derivative_ops if id(op) in live_ops]
+        kept.append(code)
+    return (kept, [s for s in states if s.id in live_states],
+            [p for p in params if p.origin not in dead_paths])
 
 
 def _logged_signals(root: Diagram, fl: _Flattener, outvars: dict[tuple[int, str], Var]) -> list[Signal]:

@@ -116,6 +116,7 @@ def test_a_loop_through_a_delay_is_not_algebraic():
     d.connect(c, s.inp.u1)
     d.connect(s, z)
     d.connect(z, s.inp.u2)
+    d.log(s.out.y, name="s")          # live: an unlogged loop would be removed as dead code
     p = compile_model(d)
     order = [b.path for b in p.blocks]
     assert order.index("top/z") < order.index("top/s")
@@ -244,6 +245,7 @@ def test_component_blocks_run_after_its_inputs_and_before_its_readers():
     post = d.add(Gain(5.0, sample_time=0.01), "post")
     d.connect(src, pre, comp.inp.u)
     d.connect(comp.out.y, post)
+    d.log(post.out.y, name="post")    # live: unlogged, post would be removed as dead code
     order = [b.path for b in compile_model(d).blocks]
     inside = [k for k, p in enumerate(order) if p.startswith("top/ctrl/")]
     assert order.index("top/pre") < min(inside) and max(inside) < order.index("top/post")

@@ -123,6 +123,8 @@ def test_a_period_written_as_sums_and_products_of_decimals_is_one_exact_rate(a, 
     d.connect(ramp, zoh)
     d.connect(zoh, z)
     d.connect(zoh, rt)
+    d.log(z.out.y, name="z")
+    d.log(rt.out.y, name="rt")
     p = compile_model(d)
     assert p.rates == [discrete(exact)] and p.base_tick == exact
     order = [c.path for c in p.blocks]

@@ -76,6 +76,7 @@ def test_gain_precision_loss_diagnostic():
     c = top.add(Component("c", 0.1), "c")
     g = c.add(Gain(0.3, param_type="sfix16_En4"), "g")   # 0.3 -> 5/16: 4 % off
     c.inport("u", "sfix16_En8") >> g
+    c.log(g.out.y, name="y")          # live: a gain feeding nothing is dead code (its own diagnostic)
     top.connect(top.add(Constant(1.0), "k"), c.inp.u)
     diags = compile_model(top, "fixed").diagnostics
     assert [d.path for d in diags] == ["m/c/g"] and "'k'" in diags[0].message
