@@ -58,7 +58,11 @@ class SampleTime:
     exact_period: Fraction
     exact_offset: Fraction
 
-    def __init__(self, kind: SampleKind, period: "float | Fraction" = 0, offset: "float | Fraction" = 0) -> None:
+    def __init__(self, kind: SampleKind, period: "float | Fraction" = 0, offset: "float | Fraction" = 0, *,
+                 exact_period: Fraction | None = None, exact_offset: Fraction | None = None) -> None:
+        # the exact_* keywords (the field names) make dataclasses.replace work; they win
+        period = period if exact_period is None else exact_period
+        offset = offset if exact_offset is None else exact_offset
         if kind not in ("continuous", "discrete", "inherited", "constant"):
             raise ParameterError(f"unknown sample time kind {kind!r}")
         if kind == "discrete":

@@ -85,6 +85,10 @@ def test_sample_time_equality_hash_and_order_are_on_exact_fractions():
     assert discrete(3 * 0.1).exact_period == Fraction(3, 10)
     assert discrete(0.3).rank() == discrete(3 * 0.1).rank() < discrete(0.31).rank()
     assert SampleTime("continuous") != discrete(0.3)
+    import dataclasses
+    import pickle
+    assert dataclasses.replace(discrete(0.3), exact_offset=Fraction(1, 10)) == discrete(0.3, 0.1)
+    assert pickle.loads(pickle.dumps(discrete(3 * 0.1, 0.1))) == discrete(0.3, 0.1)
     with pytest.raises(ParameterError, match="positive period"):
         discrete(0.0)
     with pytest.raises(ParameterError, match="offset"):
