@@ -10,7 +10,9 @@ Validation happens here, once, never per step:
 4. quantize **calibration parameters** (errors if not representable; precision-loss diagnostics);
 5. **sort** by direct feedthrough (an algebraic loop names every block on it; ties are broken by
    rate, fastest first, then insertion order);
-6. **lower** each block's output, update and derivative code through a :class:`Builder`.
+6. **lower** each block's output, update and derivative code through a :class:`Builder`;
+7. remove **dead code** (docs/ir.md): blocks and ops that reach no outport, logged signal or live
+   state, each removed block reported as a :class:`Diagnostic`.
 """
 from __future__ import annotations
 
@@ -109,8 +111,8 @@ class Program:
 
     def rate_ticks(self, rate: SampleTime) -> tuple[int, int]:
         """(period, offset) of a discrete rate in base ticks, exact."""
-        p = seconds_to_fraction(rate.period) / self.base_tick
-        o = seconds_to_fraction(rate.offset) / self.base_tick
+        p = rate.exact_period / self.base_tick
+        o = rate.exact_offset / self.base_tick
         assert p.denominator == 1 and o.denominator == 1
         return int(p), int(o)
 
@@ -225,13 +227,13 @@ def _resolve_sample_times(leaves: list[Leaf]) -> None:
         known = [s for s in srcs if s is not None and s.kind != "constant"]
         if any(s.kind == "continuous" for s in known):
             return CONTINUOUS
-        rates = sorted({(s.period, s.offset) for s in known})
+        rates = sorted(set(known), key=SampleTime.rank)  # exact: 0.3 and 3*0.1 are one rate
         if len(rates) > 1:
-            listed = ", ".join(str(SampleTime("discrete", p, o)) for p, o in rates)
+            listed = ", ".join(str(s) for s in rates)
             raise SampleTimeError(f"inherits conflicting sample times from its inputs ({listed}); "
                                   "insert a RateTransition block", leaf.path)
         if rates:
-            return SampleTime("discrete", *rates[0])
+            return rates[0]
         if srcs and all(s is not None for s in srcs):
             return CONSTANT
         if not srcs:
@@ -254,7 +256,7 @@ def _resolve_sample_times(leaves: list[Leaf]) -> None:
     for leaf in leaves:
         for port, (drv, _) in leaf.drivers.items():
             a, b = drv.sample, leaf.sample
-            if (a.is_discrete and b.is_discrete and (a.period, a.offset) != (b.period, b.offset)
+            if (a.is_discrete and b.is_discrete and a != b  # exact fractions (SampleTime equality)
                     and not getattr(leaf.block, "rate_transition", False)):
                 raise SampleTimeError(f"runs at {b} but its input {port!r} is driven by {drv.path} at {a}; "
                                       "insert a RateTransition block", leaf.path)
@@ -346,8 +348,8 @@ def _quantize_calibrations(leaf: Leaf, override: bool, diags: list[Diagnostic]) 
 
 # ===================================================================== sorting
 def _rate_rank(ts: SampleTime) -> tuple:
-    order = {"constant": 0, "discrete": 1, "continuous": 2}
-    return (order[ts.kind], ts.period, ts.offset)
+    """Tie-break of the sort: constant, discrete fastest first (exact periods), continuous."""
+    return ts.rank()
 
 
 def _sort(leaves: list[Leaf], root: Diagram, slow_to_fast_edges: bool = False) -> list[Leaf]:
@@ -365,7 +367,8 @@ def _sort(leaves: list[Leaf], root: Diagram, slow_to_fast_edges: bool = False) -
             # slow to fast: the fast side reads what the slow rate last computed, as the faster
             # task does on the ECU (it runs first at a tick where both are due): no ordering
             ft = {port for port in ft if not (leaf.drivers[port][0].sample.is_discrete
-                                              and leaf.drivers[port][0].sample.period > leaf.sample.period)}
+                                              and leaf.drivers[port][0].sample.exact_period
+                                              > leaf.sample.exact_period)}
         feedthrough_drivers[leaf.index] = {leaf.drivers[port][0].index for port in ft}
         edges.update((d, leaf.index) for d in feedthrough_drivers[leaf.index])
     members: dict[str, list[Leaf]] = {}
@@ -428,9 +431,9 @@ def _base_tick(leaves: list[Leaf], solver_step: float | None) -> Fraction:
     vals = []
     for l in leaves:
         if l.sample.is_discrete:
-            vals.append(seconds_to_fraction(l.sample.period))
-            if l.sample.offset:
-                vals.append(seconds_to_fraction(l.sample.offset))
+            vals.append(l.sample.exact_period)
+            if l.sample.exact_offset:
+                vals.append(l.sample.exact_offset)
     if solver_step is not None:
         vals.append(seconds_to_fraction(solver_step))
     if not vals:
@@ -470,9 +473,9 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
     order = _sort(leaves, root, slow_to_fast_edges=True)
     execution = _sort(leaves, root)
 
-    rates = sorted({(l.sample.period, l.sample.offset) for l in leaves if l.sample.is_discrete})
-    rate_list = [SampleTime("discrete", p, o) for p, o in rates]
-    rate_index = {(p, o): i for i, (p, o) in enumerate(rates)}
+    # one rate per exact (period, offset): SampleTime equality and order are on fractions
+    rate_list = sorted({l.sample for l in leaves if l.sample.is_discrete}, key=SampleTime.rank)
+    rate_index = {r: i for i, r in enumerate(rate_list)}
 
     b = Builder()
     diags: list[Diagnostic] = []
@@ -493,7 +496,7 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
 
     def rate_of(leaf: Leaf) -> int | str:
         s = leaf.sample
-        return rate_index[(s.period, s.offset)] if s.is_discrete else s.kind
+        return rate_index[s] if s.is_discrete else s.kind
 
     for leaf in order:
         setup(leaf)
@@ -555,6 +558,7 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
 
     diags.extend(Diagnostic(path, msg) for path, msg in dict.fromkeys(b.diagnostics))
     position = {leaf.index: k for k, leaf in enumerate(execution)}
+    boundary = {id(code) for leaf, code in zip(order, codes) if leaf.role}
     codes = [code for _, code in sorted(zip(order, codes), key=lambda lc: position[lc[0].index])]
     signals = _logged_signals(root, fl, outvars)
     comps = sorted({l.component.path for l in leaves if l.component is not None})
@@ -570,8 +574,84 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
                 drv, dp = fl.resolve_input(c, "u")
                 outs.append((c.name, outvars[(id(drv), dp)]))
         io[comp.path] = ComponentIO(comp.path, ins, tuple(outs))
-    return Program(root.name, mode, codes, b.states, params, rate_list, signals, inputs, outputs, diags,
+    roots = [sig.var for sig in signals] + [v for _, v, _ in outputs]
+    roots += [v for cio in io.values() for _, v in cio.inports + cio.outports]
+    codes, states, params = _remove_dead_code(codes, b.states, params, roots, boundary, diags)
+    return Program(root.name, mode, codes, states, params, rate_list, signals, inputs, outputs, diags,
                    _base_tick(leaves, solver_step), comps, io)
+
+
+DEAD_BLOCK_MESSAGE = ("dead block removed: none of its outputs reaches an outport, a logged signal or "
+                      "the state of a live block")
+
+
+def _remove_dead_code(codes: list[BlockCode], states: list[State], params: list[Param], roots: list[Var],
+                      boundary: set[int], diags: list[Diagnostic]) -> tuple[list[BlockCode], list[State], list[Param]]:
+    """Block reduction: keep only the code that can affect what the program shows.
+
+    Liveness is the least fixed point of these rules (docs/ir.md, "Dead code"):
+
+    * the **roots** are live: the vars of the program's outports (a component's outports), of its
+      logged signals, and of the inports and outports of every component inside the model (a
+      component's interface is kept whole);
+    * the op that defines a live var is live, and so is every var it reads;
+    * a state that a live op reads (a ``state`` op) is live, and so is every ``update`` or
+      ``derivative`` op of a live state (and the vars they read).
+
+    Every other op is removed: a pure op whose value nothing live reads, and the update and
+    derivative ops of a state nothing live reads (an unobservable state). A block left with no
+    live op and no live output is removed from the program (with its states and calibration
+    parameters) and reported as a Diagnostic naming it, as Simulink's block reduction does. The
+    program's inports (and every ``boundary`` block: inports, outports) are never removed: the
+    interface of a component keeps every inport even if nothing reads it."""
+    defining: dict[int, Op] = {}
+    writers: dict[int, list[Op]] = {}
+    for code in codes:
+        for op in code.output_ops + code.update_ops + code.derivative_ops:
+            if op.dst is not None:
+                defining[op.dst.id] = op
+            if op.kind in ("update", "derivative"):
+                writers.setdefault(op.attrs["state"].id, []).append(op)
+    live_vars: set[int] = set()
+    live_states: set[int] = set()
+    live_ops: set[int] = set()
+    work: list[Var] = list(roots)
+    for code in codes:
+        if id(code) in boundary:
+            work.extend(op.dst for op in code.output_ops if op.dst is not None)
+
+    def mark(op: Op) -> None:
+        if id(op) not in live_ops:
+            live_ops.add(id(op))
+            work.extend(op.args)
+
+    while work:
+        v = work.pop()
+        if v.id in live_vars:
+            continue
+        live_vars.add(v.id)
+        op = defining.get(v.id)
+        if op is None:
+            continue
+        mark(op)
+        if op.kind == "state" and op.attrs["state"].id not in live_states:
+            live_states.add(op.attrs["state"].id)
+            for w in writers.get(op.attrs["state"].id, []):
+                mark(w)
+    kept: list[BlockCode] = []
+    dead_paths: set[str] = set()
+    for code in codes:
+        ops = [op for op in code.output_ops + code.update_ops + code.derivative_ops if id(op) in live_ops]
+        if id(code) not in boundary and not ops and not any(v.id in live_vars for v in code.outputs.values()):
+            dead_paths.add(code.path)
+            diags.append(Diagnostic(code.path, DEAD_BLOCK_MESSAGE))
+            continue
+        code.output_ops = [op for op in code.output_ops if id(op) in live_ops]
+        code.update_ops = [op for op in code.update_ops if id(op) in live_ops]
+        code.derivative_ops = [op for op in code.derivative_ops if id(op) in live_ops]
+        kept.append(code)
+    return (kept, [s for s in states if s.id in live_states],
+            [p for p in params if p.origin not in dead_paths])
 
 
 def _logged_signals(root: Diagram, fl: _Flattener, outvars: dict[tuple[int, str], Var]) -> list[Signal]:
