@@ -268,7 +268,7 @@ def test_every_mixed_fixed_float_op_is_bit_exact_with_mil(tmp_path):
 # ============================================================================ 2. double -> fixed
 MODES = ("floor", "ceiling", "zero", "nearest", "round", "convergent")
 D2Q_TYPES = ("ufix12_En2", "sfix16_E4", "sfix8_En12", "ufix1", "sfix2_En1", "int32", "uint32", "sfix32_En40",
-             "ufix32_E20", "sfix24_E1000", "ufix16_En1070")
+             "ufix32_E20", "sfix24_E992", "ufix16_En1070")
 EXTREME_DOUBLES = (1e308, -1e308, 1.7976931348623157e308, -1.7976931348623157e308, 5e-324, -5e-324,
                    2.2250738585072014e-308, 3 * 5e-324, 2.0**63, -(2.0**63), math.nextafter(2.0**63, 0.0),
                    math.nextafter(2.0**63, math.inf), 2.5, -2.5, 0.5, -0.5, 0.0, -0.0, math.inf, -math.inf,

@@ -448,8 +448,8 @@ def _extreme_d2q_cases() -> tuple[list[float], list[int], list[tuple[bool, int]]
           2.0**64, 2.0**62 + 2.0**10, -(2.0**53 - 1), 0.5, -0.5, 2.5, -2.5, 1.5, 0.25, -0.75,
           0.49999999999999994, -0.49999999999999994, 1e-5, -1e-5, 1e5, 0.0, -0.0, math.inf, -math.inf,
           math.nan]
-    fs = [-1100, -1075, -1024, -200, -64, -63, -62, -54, -53, -52, -33, -32, -31, -11, -10, -2, -1, 0,
-          1, 2, 10, 11, 31, 32, 33, 52, 53, 54, 62, 63, 64, 1000, 1072, 1073, 1074, 1075, 1100]
+    fs = [-992, -991, -200, -64, -63, -62, -54, -53, -52, -33, -32, -31, -11, -10, -2, -1, 0,
+          1, 2, 10, 11, 31, 32, 33, 52, 53, 54, 62, 63, 64, 1000, 1072, 1073, 1074]
     types = [(True, 2), (True, 3), (True, 8), (True, 16), (True, 31), (True, 32),
              (False, 1), (False, 2), (False, 8), (False, 12), (False, 16), (False, 32)]
     out_x, out_f, out_t = [], [], []
@@ -470,7 +470,7 @@ def d2q_cases(ovf: str) -> Cases:
     the reference is ``fixpt.quantize(x, fixdt(signed, w, F), mode, ovf)``. ``v = ldexp(x, F)``
     is the scaled value where that is exact (the exhaustive, edge and random cases); the extreme
     cases (:func:`_extreme_d2q_cases`) combine doubles such as +-DBL_MAX, subnormals, ties,
-    values around 2^63, -0, inf and NaN with fraction lengths from -1100 to 1100, where
+    values around 2^63, -0, inf and NaN with fraction lengths out to the bounds -992 and 1074 of R1, where
     ``ldexp(x, F)`` over- or underflows and only an exact computation is right.
     """
     rng = np.random.default_rng(SEED)
