@@ -30,13 +30,19 @@ from scipy.ndimage import maximum_filter1d, minimum_filter1d
 from mbd.errors import AssessmentError, ExpressionError
 
 __all__ = ["Expr", "parse_expression", "always", "eventually", "sample_period", "window_samples",
-           "MAX_LENGTH", "UNIFORM_TOLERANCE"]
+           "MAX_LENGTH", "MAX_DEPTH", "UNIFORM_TOLERANCE"]
 
 #: The largest temporal bound accepted [s] (11.6 days): a bound is a window over a simulated
 #: scenario, and a larger one would only overflow the sample arithmetic.
 MAX_BOUND = 1e6
 #: The longest expression text accepted; requirements are one-liners, and it bounds the parser's work.
 MAX_LENGTH = 10_000
+#: The deepest syntax tree accepted, in nodes from the root to a leaf (``x < 1`` is 3 deep; every
+#: operator, call or parenthesized operand adds one; ``a + b + c`` is a chain of two additions).
+#: The tree is built and evaluated by recursion, a Python frame or two per level: the bound keeps
+#: every walk far below Python's recursion limit, wherever it is called from. It is checked by an
+#: iterative walk before anything recursive runs.
+MAX_DEPTH = 100
 #: Sample times are uniform if every step is within this fraction of the mean step. Simulation
 #: times are exact multiples of the base tick, so this only has to absorb float rounding.
 UNIFORM_TOLERANCE = 1e-6
@@ -675,12 +681,30 @@ class _Parser:
         return _Temporal(name, phi, lo, hi, lo_text, hi_text)
 
 
+def _depth(root: ast.AST) -> tuple[int, int]:
+    """The depth of the syntax tree below ``root`` (``root`` alone is 1) and the 0-based column of
+    the node at the first depth beyond :data:`MAX_DEPTH` (or of the deepest node), found without
+    recursion."""
+    deepest, column = 0, 0
+    stack = [(root, 1)]
+    while stack:
+        node, d = stack.pop()
+        if d > deepest:
+            deepest, column = d, getattr(node, "col_offset", column)
+            if deepest > MAX_DEPTH:
+                break
+        stack.extend((child, d + 1) for child in ast.iter_child_nodes(node))
+    return deepest, column
+
+
 def parse_expression(text: str) -> Expr:
     """Parse an assessment expression (grammar in the module docstring and docs/assessments.md).
 
     Raises :class:`ExpressionError` with the 1-based column of the offending construct for a
     syntax error, anything outside the whitelist, and a type error (a condition where a number is
-    needed or the reverse). Nothing is evaluated: only ``ast.parse`` reads the text."""
+    needed or the reverse); for a text longer than :data:`MAX_LENGTH` characters; and for a
+    syntax tree deeper than :data:`MAX_DEPTH` (the column of the first node too deep; the
+    message then leaves out the text). Nothing is evaluated: only ``ast.parse`` reads the text."""
     if not isinstance(text, str):
         raise ExpressionError(f"an expression must be a string, got {type(text).__name__}")
     if len(text) > MAX_LENGTH:
@@ -696,8 +720,14 @@ def parse_expression(text: str) -> Expr:
         # offset 0 means "at the end of the input"; columns count in the text as written.
         col = lead + (e.offset if e.offset else len(body) + 1)
         raise ExpressionError(f"syntax error: {e.msg}", text, col) from None
-    except (ValueError, RecursionError, MemoryError) as e:  # null bytes; absurd nesting
+    except ValueError as e:  # null bytes
         raise ExpressionError(f"cannot parse: {e}", text) from None
+    except (RecursionError, MemoryError):  # Python's own parser gave up on the nesting
+        raise ExpressionError(f"expression nested too deeply (at most {MAX_DEPTH} levels)") from None
+    deepest, column = _depth(tree.body)
+    if deepest > MAX_DEPTH:
+        # without the text: it is long, and the column says where
+        raise ExpressionError(f"expression nested deeper than {MAX_DEPTH} levels (at column {lead + column + 1})")
     parser = _Parser(text)
     if lead:
         for node in ast.walk(tree):

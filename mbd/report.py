@@ -337,13 +337,17 @@ def _v_tree(requirements: list[RequirementRecord], others: Mapping[str, str]) ->
     order: list[tuple[RequirementRecord, int, list[str]]] = []
     seen: set[int] = set()
 
-    def visit(r: RequirementRecord, depth: int) -> None:
-        if id(r) in seen:
-            return
-        seen.add(id(r))
-        order.append((r, depth, notes[id(r)]))
-        for child in children.get(r.id, []):
-            visit(child, depth + 1)
+    def visit(root: RequirementRecord, depth: int) -> None:
+        # depth first, children in file order, with an explicit stack: a chain of parents may be
+        # longer than Python's recursion limit
+        stack = [(root, depth)]
+        while stack:
+            r, d = stack.pop()
+            if id(r) in seen:
+                continue
+            seen.add(id(r))
+            order.append((r, d, notes[id(r)]))
+            stack.extend((child, d + 1) for child in reversed(children.get(r.id, [])))
 
     for r in roots:
         visit(r, 0)

@@ -70,6 +70,9 @@ MARGIN_METRICS = ("gain_margin", "phase_margin", "bandwidth")
 ID_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_.-]*")
 #: the largest magnitude of a number in a requirement (a bound, a time): beyond it a number is a typo
 MAX_NUMBER = 1e12
+#: the deepest nesting of lists and mappings in a requirement file; the format needs 6 (the file,
+#: ``requirements``, a requirement, ``verified_by``, a verification, its ``window``)
+MAX_NESTING = 32
 
 _COMMON = {"assessment", "description"}
 _FIELDS: dict[str, tuple[set[str], set[str]]] = {
@@ -261,7 +264,11 @@ def _display(path: Path) -> str:
 
 def load_requirements(path: str | Path) -> RequirementSet:
     """Read and validate the structure of one requirement file (not yet against its model:
-    :func:`check_against_model` does that)."""
+    :func:`check_against_model` does that).
+
+    Lists and mappings may nest at most :data:`MAX_NESTING` deep; that is checked on the YAML
+    event stream, without recursion, before anything is composed or constructed (PyYAML's
+    composer and this module's checks recurse once per level)."""
     path = Path(path)
     name = _display(path)
     try:
@@ -270,6 +277,33 @@ def load_requirements(path: str | Path) -> RequirementSet:
         raise RequirementError(f"cannot read: {e.strerror or e}", name) from None
     except UnicodeDecodeError as e:
         raise RequirementError(f"not UTF-8 text: {e}", name) from None
+    _refuse_deep_nesting(text, name)
+    try:
+        return _load_text(text, name)
+    except RecursionError:
+        # a backstop: the nesting is bounded above, but no recursive walk may end in a traceback
+        raise RequirementError("nested too deeply to read", name) from None
+
+
+def _refuse_deep_nesting(text: str, file: str) -> None:
+    """Raise a RequirementError at the line of the first list or mapping nested deeper than
+    :data:`MAX_NESTING`. PyYAML's parser is a state machine with an explicit stack: its event
+    stream is read here without recursion."""
+    depth = 0
+    try:
+        for event in yaml.parse(text, Loader=yaml.SafeLoader):
+            if isinstance(event, (yaml.SequenceStartEvent, yaml.MappingStartEvent)):
+                depth += 1
+                if depth > MAX_NESTING:
+                    raise RequirementError(f"lists and mappings nested deeper than {MAX_NESTING} levels (a "
+                                           f"requirement file needs 6)", file, event.start_mark.line + 1)
+            elif isinstance(event, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+                depth -= 1
+    except yaml.YAMLError as e:
+        raise _yaml_error(e, file) from None
+
+
+def _load_text(text: str, name: str) -> RequirementSet:
     try:
         node = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.YAMLError as e:
@@ -573,15 +607,22 @@ def _check_parents(ctx: _Context, rs: RequirementSet) -> None:
         if LEVELS.index(ids[r.parent].level) > LEVELS.index(r.level):
             raise ctx.error(f"a {r.level} requirement cannot refine the {ids[r.parent].level} requirement "
                             f"{r.parent} (the V decomposes system -> software -> unit)", path, r.id, "parent")
+    # each chain of parents is followed once (a chain thousands long must not cost its square):
+    # the first requirement, in file order, whose chain runs into a cycle is the one named
+    done: set[str] = set()
     for r in rs.requirements:
-        chain, cur = [r.id], r.parent
-        while cur is not None:
-            if cur in chain:
+        chain: list[str] = []
+        on_chain: set[str] = set()
+        cur: str | None = r.id
+        while cur is not None and cur not in done:
+            if cur in on_chain:
                 loop = chain[chain.index(cur):] + [cur]
                 raise ctx.error(f"a cycle of parents: {' -> '.join(loop)}",
                                 ("requirements", index[r.id], "parent"), r.id, "parent")
             chain.append(cur)
+            on_chain.add(cur)
             cur = ids[cur].parent
+        done.update(chain)
 
 
 # ===================================================================== against the model

@@ -480,18 +480,32 @@ def _children_evidence(rid: str, feature: FeatureReport) -> list[Evidence]:
                      "children", None)]
 
 
+def _children_first(requirements: list) -> list:
+    """The requirements ordered by their height in the parent tree (a leaf is 1, a parent one
+    more than its highest child), stable: children before parents, since a requirement verified
+    by its decomposition reads their verdicts. Computed without recursion: a chain of parents
+    may be thousands long. (The parents form no cycle: the loader refuses one.)"""
+    height = {r.id: 1 for r in requirements}
+    parent = {r.id: r.parent if r.parent in height else None for r in requirements}
+    waiting = {r.id: 0 for r in requirements}          # children whose height is not final yet
+    for rid in parent:
+        if parent[rid] is not None:
+            waiting[parent[rid]] += 1
+    ready = [rid for rid, n in waiting.items() if n == 0]  # the leaves
+    while ready:     # from the leaves up: a height is final when every child's is
+        rid = ready.pop()
+        up = parent[rid]
+        if up is not None:
+            height[up] = max(height[up], height[rid] + 1)
+            waiting[up] -= 1
+            if waiting[up] == 0:
+                ready.append(up)
+    return sorted(requirements, key=lambda r: height[r.id])
+
+
 def _assess(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> None:
     t0 = time.perf_counter()
-    # children before parents: a requirement verified by its decomposition reads their verdicts
-    depth: dict[str, int] = {}
-
-    def level(r) -> int:
-        if r.id not in depth:
-            kids = [c for c in rs.requirements if c.parent == r.id]
-            depth[r.id] = 1 + max((level(c) for c in kids), default=0)
-        return depth[r.id]
-
-    for r in sorted(rs.requirements, key=level):
+    for r in _children_first(rs.requirements):
         rec = next(x for x in feature.requirements if x.id == r.id)
         for v in r.verified_by:
             if v.assessment == "children":

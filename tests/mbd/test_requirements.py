@@ -272,3 +272,86 @@ def test_a_billion_laughs_is_refused_at_once(tmp_path):
 def test_bad_step_and_trigger_fields_are_load_errors(tmp_path, old, new, field, words):
     err = error_of(tmp_path, BASE.replace(old, new, 1))
     assert err.field == field and words in str(err), str(err)
+
+
+# ------------------------------------------------------------------------ regression: nesting
+def test_a_deeply_nested_file_is_refused_naming_file_and_line(tmp_path):
+    """5,000 nested lists used to end in a RecursionError inside yaml.compose."""
+    text = "feature: demo\nmodel: models.cruise_control\nrequirements: " + "[" * 5000 + "]" * 5000 + "\n"
+    err = error_of(tmp_path, text)
+    assert str(err) == f"{tmp_path / 'demo.yaml'}:3: lists and mappings nested deeper than 32 levels (a requirement " \
+        "file needs 6)"
+    assert err.line == 3 and err.file == str(tmp_path / "demo.yaml")
+
+
+def test_deep_block_mappings_are_refused_at_the_first_level_too_deep(tmp_path):
+    text = "feature: demo\n" + "".join(" " * (2 * i) + f"k{i}:\n" for i in range(40))
+    err = error_of(tmp_path, text)
+    # the file is level 1, k0's value level 2, ...: k31's value is the 33rd mapping, on k32's line
+    assert err.line == line_of(text, "k32:") and "nested deeper than 32 levels" in str(err)
+
+
+def test_the_nesting_a_requirement_file_needs_is_accepted(tmp_path):
+    from mbd.requirements import MAX_NESTING
+
+    assert MAX_NESTING >= 6
+    rs = load_requirements(write(tmp_path, BASE.replace("expr: abs(v - v_ref) < 1.0",
+                                                        "expr: abs(v - v_ref) < 1.0\n      window: [0, 10]")))
+    assert rs.requirements[0].verified_by[0].window == (0.0, 10.0)
+
+
+def test_a_deeply_nested_expression_names_the_field(tmp_path):
+    """450 nested minus signs parsed, and then str() or .names of the tree hit the recursion
+    limit wherever they were called from deeper in the stack."""
+    text = BASE.replace("expr: abs(v - v_ref) < 1.0", "expr: " + "-" * 450 + "v < 1")
+    err = error_of(tmp_path, text)
+    assert str(err) == (f"{tmp_path / 'demo.yaml'}:{line_of(text, '-----')}: D-SYS-001: verified_by.expr: "
+                        "expression nested deeper than 100 levels (at column 100)")
+
+
+@pytest.mark.parametrize("text, words", [
+    ("(" * 10_000 + "x" + ")" * 10_000 + " < 1", "expression longer than 10000 characters"),
+    ("-" * 450 + "x < 1", "expression nested deeper than 100 levels (at column 100)"),
+    ("-" * 9_000 + "x < 1", "expression nested too deeply (at most 100 levels)"),
+    ("not " * 300 + "x < 1", "expression nested deeper than 100 levels"),
+    ("+".join(["x"] * 200) + " < 1", "expression nested deeper than 100 levels"),
+])
+def test_deeply_nested_expressions_are_refused_without_recursion_error(text, words):
+    from mbd.errors import ExpressionError
+    from mbd.expr import parse_expression
+
+    with pytest.raises(ExpressionError) as info:
+        parse_expression(text)
+    assert words in str(info.value) and len(str(info.value)) < 200
+
+
+def test_an_expression_at_the_depth_limit_works_from_deep_in_the_stack():
+    """Whatever is accepted can be printed, inspected and evaluated with 600 frames already used
+    (the default recursion limit is 1000)."""
+    import numpy as np
+
+    from mbd.expr import MAX_DEPTH, parse_expression
+
+    text = "-" * (MAX_DEPTH - 3) + "x < 1"            # Compare, the minus signs, Name: MAX_DEPTH deep
+    e = parse_expression(text)
+
+    def deep(k, f):
+        return deep(k - 1, f) if k else f()
+
+    assert deep(600, lambda: str(e)) == text
+    assert deep(600, lambda: e.names) == {"x"}
+    assert deep(600, lambda: e.value({"x": np.array([0.0, 2.0])}, np.array([0.0, 1.0]))).tolist() == [True, True]
+
+
+def test_a_chain_of_1500_parents_loads(tmp_path):
+    """The cycle check used to follow every chain from its start with a list for the chain: cubic
+    work in the length (minutes here). Now each requirement is visited once: the time is YAML's."""
+    import time
+
+    n = 1500
+    reqs = "".join(f"  - {{id: R{i}, level: system, text: t, rationale: r, verified_by: [], "
+                   f"parent: {'R' + str(i - 1) if i else 'null'}}}\n" for i in range(n))
+    t0 = time.perf_counter()
+    rs = load_requirements(write(tmp_path, "feature: demo\nmodel: models.cruise_control\nrequirements:\n" + reqs))
+    assert time.perf_counter() - t0 < 60
+    assert len(rs.requirements) == n and rs.requirements[-1].parent == f"R{n - 2}"
