@@ -43,6 +43,7 @@ import jinja2
 import numpy as np
 
 from mbd.files import staged_folder
+from mbd.plotting import PLOT_MAX, draw_trace
 from mbd.verdicts import (ERROR, FAIL, LEVELS, MODES, PASS, ComponentMetrics, Evidence,
                           FeatureReport, RequirementRecord, ScenarioRun, VerifyReport)
 
@@ -762,8 +763,9 @@ def overlay_plot(t_series: Mapping[str, tuple[np.ndarray, Mapping[str, np.ndarra
             if signal not in traces:
                 continue
             style = {"label": run, **((styles or {}).get(run) or {"color": f"C{k}", **_RUN_STYLES[k % len(_RUN_STYLES)]})}
-            ax.plot(*_envelope(np.asarray(t, dtype=float), np.asarray(traces[signal], dtype=float)),
-                    zorder=2 + k, **style)
+            # infinities and NaN (a diverged run) are marked at the axis edge, not drawn
+            draw_trace(ax, np.asarray(t, dtype=float), np.asarray(traces[signal], dtype=float), thin=_envelope,
+                       zorder=2 + k, **style)
             drawn = True
         if not drawn:
             ax.text(0.5, 0.5, f"{signal}: not recorded", transform=ax.transAxes, ha="center", va="center")
@@ -797,16 +799,17 @@ def evidence_plot(t: np.ndarray, traces: Mapping[str, np.ndarray], title: str, *
     first = None
     for k, (name, values) in enumerate(traces.items()):
         values = np.asarray(values, dtype=float)
-        ax.plot(*_envelope(t, values), color=f"C{k}", linewidth=1.5, label=name)
+        draw_trace(ax, t, values, thin=_envelope, color=f"C{k}", linewidth=1.5, label=name)
         first = values if first is None else first
     for k, bound in enumerate(b for b in bounds if math.isfinite(b)):
         ax.axhline(bound, color="0.35", linestyle="--", linewidth=1.0,
                    label="bound" if k == 0 else None)
     if worst_time is not None and math.isfinite(worst_time):
         ax.axvline(worst_time, color=colour, linestyle=":", linewidth=1.0)
-        if first is not None and len(t):
+        worst_value = float(np.interp(worst_time, t, first)) if first is not None and len(t) else math.nan
+        if abs(worst_value) <= PLOT_MAX:   # (not for an infinite one: the edge marker shows it)
             # the worst point is on the first trace, the one the assessment's expression leads with
-            ax.plot([worst_time], [np.interp(worst_time, t, first)], marker="o", markersize=8,
+            ax.plot([worst_time], [worst_value], marker="o", markersize=8,
                     color=colour, linestyle="none", zorder=5,
                     label=f"worst, t = {_fmt(worst_time, 's', ascii=True)}")
     ax.set_xlabel("t [s]")

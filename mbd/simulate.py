@@ -26,8 +26,49 @@ from mbd.block import seconds_to_fraction
 from mbd.compiler import Program, compile_model
 from mbd.diagram import Diagram, require_no_inputs
 from mbd.errors import SimulationError
+from mbd.plotting import first_non_finite
 from mbd.pybackend import CompiledSimulation, compile_simulation
 from mbd.types import DataType
+
+#: bytes of the result per logged value: a float64 per signal and tick, and the time column
+LOG_BYTES_PER_VALUE = 8
+#: the fixed cap on a run's log, see :func:`max_log_bytes`
+LOG_CAP_BYTES = 2 * 2**30
+
+
+def max_log_bytes() -> int:
+    """The largest log a run may produce, in bytes of its result arrays: ``LOG_CAP_BYTES``
+    (2 GiB), or an eighth of the physical memory if that is less (when it can be read). The
+    factor leaves room for the run itself: the Python backend holds the log as lists (a pointer,
+    and mostly a float object, per value: about four times the arrays) and then converts it, and
+    a fixed-point signal is kept both stored and as real values."""
+    try:
+        physical = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    except (AttributeError, ValueError, OSError):
+        physical = 0
+    return min(LOG_CAP_BYTES, physical // 8) if physical > 0 else LOG_CAP_BYTES
+
+
+def _size(n: float) -> str:
+    for unit, size in (("TiB", 2**40), ("GiB", 2**30), ("MiB", 2**20), ("KiB", 2**10)):
+        if n >= size:
+            return f"{n / size:.3g} {unit}"
+    return f"{n:.0f} B"
+
+
+def check_log_size(n_ticks: int, n_signals: int, what: str = "the run") -> None:
+    """Raise :class:`SimulationError` when ``n_ticks`` ticks of ``n_signals`` logged signals
+    would log more than :func:`max_log_bytes`: ``(n_ticks + 1) x (n_signals + 1) x 8`` bytes
+    (every tick including 0, every signal and the time column). Checked before a run starts,
+    instead of running into a MemoryError (or the machine's swap) hours later."""
+    need = (n_ticks + 1) * (n_signals + 1) * LOG_BYTES_PER_VALUE
+    limit = max_log_bytes()
+    if need > limit:
+        raise SimulationError(
+            f"{what} would log {n_ticks + 1:,} samples x {n_signals + 1} columns ({n_signals} signal{'s' if n_signals != 1 else ''} "
+            f"and time) x {LOG_BYTES_PER_VALUE} bytes = {_size(need)}, more than the limit of {_size(limit)} "
+            f"(2 GiB or 1/8 of physical memory, the smaller; mbd.simulate.max_log_bytes): shorten t_end or "
+            "log fewer signals")
 
 
 @dataclass
@@ -82,11 +123,25 @@ class SimResult:
         _atomic_write(path, write)
         return path
 
+    def non_finite(self) -> dict[str, tuple[float, str]]:
+        """The signals that are not finite somewhere: name -> (the time of the first non-finite
+        sample, its kind: ``"inf"``, ``"-inf"`` or ``"NaN"``), in logging order."""
+        out = {}
+        for n, y in self.signals.items():
+            found = first_non_finite(self.time, y)
+            if found is not None:
+                out[n] = found
+        return out
+
     def plot(self, path: "str | os.PathLike", signals: Sequence[str] | None = None, title: str | None = None) -> Path:
-        """One subplot per unit (signals sharing a unit share an axis), written to PNG."""
+        """One subplot per unit (signals sharing a unit share an axis), written to PNG. Samples
+        that are infinite or NaN (or beyond ``mbd.plotting.PLOT_MAX``) are not drawn; markers at
+        the axis edge show where they are, with a legend entry (:func:`mbd.plotting.draw_trace`)."""
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
+
+        from mbd.plotting import draw_trace
 
         names = list(signals) if signals is not None else list(self.signals)
         groups: dict[str, list[str]] = {}
@@ -96,7 +151,9 @@ class SimResult:
                                  squeeze=False)
         for ax, (unit, members) in zip(axes[:, 0], groups.items()):
             for n in members:
-                ax.plot(self.time, self.signals[n], label=n, drawstyle="steps-post" if self.types[n].is_integer else "default")
+                # infinities and NaN are not drawn but marked at the axis edge (mbd.plotting)
+                draw_trace(ax, self.time, self.signals[n], label=n,
+                           drawstyle="steps-post" if self.types[n].is_integer else "default")
             ax.set_ylabel(unit)
             ax.grid(True, alpha=0.3)
             ax.legend(loc="best", fontsize="small")
@@ -165,7 +222,11 @@ class Simulator:
         return int(n)
 
     def run(self, t_end: float) -> SimResult:
+        """Simulate from 0 to ``t_end`` seconds. A run whose log would not fit in memory
+        (:func:`check_log_size`) is refused with a SimulationError before it starts."""
         n = self.n_ticks(t_end)
+        check_log_size(n, len(self.program.signals),
+                       f"{self.model.name}: t_end={t_end!r} s ({n:,} ticks of {float(self.program.base_tick):g} s)")
         logs, finals = self.compiled.run(n)
         return result_from_logs(self.program, n, logs, finals, self.mode, self.model.name)
 

@@ -229,3 +229,63 @@ def test_float_mode_keeps_builtin_integers():
         r = simulate(d, 0.4, mode=mode)
         np.testing.assert_array_equal(r["n"], [(100 * (k + 1)) % 256 for k in range(5)])
         assert r.types["n"].name == "uint8"
+
+
+def test_a_run_whose_log_would_not_fit_is_refused_before_it_starts():
+    """simulate(model, 1e12) used to run into a MemoryError; now the estimate is checked first."""
+    with pytest.raises(SimulationError) as info:
+        simulate(_decay(), 1e12, dt=0.5)
+    message = str(info.value)
+    # 2e12 ticks and tick 0, one signal and time, 8 bytes each: 32 TB = 29.1 TiB
+    assert ("decay: t_end=1000000000000.0 s (2,000,000,000,000 ticks of 0.5 s) would log 2,000,000,000,001 "
+            "samples x 2 columns (1 signal and time) x 8 bytes = 29.1 TiB, more than the limit of") in message
+    assert "mbd.simulate.max_log_bytes" in message
+
+
+def test_the_log_limit_is_2_gib_or_an_eighth_of_physical_memory():
+    import os
+
+    import mbd.simulate as S
+
+    physical = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    assert S.max_log_bytes() == min(2 * 2**30, physical // 8)
+    limit = S.max_log_bytes()
+    columns = 3
+    fits = limit // (columns * 8) - 1              # ticks after tick 0 that just fit
+    S.check_log_size(fits, columns - 1)            # no error at the limit
+    with pytest.raises(SimulationError, match="more than the limit"):
+        S.check_log_size(fits + 1, columns - 1)
+
+
+def test_plot_of_infinite_and_nan_signals_marks_them_and_writes_the_png(tmp_path):
+    """An infinite sample used to crash matplotlib's autoscaling (and so does a finite range
+    whose width overflows, 1e308 next to -1e308)."""
+    from mbd.simulate import SimResult
+    from mbd.types import DOUBLE
+
+    t = np.arange(6) * 0.5
+    signals = {"a": np.array([0.0, 1.0, np.inf, np.inf, 2.0, 3.0]),
+               "b": np.array([0.0, np.nan, 1.0, -np.inf, 0.0, 0.0]),
+               "c": np.array([0.0, 1e308, -1e308, 0.0, 0.0, 0.0]),
+               "e": np.full(6, np.inf)}
+    r = SimResult(t, signals, dict(signals), {n: "m" for n in signals}, {n: DOUBLE for n in signals}, "float")
+    path = r.plot(tmp_path / "p.png")
+    assert path.read_bytes()[:4] == b"\x89PNG"
+    # only non-finite samples count (1e308 is a number); the first one, and its kind
+    assert r.non_finite() == {"a": (1.0, "inf"), "b": (0.5, "NaN"), "e": (0.0, "inf")}
+
+
+def test_draw_trace_leaves_gaps_and_labels_the_edge_markers():
+    from matplotlib.figure import Figure
+
+    from mbd.plotting import draw_trace
+
+    ax = Figure().subplots()
+    first = draw_trace(ax, np.arange(5.0), np.array([0.0, np.inf, 1.0, np.nan, -np.inf]), label="y")
+    assert first == {"+inf": 1.0, "-inf": 4.0, "NaN": 3.0}
+    line = ax.get_lines()[0]
+    assert np.isnan(line.get_ydata()[[1, 3, 4]]).all() and list(line.get_ydata()[[0, 2]]) == [0.0, 1.0]
+    labels = [ln.get_label() for ln in ax.get_lines()[1:]]
+    assert labels == ["y: +inf or > 1e+300 (not drawn; from t = 1 s)", "y: -inf or < -1e+300 (not drawn; from t = 4 s)",
+                      "y: NaN (not drawn; from t = 3 s)"]
+    assert ax.get_ylim()[0] < 0.0 and ax.get_ylim()[1] > 1.0 and np.isfinite(ax.get_ylim()).all()
