@@ -132,3 +132,8 @@ class AssessmentError(MbdError):
 
 class VerificationError(MbdError):
     """``mbd verify`` cannot run: a feature or ECU that does not exist, an unusable model."""
+
+
+class OutputFolderError(MbdError):
+    """An output folder (``--out``, a build or scratch folder a command writes) cannot be created,
+    written or replaced. The message names the folder as the user gave it."""

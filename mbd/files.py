@@ -3,23 +3,115 @@
 Every command that writes a folder of results (``mbd codegen``'s ``generated_c/<ecu>/``,
 ``mbd verify``'s ``build/report/``) writes it into a fresh sibling folder and renames that into
 place, so a reader sees either the old folder or the new one, never a mixture.
+
+The swap, for a target ``<parent>/<name>``:
+
+1. write everything into ``<parent>/.<name>.new-<id>`` (``tempfile.mkdtemp``);
+2. rename the old ``<name>`` (if any) to ``<parent>/.<name>.old-<id>``, the backup;
+3. rename ``.<name>.new-<id>`` to ``<name>``;
+4. delete the backup.
+
+A Python exception anywhere in 1-3 puts the backup back and deletes the staging folder. A kill
+(SIGKILL, power loss) cannot run that handler: between 2 and 3 there is no ``<name>`` at all.
+:func:`recover` repairs that, and every :func:`staged_folder` calls it first, as do the commands
+that only read such a folder (``codegen --check``, ``mbd verify``'s check of ``generated_c/``):
+
+* ``<name>`` missing and a backup present: the swap was cut between 2 and 3: the backup is
+  renamed back to ``<name>`` (the swap is rolled back; the new content is discarded, since a
+  staging folder cannot be told complete from half-written). With several backups (only possible
+  if a run's recovery was itself cut short) the most recently renamed one (``st_ctime``) wins;
+* otherwise any backup is a leftover of a swap cut after 3, and is deleted;
+* any staging folder ``.<name>.new-*`` is a leftover of a run cut during 1 or 2, and is deleted.
+
+So at the next run the target holds either the complete old or the complete new folder, never
+neither and never a mixture. Two runs writing the same target at the same time are not supported
+(one's recovery may take the other's backup); each then still fails or succeeds whole.
 """
 from __future__ import annotations
 
 import os
+import re
 import shutil
 import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator
 
-from mbd.errors import MbdError
+from mbd.errors import MbdError, OutputFolderError
 
 
-def check_replaceable(target: Path, error: type[MbdError] = MbdError, marker: str | None = None) -> None:
+def _leftovers(target: Path) -> tuple[list[Path], list[Path]]:
+    """The backups (``.<name>.old-<id>``) and staging folders (``.<name>.new-<id>``) of ``target``
+    in its parent folder. ``<id>`` is ``tempfile.mkdtemp``'s random suffix: matching it exactly
+    keeps a target named ``a`` from claiming the backups of a target named ``a.old-x``."""
+    parent = target.parent
+    pattern = re.compile(rf"\.{re.escape(target.name)}\.(old|new)-[A-Za-z0-9_]+")
+    backups, staging = [], []
+    try:
+        entries = list(parent.iterdir())
+    except OSError:           # no parent folder (nothing to recover), or not readable
+        return [], []
+    for p in entries:
+        m = pattern.fullmatch(p.name)
+        if m and p.is_dir() and not p.is_symlink():
+            (backups if m.group(1) == "old" else staging).append(p)
+    return backups, staging
+
+
+def recover(target: Path) -> str | None:
+    """Finish the recovery of a swap of ``target`` that a kill cut short (the rules are in the
+    module docstring): restore the backup when ``target`` is missing, delete leftover backups and
+    staging folders. Returns a sentence saying what was restored, or None when nothing was
+    (deleting leftovers alone is not reported)."""
+    target = Path(target)
+    backups, staging = _leftovers(target)
+    restored = None
+    if backups and not target.exists() and not target.is_symlink():
+        newest = max(backups, key=lambda p: p.stat().st_ctime_ns)
+        os.rename(newest, target)
+        backups.remove(newest)
+        restored = (f"{target}: restored the previous folder from {newest.name} (an earlier run was killed while "
+                    "replacing it)")
+    for p in backups + staging:
+        shutil.rmtree(p, ignore_errors=True)
+    return restored
+
+
+def _obstacle(folder: Path) -> tuple[Path, str] | None:
+    """Why files cannot be written into ``folder``: the nearest existing one of ``folder`` and its
+    ancestors (the one ``mkdir -p`` would create the rest in) and what is wrong with it (``is not
+    a folder``, ``is not writable``); None when nothing is."""
+    probe = Path(folder).absolute()
+    while not probe.exists() and not probe.is_symlink() and probe != probe.parent:
+        probe = probe.parent
+    if not probe.is_dir():
+        return probe, "is not a folder"
+    if not os.access(probe, os.W_OK | os.X_OK):
+        return probe, "is not writable (permission denied)"
+    return None
+
+
+def check_creatable(folder: Path, error: type[MbdError] = OutputFolderError, what: str = "output folder") -> None:
+    """Raise ``error`` naming ``folder`` unless files can be written into it: it is a writable
+    folder, or it does not exist and its nearest existing ancestor is a writable folder (so
+    ``mkdir -p`` would succeed). Called before a command starts its work, so that a long run
+    does not end in "cannot write there"."""
+    folder = Path(folder)
+    if str(folder) == "":
+        raise error(f"the {what} must be named (not empty)")
+    found = _obstacle(folder)
+    if found is not None:
+        probe, why = found
+        if probe == folder.absolute():
+            raise error(f"{what} {folder}: {'exists and ' if why == 'is not a folder' else ''}{why}")
+        raise error(f"cannot create the {what} {folder}: {probe} {why}")
+
+
+def check_replaceable(target: Path, error: type[MbdError] = OutputFolderError, marker: str | None = None) -> None:
     """Raise ``error`` unless :func:`staged_folder` may replace ``target``: a missing or empty
-    folder, or one holding ``marker`` (a folder this writer made). Called up front by commands
-    that run long before they write."""
+    folder, or one holding ``marker`` (a folder this writer made), in a parent folder that exists
+    or can be created and is writable (the staging folder and the backup are made there). Called
+    up front by commands that run long before they write."""
     target = Path(target)
     if str(target) in ("", "."):
         raise error("the output folder must be named (not empty, not '.')")
@@ -28,22 +120,31 @@ def check_replaceable(target: Path, error: type[MbdError] = MbdError, marker: st
     if marker is not None and target.is_dir() and any(target.iterdir()) and not (target / marker).exists():
         raise error(f"{target} is a folder this tool did not write (it has no {marker}); refusing to replace it: "
                     "choose another output folder or empty this one")
+    found = _obstacle(target.absolute().parent)
+    if found is not None:
+        raise error(f"cannot create the output folder {target}: {found[0]} {found[1]}")
 
 
 @contextmanager
-def staged_folder(target: Path, error: type[MbdError] = MbdError, marker: str | None = None) -> Iterator[Path]:
+def staged_folder(target: Path, error: type[MbdError] = OutputFolderError, marker: str | None = None) -> Iterator[Path]:
     """A fresh folder next to ``target`` to write into; on a clean exit it replaces ``target`` by
     rename. Until then ``target`` is untouched; if anything fails it is left (or put back) as it
-    was and the staging folder is removed. ``error`` is raised when ``target`` is not a folder.
+    was and the staging folder is removed. ``error`` is raised, naming ``target``, when ``target``
+    is not a folder or its parent cannot be created or written. A swap that an earlier run left
+    half done is recovered first (:func:`recover`).
 
     ``marker`` names a file that every folder this writer produces contains: an existing
     non-empty ``target`` without it is refused, so that ``--out ~`` or a mistyped path never
     deletes a folder the tool did not write."""
     target = Path(target)
+    recover(target)
     check_replaceable(target, error, marker)
     parent = target.parent
-    parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.new-", dir=parent))
+    try:
+        parent.mkdir(parents=True, exist_ok=True)
+        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.new-", dir=parent))
+    except OSError as e:  # named by the user's path, not by the staging folder's
+        raise error(f"cannot write the output folder {target}: {e.strerror or e}") from None
     old = parent / f".{target.name}.old-{tmp.name.rsplit('-', 1)[-1]}"
     moved_old = False
     try:

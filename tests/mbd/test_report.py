@@ -537,3 +537,131 @@ def test_coverage_details_are_copied_into_the_report_and_linked(report, tmp_path
     link = f'coverage/{report.components[0].component}/coverage.html'
     assert f'href="{link}"' in files.index_html.read_text() and f"]({link})" in files.report_md.read_text()
     assert "coverage run of curve failed" in files.index_html.read_text()
+
+
+# ------------------------------------------------------------------------ regression: hostile data
+def test_v_tree_of_a_chain_longer_than_the_recursion_limit():
+    req = lambda i, parent: RequirementRecord(i, i, "unit", parent, "", (), "")  # noqa: E731
+    n = 5000
+    order = report_mod._v_tree([req(f"r{i}", f"r{i - 1}" if i else None) for i in range(n)], others={})
+    assert [(r.id, depth) for r, depth, _ in order] == [(f"r{i}", i) for i in range(n)]
+
+
+@pytest.mark.parametrize("y", [
+    np.array([0.0, 1.0, np.inf, np.inf, 2.0, 3.0]),
+    np.array([0.0, np.nan, 1.0, -np.inf, 0.0, 0.0]),
+    np.full(6, np.inf),
+    np.array([0.0, 1e308, -1e308, 0.0, 0.0, 0.0]),    # finite, but the width of the range overflows
+], ids=["inf", "nan-and-minus-inf", "all-inf", "overflowing-range"])
+def test_report_plots_of_non_finite_data_are_drawn(y):
+    t = np.arange(6) * 0.5
+    png = overlay_plot({"MIL-float": (t, {"v": y}), "SIL": (t, {"v": y})}, ["v"], "overlay", units={"v": "m/s"})
+    assert matplotlib.image.imread(io.BytesIO(png), format="png").shape[:2] == (350, 900)
+    png = evidence_plot(t, {"margin": y}, "evidence", window=(0.0, 2.0), worst_time=1.0, bounds=[0.0])
+    assert matplotlib.image.imread(io.BytesIO(png), format="png").shape[:2] == (350, 900)
+
+
+_KILLED_SWAP = """
+import os, sys
+from pathlib import Path
+import mbd.files
+real, calls = os.rename, []
+def rename(src, dst):
+    calls.append(src)
+    if len(calls) == {kill_at}:
+        os._exit(9)               # a kill: no except clause, no finally runs
+    real(src, dst)
+mbd.files.os.rename = rename
+with mbd.files.staged_folder(Path(sys.argv[1]), marker="MARK") as tmp:
+    (tmp / "MARK").write_text("")
+    (tmp / "content").write_text("new")
+"""
+
+
+def _kill_swap(target, kill_at: int) -> None:
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[2]
+    r = subprocess.run([sys.executable, "-c", _KILLED_SWAP.format(kill_at=kill_at), str(target)],
+                       capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(root)})
+    assert r.returncode == 9, r.stderr
+
+
+def _write_old(target) -> None:
+    with mbd.files.staged_folder(target, marker="MARK") as tmp:
+        (tmp / "MARK").write_text("")
+        (tmp / "content").write_text("old")
+        (tmp / "only-old").write_text("")
+
+
+def test_a_kill_between_the_two_renames_is_rolled_back_by_the_next_run(tmp_path):
+    """A kill after the old folder was moved aside and before the new one was moved in used to
+    leave no folder at all, and nothing ever put it back."""
+    target = tmp_path / "out"
+    _write_old(target)
+    _kill_swap(target, kill_at=2)
+    assert not target.exists()                       # what the kill leaves
+    assert mbd.files.recover(target).startswith(f"{target}: restored the previous folder from .out.old-")
+    assert sorted(p.name for p in target.iterdir()) == ["MARK", "content", "only-old"]
+    assert (target / "content").read_text() == "old"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]    # no staging folder left either
+
+
+def test_the_next_staged_folder_recovers_first_and_then_replaces(tmp_path):
+    target = tmp_path / "out"
+    _write_old(target)
+    _kill_swap(target, kill_at=2)
+    with mbd.files.staged_folder(target, marker="MARK") as tmp:   # recover() runs first
+        (tmp / "MARK").write_text("")
+        (tmp / "content").write_text("newer")
+    assert sorted(p.name for p in target.iterdir()) == ["MARK", "content"]
+    assert (target / "content").read_text() == "newer"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+
+
+@pytest.mark.parametrize("kill_at", [1, 3])
+def test_a_kill_before_or_after_the_swap_leaves_one_whole_folder(tmp_path, kill_at, monkeypatch):
+    """Killed before the first rename: the old folder stays, the staging folder is a leftover;
+    killed after the second (made to happen by killing at the backup's deletion): the new folder
+    is in place, the backup a leftover. Either way the next run removes the leftover."""
+    target = tmp_path / "out"
+    _write_old(target)
+    if kill_at == 3:   # there is no third rename: kill in the rmtree of the backup instead
+        script = _KILLED_SWAP.replace("mbd.files.os.rename = rename",
+                                      "mbd.files.shutil.rmtree = lambda *a, **k: os._exit(9)")
+        import os
+        import subprocess
+        import sys
+        from pathlib import Path
+        root = Path(__file__).resolve().parents[2]
+        r = subprocess.run([sys.executable, "-c", script.format(kill_at=0), str(target)], capture_output=True,
+                           text=True, env={**os.environ, "PYTHONPATH": str(root)})
+        assert r.returncode == 9, r.stderr
+        expected = "new"
+    else:
+        _kill_swap(target, kill_at=1)
+        expected = "old"
+    assert (target / "content").read_text() == expected
+    assert len(list(tmp_path.iterdir())) == 2                 # the folder and one leftover
+    assert mbd.files.recover(target) is None                 # nothing to restore, the leftover goes
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out"]
+    assert (target / "content").read_text() == expected
+
+
+def test_recovery_ignores_the_leftovers_of_other_folders(tmp_path):
+    (tmp_path / ".out.old-abc12345").mkdir()          # a backup of 'out', not of 'o'
+    (tmp_path / ".o.old-x.old-abc12345").mkdir()      # a backup of 'o.old-x', not of 'o'
+    assert mbd.files.recover(tmp_path / "o") is None
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".o.old-x.old-abc12345", ".out.old-abc12345"]
+
+
+def test_a_report_folder_that_cannot_be_created_is_named_as_given(report, tmp_path):
+    """The error used to name the internal staging folder (.report.new-...)."""
+    (tmp_path / "file").write_text("not a folder")
+    target = tmp_path / "file" / "report"
+    with pytest.raises(MbdError) as info:
+        write_report(report, target)
+    assert str(info.value) == f"cannot create the output folder {target}: {tmp_path / 'file'} is not a folder"
