@@ -20,7 +20,26 @@ class _Parser(argparse.ArgumentParser):
         raise SystemExit(EXIT_USAGE)
 
 
+def _run_scenario(sim, module, sc):
+    """``sim.run(sc.t_end)``, a SimulationError naming the model module and the scenario."""
+    from mbd.errors import SimulationError
+
+    try:
+        return sim.run(sc.t_end)
+    except SimulationError as e:
+        raise SimulationError(f"{module.__name__}: scenario {sc.name!r}: {e}") from None
+
+
+def _warn_non_finite(res, what: str) -> None:
+    """A signal that became infinite or NaN is plotted where it is finite; say so, once per
+    signal, with the first time (the run itself succeeded: no error)."""
+    for name, (t, kind) in res.non_finite().items():
+        print(f"warning: {what}: signal {name!r} is {kind} from t = {t:g} s on (first non-finite sample); "
+              "the plot marks its non-finite samples at the axis edge", file=sys.stderr)
+
+
 def _cmd_sim(args: argparse.Namespace) -> int:
+    from mbd.files import check_creatable
     from mbd.scenario import build_scenario, get_scenario, load_model_module, scenarios_of
     from mbd.simulate import Simulator
 
@@ -34,13 +53,15 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     names = [args.scenario] if args.scenario else list(available)
     chosen = [get_scenario(module, n) for n in names]
     out = Path(args.out)
+    check_creatable(out)          # before the first simulation, not after it
     for sc in chosen:
         t0 = time.perf_counter()
         sim = Simulator(build_scenario(module, sc), mode=args.mode, solver=args.solver, dt=sc.dt)
         for d in sim.program.diagnostics:
             print(f"note: {d.path}: {d.message}", file=sys.stderr)
-        res = sim.run(sc.t_end)
+        res = _run_scenario(sim, module, sc)
         elapsed = time.perf_counter() - t0
+        _warn_non_finite(res, f"{module.__name__}: {sc.name}")
         csv_path = res.to_csv(out / f"{sc.name}.csv")
         png_path = res.plot(out / f"{sc.name}.png", sc.plot, title=f"{module.__name__}: {sc.name} ({args.mode})")
         if args.npz:
@@ -51,15 +72,24 @@ def _cmd_sim(args: argparse.Namespace) -> int:
 
 
 def _cmd_codegen(args: argparse.Namespace) -> int:
-    from codegen.package import check_ecu, generate_ecu, measure_ecu_sizes, summary_line
-    from mbd.errors import ModelError
+    from codegen.package import MANIFEST, check_ecu, generate_ecu, measure_ecu_sizes, summary_line
+    from mbd.errors import CodegenError, ModelError
+    from mbd.files import check_replaceable, recover
     from mbd.requirements import load_traces
-    from models.ecus import ECUS
+    from mbd.scenario import load_ecu_map
 
+    ECUS = load_ecu_map()
     if args.ecu is not None and args.ecu not in ECUS:
         raise ModelError(f"unknown ECU {args.ecu!r}; the ECUs are: {', '.join(sorted(ECUS))}")
     names = [args.ecu] if args.ecu is not None else list(ECUS)
     out = Path(args.out)
+    for name in names:
+        # a swap an earlier run was killed in: put the folder back before reading or replacing it
+        note = recover(out / name)
+        if note:
+            print(f"note: {note}", file=sys.stderr)
+        if not args.check:     # every ECU's folder, before the first one is generated
+            check_replaceable(out / name, CodegenError, marker=MANIFEST)
     traces = load_traces(args.requirements)
     if args.check:
         stale = []
@@ -107,16 +137,38 @@ def _sanitized_sil(module: str, scenario: str, t_end: float, dt, accelerated: bo
             return z["time"].copy(), {n: z["r/" + n].copy() for n in names}, {n: z["s/" + n].copy() for n in names}
 
 
+def _check_outputs(out: Path | None, *, coverage: bool = False, scratch: bool = False,
+                   replaceable_marker: str | None = None) -> None:
+    """Every folder a command will write, checked before it starts: ``out`` (replaced whole when
+    ``replaceable_marker`` is given, else written into), the SIL build cache, and the system's
+    scratch folder when coverage reports or sanitized runs are made there."""
+    import tempfile
+
+    from mbd.files import check_creatable, check_replaceable
+    from sil.build import default_cache_dir
+
+    if out is not None:
+        if replaceable_marker is not None:
+            check_replaceable(out, marker=replaceable_marker)
+        else:
+            check_creatable(out)
+    check_creatable(default_cache_dir(), what="SIL build cache (build/sil-cache, or $MBD_SIL_CACHE)")
+    if coverage or scratch:
+        check_creatable(Path(tempfile.gettempdir()), what="scratch folder (TMPDIR)")
+
+
 def _cmd_sil(args: argparse.Namespace) -> int:
-    from mbd.scenario import build_scenario, get_scenario, load_model_module, scenarios_of
+    from mbd.scenario import build_scenario, get_scenario, load_ecu_map, load_model_module, scenarios_of
     from mbd.simulate import SimResult, Simulator
     from sil import harness
     from sil.baseline import check_baseline, save_baseline
     from sil.compare import compare_bitexact, compare_tolerance, reader_tolerances
 
     module = load_model_module(args.module)
+    load_ecu_map()                # sil.harness imports it: fail here, cleanly, if it cannot be imported
     names = [args.scenario] if args.scenario else list(scenarios_of(module))
     out = Path(args.out)
+    _check_outputs(out, coverage=args.build == "coverage", scratch=args.build == "sanitize")
     variant = args.build
     impl = "sil-accelerated" if args.accelerated else "sil"
     failed = False
@@ -125,8 +177,8 @@ def _cmd_sil(args: argparse.Namespace) -> int:
         sc = get_scenario(module, name)
         t0 = time.perf_counter()
         fixed_sim = Simulator(build_scenario(module, sc), mode="fixed", dt=sc.dt)
-        mil_fixed = fixed_sim.run(sc.t_end)
-        mil_float = Simulator(build_scenario(module, sc), mode="float", dt=sc.dt).run(sc.t_end)
+        mil_fixed = _run_scenario(fixed_sim, module, sc)
+        mil_float = _run_scenario(Simulator(build_scenario(module, sc), mode="float", dt=sc.dt), module, sc)
         model = build_scenario(module, sc)
         if variant == "sanitize":
             # build in this process (the child only loads from the cache), run under the sanitizers
@@ -148,6 +200,7 @@ def _cmd_sil(args: argparse.Namespace) -> int:
         print(exact.table())
         print(tol.table())
         failed |= not (exact.ok and tol.ok)
+        _warn_non_finite(sil, f"{module.__name__}: {name} ({impl})")
         sil.to_csv(out / f"{name}.csv")
         sil.plot(out / f"{name}.png", sc.plot, title=f"{module.__name__}: {name} ({impl})")
         if args.update_baseline:
@@ -168,12 +221,11 @@ def _cmd_sil(args: argparse.Namespace) -> int:
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-    from mbd.files import check_replaceable
     from mbd.report import REPORT_MARKER, render_verdict_table, write_report
     from mbd.verify import Options, progress_to_stderr, verify
 
-    # before the run, not after it: a minute of work must not end in "cannot write there"
-    check_replaceable(Path(args.out), marker=REPORT_MARKER)
+    # before the run, not after it: minutes of work must not end in "cannot write there"
+    _check_outputs(Path(args.out), coverage=not args.no_coverage, replaceable_marker=REPORT_MARKER)
 
     opts = Options(features=tuple(dict.fromkeys(args.feature or ())), ecus=tuple(dict.fromkeys(args.ecu or ())),
                    requirements_dir=Path(args.requirements), generated_dir=Path(args.generated),

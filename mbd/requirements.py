@@ -705,7 +705,7 @@ def model_facts(module: ModuleType) -> ModelFacts:
     """Scenarios, logged signals, block paths and loops of a model module; components of the ECU
     map. Builds each scenario's diagram (no simulation)."""
     from mbd.compiler import compile_model
-    from mbd.scenario import build_scenario, loops_of, scenarios_of
+    from mbd.scenario import build_scenario, call_user_code, load_ecu_map, loops_of, scenarios_of
 
     scenarios = scenarios_of(module)
     signals: dict[str, frozenset[str]] = {}
@@ -714,11 +714,9 @@ def model_facts(module: ModuleType) -> ModelFacts:
         d = build_scenario(module, sc)
         signals[name] = frozenset(s.name for s in compile_model(d, "float").signals)
         blocks |= set(_block_paths(d, ""))
-    try:
-        from models.ecus import ECUS
-        components = frozenset(e.build().name for ecu in ECUS.values() for e in ecu.components)
-    except ImportError:
-        components = frozenset()
+    # without an ECU map no requirement may name a component; a map that fails is an error
+    components = frozenset(call_user_code(e.build, f"ECU {name!r}: building a component").name
+                           for name, ecu in load_ecu_map(required=False).items() for e in ecu.components)
     return ModelFacts(scenarios, signals, frozenset(blocks), frozenset(loops_of(module)), components)
 
 

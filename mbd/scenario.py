@@ -51,31 +51,86 @@ def loops_of(module: ModuleType) -> dict[str, Loop]:
     return loops
 
 
-def load_model_module(name: str) -> ModuleType:
-    """Import a model module by dotted name, with a clear error."""
+def raised(e: BaseException) -> str:
+    """What user code raised, for a message: ``RuntimeError: bad model file``, or for a
+    ``sys.exit(0)`` ``SystemExit(0) (a sys.exit() call)``."""
+    if isinstance(e, SystemExit):
+        return f"SystemExit({e.code!r}) (a sys.exit() call)"
+    return f"{type(e).__name__}: {e}" if str(e) else type(e).__name__
+
+
+def import_user_module(name: str, what: str = "model module", missing_ok: bool = False) -> ModuleType | None:
+    """Import a module of the user's (a model module, the ECU map ``models.ecus``) by dotted
+    name; every way its import can fail is a :class:`~mbd.errors.ModelError` naming ``what`` and
+    ``name``: not found, a syntax error, and any exception its code raises, ``SystemExit`` (a
+    ``sys.exit()`` at module level) included -- a module that exits while being imported must not
+    end a run with its exit status, as if whatever was to be checked had passed. Only
+    ``KeyboardInterrupt`` (the user's Ctrl-C) is let through. With ``missing_ok`` a module that
+    does not exist (as opposed to one that fails) gives None."""
     try:
         return importlib.import_module(name)
     except ModuleNotFoundError as e:
         if e.name and (name == e.name or name.startswith(e.name + ".")):
-            raise ModelError(f"no model module {name!r} (is it on the Python path?)") from None
-        raise ModelError(f"model module {name!r} failed to import: {e}") from None
+            if missing_ok:
+                return None
+            raise ModelError(f"no {what} {name!r} (is it on the Python path?)") from None
+        raise ModelError(f"{what} {name!r} failed to import: {e}") from None
     except SyntaxError as e:
-        raise ModelError(f"{e.filename}:{e.lineno}: syntax error in model module {name!r}: {e.msg}") from None
+        raise ModelError(f"{e.filename}:{e.lineno}: syntax error in {what} {name!r}: {e.msg}") from None
     except MbdError:
         raise
-    except Exception as e:  # the model file's own error, reported as such
-        raise ModelError(f"model module {name!r} failed to import: {type(e).__name__}: {e}") from None
+    except KeyboardInterrupt:
+        raise
+    except BaseException as e:  # the module's own error (or exit), reported as such
+        raise ModelError(f"{what} {name!r} failed to import: {raised(e)}") from None
+
+
+def load_model_module(name: str) -> ModuleType:
+    """Import a model module by dotted name, with a clear error (:func:`import_user_module`)."""
+    module = import_user_module(name, "model module")
+    assert module is not None   # (missing_ok is False)
+    return module
+
+
+#: the module of the ECU map (``ECUS``: ECU name -> ``models.ecus.ECU``)
+ECU_MAP_MODULE = "models.ecus"
+
+
+def load_ecu_map(required: bool = True) -> dict:
+    """``ECUS`` of the ECU map module ``models.ecus``, imported by :func:`import_user_module`.
+    Without the module: a ModelError, or ``{}`` when not ``required``. ``ECUS`` must be a dict."""
+    module = import_user_module(ECU_MAP_MODULE, "ECU map module", missing_ok=not required)
+    if module is None:
+        return {}
+    ecus = getattr(module, "ECUS", None)
+    if not isinstance(ecus, dict):
+        raise ModelError(f"ECU map module {ECU_MAP_MODULE!r} defines no ECUS dict")
+    return ecus
+
+
+def call_user_code(fn: Callable, what: str, *args):
+    """``fn(*args)``, a function of the user's (an ECU map entry's ``build``); whatever it raises
+    (``SystemExit`` included, ``KeyboardInterrupt`` and ``MbdError`` passed through) becomes a
+    ModelError ``<what>: <what it raised>``."""
+    try:
+        return fn(*args)
+    except (MbdError, KeyboardInterrupt):
+        raise
+    except BaseException as e:
+        raise ModelError(f"{what}: {raised(e)}") from None
 
 
 def build_scenario(module: ModuleType, sc: "Scenario") -> Diagram:
-    """Build a scenario's diagram; an error in the model's own code becomes a ModelError."""
+    """Build a scenario's diagram; an error in the model's own code (``SystemExit`` included,
+    ``KeyboardInterrupt`` not) becomes a ModelError."""
     try:
         model = sc.build()
     except MbdError:
         raise
-    except Exception as e:
-        raise ModelError(f"{module.__name__}: scenario {sc.name!r} could not be built: "
-                         f"{type(e).__name__}: {e}") from None
+    except KeyboardInterrupt:
+        raise
+    except BaseException as e:
+        raise ModelError(f"{module.__name__}: scenario {sc.name!r} could not be built: {raised(e)}") from None
     if not isinstance(model, Diagram):
         raise ModelError(f"{module.__name__}: scenario {sc.name!r} built {type(model).__name__}, not a Diagram")
     return model

@@ -31,7 +31,7 @@ from typing import Callable
 
 import numpy as np
 
-from mbd.errors import MbdError, VerificationError
+from mbd.errors import MbdError, SimulationError, VerificationError
 from mbd.requirements import (CODE_ASSESSMENTS, EQUIVALENCE_ASSESSMENTS, RequirementSet,
                               Verification, component_instances_of, discover, load_feature, load_traces)
 from mbd.verdicts import (ERROR, FAIL, PASS, CodeLocation, ComparisonSummary, ComponentMetrics,
@@ -118,7 +118,9 @@ def _select_features(opts: Options) -> list[RequirementSet]:
 
 
 def _select_ecus(opts: Options) -> dict:
-    from models.ecus import ECUS
+    from mbd.scenario import load_ecu_map
+
+    ECUS = load_ecu_map()
 
     for name in opts.ecus:
         if name not in ECUS:
@@ -129,15 +131,22 @@ def _select_ecus(opts: Options) -> dict:
 # ===================================================================== 2. codegen --check
 def _codegen_check(ctx: _Context, traces: dict[str, tuple[str, ...]]) -> None:
     from codegen.package import check_ecu
+    from mbd.files import recover
+    from mbd.scenario import call_user_code
 
     for name, ecu in ctx.ecus.items():
         t0 = time.perf_counter()
+        # a swap of the folder that a kill cut short is put right first (mbd.files.recover)
+        note = recover(Path(ctx.opts.generated_dir) / name)
+        if note:
+            ctx.report.notes.append(note)
         diffs = check_ecu(ecu, ctx.opts.generated_dir, traces=traces)
         ctx.report.codegen[name] = diffs
         ctx.timed("codegen --check", time.perf_counter() - t0)
         ctx.say(f"codegen --check {name}: " + ("up to date" if not diffs else f"STALE ({len(diffs)} differences)"))
         for entry in ecu.components:
-            ctx.components[entry.build().name] = (name, Path(ctx.opts.generated_dir) / name)
+            comp = call_user_code(entry.build, f"ECU {name!r}: building a component")
+            ctx.components[comp.name] = (name, Path(ctx.opts.generated_dir) / name)
 
 
 # ===================================================================== 3-4. runs, back-to-back
@@ -162,7 +171,14 @@ def _run_scenarios(ctx: _Context, rs: RequirementSet, feature: FeatureReport) ->
             t0 = time.perf_counter()
             sim = Simulator(build_scenario(module, sc), mode=sim_mode, dt=sc.dt)
             programs[mode] = sim.program
-            runs[mode] = sim.run(sc.t_end)
+            try:
+                runs[mode] = sim.run(sc.t_end)
+            except SimulationError as e:      # e.g. a t_end whose log would not fit: bad input
+                raise SimulationError(f"{rs.model}: scenario {name!r}: {e}") from None
+            for signal, (t, kind) in runs[mode].non_finite().items():
+                # not an error (an assessment on it fails), but worth saying where it started
+                ctx.report.notes.append(f"{rs.feature}/{name} {_LABEL[mode]}: signal {signal!r} is {kind} from "
+                                        f"t = {t:g} s on")
             ctx.timed("MIL", time.perf_counter() - t0)
             ctx.say(f"{rs.feature}/{name}: {_LABEL[mode]} {sc.t_end:g} s simulated")
         model = build_scenario(module, sc)
@@ -353,8 +369,12 @@ def _margin_evidence(ctx: _Context, rs: RequirementSet, rid: str, v: Verificatio
         o = A.assess_margin(loop, v.metric, minimum=v.minimum, maximum=v.maximum)
     except MbdError as e:
         return [Evidence(rid, "model", ERROR, v.assessment, str(e), v.scenario)]
-    except Exception as e:  # the model's own loop function failed
-        return [Evidence(rid, "model", ERROR, v.assessment, f"loop {v.loop!r}: {type(e).__name__}: {e}", v.scenario)]
+    except KeyboardInterrupt:
+        raise
+    except BaseException as e:  # the model's own loop function failed (or called sys.exit)
+        from mbd.scenario import raised
+
+        return [Evidence(rid, "model", ERROR, v.assessment, f"loop {v.loop!r}: {raised(e)}", v.scenario)]
     # the operating point names the evidence: one loop is checked at several
     ev = _evidence(v, rid, "model", o, f"{v.scenario} at {v.at:g} s")
     point = ", ".join(f"{n} = {x:.4g}" for n, x in op.items())

@@ -106,3 +106,172 @@ def test_installed_console_script():
     assert exe, "pip install -e . puts an mbd command on the PATH"
     r = subprocess.run([exe, "--help"], capture_output=True, text=True)
     assert r.returncode == 0 and "sim" in r.stdout
+
+
+# ------------------------------------------------------------------------ regression: bad input
+import os  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[2]
+
+DIVERGING = textwrap.dedent('''
+    from mbd.blocks import Gain, Integrator, Sum
+    from mbd.diagram import Diagram
+    from mbd.scenario import Scenario
+
+    def build():
+        d = Diagram("diverging")
+        x = d.add(Integrator(1.0, unit="m"), "x")
+        g = d.add(Gain(50.0), "g")
+        d.connect(x, g)
+        d.connect(g, x)
+        n = d.add(Gain(-200.0), "n")       # on x's axis: a range wider than the largest double
+        d.connect(x, n)
+        s = d.add(Sum("+-"), "s")          # inf - inf: NaN once x is infinite
+        d.connect(x, s.inp.u1)
+        d.connect(x, s.inp.u2)
+        d.log(x.out.y, name="x", unit="m")
+        d.log(n.out.y, name="minus_x", unit="m")
+        d.log(s.out.y, name="d", unit="m")
+        return d
+
+    SCENARIOS = {"up": Scenario("up", "dx/dt = 50 x", 20.0, build, dt=0.01)}
+''')
+
+
+def run_module_cli(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
+    """``python -m mbd.cli`` in a child, with the worktree and ``tmp_path`` on the path: the
+    real exit status, and whatever a model module does to the process (``sys.exit``) included."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(tmp_path)])}
+    return subprocess.run([sys.executable, "-m", "mbd.cli", *args], capture_output=True, text=True, env=env,
+                          cwd=tmp_path)
+
+
+@pytest.mark.parametrize("source, words", [
+    ("import sys\nsys.exit(0)\n", "model module 'exiting_model_cli' failed to import: SystemExit(0)"),
+    ("raise SystemExit('bye')\n", "model module 'exiting_model_cli' failed to import: SystemExit('bye')"),
+    ("raise GeneratorExit\n", "model module 'exiting_model_cli' failed to import: GeneratorExit"),
+])
+def test_a_model_module_that_exits_on_import_is_bad_input(tmp_path, source, words):
+    """sys.exit(0) while importing the model used to end `mbd sim` with status 0 and no output,
+    as if the run had succeeded."""
+    (tmp_path / "exiting_model_cli.py").write_text(source)
+    r = run_module_cli(tmp_path, "sim", "exiting_model_cli", "--out", str(tmp_path / "o"))
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert words in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_scenario_that_exits_while_building_is_bad_input(tmp_path, monkeypatch, capsys):
+    (tmp_path / "exiting_build_cli.py").write_text(
+        "import sys\nfrom mbd.scenario import Scenario\n"
+        "SCENARIOS = {'s': Scenario('s', 'exits', 1.0, lambda: sys.exit(3))}\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert main(["sim", "exiting_build_cli", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "exiting_build_cli: scenario 's' could not be built: SystemExit(3)" in err and "Traceback" not in err
+
+
+def test_an_ecu_map_that_exits_on_import_is_bad_input(tmp_path, monkeypatch, capsys):
+    """`mbd codegen` imports the ECU map (models.ecus): one that calls sys.exit(0) must not make
+    it exit 0 having generated nothing."""
+    (tmp_path / "exiting_ecus_cli.py").write_text("import sys\nsys.exit(0)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr("mbd.scenario.ECU_MAP_MODULE", "exiting_ecus_cli")
+    assert main(["codegen", "--out", str(tmp_path / "gen")]) == 2
+    err = capsys.readouterr().err
+    assert "ECU map module 'exiting_ecus_cli' failed to import: SystemExit(0)" in err and "Traceback" not in err
+    assert not (tmp_path / "gen").exists()
+
+
+def test_a_run_whose_log_would_not_fit_is_refused_before_it_starts(tmp_path, capsys, monkeypatch):
+    (tmp_path / "long_model_cli.py").write_text(MODEL.replace('Scenario("slow", "dx/dt = -x", 1.0,',
+                                                              'Scenario("slow", "dx/dt = -x", 1e12,'))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    assert main(["sim", "long_model_cli", "--scenario", "slow", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "MemoryError" not in err
+    # the estimate: 1e13 ticks of 0.1 s and tick 0, one signal and the time column, 8 bytes each
+    assert ("mbd: error: long_model_cli: scenario 'slow': decay: t_end=1000000000000.0 s "
+            "(10,000,000,000,000 ticks of 0.1 s) would log 10,000,000,000,001 samples x 2 columns "
+            "(1 signal and time) x 8 bytes = 146 TiB, more than the limit of") in err
+    assert not (tmp_path / "o").exists()
+
+
+def test_a_signal_that_becomes_infinite_or_nan_is_plotted_and_warned_about(tmp_path, capsys, monkeypatch):
+    """A diverging signal used to crash the plot inside matplotlib (OverflowError: a traceback,
+    exit 1, the CSV without its PNG)."""
+    (tmp_path / "diverging_model_cli.py").write_text(DIVERGING)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    out = tmp_path / "o"
+    assert main(["sim", "diverging_model_cli", "--out", str(out)]) == 0
+    err = capsys.readouterr().err
+    rows = list(csv.reader(open(out / "up.csv")))
+    assert rows[0] == ["time", "x", "minus_x", "d"]
+    first_inf = next(float(r[0]) for r in rows[1:] if r[1] == "inf")
+    first_minus_inf = next(float(r[0]) for r in rows[1:] if r[2] == "-inf")
+    first_nan = next(float(r[0]) for r in rows[1:] if r[3] == "nan")
+    assert f"warning: diverging_model_cli: up: signal 'x' is inf from t = {first_inf:g} s on" in err
+    assert f"warning: diverging_model_cli: up: signal 'minus_x' is -inf from t = {first_minus_inf:g} s on" in err
+    assert f"warning: diverging_model_cli: up: signal 'd' is NaN from t = {first_nan:g} s on" in err
+    assert "Traceback" not in err
+    assert (out / "up.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_sim_output_folder_under_a_file_is_refused_before_simulating(tmp_path, capsys, monkeypatch):
+    calls = tmp_path / "built"
+    (tmp_path / "counting_model_cli.py").write_text(
+        MODEL + f"\n_real = build\ndef build(rate=1.0):\n    open({str(calls)!r}, 'a').write('x')\n"
+                "    return _real(rate)\nSCENARIOS['slow'] = Scenario('slow', 'dx/dt = -x', 1.0, build, dt=0.1)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    assert main(["sim", "counting_model_cli", "--scenario", "slow", "--out", str(blocker / "sub")]) == 2
+    err = capsys.readouterr().err
+    assert f"mbd: error: cannot create the output folder {blocker / 'sub'}: {blocker} is not a folder" in err
+    assert not calls.exists(), "the scenario was built (and simulated) before the output folder was checked"
+
+
+@pytest.mark.parametrize("command", [["codegen"], ["sil", "models.cruise_control", "--scenario", "hill_4deg"]])
+def test_codegen_and_sil_output_folder_under_a_file_is_refused_before_any_work(tmp_path, capsys, command):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    out = blocker / "sub"
+    assert main(command + ["--out", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert str(out) in captured.err and "Traceback" not in captured.err
+    assert f"{blocker} is not a folder" in captured.err
+    assert captured.out == "", "work was done before the output folder was checked"
+
+
+def test_a_kill_between_the_renames_of_codegen_is_recovered_by_the_next_run(tmp_path):
+    """`mbd codegen` swaps generated_c/<ecu> by two renames; a kill between them used to leave no
+    folder at all, for good. The next run (here `codegen --check`) puts the old one back."""
+    out = tmp_path / "gen"
+    reqs = str(ROOT / "requirements")             # the same traceability comments in every run
+    assert main(["codegen", "--out", str(out), "--requirements", reqs]) == 0
+    before = {p.name: p.read_bytes() for p in (out / "adas").iterdir()}
+    killed = textwrap.dedent(f'''
+        import os, sys
+        import mbd.files
+        real, calls = os.rename, []
+        def rename(src, dst):
+            calls.append(src)
+            if len(calls) == 2:     # the old folder is aside, the new one not yet in place
+                os._exit(9)
+            real(src, dst)
+        mbd.files.os.rename = rename
+        from mbd.cli import main
+        sys.exit(main(["codegen", "--out", {str(out)!r}, "--requirements", {reqs!r}]))
+    ''')
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    r = subprocess.run([sys.executable, "-c", killed], capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert r.returncode == 9, r.stderr
+    assert not (out / "adas").exists()          # the state a kill leaves
+    r = subprocess.run([sys.executable, "-m", "mbd.cli", "codegen", "--check", "--out", str(out),
+                        "--requirements", reqs],
+                       capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "restored the previous folder" in r.stderr and "adas: up to date" in r.stdout
+    assert {p.name: p.read_bytes() for p in (out / "adas").iterdir()} == before
+    assert sorted(p.name for p in out.iterdir()) == ["adas"]      # no backup or staging folder left

@@ -135,3 +135,88 @@ def test_code_locations_point_at_the_block_comments(tmp_path):
                 checked += 1
     assert checked >= 5 and functions >= 2
 
+
+
+# ------------------------------------------------------------------------ regression: bad input
+def run_cli_with(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
+    """``run_cli`` with ``tmp_path`` on the Python path too (for model modules written there)."""
+    import os
+
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(tmp_path)])}
+    return subprocess.run([sys.executable, "-m", "mbd.cli", *args], cwd=ROOT, capture_output=True, text=True, env=env)
+
+
+def test_a_deeply_nested_requirement_file_exits_2_naming_file_and_line(tmp_path):
+    """5,000 nested lists used to end `mbd verify` in a RecursionError traceback, exit 1."""
+    folder = tmp_path / "requirements"
+    folder.mkdir()
+    deep = folder / "deep.yaml"
+    deep.write_text("feature: deep\nmodel: models.cruise_control\nrequirements: " + "[" * 5000 + "]" * 5000 + "\n")
+    r = run_cli("verify", "--quiet", "--requirements", str(folder), "--out", str(tmp_path / "report"))
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "Traceback" not in r.stderr and "RecursionError" not in r.stderr
+    assert r.stderr == f"mbd: error: {deep}:3: lists and mappings nested deeper than 32 levels (a requirement " \
+                       "file needs 6)\n"
+    assert not (tmp_path / "report").exists()
+
+
+def test_a_model_module_that_exits_on_import_exits_2_not_0(tmp_path):
+    """A model module calling sys.exit(0) on import used to end `mbd verify` with status 0 and
+    nothing checked: a "pass"."""
+    (tmp_path / "exiting_model_verify.py").write_text("import sys\nsys.exit(0)\n")
+    folder = copy_requirements(tmp_path, lambda t: t.replace("model: models.cruise_control",
+                                                             "model: exiting_model_verify"))
+    line = next(i + 1 for i, s in enumerate((folder / "cruise_control.yaml").read_text().splitlines())
+                if s.startswith("model:"))
+    r = run_cli_with(tmp_path, "verify", "--quiet", "--requirements", str(folder), "--out", str(tmp_path / "report"))
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert "Traceback" not in r.stderr
+    assert (f"cruise_control.yaml:{line}: model: model module 'exiting_model_verify' failed to import: "
+            "SystemExit(0) (a sys.exit() call)") in r.stderr
+    assert not (tmp_path / "report").exists()
+
+
+@pytest.mark.parametrize("where", ["under-a-file", "read-only"])
+def test_an_output_folder_that_cannot_be_created_is_refused_before_any_work(tmp_path, where):
+    """`mbd verify --out` under a file used to run the whole V first and then name the internal
+    staging folder in its error."""
+    import os
+
+    if where == "under-a-file":
+        (tmp_path / "file").write_text("not a folder")
+        out, blocker, why = tmp_path / "file" / "report", tmp_path / "file", "is not a folder"
+    else:
+        if os.geteuid() == 0:
+            pytest.skip("root may write into a read-only folder")
+        (tmp_path / "ro").mkdir(mode=0o555)
+        out, blocker, why = tmp_path / "ro" / "report", tmp_path / "ro", "is not writable (permission denied)"
+    r = run_cli("verify", "--out", str(out))          # not --quiet: no progress line may appear
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert r.stderr == f"mbd: error: cannot create the output folder {out}: {blocker} {why}\n"
+    assert r.stdout == ""
+
+
+def test_the_sil_build_cache_is_checked_before_any_work(tmp_path):
+    import os
+
+    (tmp_path / "file").write_text("not a folder")
+    env = {**os.environ, "PYTHONPATH": str(ROOT), "MBD_SIL_CACHE": str(tmp_path / "file" / "cache")}
+    r = subprocess.run([sys.executable, "-m", "mbd.cli", "verify", "--out", str(tmp_path / "report")], cwd=ROOT,
+                       capture_output=True, text=True, env=env)
+    assert r.returncode == 2, r.stdout + r.stderr
+    assert r.stderr == (f"mbd: error: cannot create the SIL build cache (build/sil-cache, or $MBD_SIL_CACHE) "
+                        f"{tmp_path / 'file' / 'cache'}: {tmp_path / 'file'} is not a folder\n")
+
+
+def test_children_first_orders_a_chain_longer_than_the_recursion_limit():
+    from types import SimpleNamespace
+
+    from mbd.verify import _children_first
+
+    n = 5000
+    reqs = [SimpleNamespace(id=f"r{i}", parent=f"r{i - 1}" if i else None) for i in range(n)]
+    assert [r.id for r in _children_first(reqs)] == [f"r{i}" for i in reversed(range(n))]
+    # a parent is after every child, however the tree branches; stable otherwise
+    tree = [SimpleNamespace(id=i, parent=p) for i, p in
+            [("a", None), ("b", "a"), ("c", "a"), ("d", "c"), ("e", None), ("f", "elsewhere")]]
+    assert [r.id for r in _children_first(tree)] == ["b", "d", "e", "f", "c", "a"]
