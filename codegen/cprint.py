@@ -622,7 +622,10 @@ class _Printer:
             c = "<=" if k == "min" else ">="
             e = f"{x[0]} {c} {x[1]} ? {x[0]} : (({x[1]} {c} {x[0]} || {x[1]} != {x[1]}) ? {x[1]} : {x[0]})"
         elif k == "shift":
-            e = f"{x[0]} * {float_literal(2.0 ** at['n'])}"
+            # ldexp, not a multiplication by a literal 2^n: 2^n itself over- or underflows
+            # for |n| > 1023, where ldexp(x, n) is still the one correctly rounded result
+            self.uses_math = True
+            e = f"ldexp({x[0]}, {int(at['n'])})"
         else:
             raise CodegenError(f"{op.origin}: no C printing for floating IR op {k!r}")
         return self.from_double(e, d.type, at.get("rnd", "nearest"), at.get("ovf", "saturate"))

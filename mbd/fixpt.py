@@ -634,6 +634,14 @@ def comparator(op: str, ta: TypeLike, tb: TypeLike) -> Callable[[V, V], int]:
     return lambda a, b: 1 if fn(a << sa, b << sb) else 0
 
 
+def c_ldexp(x: float, n: int) -> float:
+    """C99 ``ldexp``: Python's raises ``OverflowError`` where C returns ``±HUGE_VAL``."""
+    try:
+        return math.ldexp(x, n)
+    except OverflowError:
+        return math.copysign(math.inf, x)
+
+
 @lru_cache(maxsize=None)
 def shifter(ta: TypeLike, n: int, out: TypeLike, rnd: str, ovf: str) -> Callable[[V], V]:
     """The real value of a times ``2**n``, converted to ``out`` (R12).
@@ -642,14 +650,14 @@ def shifter(ta: TypeLike, n: int, out: TypeLike, rnd: str, ovf: str) -> Callable
     i.e. ``fit(shift_round(qa, fa - n - fo, rnd), out, ovf)``. With ``out == ta`` this is the
     bit shift of the stored integer: ``n > 0`` shifts left (and overflows per ``ovf``), ``n < 0``
     shifts right rounding with ``rnd`` (``floor`` is the arithmetic shift ``>>``).
-    Float: ``ldexp`` in double, then converted to ``out``.
+    Float: C's ``ldexp(x, n)`` in double (one rounding; ``±inf`` where it overflows, as C gives),
+    then converted to ``out``.
     """
     ta, out = _type(ta), _type(out)
     n = int(n)
     _checked(rnd, ovf)
     if _any_float(ta, out):
-        ldexp = math.ldexp
-        return _compose1(_compose1(_make_to_double(ta), lambda x: ldexp(x, n)),
+        return _compose1(_compose1(_make_to_double(ta), lambda x: c_ldexp(x, n)),
                          _make_from_double(out, rnd, ovf))
     return _requantizer(_arith_view(ta).frac - n - _arith_view(out).frac, out, rnd, ovf,
                         _stored_range(ta))

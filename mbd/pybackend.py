@@ -102,7 +102,8 @@ class _Emitter:
                 c = "<=" if k == "min" else ">="
                 return f"{x[0]} if {x[0]} {c} {x[1]} else ({x[1]} if ({x[1]} {c} {x[0]} or {x[1]} != {x[1]}) else {x[0]})"
             if k == "shift":
-                return f"{x[0]} * {2.0 ** at['n']!r}"
+                fn = self.bind(("ldexp",), lambda: fixpt.c_ldexp)
+                return f"{fn}({x[0]}, {int(at['n'])})"
         r, o = at.get("rnd", "nearest"), at.get("ovf", "saturate")
         if k == "convert":
             fn = self.bind(("conv", a[0].type, dt, r, o), lambda: fixpt.converter(a[0].type, dt, r, o))

@@ -396,11 +396,10 @@ def _equivalence_evidence(ctx: _Context, rs: RequirementSet, rid: str, v: Verifi
             continue
         if v.assessment == "bit_exact":
             c = cmps["bit_exact"]
-            # how many stored values differ (0: bit for bit), and the largest difference for the detail
-            a, b = runs["mil-fixed"], runs["sil"]
-            differ = sum(int(np.count_nonzero(a.stored[n][:min(len(a.stored[n]), len(b.stored[n]))]
-                                              != b.stored[n][:min(len(a.stored[n]), len(b.stored[n]))]))
-                         + abs(len(a.stored[n]) - len(b.stored[n])) for n in a.names)
+            # how many stored values differ (0: bit for bit), by the comparison's own rule (a double
+            # by its bit pattern, so identical NaNs do not count), and the first difference
+            a = runs["mil-fixed"]
+            differ = sum(s.differing for s in c.signals)
             total = sum(len(a.stored[n]) for n in a.names)
             detail = (f"all {total} stored values of {', '.join(a.names)} equal" if c.ok else
                       f"{differ} of {total} stored values differ; first divergence: {c.first_divergence}")

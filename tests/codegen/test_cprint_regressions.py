@@ -216,11 +216,12 @@ def _mixed_ops() -> Component:
         bl = c.add(blk(), f"{kind}_s")
         c.connect(s, bl)
         out(bl, f"y_{kind}_s", "double")
-    # the IR's shift op (no library block emits it): a fixed value into a double, a double
-    # into a fixed type (a right shift: mbd.fixpt's math.ldexp raises OverflowError where a
-    # left shift of a huge double overflows, reported separately)
+    # the IR's shift op (no library block emits it): a fixed value into a double, a double into
+    # a fixed type, and doubles shifted so far that 2^n itself is not a double (C's ldexp gives
+    # inf where a huge double overflows, and the correctly rounded subnormal or 0 below)
     for name, src, n, dtype in (("shift_s", s, -3, "double"), ("shift_d", d, -4, "sfix16_En4"),
-                                ("shift_u", u, 7, "double")):
+                                ("shift_u", u, 7, "double"), ("shift_dl", d, 4, "double"),
+                                ("shift_dL", d, 1100, "double"), ("shift_dR", d, -1100, "double")):
         bl = c.add(_Shift(n, dtype=dtype, rnd="nearest"), name)
         c.connect(src, bl)
         out(bl, f"y_{name}", dtype)
@@ -261,7 +262,9 @@ def test_every_mixed_fixed_float_op_is_bit_exact_with_mil(tmp_path):
     b = build(_mixed_ops, tmp_path)
     rng = np.random.default_rng(91)
     types = input_types(_mixed_ops)
-    extra = [{"u": 1, "s": 1, "d": 0.5}, {"u": 65535, "s": -32768, "d": -0.0}, {"u": 0, "s": 0, "d": math.nan}]
+    extra = [{"u": 1, "s": 1, "d": 0.5}, {"u": 65535, "s": -32768, "d": -0.0}, {"u": 0, "s": 0, "d": math.nan},
+             {"u": 7, "s": -5, "d": 1e308}, {"u": 7, "s": 5, "d": -1.7976931348623157e308},
+             {"u": 3, "s": 3, "d": 5e-324}, {"u": 3, "s": 3, "d": 3e-310}, {"u": 9, "s": 1, "d": math.inf}]
     assert b.compare(stored_rows(rng, types, 600, extra)) >= 600 * 50
 
 

@@ -487,6 +487,19 @@ def test_R12_right_shift_rounds_with_the_mode(mode):
     assert fx.shift(7, INT8, -1, INT8, mode, "wrap") == TIES[mode][2]
 
 
+def test_R12_float_shift_is_c_ldexp_overflowing_to_infinity():
+    # C99 ldexp: a result beyond DBL_MAX is +-HUGE_VAL (Python's math.ldexp raises instead); below
+    # the smallest subnormal 2^-1074 it rounds to nearest, ties to even (2^-1075 is a tie to 0)
+    assert fx.shift(1e308, DOUBLE, 4, DOUBLE, "nearest", "saturate") == math.inf
+    assert fx.shift(-1e308, DOUBLE, 4, DOUBLE, "nearest", "saturate") == -math.inf
+    assert fx.shift(1.0, DOUBLE, 1100, DOUBLE, "nearest", "saturate") == math.inf
+    assert fx.shift(1.0, DOUBLE, -1074, DOUBLE, "nearest", "saturate") == 5e-324
+    assert fx.shift(1.0, DOUBLE, -1075, DOUBLE, "nearest", "saturate") == 0.0
+    assert fx.shift(1.5, DOUBLE, -1074, DOUBLE, "nearest", "saturate") == 2 * 5e-324
+    # an overflow into a fixed output saturates, even in wrap mode (R11)
+    assert fx.shift(1e308, DOUBLE, 4, INT8, "floor", "wrap") == 127
+
+
 def test_R12_left_shift_overflows_and_real_value_shift():
     # int8 40 << 2 = 160: saturate 127, wrap 160 - 256 = -96
     assert fx.shift(40, INT8, 2, INT8, "floor", "saturate") == 127
