@@ -244,24 +244,23 @@ class _Printer:
         if k in ("and", "or"):
             return n[0] if same else f"{n[0]} {'&&' if k == 'and' else '||'} {n[1]}"
         if k == "xor":
-            # x != x would be a self-comparison (-Wtautological-compare): x xor x is false
-            return "false" if same else f"{n[0]} != {n[1]}"
+            # x xor x never reaches the printer: the compiler folds it to false
+            # (mbd.compiler._fold_self_comparisons), so this is never a self-comparison
+            return f"{n[0]} != {n[1]}"
         if k == "select":
             return f"{n[0]} ? {n[1]} : {n[2]}"
         floating = dt.is_float or any(v.type.is_float for v in a)
         if k == "cmp":
+            # a fixed or integer value compared with itself, and a double with < or >, is folded
+            # to its constant by the compiler (mbd.compiler._fold_self_comparisons)
             if floating and same:
-                # a double compared with itself: x < x and x > x are false; x <= x, x >= x and
-                # x == x are true unless x is NaN, so they are printed as the NaN test x == x
-                # (and != as x != x), which neither compilers nor cppcheck call tautological
+                # a double compared with itself: x <= x, x >= x and x == x are true unless x is
+                # NaN, so they are printed as the NaN test x == x (and != as x != x), which
+                # neither compilers nor cppcheck call tautological
                 x = self.to_double(a[0])
-                return "false" if at["op"] in ("<", ">") else f"{x} {'!=' if at['op'] == '!=' else '=='} {x}"
+                return f"{x} {'!=' if at['op'] == '!=' else '=='} {x}"
             if floating:
                 return f"{self.to_double(a[0])} {at['op']} {self.to_double(a[1])}"
-            if same:
-                # an integer compared with itself (one signal on both inputs): the constant
-                # result, instead of a self-comparison compilers warn about
-                return "true" if at["op"] in ("==", "<=", ">=") else "false"
             x, y = self.align(self.val(a[0]), self.val(a[1]))
             ct = _int_ctype(min(x.lo, y.lo), max(x.hi, y.hi))
             return f"{_cast(x, ct)} {at['op']} {_cast(y, ct)}"

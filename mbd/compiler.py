@@ -576,9 +576,42 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
         io[comp.path] = ComponentIO(comp.path, ins, tuple(outs))
     roots = [sig.var for sig in signals] + [v for _, v, _ in outputs]
     roots += [v for cio in io.values() for _, v in cio.inports + cio.outports]
+    _fold_self_comparisons(codes)
     codes, states, params = _remove_dead_code(codes, b.states, params, roots, boundary, diags)
     return Program(root.name, mode, codes, states, params, rate_list, signals, inputs, outputs, diags,
                    _base_tick(leaves, solver_step), comps, io)
+
+
+#: x op x for one exact value x: ``==``, ``<=``, ``>=`` hold, ``!=``, ``<``, ``>`` do not
+_SELF_COMPARISON = {"==": 1, "<=": 1, ">=": 1, "!=": 0, "<": 0, ">": 0}
+
+
+def _fold_self_comparisons(codes: list[BlockCode]) -> None:
+    """Replace each op whose result is the same for every value of its one operand, read twice
+    (one signal on both inputs of a RelationalOperator or a logical XOR), by that constant.
+
+    * ``cmp(x, x)`` of a fixed-point, integer or boolean x is ``_SELF_COMPARISON[op]`` (R9: the
+      exact values are compared, so x equals itself);
+    * ``cmp(x, x)`` of a floating x with ``<`` or ``>`` is 0 (false for NaN too); the other
+      floating comparisons depend on whether x is NaN and stay;
+    * ``xor(x, x)`` is 0.
+
+    Both backends then run the constant, so they still agree; the operand is no longer read by
+    that op, so the dead-code pass below can remove what only fed it (C would otherwise keep an
+    unused local, or print a self-comparison compilers warn about)."""
+    for code in codes:
+        for ops in (code.output_ops, code.update_ops):
+            for i, op in enumerate(ops):
+                if len(op.args) != 2 or op.args[0].id != op.args[1].id or op.dst is None:
+                    continue
+                x = op.args[0]
+                if op.kind == "cmp" and (not x.type.is_float or op.attrs["op"] in ("<", ">")):
+                    value = _SELF_COMPARISON[op.attrs["op"]]
+                elif op.kind == "xor":
+                    value = 0
+                else:
+                    continue
+                ops[i] = Op("const", op.dst, (), {"value": value}, op.origin)
 
 
 DEAD_BLOCK_MESSAGE = ("dead block removed: none of its outputs reaches an outport, a logged signal or "

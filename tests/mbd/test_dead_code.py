@@ -9,6 +9,7 @@ live signals against independent formulas and against the same model without the
 from __future__ import annotations
 
 import random
+from fractions import Fraction
 import shutil
 import subprocess
 from pathlib import Path
@@ -168,3 +169,60 @@ def test_random_components_build_warning_free(tmp_path):
     rng = random.Random(20261216)
     comps = [random_component(rng, name=f"fz{i}") for i in range(24)]
     assert _build_warning_free(comps, tmp_path, "gcc") == []
+
+
+def _component_with_a_self_comparison() -> Component:
+    """y = (r != r) and z = (r >= r) for r, a slow copy of u: one signal on both inputs. The
+    found case (campaign seed 5, d48): after the printer folded ``r != r`` the copy of u that
+    only it read was left as an unused local."""
+    from mbd.blocks import LogicalOperator, RateTransition, RelationalOperator
+
+    c = Component("selfcmp", 0.02)
+    u = c.inport("u", "ufix13_E7")
+    r = c.add(RateTransition(sample_time=(0.1, 0.08)), "r")
+    c.connect(u, r)
+    outs = {}
+    for name, op in (("ne", "~="), ("ge", ">=")):
+        cmp = c.add(RelationalOperator(op, sample_time=(0.1, 0.08)), name)
+        c.connect(r, cmp.inp.u1)
+        c.connect(r, cmp.inp.u2)
+        back = c.add(RateTransition(), f"{name}_back")
+        c.connect(cmp, back)
+        outs[name] = back
+    x = c.add(LogicalOperator("XOR", 2), "x")
+    c.connect(u, x.inp.u1)
+    c.connect(u, x.inp.u2)
+    for name, blk in (*outs.items(), ("xor", x)):
+        c.connect(blk, c.outport(f"y_{name}", "boolean"))
+    return c
+
+
+def test_a_self_comparison_is_folded_and_what_only_it_read_is_removed():
+    from mbd.pybackend import compile_component_step
+
+    p = component_interface(_component_with_a_self_comparison()).program
+    folded = {c.path: [op.kind for op in c.output_ops] for c in p.blocks if c.path in ("selfcmp/ne", "selfcmp/ge")}
+    assert folded == {"selfcmp/ne": ["const"], "selfcmp/ge": ["const"]}
+    assert "selfcmp/r" in {d.path for d in p.diagnostics if d.message == DEAD_BLOCK_MESSAGE}
+    # R9 compares exact values: r != r is false and r >= r true for every r; u xor u is false.
+    # The slow rate (0.1 s, offset 0.08 s) first runs at the 5th 20 ms tick: before it, its
+    # outputs read 0, and the fast rate runs first in a tick (rate-monotonic, as on the ECU), so
+    # it sees the slow value from the next tick on
+    step = compile_component_step(p)
+    state = step.init()
+    fast = next(i for i, r in enumerate(p.rates) if r.exact_period == Fraction(1, 50))
+    slow = 1 - fast
+    seen = []
+    for k in range(12):
+        u = random.Random(k).randrange(0, 1 << 13)
+        seen.append(step.step(fast, state, {"u": u}))
+        if k >= 4 and (k - 4) % 5 == 0:
+            step.step(slow, state, {"u": u})
+    assert all(y["y_xor"] == 0 and y["y_ne"] == 0 for y in seen)
+    assert [y["y_ge"] for y in seen] == [0] * 5 + [1] * 7
+
+
+@pytest.mark.skipif(not COMPILERS, reason="gcc or clang is needed")
+@pytest.mark.parametrize("compiler", COMPILERS)
+def test_a_self_comparison_builds_warning_free(tmp_path, compiler):
+    assert _build_warning_free([_component_with_a_self_comparison()], tmp_path, compiler) == []
