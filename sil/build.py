@@ -1091,3 +1091,80 @@ def coverage_report(built: _Built, out_dir: "str | Path", *, include_runtime: bo
         branches_covered=int(data.get("branch_covered", 0)), branches_total=int(data.get("branch_total", 0)),
         functions_pct=None if not data.get("function_total") else float(data["function_percent"]),
         files=files, text=text, html=html, json=summary, excluded=excluded)
+
+
+# ===================================================================== several components, one extension
+def build_components(ecu_dir: "str | Path", components: Sequence[str], variant: "str | BuildVariant" = "default",
+                     cache_dir: "str | Path | None" = None, *, models: "dict[str, Any] | None" = None,
+                     refused: "dict[str, SilError] | None" = None) -> dict[str, BuiltComponent]:
+    """Build several components of one ECU folder into **one** extension (each ``<component>.c``
+    its own translation unit, so their ``static`` helpers and tables stay apart), paying the
+    compiler's start-up once: ``{component: BuiltComponent}`` in the order given.
+
+    Every component gets the checks of :func:`build_component`: a C identifier, its files there,
+    its manifest entry; with ``models`` (``{component: Component or ComponentInterface}``) the
+    manifest is checked against the model before compiling and the built structs and files
+    against the manifest after. ``refused``: a dict that collects the components that fail a check
+    (``name -> SilError``, the same message build_component raises) and leaves them out of the build;
+    without it the first failing check raises. A C build that fails raises for the whole set."""
+    ecu_dir = Path(ecu_dir).resolve()
+    ecu = ecu_dir.name
+    var = _variant(variant)
+    models = models or {}
+    manifest = _load_manifest(ecu_dir)
+
+    def refuse(name: str, err: SilError) -> None:
+        if refused is None:
+            raise err
+        refused[name] = err
+
+    todo: list[tuple[str, dict | None, Any, str]] = []
+    for component in components:
+        label = f"ECU {ecu}, component {component}"
+        try:
+            if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", component or ""):
+                raise SilError(f"{label}: not a C identifier")
+            header, source = ecu_dir / f"{component}.h", ecu_dir / f"{component}.c"
+            for p in (header, source):
+                if not p.is_file():
+                    raise SilError(f"{label}: {p} does not exist (generate the ECU with `mbd codegen`)")
+            entry_m = _manifest_component(manifest, ecu, component)
+            interface = None
+            if component in models:
+                interface = _as_interface(models[component])
+                if entry_m is None:
+                    raise SilError(f"{label}: no {MANIFEST}, so the code cannot be checked against the model")
+                _refuse(label, _manifest_vs_model(entry_m, interface))
+            cdef = cdef_from_header(header.read_text(encoding="utf-8"), str(header))
+        except SilError as e:
+            refuse(component, e)
+            continue
+        todo.append((component, entry_m, interface, cdef))
+    if not todo:
+        return {}
+    names = [t[0] for t in todo]
+    cdef_all = "\n".join(t[3] for t in todo)
+    preamble = "".join(f'#include "{n}.h"\n' for n in names)
+    if var.coverage:
+        cdef_all += _GCOV_CDEF
+        preamble += _GCOV_DECL
+    sources = tuple(ecu_dir / f"{n}.c" for n in names)
+    headers = _local_headers([(None, preamble)] + [(ecu_dir, s.read_text(encoding="utf-8")) for s in sources],
+                             [ecu_dir])
+    label = f"ECU {ecu}, components {', '.join(names)}"
+    req = _Request("components", f"{ecu}_x{len(names)}", label, cdef_all, preamble, sources, (), headers,
+                   (str(ecu_dir),), ("m",), var, {"ecu": ecu, "ecu_dir": str(ecu_dir), "components": names})
+    entry, info, cached = _build(req, cache_dir)
+    result: dict[str, BuiltComponent] = {}
+    for component, entry_m, interface, cdef in todo:
+        built = BuiltComponent(ecu, ecu_dir, component, var, entry, info, cached, cdef, manifest, entry_m)
+        if built.loadable:
+            built.load()
+        if interface is not None:
+            try:
+                _refuse(f"ECU {ecu}, component {component}", _built_vs_manifest(built))
+            except SilError as e:
+                refuse(component, e)
+                continue
+        result[component] = built
+    return result

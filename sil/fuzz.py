@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import copy
 import dataclasses
+import hashlib
 import importlib.util
 import json
 import math
@@ -46,6 +47,7 @@ import os
 import random
 import re
 import shutil
+import struct
 import tempfile
 import time
 import traceback
@@ -58,9 +60,11 @@ from typing import Any, Callable, Iterable, Sequence
 
 from mbd import blocks as B
 from mbd.errors import CodegenError, MbdError, ParameterError
-from mbd.types import BOOLEAN, DataType, fixdt, parse_type
+from mbd.types import BOOLEAN, DOUBLE, SINGLE, DataType, fixdt, parse_type
 
-SPEC_VERSION = 1
+#: 2: the ``cal`` field (calibration stored values written before stepping); a version-1 spec
+#: loads as one with ``cal = {}`` (:func:`migrate`)
+SPEC_VERSION = 2
 ROUNDINGS = ("floor", "ceiling", "zero", "nearest", "round", "convergent")
 OVERFLOWS = ("saturate", "wrap")
 #: component periods (whole milliseconds, so every rate is a whole number of ECU base ticks)
@@ -70,23 +74,60 @@ UBSAN_FLAGS = ("-fsanitize=undefined", "-fno-sanitize-recover=undefined")
 BUILD_FLAGS = ("-std=c99", "-O2", "-fno-wrapv", "-UNDEBUG", "-DMBD_HOST_BUILD")
 REGRESSIONS = Path(__file__).resolve().parents[1] / "tests" / "sil" / "regressions"
 
-#: Patterns of known, open toolchain bugs that the generator steers around, so that a campaign can
-#: find other ones; each has a strict-xfail replay in tests/sil/regressions/ that keeps it in view
-#: (when the bug is fixed the replay passes, the xfail fails, and the entry here goes). The checks
-#: stay in the generator, should a pattern be listed again:
+#: Patterns of known, open toolchain bugs that the generator can steer around, so that a campaign
+#: can find other ones; each has a strict-xfail replay in tests/sil/regressions/ that keeps it in
+#: view (when the bug is fixed the replay passes, the xfail fails, and the entry here goes). The
+#: default is the empty set: **everything is drawn**. ``benchmarks/differential.py --avoid-known``
+#: (or ``AVOID |= KNOWN_DEFECTS``) steers around all of them:
 #:
-#: * ``commit_reads_state``: a state write copying another state read its new value (Delay(n >= 2),
-#:   delay chains; regressions/mismatch_*.json). Steered around by ``Delay(n=1)`` and a same-type
-#:   DataTypeConversion between delays (:meth:`_Draw.into_state`). Fixed in 32ff4ca.
-#: * ``state_copied_twice``: after that fix a state copied by two writes got two snapshot locals
-#:   (regressions/build_error_state_copied_by_two_commits.json). Steered around by letting at most
-#:   one delay store another's state directly. Fixed in 6fa13e2.
-#: * ``snapshot_name_clash``: a snapshot's name could clash with a block's local
-#:   (regressions/build_error_snapshot_name_clash.json). Steered around by drawing no block names
-#:   that start with ``old_``. Fixed in 6fa13e2.
+#: * ``mixed_float_fixed`` (issue 9 defects 1 and 2: the C of mixed fixed/float ops, e.g. a Divide
+#:   with a float output and a fixed divisor, misses parentheses; double->fixed scales in double
+#:   before rounding): every draw is either all fixed-point or all floating (booleans allowed).
+#: * ``nan_inputs`` (defects 3 and 11: NaN->boolean gives 1 in C; NaN compared unequal): no NaN on
+#:   floating inports.
+#: * ``multirate_held`` (defect 4: multi-rate components with held values are refused by
+#:   sil.build's interface check, "states: the manifest has 1 more"): single-rate draws only.
+#: * ``lookup2d`` (defect 6: Lookup2D is not printed as C): no Lookup2D.
+#: * ``dead_blocks`` (defect 8: dead blocks leave unused const locals, -Wunused-variable under
+#:   -Werror): every signal no block reads gets an outport.
+#: * ``same_signal_twice`` (defect 9: one signal on both inputs of MinMax/RelationalOperator,
+#:   clang -Wtautological-compare): those blocks read distinct signals.
+#: * ``float_periods`` (defect 10: sample periods compared as floats, 0.3 vs 3*0.1): slow periods
+#:   are rounded to whole microseconds.
+#: * ``loop_two_lookups`` (defect 5: accelerated SIL with a lookup outside and one inside the
+#:   component has a duplicate ``mbd_lut_1``): the closed loops have no lookup inside.
+#: * ``step_on_tick`` (defect 12: a Step exactly on a tick acts h/6 early in RK4): the closed
+#:   loops' plant-side Step switches between ticks.
 #:
-#: None is open.
+#: Patterns of bugs fixed since (their checks stay, should they be listed again):
+#: ``commit_reads_state`` (fixed in 32ff4ca), ``state_copied_twice`` and ``snapshot_name_clash``
+#: (fixed in 6fa13e2); see the regressions mismatch_*.json and build_error_*.json.
 AVOID: set[str] = set()
+KNOWN_DEFECTS = frozenset({"mixed_float_fixed", "nan_inputs", "multirate_held", "lookup2d", "dead_blocks",
+                           "same_signal_twice", "float_periods", "loop_two_lookups", "step_on_tick"})
+
+#: What the generator draws (issue 9, section 7); a name taken out of this set is not drawn. The
+#: default is all of them.
+#:
+#: * ``float``: double and single signals, parameters and states, mixed fixed/float ops;
+#: * ``float_extremes``: +-DBL_MAX, 1e308, values beyond 2**63, subnormals, +-0, +-inf, NaN on
+#:   floating inports (a share of the steps);
+#: * ``multirate`` / ``offsets``: slower rates, with offsets, rate transitions in both directions
+#:   (``delay=True`` between rates of the same offset, as RateTransition requires);
+#: * ``calibrations``: non-default calibration values (type extremes included) written into the C
+#:   calibration struct before stepping; MIL-fixed binds calibrations as constants, so its program
+#:   gets the same stored values (spec field ``cal``);
+#: * ``lookup2d``: Lookup2D blocks (Lookup1D is always drawn);
+#: * ``closed_loops``: small accelerated-SIL loops with a plant-side lookup (:func:`check_loops`);
+#: * ``strict``: every other batch is also compiled with the strict warning flags and ``-Werror``
+#:   (:data:`STRICT_FLAGS`); a warning is a build error of its component.
+FEATURES: set[str] = {"float", "float_extremes", "multirate", "offsets", "calibrations", "lookup2d",
+                      "closed_loops", "strict"}
+#: the share of drawn types that are floating (with ``float``)
+FLOAT_RATE = 0.15
+#: the strict flags of tests/codegen (test_generated.py, test_package.py), with -Werror
+STRICT_FLAGS = ("-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Wsign-conversion", "-Wshadow",
+                "-Wcast-qual", "-Wundef", "-Werror", "-O2", "-DMBD_HOST_BUILD")
 
 
 def _outputs_a_state(kind: str, args: dict) -> bool:
@@ -109,12 +150,21 @@ _AWKWARD_NAMES = ("s", "in", "out", "cal", "i", "k", "x", "v", "d", "old", "int"
 
 
 # ===================================================================== random types and values
-def _rand_type(r: random.Random, allow_bool: bool = False, max_word: int = 32) -> DataType:
-    """A random fixed-point type: sfix/ufix of 4..32 bits, fraction lengths from negative to
-    beyond the word; sometimes a standard integer, sometimes (if allowed) boolean."""
+#: how the current draw mixes floating and fixed types: "mixed" (a share of floating types),
+#: "fixed" (none), "float" (only floating ones, booleans aside); set by :func:`random_spec`
+_draw_mode: dict[str, str] = {"float": "fixed"}
+
+
+def _rand_type(r: random.Random, allow_bool: bool = False, max_word: int = 32, allow_float: bool = True) -> DataType:
+    """A random type: sfix/ufix of 4..32 bits, fraction lengths from negative to beyond the word;
+    sometimes a standard integer, sometimes (if allowed) boolean; with the ``float`` feature a
+    share of double and single (:data:`FLOAT_RATE`, or all of them in an all-float draw)."""
     x = r.random()
     if allow_bool and x < 0.05:
         return BOOLEAN
+    if allow_float and _draw_mode["float"] == "float" or \
+            (allow_float and _draw_mode["float"] == "mixed" and r.random() < FLOAT_RATE):
+        return DOUBLE if r.random() < 0.65 else SINGLE
     if x < 0.15:
         t = parse_type(r.choice(_INTS))
         if t.word <= max_word:
@@ -143,6 +193,8 @@ def _real_in(r: random.Random, t: DataType) -> float:
     """A real value exactly representable in ``t`` (small stored values more often)."""
     if t.is_bool:
         return float(r.randint(0, 1))
+    if t.is_float:
+        return _float_value(r, t, extremes=False)
     lo, hi = t.min_stored, t.max_stored
     if r.random() < 0.3:
         q = r.randint(max(lo, -16), min(hi, 16))
@@ -155,10 +207,42 @@ def _real_near(r: random.Random, t: DataType) -> float:
     """A value in ``t``'s range, representable or not (parameters are quantized to nearest)."""
     if t.is_bool:
         return float(r.randint(0, 1))
-    if r.random() < 0.7:
+    if r.random() < 0.7 or t.is_float:
         return _real_in(r, t)
     v = r.uniform(t.min_real, t.max_real)
     return float(f"{v:.6g}") if t.min_real <= float(f"{v:.6g}") <= t.max_real else v
+
+
+#: the awkward doubles of issue 9: +-DBL_MAX, 1e308, beyond 2**63 and 2**64, the smallest
+#: subnormal and normal, +-0, +-inf and NaN
+DOUBLE_EXTREMES = (1.7976931348623157e308, -1.7976931348623157e308, 1e308, -1e308, 2.0 ** 63, -(2.0 ** 63),
+                   2.0 ** 64, 1e19, -1e19, 9.3e18, 3e38, 1e300, 5e-324, -5e-324, 2.2250738585072014e-308,
+                   1e-310, 0.0, -0.0, math.inf, -math.inf, math.nan)
+FINITE_EXTREMES = tuple(v for v in DOUBLE_EXTREMES if math.isfinite(v))
+
+
+def _as_type(t: DataType, v: float) -> float:
+    """``v`` rounded to ``t`` if it is single (beyond its range: +-inf, as C's conversion)."""
+    from mbd.fixpt import to_single
+    return v if t.word == 64 else to_single(v)
+
+
+def _float_value(r: random.Random, t: DataType, extremes: bool = True, nan: bool = True) -> float:
+    """A floating value of ``t``: small integers, halves and ties of binary grids, moderate and
+    large magnitudes; with ``extremes`` 1 in 5 from :data:`DOUBLE_EXTREMES` (NaN only with ``nan``)."""
+    x = r.random()
+    if extremes and x < 0.2:
+        pool = DOUBLE_EXTREMES if nan else tuple(v for v in DOUBLE_EXTREMES if not math.isnan(v))
+        return _as_type(t, r.choice(pool))
+    if x < 0.4:
+        v = float(r.randint(-20, 20))
+    elif x < 0.55:
+        v = (r.randint(-2 ** 20, 2 ** 20) + 0.5) * 2.0 ** -r.randint(0, 30)  # a tie on some grid
+    elif x < 0.8:
+        v = float(f"{r.uniform(-1000.0, 1000.0):.6g}")
+    else:
+        v = r.uniform(-1.0, 1.0) * 10.0 ** r.randint(-12, 12)
+    return _as_type(t, v)
 
 
 def _gain_value(r: random.Random) -> float:
@@ -203,6 +287,8 @@ def infer_out_type(kind: str, args: dict, in_types: Sequence[DataType]) -> DataT
         raise ValueError("DataTypeConversion needs a dtype")
     if kind == "Lookup1D":
         return parse_type(args["table_type"]) if args.get("table_type") else in_types[0]
+    if kind == "Lookup2D":
+        return parse_type(args["table_type"])
     if kind in ("DiscreteTransferFunction", "DiscreteStateSpace", "Constant"):
         return parse_type("double")
     return in_types[0]
@@ -225,7 +311,7 @@ class _Draw:
         period = r.choice(PERIODS)
         self.rates: list[dict] = [{"period": period, "offset": 0.0}]
         self.spec: dict = {"version": SPEC_VERSION, "name": name, "period": period, "inports": [],
-                           "blocks": [], "outports": []}
+                           "blocks": [], "outports": [], "cal": {}}
         self.signals: list[_Signal] = []
         self.consumed: set[str] = set()
         self.pending_feedback: list[dict] = []
@@ -270,6 +356,19 @@ class _Draw:
             s = r.choice(cands)
         self.consumed.add(s.name)
         return s
+
+    def pick_many(self, rate: int, n: int) -> list[str]:
+        """``n`` input signals; distinct ones (where there are enough) with ``same_signal_twice``
+        in :data:`AVOID`."""
+        names = [self.pick(rate).name for _ in range(n)]
+        if "same_signal_twice" in AVOID:
+            pool = [s.name for s in self.of_rate(rate)]
+            for i in range(n):
+                if names[i] in names[:i]:
+                    free = [x for x in pool if x not in names]
+                    if free:
+                        names[i] = self.r.choice(free)
+        return names
 
     def sample_time(self, rate: int) -> list | None:
         if rate == 0:
@@ -338,6 +437,10 @@ def _numeric_out(g: _Draw, u: _Signal, p_none: float = 0.35) -> str | None:
     return d
 
 
+#: how often a Gain, DiscreteIntegrator or Constant is tunable (a calibration)
+_TUNABLE_RATE = 0.3
+
+
 # Each generator returns True if it added a block (False: not possible here).
 def _g_gain(g: _Draw, rate: int) -> bool:
     r = g.r
@@ -348,7 +451,7 @@ def _g_gain(g: _Draw, rate: int) -> bool:
         args["param_type"] = pt.name
         if r.random() < 0.7:
             args["k"] = _real_in(r, pt)
-    if r.random() < 0.15:
+    if r.random() < _TUNABLE_RATE:
         args["tunable"] = True
     g.add("Gain", _common(g, rate, args), [u.name], rate)
     return True
@@ -403,7 +506,7 @@ def _g_sign(g: _Draw, rate: int) -> bool:
 def _g_minmax(g: _Draw, rate: int) -> bool:
     r = g.r
     n = r.choice((1, 2, 2, 2, 3))
-    ins = [g.pick(rate).name for _ in range(n)]
+    ins = g.pick_many(rate, n)
     args = {"kind": r.choice(("min", "max")), "n": n, "dtype": g.maybe_type(0.4)}
     g.add("MinMax", _common(g, rate, args), ins, rate)
     return True
@@ -411,7 +514,9 @@ def _g_minmax(g: _Draw, rate: int) -> bool:
 
 def _limits(r: random.Random, t: DataType, strict: bool = False) -> tuple[float, float]:
     a, b = sorted((_real_near(r, t), _real_near(r, t)))
-    if strict and not a < b:
+    if strict and not a < b and t.is_float:
+        a, b = a - 1.0, b + 1.0
+    elif strict and not a < b:
         if b + t.eps <= t.max_real:
             b = b + t.eps
         else:
@@ -457,7 +562,7 @@ def _g_relational(g: _Draw, rate: int) -> bool:
     st = g.sample_time(rate)
     if st is not None:
         args["sample_time"] = st
-    g.add("RelationalOperator", args, [g.pick(rate).name, g.pick(rate).name], rate)
+    g.add("RelationalOperator", args, g.pick_many(rate, 2), rate)
     return True
 
 
@@ -482,6 +587,8 @@ def _g_compare(g: _Draw, rate: int) -> bool:
         c = _real_near(r, t)
     elif x < 0.8:
         c = _real_in(r, t) + t.eps / 3          # off the input's grid
+    elif t.is_float:
+        c = r.choice(FINITE_EXTREMES)
     else:
         c = (t.max_real if r.random() < 0.5 else t.min_real) * r.choice((1.5, 2.0, -1.0))  # out of range
     args = {"op": r.choice(("==", "!=", "<", "<=", ">", ">=")), "constant": c}
@@ -499,19 +606,29 @@ def _g_dtc(g: _Draw, rate: int) -> bool:
     return True
 
 
-def _g_lookup(g: _Draw, rate: int) -> bool:
-    r = g.r
-    u = g.pick(rate)
-    n = r.randint(2, 6)
-    bp_type = None if (r.random() < 0.6 and not u.type.is_bool) else _rand_numeric_type(r)
-    bpt = bp_type or u.type
+def _breakpoints(r: random.Random, bpt: DataType, n: int) -> list[float] | None:
+    """``n`` (or fewer) strictly increasing breakpoints representable in ``bpt``; None if < 2."""
+    if bpt.is_float:
+        pts = sorted({_float_value(r, bpt, extremes=False) for _ in range(n)})
+        if r.random() < 0.1 and pts:  # now and then a huge span
+            pts = sorted(set(pts) | {_as_type(bpt, -1e300 if r.random() < 0.5 else 1e300)})
+        return pts if len(pts) >= 2 else None
     span = bpt.max_stored - bpt.min_stored + 1
     n = min(n, span)
     stored = sorted(r.sample(range(bpt.min_stored, bpt.max_stored + 1), n)) if span < 10 ** 6 else \
         sorted({r.randint(bpt.min_stored, bpt.max_stored) for _ in range(n)})
     if len(stored) < 2:
+        return None
+    return [q * 2.0 ** -bpt.frac for q in stored]
+
+
+def _g_lookup(g: _Draw, rate: int) -> bool:
+    r = g.r
+    u = g.pick(rate)
+    bp_type = None if (r.random() < 0.6 and not u.type.is_bool) else _rand_numeric_type(r)
+    bps = _breakpoints(r, bp_type or u.type, r.randint(2, 6))
+    if bps is None:
         return False
-    bps = [q * 2.0 ** -bpt.frac for q in stored]
     table_type = None if r.random() < 0.5 else _rand_numeric_type(r)
     dtype = None if r.random() < 0.4 else _rand_numeric_type(r)
     out = dtype or table_type or u.type
@@ -523,6 +640,29 @@ def _g_lookup(g: _Draw, rate: int) -> bool:
     args = {"breakpoints": bps, "table": table, "bp_type": bp_type.name if bp_type else None,
             "table_type": table_type.name if table_type else None, "dtype": dtype.name if dtype else None}
     g.add("Lookup1D", _common(g, rate, args, "r"), [u.name], rate)
+    return True
+
+
+def _g_lookup2d(g: _Draw, rate: int) -> bool:
+    r = g.r
+    if "lookup2d" not in FEATURES or "lookup2d" in AVOID:
+        return False
+    u1, u2 = g.pick(rate), g.pick(rate)
+    types = []
+    for u in (u1, u2):
+        types.append(None if (r.random() < 0.6 and not u.type.is_bool) else _rand_numeric_type(r))
+    bpx = _breakpoints(r, types[0] or u1.type, r.randint(2, 4))
+    bpy = _breakpoints(r, types[1] or u2.type, r.randint(2, 4))
+    if bpx is None or bpy is None:
+        return False
+    table_type = None if r.random() < 0.4 else _rand_numeric_type(r)
+    dtype = None if (r.random() < 0.4 and table_type is not None) else _rand_numeric_type(r)
+    tt = table_type or dtype
+    table = [[_real_near(r, tt) for _ in bpy] for _ in bpx]
+    args = {"bpx": bpx, "bpy": bpy, "table": table, "bpx_type": types[0].name if types[0] else None,
+            "bpy_type": types[1].name if types[1] else None,
+            "table_type": table_type.name if table_type else None, "dtype": dtype.name if dtype else None}
+    g.add("Lookup2D", _common(g, rate, args, "r"), [u1.name, u2.name], rate)
     return True
 
 
@@ -591,7 +731,7 @@ def _g_integrator(g: _Draw, rate: int) -> bool:
     if r.random() < 0.2:
         pt = _rand_type(r)
         args["param_type"] = pt.name
-    if r.random() < 0.15:
+    if r.random() < _TUNABLE_RATE:
         args["tunable"] = True
     _common(g, rate, args)
     g.add("DiscreteIntegrator", args, [u.name if u else None], rate, feedback=feedback)
@@ -604,6 +744,12 @@ def _g_rate_limiter(g: _Draw, rate: int) -> bool:
     d = _numeric_out(g, u)
     t = parse_type(d) if d else u.type
     ts = _period(g, rate)
+    if t.is_float:
+        rising = float(f"{r.uniform(0.01, 1000.0):.4g}") if r.random() < 0.9 else 0.0
+        falling = -float(f"{r.uniform(0.01, 1000.0):.4g}") if r.random() < 0.9 else 0.0
+        args = {"rising": rising, "falling": falling, "initial": _real_in(r, t), "dtype": d}
+        g.add("RateLimiter", _common(g, rate, args, "r"), [u.name], rate)
+        return True
     top = max(1, min(t.max_stored, 1 << 20) // 4)
     rising = r.randint(1, top) * t.eps / ts if r.random() < 0.9 else 0.0
     if t.signed:
@@ -708,7 +854,8 @@ def _g_quantizer(g: _Draw, rate: int) -> bool:
     u = g.pick(rate, lambda s: not s.type.is_bool)
     if u is None:
         return False
-    q = u.type.eps * r.choice((1, 2, 3, 0.75, 1.5, 4, 16, 256, 1000.0))
+    q = u.type.eps * r.choice((1, 2, 3, 0.75, 1.5, 4, 16, 256, 1000.0)) if not u.type.is_float else \
+        r.choice((0.5, 0.1, 1.0, 2.0 ** -8, 3.0, 1e-6))
     args = {"interval": q, "dtype": g.maybe_type(0.5)}
     if r.random() < 0.2:
         args["param_type"] = fixdt(False, r.choice((8, 16, 32)), r.randint(-4, 40)).name
@@ -720,7 +867,7 @@ def _g_constant(g: _Draw, rate: int) -> bool:
     r = g.r
     t = _rand_type(r, allow_bool=True)
     args: dict[str, Any] = {"value": _real_near(r, t), "dtype": t.name}
-    if r.random() < 0.2:
+    if r.random() < _TUNABLE_RATE:
         args["tunable"] = True
     if rate:
         args["sample_time"] = [g.rates[rate]["period"], g.rates[rate]["offset"]]
@@ -728,31 +875,71 @@ def _g_constant(g: _Draw, rate: int) -> bool:
     return True
 
 
-def _g_rate_transition(g: _Draw, rate: int) -> bool:
-    """Fast to a slower rate (sample and hold), or a slow rate back to the component's."""
+def _ticks(g: _Draw, i: int) -> tuple[int, int]:
+    """(period, offset) of rate ``i`` in periods of the component's rate."""
+    p0 = g.rates[0]["period"]
+    return round(g.rates[i]["period"] / p0), round(g.rates[i]["offset"] / p0)
+
+
+def _new_rate(g: _Draw) -> int:
+    """A new slower rate: a multiple of the component's period, with an offset now and then
+    (``offsets``), sometimes a multiple of a slower rate with an offset, with the same offset (so
+    that a ``delay=True`` transition between them is allowed). Periods are ``p0 * m`` as a user
+    writes them (``3 * 0.1`` is not ``0.3``) unless ``float_periods`` is in :data:`AVOID`."""
     r = g.r
-    slow = [i for i in range(1, len(g.rates)) if g.of_rate(i)]
-    if slow and (r.random() < 0.5 or len(g.rates) >= 3):
-        src_rate = r.choice(slow)
-        u = g.pick(src_rate)
-        args: dict[str, Any] = {"sample_time": None if r.random() < 0.5 else [g.rates[0]["period"], 0.0]}
-        if g.rates[src_rate]["offset"] == 0 and r.random() < 0.4:
+    p0 = g.rates[0]["period"]
+    offset_rates = [i for i in range(1, len(g.rates)) if g.rates[i]["offset"]]
+    if offset_rates and r.random() < 0.5:
+        base = r.choice(offset_rates)
+        m = _ticks(g, base)[0] * r.randint(2, 3)
+        offset = g.rates[base]["offset"]
+    else:
+        m = r.randint(2, 6)
+        offset = r.randint(1, m - 1) * p0 if ("offsets" in FEATURES and r.random() < 0.5) else 0.0
+    period = p0 * m
+    if "float_periods" in AVOID or r.random() < 0.5:
+        period, offset = round(period, 9), round(offset, 9)
+    g.rates.append({"period": period, "offset": offset})
+    return len(g.rates) - 1
+
+
+def _g_rate_transition(g: _Draw, rate: int) -> bool:
+    """Fast to a slower rate (sample and hold), or a slow rate to a faster one (hold, or with
+    ``delay=True`` a one-slow-period delay, which RateTransition allows between rates of the same
+    offset only). Rates are related when one's period is a multiple of the other's."""
+    r = g.r
+    if "multirate" not in FEATURES or "multirate_held" in AVOID:
+        return False
+    have = [i for i in range(len(g.rates)) if g.of_rate(i)]
+    src = r.choice(have[1:]) if len(have) > 1 and r.random() < 0.6 else r.choice(have)
+    sp, so = _ticks(g, src)
+    faster = [i for i in range(len(g.rates)) if i != src and sp % _ticks(g, i)[0] == 0
+              and _ticks(g, i)[0] < sp]
+    if faster and r.random() < 0.7:
+        dst = r.choice(faster)
+        u = g.pick(src)
+        if dst == 0 and r.random() < 0.5:
+            args: dict[str, Any] = {"sample_time": None}
+        else:
+            args = {"sample_time": [g.rates[dst]["period"], g.rates[dst]["offset"]]}
+        if _ticks(g, dst)[1] == so and r.random() < 0.6:
             args["delay"] = True
             args["initial"] = _real_in(r, u.type)
-        g.add("RateTransition", args, [u.name], 0)
+        g.add("RateTransition", args, [u.name], dst)
         return True
-    # to a slower rate: a new one, or one there is
-    if len(g.rates) < 3 and (len(g.rates) == 1 or r.random() < 0.5):
-        m = r.randint(2, 5)
-        p0 = g.rates[0]["period"]
-        offset = 0.0 if r.random() < 0.75 else r.randint(1, m - 1) * p0
-        g.rates.append({"period": round(p0 * m, 9), "offset": round(offset, 9)})
-        target = len(g.rates) - 1
+    slower = [i for i in range(1, len(g.rates)) if _ticks(g, i)[0] % sp == 0 and _ticks(g, i)[0] > sp]
+    if len(g.rates) < 4 and (not slower or r.random() < 0.4):
+        dst = _new_rate(g)
+        if _ticks(g, dst)[0] % sp:
+            dst = 0 if src else dst
+    elif slower:
+        dst = r.choice(slower)
     else:
-        target = r.randint(1, len(g.rates) - 1)
-    u = g.pick(0)
-    g.add("RateTransition", {"sample_time": [g.rates[target]["period"], g.rates[target]["offset"]]}, [u.name],
-          target)
+        return False
+    if dst == src or _ticks(g, dst)[0] % sp:
+        return False
+    u = g.pick(src)
+    g.add("RateTransition", {"sample_time": [g.rates[dst]["period"], g.rates[dst]["offset"]]}, [u.name], dst)
     return True
 
 
@@ -766,13 +953,19 @@ GENERATORS: dict[str, tuple[Callable[[_Draw, int], bool], float]] = {
     "Delay": (_g_delay, 3), "DiscreteIntegrator": (_g_integrator, 4.5), "RateLimiter": (_g_rate_limiter, 3),
     "Relay": (_g_relay, 3), "DiscreteTransferFunction": (_g_tf, 3), "DiscreteStateSpace": (_g_ss, 1.5),
     "DiscretePID": (_g_pid, 2), "ZeroOrderHold": (_g_zoh, 1), "Quantizer": (_g_quantizer, 1.5),
-    "Constant": (_g_constant, 1.5), "RateTransition": (_g_rate_transition, 4.5),
+    "Constant": (_g_constant, 1.5), "RateTransition": (_g_rate_transition, 7), "Lookup2D": (_g_lookup2d, 2.5),
 }
 
 
 def random_spec(rng: "random.Random | Any", max_blocks: int = 12, name: str = "fuzz") -> dict:
     """One random diagram as a spec (not yet validated: see :func:`random_component`)."""
     r = _as_random(rng)
+    if "float" not in FEATURES:
+        _draw_mode["float"] = "fixed"
+    elif "mixed_float_fixed" in AVOID:
+        _draw_mode["float"] = "float" if r.random() < 0.3 else "fixed"
+    else:
+        _draw_mode["float"] = "mixed"
     g = _Draw(r, name, max_blocks)
     for i in range(r.randint(1, 4)):
         t = _rand_type(r, allow_bool=r.random() < 0.3)
@@ -793,8 +986,11 @@ def random_spec(rng: "random.Random | Any", max_blocks: int = 12, name: str = "f
     # slow signals nobody reads go back to the component's rate, so that the outports see them
     for i in range(1, len(g.rates)):
         unread = [s for s in g.of_rate(i) if s.name not in g.consumed]
-        if unread and r.random() < 0.8:
-            u = unread[-1]
+        if "dead_blocks" in AVOID:
+            back = unread
+        else:
+            back = unread[-1:] if r.random() < 0.8 else []
+        for u in back:
             g.consumed.add(u.name)
             g.add("RateTransition", {"sample_time": None}, [u.name], 0)
     # feedback: the input of a delay from any signal of its rate, earlier or later (or itself)
@@ -808,7 +1004,10 @@ def random_spec(rng: "random.Random | Any", max_blocks: int = 12, name: str = "f
     # 1-3 typed outports, reading unread signals first
     fast = [s for s in g.of_rate(0)]
     unread = [s for s in fast if s.name not in g.consumed and not s.name.startswith("in")]
-    for j in range(r.randint(1, 3)):
+    count = r.randint(1, 3)
+    if "dead_blocks" in AVOID:
+        count = max(count, len(unread))
+    for j in range(count):
         if unread:
             src = unread.pop()
         else:
@@ -882,42 +1081,107 @@ class Rejected(Exception):
         self.reason = reason
 
 
+#: CodegenError messages of refusals a valid generator must expect (the C cannot hold the
+#: arithmetic); any other CodegenError is a gap of the C printer: the draw is kept and fails its
+#: build (a ``build_error`` of its component), so that such gaps are counted, not hidden
+_EXPECTED_REFUSALS = ("needs more than 64 bits", "more than the runtime's", "no C type holds",
+                      "with a boolean output is not printed")
+
+
+def migrate(spec: dict) -> dict:
+    """``spec`` as a spec of :data:`SPEC_VERSION` (a copy if it had to change). Version 1 had no
+    ``cal`` (the default calibrations)."""
+    v = spec.get("version", 1)
+    if v == SPEC_VERSION and "cal" in spec:
+        return spec
+    if v > SPEC_VERSION:
+        raise ValueError(f"spec {spec.get('name')!r}: version {v} is newer than this generator's {SPEC_VERSION}")
+    spec = copy.deepcopy(spec)
+    spec.setdefault("cal", {})
+    spec["version"] = SPEC_VERSION
+    return spec
+
+
 def validate(spec: dict) -> tuple[Any, Any]:
     """``(component, program)`` of a spec that the toolchain accepts, or :class:`Rejected`.
 
-    Refusals that a valid generator must expect -- a CodegenError (an intermediate wider than 64
-    bits) or a ParameterError (an unrepresentable parameter) -- are ``Rejected("codegen" |
-    "parameter")``; any other :class:`~mbd.errors.MbdError` is ``Rejected("generator:<Error>")``
-    (the generator drew a diagram it meant to be valid: its own defect, counted apart). Anything
-    else -- an exception that is not an MbdError -- propagates: that is a toolchain crash."""
+    Refusals that a valid generator must expect -- a CodegenError for an intermediate wider than
+    64 bits and the like (:data:`_EXPECTED_REFUSALS`) or a ParameterError (an unrepresentable
+    parameter) -- are ``Rejected("codegen" | "parameter")``; another CodegenError (a block the C
+    printer does not print) is ``Rejected("unprinted")``, which :func:`random_valid_spec` keeps as
+    a draw that fails its build; any other :class:`~mbd.errors.MbdError` is
+    ``Rejected("generator:<Error>")`` (the generator drew a diagram it meant to be valid: its own
+    defect, counted apart). Anything else -- an exception that is not an MbdError -- propagates:
+    that is a toolchain crash. A ``cal`` value that does not name a calibration of the program is
+    ``Rejected("generator:cal")``."""
     from codegen.cprint import print_component
     from mbd.compiler import component_interface
 
+    spec = migrate(spec)
     try:
         comp = build_component(spec)
         program = component_interface(comp, "fixed").program
-        print_component(program, _fuzz_profile(), comp_path=comp.path)
     except CodegenError as e:
         raise Rejected("codegen", str(e)) from None
     except ParameterError as e:
         raise Rejected("parameter", str(e)) from None
     except MbdError as e:
         raise Rejected(f"generator:{type(e).__name__}", str(e)) from None
+    unknown = set(spec["cal"]) - {prm.name for prm in program.params}
+    if unknown:
+        raise Rejected("generator:cal", f"cal names no calibration of the program: {sorted(unknown)}")
+    try:
+        print_component(program, _fuzz_profile(), comp_path=comp.path)
+    except CodegenError as e:
+        if any(m in str(e) for m in _EXPECTED_REFUSALS):
+            raise Rejected("codegen", str(e)) from None
+        raise Rejected("unprinted", str(e)) from None
     return comp, program
+
+
+def _cal_value(r: random.Random, t: DataType) -> Any:
+    """A stored calibration value of ``t``: type extremes (min, max, 0, +-1) 2 times in 5, else
+    uniform; floating ones finite (the extremes of :data:`FINITE_EXTREMES` included)."""
+    if t.is_bool:
+        return r.randint(0, 1)
+    if t.is_float:
+        return _float_value(r, t, extremes=True, nan=False)
+    lo, hi = t.min_stored, t.max_stored
+    if r.random() < 0.4:
+        return r.choice(sorted({lo, hi, 0, max(lo, -1), min(hi, 1)}))
+    return r.randint(lo, hi)
+
+
+def draw_calibrations(r: random.Random, program: Any) -> dict:
+    """Non-default stored values for some calibrations of ``program`` (``{name: stored}``)."""
+    cal = {}
+    for prm in program.params:
+        if r.random() < 0.6:
+            v = _cal_value(r, prm.type)
+            if isinstance(v, float) and not math.isfinite(v):
+                continue  # a single beyond its range: not a value a calibration tool writes
+            cal[prm.name] = v
+    return cal
 
 
 def random_valid_spec(rng: Any, max_blocks: int = 12, name: str = "fuzz",
                       rejected: Counter | None = None, max_tries: int = 500) -> dict:
-    """Draw specs until the toolchain accepts one; every refusal is counted in ``rejected``."""
+    """Draw specs until the toolchain accepts one; every refusal is counted in ``rejected``
+    (``unprinted`` draws are counted there too, and kept). With the ``calibrations`` feature half
+    the draws with calibrations get non-default values for some (spec field ``cal``)."""
     r = _as_random(rng)
     for _ in range(max_tries):
         spec = random_spec(r, max_blocks, name)
         try:
-            validate(spec)
+            comp, program = validate(spec)
         except Rejected as e:
             if rejected is not None:
                 rejected[e.reason] += 1
+            if e.reason == "unprinted":
+                return spec
             continue
+        if "calibrations" in FEATURES and program.params and r.random() < 0.8:
+            spec["cal"] = draw_calibrations(r, program)
         return spec
     raise RuntimeError(f"no valid diagram in {max_tries} draws")
 
@@ -1044,6 +1308,9 @@ def _input_columns(program: Any, steps: int, seed: int) -> dict[str, list[int]]:
     cols = {}
     for name, v, _ in program.inputs:
         t = v.type
+        if t.is_float:
+            cols[name] = _float_column(rng, t, steps)
+            continue
         lo, hi = t.min_stored, t.max_stored
         col = rng.integers(lo, hi + 1, size=steps, dtype=np.int64)
         kind = rng.random(steps)
@@ -1061,16 +1328,71 @@ def _input_columns(program: Any, steps: int, seed: int) -> dict[str, list[int]]:
     return cols
 
 
+def _float_column(rng: Any, t: DataType, steps: int) -> list[float]:
+    """Floating inport values: moderate magnitudes, small integers and binary ties; with
+    ``float_extremes`` 15% of the steps from :data:`DOUBLE_EXTREMES` (no NaN with ``nan_inputs``
+    in :data:`AVOID`), rounded to single for a single inport."""
+    r = random.Random(int(rng.integers(0, 2 ** 62)))
+    pool = DOUBLE_EXTREMES if "nan_inputs" not in AVOID else tuple(v for v in DOUBLE_EXTREMES if not math.isnan(v))
+    out = []
+    for _ in range(steps):
+        if "float_extremes" in FEATURES and r.random() < 0.15:
+            out.append(_as_type(t, r.choice(pool)))
+        else:
+            out.append(_float_value(r, t, extremes=False))
+    return out
+
+
+def _same(c: Any, mil: Any) -> bool:
+    """C and MIL-fixed agree: integers by value, floats by bit pattern (so -0.0 is not 0.0), and
+    two NaNs are equal whatever their payloads and signs (C and Python make NaNs their own ways;
+    the toolchain promises a NaN, not its bits)."""
+    if isinstance(c, float) or isinstance(mil, float):
+        c, mil = float(c), float(mil)
+        if math.isnan(c) or math.isnan(mil):
+            return math.isnan(c) and math.isnan(mil)
+        return _F64.pack(c) == _F64.pack(mil)
+    return c == mil
+
+
+_F64 = struct.Struct("<d")
+
+
+def apply_calibrations(program: Any, cal: dict) -> Any:
+    """``program`` with the stored values of the calibrations named in ``cal`` replaced (in place),
+    so that MIL-fixed -- which binds calibrations as constants -- runs with the values written into
+    the C calibration struct."""
+    if not cal:
+        return program
+    for c in program.blocks:
+        for op in c.output_ops + c.update_ops:
+            if op.kind == "param" and op.attrs["param"].name in cal:
+                prm = op.attrs["param"]
+                op.attrs["param"] = dataclasses.replace(prm, stored=_stored_cal(prm.type, cal[prm.name]))
+    return program
+
+
+def _stored_cal(t: DataType, v: Any) -> Any:
+    return _as_type(t, float(v)) if t.is_float else int(v)
+
+
 def step_and_compare(ffi: Any, lib: Any, code: Any, program: Any, steps: int, seed: int,
-                     name: str = "") -> Result:
+                     name: str = "", cal_values: dict | None = None) -> Result:
     """Step the built C of one component and MIL-fixed with the same random inputs; the first
-    output or state that differs ends the run (a :class:`Result` with the divergence)."""
+    output or state that differs ends the run (a :class:`Result` with the divergence).
+    ``cal_values`` (``{calibration name: stored}``) are written into the C calibration struct
+    before stepping and into ``program`` (:func:`apply_calibrations`)."""
     from mbd.pybackend import compile_component_step
 
-    ref = compile_component_step(program)
+    cal_values = cal_values or {}
+    ref = compile_component_step(apply_calibrations(program, cal_values))
     c = code.name
     ins, outs, state = ffi.new(f"{c}_in_t *"), ffi.new(f"{c}_out_t *"), ffi.new(f"{c}_state_t *")
     cal = ffi.new(f"{c}_cal_t *", getattr(lib, f"{c}_cal_default"))  # a copy, as an ECU would tune
+    cal_types = {prm.name: prm.type for prm in program.params}
+    for f in code.calibrations:
+        if f.model_name in cal_values:
+            setattr(cal, f.name, _stored_cal(cal_types[f.model_name], cal_values[f.model_name]))
     getattr(lib, f"{c}_init")(state)
     step_fns = [getattr(lib, f"{c}_step_{r.suffix}") for r in code.rates]
     plan = _tick_plan(code)
@@ -1086,8 +1408,8 @@ def step_and_compare(ffi: Any, lib: Any, code: Any, program: Any, steps: int, se
     res = Result(name or c, "ok", blocks=len(program.blocks), seed=seed)
     compared = 0
     got = [getattr(state, f) for f in st_fields]
-    if got != list(S):
-        i = next(j for j, (a, b) in enumerate(zip(got, S)) if a != b)
+    if len(got) != len(S) or not all(map(_same, got, S)):
+        i = next((j for j, (a, b) in enumerate(zip(got, S)) if not _same(a, b)), min(len(got), len(S)) - 1)
         res.status = "mismatch"
         res.divergence = {"step": -1, "rate": "init", "what": "state", "signal": st_labels[i], "c": got[i],
                           "mil": S[i], "type": st_types[i]}
@@ -1105,20 +1427,20 @@ def step_and_compare(ffi: Any, lib: Any, code: Any, program: Any, steps: int, se
             want = ref.step(ri, S, values)
             for port, value in want.items():
                 gv = getattr(outs, out_member[port])
-                if gv != value:
+                if not _same(gv, value):
                     res.status, res.steps, res.compared = "mismatch", k + 1, compared
                     res.divergence = {"step": k, "rate": code.rates[ri].suffix, "what": "output", "signal": port,
                                       "c": _plain(gv), "mil": _plain(value), "type": out_types[port],
-                                      "inputs": {p: values[p] for p in values}}
+                                      "inputs": {p: _plain(values[p]) for p in values}}
                     return res
                 compared += 1
             got = [getattr(state, f) for f in st_fields]
-            if got != S:
-                i = next(j for j, (a, b) in enumerate(zip(got, S)) if a != b)
+            if not all(map(_same, got, S)):
+                i = next(j for j, (a, b) in enumerate(zip(got, S)) if not _same(a, b))
                 res.status, res.steps, res.compared = "mismatch", k + 1, compared
                 res.divergence = {"step": k, "rate": code.rates[ri].suffix, "what": "state", "signal": st_labels[i],
                                   "c": _plain(got[i]), "mil": _plain(S[i]), "type": st_types[i],
-                                  "inputs": {p: values[p] for p in values}}
+                                  "inputs": {p: _plain(values[p]) for p in values}}
                 return res
             compared += len(st_fields)
     res.steps, res.compared = steps, compared
@@ -1126,7 +1448,12 @@ def step_and_compare(ffi: Any, lib: Any, code: Any, program: Any, steps: int, se
 
 
 def _plain(v: Any) -> Any:
-    return int(v) if isinstance(v, bool) else v
+    """A value for the JSON of a divergence (a non-finite float as its repr)."""
+    if isinstance(v, bool):
+        return int(v)
+    if isinstance(v, float) and not math.isfinite(v):
+        return repr(v)
+    return v
 
 
 # ===================================================================== the worker process
@@ -1156,6 +1483,8 @@ class _Job:
     draw: tuple[str, int, int, int] | None = None
     #: a test hook: (component name, C text) -> C text, applied to every generated .c
     mutate: Callable[[str, str], str] | None = None
+    #: also compile every component with :data:`STRICT_FLAGS` (a warning: its build error)
+    strict: bool = False
 
 
 def _draw_items(seed: str, count: int, max_blocks: int, first: int, rejected: Counter) -> list[_Item]:
@@ -1182,16 +1511,24 @@ def _worker(conn: Any, job: _Job, log_path: str) -> None:
             items = _draw_items(*job.draw, rejected=rejected)
             conn.send(("items", [(it.name, it.seed, it.spec) for it in items], dict(rejected)))
         try:
-            codes, ffi, lib, folder = _build(job, items)
+            codes, built, failed = _build(job, items)
         except Exception:
             conn.send(("build_error", traceback.format_exc()))
             return
         from mbd.compiler import component_interface
-        for i, (item, code) in enumerate(zip(items, codes)):
+        for i, item in enumerate(items):
             conn.send(("start", i))
+            if item.name in failed:
+                res = Result(item.name, "build_error", message=failed[item.name], seed=item.seed,
+                             blocks=len(item.spec["blocks"]) if item.spec else 0)
+                conn.send(("result", i, dataclasses.asdict(res)))
+                continue
             try:
+                b = built[item.name]
                 program = component_interface(item.build(), "fixed").program
-                res = step_and_compare(ffi, lib, code, program, job.steps, item.seed, item.name)
+                cal = migrate(item.spec)["cal"] if item.spec is not None else {}
+                res = step_and_compare(b.ffi, b.lib, codes[item.name], program, job.steps, item.seed, item.name,
+                                       cal_values=cal)
             except Exception:
                 res = Result(item.name, "error", message=traceback.format_exc(), seed=item.seed)
             conn.send(("result", i, dataclasses.asdict(res)))
@@ -1202,27 +1539,98 @@ def _worker(conn: Any, job: _Job, log_path: str) -> None:
         conn.close()
 
 
-def _build(job: _Job, items: Sequence[_Item]) -> tuple[list[Any], Any, Any, Path]:
-    """Generate one ECU holding every item's component (the real packaging), then build all of
-    their ``.c`` files as one translation unit into one cffi module."""
+def _variant(compiler: str, flags: Sequence[str]) -> Any:
+    """The sil.build variant of a fuzz build: sil.build's flags plus ``flags`` (UBSan), linked
+    with the sanitizer runtime (clang's as a shared library, found by an rpath)."""
+    import subprocess
+
+    from sil.build import COMMON_FLAGS, BuildVariant
+
+    link = [f for f in flags if f.startswith("-fsanitize=")]
+    if compiler == "clang" and link:
+        res = subprocess.run(["clang", "-print-resource-dir"], capture_output=True, text=True, check=True)
+        link += ["-shared-libsan", f"-Wl,-rpath,{Path(res.stdout.strip()) / 'lib' / 'linux'}"]
+    return BuildVariant(f"fuzz-{compiler}-{'ubsan' if link else 'plain'}", (*COMMON_FLAGS, *flags), tuple(link))
+
+
+def strict_warnings(folder: Path, names: Sequence[str], compiler: str = "clang") -> dict[str, str]:
+    """Compile every ``<name>.c`` of ``folder`` with :data:`STRICT_FLAGS` (one compiler run for
+    all of them); ``{name: diagnostics}`` of those that do not compile cleanly."""
+    import subprocess
+
+    with tempfile.TemporaryDirectory(prefix="mbd-strict-") as tmp:
+        files = [str(folder / f"{n}.c") for n in names]
+        r = subprocess.run([compiler, *STRICT_FLAGS, "-I", str(folder), "-c", *files], capture_output=True,
+                           text=True, cwd=tmp)
+    if r.returncode == 0:
+        return {}
+    bad: dict[str, list[str]] = {}
+    current = None
+    for line in r.stderr.splitlines():
+        m = re.match(r"(?:In file included from )?(.*?/)?([^/:]+)\.c:\d+", line)
+        if m and m.group(2) in names:
+            current = m.group(2)
+        elif line.startswith("In function") or line.endswith("In function"):
+            pass
+        if current is not None:
+            bad.setdefault(current, []).append(line.replace(str(folder) + os.sep, ""))
+    if not bad:  # not attributable to one file: every component of the run
+        return {n: r.stderr[-3000:] for n in names}
+    return {n: f"strict ({compiler} {' '.join(STRICT_FLAGS)}):\n" + "\n".join(v)[-3000:] for n, v in bad.items()}
+
+
+def _build(job: _Job, items: Sequence[_Item]) -> tuple[dict[str, Any], dict[str, Any], dict[str, str]]:
+    """Generate one ECU folder holding every item's component (the real packaging, manifest
+    included) and build them into one extension with ``sil.build.build_components`` (the
+    interface check of every component against its model and its manifest):
+    ``(codes, built, failed)`` by component name; ``failed`` holds the components that did not
+    get through (a C printer refusal, the interface check, a strict warning), with the reason."""
     from codegen.package import generate_ecu
+    from mbd.compiler import component_interface
     from models.ecus import ECU, ECUComponent
+    from sil.build import build_components
 
     profile = _fuzz_profile(job.profile)
-    ecu = ECU(job.batch, profile, tuple(ECUComponent(it.build) for it in items))
+    failed: dict[str, str] = {}
+    ok = []
+    for it in items:
+        if it.spec is not None:
+            try:
+                validate(it.spec)
+            except Rejected as e:
+                failed[it.name] = f"generation ({e.reason}): CodegenError: {e}"
+                continue
+        ok.append(it)
+    codes: dict[str, Any] = {}
+    built: dict[str, Any] = {}
+    if not ok:
+        return codes, built, failed
+    ecu = ECU(job.batch, profile, tuple(ECUComponent(it.build) for it in ok))
     gen = generate_ecu(ecu, job.workdir)
-    codes = list(gen.components)
+    codes = {code.name: code for code in gen.components}
     if job.mutate is not None:
-        for code in codes:
+        manifest_path = gen.path / "manifest.json"
+        manifest = json.loads(manifest_path.read_text())
+        for code in gen.components:
             p = gen.path / f"{code.name}.c"
             p.write_text(job.mutate(code.name, p.read_text()))
-    cdef = "\n".join(_cdef((gen.path / f"{code.name}.h").read_text()) for code in codes)
-    module = f"_fuzz_{job.batch}_{uuid.uuid4().hex[:8]}"
-    build_dir = Path(job.workdir) / "build"
-    build_dir.mkdir(exist_ok=True)
-    ffi, lib = build_extension(module, cdef, _one_unit(gen.path, codes), build_dir, [str(gen.path)], job.flags,
-                               job.compiler)
-    return codes, ffi, lib, gen.path
+            if f"{code.name}.c" in manifest.get("files", {}):  # the hook edits the C as a miscompile would
+                manifest["files"][f"{code.name}.c"]["sha256"] = hashlib.sha256(p.read_bytes()).hexdigest()
+        manifest_path.write_text(json.dumps(manifest, indent=2))
+    names = [it.name for it in ok]
+    if job.strict:
+        failed.update(strict_warnings(gen.path, names, job.compiler))
+    names = [n for n in names if n not in failed]
+    os.environ["CC"] = job.compiler
+    if job.compiler == "clang":
+        os.environ["LDSHARED"] = "clang -shared"
+    refused: dict[str, Any] = {}
+    models = {it.name: it.build() for it in ok if it.name in names}
+    built = build_components(gen.path, names, _variant(job.compiler, job.flags), Path(job.workdir) / "cache",
+                             models=models, refused=refused)
+    for n, e in refused.items():
+        failed[n] = f"interface check (sil.build): {e}"
+    return codes, built, failed
 
 
 @dataclass
@@ -1394,6 +1802,85 @@ def check_component(comp: Any, steps: int = 500, rng: Any = 0, *, profile: str =
 
 
 # ===================================================================== the campaign
+def type_family(t: DataType) -> str:
+    if t.is_float:
+        return "double" if t.word == 64 else "single"
+    if t.is_bool:
+        return "boolean"
+    if t.frac == 0 and t.word in (8, 16, 32):
+        return "integer"
+    return "fixed signed" if t.signed else "fixed unsigned"
+
+
+def block_family(spec: dict, b: dict, types: dict[str, DataType] | None = None) -> str:
+    """The type family of a block: ``mixed`` when its inputs and output mix floating and
+    fixed-point or integer types, else the family of its output (or, for floats, the family)."""
+    types = types if types is not None else spec_types(spec)
+    ts = [types[x] for x in b["in"] if x in types] + ([types[b["name"]]] if b["name"] in types else [])
+    fam = {type_family(t) for t in ts} - {"boolean"}
+    if fam & {"double", "single"} and fam - {"double", "single"}:
+        return "mixed"
+    if b["name"] in types:
+        return type_family(types[b["name"]])
+    return "unknown"
+
+
+def spec_features(spec: dict) -> set[str]:
+    """The features of issue 9 section 7 a spec exercises."""
+    spec = migrate(spec)
+    f: set[str] = set()
+    sts = {(spec["period"], 0.0)} | {tuple(b["args"]["sample_time"]) for b in spec["blocks"]
+                                     if b["args"].get("sample_time")}
+    if len(sts) > 1:
+        f.add("multi-rate")
+    if any(st[1] for st in sts):
+        f.add("offsets")
+    if any(b["kind"] == "RateTransition" and b["args"].get("delay") for b in spec["blocks"]):
+        f.add("rate transition delay")
+    if spec["cal"]:
+        f.add("non-default calibrations")
+    if any(parse_type(ip["type"]).is_float for ip in spec["inports"]):
+        f.add("float inports with extremes")
+    types = spec_types(spec)
+    if any(block_family(spec, b, types) == "mixed" for b in spec["blocks"]):
+        f.add("mixed fixed/float")
+    for kind, name in (("Lookup1D", "lookup 1D"), ("Lookup2D", "lookup 2D")):
+        if any(b["kind"] == kind for b in spec["blocks"]):
+            f.add(name)
+    return f
+
+
+#: (pattern in a failure's message or divergence, the known defect of issue 9 it shows)
+_KNOWN = (("manifest has", "4: multi-rate held values refused by the interface check"),
+          ("mbd_lut_1", "5: duplicate mbd_lut_1 in accelerated SIL"),
+          ("not yet printed", "6: Lookup2D not printed in C"),
+          ("simulation time", "7: time op refused in C"),
+          ("-Wunused-variable", "8: dead blocks leave unused const locals"),
+          ("-Wunused-but-set-variable", "8: dead blocks leave unused const locals"),
+          ("-Wtautological", "9: one signal on both inputs (tautological compare)"),
+          ("whole number of base ticks", "10: sample periods compared as floats"),
+          ("not a whole number", "10: sample periods compared as floats"))
+
+
+
+def known_defect(res: "Result") -> str:
+    """The known defect of issue 9 a failure most likely shows (by its message), or ``""``. A
+    mismatch is told apart by its inputs: a NaN input to a boolean signal (3), floating values in
+    a fixed signal's divergence (1 or 2: told apart by shrinking)."""
+    text = res.message + json.dumps(res.divergence or {}, default=str)
+    for pat, label in _KNOWN:
+        if pat in text:
+            return label
+    d = res.divergence or {}
+    if res.status == "mismatch" and d:
+        ins = [v for v in (d.get("inputs") or {}).values()]
+        if d.get("type") == "boolean" and any(v == "nan" for v in ins):
+            return "3: NaN->boolean is 1 in C"
+        if any(isinstance(v, float) or v in ("inf", "-inf", "nan") for v in ins):
+            return "1/2: a mixed fixed/float op or double->fixed conversion"
+    return ""
+
+
 @dataclass
 class Summary:
     diagrams: int = 0
@@ -1405,54 +1892,108 @@ class Summary:
     compared: int = 0
     sanitizer: int = 0
     errors: int = 0
+    build_errors: int = 0
     rejected_by: dict = field(default_factory=dict)
     kinds: dict = field(default_factory=dict)
+    #: blocks per type family (:func:`block_family`)
+    families: dict = field(default_factory=dict)
+    #: diagrams per feature (:func:`spec_features`), closed loops included
+    features: dict = field(default_factory=dict)
+    #: failures per known defect (:func:`known_defect`; "" is none known)
+    defects: dict = field(default_factory=dict)
+    #: failures per compiler/variant
+    variants: dict = field(default_factory=dict)
     failures: list = field(default_factory=list)
+    #: closed loops (accelerated SIL with plant-side lookups): checked, failed
+    loops: int = 0
+    loops_failed: int = 0
     seconds: float = 0.0
 
     @property
     def failed(self) -> int:
-        return self.mismatches + self.sanitizer + self.errors
+        return self.mismatches + self.sanitizer + self.errors + self.build_errors + self.loops_failed
+
+    @property
+    def passed(self) -> int:
+        return self.diagrams + self.loops - self.failed
 
     def __str__(self) -> str:
-        rej = ", ".join(f"{k} {v}" for k, v in sorted(self.rejected_by.items()))
+        rej = ", ".join(f"{k} {v}" for k, v in sorted(self.rejected_by.items()) if k != "unprinted")
+
+        def counts(d: dict) -> str:
+            return ", ".join(f"{k} {v}" for k, v in sorted(d.items(), key=lambda kv: (-kv[1], kv[0]))) or "none"
         text = (f"differential: {self.diagrams} diagrams, {self.blocks} blocks, {self.steps} steps, "
-                f"{self.compared} values compared; {self.mismatches} mismatches, {self.sanitizer} sanitizer "
-                f"reports, {self.errors} errors; {self.rejected} draws rejected ({rej or 'none'}); "
-                f"{self.seconds:.1f} s")
-        for f in self.failures[:10]:
-            text += "\n  " + f.describe()
+                f"{self.compared} values compared; {self.loops} closed loops; {self.mismatches} mismatches, "
+                f"{self.sanitizer} sanitizer reports, {self.build_errors} build errors, {self.errors} errors, "
+                f"{self.loops_failed} failed loops; {self.rejected} draws rejected ({rej or 'none'}), "
+                f"{self.rejected_by.get('unprinted', 0)} kept unprinted; {self.seconds:.1f} s")
+        text += "\n  blocks per kind: " + counts(self.kinds)
+        text += "\n  blocks per type family: " + counts(self.families)
+        text += "\n  diagrams per feature: " + counts(self.features)
+        if self.failures:
+            text += "\n  failures per known defect: " + counts({k or "not a known one": v
+                                                               for k, v in self.defects.items()})
+            text += "\n  failures per build: " + counts(self.variants)
+        for f in self.failures[:12]:
+            text += "\n  " + f.describe()[:400].replace("\n", " | ")
+        text += f"\n{self.passed} passed, {self.failed} failed"
         return text
+
+
+def _variants(compilers: Sequence[str]) -> list[tuple[str, bool]]:
+    """(compiler, strict) per batch, cycling: UBSan with each compiler, and with ``strict`` every
+    other batch per compiler also compiled with :data:`STRICT_FLAGS` and -Werror."""
+    out = []
+    for c in compilers:
+        out.append((c, False))
+    if "strict" in FEATURES:
+        for c in compilers:
+            out.append((c, True))
+    return out
 
 
 def run_campaign(n: int, seed: int = 0, steps: int = 300, *, max_blocks: int = 12, batch_size: int = 20,
                  processes: int = 2, workdir: "str | Path | None" = None, keep: bool = False,
                  profiles: Sequence[str] = ("host", "host", "host_logical_shift"),
-                 compilers: Sequence[str] | None = None) -> Summary:
+                 compilers: Sequence[str] | None = None, loops: int = 0) -> Summary:
     """``n`` random diagrams from ``seed``, each checked over ``steps`` base ticks; batches of
-    ``batch_size`` are drawn, generated, built and run by ``processes`` workers. The batches
-    cycle through ``profiles`` (the plain host, and the host without arithmetic right shifts)
-    and ``compilers`` (default: gcc, and clang if it is installed, each with its own UBSan)."""
+    ``batch_size`` are drawn, generated as one ECU folder (codegen.package, manifest included),
+    built by ``sil.build.build_components`` (interface checks) and run by ``processes`` workers.
+    The batches cycle through ``profiles`` (the plain host, and the host without arithmetic right
+    shifts) and through the compilers (default: gcc, and clang if it is installed, each with its
+    own UBSan), with and without the strict -Werror compile (:func:`_variants`). ``loops``: that
+    many closed loops with plant-side lookups (:func:`check_loops`) too."""
     t0 = time.monotonic()
     if compilers is None:
         compilers = ("gcc", "clang") if shutil.which("clang") else ("gcc",)
+    variants = _variants(compilers)
     base = _workdir(workdir)
     summary = Summary()
     rejected: Counter = Counter()
     kinds: Counter = Counter()
+    families: Counter = Counter()
+    features: Counter = Counter()
+    job_of: dict[str, str] = {}
 
     def on_items(job: _Job, items: list[_Item], rej: dict) -> None:
         rejected.update(rej)
         for it in items:
+            job_of[it.name] = f"{job.compiler}{' strict' if job.strict else ''}"
             kinds.update(b["kind"] for b in it.spec["blocks"])
+            types = spec_types(it.spec)
+            families.update(block_family(it.spec, b, types) for b in it.spec["blocks"])
+            features.update(spec_features(it.spec))
 
     jobs = []
     for j, first in enumerate(range(0, n, batch_size)):
         count = min(batch_size, n - first)
+        cc, strict = variants[j % len(variants)]
         jobs.append(_Job(f"fz{j}", steps, str(base / f"fz{j}"), profiles[j % len(profiles)],
-                         compilers[j % len(compilers)], draw=(f"{seed}:{j}", count, max_blocks, first)))
+                         cc, draw=(f"{seed}:{j}", count, max_blocks, first), strict=strict))
     try:
         results = run_jobs(jobs, processes, on_items=on_items)
+        loop_results = check_loops(loops, seed, workdir=base / "loops") if loops and "closed_loops" in FEATURES \
+            else []
     finally:
         if not keep:
             shutil.rmtree(base, ignore_errors=True)
@@ -1465,13 +2006,28 @@ def run_campaign(n: int, seed: int = 0, steps: int = 300, *, max_blocks: int = 1
             summary.mismatches += 1
         elif res.status == "sanitizer":
             summary.sanitizer += 1
+        elif res.status == "build_error":
+            summary.build_errors += 1
         elif not res.ok:
             summary.errors += 1
         if not res.ok:
             summary.failures.append(res)
-    summary.rejected = sum(rejected.values())
+            summary.defects[known_defect(res)] = summary.defects.get(known_defect(res), 0) + 1
+            v = job_of.get(res.name, "?")
+            summary.variants[v] = summary.variants.get(v, 0) + 1
+    for res in loop_results:
+        summary.loops += 1
+        features["plant-side lookups"] += 1
+        kinds.update(res.kinds)
+        if not res.ok:
+            summary.loops_failed += 1
+            summary.failures.append(res)
+            summary.defects[known_defect(res)] = summary.defects.get(known_defect(res), 0) + 1
+    summary.rejected = sum(v for k, v in rejected.items() if k != "unprinted")
     summary.rejected_by = dict(rejected)
     summary.kinds = dict(kinds)
+    summary.families = dict(families)
+    summary.features = dict(features)
     summary.seconds = time.monotonic() - t0
     return summary
 
@@ -1755,3 +2311,155 @@ def load_regressions(folder: "str | Path" = REGRESSIONS) -> list[dict]:
 __all__ = ["random_spec", "random_valid_spec", "random_component", "build_component", "validate", "Rejected",
            "check_component", "check_spec", "check_specs", "step_and_compare", "Result", "Summary",
            "run_campaign", "shrink", "FailurePredicate", "save_regression", "load_regressions", "build_extension"]
+
+
+# ===================================================================== closed loops with plant-side lookups
+@dataclass
+class LoopResult(Result):
+    """The check of one closed loop (accelerated SIL against MIL-fixed)."""
+
+    kinds: dict = field(default_factory=dict)
+    recipe: dict = field(default_factory=dict)
+
+
+def loop_recipe(r: random.Random, name: str) -> dict:
+    """A small closed loop as plain data: a plant-side lookup (PiecewiseLinear on time, or a
+    double Lookup1D on the plant's integrator state, or both), an optional Step, and a component
+    with a Lookup1D inside (none with ``loop_two_lookups`` in :data:`AVOID`) of a fixed or float
+    type; the component's output drives the integrator."""
+    period = r.choice((0.01, 0.02, 0.05))
+    fixed_types = ("sfix16_En8", "sfix16_En10", "int16", "ufix12_En4", "sfix32_En16")
+    in_type = r.choice(fixed_types + ("double", "single"))
+    out_type = r.choice(fixed_types + ("double",))
+    plant = r.choice(("pwl", "lookup", "both"))
+    times = sorted({round(r.uniform(0.0, 2.0), 3) for _ in range(r.randint(2, 5))} | {0.0})
+    if len(times) < 2:
+        times = [0.0, 1.0]
+    pwl = [float(f"{r.uniform(-4, 4):.4g}") for _ in times]
+    bps = sorted({float(f"{r.uniform(-5, 5):.3g}") for _ in range(r.randint(2, 5))} | {-6.0, 6.0})
+    plant_table = [float(f"{r.uniform(-3, 3):.4g}") for _ in bps]
+    t_in = parse_type(in_type)
+    cbps = sorted({_float_value(r, t_in, extremes=False) if t_in.is_float else _real_in(r, t_in)
+                   for _ in range(r.randint(2, 5))} | {-2.0 if t_in.signed else 0.0, 4.0})
+    inside = "lookup" if "loop_two_lookups" not in AVOID else "gain"
+    dt = period / r.choice((1, 2, 5))
+    return {"name": name, "period": period, "in_type": in_type, "out_type": out_type, "plant": plant,
+            "times": times, "pwl": pwl, "bps": bps, "plant_table": plant_table, "inside": inside,
+            "cbps": cbps, "ctable": [float(f"{r.uniform(-1, 1):.3g}") for _ in cbps],
+            "rnd": r.choice(ROUNDINGS), "step": r.random() < 0.5, "dt": dt,
+            "t_step": round(r.randint(1, 50) * dt + (0.0 if "step_on_tick" not in AVOID else dt / 3), 9),
+            "t_end": 3.0}
+
+
+def loop_model(rec: dict) -> tuple[Any, Callable[[], Any]]:
+    """``(diagram, component factory)`` of a :func:`loop_recipe`."""
+    from mbd.diagram import Component, Diagram
+
+    def ctrl() -> Any:
+        c = Component(f"{rec['name']}_ctrl", rec["period"])
+        a = c.inport("a", rec["in_type"])
+        bb = c.inport("b", "double")
+        y = c.outport("u", rec["out_type"])
+        if rec["inside"] == "lookup":
+            lut = c.add(B.Lookup1D(rec["cbps"], rec["ctable"], rnd=rec["rnd"],
+                                   dtype=rec["out_type"]), "lut")
+        else:
+            lut = c.add(B.Gain(0.5, dtype=rec["out_type"], rnd=rec["rnd"]), "lut")
+        conv = c.add(B.DataTypeConversion(rec["out_type"], rnd=rec["rnd"]), "conv")
+        s = c.add(B.Sum("+-", dtype=rec["out_type"], rnd=rec["rnd"], ovf="saturate"), "sum")
+        c.connect(a, lut)
+        c.connect(bb, conv)
+        c.connect(lut, s.inp.u1)
+        c.connect(conv, s.inp.u2)
+        c.connect(s, y)
+        return c
+
+    d = Diagram(rec["name"])
+    comp = d.add(ctrl(), "ctrl")
+    integ = d.add(B.Integrator(), "x")
+    if rec["step"]:  # a plant-side Step into the integrator's derivative
+        step = d.add(B.Step(rec["t_step"], 0.0, 1.0), "kick")
+        add = d.add(B.Sum("++"), "plus")
+        d.connect(comp.out.u, add.inp.u1, name="u")
+        d.connect(step, add.inp.u2)
+        d.connect(add, integ)
+    else:
+        d.connect(comp.out.u, integ, name="u")
+    src_b = d.add(B.PiecewiseLinear(rec["times"], rec["pwl"]), "profile") if rec["plant"] in ("pwl", "both") \
+        else d.add(B.Constant(0.25), "profile")
+    d.connect(src_b, comp.inp.b, name="b")
+    if rec["plant"] in ("lookup", "both"):
+        plut = d.add(B.Lookup1D(rec["bps"], rec["plant_table"]), "sensor")
+        d.connect(integ, plut)
+        d.connect(plut, comp.inp.a, name="a")
+    else:
+        d.connect(integ, comp.inp.a, name="a")
+    d.log("u", "b", "a")
+    return d, ctrl
+
+
+def check_loop(rec: dict, workdir: "str | Path") -> LoopResult:
+    """Accelerated SIL (the plant printed by the double backend, the component's generated C,
+    one unit built by sil.build) against MIL-fixed, every logged signal bit for bit (NaN equal
+    to NaN, by :func:`_same`)."""
+    import numpy as np
+
+    from codegen.package import generate_ecu
+    from mbd.simulate import Simulator, result_from_logs
+    from models.ecus import ECU, ECUComponent
+    from sil.harness import Placement, _accelerated_unit
+
+    workdir = Path(workdir)
+    kinds = Counter(["PiecewiseLinear"] * (rec["plant"] in ("pwl", "both")) + ["Lookup1D"] *
+                    ((rec["plant"] in ("lookup", "both")) + (rec["inside"] == "lookup")))
+    res = LoopResult(rec["name"], "ok", kinds=dict(kinds), recipe=rec)
+    try:
+        model, ctrl = loop_model(rec)
+        try:
+            ref = Simulator(model, mode="fixed", dt=rec["dt"]).run(rec["t_end"])
+        except MbdError as e:
+            res.status, res.message = "rejected", f"{type(e).__name__}: {e}"
+            return res
+        try:
+            gen = generate_ecu(ECU(f"{rec['name']}_ecu", _fuzz_profile(), (ECUComponent(ctrl),)), workdir)
+            probe = Simulator(model, mode="fixed", dt=rec["dt"])
+            comp_path = next(iter(model.components().values())).path
+            unit = _accelerated_unit(model, probe, {comp_path: Placement(gen.path, f"{rec['name']}_ctrl")},
+                                     "default", workdir / "cache")
+        except Exception as e:
+            res.status, res.message = "build_error", f"{type(e).__name__}: {e}"
+            return res
+        p = probe.program
+        n = probe.n_ticks(rec["t_end"])
+        ffi = unit.ffi
+        log = ffi.new("double[]", len(p.signals) * (n + 1))
+        final = ffi.new("double[]", max(1, len(p.states)))
+        unit.run(n, log, final)
+        logs = np.frombuffer(ffi.buffer(log), dtype=np.float64).reshape(len(p.signals), n + 1)
+        stored = [row if sig.var.type.is_float else row.astype(np.int64) for sig, row in zip(p.signals, logs)]
+        got = result_from_logs(p, n, stored, [0.0] * len(p.states), "sil-accelerated", model.name)
+        res.steps = n
+        for name in ref.names:
+            a, b = ref.stored[name], got.stored[name]
+            for k in range(len(a)):
+                if not _same(b[k].item(), a[k].item()):
+                    res.status = "mismatch"
+                    res.divergence = {"step": k, "rate": "loop", "what": "signal", "signal": name,
+                                      "c": _plain(b[k].item()), "mil": _plain(a[k].item()),
+                                      "type": ref.types[name].name if ref.types.get(name) else ""}
+                    return res
+                res.compared += 1
+    except Exception:
+        res.status, res.message = "error", traceback.format_exc()
+    return res
+
+
+def check_loops(n: int, seed: int = 0, workdir: "str | Path | None" = None) -> list[LoopResult]:
+    """``n`` closed loops from ``seed`` (:func:`loop_recipe`), checked in this process."""
+    base = _workdir(workdir)
+    r = random.Random(f"{seed}:loops")
+    out = []
+    for i in range(n):
+        rec = loop_recipe(r, f"loop{i}")
+        out.append(check_loop(rec, base / rec["name"]))
+    return [x for x in out if x.status != "rejected"]
