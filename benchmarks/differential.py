@@ -1,24 +1,32 @@
-"""Randomized differential testing of the whole toolchain, from the command line.
+"""Randomized differential testing of the whole toolchain, from the command line (issue 9, section 7).
 
-Draws ``--n`` random valid controller diagrams from ``--seed`` (``sil.fuzz``), generates their C,
-builds it with UBSan (gcc and clang, batches of ``--batch`` components per translation unit) and
-steps C and MIL-fixed side by side for ``--steps`` base ticks with random inputs, requiring bit-exact
-agreement of every output and state and no sanitizer report. Prints how many diagrams, blocks and
-steps were checked, the mismatches, sanitizer reports and refused draws, the wall time and the
-throughput, and each failure's first divergence; exits 1 on any failure.
+Draws ``-n`` random valid controller diagrams from ``--seed`` (``sil.fuzz``): fixed-point, integer,
+boolean, double and single types and mixed fixed/float ops, extreme doubles and NaN/inf on floating
+inports, multi-rate components with offsets and rate transitions both ways, non-default
+calibrations, Lookup1D and Lookup2D. Each batch of ``--batch`` components is packaged as one ECU
+folder (manifest included) and built by ``sil.build.build_components`` (the interface check of
+every component) with UBSan, gcc and clang in turn, every other batch also compiled with the strict
+warning flags and -Werror. C and MIL-fixed are stepped side by side for ``--steps`` base ticks
+(bit for bit; two NaNs are equal). ``--loops`` small accelerated-SIL closed loops with plant-side
+lookups are checked too.
 
-``--shrink`` reduces every failure to a minimal diagram (one build per chunk of candidates) and
-prints it; ``--save`` also keeps it under ``tests/sil/regressions/`` as a strict-xfail replay
-(edit its ``reason`` to name the bug). ``--no-avoid`` stops the generator from steering around the
-known open bugs listed in ``sil.fuzz.AVOID``.
+Prints the counts per block kind, type family and feature, the mismatches, sanitizer reports, build
+errors (with their reason and the known defect of issue 9 each maps to), the rejected draws, and a
+last line ``N passed, N failed``; exits 1 on any failure.
 
-Usage: ``python benchmarks/differential.py --n 5000 [--seed S] [--steps N] [--jobs J] [--shrink --save]``.
+Switches: ``--avoid-known`` steers the generator around the patterns of the known open defects
+(``sil.fuzz.KNOWN_DEFECTS``; ``--avoid NAME`` one by one); ``--without FEATURE`` stops drawing a
+feature of ``sil.fuzz.FEATURES``. The default draws everything. ``--shrink`` reduces every failure
+to a minimal diagram and prints it; ``--save`` keeps it under ``tests/sil/regressions/`` as a
+strict-xfail replay; ``--failures FILE`` writes the failures (spec, seed, status, message) as JSON.
+
+Usage: ``python benchmarks/differential.py -n 200 [--seed S] [--jobs J] [--avoid-known] [--shrink --save]``.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
-import os
 import sys
 import time
 from pathlib import Path
@@ -30,29 +38,40 @@ from sil import fuzz  # noqa: E402
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--n", type=int, default=5000, help="diagrams to check (default 5000)")
+    ap.add_argument("-n", "--n", type=int, default=200, help="diagrams to check (default 200)")
     ap.add_argument("--seed", type=int, default=20261213)
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     ap.add_argument("--steps", type=int, default=500, help="base ticks per diagram (default 500)")
-    ap.add_argument("--max-blocks", type=int, default=16)
-    ap.add_argument("--batch", type=int, default=20, help="components per translation unit")
-    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 2, help="worker processes")
+    ap.add_argument("--max-blocks", type=int, default=14)
+    ap.add_argument("--batch", type=int, default=20, help="components per ECU folder and extension")
+    ap.add_argument("--loops", type=int, default=5, help="closed loops with plant-side lookups (default 5)")
+    ap.add_argument("--avoid-known", action="store_true", help="steer around every known open defect")
+    ap.add_argument("--avoid", action="append", default=[], choices=sorted(fuzz.KNOWN_DEFECTS),
+                    help="steer around one known defect pattern (repeatable)")
+    ap.add_argument("--without", action="append", default=[], choices=sorted(fuzz.FEATURES),
+                    help="do not draw this feature (repeatable)")
     ap.add_argument("--shrink", action="store_true", help="shrink every failure to a minimal diagram")
     ap.add_argument("--save", action="store_true", help="with --shrink: save the shrunk failures as regressions")
-    ap.add_argument("--no-avoid", action="store_true", help="do not steer around the known open bugs")
+    ap.add_argument("--failures", metavar="FILE", help="write the failures as JSON")
     ap.add_argument("--keep", metavar="DIR", help="keep the generated C and build folders in DIR")
     args = ap.parse_args(argv)
-    if args.no_avoid:
-        fuzz.AVOID.clear()
+    if args.avoid_known:
+        fuzz.AVOID |= fuzz.KNOWN_DEFECTS
+    fuzz.AVOID |= set(args.avoid)
+    fuzz.FEATURES -= set(args.without)
 
     t0 = time.perf_counter()
     summary = fuzz.run_campaign(args.n, seed=args.seed, steps=args.steps, max_blocks=args.max_blocks,
                                 batch_size=args.batch, processes=args.jobs, workdir=args.keep,
-                                keep=args.keep is not None)
+                                keep=args.keep is not None, loops=args.loops)
     wall = time.perf_counter() - t0
-    print(summary)
+    print(f"avoid: {', '.join(sorted(fuzz.AVOID)) or 'nothing'}; features: {', '.join(sorted(fuzz.FEATURES))}")
     print(f"wall {wall:.1f} s on {args.jobs} workers: {summary.diagrams / wall:.1f} diagrams/s, "
-          f"{summary.steps / wall:,.0f} steps/s, {summary.compared / wall:,.0f} values/s")
-    print("blocks drawn: " + ", ".join(f"{k} {v}" for k, v in sorted(summary.kinds.items(), key=lambda kv: -kv[1])))
+          f"{summary.steps / wall:,.0f} steps/s")
+    if args.failures:
+        Path(args.failures).write_text(json.dumps(
+            [dict(dataclasses.asdict(f), defect=fuzz.known_defect(f)) for f in summary.failures],
+            indent=1, default=str))
     if args.shrink:
         for res in summary.failures:
             if res.spec is None:
@@ -67,6 +86,7 @@ def main(argv: list[str] | None = None) -> int:
                 path = fuzz.save_regression(small, again, f"found by benchmarks/differential.py --seed {args.seed} "
                                             f"({res.name}): {again.describe()}", steps=max(res.steps, 1))
                 print(f"saved {path}")
+    print(summary)
     return 1 if summary.failed else 0
 
 

@@ -288,6 +288,8 @@ def infer_out_type(kind: str, args: dict, in_types: Sequence[DataType]) -> DataT
     if kind == "Lookup1D":
         return parse_type(args["table_type"]) if args.get("table_type") else in_types[0]
     if kind == "Lookup2D":
+        if not args.get("table_type"):
+            raise ValueError("a Lookup2D needs a dtype or a table_type")
         return parse_type(args["table_type"])
     if kind in ("DiscreteTransferFunction", "DiscreteStateSpace", "Constant"):
         return parse_type("double")
@@ -1752,9 +1754,10 @@ def _workdir(base: "str | Path | None") -> Path:
 def check_specs(specs: Sequence[dict], steps: int = 500, seed: "int | Sequence[int]" = 0, *, batch_size: int = 20,
                 processes: int = 2, profile: str = "host", compiler: str = "gcc",
                 workdir: "str | Path | None" = None, keep: bool = False,
-                mutate: Callable[[str, str], str] | None = None) -> list[Result]:
+                mutate: Callable[[str, str], str] | None = None, strict: bool = False) -> list[Result]:
     """Check every spec with inputs from ``seed`` (one for all, or one per spec); results in the
-    order of ``specs``. Every spec is renamed ``<name>_<i>`` so that one C unit can hold them."""
+    order of ``specs``. Every spec is renamed ``<name>_<i>`` so that one ECU folder can hold them.
+    ``strict``: also compile them with :data:`STRICT_FLAGS` (a warning is a build error)."""
     base = _workdir(workdir)
     seeds = [seed] * len(specs) if isinstance(seed, int) else list(seed)
     if len(seeds) != len(specs):
@@ -1765,7 +1768,7 @@ def check_specs(specs: Sequence[dict], steps: int = 500, seed: "int | Sequence[i
         s["name"] = f"{s['name']}_{i}"
         items.append(_Item(s["name"], sd, spec=s))
     jobs = [_Job(f"chk{j}", steps, str(base / f"chk{j}"), profile, compiler, items=items[j:j + batch_size],
-                 mutate=mutate)
+                 mutate=mutate, strict=strict)
             for j in range(0, len(items), batch_size)]
     try:
         results = run_jobs(jobs, processes)
@@ -1852,12 +1855,12 @@ def spec_features(spec: dict) -> set[str]:
 
 #: (pattern in a failure's message or divergence, the known defect of issue 9 it shows)
 _KNOWN = (("manifest has", "4: multi-rate held values refused by the interface check"),
-          ("mbd_lut_1", "5: duplicate mbd_lut_1 in accelerated SIL"),
+          ("redefinition of", "5: duplicate mbd_lut_1 in accelerated SIL"),
           ("not yet printed", "6: Lookup2D not printed in C"),
           ("simulation time", "7: time op refused in C"),
-          ("-Wunused-variable", "8: dead blocks leave unused const locals"),
-          ("-Wunused-but-set-variable", "8: dead blocks leave unused const locals"),
-          ("-Wtautological", "9: one signal on both inputs (tautological compare)"),
+          ("unused-variable", "8: dead blocks leave unused const locals"),
+          ("unused-but-set-variable", "8: dead blocks leave unused const locals"),
+          ("tautological", "9: one signal on both inputs (tautological compare)"),
           ("whole number of base ticks", "10: sample periods compared as floats"),
           ("not a whole number", "10: sample periods compared as floats"))
 
@@ -2064,8 +2067,9 @@ def spec_types(spec: dict) -> dict[str, DataType]:
 
 
 def _without_block(spec: dict, i: int, replacement: str | None) -> dict | None:
-    s = copy.deepcopy(spec)
+    s = migrate(copy.deepcopy(spec))
     blk = s["blocks"].pop(i)
+    s["cal"] = {k: v for k, v in s["cal"].items() if not k.startswith(blk["name"] + "/")}
     if replacement is None:
         if _signals_used(s)[blk["name"]]:
             return None
@@ -2148,6 +2152,25 @@ def _candidates(spec: dict) -> Iterable[dict]:
             c = copy.deepcopy(spec)
             c["blocks"][i]["args"]["n"] = 1
             yield c
+        if b["kind"] == "Lookup2D":
+            for axis, key in ((0, "bpx"), (1, "bpy")):
+                if len(a[key]) > 2:
+                    for j in range(len(a[key])):
+                        c = copy.deepcopy(spec)
+                        ca = c["blocks"][i]["args"]
+                        del ca[key][j]
+                        if axis == 0:
+                            del ca["table"][j]
+                        else:
+                            for row in ca["table"]:
+                                del row[j]
+                        yield c
+        if a.get("sample_time") and a["sample_time"][1]:  # an offset: gone from every block of that rate
+            c = copy.deepcopy(spec)
+            for blk in c["blocks"]:
+                if blk["args"].get("sample_time") == a["sample_time"]:
+                    blk["args"]["sample_time"] = [a["sample_time"][0], 0.0]
+            yield c
         if b["kind"] == "Lookup1D" and len(a["breakpoints"]) > 2:
             for j in range(len(a["breakpoints"])):
                 c = copy.deepcopy(spec)
@@ -2165,6 +2188,11 @@ def _candidates(spec: dict) -> Iterable[dict]:
             c = copy.deepcopy(spec)
             c["blocks"][i]["args"]["sample_time"] = None
             yield c
+    # 5b. default calibrations, one at a time
+    for key in migrate(spec)["cal"]:
+        c = migrate(copy.deepcopy(spec))
+        del c["cal"][key]
+        yield c
     # 6. simpler interface types
     for j, ip in enumerate(spec["inports"]):
         for t in _SIMPLE_TYPES:
@@ -2176,7 +2204,8 @@ def _candidates(spec: dict) -> Iterable[dict]:
 
 _SIMPLIFY = {"rnd": "floor", "ovf": "saturate", "dtype": None, "acc_type": None, "param_type": None,
              "state_type": None, "coef_type": None, "bp_type": None, "table_type": None, "tunable": None,
-             "lower": None, "upper": None, "delay": None, "anti_windup": None, "kb": None}
+             "lower": None, "upper": None, "delay": None, "anti_windup": None, "kb": None, "bpx_type": None,
+             "bpy_type": None}
 
 
 def _cost(spec: dict) -> tuple:
@@ -2193,6 +2222,9 @@ def _cost(spec: dict) -> tuple:
                   and list(b["args"]["sample_time"]) == [spec["period"], 0.0])
     sizes = sum(len(b["args"].get("breakpoints", ())) + b["args"].get("n", 0) if b["kind"] in ("Lookup1D", "Delay")
                 else 0 for b in blocks)
+    sizes += sum(len(b["args"]["bpx"]) + len(b["args"]["bpy"]) for b in blocks if b["kind"] == "Lookup2D")
+    sizes += sum(1 for b in blocks if b["args"].get("sample_time") and b["args"]["sample_time"][1])
+    values += len(spec.get("cal") or {})
     rank = sum(_SIMPLE_TYPES.index(ip["type"]) if ip["type"] in _SIMPLE_TYPES else len(_SIMPLE_TYPES)
                for ip in spec["inports"])
     types = spec_types(spec)
@@ -2257,9 +2289,12 @@ class FailurePredicate:
     itself (``status="crash"``) the candidate fails when validating it raises the same exception."""
 
     def __init__(self, status: str, steps: int, seed: int, exception: str | None = None, processes: int = 2,
-                 profile: str = "host"):
+                 profile: str = "host", compiler: str = "gcc", strict: bool = False, message: str | None = None):
         self.status, self.steps, self.seed, self.exception = status, steps, seed, exception
-        self.processes, self.profile = processes, profile
+        self.processes, self.profile, self.compiler, self.strict = processes, profile, compiler, strict
+        #: a text the failure's message must contain too (a build error's reason), so that a
+        #: shrunk spec fails the same way
+        self.message = message
 
     def __call__(self, spec: dict) -> bool:
         return self.many([spec])[0]
@@ -2270,8 +2305,12 @@ class FailurePredicate:
         for s in specs:
             try:
                 validate(s)
-            except Rejected:
-                verdicts.append(False)
+            except Rejected as e:
+                if e.reason == "unprinted" and self.status == "build_error":
+                    verdicts.append(None)
+                    valid.append(s)
+                else:
+                    verdicts.append(False)
                 continue
             except Exception as e:  # a toolchain crash while compiling or printing
                 verdicts.append(self.status == "crash" and type(e).__name__ == self.exception)
@@ -2284,33 +2323,68 @@ class FailurePredicate:
             verdicts.append(None)
             valid.append(s)
         if valid:
-            results = iter(check_specs(valid, self.steps, self.seed, processes=self.processes, profile=self.profile))
-            verdicts = [next(results).status == self.status if v is None else v for v in verdicts]
+            results = iter(check_specs(valid, self.steps, self.seed, processes=self.processes, profile=self.profile,
+                                       compiler=self.compiler, strict=self.strict))
+
+            def same(res: Result) -> bool:
+                return res.status == self.status and (self.message is None or self.message in res.message)
+            verdicts = [same(next(results)) if v is None else v for v in verdicts]
         return [bool(v) for v in verdicts]
 
 
 # ===================================================================== regressions
 def save_regression(spec: dict, result: Result, reason: str, *, xfail: bool = True, steps: int | None = None,
-                    folder: "str | Path" = REGRESSIONS, name: str | None = None) -> Path:
-    """Keep a (shrunk) failing spec as a JSON regression that the tests replay every run."""
+                    folder: "str | Path" = REGRESSIONS, name: str | None = None, compiler: str = "gcc",
+                    strict: bool = False) -> Path:
+    """Keep a (shrunk) failing spec as a JSON regression that the tests replay every run (with
+    ``compiler``, and the strict -Werror compile if ``strict``)."""
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     name = name or f"{result.status}_{spec['name']}"
     path = folder / f"{name}.json"
     data = {"name": name, "reason": reason, "xfail": xfail, "status": result.status,
             "steps": steps or max(result.steps, 1), "seed": result.seed, "divergence": result.divergence,
-            "message": result.message[-3000:] if result.message else "", "spec": spec}
+            "message": result.message[-3000:] if result.message else "", "spec": migrate(spec),
+            "compiler": compiler, "strict": strict}
     path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
     return path
 
 
 def load_regressions(folder: "str | Path" = REGRESSIONS) -> list[dict]:
-    return [json.loads(p.read_text()) for p in sorted(Path(folder).glob("*.json"))]
+    """Every regression of ``folder``, its spec migrated to :data:`SPEC_VERSION` (:func:`migrate`)
+    and its build settings defaulted (gcc, not strict: what older regressions were built with)."""
+    out = []
+    for p in sorted(Path(folder).glob("*.json")):
+        reg = json.loads(p.read_text())
+        reg["spec"] = migrate(reg["spec"])
+        reg.setdefault("compiler", "gcc")
+        reg.setdefault("strict", False)
+        out.append(reg)
+    return out
+
+
+def replay_regressions(regs: Sequence[dict], processes: int = 2) -> dict[str, Result]:
+    """Check every regression (one build per compiler and strictness): ``{name: Result}``."""
+    out: dict[str, Result] = {}
+    groups: dict[tuple, list[dict]] = {}
+    for reg in regs:
+        groups.setdefault((reg["compiler"], reg["strict"]), []).append(reg)
+    for (cc, strict), group in groups.items():
+        if cc == "clang" and not shutil.which("clang"):
+            cc = "gcc"
+        steps = max(r["steps"] for r in group)
+        results = check_specs([r["spec"] for r in group], steps, [r["seed"] for r in group], compiler=cc,
+                              strict=strict, processes=processes)
+        out.update({r["name"]: res for r, res in zip(group, results)})
+    return out
 
 
 __all__ = ["random_spec", "random_valid_spec", "random_component", "build_component", "validate", "Rejected",
            "check_component", "check_spec", "check_specs", "step_and_compare", "Result", "Summary",
-           "run_campaign", "shrink", "FailurePredicate", "save_regression", "load_regressions", "build_extension"]
+           "run_campaign", "shrink", "FailurePredicate", "save_regression", "load_regressions", "build_extension",
+           "replay_regressions", "migrate", "spec_features", "block_family", "type_family", "known_defect",
+           "check_loop", "check_loops", "loop_recipe", "loop_model", "LoopResult", "AVOID", "KNOWN_DEFECTS",
+           "FEATURES", "strict_warnings", "apply_calibrations", "draw_calibrations"]
 
 
 # ===================================================================== closed loops with plant-side lookups

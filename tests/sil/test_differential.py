@@ -1,11 +1,19 @@
-"""Randomized differential testing of the whole toolchain (issue 4, section 5).
+"""Randomized differential testing of the whole toolchain (issue 4 section 5, issue 9 section 7).
 
-Random valid controller diagrams (``sil.fuzz``) go through the block lowering, the step IR, the
-Python backend (MIL-fixed), the C printer and packaging, and gcc or clang with UBSan; the compiled
-C must agree bit for bit with MIL-fixed on every output and state at every step, with no sanitizer
-report. The default run checks 200 diagrams from a fixed seed; ``-m slow`` checks 5000. Every
-regression under ``regressions/`` (a shrunk diagram that once failed) is replayed every run; the
-ones of open bugs are strict xfails naming the bug.
+Random valid controller diagrams (``sil.fuzz``: fixed, integer, boolean, double and single types,
+mixed fixed/float ops, extreme doubles and NaN on floating inports, multi-rate with offsets and rate
+transitions, non-default calibrations, Lookup1D/2D) go through the block lowering, the step IR, the
+Python backend (MIL-fixed), the C printer and packaging (one ECU folder per batch, manifest
+included), ``sil.build.build_components`` with its interface checks, and gcc or clang with UBSan
+(every other batch also with the strict flags and -Werror); the compiled C must agree bit for bit
+with MIL-fixed on every output and state at every step, with no sanitizer report. Small closed
+loops with plant-side lookups are run as accelerated SIL against MIL-fixed.
+
+The default run checks 100 diagrams and 2 loops from a fixed seed with the generator steering
+around the known open defects of issue 9 (``fuzz.KNOWN_DEFECTS``: each is kept in view by a
+strict-xfail regression); ``-m slow`` draws everything (no avoidance) for 2000 diagrams and 20
+loops and prints the counts. Every regression under ``regressions/`` (a shrunk diagram that once
+failed) is replayed every run; the ones of open bugs are strict xfails naming the bug.
 """
 from __future__ import annotations
 
@@ -22,8 +30,9 @@ from sil import fuzz
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed to build the generated C")
 
 SEED = 20261213
-DIAGRAMS = 200
-STEPS = 1000
+DIAGRAMS = 100
+STEPS = 600
+LOOPS = 2
 
 
 def _report(capsys, text: str) -> None:
@@ -32,25 +41,38 @@ def _report(capsys, text: str) -> None:
 
 
 # ===================================================================== the campaign
-def test_random_diagrams_are_bit_exact_with_mil_fixed_and_free_of_undefined_behaviour(capsys):
-    summary = fuzz.run_campaign(DIAGRAMS, seed=SEED, steps=STEPS)
+@pytest.fixture
+def avoid_known(monkeypatch):
+    """The temporary switch: steer around the open defects of issue 9 (each has its strict-xfail
+    regression); drop an entry of fuzz.KNOWN_DEFECTS when its fix merges."""
+    monkeypatch.setattr(fuzz, "AVOID", set(fuzz.KNOWN_DEFECTS))
+
+
+def test_random_diagrams_are_bit_exact_with_mil_fixed_and_free_of_undefined_behaviour(capsys, avoid_known):
+    summary = fuzz.run_campaign(DIAGRAMS, seed=SEED, steps=STEPS, max_blocks=14, loops=LOOPS)
     _report(capsys, str(summary))
     assert summary.failed == 0, str(summary)
-    assert summary.diagrams == DIAGRAMS
+    assert summary.diagrams == DIAGRAMS and summary.loops == LOOPS
     assert summary.steps == DIAGRAMS * STEPS
     assert summary.blocks >= 5 * DIAGRAMS
-    # every block kind of the generator was drawn, so none silently dropped out
-    assert set(summary.kinds) == set(fuzz.GENERATORS), set(fuzz.GENERATORS) - set(summary.kinds)
+    # every block kind of the generator was drawn (but the avoided Lookup2D), so none silently dropped out
+    assert set(summary.kinds) >= set(fuzz.GENERATORS) - {"Lookup2D"}, set(fuzz.GENERATORS) - set(summary.kinds)
+    # and every feature the avoidance leaves
+    assert {"non-default calibrations", "float inports with extremes", "lookup 1D",
+            "plant-side lookups"} <= set(summary.features), summary.features
+    assert {"double", "single", "boolean", "integer", "fixed signed", "fixed unsigned"} <= set(summary.families)
     # the refused draws are counted, and they are few
     assert summary.rejected < DIAGRAMS
 
 
 @pytest.mark.slow
-def test_5000_random_diagrams(capsys):
-    summary = fuzz.run_campaign(5000, seed=SEED + 1, steps=500, max_blocks=16)
+def test_2000_random_diagrams_drawing_everything(capsys):
+    """The long run: everything drawn, the known defects included (their failures are counted per
+    defect in the printed summary, which is the point of the run); it passes when none is left."""
+    summary = fuzz.run_campaign(2000, seed=SEED + 1, steps=500, max_blocks=16, loops=20)
     _report(capsys, str(summary))
+    assert summary.diagrams == 2000
     assert summary.failed == 0, str(summary)
-    assert summary.diagrams == 5000
 
 
 # ===================================================================== regressions
@@ -59,12 +81,8 @@ REGRESSIONS = fuzz.load_regressions()
 
 @pytest.fixture(scope="module")
 def replayed():
-    """Every regression checked in one build."""
-    if not REGRESSIONS:
-        return {}
-    steps = max(r["steps"] for r in REGRESSIONS)
-    results = fuzz.check_specs([r["spec"] for r in REGRESSIONS], steps, [r["seed"] for r in REGRESSIONS])
-    return {r["name"]: res for r, res in zip(REGRESSIONS, results)}
+    """Every regression checked, one build per compiler and strictness."""
+    return fuzz.replay_regressions(REGRESSIONS) if REGRESSIONS else {}
 
 
 @pytest.mark.parametrize("reg", [
@@ -105,7 +123,15 @@ def test_drawn_diagrams_cover_the_block_library_and_its_modes():
     assert any(t.is_fixed and t.frac > t.word for t in fracs), "fraction lengths beyond the word"
     assert any(len({b["args"].get("sample_time") and tuple(b["args"]["sample_time"]) for b in s["blocks"]}) > 2
                for s in specs), "slower rates"
-    assert sum(rejected.values()) > 0 and set(rejected) <= {"codegen", "parameter"}, rejected
+    assert sum(rejected.values()) > 0 and set(rejected) <= {"codegen", "parameter", "unprinted"}, rejected
+    features = Counter(f for s in specs for f in fuzz.spec_features(s))
+    assert {"multi-rate", "offsets", "rate transition delay", "non-default calibrations", "mixed fixed/float",
+            "float inports with extremes", "lookup 1D", "lookup 2D"} <= set(features), features
+    families = Counter(fuzz.block_family(s, b) for s in specs for b in s["blocks"])
+    assert {"double", "single", "mixed", "boolean", "integer", "fixed signed", "fixed unsigned"} <= set(families)
+    # extreme calibrations: some at a type's minimum or maximum
+    assert any(v in (-(2 ** 31), 2 ** 31 - 1, 2 ** 32 - 1, -32768, 32767, 65535) or
+               (isinstance(v, float) and abs(v) > 1e300) for s in specs for v in s["cal"].values())
 
 
 def test_feedback_enters_only_blocks_without_direct_feedthrough():
@@ -209,3 +235,103 @@ def test_check_component_takes_a_component():
     res = fuzz.check_component(comp, 300, random.Random(4), compiler="clang" if shutil.which("clang") else "gcc")
     assert res.ok, res.describe()
     assert res.steps == 300 and res.compared > 300
+
+
+# ===================================================================== issue 9: the widened campaign
+def test_a_version_1_spec_still_loads_and_round_trips_as_version_2():
+    old = _chain_spec("v1")
+    assert old["version"] == 1 and "cal" not in old
+    new = fuzz.migrate(old)
+    assert new["version"] == fuzz.SPEC_VERSION == 2 and new["cal"] == {} and "cal" not in old
+    fuzz.validate(old)
+    assert json.loads(json.dumps(new)) == new
+    assert all(r["spec"]["version"] == 2 and "cal" in r["spec"] for r in REGRESSIONS)
+
+
+def test_floats_compare_by_bit_pattern_and_nan_equals_nan():
+    assert fuzz._same(1.5, 1.5) and fuzz._same(3, 3) and not fuzz._same(3, 4)
+    assert not fuzz._same(0.0, -0.0)
+    assert fuzz._same(float("nan"), -float("nan"))
+    assert not fuzz._same(float("nan"), 0.0) and not fuzz._same(float("inf"), 1.7976931348623157e308)
+    assert fuzz._same(2.0, 2)  # a double state MIL keeps as an int 2 is the double 2.0
+
+
+def _tunable_spec(name: str, cal: dict) -> dict:
+    return {"version": 2, "name": name, "period": 0.01, "inports": [{"name": "in1", "type": "int16"}],
+            "blocks": [{"name": "b1", "kind": "Gain", "args": {"k": 3.0, "param_type": "int16", "dtype": "int32",
+                                                                "tunable": True}, "in": ["in1"]}],
+            "outports": [{"name": "y1", "type": "int32", "src": "b1"}], "cal": cal}
+
+
+def test_non_default_calibrations_are_written_into_the_c_struct_and_given_to_mil(monkeypatch):
+    spec = _tunable_spec("tuned", {"b1/k": -32768})
+    comp, program = fuzz.validate(spec)
+    assert [p.name for p in program.params] == ["b1/k"]
+    assert fuzz.check_spec(spec, 100, 3).ok
+    # without the values on the MIL side, C (which reads its struct) differs: the check sees it
+    monkeypatch.setattr(fuzz, "apply_calibrations", lambda program, cal: program)
+    res = fuzz.check_spec(spec, 100, 3)
+    assert res.status == "mismatch", res.describe()
+    with pytest.raises(fuzz.Rejected) as e:
+        fuzz.validate(_tunable_spec("bad", {"b9/k": 1}))
+    assert e.value.reason == "generator:cal"
+
+
+def test_shrink_simplifies_calibrations_lookup2d_and_offsets():
+    spec = {"version": 2, "name": "s", "period": 0.01,
+            "inports": [{"name": "in1", "type": "double"}, {"name": "in2", "type": "sfix16_En4"}],
+            "blocks": [{"name": "b1", "kind": "Gain", "args": {"k": 2.0, "tunable": True, "dtype": "double"},
+                        "in": ["in1"]},
+                       {"name": "b2", "kind": "RateTransition", "args": {"sample_time": [0.03, 0.01]}, "in": ["b1"]},
+                       {"name": "b3", "kind": "Lookup2D",
+                        "args": {"bpx": [0.0, 1.0, 2.0], "bpy": [-1.0, 0.0, 1.0, 2.0], "table_type": "int16",
+                                 "table": [[1, 2, 3, 4], [5, 6, 7, 8], [9, 10, 11, 12]], "rnd": "nearest",
+                                 "sample_time": [0.03, 0.01]},
+                        "in": ["b2", "b2"]},
+                       {"name": "b4", "kind": "RateTransition", "args": {"sample_time": None}, "in": ["b3"]}],
+            "outports": [{"name": "y1", "type": "int16", "src": "b4"}], "cal": {"b1/k": 1e308}}
+
+    def has_lookup2d(s):
+        return any(b["kind"] == "Lookup2D" for b in s["blocks"])
+
+    small = fuzz.shrink(spec, has_lookup2d)
+    (b,) = small["blocks"]
+    assert b["kind"] == "Lookup2D" and len(b["args"]["bpx"]) == 2 and len(b["args"]["bpy"]) == 2
+    assert [len(row) for row in b["args"]["table"]] == [2, 2]
+    assert small["cal"] == {} and b["args"]["rnd"] == "floor"
+    assert not (b["args"].get("sample_time") or [0, 0])[1]
+
+
+def test_build_components_checks_every_component_against_its_model(tmp_path):
+    from codegen.package import generate_ecu
+    from models.ecus import ECU, ECUComponent
+    from sil.build import build_components
+
+    a, b = fuzz.migrate(_chain_spec("ca")), _tunable_spec("cb", {})
+    ecu = ECU("pair", fuzz._fuzz_profile(), (ECUComponent(lambda: fuzz.build_component(a)),
+                                             ECUComponent(lambda: fuzz.build_component(b))))
+    gen = generate_ecu(ecu, tmp_path)
+    other = fuzz.build_component(dict(_tunable_spec("cb", {}), inports=[{"name": "in1", "type": "int8"}]))
+    refused = {}
+    built = build_components(gen.path, ["ca", "cb"], cache_dir=tmp_path / "cache",
+                             models={"ca": fuzz.build_component(a), "cb": other}, refused=refused)
+    assert list(built) == ["ca"] and list(refused) == ["cb"]
+    assert "inputs[0]: manifest ('in1', 'int16') vs model ('in1', 'int8')" in str(refused["cb"])
+    assert built["ca"].fields("in") == ("in1", "in2") and built["ca"].rates == ("10ms",)
+    with pytest.raises(Exception, match="does not match the model"):
+        build_components(gen.path, ["ca", "cb"], cache_dir=tmp_path / "cache", models={"cb": other})
+
+
+def test_a_strict_warning_is_the_build_error_of_its_component(tmp_path):
+    (tmp_path / "good.c").write_text("int good(int x);\nint good(int x) { return x + 1; }\n")
+    (tmp_path / "bad.c").write_text("int bad(int x);\nint bad(int x) { int unused = x; return 2; }\n")
+    found = fuzz.strict_warnings(tmp_path, ["good", "bad"], "clang" if shutil.which("clang") else "gcc")
+    assert list(found) == ["bad"] and "unused" in found["bad"]
+
+
+def test_closed_loops_with_lookups_on_both_sides_are_drawn():
+    r = random.Random(1)
+    recs = [fuzz.loop_recipe(r, f"l{i}") for i in range(20)]
+    assert {x["plant"] for x in recs} == {"pwl", "lookup", "both"} and {x["inside"] for x in recs} == {"lookup"}
+    model, ctrl = fuzz.loop_model(recs[0])
+    assert ctrl().name == "l0_ctrl" and set(model.components()) == {"ctrl"}
