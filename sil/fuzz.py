@@ -96,6 +96,8 @@ REGRESSIONS = Path(__file__).resolve().parents[1] / "tests" / "sil" / "regressio
 #:   are rounded to whole microseconds.
 #: * ``loop_two_lookups`` (defect 5: accelerated SIL with a lookup outside and one inside the
 #:   component has a duplicate ``mbd_lut_1``): the closed loops have no lookup inside.
+#: * ``time_inside`` (defect 7: the ``time`` op is refused in C): no time source inside the
+#:   closed loops' components.
 #: * ``step_on_tick`` (defect 12: a Step exactly on a tick acts h/6 early in RK4): the closed
 #:   loops' plant-side Step switches between ticks.
 #:
@@ -104,7 +106,7 @@ REGRESSIONS = Path(__file__).resolve().parents[1] / "tests" / "sil" / "regressio
 #: (fixed in 6fa13e2); see the regressions mismatch_*.json and build_error_*.json.
 AVOID: set[str] = set()
 KNOWN_DEFECTS = frozenset({"mixed_float_fixed", "nan_inputs", "multirate_held", "lookup2d", "dead_blocks",
-                           "same_signal_twice", "float_periods", "loop_two_lookups", "step_on_tick"})
+                           "same_signal_twice", "float_periods", "loop_two_lookups", "step_on_tick", "time_inside"})
 
 #: What the generator draws (issue 9, section 7); a name taken out of this set is not drawn. The
 #: default is all of them.
@@ -376,6 +378,9 @@ class _Draw:
         if rate == 0:
             return None if self.r.random() < 0.8 else [self.rates[0]["period"], 0.0]
         rt = self.rates[rate]
+        if "float_periods" not in AVOID and self.r.random() < 0.2:
+            # the same rate as another block writes it: 0.3 where the RateTransition has 3 * 0.1
+            return [round(rt["period"], 9), round(rt["offset"], 9)]
         return [rt["period"], rt["offset"]]
 
     def maybe_type(self, p_none: float = 0.35, allow_bool: bool = False) -> str | None:
@@ -1858,6 +1863,7 @@ _KNOWN = (("manifest has", "4: multi-rate held values refused by the interface c
           ("redefinition of", "5: duplicate mbd_lut_1 in accelerated SIL"),
           ("not yet printed", "6: Lookup2D not printed in C"),
           ("simulation time", "7: time op refused in C"),
+          ("read the time", "7: time op refused in C"),
           ("unused-variable", "8: dead blocks leave unused const locals"),
           ("unused-but-set-variable", "8: dead blocks leave unused const locals"),
           ("tautological", "9: one signal on both inputs (tautological compare)"),
@@ -1921,7 +1927,8 @@ class Summary:
         return self.diagrams + self.loops - self.failed
 
     def __str__(self) -> str:
-        rej = ", ".join(f"{k} {v}" for k, v in sorted(self.rejected_by.items()) if k != "unprinted")
+        rej = ", ".join(f"{k} {v}" + (" = known defect 10" if k == "generator:SampleTimeError" else "")
+                        for k, v in sorted(self.rejected_by.items()) if k != "unprinted")
 
         def counts(d: dict) -> str:
             return ", ".join(f"{k} {v}" for k, v in sorted(d.items(), key=lambda kv: (-kv[1], kv[0]))) or "none"
@@ -2350,12 +2357,30 @@ def save_regression(spec: dict, result: Result, reason: str, *, xfail: bool = Tr
     return path
 
 
+def save_loop_regression(res: "LoopResult", reason: str, *, xfail: bool = True, folder: "str | Path" = REGRESSIONS,
+                         name: str | None = None) -> Path:
+    """Keep a failing closed loop (its :func:`loop_recipe`) as a JSON regression."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    name = name or f"loop_{res.status}_{res.name}"
+    path = folder / f"{name}.json"
+    data = {"name": name, "reason": reason, "xfail": xfail, "status": res.status, "divergence": res.divergence,
+            "message": res.message[-3000:], "loop": res.recipe}
+    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    return path
+
+
 def load_regressions(folder: "str | Path" = REGRESSIONS) -> list[dict]:
     """Every regression of ``folder``, its spec migrated to :data:`SPEC_VERSION` (:func:`migrate`)
     and its build settings defaulted (gcc, not strict: what older regressions were built with)."""
     out = []
     for p in sorted(Path(folder).glob("*.json")):
         reg = json.loads(p.read_text())
+        if "loop" in reg:  # a closed loop (save_loop_regression): its recipe, no spec
+            reg.setdefault("steps", 0)
+            reg.setdefault("seed", 0)
+            out.append(reg)
+            continue
         reg["spec"] = migrate(reg["spec"])
         reg.setdefault("compiler", "gcc")
         reg.setdefault("strict", False)
@@ -2368,6 +2393,10 @@ def replay_regressions(regs: Sequence[dict], processes: int = 2) -> dict[str, Re
     out: dict[str, Result] = {}
     groups: dict[tuple, list[dict]] = {}
     for reg in regs:
+        if "loop" in reg:
+            with tempfile.TemporaryDirectory(prefix="mbd-loop-") as tmp:
+                out[reg["name"]] = check_loop(reg["loop"], tmp)
+            continue
         groups.setdefault((reg["compiler"], reg["strict"]), []).append(reg)
     for (cc, strict), group in groups.items():
         if cc == "clang" and not shutil.which("clang"):
@@ -2421,6 +2450,7 @@ def loop_recipe(r: random.Random, name: str) -> dict:
             "times": times, "pwl": pwl, "bps": bps, "plant_table": plant_table, "inside": inside,
             "cbps": cbps, "ctable": [float(f"{r.uniform(-1, 1):.3g}") for _ in cbps],
             "rnd": r.choice(ROUNDINGS), "step": r.random() < 0.5, "dt": dt,
+            "time_inside": "time_inside" not in AVOID and r.random() < 0.2,
             "t_step": round(r.randint(1, 50) * dt + (0.0 if "step_on_tick" not in AVOID else dt / 3), 9),
             "t_end": 3.0}
 
@@ -2440,11 +2470,14 @@ def loop_model(rec: dict) -> tuple[Any, Callable[[], Any]]:
         else:
             lut = c.add(B.Gain(0.5, dtype=rec["out_type"], rnd=rec["rnd"]), "lut")
         conv = c.add(B.DataTypeConversion(rec["out_type"], rnd=rec["rnd"]), "conv")
-        s = c.add(B.Sum("+-", dtype=rec["out_type"], rnd=rec["rnd"], ovf="saturate"), "sum")
+        timed = rec.get("time_inside", False)
+        s = c.add(B.Sum("+-+" if timed else "+-", dtype=rec["out_type"], rnd=rec["rnd"], ovf="saturate"), "sum")
         c.connect(a, lut)
         c.connect(bb, conv)
         c.connect(lut, s.inp.u1)
         c.connect(conv, s.inp.u2)
+        if timed:  # a time source inside the component (its C reads the time)
+            c.connect(c.add(B.Step(round(7 * rec["period"], 9), 0.0, 1.0, dtype=rec["out_type"]), "kick_in"), s.inp.u3)
         c.connect(s, y)
         return c
 

@@ -96,8 +96,14 @@ def test_regression_replays(replayed, reg):
 def test_there_are_regressions_and_each_names_its_bug():
     assert REGRESSIONS
     for r in REGRESSIONS:
+        if "loop" in r:  # a closed loop: its recipe makes a model
+            assert r["reason"] and fuzz.loop_model(r["loop"])[0].components(), r["name"]
+            continue
         assert r["reason"] and r["spec"]["blocks"], r["name"]
-        fuzz.validate(r["spec"])
+        try:
+            fuzz.validate(r["spec"])
+        except fuzz.Rejected as e:  # a block the C printer does not print yet: its build fails
+            assert e.reason == "unprinted" and r["xfail"] and r["status"] == "build_error", (r["name"], e)
 
 
 # ===================================================================== the generator
@@ -245,7 +251,7 @@ def test_a_version_1_spec_still_loads_and_round_trips_as_version_2():
     assert new["version"] == fuzz.SPEC_VERSION == 2 and new["cal"] == {} and "cal" not in old
     fuzz.validate(old)
     assert json.loads(json.dumps(new)) == new
-    assert all(r["spec"]["version"] == 2 and "cal" in r["spec"] for r in REGRESSIONS)
+    assert all(r["spec"]["version"] == 2 and "cal" in r["spec"] for r in REGRESSIONS if "spec" in r)
 
 
 def test_floats_compare_by_bit_pattern_and_nan_equals_nan():
