@@ -1,37 +1,69 @@
-"""Randomized differential testing of the whole toolchain (issue 4, section 5).
+"""Randomized differential testing of the whole toolchain (issue 4 section 5, issue 9 section 7).
 
 The Csmith / SLforge idea applied to our own generator: random *valid* controller diagrams go
 through the whole pipeline -- block lowering, the step IR, the Python backend (MIL-fixed), the C
-printer, the packaging, the runtime header, gcc or clang with UBSan -- and the compiled C must
-agree bit for bit with MIL-fixed on every output and every state, at every step, with no sanitizer
-report.
+printer, the packaging (one ECU folder per batch, manifest included), ``sil.build`` with its
+interface checks, the runtime header, gcc or clang with UBSan -- and the compiled C must agree bit
+for bit with MIL-fixed on every output and every state, at every step, with no sanitizer report.
+
+What is drawn (:data:`FEATURES`, all on by default):
+
+* types: sfix/ufix of 4..32 bits with fraction lengths from negative to beyond the word, standard
+  integers, boolean, and (``float``) double and single, so that blocks mix fixed and float operands
+  and outputs both ways (a float output of fixed operands, a fixed output of float ones);
+* inputs: uniform stored values with 5% extremes, 10% rounding ties and 5% small values; floating
+  inports get moderate values, binary ties and (``float_extremes``) in 15% of the steps +-DBL_MAX,
+  1e308, values beyond 2**63, subnormals (5e-324), +-0, +-inf and NaN (:data:`DOUBLE_EXTREMES`);
+* rates (``multirate``, ``offsets``): up to three slower rates, with offsets, multiples of each
+  other; RateTransitions fast to slow and slow to fast, ``delay=True`` where RateTransition allows
+  it (slow to fast between rates of the same offset); periods written as users write them
+  (``3 * 0.1`` next to ``0.3``);
+* calibrations (``calibrations``): the spec field ``cal`` (``{calibration name: stored value}``,
+  type extremes 2 times in 5) is written into a copy of the C calibration struct before stepping.
+  MIL-fixed binds calibrations as constants (``mbd.pybackend`` prints ``param.stored``), so the
+  MIL program gets the same stored values (:func:`apply_calibrations`): the C path is the struct,
+  the MIL path the program -- the C must read its struct, not an inlined default;
+* every block kind of :data:`GENERATORS`, Lookup1D and (``lookup2d``) Lookup2D included, fixed and
+  float breakpoints and tables;
+* closed loops (``closed_loops``, :func:`check_loops`): a PiecewiseLinear and/or a double Lookup1D
+  on the plant side of an integrator, a component with a Lookup1D inside, accelerated SIL (one C
+  unit, ``sil.harness``/``codegen.closedloop``) against MIL-fixed.
 
 * :func:`random_spec` draws a diagram as a **spec**: plain JSON data (inports, blocks with their
-  parameters and wiring, outports), so that a failing diagram can be saved, replayed and shrunk.
-  :func:`build_component` turns a spec into a :class:`~mbd.diagram.Component`;
-  :func:`random_component` draws specs until one is valid (a :class:`~mbd.errors.CodegenError` for
-  an intermediate wider than 64 bits or a :class:`~mbd.errors.ParameterError` for an
-  unrepresentable parameter rejects a draw; the rejections are counted).
-* :func:`check_component` / :func:`check_specs` generate the C of one or many components, build
-  them (many components in **one** translation unit, one cffi module, to pay the compiler's
-  start-up once per batch) with ``-fsanitize=undefined -fno-sanitize-recover=undefined
-  -fno-wrapv``, and step C and MIL-fixed side by side with random inputs (uniform stored values,
-  5% extremes, 10% rounding ties, 5% small values). A UBSan report ends the process that runs the
-  code, so the stepping runs in a forked worker whose stderr goes to a file: the parent sees which
-  component it was running, reads the report, and resumes the batch after it. Generated C that
-  does not compile is a ``build_error`` of its component (its batch is rebuilt one by one).
-* :func:`shrink` reduces a failing spec (removing blocks, outports and inports, rewiring,
-  simplifying types and modes) to a small one that still fails; :func:`save_regression` keeps it
-  under ``tests/sil/regressions/``, which ``tests/sil/test_differential.py`` replays every run.
-* :func:`run_campaign` runs ``n`` diagrams from one seed on ``jobs`` worker processes and returns a
-  :class:`Summary` (diagrams, blocks, steps, mismatches, rejected).
+  parameters and wiring, outports, calibrations), so that a failing diagram can be saved, replayed
+  and shrunk (:data:`SPEC_VERSION` 2; :func:`migrate` loads version 1). :func:`build_component`
+  turns a spec into a :class:`~mbd.diagram.Component`; :func:`random_valid_spec` draws specs until
+  one is valid (a :class:`~mbd.errors.CodegenError` for an intermediate wider than 64 bits or a
+  :class:`~mbd.errors.ParameterError` for an unrepresentable parameter rejects a draw; the
+  rejections are counted; a block the C printer does not print is *kept*, and fails its build).
+* :func:`check_specs` / :func:`check_component` package the components of a batch as one ECU folder
+  (``codegen.package``), build them with ``sil.build.build_components`` (the interface check of
+  every component: manifest against model, built structs against manifest; a refusal is a
+  ``build_error`` of its component) with ``-fsanitize=undefined -fno-sanitize-recover=undefined``
+  on top of sil.build's flags, and step C and MIL-fixed side by side. ``strict`` batches are also
+  compiled with :data:`STRICT_FLAGS` (tests/codegen's, with -Werror): a warning is a
+  ``build_error`` of its component. Outputs and states compare by value, floats by bit pattern
+  (``-0.0`` is not ``0.0``) except that two NaNs are equal whatever their payload and sign
+  (:func:`_same`: C and Python make NaNs their own ways). A UBSan report ends the process that
+  runs the code, so the stepping runs in a forked worker whose stderr goes to a file: the parent
+  sees which component it was running, reads the report, and resumes the batch after it.
+* :func:`shrink` reduces a failing spec (removing blocks, outports, inports and calibrations,
+  rewiring, fewer table points, no offsets, simpler types and modes) to a small one that still
+  fails; :func:`save_regression` (and :func:`save_loop_regression` for loops) keeps it under
+  ``tests/sil/regressions/``, which ``tests/sil/test_differential.py`` replays every run.
+* :func:`run_campaign` runs ``n`` diagrams (and ``loops`` closed loops) from one seed on ``jobs``
+  worker processes and returns a :class:`Summary`: counts per block kind, type family
+  (:func:`block_family`) and feature (:func:`spec_features`), mismatches, sanitizer reports, build
+  errors, rejected draws, and the known defect of issue 9 each failure most likely shows
+  (:func:`known_defect`). ``benchmarks/differential.py`` is its command line.
 
 Feedback is drawn only through ``UnitDelay``, ``Delay`` and forward-Euler ``DiscreteIntegrator``
 blocks (none of which feeds its input through), so a drawn diagram never has an algebraic loop.
-Every other block input is wired to an *earlier* signal of the same rate; ``RateTransition``
-blocks move signals to a slower rate and back. Block names are ``b<n>``, and now and then a name
-the C printer must sanitize or keep apart from its own identifiers. The generator steers around
-the patterns of known open bugs (:data:`AVOID`), each kept in view by a strict-xfail regression.
+Every other block input is wired to an *earlier* signal of the same rate. Block names are
+``b<n>``, and now and then a name the C printer must sanitize or keep apart from its own
+identifiers. :data:`AVOID` (empty by default: everything is drawn) is the temporary switch that
+steers the generator around the patterns of known open defects (:data:`KNOWN_DEFECTS`), each kept
+in view by a strict-xfail regression.
 """
 from __future__ import annotations
 
@@ -89,7 +121,9 @@ REGRESSIONS = Path(__file__).resolve().parents[1] / "tests" / "sil" / "regressio
 #:   sil.build's interface check, "states: the manifest has 1 more"): single-rate draws only.
 #: * ``lookup2d`` (defect 6: Lookup2D is not printed as C): no Lookup2D.
 #: * ``dead_blocks`` (defect 8: dead blocks leave unused const locals, -Wunused-variable under
-#:   -Werror): every signal no block reads gets an outport.
+#:   -Werror): every signal no block reads gets an outport; and since folding leaves dead locals
+#:   too (a CompareToConstant that is always true, a transfer function term nothing reads), the
+#:   strict compile adds ``-Wno-unused-variable -Wno-unused-but-set-variable`` while it is avoided.
 #: * ``same_signal_twice`` (defect 9: one signal on both inputs of MinMax/RelationalOperator,
 #:   clang -Wtautological-compare): those blocks read distinct signals.
 #: * ``float_periods`` (defect 10: sample periods compared as floats, 0.3 vs 3*0.1): slow periods
@@ -555,7 +589,8 @@ def _g_deadzone(g: _Draw, rate: int) -> bool:
 
 def _g_switch(g: _Draw, rate: int) -> bool:
     r = g.r
-    u1, u2, u3 = g.pick(rate), g.pick(rate), g.pick(rate)
+    u1, u2, u3 = (g.pick(rate), g.pick(rate), g.pick(rate)) if "same_signal_twice" not in AVOID else \
+        (next(s for s in g.signals if s.name == n) for n in g.pick_many(rate, 3))
     crit = r.choice((">=", ">", "!=0", "~=0"))
     threshold = 0.0 if r.random() < 0.2 else (_real_near(r, u2.type) if not u2.type.is_bool else 0.5)
     args = {"threshold": threshold, "criterion": crit, "dtype": g.maybe_type(0.4, allow_bool=True)}
@@ -990,16 +1025,6 @@ def random_spec(rng: "random.Random | Any", max_blocks: int = 12, name: str = "f
         if slow and kind != "RateTransition" and r.random() < 0.4:
             rate = r.choice(slow)
         GENERATORS[kind][0](g, rate)
-    # slow signals nobody reads go back to the component's rate, so that the outports see them
-    for i in range(1, len(g.rates)):
-        unread = [s for s in g.of_rate(i) if s.name not in g.consumed]
-        if "dead_blocks" in AVOID:
-            back = unread
-        else:
-            back = unread[-1:] if r.random() < 0.8 else []
-        for u in back:
-            g.consumed.add(u.name)
-            g.add("RateTransition", {"sample_time": None}, [u.name], 0)
     # feedback: the input of a delay from any signal of its rate, earlier or later (or itself)
     for blk in g.pending_feedback:
         rate = next(s.rate for s in g.signals if s.name == blk["name"])
@@ -1008,9 +1033,28 @@ def random_spec(rng: "random.Random | Any", max_blocks: int = 12, name: str = "f
         if blk["kind"] != "DiscreteIntegrator":
             src = g.into_state(src, parse_type(blk["args"]["dtype"]), rate)
         blk["in"] = [src.name]
+    # slow signals nobody reads go back to the component's rate, so that the outports see them
+    # (with dead_blocks in AVOID: every signal no block reads, by the wiring)
+    for i in range(1, len(g.rates)):
+        if "dead_blocks" in AVOID:
+            wired = {x for b in g.spec["blocks"] for x in b["in"]}
+            unread = [s for s in g.of_rate(i) if s.name not in wired]
+        else:
+            unread = [s for s in g.of_rate(i) if s.name not in g.consumed]
+        if "dead_blocks" in AVOID:
+            back = unread
+        else:
+            back = unread[-1:] if r.random() < 0.8 else []
+        for u in back:
+            g.consumed.add(u.name)
+            g.add("RateTransition", {"sample_time": None}, [u.name], 0)
     # 1-3 typed outports, reading unread signals first
     fast = [s for s in g.of_rate(0)]
     unread = [s for s in fast if s.name not in g.consumed and not s.name.startswith("in")]
+    if "dead_blocks" in AVOID:
+        wired = {x for b in g.spec["blocks"] for x in b["in"]}
+        unread = [s for s in fast if s.name not in wired and not any(ip["name"] == s.name
+                                                                     for ip in g.spec["inports"])]
     count = r.randint(1, 3)
     if "dead_blocks" in AVOID:
         count = max(count, len(unread))
@@ -1308,29 +1352,31 @@ def _input_columns(program: Any, steps: int, seed: int) -> dict[str, list[int]]:
     """Random stored values per inport: uniform over the type, with 5% extremes (min, max, 0, +-1),
     10% rounding ties (a uniform value whose low ``k`` bits are ``10...0``, for a random ``k``: with
     uniform values alone a tie of a shift by ``k`` bits has probability ``2**-k``) and 5% small
-    values (-8..8)."""
+    values (-8..8). Every column and every kind of draw has its own stream (from ``seed``, the
+    inport's position and the kind), so the first ``k`` values do not depend on ``steps``: a
+    failure at step ``k`` fails again when it is replayed (or shrunk) for ``k + 1`` steps."""
     import numpy as np
 
-    rng = np.random.default_rng(seed)
     cols = {}
-    for name, v, _ in program.inputs:
+    for j, (name, v, _) in enumerate(program.inputs):
+        g = [np.random.default_rng([seed, j, kind]) for kind in range(5)]
         t = v.type
         if t.is_float:
-            cols[name] = _float_column(rng, t, steps)
+            cols[name] = _float_column(g[0], t, steps)
             continue
         lo, hi = t.min_stored, t.max_stored
-        col = rng.integers(lo, hi + 1, size=steps, dtype=np.int64)
-        kind = rng.random(steps)
+        col = g[0].integers(lo, hi + 1, size=steps, dtype=np.int64)
+        kind = g[1].random(steps)
         extremes = np.array(sorted({lo, hi, 0, max(lo, -1), min(hi, 1)}), dtype=np.int64)
         mask = kind < 0.05
-        col[mask] = rng.choice(extremes, size=int(mask.sum()))
+        col[mask] = extremes[g[2].integers(0, len(extremes), size=steps)][mask]
         if t.word > 2:
             mask = (kind >= 0.05) & (kind < 0.15)
-            k = rng.integers(1, t.word, size=steps, dtype=np.int64)
+            k = g[3].integers(1, t.word, size=steps, dtype=np.int64)
             tied = (col >> k << k) | (np.int64(1) << (k - 1))
             col[mask] = np.clip(tied, lo, hi)[mask]
             mask = (kind >= 0.15) & (kind < 0.2)
-            col[mask] = np.clip(rng.integers(-8, 9, size=steps, dtype=np.int64), lo, hi)[mask]
+            col[mask] = np.clip(g[4].integers(-8, 9, size=steps, dtype=np.int64), lo, hi)[mask]
         cols[name] = col.tolist()
     return cols
 
@@ -1567,7 +1613,10 @@ def strict_warnings(folder: Path, names: Sequence[str], compiler: str = "clang")
 
     with tempfile.TemporaryDirectory(prefix="mbd-strict-") as tmp:
         files = [str(folder / f"{n}.c") for n in names]
-        r = subprocess.run([compiler, *STRICT_FLAGS, "-I", str(folder), "-c", *files], capture_output=True,
+        flags = list(STRICT_FLAGS)
+        if "dead_blocks" in AVOID:  # locals left dead by folding cannot be steered around by the draw
+            flags += ["-Wno-unused-variable", "-Wno-unused-but-set-variable"]
+        r = subprocess.run([compiler, *flags, "-I", str(folder), "-c", *files], capture_output=True,
                            text=True, cwd=tmp)
     if r.returncode == 0:
         return {}
@@ -1861,6 +1910,7 @@ def spec_features(spec: dict) -> set[str]:
 #: (pattern in a failure's message or divergence, the known defect of issue 9 it shows)
 _KNOWN = (("manifest has", "4: multi-rate held values refused by the interface check"),
           ("redefinition of", "5: duplicate mbd_lut_1 in accelerated SIL"),
+          ("conflicting types for", "5: duplicate mbd_lut_1 in accelerated SIL"),
           ("not yet printed", "6: Lookup2D not printed in C"),
           ("simulation time", "7: time op refused in C"),
           ("read the time", "7: time op refused in C"),
@@ -1885,7 +1935,8 @@ def known_defect(res: "Result") -> str:
         ins = [v for v in (d.get("inputs") or {}).values()]
         if d.get("type") == "boolean" and any(v == "nan" for v in ins):
             return "3: NaN->boolean is 1 in C"
-        if any(isinstance(v, float) or v in ("inf", "-inf", "nan") for v in ins):
+        if any(isinstance(v, float) or v in ("inf", "-inf", "nan") for v in ins) or \
+                (res.spec is not None and "mixed fixed/float" in spec_features(res.spec)):
             return "1/2: a mixed fixed/float op or double->fixed conversion"
     return ""
 

@@ -102,8 +102,9 @@ def test_there_are_regressions_and_each_names_its_bug():
         assert r["reason"] and r["spec"]["blocks"], r["name"]
         try:
             fuzz.validate(r["spec"])
-        except fuzz.Rejected as e:  # a block the C printer does not print yet: its build fails
-            assert e.reason == "unprinted" and r["xfail"] and r["status"] == "build_error", (r["name"], e)
+        except fuzz.Rejected as e:  # a block the C printer does not print yet, a refused period: its build fails
+            assert e.reason in ("unprinted", "generator:SampleTimeError") and r["xfail"] and \
+                r["status"] == "build_error", (r["name"], e)
 
 
 # ===================================================================== the generator
