@@ -1291,19 +1291,6 @@ def build_extension(module: str, cdef: str, source: str, workdir: Path, include_
     return mod.ffi, mod.lib
 
 
-def _one_unit(folder: Path, codes: Sequence[Any]) -> str:
-    """Every component's ``.c`` included into one translation unit. Each ``.c`` defines its lookup
-    tables as ``static`` functions ``mbd_lut_<i>``; they are renamed per component by macros, so
-    the generated files are compiled exactly as they are."""
-    lines = []
-    for code in codes:
-        luts = [f"mbd_lut_{i + 1}" for i in range(len(code.tables))]
-        lines += [f"#define {n} {code.name}__{n}" for n in luts]
-        lines.append(f'#include "{code.name}.c"')
-        lines += [f"#undef {n}" for n in luts]
-    return "\n".join(lines) + "\n"
-
-
 # ===================================================================== stepping C against MIL-fixed
 @dataclass
 class Result:

@@ -9,10 +9,10 @@ included), ``sil.build.build_components`` with its interface checks, and gcc or 
 with MIL-fixed on every output and state at every step, with no sanitizer report. Small closed
 loops with plant-side lookups are run as accelerated SIL against MIL-fixed.
 
-The default run checks 100 diagrams and 2 loops from a fixed seed with the generator steering
+The default run checks 200 diagrams and 3 loops from a fixed seed with the generator steering
 around the known open defects of issue 9 (``fuzz.KNOWN_DEFECTS``: each is kept in view by a
-strict-xfail regression); ``-m slow`` draws everything (no avoidance) for 2000 diagrams and 20
-loops and prints the counts. Every regression under ``regressions/`` (a shrunk diagram that once
+strict-xfail regression); ``-m slow`` runs 2000 diagrams and 20 loops so, and 2000 more drawing
+everything (no avoidance), which prints the counts per known defect (an xfail while they are open). Every regression under ``regressions/`` (a shrunk diagram that once
 failed) is replayed every run; the ones of open bugs are strict xfails naming the bug.
 """
 from __future__ import annotations
@@ -30,9 +30,9 @@ from sil import fuzz
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed to build the generated C")
 
 SEED = 20261213
-DIAGRAMS = 100
+DIAGRAMS = 200
 STEPS = 600
-LOOPS = 2
+LOOPS = 3
 
 
 def _report(capsys, text: str) -> None:
@@ -55,8 +55,10 @@ def test_random_diagrams_are_bit_exact_with_mil_fixed_and_free_of_undefined_beha
     assert summary.diagrams == DIAGRAMS and summary.loops == LOOPS
     assert summary.steps == DIAGRAMS * STEPS
     assert summary.blocks >= 5 * DIAGRAMS
-    # every block kind of the generator was drawn (but the avoided Lookup2D), so none silently dropped out
-    assert set(summary.kinds) >= set(fuzz.GENERATORS) - {"Lookup2D"}, set(fuzz.GENERATORS) - set(summary.kinds)
+    # every block kind of the generator was drawn (but the avoided Lookup2D, and RateTransition: with
+    # defect 4 every multi-rate component is refused), so none silently dropped out
+    avoided = {"Lookup2D", "RateTransition"}
+    assert set(summary.kinds) >= set(fuzz.GENERATORS) - avoided, set(fuzz.GENERATORS) - set(summary.kinds)
     # and every feature the avoidance leaves
     assert {"non-default calibrations", "float inports with extremes", "lookup 1D",
             "plant-side lookups"} <= set(summary.features), summary.features
@@ -66,10 +68,20 @@ def test_random_diagrams_are_bit_exact_with_mil_fixed_and_free_of_undefined_beha
 
 
 @pytest.mark.slow
-def test_2000_random_diagrams_drawing_everything(capsys):
-    """The long run: everything drawn, the known defects included (their failures are counted per
-    defect in the printed summary, which is the point of the run); it passes when none is left."""
+def test_2000_random_diagrams_steering_around_the_known_defects(capsys, avoid_known):
     summary = fuzz.run_campaign(2000, seed=SEED + 1, steps=500, max_blocks=16, loops=20)
+    _report(capsys, str(summary))
+    assert summary.diagrams == 2000 and summary.loops == 20
+    assert summary.failed == 0, str(summary)
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(strict=False, reason="issue 9 known defects 1-8 and 10 are open (each has its strict-xfail "
+                                        "regression); this run counts their failures per defect")
+def test_2000_random_diagrams_drawing_everything(capsys):
+    """The long run: everything drawn, the known defects included; it prints the counts per block
+    kind, type family, feature and known defect, and passes once none is left."""
+    summary = fuzz.run_campaign(2000, seed=SEED + 2, steps=500, max_blocks=16, loops=20)
     _report(capsys, str(summary))
     assert summary.diagrams == 2000
     assert summary.failed == 0, str(summary)
