@@ -116,7 +116,8 @@ REGRESSIONS = Path(__file__).resolve().parents[1] / "tests" / "sil" / "regressio
 #:   with a float output and a fixed divisor, misses parentheses; double->fixed scales in double
 #:   before rounding): every draw is either all fixed-point or all floating (booleans allowed).
 #: * ``nan_inputs`` (defects 3 and 11: NaN->boolean gives 1 in C; NaN compared unequal): no NaN on
-#:   floating inports.
+#:   floating inports, and no boolean type drawn in an all-float draw (inf arithmetic -- 0 * inf,
+#:   inf / inf, x / 0 -- makes NaNs inside, which reach a conversion to boolean otherwise).
 #: * ``multirate_held`` (defect 4: multi-rate components with held values are refused by
 #:   sil.build's interface check, "states: the manifest has 1 more"): single-rate draws only.
 #: * ``lookup2d`` (defect 6: Lookup2D is not printed as C): no Lookup2D.
@@ -196,7 +197,7 @@ def _rand_type(r: random.Random, allow_bool: bool = False, max_word: int = 32, a
     sometimes a standard integer, sometimes (if allowed) boolean; with the ``float`` feature a
     share of double and single (:data:`FLOAT_RATE`, or all of them in an all-float draw)."""
     x = r.random()
-    if allow_bool and x < 0.05:
+    if allow_bool and x < 0.05 and not (_draw_mode["float"] == "float" and "nan_inputs" in AVOID):
         return BOOLEAN
     if allow_float and _draw_mode["float"] == "float" or \
             (allow_float and _draw_mode["float"] == "mixed" and r.random() < FLOAT_RATE):
