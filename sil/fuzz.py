@@ -396,17 +396,17 @@ class _Draw:
         self.consumed.add(s.name)
         return s
 
-    def pick_many(self, rate: int, n: int) -> list[str]:
-        """``n`` input signals; distinct ones (where there are enough) with ``same_signal_twice``
-        in :data:`AVOID`."""
+    def pick_many(self, rate: int, n: int) -> list[str] | None:
+        """``n`` input signals; with ``same_signal_twice`` in :data:`AVOID` distinct ones, or None
+        when the rate has fewer than ``n`` signals."""
         names = [self.pick(rate).name for _ in range(n)]
         if "same_signal_twice" in AVOID:
             pool = [s.name for s in self.of_rate(rate)]
+            if len(pool) < n:
+                return None
             for i in range(n):
                 if names[i] in names[:i]:
-                    free = [x for x in pool if x not in names]
-                    if free:
-                        names[i] = self.r.choice(free)
+                    names[i] = self.r.choice([x for x in pool if x not in names])
         return names
 
     def sample_time(self, rate: int) -> list | None:
@@ -549,6 +549,8 @@ def _g_minmax(g: _Draw, rate: int) -> bool:
     r = g.r
     n = r.choice((1, 2, 2, 2, 3))
     ins = g.pick_many(rate, n)
+    if ins is None:
+        return False
     args = {"kind": r.choice(("min", "max")), "n": n, "dtype": g.maybe_type(0.4)}
     g.add("MinMax", _common(g, rate, args), ins, rate)
     return True
@@ -590,8 +592,13 @@ def _g_deadzone(g: _Draw, rate: int) -> bool:
 
 def _g_switch(g: _Draw, rate: int) -> bool:
     r = g.r
-    u1, u2, u3 = (g.pick(rate), g.pick(rate), g.pick(rate)) if "same_signal_twice" not in AVOID else \
-        (next(s for s in g.signals if s.name == n) for n in g.pick_many(rate, 3))
+    if "same_signal_twice" in AVOID:
+        names = g.pick_many(rate, 3)
+        if names is None:
+            return False
+        u1, u2, u3 = (next(s for s in g.signals if s.name == n) for n in names)
+    else:
+        u1, u2, u3 = g.pick(rate), g.pick(rate), g.pick(rate)
     crit = r.choice((">=", ">", "!=0", "~=0"))
     threshold = 0.0 if r.random() < 0.2 else (_real_near(r, u2.type) if not u2.type.is_bool else 0.5)
     args = {"threshold": threshold, "criterion": crit, "dtype": g.maybe_type(0.4, allow_bool=True)}
@@ -605,7 +612,10 @@ def _g_relational(g: _Draw, rate: int) -> bool:
     st = g.sample_time(rate)
     if st is not None:
         args["sample_time"] = st
-    g.add("RelationalOperator", args, g.pick_many(rate, 2), rate)
+    ins = g.pick_many(rate, 2)
+    if ins is None:
+        return False
+    g.add("RelationalOperator", args, ins, rate)
     return True
 
 

@@ -97,9 +97,14 @@ def replayed():
     return fuzz.replay_regressions(REGRESSIONS) if REGRESSIONS else {}
 
 
-@pytest.mark.parametrize("reg", [
-    pytest.param(r, id=r["name"], marks=[pytest.mark.xfail(strict=True, reason=r["reason"])] if r["xfail"] else [])
-    for r in REGRESSIONS])
+def _marks(r: dict) -> list:
+    marks = [pytest.mark.xfail(strict=True, reason=r["reason"])] if r["xfail"] else []
+    if r.get("compiler") == "clang" and shutil.which("clang") is None:
+        marks.append(pytest.mark.skip(reason="built with clang, which is not installed"))
+    return marks
+
+
+@pytest.mark.parametrize("reg", [pytest.param(r, id=r["name"], marks=_marks(r)) for r in REGRESSIONS])
 def test_regression_replays(replayed, reg):
     res = replayed[reg["name"]]
     assert res.ok, res.describe()
