@@ -18,7 +18,8 @@ Switches: ``--avoid-known`` steers the generator around the patterns of the know
 (``sil.fuzz.KNOWN_DEFECTS``; ``--avoid NAME`` one by one); ``--without FEATURE`` stops drawing a
 feature of ``sil.fuzz.FEATURES``. The default draws everything. ``--shrink`` reduces every failure
 to a minimal diagram and prints it; ``--save`` keeps it under ``tests/sil/regressions/`` as a
-strict-xfail replay; ``--failures FILE`` writes the failures (spec, seed, status, message) as JSON.
+strict-xfail replay; ``--no-interface-check`` (a diagnostic, never a result) builds without
+sil.build's interface check to look behind its refusals; ``--failures FILE`` writes the failures (spec, seed, status, message) as JSON.
 
 Usage: ``python benchmarks/differential.py -n 200 [--seed S] [--jobs J] [--avoid-known] [--shrink --save]``.
 """
@@ -50,6 +51,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="steer around one known defect pattern (repeatable)")
     ap.add_argument("--without", action="append", default=[], choices=sorted(fuzz.FEATURES),
                     help="do not draw this feature (repeatable)")
+    ap.add_argument("--no-interface-check", action="store_true",
+                    help="diagnostic: build without sil.build's interface check, to see what its refusals hide")
     ap.add_argument("--shrink", action="store_true", help="shrink every failure to a minimal diagram")
     ap.add_argument("--save", action="store_true", help="with --shrink: save the shrunk failures as regressions")
     ap.add_argument("--failures", metavar="FILE", help="write the failures as JSON")
@@ -59,6 +62,8 @@ def main(argv: list[str] | None = None) -> int:
         fuzz.AVOID |= fuzz.KNOWN_DEFECTS
     fuzz.AVOID |= set(args.avoid)
     fuzz.FEATURES -= set(args.without)
+    if args.no_interface_check:
+        fuzz.INTERFACE_CHECK = False
 
     t0 = time.perf_counter()
     summary = fuzz.run_campaign(args.n, seed=args.seed, steps=args.steps, max_blocks=args.max_blocks,

@@ -158,6 +158,10 @@ KNOWN_DEFECTS = frozenset({"mixed_float_fixed", "nan_inputs", "multirate_held", 
 #: * ``closed_loops``: small accelerated-SIL loops with a plant-side lookup (:func:`check_loops`);
 #: * ``strict``: every other batch is also compiled with the strict warning flags and ``-Werror``
 #:   (:data:`STRICT_FLAGS`); a warning is a build error of its component.
+#: False only for diagnostic runs (``benchmarks/differential.py --no-interface-check``): the
+#: components are built without sil.build's interface check, to see what a refusal (defect 4)
+#: hides; a campaign that counts is always run with it
+INTERFACE_CHECK = True
 FEATURES: set[str] = {"float", "float_extremes", "multirate", "offsets", "calibrations", "lookup2d",
                       "closed_loops", "strict"}
 #: the share of drawn types that are floating (with ``float``)
@@ -1536,6 +1540,9 @@ class _Job:
     mutate: Callable[[str, str], str] | None = None
     #: also compile every component with :data:`STRICT_FLAGS` (a warning: its build error)
     strict: bool = False
+    #: check every component against its model (sil.build's interface check); off only in the
+    #: diagnostic runs that look behind a refusal (``INTERFACE_CHECK``)
+    interface_check: bool = True
 
 
 def _draw_items(seed: str, count: int, max_blocks: int, first: int, rejected: Counter) -> list[_Item]:
@@ -1679,7 +1686,7 @@ def _build(job: _Job, items: Sequence[_Item]) -> tuple[dict[str, Any], dict[str,
     if job.compiler == "clang":
         os.environ["LDSHARED"] = "clang -shared"
     refused: dict[str, Any] = {}
-    models = {it.name: it.build() for it in ok if it.name in names}
+    models = {it.name: it.build() for it in ok if it.name in names} if job.interface_check else {}
     built = build_components(gen.path, names, _variant(job.compiler, job.flags), Path(job.workdir) / "cache",
                              models=models, refused=refused)
     for n, e in refused.items():
@@ -2048,7 +2055,8 @@ def run_campaign(n: int, seed: int = 0, steps: int = 300, *, max_blocks: int = 1
         count = min(batch_size, n - first)
         cc, strict = variants[j % len(variants)]
         jobs.append(_Job(f"fz{j}", steps, str(base / f"fz{j}"), profiles[j % len(profiles)],
-                         cc, draw=(f"{seed}:{j}", count, max_blocks, first), strict=strict))
+                         cc, draw=(f"{seed}:{j}", count, max_blocks, first), strict=strict,
+                         interface_check=INTERFACE_CHECK))
     try:
         results = run_jobs(jobs, processes, on_items=on_items)
         loop_results = check_loops(loops, seed, workdir=base / "loops") if loops and "closed_loops" in FEATURES \
