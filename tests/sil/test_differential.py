@@ -147,7 +147,9 @@ def test_drawn_diagrams_cover_the_block_library_and_its_modes():
     assert any(t.is_fixed and t.frac > t.word for t in fracs), "fraction lengths beyond the word"
     assert any(len({b["args"].get("sample_time") and tuple(b["args"]["sample_time"]) for b in s["blocks"]}) > 2
                for s in specs), "slower rates"
-    assert sum(rejected.values()) > 0 and set(rejected) <= {"codegen", "parameter", "unprinted"}, rejected
+    # (generator:SampleTimeError: a period written as 0.3 next to 3 * 0.1, known defect 10)
+    assert sum(rejected.values()) > 0 and \
+        set(rejected) <= {"codegen", "parameter", "unprinted", "generator:SampleTimeError"}, rejected
     features = Counter(f for s in specs for f in fuzz.spec_features(s))
     assert {"multi-rate", "offsets", "rate transition delay", "non-default calibrations", "mixed fixed/float",
             "float inports with extremes", "lookup 1D", "lookup 2D"} <= set(features), features
@@ -351,6 +353,19 @@ def test_a_strict_warning_is_the_build_error_of_its_component(tmp_path):
     (tmp_path / "bad.c").write_text("int bad(int x);\nint bad(int x) { int unused = x; return 2; }\n")
     found = fuzz.strict_warnings(tmp_path, ["good", "bad"], "clang" if shutil.which("clang") else "gcc")
     assert list(found) == ["bad"] and "unused" in found["bad"]
+
+
+def test_a_failure_is_mapped_to_the_known_defect_it_shows():
+    reg = {r["name"]: r for r in REGRESSIONS}
+    for name, defect in (("known_k4_multirate_held", "4:"), ("known_k6_lookup2d_unprinted", "6:"),
+                         ("known_k8_dead_block_unused_local", "8:"), ("known_k9_same_signal_tautological", "9:"),
+                         ("known_k5_loop_duplicate_mbd_lut_1", "5:"), ("known_k7_time_op_refused_in_c", "7:"),
+                         ("known_k3_nan_to_boolean", "3:"), ("known_k1_divide_float_out_fixed_divisor", "1/2:")):
+        r = reg[name]
+        res = fuzz.Result(name, r["status"], divergence=r["divergence"], message=r["message"], spec=r.get("spec"))
+        assert fuzz.known_defect(res).startswith(defect), (name, fuzz.known_defect(res))
+    assert fuzz.known_defect(fuzz.Result("x", "mismatch", divergence={"step": 0, "inputs": {"in1": 3}},
+                                         spec=_chain_spec("x"))) == ""
 
 
 def test_closed_loops_with_lookups_on_both_sides_are_drawn():
