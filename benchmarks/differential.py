@@ -79,17 +79,28 @@ def main(argv: list[str] | None = None) -> int:
             indent=1, default=str))
     if args.shrink:
         for res in summary.failures:
+            if isinstance(res, fuzz.LoopResult):  # a closed loop: its recipe is already small
+                if args.save:
+                    print(f"saved {fuzz.save_loop_regression(res, f'found by benchmarks/differential.py --seed {args.seed}: {res.describe()}')}")
+                continue
             if res.spec is None:
                 continue
-            pred = fuzz.FailurePredicate(res.status, max(res.steps, 1), res.seed, processes=args.jobs)
+            strict = "strict (" in res.message
+            cc = "clang" if "strict (clang" in res.message else "gcc"
+            pred = fuzz.FailurePredicate(res.status, max(res.steps, 1), res.seed, processes=args.jobs, compiler=cc,
+                                         strict=strict, message=fuzz.failure_signature(res))
+            if not pred(res.spec):
+                print(f"\n{res.name}: does not fail again on its own (with {cc}{' strict' if strict else ''})")
+                continue
             small = fuzz.shrink(res.spec, pred)
-            again = fuzz.check_spec(small, max(res.steps, 1), res.seed)
+            again = fuzz.check_spec(small, max(res.steps, 1), res.seed, compiler=cc, strict=strict)
             print(f"\n{res.name}: shrunk from {len(res.spec['blocks'])} to {len(small['blocks'])} blocks: "
                   f"{again.describe()}")
             print(json.dumps(small, sort_keys=True))
             if args.save:
                 path = fuzz.save_regression(small, again, f"found by benchmarks/differential.py --seed {args.seed} "
-                                            f"({res.name}): {again.describe()}", steps=max(res.steps, 1))
+                                            f"({res.name}): {again.describe()}", steps=max(res.steps, 1),
+                                            compiler=cc, strict=strict)
                 print(f"saved {path}")
     print(summary)
     return 1 if summary.failed else 0

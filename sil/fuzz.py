@@ -1927,6 +1927,19 @@ _KNOWN = (("manifest has", "4: multi-rate held values refused by the interface c
 
 
 
+def failure_signature(res: "Result") -> str | None:
+    """A text of a failure's message that a shrunk variant must keep (the pattern of its known
+    defect, else the first error line of a build error), so that shrinking does not wander off to
+    another failure with the same status; None for mismatches and sanitizer reports."""
+    if res.status not in ("build_error", "error"):
+        return None
+    for pat, _ in _KNOWN:
+        if pat in res.message:
+            return pat
+    m = re.search(r"error: ([^\n\[]+)", res.message)
+    return m.group(1).strip() if m else None
+
+
 def known_defect(res: "Result") -> str:
     """The known defect of issue 9 a failure most likely shows (by its message), or ``""``. A
     mismatch is told apart by its inputs: a NaN input to a boolean signal (3), floating values in
@@ -2468,7 +2481,7 @@ def replay_regressions(regs: Sequence[dict], processes: int = 2) -> dict[str, Re
 __all__ = ["random_spec", "random_valid_spec", "random_component", "build_component", "validate", "Rejected",
            "check_component", "check_spec", "check_specs", "step_and_compare", "Result", "Summary",
            "run_campaign", "shrink", "FailurePredicate", "save_regression", "load_regressions", "build_extension",
-           "replay_regressions", "migrate", "spec_features", "block_family", "type_family", "known_defect",
+           "replay_regressions", "migrate", "failure_signature", "spec_features", "block_family", "type_family", "known_defect",
            "check_loop", "check_loops", "loop_recipe", "loop_model", "LoopResult", "AVOID", "KNOWN_DEFECTS",
            "FEATURES", "strict_warnings", "apply_calibrations", "draw_calibrations"]
 
