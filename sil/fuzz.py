@@ -116,8 +116,9 @@ REGRESSIONS = Path(__file__).resolve().parents[1] / "tests" / "sil" / "regressio
 #:   with a float output and a fixed divisor, misses parentheses; double->fixed scales in double
 #:   before rounding): every draw is either all fixed-point or all floating (booleans allowed).
 #: * ``nan_inputs`` (defects 3 and 11: NaN->boolean gives 1 in C; NaN compared unequal): no NaN on
-#:   floating inports, and no boolean type drawn in an all-float draw (inf arithmetic -- 0 * inf,
-#:   inf / inf, x / 0 -- makes NaNs inside, which reach a conversion to boolean otherwise).
+#:   floating inports, and no boolean type nor boolean-valued block (:data:`_BOOLEAN_KINDS`) in an
+#:   all-float draw (inf arithmetic -- 0 * inf, inf / inf, x / 0 -- makes NaNs inside, which reach
+#:   a conversion to boolean otherwise).
 #: * ``multirate_held`` (defect 4: multi-rate components with held values are refused by
 #:   sil.build's interface check, "states: the manifest has 1 more"): single-rate draws only.
 #: * ``lookup2d`` (defect 6: Lookup2D is not printed as C): no Lookup2D.
@@ -126,7 +127,8 @@ REGRESSIONS = Path(__file__).resolve().parents[1] / "tests" / "sil" / "regressio
 #:   too (a CompareToConstant that is always true, a transfer function term nothing reads), the
 #:   strict compile adds ``-Wno-unused-variable -Wno-unused-but-set-variable`` while it is avoided.
 #: * ``same_signal_twice`` (defect 9: one signal on both inputs of MinMax/RelationalOperator,
-#:   clang -Wtautological-compare): those blocks read distinct signals.
+#:   clang -Wtautological-compare; LogicalOperator XOR too): those blocks and Switch read
+#:   distinct signals.
 #: * ``float_periods`` (defect 10: sample periods compared as floats, 0.3 vs 3*0.1): slow periods
 #:   are rounded to whole microseconds.
 #: * ``loop_two_lookups`` (defect 5: accelerated SIL with a lookup outside and one inside the
@@ -483,6 +485,11 @@ def _numeric_out(g: _Draw, u: _Signal, p_none: float = 0.35) -> str | None:
     return d
 
 
+#: the blocks whose output is boolean: not drawn in all-float draws while ``nan_inputs`` is
+#: avoided (a boolean there is inherited by Switch, MinMax... and NaNs made by inf arithmetic
+#: reach its conversion to boolean, known defect 3)
+_BOOLEAN_KINDS = ("RelationalOperator", "LogicalOperator", "CompareToConstant")
+
 #: how often a Gain, DiscreteIntegrator or Constant is tunable (a calibration)
 _TUNABLE_RATE = 0.3
 
@@ -631,7 +638,10 @@ def _g_logical(g: _Draw, rate: int) -> bool:
     st = g.sample_time(rate)
     if st is not None:
         args["sample_time"] = st
-    g.add("LogicalOperator", args, [g.pick(rate).name for _ in range(n)], rate)
+    ins = g.pick_many(rate, n)
+    if ins is None:
+        return False
+    g.add("LogicalOperator", args, ins, rate)
     return True
 
 
@@ -1035,6 +1045,8 @@ def random_spec(rng: "random.Random | Any", max_blocks: int = 12, name: str = "f
     while g.count < target and guard < 10 * max_blocks:
         guard += 1
         kind = r.choices(kinds, weights)[0]
+        if kind in _BOOLEAN_KINDS and _draw_mode["float"] == "float" and "nan_inputs" in AVOID:
+            continue
         rate = 0
         slow = [i for i in range(1, len(g.rates)) if g.of_rate(i)]
         if slow and kind != "RateTransition" and r.random() < 0.4:
