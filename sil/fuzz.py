@@ -791,8 +791,11 @@ def _g_integrator(g: _Draw, rate: int) -> bool:
         args["upper"] = hi if which > 0.3 else None
         a = args["lower"] if args["lower"] is not None else t.min_real
         b = args["upper"] if args["upper"] is not None else t.max_real
-        q = r.randint(math.ceil(a * 2.0 ** t.frac), math.floor(b * 2.0 ** t.frac)) if a <= b else 0
-        args["initial"] = q * 2.0 ** -t.frac
+        lo_q, hi_q = (math.ceil(a * 2.0 ** t.frac), math.floor(b * 2.0 ** t.frac)) if a <= b else (0, 0)
+        if t.is_float:  # limits off the integers (0.3 and 0.7): a value between them
+            args["initial"] = a if a <= b else 0.0
+        else:
+            args["initial"] = (r.randint(lo_q, hi_q) if lo_q <= hi_q else lo_q) * 2.0 ** -t.frac
     else:
         args["initial"] = _real_in(r, t)
     if r.random() < 0.2:
