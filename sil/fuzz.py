@@ -1165,7 +1165,7 @@ class Rejected(Exception):
 #: CodegenError messages of refusals a valid generator must expect (the C cannot hold the
 #: arithmetic); any other CodegenError is a gap of the C printer: the draw is kept and fails its
 #: build (a ``build_error`` of its component), so that such gaps are counted, not hidden
-_EXPECTED_REFUSALS = ("needs more than 64 bits", "more than the runtime's", "no C type holds",
+_EXPECTED_REFUSALS = ("needs more than 64 bits", "bits, more than 64", "more than the runtime's", "no C type holds",
                       "with a boolean output is not printed")
 
 
@@ -2535,7 +2535,9 @@ def loop_recipe(r: random.Random, name: str) -> dict:
             "times": times, "pwl": pwl, "bps": bps, "plant_table": plant_table, "inside": inside,
             "cbps": cbps, "ctable": [float(f"{r.uniform(-1, 1):.3g}") for _ in cbps],
             "rnd": r.choice(ROUNDINGS), "step": r.random() < 0.5, "dt": dt,
-            "time_inside": "time_inside" not in AVOID and r.random() < 0.2,
+            # a component that reads the simulation time is refused by design (docs/codegen.md,
+            # "What is refused"): the loops' components get their time through an inport
+            "time_inside": False,
             "t_step": round(r.randint(1, 50) * dt + (0.0 if "step_on_tick" not in AVOID else dt / 3), 9),
             "t_end": 3.0}
 
@@ -2647,11 +2649,17 @@ def check_loop(rec: dict, workdir: "str | Path") -> LoopResult:
 
 
 def check_loops(n: int, seed: int = 0, workdir: "str | Path | None" = None) -> list[LoopResult]:
-    """``n`` closed loops from ``seed`` (:func:`loop_recipe`), checked in this process."""
+    """``n`` closed loops from ``seed`` (:func:`loop_recipe`), checked in this process: recipes
+    are drawn until ``n`` are representable (a rejected recipe, e.g. a breakpoint its type cannot
+    hold, is drawn again, at most ``20 n`` draws)."""
     base = _workdir(workdir)
     r = random.Random(f"{seed}:loops")
-    out = []
-    for i in range(n):
+    out: list[LoopResult] = []
+    for i in range(20 * n):
+        if len(out) == n:
+            break
         rec = loop_recipe(r, f"loop{i}")
-        out.append(check_loop(rec, base / rec["name"]))
-    return [x for x in out if x.status != "rejected"]
+        res = check_loop(rec, base / rec["name"])
+        if res.status != "rejected":
+            out.append(res)
+    return out

@@ -41,49 +41,35 @@ def _report(capsys, text: str) -> None:
 
 
 # ===================================================================== the campaign
-@pytest.fixture
-def avoid_known(monkeypatch):
-    """The temporary switch: steer around the open defects of issue 9 (each has its strict-xfail
-    regression); drop an entry of fuzz.KNOWN_DEFECTS when its fix merges."""
-    monkeypatch.setattr(fuzz, "AVOID", set(fuzz.KNOWN_DEFECTS))
-
-
-def test_random_diagrams_are_bit_exact_with_mil_fixed_and_free_of_undefined_behaviour(capsys, avoid_known):
+def test_random_diagrams_are_bit_exact_with_mil_fixed_and_free_of_undefined_behaviour(capsys):
+    """Everything drawn (fuzz.FEATURES, nothing avoided): mixed fixed/float, floating inports with
+    extremes, multi-rate with offsets, non-default calibrations, Lookup1D and Lookup2D, plant-side
+    lookups in closed loops; built through sil.build with its interface check, gcc and clang,
+    UBSan, and every other batch strict with -Werror."""
     summary = fuzz.run_campaign(DIAGRAMS, seed=SEED, steps=STEPS, max_blocks=14, loops=LOOPS)
     _report(capsys, str(summary))
     assert summary.failed == 0, str(summary)
     assert summary.diagrams == DIAGRAMS and summary.loops == LOOPS
     assert summary.steps == DIAGRAMS * STEPS
     assert summary.blocks >= 5 * DIAGRAMS
-    # every block kind of the generator was drawn (but the avoided Lookup2D, and RateTransition: with
-    # defect 4 every multi-rate component is refused), so none silently dropped out
-    avoided = {"Lookup2D", "RateTransition"}
-    assert set(summary.kinds) >= set(fuzz.GENERATORS) - avoided, set(fuzz.GENERATORS) - set(summary.kinds)
-    # and every feature the avoidance leaves
-    assert {"non-default calibrations", "float inports with extremes", "lookup 1D",
-            "plant-side lookups"} <= set(summary.features), summary.features
-    assert {"double", "single", "boolean", "integer", "fixed signed", "fixed unsigned"} <= set(summary.families)
+    # every block kind of the generator was drawn, so none silently dropped out
+    assert set(summary.kinds) >= set(fuzz.GENERATORS), set(fuzz.GENERATORS) - set(summary.kinds)
+    # and every feature and type family
+    assert {"mixed fixed/float", "multi-rate", "offsets", "non-default calibrations",
+            "float inports with extremes", "lookup 1D", "lookup 2D", "plant-side lookups"} <= set(summary.features), \
+        summary.features
+    assert {"double", "single", "boolean", "integer", "fixed signed", "fixed unsigned", "mixed"} <= set(summary.families)
     # the refused draws are counted, and they are few
     assert summary.rejected < DIAGRAMS
 
 
 @pytest.mark.slow
-def test_2000_random_diagrams_steering_around_the_known_defects(capsys, avoid_known):
-    summary = fuzz.run_campaign(2000, seed=SEED + 1, steps=500, max_blocks=16, loops=20)
-    _report(capsys, str(summary))
-    assert summary.diagrams == 2000 and summary.loops == 20
-    assert summary.failed == 0, str(summary)
-
-
-@pytest.mark.slow
-@pytest.mark.xfail(strict=False, reason="issue 9 known defects 1-8 and 10 are open (each has its strict-xfail "
-                                        "regression); this run counts their failures per defect")
 def test_2000_random_diagrams_drawing_everything(capsys):
-    """The long run: everything drawn, the known defects included; it prints the counts per block
-    kind, type family, feature and known defect, and passes once none is left."""
+    """The long run: everything drawn; it prints the counts per block kind, type family, feature
+    and known defect (``benchmarks/differential.py -n 5000`` is the longer one)."""
     summary = fuzz.run_campaign(2000, seed=SEED + 2, steps=500, max_blocks=16, loops=20)
     _report(capsys, str(summary))
-    assert summary.diagrams == 2000
+    assert summary.diagrams == 2000 and summary.loops == 20
     assert summary.failed == 0, str(summary)
 
 
@@ -359,7 +345,7 @@ def test_a_failure_is_mapped_to_the_known_defect_it_shows():
     reg = {r["name"]: r for r in REGRESSIONS}
     for name, defect in (("known_k4_multirate_held", "4:"), ("known_k6_lookup2d_unprinted", "6:"),
                          ("known_k8_dead_block_unused_local", "8:"), ("known_k9_same_signal_tautological", "9:"),
-                         ("known_k5_loop_duplicate_mbd_lut_1", "5:"), ("known_k7_time_op_refused_in_c", "7:"),
+                         ("known_k5_loop_duplicate_mbd_lut_1", "5:"),
                          ("known_k3_nan_to_boolean", "3:"), ("known_k1_divide_float_out_fixed_divisor", "1/2:")):
         r = reg[name]
         res = fuzz.Result(name, r["status"], divergence=r["divergence"], message=r["message"], spec=r.get("spec"))
