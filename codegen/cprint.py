@@ -618,13 +618,14 @@ class _Printer:
             self.uses_math = True
             e = f"fabs({x[0]})"
         elif k in ("min", "max"):
-            # fixpt's rule: NaN if either operand is (the first NaN), else the smaller (larger) one,
-            # the first on a tie (so min(-0.0, +0.0) is -0.0). The NaN tests come first: clang 14
+            # the Python backend's rule: NaN if either operand is (the second if both are), else
+            # the smaller (larger) one, the first on a tie (so min(-0.0, +0.0) is -0.0). The NaN
+            # tests come first: clang 14
             # -O2 folds the equivalent "a <= b ? a : ((b <= a || b != b) ? b : a)" into a
             # compare-and-mask that loses the sign of a tied zero (a saturation of -0.0 at 0.0
             # gave +0.0; tests/sil/regressions/clang_negative_zero_saturation.json)
             c = "<=" if k == "min" else ">="
-            e = (f"{x[0]} != {x[0]} ? {x[0]} : ({x[1]} != {x[1]} ? {x[1]} : "
+            e = (f"{x[1]} != {x[1]} ? {x[1]} : ({x[0]} != {x[0]} ? {x[0]} : "
                  f"({x[0]} {c} {x[1]} ? {x[0]} : {x[1]}))")
         elif k == "shift":
             # ldexp, not a multiplication by a literal 2^n: 2^n itself over- or underflows

@@ -113,13 +113,18 @@ def same_bits(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Elementwise: do ``a`` and ``b`` hold the same value bit for bit?
 
     Two integer arrays are compared as integers (exactly, whatever their widths). Otherwise both
-    are taken as IEEE 754 doubles and their 64-bit patterns compared: NaN equals NaN only with the
-    same sign and payload, ``-0.0`` differs from ``+0.0``. (An integer compared with a double is
-    converted to double first; the stored values of one signal have one type in both runs.)"""
+    are taken as IEEE 754 doubles and their 64-bit patterns compared, so ``-0.0`` differs from
+    ``+0.0``; but any NaN equals any NaN. A NaN's sign and payload are not part of the value:
+    C99 leaves them unspecified, hardware differs (x86 propagates an operand's payload and makes
+    a negative "default" NaN; ARM's default-NaN mode returns the canonical one) and
+    ``mbd.fixpt`` returns ``math.nan``, so comparing them would report differences no model can
+    see. (An integer compared with a double is converted to double first; the stored values of
+    one signal have one type in both runs.)"""
     a, b = np.asarray(a), np.asarray(b)
     if a.dtype.kind in "iub" and b.dtype.kind in "iub":
         return a == b
-    return np.ascontiguousarray(a, np.float64).view(np.int64) == np.ascontiguousarray(b, np.float64).view(np.int64)
+    fa, fb = np.ascontiguousarray(a, np.float64), np.ascontiguousarray(b, np.float64)
+    return (fa.view(np.int64) == fb.view(np.int64)) | (np.isnan(fa) & np.isnan(fb))
 
 
 def _abs_error(a: np.ndarray, b: np.ndarray) -> np.ndarray:

@@ -53,12 +53,14 @@ def test_identical_nans_are_bit_exact():
     assert cmp.signals[0].max_error == 0.0 and cmp.first_divergence is None
 
 
-def test_bit_exact_is_the_bit_pattern_of_a_double():
+def test_bit_exact_is_the_bit_pattern_of_a_double_and_any_nan_equals_any_nan():
     quiet = np.float64(np.nan)
-    other = np.array([0x7FF8000000000001], dtype=np.int64).view(np.float64)[0]  # another NaN payload
-    assert np.isnan(other) and quiet.view(np.int64) != other.view(np.int64)
-    for a, b in [([0.0, quiet], [0.0, other]), ([1.0, 0.0], [1.0, -0.0]), ([np.nan], [1.0]), ([np.inf], [-np.inf]),
-                 ([1.0], [np.nextafter(1.0, 2.0)])]:
+    for bits in (0x7FF8000000000001, 0xFFF8000000000000 - (1 << 64)):  # another payload; x86's negative NaN
+        other = np.array([bits], dtype=np.int64).view(np.float64)[0]
+        assert np.isnan(other) and quiet.view(np.int64) != other.view(np.int64)
+        assert compare_bitexact(_double([0.0, quiet]), _double([0.0, other])).ok
+    for a, b in [([1.0, 0.0], [1.0, -0.0]), ([np.nan], [1.0]), ([1.0], [np.nan]), ([np.inf], [-np.inf]),
+                 ([1.0], [np.nextafter(1.0, 2.0)]), ([5e-324], [0.0])]:
         cmp = compare_bitexact(_double(a), _double(b))
         assert not cmp.ok, (a, b)
         assert cmp.first_divergence.time == 0.01 * (len(a) - 1)
