@@ -714,6 +714,18 @@ def _manifest_component(manifest: dict | None, ecu: str, component: str) -> dict
                    f"(it has {', '.join(c.get('name', '?') for c in manifest.get('components', [])) or 'none'})")
 
 
+def _component_files(ecu_dir: Path, component: str, label: str) -> tuple[Path, Path]:
+    """``(<component>.h, <component>.c)`` in ``ecu_dir``; SilError unless the name is a C
+    identifier and both files exist."""
+    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", component or ""):
+        raise SilError(f"{label}: not a C identifier")
+    header, source = ecu_dir / f"{component}.h", ecu_dir / f"{component}.c"
+    for p in (header, source):
+        if not p.is_file():
+            raise SilError(f"{label}: {p} does not exist (generate the ECU with `mbd codegen`)")
+    return header, source
+
+
 def build_component(ecu_dir: "str | Path", component: str, variant: "str | BuildVariant" = "default",
                     cache_dir: "str | Path | None" = None, *, expected_manifest_hash: str | None = None,
                     model: Any = None) -> BuiltComponent:
@@ -728,12 +740,7 @@ def build_component(ecu_dir: "str | Path", component: str, variant: "str | Build
     ecu = ecu_dir.name
     label = f"ECU {ecu}, component {component}"
     var = _variant(variant)
-    if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", component or ""):
-        raise SilError(f"{label}: not a C identifier")
-    header, source = ecu_dir / f"{component}.h", ecu_dir / f"{component}.c"
-    for p in (header, source):
-        if not p.is_file():
-            raise SilError(f"{label}: {p} does not exist (generate the ECU with `mbd codegen`)")
+    header, source = _component_files(ecu_dir, component, label)
     manifest = _load_manifest(ecu_dir)
     entry_m = _manifest_component(manifest, ecu, component)
     if expected_manifest_hash is not None:
@@ -1183,12 +1190,7 @@ def build_components(ecu_dir: "str | Path", components: Sequence[str], variant: 
     for component in components:
         label = f"ECU {ecu}, component {component}"
         try:
-            if not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", component or ""):
-                raise SilError(f"{label}: not a C identifier")
-            header, source = ecu_dir / f"{component}.h", ecu_dir / f"{component}.c"
-            for p in (header, source):
-                if not p.is_file():
-                    raise SilError(f"{label}: {p} does not exist (generate the ECU with `mbd codegen`)")
+            header, _ = _component_files(ecu_dir, component, label)
             entry_m = _manifest_component(manifest, ecu, component)
             interface = None
             if component in models:
