@@ -86,6 +86,9 @@ class GeneratedECU:
     lines: int
     components: tuple[ComponentCode, ...]
     manifest: dict
+    #: what compiling the components reported (``mbd.compiler.Diagnostic``: dead blocks removed,
+    #: lossy parameter quantization), component by component
+    diagnostics: tuple = ()
 
     def component_source(self, component: str) -> Path:
         """The ``.c`` file of a component."""
@@ -139,6 +142,7 @@ class _Rendered:
     files: dict[str, bytes]
     components: tuple[ComponentCode, ...]
     manifest: dict
+    diagnostics: tuple = ()
 
 
 # ===================================================================== templates
@@ -722,9 +726,11 @@ def _render_ecu(ecu, printer: Printer | None = None, traces: Traces | None = Non
     hashes: list[str] = []
     roles: list[tuple[str, ...]] = []
     offsets: dict[tuple[str, str], int] = {}
+    diagnostics: list = []
     for entry in ecu.components:
         comp = entry.build()
         program = component_interface(comp, "fixed").program
+        diagnostics.extend(program.diagnostics)
         code = _call_printer(printer, program, profile, comp, traces)
         _check_code(code, runtime)
         roles.append(state_roles(code, program))
@@ -753,7 +759,7 @@ def _render_ecu(ecu, printer: Printer | None = None, traces: Traces | None = Non
     manifest = _manifest(ecu, codes, hashes, offsets, groups, files, roles)
     files[MANIFEST] = (json.dumps(manifest, indent=2, sort_keys=True, ensure_ascii=True, allow_nan=False)
                        + "\n").encode("ascii")
-    return _Rendered(files, tuple(codes), manifest)
+    return _Rendered(files, tuple(codes), manifest, tuple(diagnostics))
 
 
 def _write_file(path: Path, data: bytes) -> None:
@@ -785,7 +791,7 @@ def generate_ecu(ecu, out_dir: "str | Path", printer: Printer | None = None, *,
     return GeneratedECU(ecu.name, target,
                         {n: hashlib.sha256(d).hexdigest() for n, d in sorted(rendered.files.items())},
                         sum(d.count(b"\n") for d in rendered.files.values()), rendered.components,
-                        rendered.manifest)
+                        rendered.manifest, rendered.diagnostics)
 
 
 def recorded_traces(ecu_dir: "str | Path") -> dict[str, tuple[str, ...]]:

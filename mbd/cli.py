@@ -108,6 +108,8 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
         return EXIT_OK
     for name in names:
         gen = generate_ecu(ECUS[name], out, traces=traces)
+        for d in gen.diagnostics:
+            print(f"note: {d.path}: {d.message}", file=sys.stderr)
         print(summary_line(gen, measure_ecu_sizes(gen)))
     return EXIT_OK
 

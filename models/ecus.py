@@ -13,6 +13,7 @@ from typing import Callable, Union
 
 from codegen.names import c_identifier
 from codegen.profiles import CORTEX_M4, TargetProfile
+from mbd.block import seconds_to_fraction
 from mbd.diagram import Component
 from mbd.errors import ModelError
 from models.cruise_control import TS, cruise_controller
@@ -32,9 +33,9 @@ class ECUComponent:
         comp = self.source() if not isinstance(self.source, Component) and callable(self.source) else self.source
         if not isinstance(comp, Component):
             raise ModelError(f"an ECU component must be a Component or a factory returning one, got {comp!r}")
-        if self.period is not None and abs(comp.sample_time.period - self.period) > 1e-12 * self.period:
-            raise ModelError(f"component {comp.name!r} runs every {comp.sample_time.period:g} s, but the ECU map "
-                             f"says {self.period:g} s")
+        if self.period is not None and comp.sample_time.exact_period != seconds_to_fraction(self.period):
+            raise ModelError(f"component {comp.name!r} runs every {comp.sample_time.period:.12g} s, but the ECU map "
+                             f"says {self.period:.12g} s")
         return comp
 
 

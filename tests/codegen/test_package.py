@@ -675,3 +675,32 @@ def test_a_folder_codegen_did_not_write_is_never_replaced(tmp_path):
     (victim / "notes.txt").unlink()        # empty: replaced, and then replaced again
     generate_ecu(ecu, tmp_path, stand_in_printer)
     generate_ecu(ecu, tmp_path, stand_in_printer)
+
+
+def test_generation_reports_the_dead_blocks_it_removed(tmp_path, monkeypatch, capsys):
+    """A Gain of the inport connected to nothing: no code, and a note naming it (issue 9: dead
+    blocks are reduced like Simulink's block reduction, and the user is told), from the API and
+    from `mbd codegen`."""
+    from mbd.compiler import DEAD_BLOCK_MESSAGE
+
+    def with_dead_gain() -> Component:
+        c = gain_component("dg", 0.01)
+        spare = c.add(Gain(3.0), "spare")
+        c.connect(c.children["u"], spare)
+        return c
+
+    ecu = ECU("deadecu", HOST_X86_64.with_base_rate(0.01), (ECUComponent(with_dead_gain, 0.01),))
+    gen = generate_ecu(ecu, tmp_path)
+    assert [(d.path, d.message) for d in gen.diagnostics] == [("dg/spare", DEAD_BLOCK_MESSAGE)]
+    assert "spare" not in (tmp_path / "deadecu" / "dg.c").read_text()
+    monkeypatch.setitem(ECUS, "deadecu", ecu)
+    assert main(["codegen", "--ecu", "deadecu", "--out", str(tmp_path / "cli")]) == 0
+    assert f"note: dg/spare: {DEAD_BLOCK_MESSAGE}" in capsys.readouterr().err
+
+
+def test_an_ecu_period_is_compared_exactly():
+    # 3 * 0.1 is 0.30000000000000004 as a float, and the same 3/10 s as the component's 0.3
+    comp = gain_component("p", 0.3)
+    assert ECUComponent(comp, 3 * 0.1).build() is comp
+    with pytest.raises(Exception, match="runs every 0.3 s, but the ECU map says 0.3000001 s"):
+        ECUComponent(comp, 0.3000001).build()
