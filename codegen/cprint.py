@@ -364,7 +364,7 @@ class _Printer:
         sat = f"mbd_sat_{_suffix(ct)}"
         self.helpers |= {div, sat}
         xin = ctype(x.type)
-        num = f"(({ct})tv[i] * d + (({ct})xv - ({ct})bp[i]) * ({ct})dv[i])"
+        num = f"(({ct})tv[i] * d + {_grid_difference('xv', 'bp[i]', xs, ct)} * ({ct})dv[i])"
         q = f"{div}({num} * {int_literal(1 << k, ct)}, d)" if k > 0 else (
             f"{div}({num}, d)" if k == 0 else f"{div}({num}, d * {int_literal(1 << -k, ct)})")
         scale = f" * {int_literal(1 << sx, xs)}" if sx else ""
@@ -388,7 +388,7 @@ class _Printer:
                 "    unsigned i = 0u;",
                 f"    {ct} d;",
                 *([f"    while (i + 2u < {n}u && bp[i + 1u] <= xv) {{", "        ++i;", "    }"] if n > 2 else []),
-                f"    d = ({ct})bp[i + 1u] - ({ct})bp[i];",
+                f"    d = {_grid_difference('bp[i + 1u]', 'bp[i]', xs, ct)};",
                 f"    return ({ctype(out)}){sat}({q}, {int_literal(out.min_stored, ct)}, {int_literal(out.max_stored, ct)});",
                 "}"]
         self.tables.append("\n".join(body))
@@ -519,10 +519,10 @@ class _Printer:
                 f"    {ct} num;",
                 *([f"    while (i + 2u < {nx}u && bx[i + 1u] <= xv) {{", "        ++i;", "    }"] if nx > 2 else []),
                 *([f"    while (j + 2u < {ny}u && by[j + 1u] <= yv) {{", "        ++j;", "    }"] if ny > 2 else []),
-                f"    dx = ({ct})bx[i + 1u] - ({ct})bx[i];",
-                f"    dy = ({ct})by[j + 1u] - ({ct})by[j];",
-                f"    ex = ({ct})xv - ({ct})bx[i];",
-                f"    ey = ({ct})yv - ({ct})by[j];",
+                f"    dx = {_grid_difference('bx[i + 1u]', 'bx[i]', xs, ct)};",
+                f"    dy = {_grid_difference('by[j + 1u]', 'by[j]', ys, ct)};",
+                f"    ex = {_grid_difference('xv', 'bx[i]', xs, ct)};",
+                f"    ey = {_grid_difference('yv', 'by[j]', ys, ct)};",
                 "    /* the weights are >= 0 and sum to dx * dy: no partial sum exceeds dx * dy * max|t| */",
                 "    num = (dx - ex) * (dy - ey) * tv[i][j] + ex * (dy - ey) * tv[i + 1u][j]",
                 "        + (dx - ex) * ey * tv[i][j + 1u] + ex * ey * tv[i + 1u][j + 1u];",
@@ -635,6 +635,17 @@ class _Printer:
         else:
             raise CodegenError(f"{op.origin}: no C printing for floating IR op {k!r}")
         return self.from_double(e, d.type, at.get("rnd", "nearest"), at.get("ovf", "saturate"))
+
+
+def _grid_difference(a: str, b: str, grid: str, ct: str) -> str:
+    """``a - b`` of two values on a lookup's breakpoint grid (C type ``grid``), as ``ct``.
+
+    The difference is a segment width or an input's offset into its segment, in ``[0, max
+    width]``, which ``ct`` holds; the grid values themselves may not fit ``ct`` (an input finer
+    than its breakpoints puts the grid beyond 2^31 while the widths stay small), so the
+    subtraction is done in the wider of the two types and only its result narrowed."""
+    wide = "int64_t" if "int64_t" in (grid, ct) else "int32_t"
+    return f"({ct})(({wide}){a} - ({wide}){b})" if wide != ct else f"(({ct}){a} - ({ct}){b})"
 
 
 def _member(path: str, comp_path: str) -> str:

@@ -492,6 +492,42 @@ def test_lookup2d_float_variants_are_bit_exact_with_mil(tmp_path, seed):
     assert b.compare(rows) >= 1500 * 9
 
 
+def _fine_input_over_coarse_breakpoints() -> Component:
+    """An input finer than its breakpoints (sfix32_En10 against sfix32_E0 breakpoints at 2^21 - 1
+    and 2^21): the common grid reaches 2^31 while the segment and the table stay small, so the
+    working type is int32_t and the grid's int64_t values must be subtracted before narrowing."""
+    from mbd.blocks import Lookup1D, Lookup2D
+
+    c = Component("finegrid", 0.01)
+    x = c.inport("x", "sfix32_En10")
+    y = c.inport("y", "sfix8_En0")
+    l2 = c.add(Lookup2D([2.0**21 - 1, 2.0**21], [0.0, 1.0], [[1.0, 2.0], [3.0, 4.0]], bpx_type="sfix32_E0",
+                        bpy_type="sfix8_En0", table_type="sfix8_En0", dtype="sfix8_En0", rnd="nearest"), "l2")
+    c.connect(x, l2.inp.u1)
+    c.connect(y, l2.inp.u2)
+    c.connect(l2, c.outport("z2", "sfix8_En0"))
+    l1 = c.add(Lookup1D([2.0**21 - 1, 2.0**21], [1.0, 3.0], bp_type="sfix32_E0", table_type="sfix8_En0",
+                        dtype="sfix8_En0", rnd="nearest"), "l1")
+    c.connect(x, l1, c.outport("z1", "sfix8_En0"))
+    return c
+
+
+def test_lookup_with_an_input_finer_than_its_breakpoints_has_no_signed_overflow(tmp_path):
+    """Found by review: ``(int32_t)bx[1] - (int32_t)bx[0]`` narrowed 2^31 before subtracting
+    (UBSan: signed integer overflow at x = INT32_MAX). Built with UBSan, against MIL-fixed, at
+    both ends, inside the segment and clamped on both sides; MIL's value at the top is the
+    table's end (R14 clamps), checked by value too."""
+    b = build(_fine_input_over_coarse_breakpoints, tmp_path)
+    lo = (2**21 - 1) << 10                     # the first breakpoint; the second, 2^31, is beyond the input
+    xs = [2**31 - 1, -(2**31), 0, lo, lo + 1, lo + 512, lo + 1023, lo - 1]
+    rows = [{"x": x, "y": y} for x in xs for y in (-128, 0, 1, 2, 127)]
+    assert b.compare(rows) == len(rows) * 2
+    step = compile_component_step(b.program)
+    # at x = 2^21 - 2^-10 (one LSB below the second breakpoint) the exact values are
+    # 1 + 2 (1 - 2^-10) and 1 + 2 (1 - 2^-10) at y = 0: both round to nearest 3
+    assert step.step(0, step.init(), {"x": 2**31 - 1, "y": 0}) == {"z1": 3, "z2": 3}
+
+
 def test_lookup2d_too_wide_for_64_bits_names_the_block():
     """A table whose exact numerator needs more than 64 bits is refused, naming the block."""
     from codegen.cprint import print_component
