@@ -42,6 +42,16 @@ def seconds_to_fraction(x: "float | int | Fraction") -> Fraction:
     return Fraction(repr(float(x))).limit_denominator(10**9)
 
 
+def _one_of(what: str, value: "float | Fraction | None", exact: "Fraction | None") -> "float | Fraction":
+    """The ``what`` of a SampleTime given as seconds or as its exact field (0 if neither)."""
+    if exact is None:
+        return 0 if value is None else value
+    if value is not None and seconds_to_fraction(value) != exact:
+        raise ParameterError(f"sample {what} given twice: {value!r} and exact_{what}={exact} (to change it "
+                             f"with dataclasses.replace, pass exact_{what}=)")
+    return exact
+
+
 @dataclass(frozen=True, init=False)
 class SampleTime:
     """When a block runs: ``continuous``, ``discrete`` (period and offset, seconds), ``inherited``
@@ -58,11 +68,14 @@ class SampleTime:
     exact_period: Fraction
     exact_offset: Fraction
 
-    def __init__(self, kind: SampleKind, period: "float | Fraction" = 0, offset: "float | Fraction" = 0, *,
+    def __init__(self, kind: SampleKind, period: "float | Fraction | None" = None,
+                 offset: "float | Fraction | None" = None, *,
                  exact_period: Fraction | None = None, exact_offset: Fraction | None = None) -> None:
-        # the exact_* keywords (the field names) make dataclasses.replace work; they win
-        period = period if exact_period is None else exact_period
-        offset = offset if exact_offset is None else exact_offset
+        # the exact_* keywords (the field names) make dataclasses.replace work, which passes them
+        # along; a period or offset given beside a different exact one is refused, so that
+        # replace(ts, period=...) cannot be silently ignored
+        period = _one_of("period", period, exact_period)
+        offset = _one_of("offset", offset, exact_offset)
         if kind not in ("continuous", "discrete", "inherited", "constant"):
             raise ParameterError(f"unknown sample time kind {kind!r}")
         if kind == "discrete":
@@ -75,6 +88,12 @@ class SampleTime:
                                      + (" (below the resolution of 1e-9 s)" if float(period) > 0 else ""))
             if not 0 <= o < p:
                 raise ParameterError(f"sample offset {offset} must lie in [0, period={period})")
+            # a float that no such fraction matches to 1e-12 (relative) would be quietly changed
+            for what, v, exact in (("period", period, p), ("offset", offset, o)):
+                if not isinstance(v, (Fraction, int)) and abs(float(exact) - float(v)) > 1e-12 * abs(float(v)):
+                    raise ParameterError(
+                        f"sample {what} {float(v)!r} s is not a fraction of a second with a denominator of "
+                        f"at most 10**9 (the nearest is {exact}); give it as a fractions.Fraction")
         else:
             p = o = Fraction(0)
         object.__setattr__(self, "kind", kind)

@@ -145,3 +145,22 @@ def test_a_real_rate_change_still_needs_a_rate_transition():
     d.connect(zoh, z)
     with pytest.raises(SampleTimeError, match="m/z"):
         compile_model(d)
+
+
+def test_replace_changes_a_sample_time_exactly_or_refuses():
+    import dataclasses
+
+    ts = discrete(0.02)
+    assert dataclasses.replace(ts, exact_offset=Fraction(1, 100)) == discrete(0.02, 0.01)
+    # the float keyword beside the exact field replace() passes along would be ignored: refused
+    with pytest.raises(ParameterError, match="offset given twice"):
+        dataclasses.replace(ts, offset=0.01)
+    assert SampleTime("discrete", 0.02, exact_period=Fraction(1, 50)) == ts   # the same value twice
+
+
+@pytest.mark.parametrize("seconds", [1.0000000001, 1.5e-9, 2.0 + 3e-11])
+def test_a_period_that_is_no_short_fraction_is_refused_not_changed(seconds):
+    # limit_denominator(10**9) would quietly make 1.0000000001 s one second
+    with pytest.raises(ParameterError, match="not a fraction of a second"):
+        discrete(seconds)
+    assert discrete(Fraction(10000000001, 10**10)).exact_period == Fraction(10000000001, 10**10)
