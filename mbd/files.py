@@ -24,8 +24,11 @@ that only read such a folder (``codegen --check``, ``mbd verify``'s check of ``g
 * any staging folder ``.<name>.new-*`` is a leftover of a run cut during 1 or 2, and is deleted.
 
 So at the next run the target holds either the complete old or the complete new folder, never
-neither and never a mixture. Two runs writing the same target at the same time are not supported
-(one's recovery may take the other's backup); each then still fails or succeeds whole.
+neither and never a mixture. A writer holds an exclusive ``flock`` on the parent folder from its recovery to the end of its
+swap, so two writers of one parent take turns, and a reader's :func:`recover` (``codegen
+--check``) leaves a swap in progress alone instead of taking its staging folder for a leftover
+(where ``fcntl`` does not exist, as on Windows, there is no lock, and concurrent runs are not
+supported).
 """
 from __future__ import annotations
 
@@ -58,12 +61,41 @@ def _leftovers(target: Path) -> tuple[list[Path], list[Path]]:
     return backups, staging
 
 
+@contextmanager
+def _parent_lock(target: Path, wait: bool) -> Iterator[bool]:
+    """An exclusive ``flock`` on the folder that holds ``target`` (no lock file is left behind),
+    held by a writer from its recovery to the end of its swap. Yields whether it was taken: with
+    ``wait=False`` it is not when another process holds it, i.e. is writing a sibling right now.
+    Where there is no ``fcntl`` (Windows) or the folder cannot be opened, nothing is locked."""
+    try:
+        import fcntl
+        fd = os.open(target.parent, os.O_RDONLY)
+    except (ImportError, OSError):
+        yield True
+        return
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+        except BlockingIOError:
+            yield False
+            return
+        yield True
+    finally:
+        os.close(fd)  # closing releases the lock
+
+
 def recover(target: Path) -> str | None:
     """Finish the recovery of a swap of ``target`` that a kill cut short (the rules are in the
     module docstring): restore the backup when ``target`` is missing, delete leftover backups and
     staging folders. Returns a sentence saying what was restored, or None when nothing was
-    (deleting leftovers alone is not reported)."""
+    (deleting leftovers alone is not reported). A writer at work in the same folder (it holds
+    the folder's lock) is left alone: its staging folder and backup are not leftovers."""
     target = Path(target)
+    with _parent_lock(target, wait=False) as free:
+        return _recover(target) if free else None
+
+
+def _recover(target: Path) -> str | None:
     backups, staging = _leftovers(target)
     restored = None
     if backups and not target.exists() and not target.is_symlink():
@@ -137,13 +169,24 @@ def staged_folder(target: Path, error: type[MbdError] = OutputFolderError, marke
     non-empty ``target`` without it is refused, so that ``--out ~`` or a mistyped path never
     deletes a folder the tool did not write."""
     target = Path(target)
-    recover(target)
     check_replaceable(target, error, marker)
     parent = target.parent
     try:
         parent.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.new-", dir=parent))
     except OSError as e:  # named by the user's path, not by the staging folder's
+        raise error(f"cannot write the output folder {target}: {e.strerror or e}") from None
+    with _parent_lock(target, wait=True):
+        _recover(target)
+        check_replaceable(target, error, marker)  # again: the recovery may have restored it
+        with _swap(target, parent, error) as tmp:
+            yield tmp
+
+
+@contextmanager
+def _swap(target: Path, parent: Path, error: type[MbdError]) -> Iterator[Path]:
+    try:
+        tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.new-", dir=parent))
+    except OSError as e:
         raise error(f"cannot write the output folder {target}: {e.strerror or e}") from None
     old = parent / f".{target.name}.old-{tmp.name.rsplit('-', 1)[-1]}"
     moved_old = False
