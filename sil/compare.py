@@ -3,8 +3,9 @@
 * **Bit-exact** (MIL-fixed against SIL): every logged signal's stored values equal at every
   sample; the first divergence (time, signal, both values) is reported. Integers (fixed-point,
   integer and boolean signals) are compared as integers; a double is compared by its IEEE 754 bit
-  pattern (:func:`same_bits`): a NaN equals a NaN of the same payload, and ``-0.0`` differs from
-  ``+0.0`` -- the two runs must hold the same 64 bits, which is what "bit-exact" means.
+  pattern (:func:`same_bits`): ``-0.0`` differs from ``+0.0`` -- the two runs must hold the same
+  64 bits, which is what "bit-exact" means -- except that any NaN equals any NaN (a NaN's sign
+  and payload are not specified by C99 and differ between processors).
 * **Tolerance** (MIL-float against SIL): per signal, ``|got - ref| <= max(abs, rel * |ref|)`` at
   every sample, as Simulink Test defines a tolerance; the maximum error is reported in physical
   units and in LSBs of the signal's fixed-point type. Non-finite values are never within a

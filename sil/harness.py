@@ -194,7 +194,10 @@ def _accelerated_unit(model: Diagram, probe: Simulator, placements: dict[str, Pl
     p = probe.program
     codes = {path: print_component(component_interface(model.find(path[len(model.name) + 1:])).program,
                                    comp_path=path, name=where.name) for path, where in placements.items()}
-    src = print_closed_loop(p, "loop", components=codes)
+    # the loop's C name must differ from every component's (print_closed_loop refuses a clash)
+    taken = {w.name for w in placements.values()}
+    loop_name = next(n for n in ("loop", *(f"loop{i}" for i in range(1, len(taken) + 2))) if n not in taken)
+    src = print_closed_loop(p, loop_name, components=codes)
     includes = "".join(f'#include "{(w.ecu_dir / (w.name + ".c")).as_posix()}"\n' for w in placements.values())
     with tempfile.TemporaryDirectory(prefix="mbd-sil-") as tmp:
         target = Path(tmp) / "mbd_target.h"
@@ -202,6 +205,6 @@ def _accelerated_unit(model: Diagram, probe: Simulator, placements: dict[str, Pl
         # plant side quantizes the sensor values); the ECU files are included after it
         ecu_target = next(iter(placements.values())).ecu_dir / "mbd_target.h"
         target.write_text(ecu_target.read_text().replace("#define MBD_USE_FLOAT 0", "#define MBD_USE_FLOAT 1"))
-        return build_unit("loop", f'#include "{target.as_posix()}"\n' + src + includes,
+        return build_unit(loop_name, f'#include "{target.as_posix()}"\n' + src + includes,
                           include_dirs=[Path(tmp), *{w.ecu_dir for w in placements.values()}],
                           variant=variant, cache_dir=cache_dir)

@@ -42,10 +42,10 @@ BASE = 0.01
 SPEED = "sfix16_En8"
 
 
-def two_rates() -> Component:
+def two_rates(name: str = "mr2") -> Component:
     """The reported shape: a 10 ms Gain -> RateTransition(0.02) -> 20 ms Gain -> RateTransition()
     back to 10 ms, plus a model state at 20 ms (a UnitDelay) and one at 10 ms."""
-    c = Component("mr2", BASE)
+    c = Component(name, BASE)
     r = c.inport("r", SPEED)
     y = c.inport("y", SPEED)
     u = c.outport("u", SPEED)
@@ -214,10 +214,10 @@ def test_a_multi_rate_component_is_bit_exact_with_mil_fixed(ecu_dir, cache, name
     assert len({tuple(r[0][:2]) for r in rows}) > 100
 
 
-def loop2() -> Diagram:
+def loop2(comp: str = "mr2") -> Diagram:
     """A closed loop around the two-rate component: a sine reference, a first-order lag plant."""
     d = Diagram("loop2")
-    ctrl = d.add(two_rates(), "mr2")
+    ctrl = d.add(two_rates(comp), comp)
     ref = d.add(Sine(2.0, 0.7), "ref")
     plant = d.add(TransferFunction([1.0], [0.05, 1.0]), "plant")
     d.connect(ref, ctrl.inp.r, name="r")
@@ -269,3 +269,16 @@ def test_the_build_reads_the_manifest_format_codegen_writes():
 
     assert sb.MANIFEST_VERSION == package.MANIFEST_VERSION
     assert sb.STATE_ROLES == package.STATE_ROLES
+
+
+def test_a_component_named_like_the_loop_runs_in_accelerated_sil(tmp_path, cache):
+    """Found by review: the harness named every accelerated closed loop ``loop``, so a component
+    whose C name is ``loop`` was refused (print_closed_loop refuses a clash). The loop's name is
+    now one no component has."""
+    ecu = ECU("loopecu", HOST_X86_64.with_base_rate(BASE), (ECUComponent(lambda: two_rates("loop"), BASE),))
+    gen = generate_ecu(ecu, tmp_path)
+    placements = {"loop2/loop": harness.Placement(gen.path, "loop")}
+    ref = Simulator(loop2("loop"), mode="fixed", dt=BASE / 10).run(1.0)
+    got = harness.run(loop2("loop"), 1.0, "sil-accelerated", dt=BASE / 10, cache_dir=cache, placements=placements)
+    cmp = compare_bitexact(ref, got)
+    assert cmp.ok, cmp.table()
