@@ -682,6 +682,14 @@ def _breakpoints(r: random.Random, bpt: DataType, n: int) -> list[float] | None:
         return pts if len(pts) >= 2 else None
     span = bpt.max_stored - bpt.min_stored + 1
     n = min(n, span)
+    if r.random() < 0.2 and span > 4 * n:
+        # clustered: a few LSBs apart anywhere in the range, often at its ends. With an input finer
+        # than the breakpoints the common grid then lies far beyond the segment widths (the C
+        # must subtract grid values before narrowing them to the small working type)
+        step = r.choice((1, 1, 2, 3))
+        top = bpt.max_stored - step * (n - 1)
+        first = r.choice((bpt.min_stored, top, r.randint(bpt.min_stored, top)))
+        return [(first + step * i) * 2.0 ** -bpt.frac for i in range(n)]
     stored = sorted(r.sample(range(bpt.min_stored, bpt.max_stored + 1), n)) if span < 10 ** 6 else \
         sorted({r.randint(bpt.min_stored, bpt.max_stored) for _ in range(n)})
     if len(stored) < 2:
@@ -689,15 +697,43 @@ def _breakpoints(r: random.Random, bpt: DataType, n: int) -> list[float] | None:
     return [q * 2.0 ** -bpt.frac for q in stored]
 
 
+def _coarse_breakpoint_type(r: random.Random, u: DataType) -> DataType | None:
+    """Now and then (for a fixed-point input) a breakpoint type of the input's word, coarser by
+    1..24 bits: the input's grid is then finer than the breakpoints', and clustered breakpoints
+    put grid values far beyond the segment widths (see :func:`_breakpoints`)."""
+    if u.is_fixed and not u.is_bool and r.random() < 0.15:
+        return fixdt(u.signed, u.word, u.frac - r.randint(1, 24))
+    return None
+
+
+def _lookup_breakpoints(r: random.Random, bpt: DataType, u: DataType, coarse: bool, n: int) -> list[float] | None:
+    """Breakpoints for an input of type ``u``. With ``coarse`` breakpoints (coarser than ``u`` by
+    ``c`` bits), half the time a few LSBs apart around ``±2^(31 - c)`` stored: on the input's grid
+    they straddle ``±2^31`` while the segments stay a few LSBs wide, so the grid needs 64 bits and
+    the working type only 32 (review: the C narrowed grid values before subtracting them)."""
+    c = u.frac - bpt.frac if coarse else 0
+    k = 31 - c
+    if coarse and r.random() < 0.5 and 0 <= k < bpt.word - (1 if bpt.signed else 0):
+        step = r.choice((1, 2, 3))
+        pivot = (1 << k) if not bpt.signed or r.random() < 0.5 else -(1 << k)
+        first = pivot - step * (n // 2)
+        stored = [first + step * i for i in range(n)]
+        if bpt.min_stored <= stored[0] and stored[-1] <= bpt.max_stored:
+            return [q * 2.0 ** -bpt.frac for q in stored]
+    return _breakpoints(r, bpt, n)
+
+
 def _g_lookup(g: _Draw, rate: int) -> bool:
     r = g.r
     u = g.pick(rate)
-    bp_type = None if (r.random() < 0.6 and not u.type.is_bool) else _rand_numeric_type(r)
-    bps = _breakpoints(r, bp_type or u.type, r.randint(2, 6))
+    coarse = _coarse_breakpoint_type(r, u.type)
+    bp_type = coarse or (None if (r.random() < 0.6 and not u.type.is_bool) else _rand_numeric_type(r))
+    bps = _lookup_breakpoints(r, bp_type or u.type, u.type, coarse is not None, r.randint(2, 6))
     if bps is None:
         return False
-    table_type = None if r.random() < 0.5 else _rand_numeric_type(r)
-    dtype = None if r.random() < 0.4 else _rand_numeric_type(r)
+    # a narrow table beside coarse breakpoints keeps the working type at 32 bits
+    table_type = fixdt(True, 8, 0) if coarse else (None if r.random() < 0.5 else _rand_numeric_type(r))
+    dtype = None if coarse or r.random() < 0.4 else _rand_numeric_type(r)
     out = dtype or table_type or u.type
     if out.is_bool:
         dtype = _rand_numeric_type(r)
@@ -716,14 +752,17 @@ def _g_lookup2d(g: _Draw, rate: int) -> bool:
         return False
     u1, u2 = g.pick(rate), g.pick(rate)
     types = []
+    coarse = []
     for u in (u1, u2):
-        types.append(None if (r.random() < 0.6 and not u.type.is_bool) else _rand_numeric_type(r))
-    bpx = _breakpoints(r, types[0] or u1.type, r.randint(2, 4))
-    bpy = _breakpoints(r, types[1] or u2.type, r.randint(2, 4))
+        c = _coarse_breakpoint_type(r, u.type)
+        coarse.append(c is not None)
+        types.append(c or (None if (r.random() < 0.6 and not u.type.is_bool) else _rand_numeric_type(r)))
+    bpx = _lookup_breakpoints(r, types[0] or u1.type, u1.type, coarse[0], r.randint(2, 4))
+    bpy = _lookup_breakpoints(r, types[1] or u2.type, u2.type, coarse[1], r.randint(2, 4))
     if bpx is None or bpy is None:
         return False
-    table_type = None if r.random() < 0.4 else _rand_numeric_type(r)
-    dtype = None if (r.random() < 0.4 and table_type is not None) else _rand_numeric_type(r)
+    table_type = fixdt(True, 8, 0) if any(coarse) else (None if r.random() < 0.4 else _rand_numeric_type(r))
+    dtype = None if (any(coarse) or r.random() < 0.4) and table_type is not None else _rand_numeric_type(r)
     tt = table_type or dtype
     table = [[_real_near(r, tt) for _ in bpy] for _ in bpx]
     args = {"bpx": bpx, "bpy": bpy, "table": table, "bpx_type": types[0].name if types[0] else None,
