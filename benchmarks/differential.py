@@ -1,6 +1,6 @@
 """Randomized differential testing of the whole toolchain, from the command line (issue 9, section 7).
 
-Draws ``-n`` random valid controller diagrams from ``--seed`` (``sil.fuzz``): fixed-point, integer,
+Draws ``-n`` random valid controller diagrams from ``--seed`` (``difftest.fuzz``): fixed-point, integer,
 boolean, double and single types and mixed fixed/float ops, extreme doubles and NaN/inf on floating
 inports, multi-rate components with offsets and rate transitions both ways, non-default
 calibrations, Lookup1D and Lookup2D. Each batch of ``--batch`` components is packaged as one ECU
@@ -15,8 +15,8 @@ errors (with their reason and the known defect of issue 9 each maps to), the rej
 last line ``N passed, N failed``; exits 1 on any failure.
 
 Switches: ``--avoid-known`` steers the generator around the patterns of the known open defects
-(``sil.fuzz.KNOWN_DEFECTS``; ``--avoid NAME`` one by one); ``--without FEATURE`` stops drawing a
-feature of ``sil.fuzz.FEATURES``. The default draws everything. ``--shrink`` reduces every failure
+(``difftest.fuzz.KNOWN_DEFECTS``; ``--avoid NAME`` one by one); ``--without FEATURE`` stops drawing a
+feature of ``difftest.fuzz.FEATURES``. The default draws everything. ``--shrink`` reduces every failure
 to a minimal diagram and prints it; ``--save`` keeps it under ``tests/sil/regressions/`` as a
 strict-xfail replay; ``--no-interface-check`` (a diagnostic, never a result) builds without
 sil.build's interface check to look behind its refusals; ``--failures FILE`` writes the failures (spec, seed, status, message) as JSON.
@@ -32,9 +32,10 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+# the campaign generator is test tooling (tests/difftest), not part of the installed packages
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from sil import fuzz  # noqa: E402
+from difftest import fuzz  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

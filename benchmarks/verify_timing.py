@@ -34,7 +34,7 @@ COLD_TARGET, WARM_TARGET = 60.0, 15.0
 
 def mil_baseline() -> float:
     """MIL-float and MIL-fixed of every scenario of every feature's model."""
-    from mbd.requirements import discover, load_requirements
+    from vmodel.requirements import discover, load_requirements
     from mbd.scenario import load_model_module, scenarios_of
     from mbd.simulate import Simulator
 
@@ -50,7 +50,7 @@ def mil_baseline() -> float:
 def verify_once(cache: Path, out: Path) -> float:
     env = dict(os.environ, MBD_SIL_CACHE=str(cache))
     t0 = time.perf_counter()
-    r = subprocess.run([sys.executable, "-m", "mbd.cli", "verify", "--quiet", "--out", str(out)], cwd=ROOT, env=env,
+    r = subprocess.run([sys.executable, "-m", "vmodel.cli", "verify", "--quiet", "--out", str(out)], cwd=ROOT, env=env,
                        capture_output=True, text=True)
     elapsed = time.perf_counter() - t0
     if r.returncode != 0:

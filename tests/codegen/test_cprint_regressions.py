@@ -35,7 +35,7 @@ from mbd.compiler import component_interface
 from mbd.diagram import Component
 from mbd.errors import CodegenError
 from mbd.pybackend import compile_component_step
-from models.ecus import ECU
+from codegen.ecu import ECU
 
 from test_generated import UBSAN, build_component
 

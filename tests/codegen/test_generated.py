@@ -27,7 +27,8 @@ from mbd.blocks import (Abs, DataTypeConversion, DiscreteIntegrator, Divide, Gai
 from mbd.compiler import component_interface
 from mbd.diagram import Component
 from mbd.pybackend import compile_component_step
-from models.ecus import ECU, ECUS
+from codegen.ecu import ECU
+from models.ecus import ECUS
 
 from _cbuild import load_extension
 

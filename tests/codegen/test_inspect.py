@@ -16,7 +16,8 @@ from codegen.profiles import CORTEX_M4, ECM16, HOST_TOOLCHAIN, HOST_X86_64, PROF
 from mbd.blocks import Gain, UnitDelay
 from mbd.diagram import Component
 from mbd.errors import CodegenError
-from models.ecus import ECU, ECUS
+from codegen.ecu import ECU
+from models.ecus import ECUS
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_generated import kitchen_sink  # noqa: E402

@@ -29,10 +29,11 @@ from codegen.names import NameTable, c_comment, c_identifier
 from codegen.package import ObjectSize, check_ecu, generate_ecu, summary_line
 from codegen.profiles import CORTEX_M4, ECM16, ECM16_LOGICAL_SHIFT, HOST_X86_64, TargetProfile
 from mbd.blocks import Gain, UnitDelay
-from mbd.cli import main
+from vmodel.cli import main
 from mbd.diagram import Component
 from mbd.errors import CodegenError
-from models.ecus import ECU, ECUS, ECUComponent
+from codegen.ecu import ECU, ECUComponent
+from models.ecus import ECUS
 
 REPO = Path(__file__).resolve().parents[2]
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Wsign-conversion", "-Wshadow",
@@ -393,7 +394,7 @@ def test_summary_says_na_without_tools(tmp_path, monkeypatch):
 
 
 def test_mbd_core_does_not_import_codegen():
-    code = "import sys, mbd.cli, mbd.compiler, mbd.simulate; print(sorted(m for m in sys.modules if m.startswith(('codegen', 'models'))))"
+    code = "import sys, vmodel.cli, mbd.compiler, mbd.simulate; print(sorted(m for m in sys.modules if m.startswith(('codegen', 'models'))))"
     r = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)
     assert r.returncode == 0 and r.stdout.strip() == "[]", r.stdout + r.stderr
 

@@ -20,7 +20,8 @@ from mbd.blocks import Gain, UnitDelay
 from mbd.compiler import component_interface
 from mbd.diagram import Component, Diagram
 from mbd.errors import CodegenError
-from models.ecus import ECU, ECUS
+from codegen.ecu import ECU
+from models.ecus import ECUS
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from test_generated import kitchen_sink  # noqa: E402

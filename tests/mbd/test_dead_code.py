@@ -137,7 +137,7 @@ def test_live_mil_results_are_unchanged_by_dead_blocks():
 def _build_warning_free(comps: list, tmp_path: Path, compiler: str) -> list[str]:
     from codegen.package import generate_ecu
     from codegen.profiles import HOST_X86_64
-    from models.ecus import ECU
+    from codegen.ecu import ECU
 
     failures = []
     for i, comp in enumerate(comps):
@@ -165,7 +165,7 @@ def test_components_with_dead_code_build_warning_free(tmp_path, compiler):
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed")
 def test_random_components_build_warning_free(tmp_path):
     # the fuzzer's components (before the fix, 18 of 63 left an unused const local)
-    from sil.fuzz import random_component
+    from difftest.fuzz import random_component
     rng = random.Random(20261216)
     comps = [random_component(rng, name=f"fz{i}") for i in range(24)]
     assert _build_warning_free(comps, tmp_path, "gcc") == []

@@ -1,6 +1,6 @@
 """Randomized differential testing of the whole toolchain (issue 4 section 5, issue 9 section 7).
 
-Random valid controller diagrams (``sil.fuzz``: fixed, integer, boolean, double and single types,
+Random valid controller diagrams (``difftest.fuzz``: fixed, integer, boolean, double and single types,
 mixed fixed/float ops, extreme doubles and NaN on floating inports, multi-rate with offsets and rate
 transitions, non-default calibrations, Lookup1D/2D) go through the block lowering, the step IR, the
 Python backend (MIL-fixed), the C printer and packaging (one ECU folder per batch, manifest
@@ -25,7 +25,7 @@ from collections import Counter
 import pytest
 
 from mbd.types import parse_type
-from sil import fuzz
+from difftest import fuzz
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed to build the generated C")
 
@@ -316,7 +316,7 @@ def test_shrink_simplifies_calibrations_lookup2d_and_offsets():
 
 def test_build_components_checks_every_component_against_its_model(tmp_path):
     from codegen.package import generate_ecu
-    from models.ecus import ECU, ECUComponent
+    from codegen.ecu import ECU, ECUComponent
     from sil.build import build_components
 
     a, b = fuzz.migrate(_chain_spec("ca")), _tunable_spec("cb", {})

@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from mbd.cli import main
+from vmodel.cli import main
 from mbd.errors import SilError
 from mbd.simulate import SimResult, Simulator
 from mbd.types import parse_type

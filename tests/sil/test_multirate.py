@@ -29,7 +29,7 @@ from mbd.diagram import Component, Diagram
 from mbd.errors import SilError
 from mbd.pybackend import compile_component_step
 from mbd.simulate import Simulator
-from models.ecus import ECU, ECUComponent
+from codegen.ecu import ECU, ECUComponent
 from sil import harness
 from sil.build import build_component, check_interface
 from sil.compare import compare_bitexact

@@ -2,7 +2,7 @@
 the verdict table printed on the terminal; plus the plot helpers the verify orchestrator uses to
 draw the evidence.
 
-:func:`write_report` renders a :class:`~mbd.verdicts.VerifyReport` into ``out_dir``::
+:func:`write_report` renders a :class:`~vmodel.verdicts.VerifyReport` into ``out_dir``::
 
     out_dir/index.html   one file: inline CSS, plots as data URIs, no scripts, no external resources
     out_dir/report.md    GitHub-flavoured Markdown with the same sections
@@ -44,7 +44,7 @@ import numpy as np
 
 from mbd.files import staged_folder
 from mbd.plotting import PLOT_MAX, draw_trace
-from mbd.verdicts import (ERROR, FAIL, LEVELS, MODES, PASS, ComponentMetrics, Evidence,
+from vmodel.verdicts import (ERROR, FAIL, LEVELS, MODES, PASS, ComponentMetrics, Evidence,
                           FeatureReport, RequirementRecord, ScenarioRun, VerifyReport)
 
 __all__ = ["ReportFiles", "write_report", "render_verdict_table", "overlay_plot", "evidence_plot"]

@@ -9,14 +9,14 @@ from pathlib import Path
 
 import pytest
 
-from mbd.cli import main
+from vmodel.cli import main
 
 ROOT = Path(__file__).resolve().parents[2]
 REQUIREMENTS = ROOT / "requirements"
 
 
 def run_cli(*args: str, cwd: Path = ROOT) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "mbd.cli", *args], cwd=cwd, capture_output=True, text=True)
+    return subprocess.run([sys.executable, "-m", "vmodel.cli", *args], cwd=cwd, capture_output=True, text=True)
 
 
 def copy_requirements(tmp_path: Path, edit=None) -> Path:
@@ -70,7 +70,7 @@ def test_a_failing_child_fails_the_requirement_it_refines(tmp_path):
     and with it CC-SYS-006, naming the child."""
     folder = copy_requirements(tmp_path, lambda t: t.replace("{assessment: rom, component: cruise_ctrl, max: 1024}",
                                                              "{assessment: rom, component: cruise_ctrl, max: 100}"))
-    from mbd.verify import Options, verify
+    from vmodel.verify import Options, verify
 
     report = verify(Options(requirements_dir=folder, generated_dir=ROOT / "generated_c", report_dir=None,
                             coverage=False, plots=False))
@@ -118,7 +118,7 @@ def test_code_locations_point_at_the_block_comments(tmp_path):
     """Every file:line of the traceability matrix is a line of the generated C whose comment
     names the traced block and the requirement, or, for a requirement on the whole component, the
     definition of one of its functions."""
-    from mbd.verify import Options, verify
+    from vmodel.verify import Options, verify
 
     report = verify(Options(features=("cruise_control",), requirements_dir=REQUIREMENTS,
                             generated_dir=ROOT / "generated_c", report_dir=None, coverage=False, plots=False))
@@ -143,7 +143,7 @@ def run_cli_with(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
     import os
 
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(tmp_path)])}
-    return subprocess.run([sys.executable, "-m", "mbd.cli", *args], cwd=ROOT, capture_output=True, text=True, env=env)
+    return subprocess.run([sys.executable, "-m", "vmodel.cli", *args], cwd=ROOT, capture_output=True, text=True, env=env)
 
 
 def test_a_deeply_nested_requirement_file_exits_2_naming_file_and_line(tmp_path):
@@ -201,7 +201,7 @@ def test_the_sil_build_cache_is_checked_before_any_work(tmp_path):
 
     (tmp_path / "file").write_text("not a folder")
     env = {**os.environ, "PYTHONPATH": str(ROOT), "MBD_SIL_CACHE": str(tmp_path / "file" / "cache")}
-    r = subprocess.run([sys.executable, "-m", "mbd.cli", "verify", "--out", str(tmp_path / "report")], cwd=ROOT,
+    r = subprocess.run([sys.executable, "-m", "vmodel.cli", "verify", "--out", str(tmp_path / "report")], cwd=ROOT,
                        capture_output=True, text=True, env=env)
     assert r.returncode == 2, r.stdout + r.stderr
     assert r.stderr == (f"mbd: error: cannot create the SIL build cache (build/sil-cache, or $MBD_SIL_CACHE) "
@@ -211,7 +211,7 @@ def test_the_sil_build_cache_is_checked_before_any_work(tmp_path):
 def test_children_first_orders_a_chain_longer_than_the_recursion_limit():
     from types import SimpleNamespace
 
-    from mbd.verify import _children_first
+    from vmodel.verify import _children_first
 
     n = 5000
     reqs = [SimpleNamespace(id=f"r{i}", parent=f"r{i - 1}" if i else None) for i in range(n)]

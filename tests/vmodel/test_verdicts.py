@@ -1,7 +1,7 @@
 """The V-model regression: every requirement of ``requirements/*.yaml`` as pytest tests,
 parametrized by requirement ID and mode.
 
-Each feature is verified once per session (``mbd.verify.verify`` without the report, plots and
+Each feature is verified once per session (``vmodel.verify.verify`` without the report, plots and
 coverage: the same runs, comparisons and assessments as ``mbd verify``); each test then asserts
 that its requirement's evidence in its mode passes, and shows the evidence when it does not.
 """
@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from mbd.requirements import discover, load_requirements
-from mbd.verify import Options, verify
+from vmodel.requirements import discover, load_requirements
+from vmodel.verify import Options, verify
 
 ROOT = Path(__file__).resolve().parents[2]
 REQUIREMENTS = ROOT / "requirements"

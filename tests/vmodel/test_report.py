@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 import mbd.files
-from mbd import report as report_mod
+from vmodel import report as report_mod
 from mbd.errors import MbdError
-from mbd.report import (ReportFiles, _fmt, evidence_plot, overlay_plot, render_verdict_table,
+from vmodel.report import (ReportFiles, _fmt, evidence_plot, overlay_plot, render_verdict_table,
                         write_report)
-from mbd.verdicts import (ERROR, FAIL, PASS, CodeLocation, ComparisonSummary, ComponentMetrics,
+from vmodel.verdicts import (ERROR, FAIL, PASS, CodeLocation, ComparisonSummary, ComponentMetrics,
                           Evidence, FeatureReport, RequirementRecord, ScenarioRun, VerifyReport)
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
@@ -494,7 +494,7 @@ def test_overlay_needs_a_signal():
 def test_the_plot_envelope_keeps_every_extreme():
     """Long traces are thinned for drawing; each bucket keeps its minimum and maximum, so a
     one-sample spike and the global extremes survive, and short traces are drawn as they are."""
-    from mbd.report import _MAX_PLOT_POINTS, _envelope
+    from vmodel.report import _MAX_PLOT_POINTS, _envelope
 
     t = np.arange(100_001) * 1e-3
     y = np.sin(t)

@@ -104,7 +104,7 @@ PERIODS = (0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1)
 #: the flags of every fuzz build (on top of the C99 and host-build flags)
 UBSAN_FLAGS = ("-fsanitize=undefined", "-fno-sanitize-recover=undefined")
 BUILD_FLAGS = ("-std=c99", "-O2", "-fno-wrapv", "-UNDEBUG", "-DMBD_HOST_BUILD")
-REGRESSIONS = Path(__file__).resolve().parents[1] / "tests" / "sil" / "regressions"
+REGRESSIONS = Path(__file__).resolve().parents[1] / "sil" / "regressions"
 
 #: Patterns of known, open toolchain bugs that the generator can steer around, so that a campaign
 #: can find other ones; each has a strict-xfail replay in tests/sil/regressions/ that keeps it in
@@ -1702,7 +1702,7 @@ def _build(job: _Job, items: Sequence[_Item]) -> tuple[dict[str, Any], dict[str,
     get through (a C printer refusal, the interface check, a strict warning), with the reason."""
     from codegen.package import generate_ecu
     from mbd.compiler import component_interface
-    from models.ecus import ECU, ECUComponent
+    from codegen.ecu import ECU, ECUComponent
     from sil.build import build_components
 
     profile = _fuzz_profile(job.profile)
@@ -2639,7 +2639,7 @@ def check_loop(rec: dict, workdir: "str | Path") -> LoopResult:
 
     from codegen.package import generate_ecu
     from mbd.simulate import Simulator, result_from_logs
-    from models.ecus import ECU, ECUComponent
+    from codegen.ecu import ECU, ECUComponent
     from sil.harness import Placement, _accelerated_unit
 
     workdir = Path(workdir)

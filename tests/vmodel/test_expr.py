@@ -1,4 +1,4 @@
-"""mbd.expr: the whitelisted grammar, its boolean and robustness semantics, and rtamt as the oracle.
+"""vmodel.expr: the whitelisted grammar, its boolean and robustness semantics, and rtamt as the oracle.
 
 Expected values come from numpy written out in the test, from brute-force loops over the samples,
 or from rtamt's discrete-time offline STL monitor -- never from this module's own output.
@@ -12,7 +12,7 @@ import pytest
 from _stl_oracle import rtamt_robustness
 
 from mbd.errors import AssessmentError, ExpressionError
-from mbd.expr import always, eventually, parse_expression, sample_period
+from vmodel.expr import always, eventually, parse_expression, sample_period
 
 T10 = np.arange(10) * 0.1
 
@@ -378,7 +378,7 @@ def test_robustness_of_a_number_is_refused() -> None:
 # past it gives +inf (always) or -inf (eventually). Its bounds must be whole multiples of the
 # sampling period, which is why the campaign draws bounds as whole numbers of periods and writes
 # them to rtamt in milliseconds. rtamt gives < and <= (and > and >=) the same robustness, like
-# mbd.expr; its != is spelled !==.
+# vmodel.expr; its != is spelled !==.
 
 
 def _formulas(rng: np.random.Generator, n: int, dt_ms: int):

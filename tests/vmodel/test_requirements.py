@@ -7,7 +7,7 @@ from pathlib import Path
 import pytest
 
 from mbd.errors import RequirementError
-from mbd.requirements import (LEVELS, MODES, component_traces, load_feature, load_requirements,
+from vmodel.requirements import (LEVELS, MODES, component_traces, load_feature, load_requirements,
                               load_traces)
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -292,7 +292,7 @@ def test_deep_block_mappings_are_refused_at_the_first_level_too_deep(tmp_path):
 
 
 def test_the_nesting_a_requirement_file_needs_is_accepted(tmp_path):
-    from mbd.requirements import MAX_NESTING
+    from vmodel.requirements import MAX_NESTING
 
     assert MAX_NESTING >= 6
     rs = load_requirements(write(tmp_path, BASE.replace("expr: abs(v - v_ref) < 1.0",
@@ -318,7 +318,7 @@ def test_a_deeply_nested_expression_names_the_field(tmp_path):
 ])
 def test_deeply_nested_expressions_are_refused_without_recursion_error(text, words):
     from mbd.errors import ExpressionError
-    from mbd.expr import parse_expression
+    from vmodel.expr import parse_expression
 
     with pytest.raises(ExpressionError) as info:
         parse_expression(text)
@@ -330,7 +330,7 @@ def test_an_expression_at_the_depth_limit_works_from_deep_in_the_stack():
     (the default recursion limit is 1000)."""
     import numpy as np
 
-    from mbd.expr import MAX_DEPTH, parse_expression
+    from vmodel.expr import MAX_DEPTH, parse_expression
 
     text = "-" * (MAX_DEPTH - 3) + "x < 1"            # Compare, the minus signs, Name: MAX_DEPTH deep
     e = parse_expression(text)

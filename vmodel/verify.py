@@ -1,6 +1,6 @@
 """``mbd verify``: the whole V for every feature and ECU, and the evidence for every requirement.
 
-Like :mod:`mbd.cli` this sits on top of everything (it is the only module of ``mbd`` besides the
+Like :mod:`vmodel.cli` this sits on top of everything (it is the only module of ``mbd`` besides the
 command line that imports ``codegen``, ``sil`` and ``models``). For the selected features
 (``requirements/<feature>.yaml``) and ECUs (``models/ecus.py``), in this order:
 
@@ -17,7 +17,7 @@ command line that imports ``codegen``, ``sil`` and ``models``). For the selected
 6. code metrics per component: lines, ROM/RAM on the ECU's compiler, and statement and branch
    coverage of a coverage build run through every scenario.
 
-The result is a :class:`mbd.verdicts.VerifyReport`; :func:`mbd.report.write_report` renders it.
+The result is a :class:`vmodel.verdicts.VerifyReport`; :func:`vmodel.report.write_report` renders it.
 """
 from __future__ import annotations
 
@@ -32,9 +32,9 @@ from typing import Callable
 import numpy as np
 
 from mbd.errors import MbdError, SimulationError, VerificationError
-from mbd.requirements import (CODE_ASSESSMENTS, EQUIVALENCE_ASSESSMENTS, RequirementSet,
+from vmodel.requirements import (CODE_ASSESSMENTS, EQUIVALENCE_ASSESSMENTS, RequirementSet,
                               Verification, component_instances_of, discover, load_feature, load_traces)
-from mbd.verdicts import (ERROR, FAIL, PASS, CodeLocation, ComparisonSummary, ComponentMetrics,
+from vmodel.verdicts import (ERROR, FAIL, PASS, CodeLocation, ComparisonSummary, ComponentMetrics,
                           Evidence, FeatureReport, RequirementRecord, ScenarioRun, VerifyReport)
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -214,7 +214,7 @@ def _overlay(runs: dict, tolerances: dict | None, signals: list[str] | None, tit
     """The runs on top of each other, and below them, for every signal where SIL and MIL-float
     differ, that difference as a fraction of its tolerance (identical traces hide each other;
     within +-1 is within tolerance, whatever the signal's scale)."""
-    from mbd.report import overlay_plot
+    from vmodel.report import overlay_plot
 
     series = {_LABEL[m]: (r.time, r.signals) for m, r in runs.items()}
     first = next(iter(runs.values()))
@@ -265,7 +265,7 @@ def _evidence(v: Verification, rid: str, mode: str, outcome, scenario: str | Non
 
 
 def _scenario_evidence(ctx: _Context, rs: RequirementSet, rid: str, v: Verification) -> list[Evidence]:
-    from mbd import assessments as A
+    from vmodel import assessments as A
 
     out = []
     runs = ctx.runs.get((rs.feature, v.scenario), {})
@@ -319,7 +319,7 @@ def _evidence_plot(v: Verification, rid: str, mode: str, t, env, units, outcome)
     """What the assessment read: the robustness of its condition over time (0 is the boundary
     of violation; for a trigger-response the response's, the worst trigger event marked), or for a
     step metric the signal and its reference."""
-    from mbd.report import evidence_plot
+    from vmodel.report import evidence_plot
 
     bounds: list[float] = []
     spans: list[tuple[float, float, str]] = []
@@ -341,7 +341,7 @@ def _evidence_plot(v: Verification, rid: str, mode: str, t, env, units, outcome)
         traces = {f"margin of {cond}": cond.robustness(env, t)}
         bounds = [0.0]
         if v.assessment == "trigger_response" and outcome.worst_time is not None:
-            from mbd.assessments import trigger_response_events
+            from vmodel.assessments import trigger_response_events
 
             t0 = outcome.worst_time
             spans = [(t0, t0 + v.within, f"response due (worst trigger at {t0:g} s, {v.within:g} s)")]
@@ -358,7 +358,7 @@ def _evidence_plot(v: Verification, rid: str, mode: str, t, env, units, outcome)
 
 
 def _margin_evidence(ctx: _Context, rs: RequirementSet, rid: str, v: Verification) -> list[Evidence]:
-    from mbd import assessments as A
+    from vmodel import assessments as A
     from mbd.scenario import load_model_module, loops_of
 
     result = ctx.runs[(rs.feature, v.scenario)]["mil-float"]
@@ -435,7 +435,7 @@ def _feature_scenarios(ctx: _Context, feature: str) -> list[ScenarioRun]:
 
 
 def _code_evidence(ctx: _Context, rid: str, v: Verification) -> list[Evidence]:
-    from mbd import assessments as A
+    from vmodel import assessments as A
 
     if v.component not in ctx.components:
         return []  # its ECU is not selected
@@ -621,7 +621,7 @@ def _coverage(ctx: _Context, sets: list[RequirementSet]) -> None:
                     ctx.report.notes.append(f"coverage run of {sc.name} failed: {e}")
     import tempfile
 
-    # a scratch folder, copied into the report (coverage/<component>/) by mbd.report.write_report
+    # a scratch folder, copied into the report (coverage/<component>/) by vmodel.report.write_report
     out = Path(tempfile.mkdtemp(prefix="mbd-coverage-"))
     for m in ctx.report.components:
         if m.component in builds and m.component in ran:

@@ -1,4 +1,4 @@
-"""mbd.assessments against independent references: numpy written out in the test, brute-force
+"""vmodel.assessments against independent references: numpy written out in the test, brute-force
 loops, closed-form formulas, python-control (step_info, frequency sweeps) and rtamt."""
 from __future__ import annotations
 
@@ -9,12 +9,12 @@ import numpy as np
 import pytest
 from _stl_oracle import rtamt_robustness
 
-from mbd.assessments import (
+from vmodel.assessments import (
     Outcome, assess_always, assess_bound, assess_eventually, assess_margin, assess_step, assess_trigger_response,
     loop_margins, step_metrics, trigger_response_events,
 )
 from mbd.errors import AssessmentError
-from mbd.expr import parse_expression as P
+from vmodel.expr import parse_expression as P
 
 s = control.tf("s")
 

@@ -75,7 +75,7 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
     from codegen.package import MANIFEST, check_ecu, generate_ecu, measure_ecu_sizes, summary_line
     from mbd.errors import CodegenError, ModelError
     from mbd.files import check_replaceable, recover
-    from mbd.requirements import load_traces
+    from vmodel.requirements import load_traces
     from mbd.scenario import load_ecu_map
 
     ECUS = load_ecu_map()
@@ -223,8 +223,8 @@ def _cmd_sil(args: argparse.Namespace) -> int:
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-    from mbd.report import REPORT_MARKER, render_verdict_table, write_report
-    from mbd.verify import Options, progress_to_stderr, verify
+    from vmodel.report import REPORT_MARKER, render_verdict_table, write_report
+    from vmodel.verify import Options, progress_to_stderr, verify
 
     # before the run, not after it: minutes of work must not end in "cannot write there"
     _check_outputs(Path(args.out), coverage=not args.no_coverage, replaceable_marker=REPORT_MARKER)

@@ -4,7 +4,7 @@ Each assessment returns an :class:`Outcome`: whether it passed, and its *margin*
 violation it is, in the unit of the quantity checked (positive: satisfied with that much room;
 negative: violated by that much). The exact definitions are in ``docs/assessments.md``:
 
-* :func:`assess_always`, :func:`assess_eventually`: a predicate (:mod:`mbd.expr`) over a window;
+* :func:`assess_always`, :func:`assess_eventually`: a predicate (:mod:`vmodel.expr`) over a window;
 * :func:`assess_trigger_response`: whenever a trigger becomes true, a response must become true
   within ``within`` seconds and stay true for ``hold`` seconds (Simulink Test's trigger-response);
 * :func:`step_metrics`, :func:`assess_step`: rise, settling, overshoot, ... as ``control.step_info``
@@ -26,7 +26,7 @@ import numpy as np
 import scipy.optimize
 
 from mbd.errors import AssessmentError
-from mbd.expr import Expr, always, eventually, sample_period, window_samples
+from vmodel.expr import Expr, always, eventually, sample_period, window_samples
 
 __all__ = ["Outcome", "assess_always", "assess_eventually", "TriggerEvents", "trigger_response_events",
            "assess_trigger_response", "StepMetrics", "step_metrics", "assess_step", "STEP_METRICS",
@@ -200,7 +200,7 @@ def trigger_response_events(t: Any, trigger: Expr, response: Expr, env: Mapping[
     time is in it. Event k passes iff some sample t' in [t_k, t_k + within] starts a run of
     ``response`` true at every sample in [t', t' + hold]: that is ``eventually(always(response,
     0, hold), 0, within)`` at t_k, and its robustness is the per-event robustness. Windows that run
-    past the end of the trace are cut there (the :mod:`mbd.expr` rule)."""
+    past the end of the trace are cut there (the :mod:`vmodel.expr` rule)."""
     t = _time_vector(t)
     _need_predicate(trigger, "trigger")
     _need_predicate(response, "response")

@@ -36,7 +36,7 @@ The assessments (``docs/requirements.md`` lists every field):
 
 Files are read with ``yaml.safe_load``; the line of every field comes from composing the same
 text (``yaml.compose``), so each :class:`~mbd.errors.RequirementError` names the file, the line,
-the requirement ID and the field. Expressions are parsed by :mod:`mbd.expr` into a whitelisted
+the requirement ID and the field. Expressions are parsed by :mod:`vmodel.expr` into a whitelisted
 tree; they are never evaluated as Python.
 """
 from __future__ import annotations
@@ -102,7 +102,7 @@ class Verification:
     scenario: str | None = None
     scenarios: tuple[str, ...] = ()          # equivalence: the scenarios compared (resolved: never empty)
     modes: tuple[str, ...] = ()              # scenario assessments: the modes it runs in
-    expr: Any = None                         # mbd.expr.Expr
+    expr: Any = None                         # vmodel.expr.Expr
     trigger: Any = None
     response: Any = None
     within: float | None = None
@@ -580,7 +580,7 @@ def _verification(ctx: _Context, v: Any, path: tuple, rid: str) -> Verification:
 
 
 def _expression(ctx: _Context, text: Any, path: tuple, rid: str, name: str):
-    from mbd.expr import parse_expression
+    from vmodel.expr import parse_expression
 
     if isinstance(text, bool) or not isinstance(text, (str, int, float)):
         raise ctx.error(f"must be an expression string, got {_kind(text)}", path, rid, name)

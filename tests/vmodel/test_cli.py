@@ -6,7 +6,7 @@ import textwrap
 
 import pytest
 
-from mbd.cli import main
+from vmodel.cli import main
 
 MODEL = textwrap.dedent('''
     from mbd.blocks import Gain, Integrator
@@ -71,9 +71,9 @@ def test_bad_input_exits_2_with_one_clear_message(model_module, capsys, tmp_path
 
 
 def test_console_script_has_help_and_exit_code_2_without_traceback():
-    r = subprocess.run([sys.executable, "-m", "mbd.cli", "--help"], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "vmodel.cli", "--help"], capture_output=True, text=True)
     assert r.returncode == 0 and "sim" in r.stdout
-    r = subprocess.run([sys.executable, "-m", "mbd.cli", "sim", "no.such.model"], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "vmodel.cli", "sim", "no.such.model"], capture_output=True, text=True)
     assert r.returncode == 2 and "Traceback" not in r.stderr and "no model module" in r.stderr
 
 
@@ -140,10 +140,10 @@ DIVERGING = textwrap.dedent('''
 
 
 def run_module_cli(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
-    """``python -m mbd.cli`` in a child, with the worktree and ``tmp_path`` on the path: the
+    """``python -m vmodel.cli`` in a child, with the worktree and ``tmp_path`` on the path: the
     real exit status, and whatever a model module does to the process (``sys.exit``) included."""
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(tmp_path)])}
-    return subprocess.run([sys.executable, "-m", "mbd.cli", *args], capture_output=True, text=True, env=env,
+    return subprocess.run([sys.executable, "-m", "vmodel.cli", *args], capture_output=True, text=True, env=env,
                           cwd=tmp_path)
 
 
@@ -261,14 +261,14 @@ def test_a_kill_between_the_renames_of_codegen_is_recovered_by_the_next_run(tmp_
                 os._exit(9)
             real(src, dst)
         mbd.files.os.rename = rename
-        from mbd.cli import main
+        from vmodel.cli import main
         sys.exit(main(["codegen", "--out", {str(out)!r}, "--requirements", {reqs!r}]))
     ''')
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     r = subprocess.run([sys.executable, "-c", killed], capture_output=True, text=True, env=env, cwd=tmp_path)
     assert r.returncode == 9, r.stderr
     assert not (out / "adas").exists()          # the state a kill leaves
-    r = subprocess.run([sys.executable, "-m", "mbd.cli", "codegen", "--check", "--out", str(out),
+    r = subprocess.run([sys.executable, "-m", "vmodel.cli", "codegen", "--check", "--out", str(out),
                         "--requirements", reqs],
                        capture_output=True, text=True, env=env, cwd=tmp_path)
     assert r.returncode == 0, r.stdout + r.stderr

@@ -1,4 +1,4 @@
-"""What ``mbd verify`` found: plain data, filled by ``mbd.verify`` and rendered by ``mbd.report``.
+"""What ``mbd verify`` found: plain data, filled by ``vmodel.verify`` and rendered by ``vmodel.report``.
 
 A :class:`VerifyReport` holds, per feature (one ``requirements/<feature>.yaml``), every
 requirement with its place in the V (level, parent), what it traces to (block paths, and the
