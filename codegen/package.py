@@ -25,6 +25,7 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import importlib
+import importlib.resources
 import inspect
 import json
 import math
@@ -35,29 +36,32 @@ import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from fractions import Fraction
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any, Callable
 
 import jinja2
 
 from codegen.ccode import CField, ComponentCode
+from codegen.manifest import (MANIFEST, MANIFEST_VERSION, ComponentManifest, FieldEntry, FileEntry, Manifest,
+                              RateEntry, ScheduleGroup)
 from codegen.names import (NameTable, c_comment, is_c_identifier, is_safe_identifier, requirement_ids,
                            requirement_tag)
 from codegen.profiles import TargetProfile
 from mbd.block import SampleTime, seconds_to_fraction
+from mbd.compiler import component_interface
 from mbd.errors import CodegenError
 from mbd.files import staged_folder
 from mbd.ir import Op, Param, State, Var
 from mbd.types import DataType, parse_type
 
-TEMPLATE_DIR = Path(__file__).resolve().parent / "templates"
-RUNTIME_DIR = Path(__file__).resolve().parent / "runtime"
+#: the package data of ``codegen`` (installed with it): the C templates and the runtime header,
+#: read through importlib.resources, wherever the package is installed
+TEMPLATE_DIR = importlib.resources.files("codegen") / "templates"
+RUNTIME_DIR = importlib.resources.files("codegen") / "runtime"
 RUNTIME_HEADER = "mbd_fixpt.h"
 TARGET_HEADER = "mbd_target.h"
-MANIFEST = "manifest.json"
 EXAMPLE_MAIN = "main.c"
-#: 2: every entry of a component's ``states`` has a ``role`` (:data:`STATE_ROLES`)
-MANIFEST_VERSION = 2
 #: what a member of a component's state struct is, in the manifest's ``states`` entries:
 #: ``"state"``, a state of the model (``<block path>/<state name>``, in the program's order);
 #: ``"held"``, a value one rate computes and another reads, kept in the struct between the two
@@ -85,7 +89,7 @@ class GeneratedECU:
     #: lines of every file of the folder
     lines: int
     components: tuple[ComponentCode, ...]
-    manifest: dict
+    manifest: Manifest
     #: what compiling the components reported (``mbd.compiler.Diagnostic``: dead blocks removed,
     #: lossy parameter quantization), component by component
     diagnostics: tuple = ()
@@ -141,7 +145,7 @@ class BlockLocation:
 class _Rendered:
     files: dict[str, bytes]
     components: tuple[ComponentCode, ...]
-    manifest: dict
+    manifest: Manifest
     diagnostics: tuple = ()
 
 
@@ -149,9 +153,15 @@ class _Rendered:
 def template_environment() -> jinja2.Environment:
     """The jinja2 environment of the C templates: no autoescaping (this is C, not HTML; every
     model text is made safe by ``codegen.names`` instead), undefined variables are errors."""
-    return jinja2.Environment(loader=jinja2.FileSystemLoader(str(TEMPLATE_DIR)), autoescape=False,
+    return jinja2.Environment(loader=jinja2.FunctionLoader(_template_source), autoescape=False,
                               keep_trailing_newline=True, undefined=jinja2.StrictUndefined,
                               trim_blocks=True, lstrip_blocks=True)
+
+
+def _template_source(name: str) -> str | None:
+    """A template's text from the package data (None: no such template, which jinja2 reports)."""
+    resource = TEMPLATE_DIR / name
+    return resource.read_text(encoding="utf-8") if resource.is_file() else None
 
 
 def _render(env: jinja2.Environment, template: str, **context: Any) -> str:
@@ -582,7 +592,6 @@ def model_hash(program) -> str:
 
 # ===================================================================== the manifest
 def generator_version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
     try:
         return version("mbd")
     except PackageNotFoundError:
@@ -595,16 +604,10 @@ def _json_number(x: float | None) -> Any:
     return float(x) if math.isfinite(x) else repr(float(x))
 
 
-def _field_entry(f: CField, *, init: bool = False, value: bool = False, role: str | None = None) -> dict:
-    e = {"name": f.model_name or f.name, "c_name": f.name, "ctype": f.ctype, "type": f.type_name or None,
-         "frac": f.frac, "unit": f.unit}
-    if init:
-        e["init"] = f.init
-    if value:
-        e["value"] = _json_number(f.value)
-    if role is not None:
-        e["role"] = role
-    return e
+def _field_entry(f: CField, *, init: bool = False, value: bool = False, role: str | None = None) -> FieldEntry:
+    """A struct member as the manifest lists it (``init``/``value``: the section has them)."""
+    return FieldEntry(f.model_name or f.name, f.name, f.ctype, f.type_name or None, f.frac, f.unit,
+                      f.init if init else None, _json_number(f.value) if value else None, role)
 
 
 def state_roles(code: ComponentCode, program) -> tuple[str, ...]:
@@ -627,38 +630,36 @@ def state_roles(code: ComponentCode, program) -> tuple[str, ...]:
 
 
 def _manifest(ecu, codes: list[ComponentCode], hashes: list[str], offsets: dict[tuple[str, str], int],
-              groups_source: list[dict], files: dict[str, bytes], roles: list[tuple[str, ...]]) -> dict:
+              groups_source: list[dict], files: dict[str, bytes], roles: list[tuple[str, ...]]) -> Manifest:
     comps = []
     for code, h, role in zip(codes, hashes, roles):
-        comps.append({
-            "name": code.name, "model_path": code.model_path, "model_sha256": h,
-            "files": [f"{code.name}.h", f"{code.name}.c"],
-            "rates": [{"function": f"{code.name}_step_{r.suffix}", "period": _json_number(r.period),
-                       "offset": _json_number(r.offset), "period_ticks": r.period_ticks,
-                       "offset_ticks": offsets[(code.name, r.suffix)]} for r in code.rates],
-            "inputs": [_field_entry(f) for f in code.inputs],
-            "outputs": [_field_entry(f) for f in code.outputs],
-            "states": [_field_entry(f, init=True, role=r) for f, r in zip(code.states, role)],
-            "calibrations": [_field_entry(f, init=True, value=True) for f in code.calibrations],
-            "helpers": sorted(code.helpers), "uses_float": bool(code.uses_float),
-            "requirements": {k: list(v) for k, v in sorted(code.requirements.items())},
-        })
-    schedule = [{"period": _json_number(g["period"]), "offset": _json_number(g["offset"]),
-                 "period_ticks": g["period_ticks"], "offset_ticks": g["offset_ticks"],
-                 "calls": [c["function"] for c in g["calls"]]} for g in groups_source]
-    return {
-        "manifest_version": MANIFEST_VERSION,
-        "ecu": ecu.name,
-        "description": ecu.description,
-        "generator": {"name": "mbd codegen", "version": generator_version()},
-        "profile": ecu.profile.as_dict(),
-        "base_rate": _json_number(ecu.profile.base_rate),
-        "model_sha256": _sha256_json({"ecu": ecu.name, "profile": ecu.profile.as_dict(), "components": hashes}),
-        "components": comps,
-        "schedule": schedule,
-        "files": {name: {"sha256": hashlib.sha256(data).hexdigest(), "bytes": len(data),
-                         "lines": data.count(b"\n")} for name, data in sorted(files.items())},
-    }
+        comps.append(ComponentManifest(
+            name=code.name, model_path=code.model_path, model_sha256=h,
+            files=(f"{code.name}.h", f"{code.name}.c"),
+            rates=tuple(RateEntry(f"{code.name}_step_{r.suffix}", _json_number(r.period), _json_number(r.offset),
+                                  r.period_ticks, offsets[(code.name, r.suffix)]) for r in code.rates),
+            inputs=tuple(_field_entry(f) for f in code.inputs),
+            outputs=tuple(_field_entry(f) for f in code.outputs),
+            states=tuple(_field_entry(f, init=True, role=r) for f, r in zip(code.states, role)),
+            calibrations=tuple(_field_entry(f, init=True, value=True) for f in code.calibrations),
+            helpers=tuple(sorted(code.helpers)), uses_float=bool(code.uses_float),
+            requirements={k: tuple(v) for k, v in sorted(code.requirements.items())},
+        ))
+    schedule = tuple(ScheduleGroup(_json_number(g["period"]), _json_number(g["offset"]), g["period_ticks"],
+                                   g["offset_ticks"], tuple(c["function"] for c in g["calls"])) for g in groups_source)
+    return Manifest(
+        manifest_version=MANIFEST_VERSION,
+        ecu=ecu.name,
+        description=ecu.description,
+        generator={"name": "mbd codegen", "version": generator_version()},
+        profile=ecu.profile.as_dict(),
+        base_rate=_json_number(ecu.profile.base_rate),
+        model_sha256=_sha256_json({"ecu": ecu.name, "profile": ecu.profile.as_dict(), "components": hashes}),
+        components=tuple(comps),
+        schedule=schedule,
+        files={name: FileEntry(hashlib.sha256(data).hexdigest(), len(data), data.count(b"\n"))
+               for name, data in sorted(files.items())},
+    )
 
 
 # ===================================================================== the whole ECU
@@ -690,8 +691,8 @@ def _call_printer(printer: Printer, program, profile: TargetProfile, comp, trace
 
 
 def _runtime_text() -> str | None:
-    path = RUNTIME_DIR / RUNTIME_HEADER
-    return path.read_text(encoding="ascii") if path.is_file() else None
+    resource = RUNTIME_DIR / RUNTIME_HEADER
+    return resource.read_text(encoding="ascii") if resource.is_file() else None
 
 
 def _check_global_names(ecu_name: str, codes: list[ComponentCode]) -> None:
@@ -716,8 +717,6 @@ def _check_global_names(ecu_name: str, codes: list[ComponentCode]) -> None:
 
 
 def _render_ecu(ecu, printer: Printer | None = None, traces: Traces | None = None) -> _Rendered:
-    from mbd.compiler import component_interface
-
     printer = printer or _default_printer()
     profile = ecu.profile
     runtime = _runtime_text()
@@ -757,8 +756,7 @@ def _render_ecu(ecu, printer: Printer | None = None, traces: Traces | None = Non
     instances = [{"name": c.name} for c in codes]
     groups = _schedule(ecu.name, codes, offsets, instances)
     manifest = _manifest(ecu, codes, hashes, offsets, groups, files, roles)
-    files[MANIFEST] = (json.dumps(manifest, indent=2, sort_keys=True, ensure_ascii=True, allow_nan=False)
-                       + "\n").encode("ascii")
+    files[MANIFEST] = manifest.to_json().encode("ascii")
     return _Rendered(files, tuple(codes), manifest, tuple(diagnostics))
 
 
@@ -799,13 +797,12 @@ def recorded_traces(ecu_dir: "str | Path") -> dict[str, tuple[str, ...]]:
     component's ``requirements``); empty without a manifest. Passed back as ``traces`` they
     regenerate the same bytes: each entry is either a component's own IDs (its path) or a block's
     complete list."""
-    try:
-        manifest = json.loads((Path(ecu_dir) / MANIFEST).read_text(encoding="ascii"))
-    except (OSError, ValueError):
+    if not (Path(ecu_dir) / MANIFEST).is_file():
         return {}
+    manifest = Manifest.read(ecu_dir)
     traces: dict[str, tuple[str, ...]] = {}
-    for comp in manifest.get("components", []):
-        for path, ids in (comp.get("requirements") or {}).items():
+    for comp in manifest.components:
+        for path, ids in comp.requirements.items():
             traces[path] = tuple(sorted(set(traces.get(path, ())) | set(ids)))
     return traces
 
@@ -859,11 +856,10 @@ _HEADER_REQUIREMENTS_RE = re.compile(r" \* Requirements of (?P<path>.*): (?P<ids
 def _component_model_path(ecu_dir: Path, component: str, source: list[str]) -> str:
     """The component's model path as its comments print it: from the manifest, else the header."""
     try:
-        manifest = json.loads((ecu_dir / MANIFEST).read_text(encoding="ascii"))
-        for c in manifest.get("components", []):
-            if c.get("name") == component:
-                return c_comment(c["model_path"])
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        entry = Manifest.read(ecu_dir).component(component)
+        if entry is not None:
+            return c_comment(entry.model_path)
+    except ValueError:     # no manifest, or a malformed one: the file header is the fallback
         pass
     for line in source[:4]:
         m = re.search(r"-- the \w+ component \(model (.*)\) as ", line)

@@ -42,6 +42,11 @@ from typing import Iterator
 
 from mbd.errors import MbdError, OutputFolderError
 
+try:
+    import fcntl
+except ImportError:      # Windows: no flock; _parent_lock then locks nothing
+    fcntl = None  # type: ignore[assignment]
+
 
 def _leftovers(target: Path) -> tuple[list[Path], list[Path]]:
     """The backups (``.<name>.old-<id>``) and staging folders (``.<name>.new-<id>``) of ``target``
@@ -67,10 +72,12 @@ def _parent_lock(target: Path, wait: bool) -> Iterator[bool]:
     held by a writer from its recovery to the end of its swap. Yields whether it was taken: with
     ``wait=False`` it is not when another process holds it, i.e. is writing a sibling right now.
     Where there is no ``fcntl`` (Windows) or the folder cannot be opened, nothing is locked."""
+    if fcntl is None:
+        yield True
+        return
     try:
-        import fcntl
         fd = os.open(target.parent, os.O_RDONLY)
-    except (ImportError, OSError):
+    except OSError:
         yield True
         return
     try:

@@ -60,7 +60,7 @@ def raised(e: BaseException) -> str:
 
 
 def import_user_module(name: str, what: str = "model module", missing_ok: bool = False) -> ModuleType | None:
-    """Import a module of the user's (a model module, the ECU map ``models.ecus``) by dotted
+    """Import a module of the user's (a model module, the ECU map) by dotted
     name; every way its import can fail is a :class:`~mbd.errors.ModelError` naming ``what`` and
     ``name``: not found, a syntax error, and any exception its code raises, ``SystemExit`` (a
     ``sys.exit()`` at module level) included -- a module that exits while being imported must not
@@ -90,22 +90,6 @@ def load_model_module(name: str) -> ModuleType:
     module = import_user_module(name, "model module")
     assert module is not None   # (missing_ok is False)
     return module
-
-
-#: the module of the ECU map (``ECUS``: ECU name -> ``models.ecus.ECU``)
-ECU_MAP_MODULE = "models.ecus"
-
-
-def load_ecu_map(required: bool = True) -> dict:
-    """``ECUS`` of the ECU map module ``models.ecus``, imported by :func:`import_user_module`.
-    Without the module: a ModelError, or ``{}`` when not ``required``. ``ECUS`` must be a dict."""
-    module = import_user_module(ECU_MAP_MODULE, "ECU map module", missing_ok=not required)
-    if module is None:
-        return {}
-    ecus = getattr(module, "ECUS", None)
-    if not isinstance(ecus, dict):
-        raise ModelError(f"ECU map module {ECU_MAP_MODULE!r} defines no ECUS dict")
-    return ecus
 
 
 def call_user_code(fn: Callable, what: str, *args):

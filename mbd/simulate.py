@@ -26,7 +26,7 @@ from mbd.block import seconds_to_fraction
 from mbd.compiler import Program, compile_model
 from mbd.diagram import Diagram, require_no_inputs
 from mbd.errors import SimulationError
-from mbd.plotting import first_non_finite
+from mbd.plotting import draw_trace, first_non_finite
 from mbd.pybackend import CompiledSimulation, compile_simulation
 from mbd.types import DataType
 
@@ -137,11 +137,11 @@ class SimResult:
         """One subplot per unit (signals sharing a unit share an axis), written to PNG. Samples
         that are infinite or NaN (or beyond ``mbd.plotting.PLOT_MAX``) are not drawn; markers at
         the axis edge show where they are, with a legend entry (:func:`mbd.plotting.draw_trace`)."""
+        # matplotlib is imported here, not at the top: it takes about half a second, and most
+        # runs (every test, `mbd --help`, a SIL run) never plot
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
-
-        from mbd.plotting import draw_trace
 
         names = list(signals) if signals is not None else list(self.signals)
         groups: dict[str, list[str]] = {}

@@ -1,6 +1,6 @@
 """Regression baselines: SIL traces stored per scenario, compared with a new run of the same code.
 
-``sil/baselines/<model module>/<scenario>.npz`` holds the time, the stored values (``stored/<name>``)
+``<baselines>/<model module>/<scenario>.npz`` (``[tool.mbd] baselines``, by default ``sil/baselines``) holds the time, the stored values (``stored/<name>``)
 and the real values (``real/<name>``) of every logged signal of a SIL run, and each signal's type
 (``types``: ``<name>=<type>``), compressed. A baseline is the same deterministic code on the same
 inputs, so the check (:func:`check_baseline`, :func:`sil.compare.compare_baseline`) is not a
@@ -26,7 +26,9 @@ from mbd.simulate import SimResult
 from mbd.types import parse_type
 from sil.compare import BASELINE_ULPS, Comparison, compare_baseline
 
-BASELINES = Path(__file__).resolve().parent / "baselines"
+#: the baseline folder when no ``root`` is given: ``sil/baselines`` of the working directory (the
+#: command line passes the configured one, ``[tool.mbd] baselines``)
+DEFAULT_BASELINES = Path("sil") / "baselines"
 
 
 class BaselineError(SilError):
@@ -35,7 +37,8 @@ class BaselineError(SilError):
 
 
 def baseline_path(module: str, scenario: str, root: Path | None = None) -> Path:
-    return (root or BASELINES) / module / f"{scenario}.npz"
+    """``<root>/<module>/<scenario>.npz``; ``root`` defaults to :data:`DEFAULT_BASELINES`."""
+    return (Path(root) if root is not None else DEFAULT_BASELINES) / module / f"{scenario}.npz"
 
 
 def save_baseline(result: SimResult, module: str, scenario: str, root: Path | None = None) -> Path:

@@ -8,7 +8,8 @@ model, in a plain, a sanitized and a coverage variant.
 * Flags are explicit (:data:`VARIANTS`) and recorded on the result and in ``build.json`` next to the
   module. They are appended after Python's own ``CFLAGS`` (``-fwrapv -O3 -DNDEBUG``), which they
   override: ``-fno-wrapv`` (signed overflow stays undefined, so UBSan sees it), ``-UNDEBUG``.
-* Builds are cached under ``build/sil-cache/`` (or ``$MBD_SIL_CACHE``) by the sha256 of every
+* Builds are cached in the ``cache_dir`` given, else ``$MBD_SIL_CACHE``, else ``build/sil-cache/`` of
+  the working directory, by the sha256 of every
   source and header text and path, the cdef, the flags, the compiler and its ``--version``, the
   Python build and the cffi and setuptools versions. A build is made in a temporary folder of the
   cache and renamed into place, so a concurrent build of the same key either wins the rename or
@@ -44,11 +45,16 @@ import tempfile
 import threading
 import time
 from dataclasses import dataclass
+from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
 
 import cffi
 
+from codegen.manifest import MANIFEST, ComponentManifest, FieldEntry, Manifest, ManifestError
+from codegen.package import model_hash, placement_prefix, relative_path
+from mbd.compiler import ComponentInterface, component_interface
+from mbd.diagram import Component
 from mbd.errors import SanitizerError, SilError
 
 __all__ = [
@@ -58,11 +64,12 @@ __all__ = [
     "run_sanitized", "sanitizer_report",
 ]
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
+#: the build cache without ``$MBD_SIL_CACHE`` or an explicit ``cache_dir``: relative to the working
+#: directory (the command line passes the configured ``[tool.mbd] build_cache``)
+DEFAULT_CACHE = Path("build") / "sil-cache"
 #: bumped whenever the layout of a cache entry or the way a build is made changes
 BUILD_FORMAT = 1
 BUILD_INFO = "build.json"
-MANIFEST = "manifest.json"
 RUNTIME_HEADER = "mbd_fixpt.h"
 
 
@@ -115,9 +122,9 @@ def _variant(variant: "str | BuildVariant") -> BuildVariant:
 
 
 def default_cache_dir() -> Path:
-    """``$MBD_SIL_CACHE``, else ``build/sil-cache/`` under the repository root."""
+    """``$MBD_SIL_CACHE``, else ``build/sil-cache/`` under the working directory (:data:`DEFAULT_CACHE`)."""
     env = os.environ.get("MBD_SIL_CACHE")
-    return Path(env).expanduser() if env else REPO_ROOT / "build" / "sil-cache"
+    return Path(env).expanduser() if env else Path.cwd() / DEFAULT_CACHE
 
 
 # ===================================================================== the compiler
@@ -185,7 +192,6 @@ def find_compiler() -> Compiler:
 
 @functools.lru_cache(maxsize=None)
 def _setuptools_version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
     try:
         return version("setuptools")
     except PackageNotFoundError:
@@ -620,12 +626,14 @@ class BuiltComponent(_Built):
     kind = "component"
 
     def __init__(self, ecu: str, ecu_dir: Path, component: str, variant: BuildVariant, entry: Path, info: dict,
-                 from_cache: bool, cdef: str, manifest: dict | None, manifest_component: dict | None):
+                 from_cache: bool, cdef: str, manifest: Manifest | None, manifest_component: ComponentManifest | None):
         super().__init__(component, variant, entry, info, from_cache, cdef)
         self.ecu = ecu
         self.ecu_dir = ecu_dir
         self.component = component
+        #: this component's entry of the ECU's manifest (None: the folder has no manifest)
         self.manifest = manifest_component
+        #: the ECU's whole manifest
         self.ecu_manifest = manifest
         self.in_type = f"{component}_in_t"
         self.out_type = f"{component}_out_t"
@@ -659,7 +667,7 @@ class BuiltComponent(_Built):
         program's order) or ``"held"`` (values held between rates), in struct order."""
         if role not in STATE_ROLES:
             raise SilError(f"{self.component}: unknown state role {role!r}; use {' or '.join(STATE_ROLES)}")
-        return tuple(e["c_name"] for e in (self.manifest or {}).get("states", []) if e.get("role") == role)
+        return tuple(e.c_name for e in (self.manifest.states if self.manifest else ()) if e.role == role)
 
     def new_state(self):
         """A state struct set by ``<comp>_init``."""
@@ -694,24 +702,25 @@ class BuiltComponent(_Built):
 
 
 # ===================================================================== building a component
-def _load_manifest(ecu_dir: Path) -> dict | None:
-    path = ecu_dir / MANIFEST
-    if not path.is_file():
+def _load_manifest(ecu_dir: Path) -> Manifest | None:
+    """The ECU folder's manifest, None without one; a malformed one is a SilError naming the file
+    and the field (from :class:`codegen.manifest.ManifestError`)."""
+    if not (ecu_dir / MANIFEST).is_file():
         return None
     try:
-        return json.loads(path.read_text())
-    except ValueError as e:
-        raise SilError(f"{path}: not valid JSON: {e}") from None
+        return Manifest.read(ecu_dir)
+    except ManifestError as e:
+        raise SilError(str(e)) from e
 
 
-def _manifest_component(manifest: dict | None, ecu: str, component: str) -> dict | None:
+def _manifest_component(manifest: Manifest | None, ecu: str, component: str) -> ComponentManifest | None:
     if manifest is None:
         return None
-    for c in manifest.get("components", []):
-        if c.get("name") == component:
-            return c
-    raise SilError(f"ECU {ecu}: {MANIFEST} has no component {component!r} "
-                   f"(it has {', '.join(c.get('name', '?') for c in manifest.get('components', [])) or 'none'})")
+    entry = manifest.component(component)
+    if entry is None:
+        raise SilError(f"ECU {ecu}: {MANIFEST} has no component {component!r} "
+                       f"(it has {', '.join(c.name for c in manifest.components) or 'none'})")
+    return entry
 
 
 def _component_files(ecu_dir: Path, component: str, label: str) -> tuple[Path, Path]:
@@ -744,7 +753,7 @@ def build_component(ecu_dir: "str | Path", component: str, variant: "str | Build
     manifest = _load_manifest(ecu_dir)
     entry_m = _manifest_component(manifest, ecu, component)
     if expected_manifest_hash is not None:
-        got = None if entry_m is None else entry_m.get("model_sha256")
+        got = None if entry_m is None else entry_m.model_sha256
         if got != expected_manifest_hash:
             raise SilError(f"{label}: model_sha256 differs: manifest {got} vs expected {expected_manifest_hash} "
                            "(the generated code is not the model's; run `mbd codegen`)")
@@ -812,9 +821,6 @@ def build_unit(name: str, source: str, include_dirs: Iterable["str | Path"] = ()
 
 # ===================================================================== interface checks
 def _as_interface(model: Any):
-    from mbd.compiler import ComponentInterface, component_interface
-    from mbd.diagram import Component
-
     if isinstance(model, ComponentInterface):
         return model
     if isinstance(model, Component):
@@ -822,8 +828,8 @@ def _as_interface(model: Any):
     raise SilError(f"expected a Component or a ComponentInterface to check against, got {type(model).__name__}")
 
 
-def _pairs(entries: Iterable[dict]) -> list[tuple[str, str | None]]:
-    return [(e.get("name"), e.get("type")) for e in entries]
+def _pairs(entries: Iterable[FieldEntry]) -> list[tuple[str, str | None]]:
+    return [(e.name, e.type) for e in entries]
 
 
 def _list_diff(kind: str, have: list, want: list) -> str:
@@ -843,29 +849,26 @@ MANIFEST_VERSION = 2
 STATE_ROLES = ("state", "held")
 
 
-def _state_role_diffs(entry: dict) -> list[str]:
+def _state_role_diffs(entry: ComponentManifest) -> list[str]:
     """Every state member must say whether it is a model state or a value held between rates,
     and a held one must have a C name and a type (it holds a value of the model)."""
     diffs = []
-    for i, e in enumerate(entry.get("states", [])):
-        role = e.get("role")
-        if role not in STATE_ROLES:
-            diffs.append(f"states[{i}] ({e.get('c_name')}): role {role!r} is neither 'state' nor 'held' "
+    for i, e in enumerate(entry.states):
+        if e.role not in STATE_ROLES:
+            diffs.append(f"states[{i}] ({e.c_name}): role {e.role!r} is neither 'state' nor 'held' "
                          f"(a manifest older than version {MANIFEST_VERSION})")
-        elif role == "held" and not (e.get("c_name") and e.get("type") and e.get("ctype")):
-            diffs.append(f"states[{i}]: the held member {e.get('c_name')!r} has no C name, C type or type")
+        elif e.role == "held" and not (e.c_name and e.type and e.ctype):
+            diffs.append(f"states[{i}]: the held member {e.c_name!r} has no C name, C type or type")
     return diffs
 
 
-def _manifest_vs_model(entry: dict, interface) -> list[str]:
+def _manifest_vs_model(entry: ComponentManifest, interface) -> list[str]:
     """Differences between a manifest's component entry and what the model compiles to now: the
     inputs, outputs and calibrations, the members of role ``state`` against the model's states
     (names relative to the component's parent, and types, in order), and the model hash. The
     members of role ``held`` have no counterpart in the model (the printer makes them from which
     rate reads which value); they must be well formed here and are checked against the built
     struct by :func:`_built_vs_manifest`."""
-    from codegen.package import model_hash, placement_prefix, relative_path
-
     p = interface.program
     want = {
         "inputs": [(s.name, s.type.name) for s in interface.inports],
@@ -873,13 +876,13 @@ def _manifest_vs_model(entry: dict, interface) -> list[str]:
         "states": [(relative_path(f"{s.origin}/{s.name}", placement_prefix(p)), s.type.name) for s in p.states],
         "calibrations": [(prm.name, prm.type.name) for prm in interface.calibrations],
     }
-    have = {k: _pairs(entry.get(k, [])) for k in want}
-    have["states"] = _pairs(e for e in entry.get("states", []) if e.get("role") == "state")
+    have = {k: _pairs(entry.fields(k)) for k in want}
+    have["states"] = _pairs(e for e in entry.states if e.role == "state")
     diffs = _state_role_diffs(entry)
     diffs += [d for k in want if (d := _list_diff(k, have[k], want[k]))]
     h = model_hash(p)
-    if entry.get("model_sha256") != h:
-        diffs.append(f"model_sha256: manifest {entry.get('model_sha256')} vs model {h}")
+    if entry.model_sha256 != h:
+        diffs.append(f"model_sha256: manifest {entry.model_sha256} vs model {h}")
     return diffs
 
 
@@ -892,29 +895,31 @@ def _built_vs_manifest(built: BuiltComponent) -> list[str]:
     """Differences between the code that was built and the manifest that describes it: the
     manifest version; every struct's members (names and C types, in order: the state struct holds
     the model's states and the held values, each where the manifest says); the file hashes."""
-    entry = built.manifest or {}
+    entry = built.manifest
     diffs = []
-    version = (built.ecu_manifest or {}).get("manifest_version")
+    version = built.ecu_manifest.manifest_version if built.ecu_manifest is not None else None
     if version != MANIFEST_VERSION:
         diffs.append(f"manifest_version: {version!r}, this build reads {MANIFEST_VERSION}")
-    diffs += _state_role_diffs(entry)
+    if entry is not None:
+        diffs += _state_role_diffs(entry)
     for kind, k in (("inputs", "in"), ("outputs", "out"), ("states", "state"), ("calibrations", "cal")):
         members = list(built.fields(k))
-        names = [e.get("c_name") for e in entry.get(kind, [])]
+        entries = entry.fields(kind) if entry is not None else ()
+        names = [e.c_name for e in entries]
         if members != names and not (not names and members == ["reserved"]):
             diffs.append(f"{kind} members: built {members} vs manifest {names}")
             continue
         types = dict(built.member_ctypes(k))
-        for e in entry.get(kind, []):
-            if types.get(e.get("c_name")) != _ctype_name(e.get("ctype")):
-                role = f" ({e['role']})" if kind == "states" and e.get("role") else ""
-                diffs.append(f"{kind} member {e.get('c_name')}{role}: built C type {types.get(e.get('c_name'))} "
-                             f"vs manifest {e.get('ctype')}")
-    files = (built.ecu_manifest or {}).get("files", {})
+        for e in entries:
+            if types.get(e.c_name) != _ctype_name(e.ctype):
+                role = f" ({e.role})" if kind == "states" and e.role else ""
+                diffs.append(f"{kind} member {e.c_name}{role}: built C type {types.get(e.c_name)} "
+                             f"vs manifest {e.ctype}")
+    files = built.ecu_manifest.files if built.ecu_manifest is not None else {}
     built_files = {Path(p).name: h for p, h in {**built.info.get("sources", {}), **built.info.get("headers", {})}.items()
                    if Path(p).parent == built.ecu_dir}
     for name, h in sorted(built_files.items()):
-        want = files.get(name, {}).get("sha256")
+        want = files[name].sha256 if name in files else None
         if want is not None and want != h:
             diffs.append(f"file {name}: built sha256 {h[:16]}... vs manifest {want[:16]}... (edited after generation)")
     return diffs
@@ -965,14 +970,20 @@ def sanitizer_environment(base: dict | None = None) -> dict[str, str]:
     """An environment for a Python process that can load sanitize builds: the ASan runtime
     preloaded, leak detection off (CPython does not free everything at exit), UBSan halting with
     a stack trace, the repository on ``PYTHONPATH`` and Python's allocator replaced by malloc so
-    ASan sees the bounds of buffers made with ``ffi.new``."""
+    ASan sees the bounds of buffers made with ``ffi.new``.
+
+    The child gets this process's ``sys.path`` first on its ``PYTHONPATH``, so it imports the very
+    library packages and project modules (the project folder the command line put there) that
+    this process does, wherever they are installed."""
     env = dict(os.environ if base is None else base)
     pre = [str(asan_runtime())] + [p for p in re.split(r"[:\s]+", env.get("LD_PRELOAD", "")) if p]
     env["LD_PRELOAD"] = ":".join(dict.fromkeys(pre))
     env["ASAN_OPTIONS"] = "detect_leaks=0:abort_on_error=0:halt_on_error=1"
     env["UBSAN_OPTIONS"] = "print_stacktrace=1:halt_on_error=1"
     env["PYTHONMALLOC"] = "malloc"
-    env["PYTHONPATH"] = os.pathsep.join([str(REPO_ROOT)] + [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p])
+    ours = [os.path.abspath(p or os.curdir) for p in sys.path if os.path.isdir(p or os.curdir)]
+    theirs = [p for p in env.get("PYTHONPATH", "").split(os.pathsep) if p]
+    env["PYTHONPATH"] = os.pathsep.join(dict.fromkeys(ours + theirs))
     return env
 
 
@@ -1035,7 +1046,7 @@ sys.stdout.write("\\n{_RESULT_MARK}" + json.dumps(result) + "\\n")
 def run_sanitized(target: str, *args: Any, timeout: float = 300.0, sys_path: Iterable["str | Path"] = ()) -> Any:
     """Call ``module:function(*args)`` in a sanitized subprocess and return what it returns.
     Arguments and result go through JSON (paths become strings); ``sys_path`` is prepended to the
-    child's ``sys.path`` (the repository is on it already). A sanitizer report raises
+    child's ``sys.path`` (this process's is on it already: :func:`sanitizer_environment`). A sanitizer report raises
     :class:`SanitizerError`."""
     if ":" not in target:
         raise SilError(f"run_sanitized needs 'module:function', got {target!r}")
@@ -1186,7 +1197,7 @@ def build_components(ecu_dir: "str | Path", components: Sequence[str], variant: 
             raise err
         refused[name] = err
 
-    todo: list[tuple[str, dict | None, Any, str]] = []
+    todo: list[tuple[str, ComponentManifest | None, Any, str]] = []
     for component in components:
         label = f"ECU {ecu}, component {component}"
         try:

@@ -4,7 +4,7 @@ The same model, plant, tick procedure and logging serve every implementation, an
 returns the same :class:`mbd.simulate.SimResult`:
 
 * ``mil-float`` / ``mil-fixed``: the Python backend, components in double or in their types;
-* ``sil``: each component is its generated C (``generated_c/<ecu>/``), built with ``sil.build``;
+* ``sil``: each component is its generated C (``<generated>/<ecu>/``, found through the ECU map), built with ``sil.build``;
   the Python backend runs the plant and calls the C step once per controller tick
   (``mbd.pybackend.ExternalComponent``): no Python round trip per block;
 * ``sil-accelerated``: the whole loop in C: the plant printed by the double-precision backend
@@ -16,21 +16,29 @@ model (``sil.build.check_interface``): a stale ``generated_c/`` is refused.
 from __future__ import annotations
 
 import tempfile
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from codegen.closedloop import print_closed_loop
+from codegen.cprint import print_component
+from codegen.ecu import ECU
+from codegen.manifest import ComponentManifest
 from mbd.block import seconds_to_fraction
 from mbd.compiler import component_interface
 from mbd.diagram import Diagram
 from mbd.errors import SilError
 from mbd.pybackend import ExternalComponent
 from mbd.simulate import SimResult, Simulator, result_from_logs
+from sil.build import build_component, build_unit, check_interface
 
 IMPLEMENTATIONS = ("mil-float", "mil-fixed", "sil", "sil-accelerated")
-ROOT = Path(__file__).resolve().parents[1]
+#: where the generated C is when no folder is given: ``generated_c`` of the working directory
+#: (the command line passes the configured folder, ``[tool.mbd] generated``)
+DEFAULT_GENERATED = Path("generated_c")
 
 
 @dataclass(frozen=True)
@@ -41,20 +49,20 @@ class Placement:
     name: str
 
 
-def find_placements(model: Diagram, generated: Path | None = None) -> dict[str, Placement]:
-    """For every component of ``model``, the ECU of ``models.ecus`` that runs it."""
-    from models.ecus import ECUS
-
-    generated = generated or ROOT / "generated_c"
+def find_placements(model: Diagram, ecus: Mapping[str, ECU], generated: Path | None = None) -> dict[str, Placement]:
+    """For every component of ``model``, where the ECU of the ECU map ``ecus`` (ECU name ->
+    ``codegen.ecu.ECU``) that runs it has its generated C: ``<generated>/<ecu>/`` (``generated``
+    defaults to :data:`DEFAULT_GENERATED`). A component that no ECU runs is a SilError."""
+    generated = Path(generated) if generated is not None else DEFAULT_GENERATED
     by_name = {}
-    for ecu in ECUS.values():
+    for ecu in ecus.values():
         for entry in ecu.components:
             name = entry.build().name
             by_name[name] = Placement(generated / ecu.name, name)
     found = {}
     for comp in model.components().values():
         if comp.name not in by_name:
-            raise SilError(f"{comp.path}: no ECU in models/ecus.py runs a component named {comp.name!r}")
+            raise SilError(f"{comp.path}: no ECU of the ECU map runs a component named {comp.name!r}")
         found[comp.path] = by_name[comp.name]
     return found
 
@@ -103,7 +111,7 @@ def _external(built: Any, program, path: str) -> ExternalComponent:
 def _members_by_port(built: Any, kind: str, ports: list[str]) -> dict[str, str]:
     """Port name -> struct member, from the manifest's ``inputs`` or ``outputs``; every port of the
     model's component must be one (the interface check has compared the lists already)."""
-    member = {e["name"]: e["c_name"] for e in built.manifest.get(kind, [])}
+    member = {e.name: e.c_name for e in _manifest_of(built).fields(kind)}
     missing = [p for p in ports if p not in member]
     if missing:
         raise SilError(f"ECU {built.ecu}, component {built.component}: the manifest's {kind} have no "
@@ -116,10 +124,16 @@ def ffi_zero(built: Any, struct: Any) -> None:
     built.ffi.memmove(struct, bytes(built.ffi.sizeof(struct[0])), built.ffi.sizeof(struct[0]))
 
 
+def _manifest_of(built: Any) -> ComponentManifest:
+    if built.manifest is None:
+        raise SilError(f"ECU {built.ecu}, component {built.component}: no manifest entry")
+    return built.manifest
+
+
 def _rate_of_suffix(built: Any, suffix: str) -> tuple[float, float]:
-    for r in built.manifest["rates"]:
-        if r["function"] == f"{built.component}_step_{suffix}":
-            return float(r["period"]), float(r.get("offset", 0.0))
+    for r in _manifest_of(built).rates:
+        if r.function == f"{built.component}_step_{suffix}":
+            return float(r.period), float(r.offset if r.offset is not None else 0.0)
     raise SilError(f"{built.component}: the manifest has no rate {suffix!r}")
 
 
@@ -128,16 +142,18 @@ class Runner:
 
     def __init__(self, model: Diagram, implementation: str, dt: float | None, variant: str,
                  generated: Path | None, cache_dir: Path | None,
-                 placements: dict[str, Placement] | None = None):
-        from sil.build import build_component, check_interface
-
+                 placements: dict[str, Placement] | None = None, ecus: Mapping[str, ECU] | None = None):
         if implementation not in IMPLEMENTATIONS:
             raise SilError(f"unknown implementation {implementation!r}; expected one of {', '.join(IMPLEMENTATIONS)}")
         self.model, self.implementation = model, implementation
         if implementation in ("mil-float", "mil-fixed"):
             self.sim = Simulator(model, mode=implementation[4:], dt=dt)
             return
-        placements = placements if placements is not None else find_placements(model, generated)
+        if placements is None:
+            if ecus is None:
+                raise SilError(f"{model.name}: a {implementation} run needs the ECU map (ecus=) or the "
+                               "placements of its components (placements=)")
+            placements = find_placements(model, ecus, generated)
         self.probe = Simulator(model, mode="fixed", dt=dt)
         built = {}
         for path, where in placements.items():
@@ -171,26 +187,25 @@ class Runner:
 
 def prepare(model: Diagram, implementation: str = "sil", dt: float | None = None, variant: str = "default",
             generated: Path | None = None, cache_dir: Path | None = None,
-            placements: dict[str, Placement] | None = None) -> Runner:
+            placements: dict[str, Placement] | None = None, ecus: Mapping[str, ECU] | None = None) -> Runner:
     """Compile and build once (interface checked); then ``.run(t_end)``. ``placements`` (component
-    path -> :class:`Placement`) says where each component's generated code is; by default
-    :func:`find_placements` looks it up in the ECU map under ``generated``."""
-    return Runner(model, implementation, dt, variant, generated, cache_dir, placements)
+    path -> :class:`Placement`) says where each component's generated code is; without it
+    :func:`find_placements` looks each component up in the ECU map ``ecus`` (ECU name ->
+    ``codegen.ecu.ECU``), under ``generated`` (default :data:`DEFAULT_GENERATED`). A SIL run needs
+    one of the two. ``cache_dir``: the build cache (default ``sil.build.default_cache_dir()``)."""
+    return Runner(model, implementation, dt, variant, generated, cache_dir, placements, ecus)
 
 
 def run(model: Diagram, t_end: float, implementation: str = "sil", dt: float | None = None,
         variant: str = "default", generated: Path | None = None, cache_dir: Path | None = None,
-        placements: dict[str, Placement] | None = None) -> SimResult:
-    """Run ``model`` to ``t_end`` with its components implemented as ``implementation``."""
-    return prepare(model, implementation, dt, variant, generated, cache_dir, placements).run(t_end)
+        placements: dict[str, Placement] | None = None, ecus: Mapping[str, ECU] | None = None) -> SimResult:
+    """Run ``model`` to ``t_end`` with its components implemented as ``implementation``
+    (arguments as :func:`prepare`)."""
+    return prepare(model, implementation, dt, variant, generated, cache_dir, placements, ecus).run(t_end)
 
 
 def _accelerated_unit(model: Diagram, probe: Simulator, placements: dict[str, Placement], variant: str,
                       cache_dir: Path | None):
-    from codegen.closedloop import print_closed_loop
-    from codegen.cprint import print_component
-    from sil.build import build_unit
-
     p = probe.program
     codes = {path: print_component(component_interface(model.find(path[len(model.name) + 1:])).program,
                                    comp_path=path, name=where.name) for path, where in placements.items()}

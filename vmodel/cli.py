@@ -1,14 +1,34 @@
 """The ``mbd`` command line. It sits on top of everything and is the only place that brings the
-packages together. Bad input prints one clear message and exits 2, without a traceback."""
+packages together. Bad input prints one clear message and exits 2, without a traceback.
+
+It reads the project's configuration (``[tool.mbd]`` of ``pyproject.toml``, :mod:`vmodel.config`),
+applies the command-line overrides (``--ecus``, ``--generated``, ...), puts the project folder on
+``sys.path`` (the only code that does: the model modules and the ECU map are imported from there)
+and passes the ECU map and every folder on to the library as arguments."""
 from __future__ import annotations
 
 import argparse
 import shutil
 import sys
+import tempfile
 import time
 from pathlib import Path
 
-from mbd.errors import MbdError
+import numpy as np
+
+from codegen.package import MANIFEST, check_ecu, generate_ecu, measure_ecu_sizes, summary_line
+from mbd.errors import CodegenError, MbdError, ModelError, SimulationError
+from mbd.files import check_creatable, check_replaceable, recover
+from mbd.scenario import build_scenario, get_scenario, load_model_module, scenarios_of
+from mbd.simulate import SimResult, Simulator
+from sil import harness
+from sil.baseline import check_baseline, save_baseline
+from sil.build import build_component, coverage_report, run_in_sanitized_subprocess
+from sil.compare import compare_bitexact, compare_tolerance, reader_tolerances
+from vmodel.config import Config, add_project_to_path, load_config, load_ecu_map
+from vmodel.report import REPORT_MARKER, render_verdict_table, write_report
+from vmodel.requirements import load_traces
+from vmodel.verify import Options, progress_to_stderr, verify
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
 
@@ -22,8 +42,6 @@ class _Parser(argparse.ArgumentParser):
 
 def _run_scenario(sim, module, sc):
     """``sim.run(sc.t_end)``, a SimulationError naming the model module and the scenario."""
-    from mbd.errors import SimulationError
-
     try:
         return sim.run(sc.t_end)
     except SimulationError as e:
@@ -38,12 +56,30 @@ def _warn_non_finite(res, what: str) -> None:
               "the plot marks its non-finite samples at the axis edge", file=sys.stderr)
 
 
-def _cmd_sim(args: argparse.Namespace) -> int:
-    from mbd.files import check_creatable
-    from mbd.scenario import build_scenario, get_scenario, load_model_module, scenarios_of
-    from mbd.simulate import Simulator
+def _shown(path: Path) -> Path:
+    """A configured folder as the user would type it: relative to the working directory when it
+    is inside it (``generated_c``), else absolute."""
+    try:
+        return path.relative_to(Path.cwd().absolute())
+    except ValueError:
+        return path
 
-    module = load_model_module(args.module)
+
+def _model_module(args: argparse.Namespace) -> str:
+    """The model module named on the command line, else the one of ``[tool.mbd] models``."""
+    if args.module:
+        return args.module
+    models = args.config.models
+    if len(models) == 1:
+        return models[0]
+    where = args.config.file or "the configuration"
+    raise ModelError(f"name a model module (e.g. models.cruise_control): {where} lists "
+                     + (f"{len(models)} in [tool.mbd] models: {', '.join(models)}" if models else
+                        "none in [tool.mbd] models"))
+
+
+def _cmd_sim(args: argparse.Namespace) -> int:
+    module = load_model_module(_model_module(args))
     available = scenarios_of(module)
     if args.list:
         width = max((len(n) for n in available), default=0)
@@ -52,7 +88,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
         return EXIT_OK
     names = [args.scenario] if args.scenario else list(available)
     chosen = [get_scenario(module, n) for n in names]
-    out = Path(args.out)
+    out = Path(args.out) if args.out is not None else _shown(args.config.sim_out)
     check_creatable(out)          # before the first simulation, not after it
     for sc in chosen:
         t0 = time.perf_counter()
@@ -72,17 +108,12 @@ def _cmd_sim(args: argparse.Namespace) -> int:
 
 
 def _cmd_codegen(args: argparse.Namespace) -> int:
-    from codegen.package import MANIFEST, check_ecu, generate_ecu, measure_ecu_sizes, summary_line
-    from mbd.errors import CodegenError, ModelError
-    from mbd.files import check_replaceable, recover
-    from vmodel.requirements import load_traces
-    from mbd.scenario import load_ecu_map
-
-    ECUS = load_ecu_map()
+    config: Config = args.config
+    ECUS = load_ecu_map(config.ecus)
     if args.ecu is not None and args.ecu not in ECUS:
         raise ModelError(f"unknown ECU {args.ecu!r}; the ECUs are: {', '.join(sorted(ECUS))}")
     names = [args.ecu] if args.ecu is not None else list(ECUS)
-    out = Path(args.out)
+    out = Path(args.out) if args.out is not None else _shown(config.generated)
     for name in names:
         # a swap an earlier run was killed in: put the folder back before reading or replacing it
         note = recover(out / name)
@@ -90,7 +121,7 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
             print(f"note: {note}", file=sys.stderr)
         if not args.check:     # every ECU's folder, before the first one is generated
             check_replaceable(out / name, CodegenError, marker=MANIFEST)
-    traces = load_traces(args.requirements)
+    traces = load_traces(args.requirements if args.requirements is not None else _shown(config.requirements))
     if args.check:
         stale = []
         for name in names:
@@ -114,23 +145,21 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _sanitized_sil(module: str, scenario: str, t_end: float, dt, accelerated: bool):
-    """Run one SIL scenario in a subprocess with the sanitizer runtimes preloaded."""
-    import tempfile as _tf
-
-    import numpy as np
-
-    from sil.build import run_in_sanitized_subprocess
-
-    with _tf.TemporaryDirectory(prefix="mbd-sil-san-") as tmp:
+def _sanitized_sil(config: Config, module: str, scenario: str, t_end: float, dt, accelerated: bool):
+    """Run one SIL scenario in a subprocess with the sanitizer runtimes preloaded (it imports
+    the library and the project's modules from this process's ``sys.path``)."""
+    with tempfile.TemporaryDirectory(prefix="mbd-sil-san-") as tmp:
         out = Path(tmp) / "run.npz"
         script = (
             "import sys, numpy as np\n"
+            "from pathlib import Path\n"
             "from mbd.scenario import load_model_module, get_scenario\n"
             "from sil import harness\n"
+            "from vmodel.config import load_ecu_map\n"
             f"m = load_model_module({module!r}); sc = get_scenario(m, {scenario!r})\n"
             f"r = harness.run(sc.build(), {t_end!r}, {'sil-accelerated' if accelerated else 'sil'!r}, "
-            f"dt={dt!r}, variant='sanitize')\n"
+            f"dt={dt!r}, variant='sanitize', ecus=load_ecu_map({config.ecus!r}), "
+            f"generated=Path({str(config.generated)!r}), cache_dir=Path({str(config.build_cache)!r}))\n"
             f"np.savez({str(out)!r}, time=r.time, **{{'s/' + n: r.stored[n] for n in r.names}}, "
             f"**{{'r/' + n: r.signals[n] for n in r.names}})\n")
         run_in_sanitized_subprocess(script)
@@ -139,38 +168,30 @@ def _sanitized_sil(module: str, scenario: str, t_end: float, dt, accelerated: bo
             return z["time"].copy(), {n: z["r/" + n].copy() for n in names}, {n: z["s/" + n].copy() for n in names}
 
 
-def _check_outputs(out: Path | None, *, coverage: bool = False, scratch: bool = False,
+def _check_outputs(out: Path | None, cache: Path, *, coverage: bool = False, scratch: bool = False,
                    replaceable_marker: str | None = None) -> None:
     """Every folder a command will write, checked before it starts: ``out`` (replaced whole when
-    ``replaceable_marker`` is given, else written into), the SIL build cache, and the system's
-    scratch folder when coverage reports or sanitized runs are made there."""
-    import tempfile
-
-    from mbd.files import check_creatable, check_replaceable
-    from sil.build import default_cache_dir
-
+    ``replaceable_marker`` is given, else written into), the SIL build cache ``cache``, and the
+    system's scratch folder when coverage reports or sanitized runs are made there."""
     if out is not None:
         if replaceable_marker is not None:
             check_replaceable(out, marker=replaceable_marker)
         else:
             check_creatable(out)
-    check_creatable(default_cache_dir(), what="SIL build cache (build/sil-cache, or $MBD_SIL_CACHE)")
+    check_creatable(cache, what="SIL build cache (build/sil-cache, or $MBD_SIL_CACHE)")
     if coverage or scratch:
         check_creatable(Path(tempfile.gettempdir()), what="scratch folder (TMPDIR)")
 
 
 def _cmd_sil(args: argparse.Namespace) -> int:
-    from mbd.scenario import build_scenario, get_scenario, load_ecu_map, load_model_module, scenarios_of
-    from mbd.simulate import SimResult, Simulator
-    from sil import harness
-    from sil.baseline import check_baseline, save_baseline
-    from sil.compare import compare_bitexact, compare_tolerance, reader_tolerances
-
-    module = load_model_module(args.module)
-    load_ecu_map()                # sil.harness imports it: fail here, cleanly, if it cannot be imported
+    config: Config = args.config
+    module_name = _model_module(args)
+    module = load_model_module(module_name)
+    ecus = load_ecu_map(config.ecus)   # before the first run: a broken ECU map is bad input
     names = [args.scenario] if args.scenario else list(scenarios_of(module))
-    out = Path(args.out)
-    _check_outputs(out, coverage=args.build == "coverage", scratch=args.build == "sanitize")
+    out = Path(args.out) if args.out is not None else _shown(config.sil_out)
+    cache = config.build_cache
+    _check_outputs(out, cache, coverage=args.build == "coverage", scratch=args.build == "sanitize")
     variant = args.build
     impl = "sil-accelerated" if args.accelerated else "sil"
     failed = False
@@ -184,17 +205,16 @@ def _cmd_sil(args: argparse.Namespace) -> int:
         model = build_scenario(module, sc)
         if variant == "sanitize":
             # build in this process (the child only loads from the cache), run under the sanitizers
-            from sil.build import build_component
-            for where in harness.find_placements(model).values():
-                build_component(where.ecu_dir, where.name, "sanitize")
-            t, real, stored = _sanitized_sil(args.module, name, sc.t_end, sc.dt, args.accelerated)
+            for where in harness.find_placements(model, ecus, config.generated).values():
+                build_component(where.ecu_dir, where.name, "sanitize", cache)
+            t, real, stored = _sanitized_sil(config, module_name, name, sc.t_end, sc.dt, args.accelerated)
             sil = SimResult(t, real, stored, dict(mil_fixed.units), dict(mil_fixed.types), impl, {}, model.name)
         else:
-            sil = harness.run(model, sc.t_end, impl, dt=sc.dt, variant=variant)
+            sil = harness.run(model, sc.t_end, impl, dt=sc.dt, variant=variant, generated=config.generated,
+                              cache_dir=cache, ecus=ecus)
             if variant == "coverage":
-                from sil.build import build_component
-                built_for_coverage = [build_component(w.ecu_dir, w.name, "coverage")
-                                      for w in harness.find_placements(model).values()]
+                built_for_coverage = [build_component(w.ecu_dir, w.name, "coverage", cache)
+                                      for w in harness.find_placements(model, ecus, config.generated).values()]
         exact = compare_bitexact(mil_fixed, sil, names=("MIL-fixed", impl.upper()))
         tol = compare_tolerance(mil_float, sil, reader_tolerances(fixed_sim.program, sil),
                                 names=("MIL-float", impl.upper()))
@@ -206,13 +226,12 @@ def _cmd_sil(args: argparse.Namespace) -> int:
         sil.to_csv(out / f"{name}.csv")
         sil.plot(out / f"{name}.png", sc.plot, title=f"{module.__name__}: {name} ({impl})")
         if args.update_baseline:
-            print(f"baseline written: {save_baseline(sil, args.module, name)}")
+            print(f"baseline written: {save_baseline(sil, module_name, name, config.baselines)}")
         elif args.check_baseline:
-            cmp = check_baseline(sil, args.module, name)
+            cmp = check_baseline(sil, module_name, name, config.baselines)
             print(cmp.table())
             failed |= not cmp.ok
     if built_for_coverage:
-        from sil.build import coverage_report
         cov_dir = (out / "coverage").resolve()
         cov_dir.mkdir(parents=True, exist_ok=True)
         for b in built_for_coverage:
@@ -223,20 +242,22 @@ def _cmd_sil(args: argparse.Namespace) -> int:
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
-    from vmodel.report import REPORT_MARKER, render_verdict_table, write_report
-    from vmodel.verify import Options, progress_to_stderr, verify
-
+    config: Config = args.config
+    out = Path(args.out) if args.out is not None else _shown(config.report_out)
+    requirements = Path(args.requirements) if args.requirements is not None else _shown(config.requirements)
+    generated = Path(args.generated) if args.generated is not None else _shown(config.generated)
     # before the run, not after it: minutes of work must not end in "cannot write there"
-    _check_outputs(Path(args.out), coverage=not args.no_coverage, replaceable_marker=REPORT_MARKER)
+    _check_outputs(out, config.build_cache, coverage=not args.no_coverage, replaceable_marker=REPORT_MARKER)
 
     opts = Options(features=tuple(dict.fromkeys(args.feature or ())), ecus=tuple(dict.fromkeys(args.ecu or ())),
-                   requirements_dir=Path(args.requirements), generated_dir=Path(args.generated),
-                   report_dir=Path(args.out), coverage=not args.no_coverage,
-                   progress=None if args.quiet else progress_to_stderr)
+                   requirements_dir=requirements, generated_dir=generated,
+                   report_dir=out, coverage=not args.no_coverage,
+                   progress=None if args.quiet else progress_to_stderr,
+                   ecu_map=load_ecu_map(config.ecus), cache_dir=config.build_cache)
     report = verify(opts)
     t0 = time.perf_counter()
     try:
-        files = write_report(report, args.out, root=Path.cwd())
+        files = write_report(report, out, root=Path.cwd())
     finally:
         for m in report.components:       # the coverage scratch folders, copied into the report
             if m.coverage_dir:
@@ -253,60 +274,97 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     return EXIT_OK if report.ok else EXIT_FAIL
 
 
+def _project_options(parser: argparse.ArgumentParser, default: object) -> None:
+    """The options that override ``[tool.mbd]``, before or after the command (``default`` is
+    ``argparse.SUPPRESS`` on a command, so an option given before it is not reset)."""
+    group = parser.add_argument_group("project (overrides of [tool.mbd] in pyproject.toml)")
+    group.add_argument("--project", metavar="PATH", default=default,
+                       help="the project's folder or its pyproject.toml (default: the nearest pyproject.toml "
+                       "in the working directory or above it)")
+    group.add_argument("--ecus", metavar="MODULE", default=default,
+                       help="dotted module of the ECU map, defining ECUS (default: [tool.mbd] ecus, models.ecus)")
+    group.add_argument("--baselines", metavar="DIR", default=default,
+                       help="SIL baseline folder (default: [tool.mbd] baselines, sil/baselines)")
+    group.add_argument("--build-cache", metavar="DIR", default=default,
+                       help="SIL build cache (default: $MBD_SIL_CACHE, else [tool.mbd] build_cache, build/sil-cache)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="mbd", description="Model-based design for automotive control: simulate block "
-                "diagrams in floating and bit-true fixed point.")
+                "diagrams in floating and bit-true fixed point. Folders and the ECU map come from the "
+                "[tool.mbd] table of the project's pyproject.toml; the options below override it.")
+    _project_options(p, None)
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sim = sub.add_parser("sim", help="simulate a model module's scenarios (MIL) and write CSV and PNG",
                          description="Simulate scenarios of a model module, e.g. "
                          "'mbd sim models.cruise_control --scenario hill_4deg'.")
-    sim.add_argument("module", help="dotted model module, e.g. models.cruise_control")
+    sim.add_argument("module", nargs="?", help="dotted model module, e.g. models.cruise_control (default: "
+                     "the one module of [tool.mbd] models)")
     sim.add_argument("--scenario", help="scenario name (default: all)")
     sim.add_argument("--mode", choices=("float", "fixed"), default="float",
                      help="components in double (MIL-float) or in their fixed-point types (MIL-fixed)")
     sim.add_argument("--solver", choices=("rk4", "scipy"), default="rk4", help="continuous solver")
-    sim.add_argument("--out", default="build/sim", help="output folder (default: build/sim)")
+    sim.add_argument("--out", help="output folder (default: sim/ of [tool.mbd] output, build/sim)")
     sim.add_argument("--npz", action="store_true", help="also write <scenario>.npz")
     sim.add_argument("--list", action="store_true", help="list the scenarios and exit")
     sim.set_defaults(func=_cmd_sim)
     sil = sub.add_parser("sil", help="software-in-the-loop: the generated C against the same plant, "
                          "back-to-back with MIL", description="Run scenarios with each component as its "
                          "generated C and compare bit for bit with MIL-fixed and within tolerance with MIL-float.")
-    sil.add_argument("module", help="dotted model module, e.g. models.cruise_control")
+    sil.add_argument("module", nargs="?", help="dotted model module, e.g. models.cruise_control (default: "
+                     "the one module of [tool.mbd] models)")
     sil.add_argument("--scenario", help="scenario name (default: all)")
     sil.add_argument("--build", choices=("default", "sanitize", "coverage"), default="default",
                      help="build variant of the generated C")
     sil.add_argument("--accelerated", action="store_true", help="run the whole closed loop in C")
-    sil.add_argument("--out", default="build/sil", help="output folder (default: build/sil)")
+    sil.add_argument("--out", help="output folder (default: sil/ of [tool.mbd] output, build/sil)")
     group = sil.add_mutually_exclusive_group()
     group.add_argument("--update-baseline", action="store_true", help="store the SIL traces as baselines")
     group.add_argument("--check-baseline", action="store_true", help="compare the SIL traces with the baselines")
     sil.set_defaults(func=_cmd_sil)
     gen = sub.add_parser("codegen", help="generate the fixed-point C of every ECU (generated_c/<ecu>/)",
-                         description="Generate the C of the ECUs of models/ecus.py: per component a .c/.h "
+                         description="Generate the C of the ECUs of the ECU map ([tool.mbd] ecus, "
+                         "models/ecus.py): per component a .c/.h "
                          "pair, the scheduler, the target header and manifest.json, atomically.")
     gen.add_argument("--ecu", help="only this ECU (default: all)")
-    gen.add_argument("--out", default="generated_c", help="output folder (default: generated_c)")
-    gen.add_argument("--requirements", default="requirements",
-                     help="requirement folder whose IDs the traceability comments carry (default: requirements)")
+    gen.add_argument("--out", "--generated", dest="out",
+                     help="generated C folder (default: [tool.mbd] generated, generated_c)")
+    gen.add_argument("--requirements", help="requirement folder whose IDs the traceability comments carry "
+                     "(default: [tool.mbd] requirements, requirements)")
     gen.add_argument("--check", action="store_true",
                      help="regenerate into a temporary folder and exit 1 if the output in --out is stale")
     gen.set_defaults(func=_cmd_codegen)
     ver = sub.add_parser("verify", help="the whole V: MIL, codegen check, SIL, back-to-back and every "
                          "requirement; writes build/report/", description="Run the V for every feature "
-                         "(requirements/<feature>.yaml) and ECU (models/ecus.py): MIL-float and MIL-fixed runs of "
+                         "(requirements/<feature>.yaml) and ECU of the ECU map: MIL-float and MIL-fixed runs of "
                          "every scenario, 'codegen --check', SIL builds and runs, back-to-back comparisons and "
                          "every requirement's assessments. Prints the verdict table and writes index.html, "
                          "report.md and junit.xml. Exit 0: everything passes; 1: something fails; 2: bad input.")
     ver.add_argument("--feature", action="append", help="only this feature (repeatable; default: all)")
     ver.add_argument("--ecu", action="append", help="only this ECU (repeatable; default: all)")
-    ver.add_argument("--requirements", default="requirements", help="requirement folder (default: requirements)")
-    ver.add_argument("--generated", default="generated_c", help="generated C folder (default: generated_c)")
-    ver.add_argument("--out", default="build/report", help="report folder (default: build/report)")
+    ver.add_argument("--requirements", help="requirement folder (default: [tool.mbd] requirements, requirements)")
+    ver.add_argument("--generated", help="generated C folder (default: [tool.mbd] generated, generated_c)")
+    ver.add_argument("--out", help="report folder (default: report/ of [tool.mbd] output, build/report)")
     ver.add_argument("--no-coverage", action="store_true", help="skip the coverage build and runs")
     ver.add_argument("--quiet", action="store_true", help="no progress lines")
     ver.set_defaults(func=_cmd_verify)
+    for command in (sim, sil, gen, ver):
+        _project_options(command, argparse.SUPPRESS)
     return p
+
+
+def _config(args: argparse.Namespace) -> Config:
+    """The project's configuration (``--project``, else found from the working directory) with
+    the command line's overrides applied."""
+    start = None
+    if args.project is not None:
+        start = Path(args.project)
+        if start.name == "pyproject.toml" or start.is_file():
+            start = start.parent
+        if not start.is_dir():
+            raise ModelError(f"--project {args.project}: no such folder")
+    config = load_config(start)
+    return config.with_overrides(ecus=args.ecus, baselines=args.baselines, build_cache=args.build_cache)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -316,6 +374,8 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return EXIT_USAGE
     try:
+        args.config = _config(args)
+        add_project_to_path(args.config, sys.path)
         return args.func(args)
     except MbdError as e:
         print(f"mbd: error: {e}", file=sys.stderr)

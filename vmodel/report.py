@@ -27,6 +27,7 @@ previous report where it was.
 from __future__ import annotations
 
 import base64
+import importlib.resources
 import io
 import itertools
 import math
@@ -49,7 +50,8 @@ from vmodel.verdicts import (ERROR, FAIL, LEVELS, MODES, PASS, ComponentMetrics,
 
 __all__ = ["ReportFiles", "write_report", "render_verdict_table", "overlay_plot", "evidence_plot"]
 
-TEMPLATES = Path(__file__).with_name("templates")
+#: the report templates, package data of vmodel (importlib.resources: wherever it is installed)
+TEMPLATES = importlib.resources.files("vmodel") / "templates"
 HTML_NAME, MARKDOWN_NAME, JUNIT_NAME, IMAGES_NAME = "index.html", "report.md", "junit.xml", "img"
 
 #: Modes without a simulation run (equivalence and code-property checks) come after the runs.

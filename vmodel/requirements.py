@@ -701,11 +701,12 @@ def _field_naming(v: Verification, signal: str) -> str:
     return "reference" if v.reference == signal else "signal"
 
 
-def model_facts(module: ModuleType) -> ModelFacts:
+def model_facts(module: ModuleType, ecus: Mapping | None = None) -> ModelFacts:
     """Scenarios, logged signals, block paths and loops of a model module; components of the ECU
-    map. Builds each scenario's diagram (no simulation)."""
+    map ``ecus`` (ECU name -> ``codegen.ecu.ECU``; None: no ECU, so no component). Builds each
+    scenario's diagram (no simulation)."""
     from mbd.compiler import compile_model
-    from mbd.scenario import build_scenario, call_user_code, load_ecu_map, loops_of, scenarios_of
+    from mbd.scenario import build_scenario, call_user_code, loops_of, scenarios_of
 
     scenarios = scenarios_of(module)
     signals: dict[str, frozenset[str]] = {}
@@ -714,9 +715,9 @@ def model_facts(module: ModuleType) -> ModelFacts:
         d = build_scenario(module, sc)
         signals[name] = frozenset(s.name for s in compile_model(d, "float").signals)
         blocks |= set(_block_paths(d, ""))
-    # without an ECU map no requirement may name a component; a map that fails is an error
+    # without an ECU map no requirement may name a component
     components = frozenset(call_user_code(e.build, f"ECU {name!r}: building a component").name
-                           for name, ecu in load_ecu_map(required=False).items() for e in ecu.components)
+                           for name, ecu in (ecus or {}).items() for e in ecu.components)
     return ModelFacts(scenarios, signals, frozenset(blocks), frozenset(loops_of(module)), components)
 
 
@@ -738,8 +739,9 @@ def discover(folder: str | Path = "requirements") -> list[Path]:
     return sorted(folder.glob("*.yaml")) + sorted(folder.glob("*.yml"))
 
 
-def load_feature(path: str | Path) -> RequirementSet:
-    """Load one requirement file and check it against its model module."""
+def load_feature(path: str | Path, ecus: Mapping | None = None) -> RequirementSet:
+    """Load one requirement file and check it against its model module and the ECU map ``ecus``
+    (:func:`model_facts`)."""
     from mbd.scenario import load_model_module
 
     rs = load_requirements(path)
@@ -747,7 +749,7 @@ def load_feature(path: str | Path) -> RequirementSet:
         module = load_model_module(rs.model)
     except MbdError as e:
         raise RequirementError(str(e), rs.file, rs.model_line, None, "model") from None
-    return check_against_model(rs, model_facts(module))
+    return check_against_model(rs, model_facts(module, ecus))
 
 
 def component_traces(sets: list[RequirementSet], component_paths: Mapping[str, str] | None = None

@@ -1,8 +1,9 @@
 """``mbd verify``: the whole V for every feature and ECU, and the evidence for every requirement.
 
-Like :mod:`vmodel.cli` this sits on top of everything (it is the only module of ``mbd`` besides the
-command line that imports ``codegen``, ``sil`` and ``models``). For the selected features
-(``requirements/<feature>.yaml``) and ECUs (``models/ecus.py``), in this order:
+Like :mod:`vmodel.cli` this sits on top of everything: it brings ``mbd``, ``codegen`` and ``sil``
+together. It imports no project module by name: the ECU map is :attr:`Options.ecu_map` (the map,
+or the dotted name of its module, which must be importable) and every folder is an option. For the
+selected features (``<requirements>/<feature>.yaml``) and ECUs, in this order:
 
 1. load and validate every requirement file against its model (bad input: ``MbdError``, exit 2);
 2. ``codegen --check``: regenerate every ECU (with the requirement IDs in the traceability
@@ -24,20 +25,33 @@ from __future__ import annotations
 import datetime as _dt
 import math
 import sys
+import tempfile
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from importlib import metadata
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
 
+from codegen.ecu import ECU
+from codegen.inspect import component_lines, find_float_calls, find_floating_point, measure_component_memory
+from codegen.package import check_ecu, locate_blocks, locate_functions
 from mbd.errors import MbdError, SimulationError, VerificationError
+from mbd.files import recover
+from mbd.scenario import build_scenario, call_user_code, load_model_module, scenarios_of
+from mbd.simulate import Simulator
+from sil import harness
+from sil.build import build_component, coverage_report, reset_coverage
+from sil.compare import compare_bitexact, compare_tolerance, reader_tolerances
+from vmodel.config import DEFAULT_ECUS, load_ecu_map
+from vmodel.report import overlay_plot
 from vmodel.requirements import (CODE_ASSESSMENTS, EQUIVALENCE_ASSESSMENTS, RequirementSet,
                               Verification, component_instances_of, discover, load_feature, load_traces)
 from vmodel.verdicts import (ERROR, FAIL, PASS, CodeLocation, ComparisonSummary, ComponentMetrics,
                           Evidence, FeatureReport, RequirementRecord, ScenarioRun, VerifyReport)
 
-ROOT = Path(__file__).resolve().parents[1]
 #: the simulator's mode name of each MIL mode
 _SIM_MODE = {"mil-float": "float", "mil-fixed": "fixed"}
 _LABEL = {"mil-float": "MIL-float", "mil-fixed": "MIL-fixed", "sil": "SIL"}
@@ -56,6 +70,11 @@ class Options:
     plots: bool = True
     #: receives one line per finished step (the command line prints them to stderr)
     progress: Callable[[str], None] | None = None
+    #: the ECU map (ECU name -> ``codegen.ecu.ECU``), or the dotted name of the module defining it
+    #: as ``ECUS`` (imported from ``sys.path``; the command line passes ``[tool.mbd] ecus``)
+    ecu_map: "Mapping[str, ECU] | str" = DEFAULT_ECUS
+    #: the SIL build cache (None: ``sil.build.default_cache_dir()``)
+    cache_dir: Path | None = None
 
 
 @dataclass
@@ -71,6 +90,7 @@ class _Context:
     opts: Options
     report: VerifyReport
     ecus: dict                                     # selected ECUs, by name
+    ecu_map: Mapping[str, ECU]                     # every ECU of the map (the SIL harness places by it)
     components: dict[str, tuple[str, Path]] = field(default_factory=dict)   # component -> (ecu, ecu dir)
     runs: dict[tuple[str, str], dict] = field(default_factory=dict)       # (feature, scenario) -> mode -> SimResult
     comparisons: dict[tuple[str, str], dict] = field(default_factory=dict)
@@ -91,16 +111,15 @@ class _Context:
 
 
 def _relative(path: Path) -> str:
-    for base in (Path.cwd(), ROOT):
-        try:
-            return Path(path).resolve().relative_to(base.resolve()).as_posix()
-        except ValueError:
-            continue
-    return str(path)
+    """A path for the report: relative to the working directory when it is inside it."""
+    try:
+        return Path(path).resolve().relative_to(Path.cwd().resolve()).as_posix()
+    except ValueError:
+        return str(path)
 
 
 # ===================================================================== selection
-def _select_features(opts: Options) -> list[RequirementSet]:
+def _select_features(opts: Options, ecus: Mapping[str, ECU]) -> list[RequirementSet]:
     files = discover(opts.requirements_dir)
     if not files:
         raise VerificationError(f"no requirement files in {_relative(opts.requirements_dir)}")
@@ -110,30 +129,28 @@ def _select_features(opts: Options) -> list[RequirementSet]:
             raise VerificationError(f"unknown feature {name!r}; the features are {', '.join(sorted(by_name))} "
                                     f"({_relative(opts.requirements_dir)}/*.yaml)")
     chosen = [by_name[n] for n in dict.fromkeys(opts.features)] if opts.features else files
-    sets = [load_feature(f) for f in chosen]
+    sets = [load_feature(f, ecus) for f in chosen]
     for f, rs in zip(chosen, sets):
         if rs.feature != f.stem:
             raise VerificationError(f"{rs.file}: 'feature: {rs.feature}' must match the file name ({f.stem})")
     return sets
 
 
-def _select_ecus(opts: Options) -> dict:
-    from mbd.scenario import load_ecu_map
+def _ecu_map(opts: Options) -> Mapping[str, ECU]:
+    """Every ECU of :attr:`Options.ecu_map` (a broken ECU module is a ModelError naming it)."""
+    return load_ecu_map(opts.ecu_map) if isinstance(opts.ecu_map, str) else opts.ecu_map
 
-    ECUS = load_ecu_map()
 
+def _select_ecus(opts: Options, ECUS: Mapping[str, ECU]) -> dict:
+    where = f" ({opts.ecu_map})" if isinstance(opts.ecu_map, str) else ""
     for name in opts.ecus:
         if name not in ECUS:
-            raise VerificationError(f"unknown ECU {name!r}; the ECUs are {', '.join(sorted(ECUS))} (models/ecus.py)")
+            raise VerificationError(f"unknown ECU {name!r}; the ECUs are {', '.join(sorted(ECUS))}{where}")
     return {n: ECUS[n] for n in dict.fromkeys(opts.ecus or ECUS)}
 
 
 # ===================================================================== 2. codegen --check
 def _codegen_check(ctx: _Context, traces: dict[str, tuple[str, ...]]) -> None:
-    from codegen.package import check_ecu
-    from mbd.files import recover
-    from mbd.scenario import call_user_code
-
     for name, ecu in ctx.ecus.items():
         t0 = time.perf_counter()
         # a swap of the folder that a kill cut short is put right first (mbd.files.recover)
@@ -155,12 +172,8 @@ def _placements(ctx: _Context, model) -> list[_Placed]:
     return [_Placed(inst, comp) for inst, comp in component_instances_of(model).items() if comp in ctx.components]
 
 
-def _run_scenarios(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> None:
-    from mbd.scenario import build_scenario, load_model_module, scenarios_of
-    from mbd.simulate import Simulator
-    from sil import harness
-    from sil.compare import compare_bitexact, compare_tolerance, reader_tolerances
 
+def _run_scenarios(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> None:
     module = load_model_module(rs.model)
     for name, sc in scenarios_of(module).items():
         runs: dict[str, object] = {}
@@ -187,7 +200,8 @@ def _run_scenarios(ctx: _Context, rs: RequirementSet, feature: FeatureReport) ->
         if placed:
             t0 = time.perf_counter()
             try:
-                runs["sil"] = harness.run(model, sc.t_end, "sil", dt=sc.dt, generated=Path(ctx.opts.generated_dir))
+                runs["sil"] = harness.run(model, sc.t_end, "sil", dt=sc.dt, generated=Path(ctx.opts.generated_dir),
+                                          cache_dir=ctx.opts.cache_dir, ecus=ctx.ecu_map)
             except MbdError as e:
                 run.error = f"SIL: {e}"
                 ctx.say(f"{rs.feature}/{name}: SIL FAILED: {e}")
@@ -214,8 +228,6 @@ def _overlay(runs: dict, tolerances: dict | None, signals: list[str] | None, tit
     """The runs on top of each other, and below them, for every signal where SIL and MIL-float
     differ, that difference as a fraction of its tolerance (identical traces hide each other;
     within +-1 is within tolerance, whatever the signal's scale)."""
-    from vmodel.report import overlay_plot
-
     series = {_LABEL[m]: (r.time, r.signals) for m, r in runs.items()}
     first = next(iter(runs.values()))
     signals = signals or first.names
@@ -462,8 +474,6 @@ def _code_evidence(ctx: _Context, rid: str, v: Verification) -> list[Evidence]:
 def _floats(ctx: _Context, component: str) -> list[str]:
     """Floating point in the component: in its preprocessed source (types and constants), and in
     its object on the ECU's compiler (calls of the soft-float runtime)."""
-    from codegen.inspect import find_float_calls, find_floating_point
-
     if component not in ctx.floats:
         ecu, ecu_dir = ctx.components[component]
         profile = ctx.ecus[ecu].profile
@@ -478,8 +488,6 @@ def _floats(ctx: _Context, component: str) -> list[str]:
 
 
 def _memory(ctx: _Context, component: str):
-    from codegen.inspect import measure_component_memory
-
     if component not in ctx.memory:
         ecu, ecu_dir = ctx.components[component]
         ctx.memory[component] = measure_component_memory(ecu_dir, component, ctx.ecus[ecu].profile)
@@ -544,8 +552,6 @@ def _assess(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> None:
 
 # ===================================================================== traceability, metrics
 def _trace_code(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> None:
-    from codegen.package import locate_blocks
-
     instances = {p.instance: p.component for (feature_name, _), placed in ctx.placed.items()
                  if feature_name == rs.feature for p in placed}
     located: dict[str, list] = {}
@@ -575,14 +581,10 @@ def _trace_code(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> No
 
 def _entry_points(ecu_dir: Path, comp: str):
     """The component's own functions (``<comp>_init``, ``<comp>_step_<rate>``), not its helpers."""
-    from codegen.package import locate_functions
-
     return [fn for fn in locate_functions(ecu_dir, comp) if fn.name.startswith(comp + "_")]
 
 
 def _metrics(ctx: _Context) -> None:
-    from codegen.inspect import component_lines
-
     for comp, (ecu, ecu_dir) in ctx.components.items():
         mem = _memory(ctx, comp)
         ctx.report.components.append(ComponentMetrics(
@@ -593,15 +595,11 @@ def _metrics(ctx: _Context) -> None:
 
 def _coverage(ctx: _Context, sets: list[RequirementSet]) -> None:
     """Run every scenario once more with the components built for coverage; gcovr reads it."""
-    from mbd.scenario import build_scenario, load_model_module, scenarios_of
-    from sil import harness
-    from sil.build import build_component, coverage_report, reset_coverage
-
     t0 = time.perf_counter()
     builds = {}
     for comp, (ecu, ecu_dir) in ctx.components.items():
         try:
-            builds[comp] = build_component(ecu_dir, comp, "coverage")
+            builds[comp] = build_component(ecu_dir, comp, "coverage", ctx.opts.cache_dir)
             reset_coverage(builds[comp])
         except MbdError as e:
             ctx.say(f"coverage build of {comp} failed: {e}")
@@ -614,12 +612,12 @@ def _coverage(ctx: _Context, sets: list[RequirementSet]) -> None:
             if placed:
                 try:
                     harness.run(build_scenario(module, sc), sc.t_end, "sil", dt=sc.dt, variant="coverage",
-                                generated=Path(ctx.opts.generated_dir))
+                                generated=Path(ctx.opts.generated_dir), cache_dir=ctx.opts.cache_dir,
+                                ecus=ctx.ecu_map)
                     ran |= placed
                 except MbdError as e:
                     ctx.say(f"coverage run of {sc.name} failed: {e}")
                     ctx.report.notes.append(f"coverage run of {sc.name} failed: {e}")
-    import tempfile
 
     # a scratch folder, copied into the report (coverage/<component>/) by vmodel.report.write_report
     out = Path(tempfile.mkdtemp(prefix="mbd-coverage-"))
@@ -648,8 +646,9 @@ def verify(opts: Options | None = None) -> VerifyReport:
                           tool_version=_tool_version())
     t_start = time.perf_counter()
     t0 = time.perf_counter()
-    sets = _select_features(opts)
-    ctx = _Context(opts, report, _select_ecus(opts))
+    ecu_map = _ecu_map(opts)
+    sets = _select_features(opts, ecu_map)
+    ctx = _Context(opts, report, _select_ecus(opts, ecu_map), ecu_map)
     # the traces of every feature in the folder, not only the selected ones: the generated C is one
     # artefact, and its comments must not depend on what this run verifies
     traces = load_traces(opts.requirements_dir)     # also: IDs unique across every file
@@ -674,8 +673,6 @@ def verify(opts: Options | None = None) -> VerifyReport:
 
 
 def _tool_version() -> str:
-    from importlib import metadata
-
     try:
         return f"mbd {metadata.version('mbd')}"
     except metadata.PackageNotFoundError:
