@@ -53,7 +53,8 @@ def find_placements(model: Diagram, ecus: Mapping[str, ECU], generated: Path | N
     """For every component of ``model``, where the ECU of the ECU map ``ecus`` (ECU name ->
     ``codegen.ecu.ECU``) that runs it has its generated C: ``<generated>/<ecu>/`` (``generated``
     defaults to :data:`DEFAULT_GENERATED`). A component that no ECU runs is a SilError."""
-    generated = Path(generated) if generated is not None else DEFAULT_GENERATED
+    # absolute: the accelerated loop's C includes the component sources by this path, from elsewhere
+    generated = (Path(generated) if generated is not None else DEFAULT_GENERATED).resolve()
     by_name = {}
     for ecu in ecus.values():
         for entry in ecu.components:

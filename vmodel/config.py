@@ -184,7 +184,15 @@ def load_ecu_map(module_name: str) -> dict:
     puts the project folder there). Every way it can be broken is a :class:`~mbd.errors.ModelError`
     naming the module: not found, failing to import, no ``ECUS``, an ``ECUS`` that is not a dict of
     ``codegen.ecu.ECU`` by its name -- never an empty map that would read as "no components"."""
-    module: ModuleType | None = import_user_module(module_name, "ECU map module")
+    try:
+        module: ModuleType | None = import_user_module(module_name, "ECU map module")
+    except ModelError as e:
+        if module_name in str(e):
+            raise
+        # an MbdError its own code raised (an ECU built wrong): it does not say which module
+        raise ModelError(f"ECU map module {module_name!r} failed to import: {e}") from None
+    except MbdError as e:
+        raise ModelError(f"ECU map module {module_name!r} failed to import: {type(e).__name__}: {e}") from None
     assert module is not None     # (missing_ok is False)
     ecus = getattr(module, "ECUS", None)
     if ecus is None:

@@ -224,7 +224,7 @@ def test_the_probe_defines_one_object_of_the_summed_sizes():
 def test_component_lines_match_the_manifest(tmp_path):
     gen = _generate(tmp_path, CORTEX_M4, CRUISE, kitchen_sink)
     for comp in ("cruise_ctrl", "sink"):
-        files = gen.manifest["files"]
+        files = gen.manifest.to_dict()["files"]
         assert component_lines(gen.path, comp) == files[f"{comp}.c"]["lines"] + files[f"{comp}.h"]["lines"]
     assert component_lines(REPO / "generated_c" / "adas", "cruise_ctrl") == sum(
         (REPO / "generated_c" / "adas" / n).read_text().count("\n") for n in ("cruise_ctrl.c", "cruise_ctrl.h"))

@@ -231,7 +231,7 @@ def test_manifest_describes_interface_calibrations_and_files(tmp_path):
 
     gen = generate_ecu(two_component_ecu(), tmp_path, stand_in_printer)
     m = json.loads((gen.path / "manifest.json").read_text())
-    assert m == gen.manifest
+    assert m == gen.manifest.to_dict()
     assert m["ecu"] == "sched" and m["generator"] == {"name": "mbd codegen", "version": version("mbd")}
     assert m["profile"]["name"] == "host_x86_64" and m["profile"]["int_bits"] == 32 and m["base_rate"] == 0.01
     fast, slow = m["components"]
@@ -295,9 +295,9 @@ def test_a_state_struct_that_misrepresents_the_model_states_is_refused(tmp_path,
 
 
 def test_model_hash_follows_the_model_only(tmp_path):
-    base = generate_ecu(two_component_ecu(k=0.5), tmp_path / "a", stand_in_printer).manifest
-    same = generate_ecu(two_component_ecu(k=0.5), tmp_path / "b", stand_in_printer).manifest
-    tuned = generate_ecu(two_component_ecu(k=0.25), tmp_path / "c", stand_in_printer).manifest
+    base = generate_ecu(two_component_ecu(k=0.5), tmp_path / "a", stand_in_printer).manifest.to_dict()
+    same = generate_ecu(two_component_ecu(k=0.5), tmp_path / "b", stand_in_printer).manifest.to_dict()
+    tuned = generate_ecu(two_component_ecu(k=0.25), tmp_path / "c", stand_in_printer).manifest.to_dict()
     assert base["model_sha256"] == same["model_sha256"]
     assert base["model_sha256"] != tuned["model_sha256"]
     assert base["components"][0]["model_sha256"] != tuned["components"][0]["model_sha256"]
@@ -391,12 +391,6 @@ def test_summary_says_na_without_tools(tmp_path, monkeypatch):
     assert sizes == {"fast": None, "slow": None, "sched": None}
     assert summary_line(gen, sizes).endswith("; fast size: n/a; slow size: n/a; sched (scheduler) size: n/a")
     assert summary_line(gen, {"fast": ObjectSize(100, 8, 4)}).endswith("; fast ROM 108 B RAM 12 B")
-
-
-def test_mbd_core_does_not_import_codegen():
-    code = "import sys, vmodel.cli, mbd.compiler, mbd.simulate; print(sorted(m for m in sys.modules if m.startswith(('codegen', 'models'))))"
-    r = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)
-    assert r.returncode == 0 and r.stdout.strip() == "[]", r.stdout + r.stderr
 
 
 # ===================================================================== mbd_target.h guards

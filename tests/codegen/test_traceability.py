@@ -111,8 +111,8 @@ def test_traced_output_differs_from_the_untraced_one_only_in_comments(traced, tm
 
 
 def test_manifest_lists_the_requirements_and_keeps_the_model_hash(traced, tmp_path):
-    m = traced.manifest
-    old = generate_ecu(ECUS["adas"], tmp_path).manifest
+    m = traced.manifest.to_dict()
+    old = generate_ecu(ECUS["adas"], tmp_path).manifest.to_dict()
     assert old["components"][0]["requirements"] == {}
     assert m["components"][0]["requirements"] == {
         "cruise_ctrl": ["CC-SYS-001"], "cruise_ctrl/pi": ["CC-SW-002", "CC-UNIT-001"]}

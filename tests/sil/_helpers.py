@@ -21,7 +21,7 @@ CTYPE_RANGE = {
 def random_inputs(built: BuiltComponent, n: int, seed: int) -> list[list[int]]:
     """``n`` steps of stored inputs over each member's whole range, one in twenty an extreme or 0."""
     rng = random.Random(seed)
-    ranges = [CTYPE_RANGE[e["ctype"]] for e in built.manifest["inputs"]]
+    ranges = [CTYPE_RANGE[e.ctype] for e in built.manifest.inputs]
     rows = []
     for _ in range(n):
         row = []
@@ -33,7 +33,7 @@ def random_inputs(built: BuiltComponent, n: int, seed: int) -> list[list[int]]:
 
 def schedule(built: BuiltComponent) -> list[tuple[int, int]]:
     """(period, offset) in base ticks of each rate, in the order of ``built.steps``."""
-    by_function = {r["function"]: (r["period_ticks"], r["offset_ticks"]) for r in built.manifest["rates"]}
+    by_function = {r.function: (r.period_ticks, r.offset_ticks) for r in built.manifest.rates}
     return [by_function[f"{built.component}_step_{s}"] for s in built.rates]
 
 

@@ -5,6 +5,7 @@ what the C computes, MIL for the closed-loop unit, the compiler's and the saniti
 gcovr for coverage."""
 from __future__ import annotations
 
+import dataclasses
 import json
 import os
 import re
@@ -181,7 +182,7 @@ def test_struct_helpers(built):
 def test_the_built_interface_matches_the_model(built):
     interface = component_interface(cruise_controller(), "fixed")
     check_interface(built, interface)
-    assert built.manifest["model_sha256"] == model_hash(interface.program)
+    assert built.manifest.model_sha256 == model_hash(interface.program)
     checked = build_component(ADAS, COMP, "default", built.path.parent, model=cruise_controller(),
                               expected_manifest_hash=model_hash(interface.program))
     assert checked.from_cache
@@ -216,8 +217,8 @@ def test_an_interface_that_differs_from_the_model_is_refused_before_compiling(tm
 
 
 def test_built_structs_that_differ_from_the_manifest_are_refused(built, tmp_path):
-    manifest = json.loads(json.dumps(built.manifest))
-    manifest["outputs"][0]["c_name"] = "throttle"
+    manifest = dataclasses.replace(built.manifest, outputs=(dataclasses.replace(built.manifest.outputs[0],
+                                                                                 c_name="throttle"),))
     built.manifest, saved = manifest, built.manifest
     try:
         with pytest.raises(SilError, match=r"outputs members: built \['u'\] vs manifest \['throttle'\]"):

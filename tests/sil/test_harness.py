@@ -7,6 +7,7 @@ from mbd.errors import SilError
 from mbd.simulate import SimResult, Simulator
 from mbd.types import parse_type
 from models import cruise_control as cc
+from models.ecus import ECUS
 from sil import harness
 from sil.baseline import check_baseline
 from sil.compare import compare_bitexact, compare_tolerance
@@ -19,7 +20,7 @@ pytestmark = pytest.mark.sil
 def test_sil_is_bit_exact_with_mil_fixed_on_every_scenario(scenario, implementation):
     sc = cc.SCENARIOS[scenario]
     ref = Simulator(sc.build(), mode="fixed", dt=sc.dt).run(sc.t_end)
-    got = harness.run(sc.build(), sc.t_end, implementation, dt=sc.dt)
+    got = harness.run(sc.build(), sc.t_end, implementation, dt=sc.dt, ecus=ECUS)
     cmp = compare_bitexact(ref, got)
     assert cmp.ok, cmp.table()
     assert set(got.names) == set(ref.names) and got.types["throttle"].name == cc.THROTTLE_TYPE
@@ -28,7 +29,7 @@ def test_sil_is_bit_exact_with_mil_fixed_on_every_scenario(scenario, implementat
 @pytest.mark.parametrize("scenario", list(cc.SCENARIOS))
 def test_committed_baselines_still_hold(scenario):
     sc = cc.SCENARIOS[scenario]
-    got = harness.run(sc.build(), sc.t_end, "sil", dt=sc.dt)
+    got = harness.run(sc.build(), sc.t_end, "sil", dt=sc.dt, ecus=ECUS)
     cmp = check_baseline(got, "models.cruise_control", scenario)
     assert cmp.ok, cmp.table()
 
@@ -37,7 +38,7 @@ def test_mil_float_against_sil_within_the_type_derived_tolerance():
     # throttle: 64 LSB of sfix16_En14; speed: 64 LSB of the sfix16_En8 inport that samples it
     sc = cc.SCENARIOS["set_speed_step"]
     flt = Simulator(sc.build(), mode="float", dt=sc.dt).run(sc.t_end)
-    got = harness.run(sc.build(), sc.t_end, "sil", dt=sc.dt)
+    got = harness.run(sc.build(), sc.t_end, "sil", dt=sc.dt, ecus=ECUS)
     tol = {"v": (64 / 256, 0.01), "v_ref": (64 / 256, 0.01), "throttle": (64 / 2**14, 0.01), "grade": (0.0, 0.01)}
     cmp = compare_tolerance(flt, got, tol)
     assert cmp.ok, cmp.table()
@@ -67,7 +68,7 @@ def test_stale_generated_code_is_refused_before_running():
     model = cc.closed_loop(4.0)
     model.children["cruise_ctrl"].children["pi"].kp = 0.7     # a different design than generated
     with pytest.raises(SilError, match="does not match the model"):
-        harness.run(model, 1.0, "sil", dt=cc.DT)
+        harness.run(model, 1.0, "sil", dt=cc.DT, ecus=ECUS)
 
 
 def test_cli_sil_prints_both_comparisons_and_writes_traces(tmp_path, capsys):
@@ -82,7 +83,7 @@ def test_cli_sil_prints_both_comparisons_and_writes_traces(tmp_path, capsys):
 @pytest.mark.parametrize("implementation", ["sil", "sil-accelerated"])
 def test_a_prepared_run_starts_from_the_initial_state_every_time(implementation):
     sc = cc.SCENARIOS["hill_6deg"]
-    runner = harness.prepare(sc.build(), implementation, dt=sc.dt)
+    runner = harness.prepare(sc.build(), implementation, dt=sc.dt, ecus=ECUS)
     first, second = runner.run(10.0), runner.run(10.0)
     assert compare_bitexact(first, second).ok
 

@@ -176,7 +176,7 @@ def _stepped_both(ecu_dir: Path, cache: Path, name: str, n: int, seed: int):
     program = component_interface(comp, "fixed").program
     ref = compile_component_step(program)
     built = build_component(ecu_dir, name, "default", cache, model=comp)
-    m = built.manifest
+    m = built.manifest.to_dict()
     c_of_port = {e["name"]: e["c_name"] for e in m["inputs"] + m["outputs"]}
     by_function = {r["function"]: (r["period_ticks"], r["offset_ticks"]) for r in m["rates"]}
     c_rates = sorted((by_function[f"{name}_step_{s}"], built.step(s)) for s in built.rates)

@@ -177,8 +177,7 @@ def test_an_ecu_map_that_exits_on_import_is_bad_input(tmp_path, monkeypatch, cap
     it exit 0 having generated nothing."""
     (tmp_path / "exiting_ecus_cli.py").write_text("import sys\nsys.exit(0)\n")
     monkeypatch.syspath_prepend(str(tmp_path))
-    monkeypatch.setattr("mbd.scenario.ECU_MAP_MODULE", "exiting_ecus_cli")
-    assert main(["codegen", "--out", str(tmp_path / "gen")]) == 2
+    assert main(["codegen", "--ecus", "exiting_ecus_cli", "--out", str(tmp_path / "gen")]) == 2
     err = capsys.readouterr().err
     assert "ECU map module 'exiting_ecus_cli' failed to import: SystemExit(0)" in err and "Traceback" not in err
     assert not (tmp_path / "gen").exists()

@@ -174,7 +174,8 @@ def test_traces_map_component_instances_to_component_names(tmp_path):
 
 
 def test_the_shipped_requirements_load_and_cover_every_level():
-    rs = load_feature(ROOT / "requirements" / "cruise_control.yaml")
+    from models.ecus import ECUS
+    rs = load_feature(ROOT / "requirements" / "cruise_control.yaml", ECUS)
     assert len(rs.requirements) >= 10
     assert {r.level for r in rs} == set(LEVELS)
     assert all(r.rationale for r in rs)
