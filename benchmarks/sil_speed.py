@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from models import cruise_control as cc
+from models.ecus import ECUS
 from timing import best_of
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -77,8 +78,9 @@ def main(argv=None) -> int:
     sc = cc.SCENARIOS["set_speed_step"]
     fixed = Simulator(sc.build(), mode="fixed", dt=sc.dt)
     t_fixed, ref = best_of(lambda: fixed.run(T_END), args.repeat)
-    sil_runner = harness.prepare(sc.build(), "sil", dt=sc.dt)          # compiled and built once
-    acc_runner = harness.prepare(sc.build(), "sil-accelerated", dt=sc.dt)
+    # compiled and built once; the ECU map places the component in the checkout's generated_c/
+    sil_runner = harness.prepare(sc.build(), "sil", dt=sc.dt, ecus=ECUS, generated=ROOT / "generated_c")
+    acc_runner = harness.prepare(sc.build(), "sil-accelerated", dt=sc.dt, ecus=ECUS, generated=ROOT / "generated_c")
     t_sil, sil = best_of(lambda: sil_runner.run(T_END), args.repeat)
     t_acc, acc = best_of(lambda: acc_runner.run(T_END), args.repeat)
     src = (ROOT / "benchmarks" / "handwritten" / "pi_fixed.c").read_text() + HAND_LOOP

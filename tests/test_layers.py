@@ -139,7 +139,8 @@ def test_the_graph_is_seen_at_all():
     # the layers do use each other: each of these is an import the packages cannot do without
     assert {("codegen", "mbd"), ("sil", "codegen"), ("sil", "mbd"), ("vmodel", "sil"), ("vmodel", "codegen"),
             ("models", "mbd"), ("models", "codegen")} <= pairs
-    assert any(e.module == "vmodel.cli" and e.target.startswith("sil") for e in edges)
+    assert any(e.module == "vmodel.commands" and e.target.startswith("sil") for e in edges)
+    assert any(e.module == "vmodel.cli" and e.target == "vmodel" and e.function_level for e in edges)
 
 
 def test_no_library_package_names_models():
