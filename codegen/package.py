@@ -1,7 +1,7 @@
 """Per-ECU packaging: every component of an ECU as C, its scheduler, its target header and its
 manifest, written atomically to ``<out_dir>/<ecu>/``.
 
-For each component of the ECU map (``models.ecus``) :func:`generate_ecu`
+For each component of an ECU of the ECU map (``[tool.mbd] ecus``) :func:`generate_ecu`
 
 1. compiles it on its own in its fixed-point types (``mbd.compiler.component_interface``);
 2. prints the step IR as C (``codegen.cprint.print_component``, a :class:`~codegen.ccode.ComponentCode`);
@@ -9,7 +9,7 @@ For each component of the ECU map (``models.ecus``) :func:`generate_ecu`
 
 then renders the ECU's ``mbd_target.h`` (the profile and its ``#if`` guards), the scheduler
 ``<ecu>.h``/``<ecu>.c``, the example ``main.c``, copies the runtime ``mbd_fixpt.h`` and writes
-``manifest.json``. Everything is rendered in memory, written to a temporary folder next to the
+``manifest.json`` (:class:`codegen.manifest.Manifest`). Everything is rendered in memory, written to a temporary folder next to the
 target and moved into place by rename, so an error leaves the previous output untouched.
 
 With requirement traces (``traces=``, block path -> requirement IDs) the block comments, the
