@@ -25,6 +25,7 @@ the loop can see it through.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import StrEnum
 
 import numpy as np
 
@@ -75,9 +76,22 @@ class SignalComparison:
     differing: int = 0
 
 
+class ComparisonKind(StrEnum):
+    """What a :class:`Comparison` checked. The value is the identifier (``bit_exact``, as the
+    requirement assessment that reads it is spelled); :attr:`label` is how it is printed."""
+
+    BIT_EXACT = "bit_exact"
+    TOLERANCE = "tolerance"
+    BASELINE = "baseline"
+
+    @property
+    def label(self) -> str:
+        return "bit-exact" if self is ComparisonKind.BIT_EXACT else self.value
+
+
 @dataclass
 class Comparison:
-    kind: str                        # "bit-exact" or "tolerance"
+    kind: ComparisonKind
     reference: str
     candidate: str
     signals: list[SignalComparison] = field(default_factory=list)
@@ -92,11 +106,11 @@ class Comparison:
         return min(found, key=lambda d: d.time) if found else None
 
     def table(self) -> str:
-        head = f"{self.reference} vs {self.candidate} ({self.kind})"
+        head = f"{self.reference} vs {self.candidate} ({self.kind.label})"
         rows = [head, f"  {'signal':<14}{'verdict':<9}{'max error':>14}{'[LSB]':>10}  {'tolerance'}"]
         for s in self.signals:
             lsb = f"{s.max_error_lsb:.1f}" if s.max_error_lsb is not None else "-"
-            if self.kind == "tolerance":
+            if self.kind == ComparisonKind.TOLERANCE:
                 tol = f"max({s.tolerance[0]:.3g}, {s.tolerance[1]:g}*|ref|)"
             else:
                 tol = f"{s.ulps} ulp" if s.ulps is not None else "exact"
@@ -176,7 +190,7 @@ def compare_bitexact(ref: SimResult, got: SimResult, signals: list[str] | None =
     integers, doubles bit for bit (:func:`same_bits`); runs of different lengths differ at the
     first sample only one of them has. The maximum error is ``|got - ref|`` of the real values
     (0 where both hold the same NaN or infinity, ``inf`` where only one is non-finite)."""
-    cmp = Comparison("bit-exact", *names)
+    cmp = Comparison(ComparisonKind.BIT_EXACT, *names)
     for name in signals or ref.names:
         a, b = ref.stored[name], got.stored[name]
         n = min(len(a), len(b))
@@ -216,7 +230,7 @@ def compare_baseline(ref: SimResult, got: SimResult, signals: list[str] | None =
     every sample, and a double within ``ulps`` units in the last place (:func:`ulp_distance`). The
     first divergence names the signal, the sample's time and both values (real and, for an
     integer signal, stored)."""
-    cmp = Comparison("baseline", *names)
+    cmp = Comparison(ComparisonKind.BASELINE, *names)
     for name in signals or ref.names:
         a, b = ref.stored[name], got.stored[name]
         n = min(len(a), len(b))
@@ -256,7 +270,7 @@ def compare_tolerance(ref: SimResult, got: SimResult, tolerances: dict[str, tupl
     """``|got - ref| <= max(abs, rel * |ref|)`` at every sample, per signal; a NaN agrees with a
     NaN and an infinity with the same infinity, and with nothing else (:func:`_within`). Runs of
     different lengths differ at the first sample only one of them has."""
-    cmp = Comparison("tolerance", *names)
+    cmp = Comparison(ComparisonKind.TOLERANCE, *names)
     for name in signals or ref.names:
         a, b = ref.signals[name], got.signals[name]
         n = min(len(a), len(b))

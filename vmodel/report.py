@@ -44,8 +44,9 @@ import numpy as np
 
 from mbd.files import staged_folder
 from mbd.plotting import PLOT_MAX, draw_trace
-from vmodel.verdicts import (ERROR, FAIL, LEVELS, MODES, PASS, ComponentMetrics, Evidence,
-                          FeatureReport, RequirementRecord, ScenarioRun, VerifyReport)
+from vmodel.verdicts import (ComponentMetrics, Evidence, FeatureReport, RequirementRecord, ScenarioRun,
+                             VerifyReport)
+from vmodel.vocabulary import ERROR, FAIL, LEVELS, MODES, PASS, VERDICTS, Mode
 
 __all__ = ["ReportFiles", "write_report", "render_verdict_table", "overlay_plot", "evidence_plot"]
 
@@ -53,7 +54,7 @@ TEMPLATES = Path(__file__).with_name("templates")
 HTML_NAME, MARKDOWN_NAME, JUNIT_NAME, IMAGES_NAME = "index.html", "report.md", "junit.xml", "img"
 
 #: Modes without a simulation run (equivalence and code-property checks) come after the runs.
-_MODE_ORDER = MODES + ("model", "code")
+_MODE_ORDER = MODES + (Mode.MODEL, Mode.CODE)
 _PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 #: Plot geometry: 900 x 350 px for one axis; each further signal of an overlay adds this much.
 _PLOT_DPI = 100
@@ -135,7 +136,7 @@ def _verdict_word(verdict: str | None) -> str:
 
 def _verdict_class(verdict: str | None) -> str:
     """The CSS class of a verdict badge; an unknown verdict string is shown as an error."""
-    return "untested" if verdict is None else verdict if verdict in (PASS, FAIL, ERROR) else ERROR
+    return "untested" if verdict is None else verdict if verdict in VERDICTS else ERROR
 
 
 def _slug(text: str, limit: int = 48) -> str:
@@ -566,7 +567,7 @@ def _render_junit(report: VerifyReport) -> bytes:
         for s in feature.scenarios:
             classname = f"{feature.name}.back_to_back"
             for c in s.comparisons:
-                name = f"{s.name}: {c.reference} vs {c.candidate} [{c.kind}]"
+                name = f"{s.name}: {c.reference} vs {c.candidate} [{c.label}]"
                 if c.ok:
                     suite.case(name, classname, text=c.table)
                 else:
@@ -668,7 +669,7 @@ def render_verdict_table(report: VerifyReport) -> str:
         for s in feature.scenarios:
             for c in s.comparisons:
                 if not c.ok:
-                    lines.append(f"  DIFFERS  {feature.name}/{s.name}: {c.candidate} vs {c.reference} ({c.kind})")
+                    lines.append(f"  DIFFERS  {feature.name}/{s.name}: {c.candidate} vs {c.reference} ({c.label})")
             if s.error:
                 lines.append(f"  ERROR    {feature.name}/{s.name}: {s.error}")
     for ecu, differences in sorted(report.codegen.items()):
@@ -686,6 +687,8 @@ def _new_figure(height_in: float):
     """A figure on the Agg canvas, without pyplot: nothing global is switched (a caller's
     interactive backend stays as it is), and the figure is not kept in pyplot's registry, so it
     is freed with its last reference instead of needing a close."""
+    # imported here, not at the top: matplotlib costs a noticeable part of a second to import, and
+    # only a run that draws plots needs it (``mbd --help`` does not)
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 

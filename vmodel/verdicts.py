@@ -6,18 +6,21 @@ generated C functions at file:line), and one :class:`Evidence` per mode it is ve
 scenario the back-to-back comparisons and the MIL vs SIL overlay plot; per generated component its
 code metrics.
 
-Verdicts are ``"pass"``, ``"fail"`` or ``"error"`` (the check could not be evaluated, e.g. a SIL
-build failed: it counts as a failure for the exit code). A requirement with no evidence is
-*untested*.
+Verdicts are :class:`~vmodel.vocabulary.Verdict`: ``"pass"``, ``"fail"`` or ``"error"`` (the
+check could not be evaluated, e.g. a SIL build failed: it counts as a failure for the exit code).
+A requirement with no evidence is *untested*.
 """
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-PASS, FAIL, ERROR = "pass", "fail", "error"
-VERDICTS = (PASS, FAIL, ERROR)
-LEVELS = ("system", "software", "unit")
-MODES = ("mil-float", "mil-fixed", "sil")
+from sil.compare import ComparisonKind
+# re-exported: the report and the tests take the vocabulary from here as well
+from vmodel.vocabulary import ERROR, FAIL, LEVELS, MODES, PASS, VERDICTS, Level, Mode, Verdict
+
+__all__ = ["PASS", "FAIL", "ERROR", "VERDICTS", "LEVELS", "MODES", "Verdict", "Level", "Mode", "Evidence",
+           "CodeLocation", "RequirementRecord", "ComparisonSummary", "ScenarioRun", "ComponentMetrics",
+           "FeatureReport", "VerifyReport"]
 
 
 @dataclass
@@ -30,9 +33,9 @@ class Evidence:
     evidence, or None."""
 
     req_id: str
-    mode: str                         # a MODES entry, or "model" / "code" for mode-less checks
-    verdict: str                      # PASS / FAIL / ERROR
-    kind: str                         # the assessment kind: always, eventually, step, trigger_response, ...
+    mode: str                         # a Mode: a run mode, or "model" / "code" / "children"
+    verdict: str                      # a Verdict
+    kind: str                         # the assessment kind (vmodel.assessments.kinds()): always, step, ...
     detail: str                       # one line a reviewer reads: "max |v - v_ref| = 0.62 m/s < 1 m/s"
     scenario: str | None = None
     measured: float | None = None
@@ -67,7 +70,7 @@ class CodeLocation:
 class RequirementRecord:
     id: str
     text: str
-    level: str                        # a LEVELS entry
+    level: str                        # a Level
     parent: str | None
     rationale: str
     traces: tuple[str, ...]           # block paths, relative to the scenario diagram's root
@@ -93,11 +96,17 @@ class RequirementRecord:
 class ComparisonSummary:
     """One back-to-back comparison of one scenario (``sil.compare``)."""
 
-    kind: str                         # "bit-exact" or "tolerance"
+    kind: str                         # a sil.compare.ComparisonKind: "bit_exact" or "tolerance"
     reference: str                    # "MIL-fixed"
     candidate: str                    # "SIL"
     ok: bool
     table: str                        # the comparison's own text table
+
+    @property
+    def label(self) -> str:
+        """The kind as the report prints it (:attr:`ComparisonKind.label`: "bit-exact"); a kind
+        that is not a ComparisonKind as it is written."""
+        return ComparisonKind(self.kind).label if self.kind in tuple(ComparisonKind) else str(self.kind)
 
 
 @dataclass
