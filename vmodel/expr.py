@@ -25,7 +25,6 @@ from dataclasses import dataclass, field
 from typing import Any, Callable, ClassVar, Mapping
 
 import numpy as np
-from scipy.ndimage import maximum_filter1d, minimum_filter1d
 
 from mbd.errors import AssessmentError, ExpressionError
 
@@ -94,6 +93,10 @@ def _forward_window(x: np.ndarray, na: int, nb: int, reduce: str) -> np.ndarray:
     """``out[i] = min`` (or ``max``, ``all``, ``any``) of ``x[i + na .. i + nb]``, where the window is
     cut at the end of ``x``; a window that starts past the end gives the operator's identity
     (+inf / -inf / True / False). This is rtamt's discrete-time offline rule."""
+    # scipy is imported on first use, not with the module: it costs about half a second, and
+    # loading a requirement file parses its expressions but never evaluates one
+    from scipy.ndimage import maximum_filter1d, minimum_filter1d
+
     n = x.size
     filt: Callable = minimum_filter1d if reduce in ("min", "all") else maximum_filter1d
     if reduce in ("all", "any"):

@@ -20,28 +20,25 @@ requirements::
           expr: abs(v - v_ref) < 1.0
           window: [0, 40]
 
-The assessments (``docs/requirements.md`` lists every field):
+Each verification is an instance of an assessment kind of the registry
+(:mod:`vmodel.assessments`; ``docs/assessments.md`` lists every kind and its fields): its class
+reads and checks the verification's own fields. This module reads the rest of the file.
 
-* on a scenario's traces, in each of ``modes`` (default: all three):
-  ``always`` / ``eventually`` (``expr``, optional ``window``), ``trigger_response`` (``trigger``,
-  ``response``, ``within``, optional ``hold`` and ``window``), ``step`` (``signal``, ``at``,
-  ``metric``, ``min``/``max``, optional ``reference``, ``band``, ``rise``);
-* on the model: ``margin`` (``loop`` from the model's ``LOOPS``, ``scenario`` and ``at``, the time of
-  the operating point in its MIL-float run; ``metric``, ``min``/``max``);
-* equivalence of implementations: ``bit_exact`` (MIL-fixed against SIL) and ``tolerance``
-  (MIL-float against SIL, within the type-derived tolerance), over ``scenarios`` (default all);
-* code properties: ``no_float`` and ``rom`` / ``ram`` (``component``, ``max`` in bytes);
-* decomposition: ``children`` (or ``verified_by: children``): it passes when every requirement
-  naming it as ``parent`` has evidence and passes.
+Two steps, each explicit:
+
+1. :func:`load_requirements` reads and validates a file on its own, importing no model: the
+   schema, the types, the expressions (parsed by :mod:`vmodel.expr` into a whitelisted tree,
+   never evaluated as Python), unique IDs, the parent links;
+2. :func:`check_against_model` checks it against its model module and the ECU map: every
+   scenario, signal, loop, component and traced block it names exists. It returns every problem
+   found; :func:`load_feature` does both steps and raises the first.
 
 Files are read with ``yaml.safe_load``; the line of every field comes from composing the same
 text (``yaml.compose``), so each :class:`~mbd.errors.RequirementError` names the file, the line,
-the requirement ID and the field. Expressions are parsed by :mod:`vmodel.expr` into a whitelisted
-tree; they are never evaluated as Python.
+the requirement ID and the field.
 """
 from __future__ import annotations
 
-import math
 import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -50,142 +47,39 @@ from typing import Any, Iterator, Mapping
 
 import yaml
 
-from mbd.errors import ExpressionError, MbdError, RequirementError
+from codegen.ecu import ECU
+from mbd.compiler import compile_model
+from mbd.diagram import Diagram
+from mbd.errors import MbdError, RequirementError
+from mbd.scenario import build_scenario, call_user_code, load_model_module, loops_of, scenarios_of
+from vmodel.assessments import REGISTRY, Assessment, ModelFacts, parse_assessment
+from vmodel.assessments.base import MAX_NUMBER, SourceContext, YamlLines, describe
+from vmodel.vocabulary import LEVELS, MODES, Level
 
-LEVELS = ("system", "software", "unit")
-MODES = ("mil-float", "mil-fixed", "sil")
-SCENARIO_ASSESSMENTS = ("always", "eventually", "trigger_response", "step")
-MODEL_ASSESSMENTS = ("margin",)
-EQUIVALENCE_ASSESSMENTS = ("bit_exact", "tolerance")
-CODE_ASSESSMENTS = ("no_float", "rom", "ram")
-#: verified by the requirements that refine it: it passes when every child has evidence and passes
-DECOMPOSITION_ASSESSMENTS = ("children",)
-ASSESSMENTS = (SCENARIO_ASSESSMENTS + MODEL_ASSESSMENTS + EQUIVALENCE_ASSESSMENTS + CODE_ASSESSMENTS
-               + DECOMPOSITION_ASSESSMENTS)
-STEP_METRICS = ("rise_time", "settling_time", "overshoot", "undershoot", "peak", "peak_time",
-                "steady_state_error")
-MARGIN_METRICS = ("gain_margin", "phase_margin", "bandwidth")
+__all__ = ["LEVELS", "MODES", "ID_PATTERN", "MAX_NUMBER", "MAX_NESTING", "Verification", "Requirement",
+           "RequirementSet", "ModelFacts", "load_requirements", "check_against_model", "check_against_facts",
+           "model_facts", "resolve_against_model", "load_feature", "discover", "component_traces",
+           "component_instances_of", "component_instances", "load_traces", "check_unique_ids"]
+
 #: an ID becomes part of C comments and file names of the report: a conservative alphabet
 #: (used with fullmatch: ``$`` would accept a trailing newline)
 ID_PATTERN = re.compile(r"[A-Za-z][A-Za-z0-9_.-]*")
-#: the largest magnitude of a number in a requirement (a bound, a time): beyond it a number is a typo
-MAX_NUMBER = 1e12
 #: the deepest nesting of lists and mappings in a requirement file; the format needs 6 (the file,
 #: ``requirements``, a requirement, ``verified_by``, a verification, its ``window``)
 MAX_NESTING = 32
 
-_COMMON = {"assessment", "description"}
-_FIELDS: dict[str, tuple[set[str], set[str]]] = {
-    # assessment: (required fields, optional fields) besides _COMMON
-    "always": ({"scenario", "expr"}, {"modes", "window"}),
-    "eventually": ({"scenario", "expr"}, {"modes", "window"}),
-    "trigger_response": ({"scenario", "trigger", "response", "within"}, {"modes", "hold", "window"}),
-    "step": ({"scenario", "signal", "at", "metric"}, {"modes", "min", "max", "reference", "band", "rise"}),
-    "margin": ({"scenario", "loop", "at", "metric"}, {"min", "max"}),
-    "bit_exact": (set(), {"scenarios"}),
-    "tolerance": (set(), {"scenarios"}),
-    "no_float": ({"component"}, set()),
-    "rom": ({"component", "max"}, set()),
-    "ram": ({"component", "max"}, set()),
-    "children": (set(), set()),
-}
+#: a verification: an instance of a registered assessment kind (``vmodel.assessments``)
+Verification = Assessment
+
 _REQUIREMENT_FIELDS = {"id", "text", "level", "parent", "rationale", "traces", "verified_by"}
 _FILE_FIELDS = {"feature", "title", "model", "requirements"}
-
-
-@dataclass(frozen=True)
-class Verification:
-    """One way a requirement is verified. Fields that the assessment does not use are None."""
-
-    assessment: str
-    line: int
-    scenario: str | None = None
-    scenarios: tuple[str, ...] = ()          # equivalence: the scenarios compared (resolved: never empty)
-    modes: tuple[str, ...] = ()              # scenario assessments: the modes it runs in
-    expr: Any = None                         # vmodel.expr.Expr
-    trigger: Any = None
-    response: Any = None
-    within: float | None = None
-    hold: float = 0.0
-    window: tuple[float, float] | None = None
-    signal: str | None = None
-    at: float | None = None
-    metric: str | None = None
-    minimum: float | None = None
-    maximum: float | None = None
-    reference: str | None = None
-    band: float = 0.02
-    rise: tuple[float, float] = (0.1, 0.9)
-    loop: str | None = None
-    component: str | None = None
-    description: str = ""
-    #: the line of each field as written, for errors found later (against the model)
-    field_lines: Mapping[str, int] = field(default_factory=dict, compare=False, hash=False)
-
-    def line_of(self, name: str) -> int:
-        return self.field_lines.get(name, self.line)
-
-    @property
-    def evidence_modes(self) -> tuple[str, ...]:
-        """The modes of the evidence this verification produces: its ``modes`` for a scenario
-        assessment, ``sil`` for an equivalence (the SIL run is what is compared), ``model`` for a
-        margin and ``code`` for a code property."""
-        if self.assessment in SCENARIO_ASSESSMENTS:
-            return self.modes
-        if self.assessment in EQUIVALENCE_ASSESSMENTS:
-            return ("sil",)
-        if self.assessment in DECOMPOSITION_ASSESSMENTS:
-            return ("children",)
-        return ("model",) if self.assessment in MODEL_ASSESSMENTS else ("code",)
-
-    @property
-    def signals(self) -> frozenset[str]:
-        """The trace signals the assessment reads."""
-        names: set[str] = set()
-        for e in (self.expr, self.trigger, self.response):
-            if e is not None:
-                names |= set(e.names)
-        names |= {n for n in (self.signal, self.reference) if n}
-        return frozenset(names)
-
-    def summary(self) -> str:
-        """One line: what is checked, e.g. ``hill_4deg: always in [0, 40] s: abs(v - v_ref) < 1.0``."""
-        def bound() -> str:
-            parts = []
-            if self.minimum is not None:
-                parts.append(f">= {self.minimum:g}")
-            if self.maximum is not None:
-                parts.append(f"<= {self.maximum:g}")
-            return " and ".join(parts)
-
-        win = f" in [{self.window[0]:g}, {self.window[1]:g}] s" if self.window else ""
-        a = self.assessment
-        if a in ("always", "eventually"):
-            return f"{self.scenario}: {a}{win}: {self.expr}"
-        if a == "trigger_response":
-            hold = f" and hold {self.hold:g} s" if self.hold else ""
-            return f"{self.scenario}: whenever {self.trigger} becomes true{win}, {self.response} within " \
-                   f"{self.within:g} s{hold}"
-        if a == "step":
-            return f"{self.scenario}: step of {self.signal} at {self.at:g} s: {self.metric} {bound()}"
-        if a == "margin":
-            return f"{self.scenario} at {self.at:g} s: loop {self.loop}: {self.metric} {bound()}"
-        if a == "bit_exact":
-            return f"MIL-fixed == SIL bit for bit on {', '.join(self.scenarios)}"
-        if a == "tolerance":
-            return f"MIL-float vs SIL within the type tolerance on {', '.join(self.scenarios)}"
-        if a == "no_float":
-            return f"no floating point in the C of {self.component}"
-        if a == "children":
-            return "every requirement that refines it"
-        return f"{a.upper()} of {self.component} <= {self.maximum:g} B"
 
 
 @dataclass(frozen=True)
 class Requirement:
     id: str
     text: str
-    level: str
+    level: Level
     parent: str | None
     rationale: str
     traces: tuple[str, ...]
@@ -215,44 +109,6 @@ class RequirementSet:
 
     def by_id(self) -> dict[str, Requirement]:
         return {r.id: r for r in self.requirements}
-
-
-# ===================================================================== YAML with line numbers
-class _Lines:
-    """Line numbers of a composed YAML document, addressed by the path of keys/indices."""
-
-    def __init__(self, node: yaml.Node | None):
-        self.node = node
-
-    def line(self, *path: str | int) -> int | None:
-        node, line = self.node, None
-        if node is None:
-            return None
-        line = node.start_mark.line + 1
-        for key in path:
-            child = None
-            if isinstance(node, yaml.MappingNode):
-                for k, v in node.value:
-                    if isinstance(k, yaml.ScalarNode) and k.value == key:
-                        line, child = k.start_mark.line + 1, v
-                        break
-            elif isinstance(node, yaml.SequenceNode) and isinstance(key, int) and 0 <= key < len(node.value):
-                child = node.value[key]
-                line = child.start_mark.line + 1
-            if child is None:
-                return line
-            node = child
-        return line
-
-
-class _Context:
-    """Raises errors that name the file, the line, the requirement and the field."""
-
-    def __init__(self, file: str, lines: _Lines):
-        self.file, self.lines = file, lines
-
-    def error(self, message: str, path: tuple, req_id: str | None = None, field: str | None = None) -> RequirementError:
-        return RequirementError(message, self.file, self.lines.line(*path), req_id, field)
 
 
 def _display(path: Path) -> str:
@@ -308,8 +164,8 @@ def _load_text(text: str, name: str) -> RequirementSet:
         node = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.YAMLError as e:
         raise _yaml_error(e, name) from None
-    lines = _Lines(node)
-    ctx = _Context(name, lines)
+    lines = YamlLines(node)
+    ctx = SourceContext(name, lines)
     # before constructing anything: an alias can make the document recursive or exponentially
     # large, and a merge key can hide a bound behind another
     _refuse_aliases_and_merges(ctx, node)
@@ -351,7 +207,7 @@ def _yaml_error(e: yaml.YAMLError, file: str) -> RequirementError:
     return RequirementError(f"not valid YAML: {problem}", file, mark.line + 1 if mark else None)
 
 
-def _refuse_aliases_and_merges(ctx: _Context, root: yaml.Node | None) -> None:
+def _refuse_aliases_and_merges(ctx: SourceContext, root: yaml.Node | None) -> None:
     """Requirement files are plain data: anchors/aliases (``&a``, ``*a``) and merge keys (``<<``)
     are refused. A composed alias is the very node it refers to, so a node met twice is one."""
     seen: set[int] = set()
@@ -372,7 +228,7 @@ def _refuse_aliases_and_merges(ctx: _Context, root: yaml.Node | None) -> None:
             stack += list(node.value)
 
 
-def _refuse_duplicate_keys(ctx: _Context, node: yaml.Node | None, path: tuple, data: Any) -> None:
+def _refuse_duplicate_keys(ctx: SourceContext, node: yaml.Node | None, path: tuple, data: Any) -> None:
     """YAML lets a mapping repeat a key and keeps the last value: two ``max:`` lines would
     silently drop one bound. Refuse it, naming both lines."""
     if isinstance(node, yaml.MappingNode):
@@ -398,8 +254,7 @@ def _refuse_duplicate_keys(ctx: _Context, node: yaml.Node | None, path: tuple, d
         for i, item in enumerate(node.value):
             _refuse_duplicate_keys(ctx, item, path + (i,), data)
 
-
-def _string(ctx: _Context, m: Mapping, key: str, path: tuple, req_id: str | None, *,
+def _string(ctx: SourceContext, m: Mapping, key: str, path: tuple, req_id: str | None, *,
             required: bool = False) -> str | None:
     if key not in m or m[key] is None:
         if required:
@@ -407,43 +262,12 @@ def _string(ctx: _Context, m: Mapping, key: str, path: tuple, req_id: str | None
         return None
     v = m[key]
     if not isinstance(v, str) or not v.strip():
-        raise ctx.error(f"must be a non-empty string, got {_kind(v)}", path + (key,), req_id, key)
+        raise ctx.error(f"must be a non-empty string, got {describe(v)}", path + (key,), req_id, key)
     return v.strip()
 
-
-def _kind(v: Any) -> str:
-    return {bool: "a boolean", int: "a number", float: "a number", list: "a list", dict: "a mapping",
-            type(None): "nothing"}.get(type(v), type(v).__name__) + (f" ({v!r})" if not isinstance(v, (list, dict)) else "")
-
-
-def _number(ctx: _Context, v: Any, path: tuple, req_id: str, name: str, *, positive: bool = False,
-            nonnegative: bool = False) -> float:
-    if isinstance(v, str):
-        try:
-            float(v)
-        except ValueError:
-            pass
-        else:  # YAML 1.1 reads 1e9 (no point) as text
-            raise ctx.error(f"must be a number, got the text {v!r}: YAML needs a decimal point in an exponent "
-                            f"(write {float(v)!r})", path, req_id, name)
-    if isinstance(v, bool) or not isinstance(v, (int, float)):
-        raise ctx.error(f"must be a finite number, got {_kind(v)}", path, req_id, name)
-    try:
-        v = float(v)
-    except OverflowError:  # an integer of hundreds of digits
-        v = math.inf
-    if not math.isfinite(v) or abs(v) > MAX_NUMBER:
-        raise ctx.error(f"must be a finite number of at most {MAX_NUMBER:g} in magnitude", path, req_id, name)
-    if positive and v <= 0:
-        raise ctx.error(f"must be positive, got {v!r}", path, req_id, name)
-    if nonnegative and v < 0:
-        raise ctx.error(f"must not be negative, got {v!r}", path, req_id, name)
-    return float(v)
-
-
-def _requirement(ctx: _Context, entry: Any, path: tuple) -> Requirement:
+def _requirement(ctx: SourceContext, entry: Any, path: tuple) -> Requirement:
     if not isinstance(entry, dict):
-        raise ctx.error(f"a requirement must be a mapping, got {_kind(entry)}", path)
+        raise ctx.error(f"a requirement must be a mapping, got {describe(entry)}", path)
     rid = entry.get("id")
     if not isinstance(rid, str) or not ID_PATTERN.fullmatch(rid):
         raise ctx.error(f"missing or malformed 'id' ({rid!r}): a letter, then letters, digits, '_', '.', '-'",
@@ -456,11 +280,11 @@ def _requirement(ctx: _Context, entry: Any, path: tuple) -> Requirement:
     rationale = _string(ctx, entry, "rationale", path, rid, required=True)
     level = entry.get("level")
     if level not in LEVELS:
-        raise ctx.error(f"must be one of {', '.join(LEVELS)}, got {_kind(level)}",
+        raise ctx.error(f"must be one of {', '.join(LEVELS)}, got {describe(level)}",
                         path + ("level",) if "level" in entry else path, rid, "level")
     parent = entry.get("parent")
     if parent is not None and (not isinstance(parent, str) or not parent.strip()):
-        raise ctx.error(f"must be a requirement ID, got {_kind(parent)}", path + ("parent",), rid, "parent")
+        raise ctx.error(f"must be a requirement ID, got {describe(parent)}", path + ("parent",), rid, "parent")
     traces = entry.get("traces", [])
     if isinstance(traces, str):
         traces = [traces]
@@ -470,132 +294,22 @@ def _requirement(ctx: _Context, entry: Any, path: tuple) -> Requirement:
     if vb is None:
         raise ctx.error("missing field 'verified_by' (a requirement nothing verifies cannot pass; list it "
                         "with verified_by: [] to report it as untested)", path, rid, "verified_by")
-    if vb == "children":  # the shorthand of {assessment: children}
-        vb = {"assessment": "children"}
+    if isinstance(vb, str) and vb in REGISTRY and REGISTRY[vb].shorthand:  # verified_by: children
+        vb = {"assessment": vb}
     items = vb if isinstance(vb, list) else [vb]
     vpath = path + ("verified_by",)
-    verifications = tuple(_verification(ctx, v, vpath + ((i,) if isinstance(vb, list) else ()), rid)
+    verifications = tuple(parse_assessment(ctx, v, vpath + ((i,) if isinstance(vb, list) else ()), rid)
                           for i, v in enumerate(items))
-    return Requirement(rid, text, level, parent.strip() if parent else None, rationale,
+    return Requirement(rid, text, Level(level), parent.strip() if parent else None, rationale,
                        tuple(t.strip().strip("/") for t in traces), verifications, ctx.file,
                        ctx.lines.line(*path) or 0, {str(k): ctx.lines.line(*path, k) or 0 for k in entry})
 
-
-def _verification(ctx: _Context, v: Any, path: tuple, rid: str) -> Verification:
-    if not isinstance(v, dict):
-        raise ctx.error(f"must be a mapping, got {_kind(v)}", path, rid, "verified_by")
-    kind = v.get("assessment")
-    if kind not in ASSESSMENTS:
-        raise ctx.error(f"unknown assessment {kind!r}; the assessments are {', '.join(ASSESSMENTS)}",
-                        path + ("assessment",) if "assessment" in v else path, rid, "verified_by.assessment")
-    required, optional = _FIELDS[kind]
-    for key in v:
-        if key not in required | optional | _COMMON:
-            raise ctx.error(f"not a field of a {kind!r} assessment (its fields: "
-                            f"{', '.join(sorted(required | optional | _COMMON))})", path + (key,), rid,
-                            f"verified_by.{key}")
-    for key in sorted(required):
-        if key not in v or v[key] is None:
-            raise ctx.error(f"a {kind!r} assessment needs {key!r}", path, rid, f"verified_by.{key}")
-
-    def f(name: str) -> tuple:
-        return path + (name,)
-
-    def fname(name: str) -> str:
-        return f"verified_by.{name}"
-
-    kw: dict[str, Any] = {"assessment": kind, "line": ctx.lines.line(*path) or 0,
-                          "field_lines": {str(k): ctx.lines.line(*path, k) or 0 for k in v}}
-    if "description" in v:
-        kw["description"] = _string(ctx, v, "description", path, rid) or ""
-    for key in ("scenario", "signal", "reference", "loop", "component", "metric"):
-        if key in v:
-            kw[key] = _string(ctx, v, key, path, rid)
-    if kind in SCENARIO_ASSESSMENTS:
-        modes = v.get("modes", list(MODES))
-        if isinstance(modes, str):
-            modes = [modes]
-        if not isinstance(modes, list) or not modes or any(m not in MODES for m in modes):
-            raise ctx.error(f"must be a non-empty list of {', '.join(MODES)}, got {modes!r}", f("modes"), rid,
-                            fname("modes"))
-        kw["modes"] = tuple(dict.fromkeys(modes))
-    if "scenarios" in v:
-        sc = v["scenarios"]
-        if isinstance(sc, str):
-            sc = [sc]
-        if not isinstance(sc, list) or not sc or not all(isinstance(s, str) for s in sc):
-            raise ctx.error("must be a list of scenario names (or 'all')", f("scenarios"), rid, fname("scenarios"))
-        kw["scenarios"] = tuple(sc)
-    for key in ("expr", "trigger", "response"):
-        if key in v:
-            kw[key] = _expression(ctx, v[key], f(key), rid, fname(key))
-    if "window" in v:
-        w = v["window"]
-        if not isinstance(w, list) or len(w) != 2:
-            raise ctx.error(f"must be [t0, t1] in seconds, got {_kind(w)}", f("window"), rid, fname("window"))
-        t0, t1 = (_number(ctx, x, f("window"), rid, fname("window"), nonnegative=True) for x in w)
-        if t1 < t0:
-            raise ctx.error(f"[t0, t1] needs t0 <= t1, got {w!r}", f("window"), rid, fname("window"))
-        kw["window"] = (t0, t1)
-    for key, attr, pos in (("within", "within", True), ("hold", "hold", False), ("at", "at", False),
-                           ("band", "band", True)):
-        if key in v:
-            kw[attr] = _number(ctx, v[key], f(key), rid, fname(key), positive=pos, nonnegative=not pos)
-    for key, attr in (("min", "minimum"), ("max", "maximum")):
-        if key in v:
-            kw[attr] = _number(ctx, v[key], f(key), rid, fname(key))
-    if "rise" in v:
-        r = v["rise"]
-        if not isinstance(r, list) or len(r) != 2:
-            raise ctx.error("must be [low, high], fractions of the step", f("rise"), rid, fname("rise"))
-        lo, hi = (_number(ctx, x, f("rise"), rid, fname("rise")) for x in r)
-        if not 0 <= lo < hi <= 1:
-            raise ctx.error(f"needs 0 <= low < high <= 1, got {r!r}", f("rise"), rid, fname("rise"))
-        kw["rise"] = (lo, hi)
-    if kind in ("step", "margin") and kw.get("minimum") is None and kw.get("maximum") is None:
-        raise ctx.error(f"a {kind!r} assessment needs a bound: 'min' or 'max'", path, rid, fname("max"))
-    if kw.get("band", 0.02) >= 1:
-        raise ctx.error(f"the settling band is a fraction of the step, below 1, got {kw['band']!r}", f("band"), rid,
-                        fname("band"))
-    if kind == "step" and kw["metric"] == "steady_state_error" and not kw.get("reference"):
-        raise ctx.error("steady_state_error needs 'reference', the signal whose final value is the target", path,
-                        rid, fname("reference"))
-    if kind == "step" and kw["metric"] not in STEP_METRICS:
-        raise ctx.error(f"unknown step metric {kw['metric']!r}; the metrics are {', '.join(STEP_METRICS)}",
-                        f("metric"), rid, fname("metric"))
-    if kind == "margin" and kw["metric"] not in MARGIN_METRICS:
-        raise ctx.error(f"unknown margin metric {kw['metric']!r}; the metrics are {', '.join(MARGIN_METRICS)}",
-                        f("metric"), rid, fname("metric"))
-    if kind in ("rom", "ram"):
-        _number(ctx, v["max"], f("max"), rid, fname("max"), positive=True)
-    for key in ("expr", "trigger", "response"):
-        e = kw.get(key)
-        if e is not None and not e.is_predicate:
-            raise ctx.error(f"{str(e)!r} is not a condition (a comparison, and/or/not)", f(key), rid, fname(key))
-        if e is not None and not e.names:
-            # "1 < 2" holds whatever the system does: it would pass and verify nothing
-            raise ctx.error(f"{str(e)!r} reads no signal, so it says nothing about the system", f(key), rid,
-                            fname(key))
-    return Verification(**kw)
-
-
-def _expression(ctx: _Context, text: Any, path: tuple, rid: str, name: str):
-    from vmodel.expr import parse_expression
-
-    if isinstance(text, bool) or not isinstance(text, (str, int, float)):
-        raise ctx.error(f"must be an expression string, got {_kind(text)}", path, rid, name)
-    try:
-        return parse_expression(str(text))
-    except ExpressionError as e:
-        raise ctx.error(str(e), path, rid, name) from None
-
-
-def _check_parents(ctx: _Context, rs: RequirementSet) -> None:
+def _check_parents(ctx: SourceContext, rs: RequirementSet) -> None:
     ids = rs.by_id()
     index = {r.id: i for i, r in enumerate(rs.requirements)}
     parents = {r.parent for r in rs.requirements}
     for r in rs.requirements:
-        if any(v.assessment == "children" for v in r.verified_by) and r.id not in parents:
+        if any(v.needs_children for v in r.verified_by) and r.id not in parents:
             raise ctx.error("verified by its children, but no requirement names it as parent",
                             ("requirements", index[r.id], "verified_by"), r.id, "verified_by")
     for r in rs.requirements:
@@ -604,7 +318,7 @@ def _check_parents(ctx: _Context, rs: RequirementSet) -> None:
         path = ("requirements", index[r.id], "parent")
         if r.parent not in ids:
             raise ctx.error(f"the parent {r.parent!r} does not exist", path, r.id, "parent")
-        if LEVELS.index(ids[r.parent].level) > LEVELS.index(r.level):
+        if Level(ids[r.parent].level).depth > Level(r.level).depth:
             raise ctx.error(f"a {r.level} requirement cannot refine the {ids[r.parent].level} requirement "
                             f"{r.parent} (the V decomposes system -> software -> unit)", path, r.id, "parent")
     # each chain of parents is followed once (a chain thousands long must not cost its square):
@@ -626,87 +340,11 @@ def _check_parents(ctx: _Context, rs: RequirementSet) -> None:
 
 
 # ===================================================================== against the model
-@dataclass(frozen=True)
-class ModelFacts:
-    """What a requirement file may refer to, read from its model module and the ECU map."""
-
-    scenarios: Mapping[str, Any]              # name -> mbd.scenario.Scenario
-    signals: Mapping[str, frozenset[str]]     # scenario -> logged signal names
-    blocks: frozenset[str]                    # block paths below the root (of the first scenario)
-    loops: frozenset[str]                     # LOOPS of the model module
-    components: frozenset[str]                # component names of the ECU map
-
-
-def check_against_model(rs: RequirementSet, facts: ModelFacts) -> RequirementSet:
-    """Every scenario, signal, loop, component and traced block a requirement names exists.
-    Equivalence verifications without ``scenarios`` (or with ``all``) get every scenario."""
-    fixed: list[Requirement] = []
-    for r in rs.requirements:
-        def err(message: str, line: int, name: str) -> RequirementError:
-            return RequirementError(message, rs.file, line, r.id, name)
-
-        for t in r.traces:
-            if t not in facts.blocks:
-                near = sorted(b for b in facts.blocks if b.split("/")[-1] == t.split("/")[-1])
-                hint = f"; did you mean {', '.join(near)}?" if near else ""
-                raise err(f"no block {t!r} in the model {rs.model}{hint}", r.field_lines.get("traces", r.line),
-                          "traces")
-        vs = []
-        for v in r.verified_by:
-            if v.scenario is not None and v.scenario not in facts.scenarios:
-                raise err(f"unknown scenario {v.scenario!r}; {rs.model} has {', '.join(facts.scenarios)}",
-                          v.line_of("scenario"), "verified_by.scenario")
-            if v.assessment in EQUIVALENCE_ASSESSMENTS:
-                names = v.scenarios or ("all",)
-                if "all" in names:
-                    names = tuple(facts.scenarios)
-                for s in names:
-                    if s not in facts.scenarios:
-                        raise err(f"unknown scenario {s!r}; {rs.model} has {', '.join(facts.scenarios)}",
-                                  v.line_of("scenarios"), "verified_by.scenarios")
-                v = replace(v, scenarios=names)
-            if v.assessment in SCENARIO_ASSESSMENTS:
-                known = facts.signals[v.scenario]
-                for s in sorted(v.signals):
-                    if s not in known:
-                        raise err(f"unknown signal {s!r} in scenario {v.scenario}; the logged signals are "
-                                  f"{', '.join(sorted(known))}", v.line_of(_field_naming(v, s)),
-                                  f"verified_by.{_field_naming(v, s)}")
-            if v.assessment == "margin" and v.loop not in facts.loops:
-                raise err(f"unknown loop {v.loop!r}; {rs.model} defines "
-                          f"{', '.join(sorted(facts.loops)) or 'no LOOPS'}", v.line_of("loop"), "verified_by.loop")
-            if v.component is not None and v.component not in facts.components:
-                raise err(f"no ECU runs a component {v.component!r}; the components are "
-                          f"{', '.join(sorted(facts.components))}", v.line_of("component"), "verified_by.component")
-            if v.window is not None and v.scenario is not None and v.window[1] > facts.scenarios[v.scenario].t_end:
-                raise err(f"the window ends at {v.window[1]:g} s, after the scenario's end "
-                          f"({facts.scenarios[v.scenario].t_end:g} s)", v.line_of("window"), "verified_by.window")
-            if v.at is not None and v.scenario is not None and (
-                    v.at >= facts.scenarios[v.scenario].t_end if v.assessment == "step"
-                    else v.at > facts.scenarios[v.scenario].t_end):
-                raise err(f"{v.at:g} s is not inside the scenario ({facts.scenarios[v.scenario].t_end:g} s"
-                          + (", and a step needs a response after it)" if v.assessment == "step" else ")"),
-                          v.line_of("at"), "verified_by.at")
-            vs.append(v)
-        fixed.append(replace(r, verified_by=tuple(vs)))
-    return RequirementSet(rs.feature, rs.title, rs.model, rs.file, fixed, rs.model_line)
-
-
-def _field_naming(v: Verification, signal: str) -> str:
-    """The field of ``v`` whose expression or name mentions ``signal`` (for the error's line)."""
-    for name in ("expr", "trigger", "response"):
-        e = getattr(v, name)
-        if e is not None and signal in e.names:
-            return name
-    return "reference" if v.reference == signal else "signal"
-
-
-def model_facts(module: ModuleType) -> ModelFacts:
-    """Scenarios, logged signals, block paths and loops of a model module; components of the ECU
-    map. Builds each scenario's diagram (no simulation)."""
-    from mbd.compiler import compile_model
-    from mbd.scenario import build_scenario, call_user_code, load_ecu_map, loops_of, scenarios_of
-
+def model_facts(module: ModuleType, ecu_map: Mapping[str, ECU]) -> ModelFacts:
+    """Scenarios, logged signals, block paths and loops of a model module; the components of
+    ``ecu_map`` (ECU name -> :class:`codegen.ecu.ECU`). Builds each scenario's diagram and each
+    component (no simulation). A model or a component whose code fails is a
+    :class:`~mbd.errors.ModelError` naming the module, the scenario or the ECU."""
     scenarios = scenarios_of(module)
     signals: dict[str, frozenset[str]] = {}
     blocks: set[str] = set()
@@ -714,15 +352,57 @@ def model_facts(module: ModuleType) -> ModelFacts:
         d = build_scenario(module, sc)
         signals[name] = frozenset(s.name for s in compile_model(d, "float").signals)
         blocks |= set(_block_paths(d, ""))
-    # without an ECU map no requirement may name a component; a map that fails is an error
     components = frozenset(call_user_code(e.build, f"ECU {name!r}: building a component").name
-                           for name, ecu in load_ecu_map(required=False).items() for e in ecu.components)
-    return ModelFacts(scenarios, signals, frozenset(blocks), frozenset(loops_of(module)), components)
+                           for name, ecu in ecu_map.items() for e in ecu.components)
+    return ModelFacts(module.__name__, scenarios, signals, frozenset(blocks), frozenset(loops_of(module)),
+                      components)
 
 
-def _block_paths(d, prefix: str) -> Iterator[str]:
-    from mbd.diagram import Diagram
+def check_against_facts(rs: RequirementSet, facts: ModelFacts) -> list[RequirementError]:
+    """Every problem of ``rs`` against what its model has, in file order: a traced block, and
+    each verification's scenarios, signals, loops, components, windows and times
+    (:meth:`Assessment.check`). Each error names the file, the line, the requirement and the
+    field."""
+    errors: list[RequirementError] = []
+    for r in rs.requirements:
+        for t in r.traces:
+            if t not in facts.blocks:
+                near = sorted(b for b in facts.blocks if b.split("/")[-1] == t.split("/")[-1])
+                hint = f"; did you mean {', '.join(near)}?" if near else ""
+                errors.append(RequirementError(f"no block {t!r} in the model {rs.model}{hint}", rs.file,
+                                               r.field_lines.get("traces", r.line), r.id, "traces"))
+        for v in r.verified_by:
+            errors += [RequirementError(p.message, rs.file, v.line_of(p.key), r.id, f"verified_by.{p.key}")
+                       for p in v.check(facts)]
+    return errors
 
+
+def check_against_model(rs: RequirementSet, model_module: ModuleType, ecu_map: Mapping[str, ECU]
+                        ) -> list[RequirementError]:
+    """The second step after :func:`load_requirements`: every problem of ``rs`` against
+    ``model_module`` and the components of ``ecu_map`` (:func:`check_against_facts`); empty when
+    it fits. The model's or an ECU's own failure is raised (:func:`model_facts`), never taken
+    for an empty model."""
+    return check_against_facts(rs, model_facts(model_module, ecu_map))
+
+
+def resolve_against_model(rs: RequirementSet, facts: ModelFacts) -> RequirementSet:
+    """``rs`` with what the model fills in (:meth:`Assessment.resolved`: an equivalence without
+    ``scenarios``, or with ``all``, gets every scenario). Call it on a set that checked clean."""
+    fixed = [replace(r, verified_by=tuple(v.resolved(facts) for v in r.verified_by)) for r in rs.requirements]
+    return RequirementSet(rs.feature, rs.title, rs.model, rs.file, fixed, rs.model_line)
+
+
+def _model_of(rs: RequirementSet) -> ModuleType:
+    """The model module of a requirement file; a module that fails to import is an error at the
+    file's ``model:`` line."""
+    try:
+        return load_model_module(rs.model)
+    except MbdError as e:
+        raise RequirementError(str(e), rs.file, rs.model_line, None, "model") from None
+
+
+def _block_paths(d: Diagram, prefix: str) -> Iterator[str]:
     for name, child in d.children.items():
         path = f"{prefix}{name}"
         yield path
@@ -738,16 +418,15 @@ def discover(folder: str | Path = "requirements") -> list[Path]:
     return sorted(folder.glob("*.yaml")) + sorted(folder.glob("*.yml"))
 
 
-def load_feature(path: str | Path) -> RequirementSet:
-    """Load one requirement file and check it against its model module."""
-    from mbd.scenario import load_model_module
-
+def load_feature(path: str | Path, ecu_map: Mapping[str, ECU]) -> RequirementSet:
+    """Load one requirement file, check it against its model module and the components of
+    ``ecu_map`` (raising the first problem), and resolve it (:func:`resolve_against_model`)."""
     rs = load_requirements(path)
-    try:
-        module = load_model_module(rs.model)
-    except MbdError as e:
-        raise RequirementError(str(e), rs.file, rs.model_line, None, "model") from None
-    return check_against_model(rs, model_facts(module))
+    facts = model_facts(_model_of(rs), ecu_map)
+    errors = check_against_facts(rs, facts)
+    if errors:
+        raise errors[0]
+    return resolve_against_model(rs, facts)
 
 
 def component_traces(sets: list[RequirementSet], component_paths: Mapping[str, str] | None = None
@@ -775,8 +454,6 @@ def component_instances_of(diagram) -> dict[str, str]:
 
 def component_instances(module: ModuleType) -> dict[str, str]:
     """Instance path (below a scenario diagram's root) -> component name, over every scenario."""
-    from mbd.scenario import build_scenario, scenarios_of
-
     found: dict[str, str] = {}
     for sc in scenarios_of(module).values():
         found.update(component_instances_of(build_scenario(module, sc)))
@@ -787,8 +464,6 @@ def load_traces(folder: str | Path = "requirements") -> dict[str, tuple[str, ...
     """The traceability map the C backend prints: block path inside a component -> the IDs of
     every requirement (of every file in ``folder``) that traces to it. An empty map when the folder
     does not exist."""
-    from mbd.scenario import load_model_module
-
     if not Path(folder).is_dir():
         return {}
     sets = [load_requirements(p) for p in discover(folder)]

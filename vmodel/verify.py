@@ -22,25 +22,25 @@ The result is a :class:`vmodel.verdicts.VerifyReport`; :func:`vmodel.report.writ
 from __future__ import annotations
 
 import datetime as _dt
-import math
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import ModuleType
 from typing import Callable
 
 import numpy as np
 
 from mbd.errors import MbdError, SimulationError, VerificationError
-from vmodel.requirements import (CODE_ASSESSMENTS, EQUIVALENCE_ASSESSMENTS, RequirementSet,
-                              Verification, component_instances_of, discover, load_feature, load_traces)
-from vmodel.verdicts import (ERROR, FAIL, PASS, CodeLocation, ComparisonSummary, ComponentMetrics,
-                          Evidence, FeatureReport, RequirementRecord, ScenarioRun, VerifyReport)
+from codegen.inspect import find_float_calls, find_floating_point, measure_component_memory
+from mbd.scenario import load_ecu_map, load_model_module
+from vmodel.assessments import BackToBack
+from vmodel.requirements import RequirementSet, component_instances_of, discover, load_feature, load_traces
+from vmodel.verdicts import (CodeLocation, ComparisonSummary, ComponentMetrics, FeatureReport, RequirementRecord,
+                             ScenarioRun, VerifyReport)
+from vmodel.vocabulary import SIM_MODE, Mode
 
 ROOT = Path(__file__).resolve().parents[1]
-#: the simulator's mode name of each MIL mode
-_SIM_MODE = {"mil-float": "float", "mil-fixed": "fixed"}
-_LABEL = {"mil-float": "MIL-float", "mil-fixed": "MIL-fixed", "sil": "SIL"}
 
 
 @dataclass
@@ -73,7 +73,8 @@ class _Context:
     ecus: dict                                     # selected ECUs, by name
     components: dict[str, tuple[str, Path]] = field(default_factory=dict)   # component -> (ecu, ecu dir)
     runs: dict[tuple[str, str], dict] = field(default_factory=dict)       # (feature, scenario) -> mode -> SimResult
-    comparisons: dict[tuple[str, str], dict] = field(default_factory=dict)
+    #: (feature, scenario) -> its comparisons, for a scenario with a SIL run
+    comparisons: dict[tuple[str, str], BackToBack] = field(default_factory=dict)
     #: (feature, scenario) -> True when the scenario's diagram holds no component at all
     component_free: dict[tuple[str, str], bool] = field(default_factory=dict)
     #: (feature, scenario) -> its components on selected ECUs, found once when it is run
@@ -100,7 +101,9 @@ def _relative(path: Path) -> str:
 
 
 # ===================================================================== selection
-def _select_features(opts: Options) -> list[RequirementSet]:
+def _select_features(opts: Options, ecu_map: dict) -> list[RequirementSet]:
+    """The selected features' requirement files, each checked against its model and the
+    components of ``ecu_map`` (every ECU, selected or not: a requirement may name any)."""
     files = discover(opts.requirements_dir)
     if not files:
         raise VerificationError(f"no requirement files in {_relative(opts.requirements_dir)}")
@@ -110,7 +113,7 @@ def _select_features(opts: Options) -> list[RequirementSet]:
             raise VerificationError(f"unknown feature {name!r}; the features are {', '.join(sorted(by_name))} "
                                     f"({_relative(opts.requirements_dir)}/*.yaml)")
     chosen = [by_name[n] for n in dict.fromkeys(opts.features)] if opts.features else files
-    sets = [load_feature(f) for f in chosen]
+    sets = [load_feature(f, ecu_map) for f in chosen]
     for f, rs in zip(chosen, sets):
         if rs.feature != f.stem:
             raise VerificationError(f"{rs.file}: 'feature: {rs.feature}' must match the file name ({f.stem})")
@@ -167,7 +170,7 @@ def _run_scenarios(ctx: _Context, rs: RequirementSet, feature: FeatureReport) ->
         run = ScenarioRun(name, sc.description, sc.t_end, ())
         feature.scenarios.append(run)
         programs = {}
-        for mode, sim_mode in _SIM_MODE.items():
+        for mode, sim_mode in SIM_MODE.items():
             t0 = time.perf_counter()
             sim = Simulator(build_scenario(module, sc), mode=sim_mode, dt=sc.dt)
             programs[mode] = sim.program
@@ -177,17 +180,17 @@ def _run_scenarios(ctx: _Context, rs: RequirementSet, feature: FeatureReport) ->
                 raise SimulationError(f"{rs.model}: scenario {name!r}: {e}") from None
             for signal, (t, kind) in runs[mode].non_finite().items():
                 # not an error (an assessment on it fails), but worth saying where it started
-                ctx.report.notes.append(f"{rs.feature}/{name} {_LABEL[mode]}: signal {signal!r} is {kind} from "
+                ctx.report.notes.append(f"{rs.feature}/{name} {mode.label}: signal {signal!r} is {kind} from "
                                         f"t = {t:g} s on")
             ctx.timed("MIL", time.perf_counter() - t0)
-            ctx.say(f"{rs.feature}/{name}: {_LABEL[mode]} {sc.t_end:g} s simulated")
+            ctx.say(f"{rs.feature}/{name}: {mode.label} {sc.t_end:g} s simulated")
         model = build_scenario(module, sc)
         placed = ctx.placed[(rs.feature, name)] = _placements(ctx, model)
         ctx.component_free[(rs.feature, name)] = not model.components()
         if placed:
             t0 = time.perf_counter()
             try:
-                runs["sil"] = harness.run(model, sc.t_end, "sil", dt=sc.dt, generated=Path(ctx.opts.generated_dir))
+                runs[Mode.SIL] = harness.run(model, sc.t_end, "sil", dt=sc.dt, generated=Path(ctx.opts.generated_dir))
             except MbdError as e:
                 run.error = f"SIL: {e}"
                 ctx.say(f"{rs.feature}/{name}: SIL FAILED: {e}")
@@ -196,18 +199,16 @@ def _run_scenarios(ctx: _Context, rs: RequirementSet, feature: FeatureReport) ->
             ctx.timed("SIL", time.perf_counter() - t0)
         run.modes = tuple(runs)
         ctx.runs[(rs.feature, name)] = runs
-        cmps = {}
-        if "sil" in runs:
-            exact = compare_bitexact(runs["mil-fixed"], runs["sil"], names=("MIL-fixed", "SIL"))
-            tolerances = reader_tolerances(programs["mil-fixed"], runs["sil"])
-            tol = compare_tolerance(runs["mil-float"], runs["sil"], tolerances, names=("MIL-float", "SIL"))
-            cmps = {"bit_exact": exact, "tolerance": tol, "tolerances": tolerances}
+        tolerances = None
+        if Mode.SIL in runs:
+            exact = compare_bitexact(runs[Mode.MIL_FIXED], runs[Mode.SIL], names=("MIL-fixed", "SIL"))
+            tolerances = reader_tolerances(programs[Mode.MIL_FIXED], runs[Mode.SIL])
+            tol = compare_tolerance(runs[Mode.MIL_FLOAT], runs[Mode.SIL], tolerances, names=("MIL-float", "SIL"))
+            ctx.comparisons[(rs.feature, name)] = BackToBack(exact, tol, tolerances)
             for c in (exact, tol):
                 run.comparisons.append(ComparisonSummary(c.kind, c.reference, c.candidate, c.ok, c.table()))
-        ctx.comparisons[(rs.feature, name)] = cmps
         if ctx.opts.plots:
-            run.overlay = _overlay(runs, cmps.get("tolerances"), list(sc.plot) if sc.plot else None,
-                                   f"{rs.feature}: {name}")
+            run.overlay = _overlay(runs, tolerances, list(sc.plot) if sc.plot else None, f"{rs.feature}: {name}")
 
 
 def _overlay(runs: dict, tolerances: dict | None, signals: list[str] | None, title: str) -> bytes:
@@ -216,13 +217,13 @@ def _overlay(runs: dict, tolerances: dict | None, signals: list[str] | None, tit
     within +-1 is within tolerance, whatever the signal's scale)."""
     from vmodel.report import overlay_plot
 
-    series = {_LABEL[m]: (r.time, r.signals) for m, r in runs.items()}
+    series = {Mode(m).label: (r.time, r.signals) for m, r in runs.items()}
     first = next(iter(runs.values()))
     signals = signals or first.names
     units = dict(first.units)
     shown = list(signals)
-    if "sil" in runs and tolerances:
-        sil, flt = runs["sil"], runs["mil-float"]
+    if Mode.SIL in runs and tolerances:
+        sil, flt = runs[Mode.SIL], runs[Mode.MIL_FLOAT]
         ratios, plus, minus = {}, {}, {}
         for n in signals:
             d = sil.signals[n] - flt.signals[n]
@@ -244,178 +245,46 @@ def _overlay(runs: dict, tolerances: dict | None, signals: list[str] | None, tit
 
 
 # ===================================================================== 5. assessments
-def _env(result) -> tuple[np.ndarray, dict[str, np.ndarray]]:
-    return result.time, dict(result.signals)
+@dataclass
+class _FeatureRun:
+    """What the assessments of one feature are evaluated on
+    (:class:`vmodel.assessments.EvaluationContext`): this run's traces, comparisons and
+    generated code."""
 
+    ctx: _Context
+    feature: str
+    model: ModuleType
+    report: FeatureReport
 
-def _evidence(v: Verification, rid: str, mode: str, outcome, scenario: str | None) -> Evidence:
-    vacuous = getattr(outcome, "vacuous", False)
-    verdict = PASS if outcome.passed and not vacuous else FAIL
-    detail = outcome.detail
-    margin = outcome.margin
-    if vacuous:
-        detail = f"{detail} (the scenario never exercised the requirement)"
-    if vacuous or detail.startswith("inconclusive"):
-        margin = None                     # no margin to speak of: nothing was shown either way
-    measured = outcome.measured
-    if measured is not None and not math.isfinite(measured) and math.isnan(measured):
-        measured = None
-    return Evidence(rid, mode, verdict, v.assessment, detail, scenario, measured, outcome.unit, margin,
-                    outcome.worst_time)
+    @property
+    def plots(self) -> bool:
+        return self.ctx.opts.plots
 
+    def runs(self, scenario: str) -> dict:
+        return self.ctx.runs.get((self.feature, scenario), {})
 
-def _scenario_evidence(ctx: _Context, rs: RequirementSet, rid: str, v: Verification) -> list[Evidence]:
-    from vmodel import assessments as A
+    def back_to_back(self, scenario: str) -> BackToBack | None:
+        return self.ctx.comparisons.get((self.feature, scenario))
 
-    out = []
-    runs = ctx.runs.get((rs.feature, v.scenario), {})
-    for mode in v.modes:
-        if mode not in runs:
-            if mode == "sil":
-                why = _no_sil_reason(ctx, rs.feature, v.scenario)
-                if why is not None:
-                    out.append(Evidence(rid, mode, ERROR, v.assessment, why, v.scenario))
-                # else: its components are on ECUs this run does not select: no evidence here
-            continue
-        result = runs[mode]
-        t, env = _env(result)
-        try:
-            if v.assessment == "always":
-                o = A.assess_always(t, v.expr, env, v.window, unit=_unit_of(v.expr, result.units))
-            elif v.assessment == "eventually":
-                o = A.assess_eventually(t, v.expr, env, v.window, unit=_unit_of(v.expr, result.units))
-            elif v.assessment == "trigger_response":
-                o = A.assess_trigger_response(t, v.trigger, v.response, env, v.within, v.hold, v.window,
-                                              unit=_unit_of(v.response, result.units))
-            else:  # step
-                # with a reference, the step goes to its final value (the set speed), not to
-                # wherever the response happens to end: a response settling off target must fail
-                reference = float(env[v.reference][-1]) if v.reference else None
-                o = A.assess_step(t, env[v.signal], v.at, v.metric, minimum=v.minimum, maximum=v.maximum,
-                                  reference=reference, unit=result.units.get(v.signal) or "",
-                                  settling_band=v.band, rise_limits=v.rise,
-                                  **({"y_final": reference} if reference is not None else {}))
-        except MbdError as e:
-            out.append(Evidence(rid, mode, ERROR, v.assessment, str(e), v.scenario))
-            continue
-        ev = _evidence(v, rid, mode, o, v.scenario)
-        if v.assessment == "trigger_response":
-            ev.measured_unit = "s"                    # the longest response delay
-        if ctx.opts.plots:
-            ev.plot = _evidence_plot(v, rid, mode, t, env, result.units, o)
-        out.append(ev)
-    return out
+    def no_sil_reason(self, scenario: str) -> str | None:
+        return _no_sil_reason(self.ctx, self.feature, scenario)
 
+    def component_dir(self, component: str) -> Path | None:
+        placed = self.ctx.components.get(component)
+        return placed[1] if placed else None
 
-def _unit_of(expr, units) -> str:
-    """The unit of a condition's robustness: that of the signals it compares, when they agree
-    (``abs(v - v_ref) < 1`` is in m/s); empty when they differ or have none."""
-    found = {units.get(n) or "" for n in expr.names}
-    unit = found.pop() if len(found) == 1 else ""
-    return "" if unit == "1" else unit            # "1": dimensionless (a throttle fraction)
+    def floating_point(self, component: str) -> list[str]:
+        return _floats(self.ctx, component)
 
+    def memory(self, component: str):
+        return _memory(self.ctx, component)
 
-def _evidence_plot(v: Verification, rid: str, mode: str, t, env, units, outcome) -> bytes:
-    """What the assessment read: the robustness of its condition over time (0 is the boundary
-    of violation; for a trigger-response the response's, the worst trigger event marked), or for a
-    step metric the signal and its reference."""
-    from vmodel.report import evidence_plot
+    def relative(self, path: Path) -> str:
+        return _relative(path)
 
-    bounds: list[float] = []
-    spans: list[tuple[float, float, str]] = []
-    if v.assessment == "step":
-        traces = {n: env[n] for n in (v.signal, v.reference) if n}
-        unit = units.get(v.signal) or ""
-        y = env[v.signal]
-        before = t <= v.at
-        y0 = float(y[before][-1]) if before.any() else float(y[0])
-        target = float(env[v.reference][-1]) if v.reference else float(y[-1])
-        step = abs(target - y0)
-        if v.metric == "settling_time":
-            bounds = [target - v.band * step, target + v.band * step]
-        elif v.metric == "overshoot" and v.maximum is not None:
-            bounds = [target + np.sign(target - y0) * v.maximum / 100.0 * step]
-    else:
-        cond = v.response if v.assessment == "trigger_response" else v.expr
-        # (the trigger's own robustness is in its own units; the worst point marks its event)
-        traces = {f"margin of {cond}": cond.robustness(env, t)}
-        bounds = [0.0]
-        if v.assessment == "trigger_response" and outcome.worst_time is not None:
-            from vmodel.assessments import trigger_response_events
+    def records(self) -> list[RequirementRecord]:
+        return self.report.requirements
 
-            t0 = outcome.worst_time
-            spans = [(t0, t0 + v.within, f"response due (worst trigger at {t0:g} s, {v.within:g} s)")]
-            events = trigger_response_events(t, v.trigger, v.response, env, v.within, v.hold, v.window)
-            k = int(np.argmin(np.abs(events.times - t0)))
-            if np.isfinite(events.delays[k]):
-                start = t0 + float(events.delays[k])
-                spans.append((start, start + v.hold, f"answered at {start:g} s, held {v.hold:g} s"))
-        unit = next((units.get(n) or "" for n in sorted(cond.names) if units.get(n)), "")
-    where = f" {v.scenario}" if v.scenario else ""
-    return evidence_plot(t, traces, f"{rid} [{_LABEL.get(mode, mode)}]{where}: {v.assessment}", window=v.window,
-                         worst_time=outcome.worst_time, bounds=bounds, unit=unit, spans=spans,
-                         passed=outcome.passed and not getattr(outcome, "vacuous", False))
-
-
-def _margin_evidence(ctx: _Context, rs: RequirementSet, rid: str, v: Verification) -> list[Evidence]:
-    from vmodel import assessments as A
-    from mbd.scenario import load_model_module, loops_of
-
-    result = ctx.runs[(rs.feature, v.scenario)]["mil-float"]
-    k = int(np.argmin(np.abs(result.time - v.at)))
-    op = {n: float(result.signals[n][k]) for n in result.names}
-    try:
-        loop = loops_of(load_model_module(rs.model))[v.loop].build(op)
-        o = A.assess_margin(loop, v.metric, minimum=v.minimum, maximum=v.maximum)
-    except MbdError as e:
-        return [Evidence(rid, "model", ERROR, v.assessment, str(e), v.scenario)]
-    except KeyboardInterrupt:
-        raise
-    except BaseException as e:  # the model's own loop function failed (or called sys.exit)
-        from mbd.scenario import raised
-
-        return [Evidence(rid, "model", ERROR, v.assessment, f"loop {v.loop!r}: {raised(e)}", v.scenario)]
-    # the operating point names the evidence: one loop is checked at several
-    ev = _evidence(v, rid, "model", o, f"{v.scenario} at {v.at:g} s")
-    point = ", ".join(f"{n} = {x:.4g}" for n, x in op.items())
-    ev.detail = f"{ev.detail} (linearized at t = {result.time[k]:g} s of MIL-float: {point})"
-    return [ev]
-
-
-def _equivalence_evidence(ctx: _Context, rs: RequirementSet, rid: str, v: Verification) -> list[Evidence]:
-    from sil.compare import tolerance_margin
-
-    out = []
-    for name in v.scenarios:
-        runs = ctx.runs.get((rs.feature, name), {})
-        cmps = ctx.comparisons.get((rs.feature, name), {})
-        if "sil" not in runs:
-            why = _no_sil_reason(ctx, rs.feature, name)
-            if why is not None:
-                out.append(Evidence(rid, "sil", ERROR, v.assessment, why, name))
-            continue
-        if v.assessment == "bit_exact":
-            c = cmps["bit_exact"]
-            # how many stored values differ (0: bit for bit), by the comparison's own rule (a double
-            # by its bit pattern, so identical NaNs do not count), and the first difference
-            a = runs["mil-fixed"]
-            differ = sum(s.differing for s in c.signals)
-            total = sum(len(a.stored[n]) for n in a.names)
-            detail = (f"all {total} stored values of {', '.join(a.names)} equal" if c.ok else
-                      f"{differ} of {total} stored values differ; first divergence: {c.first_divergence}")
-            out.append(Evidence(rid, "sil", PASS if c.ok else FAIL, v.assessment, detail, name, float(differ),
-                                "values", -float(differ), c.first_divergence.time if c.first_divergence else None))
-        else:
-            c = cmps["tolerance"]
-            m = tolerance_margin(runs["mil-float"], runs["sil"], cmps["tolerances"])
-            largest = max(c.signals, key=lambda s: s.max_error_lsb or 0.0)
-            detail = (f"closest to the tolerance: {m.signal} at t = {m.time:g} s, |MIL-float - SIL| = "
-                      f"{m.error / m.lsb:.4g} of {m.bound / m.lsb:.4g} LSB allowed; largest error "
-                      f"{largest.name} {largest.max_error_lsb or 0:.1f} LSB"
-                      + ("" if c.ok else f"; first violation: {c.first_divergence}"))
-            out.append(Evidence(rid, "sil", PASS if c.ok else FAIL, v.assessment, detail, name,
-                                m.error / m.lsb, "LSB", m.margin_lsb, m.time))
-    return out
 
 
 def _no_sil_reason(ctx: _Context, feature: str, scenario: str) -> str | None:
@@ -434,36 +303,9 @@ def _feature_scenarios(ctx: _Context, feature: str) -> list[ScenarioRun]:
     return next((f.scenarios for f in ctx.report.features if f.name == feature), [])
 
 
-def _code_evidence(ctx: _Context, rid: str, v: Verification) -> list[Evidence]:
-    from vmodel import assessments as A
-
-    if v.component not in ctx.components:
-        return []  # its ECU is not selected
-    ecu, ecu_dir = ctx.components[v.component]
-    try:
-        if v.assessment == "no_float":
-            found = _floats(ctx, v.component)
-            c_file = _relative(ecu_dir / f"{v.component}.c")
-            detail = f"no float or double type, constant or soft-float call in {c_file}" if not found else \
-                f"floating point in {c_file}: {', '.join(found[:5])}"
-            return [Evidence(rid, "code", PASS if not found else FAIL, v.assessment, detail, None,
-                             float(len(found)), "uses", -float(len(found)))]
-        mem = _memory(ctx, v.component)
-        if mem is None:
-            return [Evidence(rid, "code", ERROR, v.assessment, f"{v.component}: no compiler to measure its size")]
-        measured = float(mem.rom if v.assessment == "rom" else mem.ram)
-        o = A.assess_bound(measured, maximum=v.maximum, unit="B",
-                           what=f"{v.assessment.upper()} of {v.component} ({mem.compiler})")
-    except MbdError as e:
-        return [Evidence(rid, "code", ERROR, v.assessment, str(e))]
-    return [_evidence(v, rid, "code", o, None)]
-
-
 def _floats(ctx: _Context, component: str) -> list[str]:
     """Floating point in the component: in its preprocessed source (types and constants), and in
     its object on the ECU's compiler (calls of the soft-float runtime)."""
-    from codegen.inspect import find_float_calls, find_floating_point
-
     if component not in ctx.floats:
         ecu, ecu_dir = ctx.components[component]
         profile = ctx.ecus[ecu].profile
@@ -478,25 +320,10 @@ def _floats(ctx: _Context, component: str) -> list[str]:
 
 
 def _memory(ctx: _Context, component: str):
-    from codegen.inspect import measure_component_memory
-
     if component not in ctx.memory:
         ecu, ecu_dir = ctx.components[component]
         ctx.memory[component] = measure_component_memory(ecu_dir, component, ctx.ecus[ecu].profile)
     return ctx.memory[component]
-
-
-def _children_evidence(rid: str, feature: FeatureReport) -> list[Evidence]:
-    """A requirement verified by its decomposition: one piece of evidence that passes when every
-    child (a requirement naming it as parent) has evidence and passes."""
-    children = [c for c in feature.requirements if c.parent == rid]
-    verdicts = {c.id: c.verdict for c in children}
-    bad = [f"{i} {(v or 'untested').upper()}" for i, v in verdicts.items() if v != PASS]
-    verdict = PASS if not bad else (ERROR if any(v == ERROR for v in verdicts.values()) else FAIL)
-    detail = (f"every refining requirement passes: {', '.join(verdicts)}" if not bad
-              else f"refining requirements that do not pass: {', '.join(bad)}")
-    return [Evidence(rid, "children", verdict, "children", detail, None, float(len(children) - len(bad)),
-                     "children", None)]
 
 
 def _children_first(requirements: list) -> list:
@@ -523,20 +350,14 @@ def _children_first(requirements: list) -> list:
 
 
 def _assess(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> None:
+    """Every verification of every requirement, each evaluated by its kind
+    (:meth:`vmodel.assessments.Assessment.evaluate`)."""
     t0 = time.perf_counter()
+    on = _FeatureRun(ctx, rs.feature, load_model_module(rs.model), feature)
     for r in _children_first(rs.requirements):
         rec = next(x for x in feature.requirements if x.id == r.id)
         for v in r.verified_by:
-            if v.assessment == "children":
-                rec.evidence += _children_evidence(r.id, feature)
-            elif v.assessment in CODE_ASSESSMENTS:
-                rec.evidence += _code_evidence(ctx, r.id, v)
-            elif v.assessment in EQUIVALENCE_ASSESSMENTS:
-                rec.evidence += _equivalence_evidence(ctx, rs, r.id, v)
-            elif v.assessment == "margin":
-                rec.evidence += _margin_evidence(ctx, rs, r.id, v)
-            else:
-                rec.evidence += _scenario_evidence(ctx, rs, r.id, v)
+            rec.evidence += v.evaluate(r.id, on)
         verdict = rec.verdict
         ctx.say(f"{r.id}: {verdict.upper() if verdict else 'UNTESTED'} ({len(rec.evidence)} checks)")
     ctx.timed("assessments", time.perf_counter() - t0)
@@ -648,7 +469,7 @@ def verify(opts: Options | None = None) -> VerifyReport:
                           tool_version=_tool_version())
     t_start = time.perf_counter()
     t0 = time.perf_counter()
-    sets = _select_features(opts)
+    sets = _select_features(opts, load_ecu_map())
     ctx = _Context(opts, report, _select_ecus(opts))
     # the traces of every feature in the folder, not only the selected ones: the generated C is one
     # artefact, and its comments must not depend on what this run verifies

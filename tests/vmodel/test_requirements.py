@@ -7,8 +7,9 @@ from pathlib import Path
 import pytest
 
 from mbd.errors import RequirementError
+from models.ecus import ECUS
 from vmodel.requirements import (LEVELS, MODES, component_traces, load_feature, load_requirements,
-                              load_traces)
+                                 load_traces)
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -51,12 +52,12 @@ def line_of(text: str, needle: str, nth: int = 0) -> int:
 def error_of(tmp_path: Path, text: str, *, model: bool = False) -> RequirementError:
     p = write(tmp_path, text)
     with pytest.raises(RequirementError) as info:
-        (load_feature if model else load_requirements)(p)
+        load_feature(p, ECUS) if model else load_requirements(p)
     return info.value
 
 
 def test_the_base_file_loads_and_resolves_against_the_model(tmp_path):
-    rs = load_feature(write(tmp_path, BASE))
+    rs = load_feature(write(tmp_path, BASE), ECUS)
     assert [r.id for r in rs] == ["D-SYS-001", "D-SW-001"]
     sys_req, sw_req = rs.requirements
     assert sys_req.level == "system" and sys_req.parent is None and sw_req.parent == "D-SYS-001"
@@ -174,7 +175,7 @@ def test_traces_map_component_instances_to_component_names(tmp_path):
 
 
 def test_the_shipped_requirements_load_and_cover_every_level():
-    rs = load_feature(ROOT / "requirements" / "cruise_control.yaml")
+    rs = load_feature(ROOT / "requirements" / "cruise_control.yaml", ECUS)
     assert len(rs.requirements) >= 10
     assert {r.level for r in rs} == set(LEVELS)
     assert all(r.rationale for r in rs)

@@ -19,14 +19,19 @@ from __future__ import annotations
 import math
 import warnings
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
-import control
 import numpy as np
-import scipy.optimize
 
 from mbd.errors import AssessmentError
 from vmodel.expr import Expr, always, eventually, sample_period, window_samples
+
+if TYPE_CHECKING:
+    import control
+
+# python-control (and the scipy it loads) is imported by the functions that compute with it, not
+# with this module: it takes seconds to import, and the assessment registry (which requirement
+# loading and ``mbd --help`` need) imports this module for its metric tables only.
 
 __all__ = ["Outcome", "assess_always", "assess_eventually", "TriggerEvents", "trigger_response_events",
            "assess_trigger_response", "StepMetrics", "step_metrics", "assess_step", "STEP_METRICS",
@@ -338,6 +343,8 @@ def step_metrics(t: Any, y: Any, t_step: float, *, y_initial: float | None = Non
     sgn = math.copysign(1.0, step)
     up = sgn * ys                                     # the response in the step's direction
     if np.any(up - hi * abs(step) >= 0):
+        import control  # lazy: see the module's imports
+
         info = control.step_info(ys, T=ts, yfinal=step, SettlingTimeThreshold=settling_band,
                                  RiseTimeLimits=(lo, hi))
         rise, settling = info["RiseTime"], info["SettlingTime"]
@@ -470,6 +477,9 @@ class LoopMargins:
 
 
 def _bandwidth(closed: control.LTI, dbdrop: float = -3.0) -> float:
+    import control  # lazy: see the module's imports
+    import scipy.optimize
+
     if closed.isctime():
         return float(control.bandwidth(closed, dbdrop))
     # python-control 0.10.2 evaluates a discrete system at z = j*w in bandwidth() (fixed upstream,
@@ -494,6 +504,8 @@ def loop_margins(loop: control.LTI) -> LoopMargins:
     ``control.stability_margins(loop)`` and the bandwidth of ``control.feedback(loop, 1)``; for a
     discrete loop a phase crossover exactly at the Nyquist frequency is included (python-control
     misses it)."""
+    import control  # lazy: see the module's imports
+
     if not isinstance(loop, control.LTI) or not loop.issiso():
         raise AssessmentError(f"loop margins need a SISO python-control LTI system, got {type(loop).__name__}")
     if loop.isdtime() and loop.dt is True:

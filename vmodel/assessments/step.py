@@ -1,0 +1,76 @@
+"""``step``: one step-response metric of a signal against bounds."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable, Iterator, Mapping
+
+import numpy as np
+
+from mbd.errors import RequirementError
+from vmodel.assessments.base import (ModelFacts, Problem, TraceAssessment, bound_text, choice, fractions, number,
+                                     register, spec, text)
+from vmodel.assessments.measures import STEP_METRICS, Outcome, assess_step
+
+
+@register("step")
+@dataclass(frozen=True, kw_only=True)
+class Step(TraceAssessment):
+    """A :data:`~vmodel.assessments.STEP_METRICS` metric of ``signal`` for a step at ``at`` s,
+    against ``min``/``max`` (:func:`~vmodel.assessments.assess_step`). With ``reference`` the step
+    goes to the reference's final value, not to wherever the response happens to end."""
+
+    signal: str = spec(text, required=True)
+    at: float = spec(number(nonnegative=True), required=True)
+    metric: str = spec(choice(tuple(STEP_METRICS), "step metric"), required=True)
+    minimum: float | None = spec(number(), key="min")
+    maximum: float | None = spec(number(), key="max")
+    reference: str | None = spec(text)
+    band: float = spec(number(positive=True), default=0.02)
+    rise: tuple[float, float] = spec(fractions, default=(0.1, 0.9))
+    signal_fields = ("signal", "reference")
+
+    def validate(self, problem: Callable[..., RequirementError]) -> None:
+        if self.minimum is None and self.maximum is None:
+            raise problem(f"a {self.kind!r} assessment needs a bound: 'min' or 'max'", "max", at_field=False)
+        if self.band >= 1:
+            raise problem(f"the settling band is a fraction of the step, below 1, got {self.band!r}", "band")
+        if self.metric == "steady_state_error" and not self.reference:
+            raise problem("steady_state_error needs 'reference', the signal whose final value is the target",
+                          "reference", at_field=False)
+
+    def check(self, facts: ModelFacts) -> Iterator[Problem]:
+        found = list(super().check(facts))
+        yield from found
+        if self.scenario in facts.scenarios:
+            t_end = facts.scenarios[self.scenario].t_end
+            if self.at >= t_end:
+                yield Problem(f"{self.at:g} s is not inside the scenario ({t_end:g} s, and a step needs a "
+                              "response after it)", "at")
+
+    def summary(self) -> str:
+        return f"{self.scenario}: step of {self.signal} at {self.at:g} s: {self.metric} " \
+               f"{bound_text(self.minimum, self.maximum)}"
+
+    def outcome(self, t: np.ndarray, env: Mapping[str, np.ndarray], units: Mapping[str, str]) -> Outcome:
+        # with a reference, the step goes to its final value (the set speed), not to wherever the
+        # response happens to end: a response settling off target must fail
+        reference = float(env[self.reference][-1]) if self.reference else None
+        return assess_step(t, env[self.signal], self.at, self.metric, minimum=self.minimum, maximum=self.maximum,
+                           reference=reference, unit=units.get(self.signal) or "", settling_band=self.band,
+                           rise_limits=self.rise, **({"y_final": reference} if reference is not None else {}))
+
+    def plot(self, rid: str, mode: str, t: np.ndarray, env: Mapping[str, np.ndarray], units: Mapping[str, str],
+             outcome: Outcome) -> bytes:
+        """The signal and its reference; the settling band, or the overshoot limit."""
+        traces = {n: env[n] for n in (self.signal, self.reference) if n}
+        y = env[self.signal]
+        before = t <= self.at
+        y0 = float(y[before][-1]) if before.any() else float(y[0])
+        target = float(env[self.reference][-1]) if self.reference else float(y[-1])
+        step = abs(target - y0)
+        bounds: list[float] = []
+        if self.metric == "settling_time":
+            bounds = [target - self.band * step, target + self.band * step]
+        elif self.metric == "overshoot" and self.maximum is not None:
+            bounds = [target + np.sign(target - y0) * self.maximum / 100.0 * step]
+        return self.draw(rid, mode, t, traces, outcome, bounds=bounds, unit=units.get(self.signal) or "")
