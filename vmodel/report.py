@@ -675,7 +675,7 @@ def render_verdict_table(report: VerifyReport) -> str:
     for ecu, differences in sorted(report.codegen.items()):
         if differences:
             lines.append(f"  STALE    {ecu}: {_plural(len(differences), 'difference')} (run mbd codegen)")
-    lines.append(f"verdict: {'PASS' if report.ok else 'FAIL'}")
+    lines.append(f"verdict: {_verdict_word(PASS if report.ok else FAIL)}")
     return "\n".join(lines)
 
 

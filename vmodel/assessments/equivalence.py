@@ -4,7 +4,7 @@ from __future__ import annotations
 from dataclasses import dataclass, replace
 from typing import Any, Iterator, Mapping
 
-from sil.compare import tolerance_margin
+from sil.compare import ComparisonKind, tolerance_margin
 from vmodel.assessments.base import (Assessment, BackToBack, EvaluationContext, ModelFacts, Problem, register,
                                      scenario_names, spec, unknown_scenario)
 from vmodel.verdicts import Evidence
@@ -51,7 +51,8 @@ class _Equivalence(Assessment):
         raise NotImplementedError
 
 
-@register("bit_exact")
+# the kind is the comparison kind it reads: one spelling, sil.compare.ComparisonKind
+@register(ComparisonKind.BIT_EXACT)
 @dataclass(frozen=True, kw_only=True)
 class BitExact(_Equivalence):
     """MIL-fixed against SIL, every stored value (``sil.compare.compare_bitexact``). Measured:
@@ -73,7 +74,7 @@ class BitExact(_Equivalence):
                         -float(differ), c.first_divergence.time if c.first_divergence else None)
 
 
-@register("tolerance")
+@register(ComparisonKind.TOLERANCE)
 @dataclass(frozen=True, kw_only=True)
 class Tolerance(_Equivalence):
     """MIL-float against SIL within ``sil.compare``'s type-derived tolerance. Measured: the

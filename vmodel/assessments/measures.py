@@ -1,4 +1,6 @@
-"""Requirement assessments: vectorized checks of a trace (or a loop) with a robustness margin.
+"""The measures of the assessments: vectorized checks of a trace (or a loop) with a robustness margin.
+
+They know nothing of requirement files; the kinds of :mod:`vmodel.assessments` call them.
 
 Each assessment returns an :class:`Outcome`: whether it passed, and its *margin* -- how far from
 violation it is, in the unit of the quantity checked (positive: satisfied with that much room;

@@ -39,8 +39,7 @@ class Step(TraceAssessment):
                           "reference", at_field=False)
 
     def check(self, facts: ModelFacts) -> Iterator[Problem]:
-        found = list(super().check(facts))
-        yield from found
+        yield from super().check(facts)
         if self.scenario in facts.scenarios:
             t_end = facts.scenarios[self.scenario].t_end
             if self.at >= t_end:
