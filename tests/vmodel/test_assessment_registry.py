@@ -67,7 +67,8 @@ def scratch_kinds():
 
 # ------------------------------------------------------------------------- the registry
 def test_every_shipped_kind_is_registered_with_its_documented_fields():
-    assert set(kinds()) == {"always", "eventually", "trigger_response", "step", "margin", "bit_exact",
+    # (a superset: a kind added later must not need an edit here)
+    assert set(kinds()) >= {"always", "eventually", "trigger_response", "step", "margin", "bit_exact",
                             "tolerance", "no_float", "rom", "ram", "children"}
     # the fields docs/requirements.md has always listed, plus the two every kind takes
     assert REGISTRY["trigger_response"].yaml_keys() == tuple(sorted(
@@ -89,7 +90,7 @@ def test_a_new_kind_is_one_class_and_nothing_else(tmp_path, scratch_kinds):
     """A kind defined here, in no module of vmodel: the loader reads its fields, the check finds
     its unknown signal, and its evidence comes out of evaluate -- nothing else names it."""
 
-    @register("final_value")
+    @register("scratch_final_value")
     @dataclass(frozen=True, kw_only=True)
     class FinalValue(TraceAssessment):
         signal: str = spec(text, required=True)
@@ -108,7 +109,7 @@ def test_a_new_kind_is_one_class_and_nothing_else(tmp_path, scratch_kinds):
 
     text_ = ONE.format(model="models.cruise_control").replace(
         "      - {assessment: rom, component: cruise_ctrl, max: 4096}",
-        "      - {scenario: hill_4deg, assessment: final_value, signal: v, max: 30, modes: [mil-float]}")
+        "      - {scenario: hill_4deg, assessment: scratch_final_value, signal: v, max: 30, modes: [mil-float]}")
     rs = load_requirements(write(tmp_path, text_))
     v = rs.requirements[0].verified_by[1]
     assert isinstance(v, FinalValue) and v.maximum == 30.0 and v.modes == (Mode.MIL_FLOAT,)
@@ -125,7 +126,7 @@ def test_a_new_kind_is_one_class_and_nothing_else(tmp_path, scratch_kinds):
                           no_sil_reason=lambda scenario: None)
     (ev,) = v.evaluate("D-SYS-001", ctx)
     assert (ev.verdict, ev.kind, ev.mode, ev.measured, ev.margin, ev.scenario) == \
-        (PASS, "final_value", "mil-float", 27.5, 2.5, "hill_4deg")
+        (PASS, "scratch_final_value", "mil-float", 27.5, 2.5, "hill_4deg")
     run.signals["v"] = np.array([20.0, 25.0, 31.0])
     (ev,) = v.evaluate("D-SYS-001", ctx)
     assert ev.verdict == FAIL and ev.margin == -1.0
