@@ -270,7 +270,7 @@ class BackToBack:
 
     bit_exact: Comparison              # MIL-fixed against SIL
     tolerance: Comparison              # MIL-float against SIL
-    tolerances: Mapping[str, tuple[float, float]]   # signal -> (abs, rel), of the tolerance comparison
+    tolerances: dict[str, tuple[float, float]]      # signal -> (abs, rel), of the tolerance comparison
 
 
 class EvaluationContext(Protocol):
@@ -411,7 +411,7 @@ class Assessment:
         vacuous = getattr(outcome, "vacuous", False)
         verdict = PASS if outcome.passed and not vacuous else FAIL
         detail = outcome.detail
-        margin = outcome.margin
+        margin: float | None = outcome.margin
         if vacuous:
             detail = f"{detail} (the scenario never exercised the requirement)"
         if vacuous or detail.startswith("inconclusive"):
@@ -575,7 +575,7 @@ def register(kind: str) -> Callable[[type[Assessment]], type[Assessment]]:
         if not (isinstance(cls, type) and issubclass(cls, Assessment)):
             raise TypeError(f"{where}: must derive from Assessment")
         params = getattr(cls, "__dataclass_params__", None)
-        if "__dataclass_fields__" not in cls.__dict__ or not params.frozen:
+        if "__dataclass_fields__" not in cls.__dict__ or params is None or not params.frozen:
             raise TypeError(f"{where}: must be a @dataclass(frozen=True, kw_only=True) of its own")
         loose = [f.name for f in fields(cls) if f.name not in _BASE_ATTRS and "yaml" not in f.metadata]
         if loose:
