@@ -238,3 +238,14 @@ def test_an_equivalence_is_resolved_to_every_scenario_after_the_check(tmp_path):
     assert rs.requirements[0].verified_by[1].scenarios == ()        # not known before the model is
     resolved = load_feature(write(tmp_path, text_), ECUS)
     assert resolved.requirements[0].verified_by[1].scenarios == tuple(models.cruise_control.SCENARIOS)
+
+
+def test_a_field_of_the_wrong_type_is_named_as_a_verification_field(tmp_path):
+    """Every field of a verification is named ``verified_by.<key>`` in its error, a string
+    field too (the loader used to name a wrong ``scenario`` just ``scenario``)."""
+    text_ = ONE.format(model="models.cruise_control").replace("scenario: hill_4deg", "scenario: [hill_4deg]")
+    with pytest.raises(RequirementError) as info:
+        load_requirements(write(tmp_path, text_))
+    err = info.value
+    assert (err.req_id, err.field, err.line) == ("D-SYS-001", "verified_by.scenario", line_of(text_, "scenario:"))
+    assert "must be a non-empty string, got a list" in str(err)
