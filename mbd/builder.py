@@ -8,15 +8,21 @@ difference between MIL-float and MIL-fixed; blocks never test for it.
 """
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Mapping, Sequence
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any
 
 from mbd import fixpt
 from mbd.errors import DataTypeError, ParameterError
-from mbd.ir import FLOAT_FUNCTIONS, Op, Param, State, Var
+from mbd.fixpt import Comparison, Overflow, Rounding
+from mbd.ir import FLOAT_FUNCTIONS, Op, OpKind, Param, State, StateKind, Var
 from mbd.types import BOOLEAN, DOUBLE, DataType, parse_type
 
-DEFAULT_ROUNDING = "floor"
-DEFAULT_OVERFLOW = "saturate"
+if TYPE_CHECKING:
+    from mbd.block import SampleTime
+
+DEFAULT_ROUNDING = Rounding.FLOOR
+DEFAULT_OVERFLOW = Overflow.SATURATE
 
 
 def is_overridden(t: DataType) -> bool:
@@ -25,6 +31,9 @@ def is_overridden(t: DataType) -> bool:
 
 
 class Builder:
+    """Emits the ops of one block at a time; the compiler sets the block's facts (``origin``,
+    ``sample``, ``port_types``, ``checked`` ...) before it asks the block to lower itself."""
+
     def __init__(self) -> None:
         self._next_var = 0
         self._next_state = 0
@@ -33,6 +42,7 @@ class Builder:
         self.ops: list[Op] = []
         self.origin: str = ""
         self.override_double: bool = False
+        #: the block being lowered (the compiler's; blocks never need it)
         self.block: Any = None
         self.port_types: dict[tuple[str, bool], DataType] = {}
         self.declared_out_types: dict[str, DataType] = {}
@@ -40,14 +50,25 @@ class Builder:
         self.diagnostics: list[tuple[str, str]] = []
         self._kept: dict[str, Any] = {}
         #: the resolved sample time of the block being lowered (set by the compiler)
-        self.sample: Any = None
+        self.sample: "SampleTime | None" = None
+        #: the structural parameters of the block being lowered as its ``check`` normalized them
+        self.checked: Mapping[str, Any] = MappingProxyType({})
+
+    def structural(self, name: str) -> Any:
+        """Structural parameter ``name`` of the block being lowered, as the block's
+        :meth:`~mbd.block.Block.check` returned it (normalized: finite floats, tuples)."""
+        try:
+            return self.checked[name]
+        except KeyError:
+            raise AssertionError(f"{self.origin}: check() returned no structural parameter {name!r}") from None
 
     @property
     def period(self) -> float:
         """Sample period in seconds of the block being lowered; an error unless it is discrete."""
         if self.sample is None or not self.sample.is_discrete:
             raise ParameterError(f"{self.origin}: this block needs a discrete sample time, "
-                                 f"but it resolved to {self.sample}")
+                                 f"but it resolved to {self.sample}", block_path=self.origin or None,
+                                 field="sample_time")
         return self.sample.period
 
     # ----------------------------------------------------------------- types
@@ -80,21 +101,32 @@ class Builder:
         self._next_var += 1
         return Var(self._next_var, t, hint)
 
-    def _emit(self, kind: str, dst_type: DataType | None, args: tuple[Var, ...] = (),
-              hint: str = "", **attrs: Any) -> Var | None:
-        dst = self._var(dst_type, hint) if dst_type is not None else None
+    def _emit(self, kind: OpKind, dst_type: DataType, args: tuple[Var, ...] = (),
+              hint: str = "", **attrs: Any) -> Var:
+        """Append ``kind`` writing a new var of ``dst_type``, and return that var."""
+        dst = self._var(dst_type, hint)
         self.ops.append(Op(kind, dst, tuple(args), attrs, self.origin))
         return dst
 
-    @staticmethod
-    def _modes(rnd: str | None, ovf: str | None) -> tuple[str, str]:
-        return fixpt.check_rounding(rnd or DEFAULT_ROUNDING), fixpt.check_overflow(ovf or DEFAULT_OVERFLOW)
+    def _emit_write(self, kind: OpKind, args: tuple[Var, ...], **attrs: Any) -> None:
+        """Append ``kind`` that writes no var (``update``, ``derivative``)."""
+        self.ops.append(Op(kind, None, tuple(args), attrs, self.origin))
+
+    def emit_input(self, port: str, t: DataType, hint: str = "") -> Var:
+        """The program's external input ``port`` (a root inport), of type ``t``."""
+        return self._emit(OpKind.INPUT, t, hint=hint, port=port)
+
+    def _modes(self, rnd: str | None, ovf: str | None) -> tuple[Rounding, Overflow]:
+        try:
+            return fixpt.check_rounding(rnd or DEFAULT_ROUNDING), fixpt.check_overflow(ovf or DEFAULT_OVERFLOW)
+        except DataTypeError as e:
+            raise DataTypeError(f"{self.origin}: {e}", block_path=self.origin or None, field=e.field) from None
 
     # ----------------------------------------------------------------- values
     def const(self, value: float, t: "DataType | str", hint: str = "") -> Var:
         """A constant with real value ``value``: quantized to nearest (saturating) in fixed point."""
         t = self.t(t)
-        return self._emit("const", t, hint=hint, value=fixpt.quantize(float(value), t, "nearest", "saturate"))
+        return self._emit(OpKind.CONST, t, hint=hint, value=fixpt.quantize(float(value), t, "nearest", "saturate"))
 
     def parameter(self, name: str, value: float, t: "DataType | str | None" = None, word: int = 16) -> Var:
         """A structural parameter as a constant, quantized offline to nearest with saturation.
@@ -105,20 +137,20 @@ class Builder:
         override the constant is the ideal double value."""
         declared = parse_type(t) if t is not None else fixpt.best_precision_type(float(value), word)
         if self.override_double and is_overridden(declared):
-            return self._emit("const", DOUBLE, hint=name, value=float(value))
+            return self._emit(OpKind.CONST, DOUBLE, hint=name, value=float(value))
         q = fixpt.quantize_parameter(float(value), declared, name=f"{self.origin}: parameter {name!r}")
         if q.lossy:
             self.diagnostics.append((self.origin, f"parameter {name!r} = {value!r} quantized to {q.quantized!r} "
                                                   f"in {declared.name}: relative error {q.rel_error:.3g}"))
-        return self._emit("const", declared, hint=name, value=q.stored)
+        return self._emit(OpKind.CONST, declared, hint=name, value=q.stored)
 
     def const_stored(self, stored: Any, t: "DataType | str", hint: str = "") -> Var:
-        return self._emit("const", parse_type(t), hint=hint, value=stored)
+        return self._emit(OpKind.CONST, parse_type(t), hint=hint, value=stored)
 
     def param(self, name: str) -> Var:
         """Read calibration ``name`` of the block being lowered."""
         p = self.block_params[name]
-        return self._emit("param", p.type, hint=name, param=p)
+        return self._emit(OpKind.PARAM, p.type, hint=name, param=p)
 
     def time(self, major: bool = False) -> Var:
         """The simulation time in seconds (double).
@@ -128,7 +160,7 @@ class Builder:
         major step (the tick, ``k * base_tick``) even inside the solver step, for sources that
         jump (docs/simulation.md, "Discontinuous sources"): their output then holds over the
         solver step and a jump takes effect at a tick, never inside a step."""
-        return self._emit("time", DOUBLE, hint="t", major=bool(major))
+        return self._emit(OpKind.TIME, DOUBLE, hint="t", major=bool(major))
 
     def keep(self, value: Any) -> None:
         """Keep vars computed by the block's ``output`` for its ``update``: the update phase of a
@@ -146,20 +178,22 @@ class Builder:
     def copy(self, x: Var, hint: str = "") -> Var:
         """A new var with the value of ``x``: a block that samples and holds must own its output
         (an alias of its input would show a reader the input's current value)."""
-        return self._emit("convert", x.type, (x,), hint or x.hint, rnd="nearest", ovf="saturate")
+        return self._emit(OpKind.CONVERT, x.type, (x,), hint or x.hint, rnd="nearest", ovf="saturate")
 
     # ----------------------------------------------------------------- states
-    def state(self, name: str, t: "DataType | str", init: float = 0.0, kind: str = "discrete",
+    def state(self, name: str, t: "DataType | str", init: float = 0.0, kind: str = StateKind.DISCRETE,
               unit: str | None = None) -> State:
         """Declare (once per block and name) a state with real initial value ``init``."""
         key = (self.origin, name)
         if key in self._states_by_key:
             return self._states_by_key[key]
-        t = DOUBLE if kind == "continuous" else self.t(t)
+        kind = StateKind(kind)
+        t = DOUBLE if kind == StateKind.CONTINUOUS else self.t(t)
         if t.is_fixed:
             if not fixpt.representable(init, t):
                 raise ParameterError(f"{self.origin}: initial value {init} of state {name!r} is not "
-                                     f"representable in {t.name} (range [{t.min_real}, {t.max_real}])")
+                                     f"representable in {t.name} (range [{t.min_real}, {t.max_real}])",
+                                     block_path=self.origin or None, field=name)
         self._next_state += 1
         s = State(self._next_state, name, t, fixpt.quantize(float(init), t, "nearest", "saturate"),
                   kind, self.origin, unit)
@@ -168,17 +202,17 @@ class Builder:
         return s
 
     def read(self, s: State) -> Var:
-        return self._emit("state", s.type, hint=s.name, state=s)
+        return self._emit(OpKind.STATE, s.type, hint=s.name, state=s)
 
     def update(self, s: State, value: Var) -> None:
         if value.type != s.type:
             value = self.convert(value, s.type)
-        self._emit("update", None, (value,), state=s)
+        self._emit_write(OpKind.UPDATE, (value,), state=s)
 
     def derivative(self, s: State, value: Var) -> None:
         if value.type != DOUBLE:
             value = self.convert(value, DOUBLE)
-        self._emit("derivative", None, (value,), state=s)
+        self._emit_write(OpKind.DERIVATIVE, (value,), state=s)
 
     # ----------------------------------------------------------------- arithmetic
     def convert(self, x: Var, t: "DataType | str", rnd: str | None = None, ovf: str | None = None,
@@ -187,49 +221,53 @@ class Builder:
         if x.type == t:
             return x
         r, o = self._modes(rnd, ovf)
-        return self._emit("convert", t, (x,), hint, rnd=r, ovf=o)
+        return self._emit(OpKind.CONVERT, t, (x,), hint, rnd=r, ovf=o)
 
-    def _binary(self, kind: str, a: Var, b: Var, t: "DataType | str", rnd: str | None, ovf: str | None,
+    def _binary(self, kind: OpKind, a: Var, b: Var, t: "DataType | str", rnd: str | None, ovf: str | None,
                 hint: str) -> Var:
         r, o = self._modes(rnd, ovf)
         return self._emit(kind, self.t(t), (a, b), hint, rnd=r, ovf=o)
 
     def add(self, a: Var, b: Var, t: "DataType | str", rnd: str | None = None, ovf: str | None = None, hint: str = "") -> Var:
-        return self._binary("add", a, b, t, rnd, ovf, hint)
+        return self._binary(OpKind.ADD, a, b, t, rnd, ovf, hint)
 
     def sub(self, a: Var, b: Var, t: "DataType | str", rnd: str | None = None, ovf: str | None = None, hint: str = "") -> Var:
-        return self._binary("sub", a, b, t, rnd, ovf, hint)
+        return self._binary(OpKind.SUB, a, b, t, rnd, ovf, hint)
 
     def mul(self, a: Var, b: Var, t: "DataType | str", rnd: str | None = None, ovf: str | None = None, hint: str = "") -> Var:
-        return self._binary("mul", a, b, t, rnd, ovf, hint)
+        return self._binary(OpKind.MUL, a, b, t, rnd, ovf, hint)
 
     def div(self, a: Var, b: Var, t: "DataType | str", rnd: str | None = None, ovf: str | None = None, hint: str = "") -> Var:
-        return self._binary("div", a, b, t, rnd, ovf, hint)
+        return self._binary(OpKind.DIV, a, b, t, rnd, ovf, hint)
 
     def min(self, a: Var, b: Var, t: "DataType | str", rnd: str | None = None, ovf: str | None = None, hint: str = "") -> Var:
-        return self._binary("min", a, b, t, rnd, ovf, hint)
+        return self._binary(OpKind.MIN, a, b, t, rnd, ovf, hint)
 
     def max(self, a: Var, b: Var, t: "DataType | str", rnd: str | None = None, ovf: str | None = None, hint: str = "") -> Var:
-        return self._binary("max", a, b, t, rnd, ovf, hint)
+        return self._binary(OpKind.MAX, a, b, t, rnd, ovf, hint)
 
     def neg(self, a: Var, t: "DataType | str", rnd: str | None = None, ovf: str | None = None, hint: str = "") -> Var:
         r, o = self._modes(rnd, ovf)
-        return self._emit("neg", self.t(t), (a,), hint, rnd=r, ovf=o)
+        return self._emit(OpKind.NEG, self.t(t), (a,), hint, rnd=r, ovf=o)
 
     def abs(self, a: Var, t: "DataType | str", rnd: str | None = None, ovf: str | None = None, hint: str = "") -> Var:
         r, o = self._modes(rnd, ovf)
-        return self._emit("abs", self.t(t), (a,), hint, rnd=r, ovf=o)
+        return self._emit(OpKind.ABS, self.t(t), (a,), hint, rnd=r, ovf=o)
 
     def shift(self, a: Var, n: int, t: "DataType | str", rnd: str | None = None, ovf: str | None = None, hint: str = "") -> Var:
         """``a * 2**n``: with ``t == a.type`` this is a bit shift of the stored integer."""
         r, o = self._modes(rnd, ovf)
-        return self._emit("shift", self.t(t), (a,), hint, n=int(n), rnd=r, ovf=o)
+        return self._emit(OpKind.SHIFT, self.t(t), (a,), hint, n=int(n), rnd=r, ovf=o)
 
     # ----------------------------------------------------------------- logic
     def cmp(self, op: str, a: Var, b: Var, hint: str = "") -> Var:
-        if op not in ("==", "!=", "<", "<=", ">", ">="):
-            raise DataTypeError(f"{self.origin}: unknown relational operator {op!r}")
-        return self._emit("cmp", BOOLEAN, (a, b), hint, op=op)
+        """Boolean ``a op b`` on exact real values, ``op`` a :class:`~mbd.fixpt.Comparison`."""
+        try:
+            cmp = Comparison(op)
+        except ValueError:
+            raise DataTypeError(f"{self.origin}: unknown relational operator {op!r}",
+                                block_path=self.origin or None, field="op") from None
+        return self._emit(OpKind.CMP, BOOLEAN, (a, b), hint, op=cmp)
 
     def _as_bool(self, a: Var) -> Var:
         if a.type == BOOLEAN:
@@ -237,33 +275,34 @@ class Builder:
         return self.cmp("!=", a, self.const(0, a.type))
 
     def not_(self, a: Var, hint: str = "") -> Var:
-        return self._emit("not", BOOLEAN, (self._as_bool(a),), hint)
+        return self._emit(OpKind.NOT, BOOLEAN, (self._as_bool(a),), hint)
 
     def and_(self, a: Var, b: Var, hint: str = "") -> Var:
-        return self._emit("and", BOOLEAN, (self._as_bool(a), self._as_bool(b)), hint)
+        return self._emit(OpKind.AND, BOOLEAN, (self._as_bool(a), self._as_bool(b)), hint)
 
     def or_(self, a: Var, b: Var, hint: str = "") -> Var:
-        return self._emit("or", BOOLEAN, (self._as_bool(a), self._as_bool(b)), hint)
+        return self._emit(OpKind.OR, BOOLEAN, (self._as_bool(a), self._as_bool(b)), hint)
 
     def xor(self, a: Var, b: Var, hint: str = "") -> Var:
-        return self._emit("xor", BOOLEAN, (self._as_bool(a), self._as_bool(b)), hint)
+        return self._emit(OpKind.XOR, BOOLEAN, (self._as_bool(a), self._as_bool(b)), hint)
 
     def select(self, cond: Var, a: Var, b: Var, hint: str = "") -> Var:
         """``a`` if ``cond`` else ``b``; both must already have the result type."""
         if a.type != b.type:
-            raise DataTypeError(f"{self.origin}: select branches differ in type ({a.type} vs {b.type})")
-        return self._emit("select", a.type, (self._as_bool(cond), a, b), hint)
+            raise DataTypeError(f"{self.origin}: select branches differ in type ({a.type} vs {b.type})",
+                                block_path=self.origin or None)
+        return self._emit(OpKind.SELECT, a.type, (self._as_bool(cond), a, b), hint)
 
     # ----------------------------------------------------------------- tables and functions
-    def lookup1d(self, x: Var, bp: list[float], table: list[float], bp_type: "DataType | str",
+    def lookup1d(self, x: Var, bp: Sequence[float], table: Sequence[float], bp_type: "DataType | str",
                  table_type: "DataType | str", t: "DataType | str", rnd: str | None = None, hint: str = "") -> Var:
         bpt, tt = self.t(bp_type), self.t(table_type)
         bps = tuple(fixpt.quantize(float(v), bpt, "nearest", "saturate") for v in bp)
         tab = tuple(fixpt.quantize(float(v), tt, "nearest", "saturate") for v in table)
         r, _ = self._modes(rnd, None)
-        return self._emit("lookup1d", self.t(t), (x,), hint, bp=bps, bp_type=bpt, table=tab, table_type=tt, rnd=r)
+        return self._emit(OpKind.LOOKUP1D, self.t(t), (x,), hint, bp=bps, bp_type=bpt, table=tab, table_type=tt, rnd=r)
 
-    def lookup2d(self, x: Var, y: Var, bpx: list[float], bpy: list[float], table: list[list[float]],
+    def lookup2d(self, x: Var, y: Var, bpx: Sequence[float], bpy: Sequence[float], table: Sequence[Sequence[float]],
                  bpx_type: "DataType | str", bpy_type: "DataType | str", table_type: "DataType | str",
                  t: "DataType | str", rnd: str | None = None, hint: str = "") -> Var:
         bxt, byt, tt = self.t(bpx_type), self.t(bpy_type), self.t(table_type)
@@ -271,15 +310,17 @@ class Builder:
         by = tuple(fixpt.quantize(float(v), byt, "nearest", "saturate") for v in bpy)
         tab = tuple(tuple(fixpt.quantize(float(v), tt, "nearest", "saturate") for v in row) for row in table)
         r, _ = self._modes(rnd, None)
-        return self._emit("lookup2d", self.t(t), (x, y), hint, bpx=bx, bpx_type=bxt, bpy=by, bpy_type=byt,
+        return self._emit(OpKind.LOOKUP2D, self.t(t), (x, y), hint, bpx=bx, bpx_type=bxt, bpy=by, bpy_type=byt,
                           table=tab, table_type=tt, rnd=r)
 
     def call(self, func: str, *args: Var, hint: str = "") -> Var:
         """A float math function; arguments are converted to double first."""
         if func not in FLOAT_FUNCTIONS:
-            raise DataTypeError(f"{self.origin}: unknown math function {func!r}")
+            raise DataTypeError(f"{self.origin}: unknown math function {func!r}",
+                                block_path=self.origin or None, field="func")
         if len(args) != FLOAT_FUNCTIONS[func]:
-            raise DataTypeError(f"{self.origin}: {func} takes {FLOAT_FUNCTIONS[func]} argument(s)")
+            raise DataTypeError(f"{self.origin}: {func} takes {FLOAT_FUNCTIONS[func]} argument(s)",
+                                block_path=self.origin or None, field="func")
         dargs = tuple(a if a.type.is_float else self.convert(a, DOUBLE) for a in args)
         t = dargs[0].type if all(a.type == dargs[0].type for a in dargs) else DOUBLE
-        return self._emit("call", t, dargs, hint, func=func)
+        return self._emit(OpKind.CALL, t, dargs, hint, func=func)

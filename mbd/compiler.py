@@ -25,12 +25,13 @@ from mbd import fixpt
 from mbd.block import CONSTANT, CONTINUOUS, Block, PortRef, SampleTime, seconds_to_fraction
 from mbd.builder import Builder, is_overridden
 from mbd.diagram import Component, Diagram, Inport, Outport
-from mbd.errors import (AlgebraicLoopError, DiagramError, MultipleDriversError, ParameterError,
+from mbd.errors import (AlgebraicLoopError, DiagramError, MbdError, MultipleDriversError, ParameterError,
                         SampleTimeError, TypeInferenceError, TypeMismatchError, UnconnectedInputError)
-from mbd.ir import Op, Param, State, Var
+from mbd.ir import CompileMode, Op, OpKind, Param, State, StateKind, Var
 from mbd.types import DOUBLE, DataType
 
-MODES = ("float", "fixed")
+#: the compile modes (members of :class:`~mbd.ir.CompileMode`)
+MODES: tuple[CompileMode, ...] = tuple(CompileMode)
 
 
 @dataclass(eq=False)
@@ -118,11 +119,11 @@ class Program:
 
     @property
     def continuous_states(self) -> list[State]:
-        return [s for s in self.states if s.kind == "continuous"]
+        return [s for s in self.states if s.kind == StateKind.CONTINUOUS]
 
     @property
     def discrete_states(self) -> list[State]:
-        return [s for s in self.states if s.kind == "discrete"]
+        return [s for s in self.states if s.kind == StateKind.DISCRETE]
 
 
 # ===================================================================== flattening
@@ -293,7 +294,7 @@ def _propagate_types(leaves: list[Leaf], required: list[tuple[str, DataType, Lea
             else:
                 try:
                     outs = leaf.block.output_types(dict(ins))
-                except DiagramError:
+                except MbdError:
                     raise
                 except (ValueError, TypeError) as e:
                     raise DiagramError(str(e), leaf.path) from None
@@ -505,7 +506,7 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
         b.ops = []
         blk = leaf.block
         if leaf.role == "root-inport":
-            v = b._emit("input", b.t(leaf.out_types["y"]), hint=blk.name, port=blk.name)
+            v = b.emit_input(blk.name, b.t(leaf.out_types["y"]), hint=blk.name)
             outs = {"y": v}
             inputs.append((blk.name, v, blk.unit))
         elif leaf.role == "boundary-inport":
@@ -611,7 +612,7 @@ def _fold_self_comparisons(codes: list[BlockCode]) -> None:
                     value = 0
                 else:
                     continue
-                ops[i] = Op("const", op.dst, (), {"value": value}, op.origin)
+                ops[i] = Op(OpKind.CONST, op.dst, (), {"value": value}, op.origin)
 
 
 DEAD_BLOCK_MESSAGE = ("dead block removed: none of its outputs reaches an outport, a logged signal or "

@@ -1,28 +1,64 @@
 """The one exception hierarchy of the toolchain.
 
 Every error that a user can cause derives from :class:`MbdError`; the command line catches exactly
-that class, prints the message and exits 2. Messages name the block path, file or field at fault.
+that class, prints the message and exits 2. Messages name the block path, file or field at fault,
+and every error also keeps them as attributes, so that a caller (a test, an IDE, the report) can
+point at the culprit without parsing the text:
+
+* ``block_path``: the path of the block at fault (``cruise/ctrl/pi``), or None;
+* ``file``: the file at fault (a requirements YAML, a model module, a manifest), or None;
+* ``field``: the parameter, attribute or YAML field at fault (``rnd``, ``verified_by.scenario``),
+  or None.
+
+Which errors are also :class:`ValueError`: those that say *a value is bad*, a data type name, a
+block parameter, an op attribute, a field of a requirements file, an expression's text
+(:class:`DataTypeError`, :class:`ParameterError`, :class:`IRError`,
+:class:`UnsupportedExpressionError`, :class:`RequirementError`, :class:`ExpressionError`), so
+that code written against the standard library's convention (``except ValueError``) catches them
+too. The others report a structure that cannot work (a diagram's wiring, sample times, an
+algebraic loop), a failed computation (a trim that does not converge) or an environment problem
+(a compiler, a folder), and are not ValueErrors.
 """
 from __future__ import annotations
 
 
 class MbdError(Exception):
-    """Base class of every user-facing error."""
+    """Base class of every user-facing error. ``block_path``, ``file`` and ``field`` name what is
+    at fault when the raiser knows it (see the module docstring); the message is ``message``
+    unchanged (the raisers already write the path into it)."""
+
+    def __init__(self, message: str = "", *, block_path: str | None = None, file: str | None = None,
+                 field: str | None = None) -> None:
+        super().__init__(message)
+        self.block_path = block_path
+        self.file = file
+        self.field = field
 
 
-class DataTypeError(MbdError):
-    """A data type name cannot be parsed, or a type is used where it is not allowed."""
+class DataTypeError(MbdError, ValueError):
+    """A data type name cannot be parsed, or a type is used where it is not allowed (a bad value:
+    also a ValueError)."""
 
 
-class ParameterError(MbdError):
-    """A block parameter is malformed or not representable in its declared type."""
+class ParameterError(MbdError, ValueError):
+    """A block parameter is malformed or not representable in its declared type (a bad value:
+    also a ValueError)."""
+
+
+class IRError(MbdError, ValueError):
+    """A step-IR op is malformed: an unknown kind, an attribute missing, unknown or outside its
+    schema (``mbd.ir.OP_SCHEMAS``), or the wrong number of operands. ``block_path`` is the op's
+    origin, ``field`` the attribute at fault. Raised when the op is built, so a block that emits
+    a bad op fails in its own lowering, naming itself."""
 
 
 class DiagramError(MbdError):
-    """A diagram is structurally invalid. ``path`` is the block path at fault."""
+    """A diagram is structurally invalid. ``path`` (and ``block_path``) is the block path at fault;
+    the message starts with it."""
 
-    def __init__(self, message: str, path: str | None = None):
-        super().__init__(f"{path}: {message}" if path else message)
+    def __init__(self, message: str, path: str | None = None, *, field: str | None = None,
+                 file: str | None = None) -> None:
+        super().__init__(f"{path}: {message}" if path else message, block_path=path, field=field, file=file)
         self.path = path
 
 
@@ -51,23 +87,27 @@ class SampleTimeError(DiagramError):
 
 
 class AlgebraicLoopError(DiagramError):
-    """A cycle of direct-feedthrough dependencies. ``blocks`` lists every block on the loop."""
+    """A cycle of direct-feedthrough dependencies. ``blocks`` lists every block on the loop;
+    ``block_path`` is the first of them."""
 
     def __init__(self, blocks: list[str]):
         super().__init__("algebraic loop through " + " -> ".join(blocks + blocks[:1]))
         self.blocks = blocks
+        self.block_path = blocks[0] if blocks else None
 
 
 class PlantError(MbdError):
-    """A symbolic plant cannot be lowered, linearized or trimmed. ``path`` is the plant's path."""
+    """A symbolic plant cannot be lowered, linearized or trimmed. ``path`` (and ``block_path``) is
+    the plant's path."""
 
     def __init__(self, message: str, path: str | None = None):
-        super().__init__(f"{path}: {message}" if path else message)
+        super().__init__(f"{path}: {message}" if path else message, block_path=path)
         self.path = path
 
 
-class UnsupportedExpressionError(PlantError):
-    """A sympy expression has no step-IR lowering. ``expr`` is the offending subexpression."""
+class UnsupportedExpressionError(PlantError, ValueError):
+    """A sympy expression has no step-IR lowering (a bad value: also a ValueError). ``expr`` is
+    the offending subexpression."""
 
     def __init__(self, message: str, path: str | None = None, expr: object = None):
         super().__init__(message, path)
@@ -86,6 +126,18 @@ class CodegenError(MbdError):
     """The C backend cannot print a program (an unsupported op, an intermediate wider than 64 bits)."""
 
 
+class UnsupportedOpError(CodegenError):
+    """A backend was given a program with an op kind it does not implement
+    (``mbd.ir.check_supported``, called before the backend prints or runs anything).
+    ``block_path`` is the block that emitted the op, ``field`` the op kind, ``backend`` the
+    backend's name."""
+
+    def __init__(self, message: str, *, block_path: str | None = None, field: str | None = None,
+                 backend: str = "") -> None:
+        super().__init__(message, block_path=block_path, field=field)
+        self.backend = backend
+
+
 class SilError(MbdError):
     """A software-in-the-loop build or run failed (compiler error, interface mismatch, sanitizer)."""
 
@@ -102,8 +154,8 @@ class ModelError(MbdError):
     """A model module or scenario cannot be found or is malformed."""
 
 
-class RequirementError(MbdError):
-    """A requirement file is malformed. The message names the file, the line, the requirement ID
+class RequirementError(MbdError, ValueError):
+    """A requirement file is malformed (a bad value: also a ValueError). The message names the file, the line, the requirement ID
     and the field at fault (``requirements/cruise_control.yaml:12: CC-SYS-001: verified_by.scenario:
     ...``); ``file``, ``line``, ``req_id`` and ``field`` hold them."""
 
@@ -113,13 +165,14 @@ class RequirementError(MbdError):
         if file:
             where = f"{file}:{line}: " if line else f"{file}: "
         who = "".join(f"{x}: " for x in (req_id, field) if x)
-        super().__init__(f"{where}{who}{message}")
-        self.file, self.line, self.req_id, self.field = file, line, req_id, field
+        super().__init__(f"{where}{who}{message}", file=file, field=field)
+        self.line, self.req_id = line, req_id
 
 
-class ExpressionError(MbdError):
+class ExpressionError(MbdError, ValueError):
     """An assessment expression is not in the whitelisted grammar (signals, numbers, arithmetic,
-    comparisons, and/or/not, abs/min/max, always/eventually). ``column`` is 1-based when known."""
+    comparisons, and/or/not, abs/min/max, always/eventually); a bad value, so also a ValueError.
+    ``column`` is 1-based when known."""
 
     def __init__(self, message: str, text: str = "", column: int | None = None):
         super().__init__(f"{message} in {text!r}" + (f" at column {column}" if column else "") if text else message)

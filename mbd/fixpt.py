@@ -25,6 +25,7 @@ import operator
 import struct
 from bisect import bisect_right
 from dataclasses import dataclass
+from enum import StrEnum
 from fractions import Fraction
 from functools import lru_cache
 from typing import Callable, Union
@@ -33,7 +34,7 @@ from mbd.errors import DataTypeError, ParameterError
 from mbd.types import DOUBLE, MAX_FRACTION_LENGTH, MIN_FRACTION_LENGTH, DataType, fixdt, parse_type
 
 __all__ = [
-    "ROUNDING_MODES", "OVERFLOW_MODES", "COMPARISON_OPS", "check_rounding", "check_overflow",
+    "Rounding", "Overflow", "Comparison", "ROUNDING_MODES", "OVERFLOW_MODES", "COMPARISON_OPS", "check_rounding", "check_overflow",
     "shift_round", "div_round", "saturate", "wrap", "fit",
     "quantize", "real", "to_single",
     "converter", "adder", "subtracter", "multiplier", "divider", "negator", "absolute",
@@ -47,13 +48,44 @@ V = Union[int, float]
 
 TypeLike = Union[DataType, str]
 
-ROUNDING_MODES = ("floor", "ceiling", "zero", "nearest", "round", "convergent")
-"""Simulink rounding modes. ``nearest``: ties toward +inf; ``round``: ties away from zero;
-``convergent``: ties to even."""
+class Rounding(StrEnum):
+    """Simulink rounding modes (docs/fixed-point.md R3). ``nearest``: ties toward +inf;
+    ``round``: ties away from zero; ``convergent``: ties to even. A member equals its string
+    (``Rounding.FLOOR == "floor"``), so modes read from YAML or the command line need no
+    conversion."""
 
-OVERFLOW_MODES = ("saturate", "wrap")
+    FLOOR = "floor"
+    CEILING = "ceiling"
+    ZERO = "zero"
+    NEAREST = "nearest"
+    ROUND = "round"
+    CONVERGENT = "convergent"
 
-COMPARISON_OPS = ("==", "!=", "<", "<=", ">", ">=")
+
+class Overflow(StrEnum):
+    """Overflow modes (R4): ``saturate`` clamps to the type's range, ``wrap`` is modulo 2**word."""
+
+    SATURATE = "saturate"
+    WRAP = "wrap"
+
+
+class Comparison(StrEnum):
+    """The relational operators of the IR's ``cmp`` (R9), on exact real values."""
+
+    EQ = "=="
+    NE = "!="
+    LT = "<"
+    LE = "<="
+    GT = ">"
+    GE = ">="
+
+
+#: the rounding modes, in declaration order (members of :class:`Rounding`)
+ROUNDING_MODES: tuple[Rounding, ...] = tuple(Rounding)
+#: the overflow modes, in declaration order (members of :class:`Overflow`)
+OVERFLOW_MODES: tuple[Overflow, ...] = tuple(Overflow)
+#: the comparison operators, in declaration order (members of :class:`Comparison`)
+COMPARISON_OPS: tuple[Comparison, ...] = tuple(Comparison)
 
 _INF = math.inf
 _UFIX1 = fixdt(False, 1, 0)  # what a boolean operand is in arithmetic (R2)
@@ -65,22 +97,24 @@ _COMPARE_FUNCS = {
 
 
 # ===================================================================== mode checks
-def check_rounding(mode: str) -> str:
-    """Return ``mode`` if it is one of :data:`ROUNDING_MODES`, else raise :class:`DataTypeError`."""
-    if mode not in ROUNDING_MODES:
+def check_rounding(mode: str) -> Rounding:
+    """``mode`` as a :class:`Rounding` member, or :class:`DataTypeError` if it names none."""
+    try:
+        return Rounding(mode)
+    except ValueError:
         raise DataTypeError(
-            f"unknown rounding mode {mode!r}; expected one of {', '.join(ROUNDING_MODES)}"
-        )
-    return mode
+            f"unknown rounding mode {mode!r}; expected one of {', '.join(ROUNDING_MODES)}", field="rnd"
+        ) from None
 
 
-def check_overflow(mode: str) -> str:
-    """Return ``mode`` if it is one of :data:`OVERFLOW_MODES`, else raise :class:`DataTypeError`."""
-    if mode not in OVERFLOW_MODES:
+def check_overflow(mode: str) -> Overflow:
+    """``mode`` as an :class:`Overflow` member, or :class:`DataTypeError` if it names none."""
+    try:
+        return Overflow(mode)
+    except ValueError:
         raise DataTypeError(
-            f"unknown overflow mode {mode!r}; expected one of {', '.join(OVERFLOW_MODES)}"
-        )
-    return mode
+            f"unknown overflow mode {mode!r}; expected one of {', '.join(OVERFLOW_MODES)}", field="ovf"
+        ) from None
 
 
 def _type(t: TypeLike) -> DataType:

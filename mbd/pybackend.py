@@ -18,7 +18,7 @@ from typing import Any, Callable
 
 from mbd import fixpt
 from mbd.compiler import BlockCode, Program
-from mbd.ir import OP_KINDS, Op, State, Var, reads_major_time
+from mbd.ir import OP_KINDS, Op, OpKind, State, Var, reads_major_time
 from mbd.types import DOUBLE, DataType
 
 _INF = float("inf")
@@ -477,7 +477,7 @@ def _fold_constants(p: Program, em: _Emitter, pinned: frozenset[int] = frozenset
                 value = eval(expr, dict(em.bindings))  # noqa: S307 - our own generated expression
                 if op.dst.id not in pinned:
                     known[op.dst.id] = value
-                op = Op("const", op.dst, (), {"value": value}, op.origin)
+                op = Op(OpKind.CONST, op.dst, (), {"value": value}, op.origin)
             out.append(op)
         return out
 

@@ -1474,10 +1474,12 @@ def apply_calibrations(program: Any, cal: dict) -> Any:
     if not cal:
         return program
     for c in program.blocks:
-        for op in c.output_ops + c.update_ops:
-            if op.kind == "param" and op.attrs["param"].name in cal:
-                prm = op.attrs["param"]
-                op.attrs["param"] = dataclasses.replace(prm, stored=_stored_cal(prm.type, cal[prm.name]))
+        for ops in (c.output_ops, c.update_ops):
+            for i, op in enumerate(ops):
+                if op.kind == "param" and op.attrs["param"].name in cal:
+                    prm = op.attrs["param"]  # op attrs are immutable: replace the op
+                    new = dataclasses.replace(prm, stored=_stored_cal(prm.type, cal[prm.name]))
+                    ops[i] = dataclasses.replace(op, attrs={**op.attrs, "param": new})
     return program
 
 
