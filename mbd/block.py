@@ -12,12 +12,15 @@ integrators, and what the algebraic-loop check is built on.
 """
 from __future__ import annotations
 
+import inspect
 import math
-from dataclasses import dataclass
+from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass, field
 from fractions import Fraction
-from typing import TYPE_CHECKING, Any, Iterable, Literal
+from types import MappingProxyType
+from typing import TYPE_CHECKING, Any, ClassVar, Literal, Union
 
-from mbd.errors import DiagramError, ParameterError
+from mbd.errors import BlockClassError, DiagramError, ParameterError
 from mbd.types import DataType, parse_type
 
 if TYPE_CHECKING:
@@ -126,6 +129,9 @@ class SampleTime:
         return self.kind
 
 
+#: what a block's ``sample_time`` argument may be (see :func:`as_sample_time`)
+SampleTimeLike = Union[SampleTime, float, Fraction, "tuple[float | Fraction, float | Fraction]", None]
+
 CONTINUOUS = SampleTime("continuous")
 INHERITED = SampleTime("inherited")
 CONSTANT = SampleTime("constant")
@@ -136,7 +142,7 @@ def discrete(period: "float | Fraction", offset: "float | Fraction" = 0) -> Samp
     return SampleTime("discrete", period, offset)
 
 
-def as_sample_time(ts: "SampleTime | float | Fraction | tuple | None") -> SampleTime:
+def as_sample_time(ts: SampleTimeLike) -> SampleTime:
     """``None`` -> inherited, ``0`` -> continuous, ``inf`` -> constant, ``p > 0`` -> discrete(p),
     ``(p, o)`` -> discrete(p, offset o)."""
     if ts is None:
@@ -217,9 +223,67 @@ class _PortNamespace:
             raise DiagramError(f"has no {kind} port {name!r} (it has: {names})", self._block.path)
         return PortRef(self._block, name, self._outputs)
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[PortRef]:
         ports = self._block.outputs if self._outputs else self._block.inputs
         return iter(PortRef(self._block, p.name, self._outputs) for p in ports)
+
+
+@dataclass(frozen=True)
+class CheckContext:
+    """What the compiler resolved for one block before it checks it; nothing of it is written
+    onto the block (the compiled program keeps it, as Drake keeps resolved facts in a Context).
+
+    ``path`` is the block's path, ``sample_time`` its resolved sample time,
+    ``input_sample_times`` the resolved sample time of the signal driving each input, and
+    ``in_component`` whether the block sits inside a :class:`~mbd.diagram.Component`."""
+
+    path: str
+    sample_time: SampleTime
+    input_sample_times: Mapping[str, SampleTime] = field(default_factory=lambda: MappingProxyType({}))
+    in_component: bool = False
+
+
+def _frozen(values: Mapping[str, Any]) -> Mapping[str, Any]:
+    return MappingProxyType(dict(values))
+
+
+@dataclass(frozen=True)
+class Checked:
+    """What :meth:`Block.check` returns: ``values``, the block's structural parameters as it
+    validated them (normalized: finite floats, checked lists, values derived from the resolved
+    sample time), which its lowering reads through :meth:`~mbd.builder.Builder.structural`; and
+    ``calibrations``, the calibrations it derives from resolved facts (``K*Ts`` needs the
+    period), added to those it declared in ``__init__``."""
+
+    values: Mapping[str, Any] = field(default_factory=lambda: MappingProxyType({}))
+    calibrations: Mapping[str, Calibration] = field(default_factory=lambda: MappingProxyType({}))
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "values", _frozen(self.values))
+        object.__setattr__(self, "calibrations", _frozen(self.calibrations))
+
+
+NOTHING_CHECKED = Checked()
+
+#: the methods a subclass overrides, with the parameters (after ``self``) each must take
+_OVERRIDES: dict[str, tuple[str, ...]] = {
+    "output": ("b", "u"), "update": ("b", "u"), "derivatives": ("b", "u"),
+    "check": ("ctx",), "output_types": ("input_types",),
+}
+
+
+def _positional_count(fn: Any) -> int | None:
+    """The number of positional parameters of ``fn`` after ``self`` (None: takes ``*args``)."""
+    params = list(inspect.signature(fn).parameters.values())[1:]
+    if any(p.kind == p.VAR_POSITIONAL for p in params):
+        return None
+    return sum(1 for p in params if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD))
+
+
+def _required_count(fn: Any) -> int:
+    params = list(inspect.signature(fn).parameters.values())[1:]
+    return sum(1 for p in params if p.default is p.empty and p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD,
+                                                                        p.KEYWORD_ONLY))
 
 
 class Block:
@@ -234,15 +298,61 @@ class Block:
     * structural parameters as plain attributes (they are compile-time constants).
 
     and override :meth:`output` (and :meth:`update` / :meth:`derivatives` if they have state).
-    Override :meth:`output_types` when an output type is derived from the input types.
+    Override :meth:`output_types` when an output type is derived from the input types, and
+    :meth:`check` to validate (and normalize) structural parameters.
+
+    A subclass whose declarations contradict its kind is refused when the class is defined
+    (:meth:`__init_subclass__`, :class:`~mbd.errors.BlockClassError`): it needs a docstring (its
+    semantics), the methods above must keep their parameters, a block with
+    ``continuous_states`` must define :meth:`derivatives` and no :meth:`update`, a
+    ``rate_transition`` block cannot have continuous states, the class flags must be bools, and a
+    concrete block (one whose name does not start with ``_``, not a virtual diagram) must define
+    :meth:`output`. What only an instance knows (port names, feedthrough) is checked by
+    :meth:`check_declarations` when the block is added to a diagram.
     """
 
     #: True for blocks that model continuous time (integrators, plants); forbidden in components.
-    continuous_states: bool = False
+    continuous_states: ClassVar[bool] = False
     #: True for sources whose output depends on time; inherited ones default to continuous.
-    time_dependent: bool = False
+    time_dependent: ClassVar[bool] = False
+    #: True for blocks through which a change of discrete rate is intended (RateTransition).
+    rate_transition: ClassVar[bool] = False
+    #: True for blocks the compiler flattens instead of lowering (diagrams, subsystems).
+    virtual: ClassVar[bool] = False
 
-    def __init__(self, name: str | None = None, sample_time: "SampleTime | float | None" = None):
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        where = f"{cls.__module__}.{cls.__qualname__}"
+
+        def refuse(message: str) -> BlockClassError:
+            return BlockClassError(f"block class {where}: {message}", field=cls.__qualname__)
+
+        if not (cls.__dict__.get("__doc__") or "").strip():
+            raise refuse("needs a docstring stating its semantics (equations, rounding, state update order)")
+        for flag in ("continuous_states", "time_dependent", "rate_transition", "virtual"):
+            if not isinstance(getattr(cls, flag), bool):
+                raise refuse(f"{flag} must be a bool, got {getattr(cls, flag)!r}")
+        for name, params in _OVERRIDES.items():
+            fn = cls.__dict__.get(name)
+            if fn is None:
+                continue
+            if not callable(fn):
+                raise refuse(f"{name} must be a method")
+            n = _positional_count(fn)
+            if (n is not None and n != len(params)) or _required_count(fn) > len(params):
+                raise refuse(f"{name} must take (self, {', '.join(params)}), got {name}{inspect.signature(fn)}")
+        if cls.continuous_states:
+            if cls.derivatives is Block.derivatives:
+                raise refuse("has continuous_states but defines no derivatives(self, b, u)")
+            if cls.update is not Block.update:
+                raise refuse("has continuous_states but defines a discrete update(); a continuous block "
+                             "changes its states only through derivatives")
+            if cls.rate_transition:
+                raise refuse("a rate transition cannot have continuous states")
+        if not cls.virtual and not cls.__name__.startswith("_") and cls.output is Block.output:
+            raise refuse("defines no output(self, b, u)")
+
+    def __init__(self, name: str | None = None, sample_time: SampleTimeLike = None) -> None:
         self.name: str = name or ""
         self.parent: Any = None
         self.inputs: list[Port] = []
@@ -250,10 +360,6 @@ class Block:
         self.sample_time: SampleTime = as_sample_time(sample_time)
         self.feedthrough: set[str] | None = None  # None: every input
         self.calibrations: dict[str, Calibration] = {}
-        #: set by the compiler before :meth:`check`: the block's resolved sample time, and that of
-        #: the signal driving each input
-        self.resolved_sample_time: SampleTime | None = None
-        self.input_sample_times: dict[str, SampleTime] = {}
 
     # ----------------------------------------------------------------- identity
     @property
@@ -292,14 +398,35 @@ class Block:
     def direct_feedthrough(self) -> set[str]:
         return {p.name for p in self.inputs} if self.feedthrough is None else set(self.feedthrough)
 
+    def check_declarations(self) -> None:
+        """The instance's declarations agree with each other (called when the block is added to
+        a diagram, before anything is lowered): ports are :class:`Port` lists with unique names,
+        ``feedthrough`` names only inputs, ``sample_time`` is a :class:`SampleTime`, and a block
+        with continuous states is not given a discrete or constant sample time. A
+        :class:`~mbd.errors.DiagramError` names the block and the declaration."""
+        for what in ("inputs", "outputs"):
+            ports_ = getattr(self, what)
+            if not isinstance(ports_, list) or not all(isinstance(p, Port) for p in ports_):
+                raise DiagramError(f"{what} must be a list of Port, got {ports_!r}", self.path, field=what)
+            if not unique(p.name for p in ports_):
+                raise DiagramError(f"two {what} share a name: {[p.name for p in ports_]}", self.path, field=what)
+        if not isinstance(self.sample_time, SampleTime):
+            raise DiagramError(f"sample_time must be a SampleTime, got {self.sample_time!r}", self.path,
+                               field="sample_time")
+        if self.feedthrough is not None:
+            unknown = sorted(set(self.feedthrough) - {p.name for p in self.inputs})
+            if unknown:
+                raise DiagramError(f"feedthrough names {unknown}, which are not inputs (the inputs are "
+                                   f"{[p.name for p in self.inputs]})", self.path, field="feedthrough")
+        if self.continuous_states and self.sample_time.kind in ("discrete", "constant"):
+            raise DiagramError(f"has continuous states but a {self.sample_time} sample time", self.path,
+                               field="sample_time")
+
     # ----------------------------------------------------------------- declarations
     def calibration(self, name: str, value: float, dtype: "DataType | str | None" = None,
                     unit: str | None = None, description: str = "") -> None:
         """Declare a tunable parameter."""
-        if not math.isfinite(float(value)):
-            raise ParameterError(f"calibration {name!r} must be finite, got {value!r}")
-        self.calibrations[name] = Calibration(float(value), parse_type(dtype) if dtype is not None else None,
-                                              unit, description)
+        self.calibrations[name] = make_calibration(name, value, dtype, unit, description)
 
     # ----------------------------------------------------------------- semantics (override)
     def output_types(self, input_types: dict[str, DataType | None]) -> dict[str, DataType | None]:
@@ -311,11 +438,16 @@ class Block:
         first = next((input_types[p.name] for p in self.inputs if input_types.get(p.name) is not None), None)
         return {p.name: p.dtype if p.dtype is not None else first for p in self.outputs}
 
-    def check(self) -> None:
-        """Validate structural parameters once, at build time (after sample times are resolved:
-        :attr:`resolved_sample_time` is set). Raise ParameterError naming :attr:`path`."""
+    def check(self, ctx: CheckContext) -> Checked:
+        """Validate structural parameters once, at build time, after sample times are resolved
+        (``ctx`` holds what was resolved), and return them normalized as a :class:`Checked`.
+        Raise ParameterError naming ``ctx.path``. Never assign to the block: compiling the same
+        diagram twice, or in both modes, must leave it as the user built it."""
+        return NOTHING_CHECKED
 
     def output(self, b: "Builder", u: dict[str, "Var"]) -> dict[str, "Var"]:
+        """Emit the ops computing every output from the feedthrough inputs ``u`` and the states;
+        return the var of each output port."""
         raise NotImplementedError(f"{type(self).__name__}.output")
 
     def update(self, b: "Builder", u: dict[str, "Var"]) -> None:
@@ -328,7 +460,15 @@ class Block:
         return f"<{type(self).__name__} {self.path}>"
 
 
-def ports(*specs: "str | Port | tuple", unit: str | None = None) -> list[Port]:
+def make_calibration(name: str, value: float, dtype: "DataType | str | None" = None,
+                     unit: str | None = None, description: str = "") -> Calibration:
+    """A :class:`Calibration` of finite real ``value`` (a ParameterError names ``name`` otherwise)."""
+    if not math.isfinite(float(value)):
+        raise ParameterError(f"calibration {name!r} must be finite, got {value!r}", field=name)
+    return Calibration(float(value), parse_type(dtype) if dtype is not None else None, unit, description)
+
+
+def ports(*specs: "str | Port | tuple[Any, ...]", unit: str | None = None) -> list[Port]:
     """Shorthand: ``ports("u", ("y", "int16"), Port(...))``."""
     out: list[Port] = []
     for s in specs:

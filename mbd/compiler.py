@@ -22,7 +22,8 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 
 from mbd import fixpt
-from mbd.block import CONSTANT, CONTINUOUS, Block, PortRef, SampleTime, seconds_to_fraction
+from mbd.block import (CONSTANT, CONTINUOUS, Block, Calibration, CheckContext, Checked, PortRef, SampleTime,
+                       seconds_to_fraction)
 from mbd.builder import Builder, is_overridden
 from mbd.diagram import Component, Diagram, Inport, Outport
 from mbd.errors import (AlgebraicLoopError, DiagramError, MbdError, MultipleDriversError, ParameterError,
@@ -50,6 +51,9 @@ class Leaf:
     declared_out_types: dict[str, DataType | None] = field(default_factory=dict)
     #: "root-inport", "root-outport", "boundary-inport" or "" for an ordinary block
     role: str = ""
+    #: what the block's check() returned: its normalized structural parameters and derived
+    #: calibrations (never written onto the block)
+    checked: Checked = field(default_factory=Checked)
 
 
 @dataclass(eq=False)
@@ -109,6 +113,10 @@ class Program:
     components: list[str]
     #: per component path (components inside a larger model): the vars at its boundary
     component_io: dict[str, "ComponentIO"] = field(default_factory=dict)
+    #: per leaf block path (dead blocks included): the resolved sample time and what its check()
+    #: returned -- the resolved facts the compiler keeps here instead of on the blocks
+    sample_times: dict[str, SampleTime] = field(default_factory=dict)
+    checked: dict[str, Checked] = field(default_factory=dict)
 
     def rate_ticks(self, rate: SampleTime) -> tuple[int, int]:
         """(period, offset) of a discrete rate in base ticks, exact."""
@@ -327,7 +335,8 @@ def _propagate_types(leaves: list[Leaf], required: list[tuple[str, DataType, Lea
 def _quantize_calibrations(leaf: Leaf, override: bool, diags: list[Diagnostic]) -> dict[str, Param]:
     out: dict[str, Param] = {}
     base = leaf.component.path if leaf.component is not None else None
-    for name, cal in leaf.block.calibrations.items():
+    cals: dict[str, Calibration] = {**leaf.block.calibrations, **leaf.checked.calibrations}
+    for name, cal in cals.items():
         rel = leaf.path[len(base) + 1:] if base and leaf.path.startswith(base + "/") else leaf.path
         pname = f"{rel}/{name}"
         declared = cal.dtype
@@ -460,10 +469,14 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
     leaves = fl.leaves
     _resolve_sample_times(leaves)
     for leaf in leaves:
-        leaf.block.resolved_sample_time = leaf.sample
-        leaf.block.input_sample_times = {p: d.sample for p, (d, _) in leaf.drivers.items()}
-    for leaf in leaves:
-        leaf.block.check()
+        assert leaf.sample is not None
+        ctx = CheckContext(leaf.path, leaf.sample,
+                           {p: d.sample for p, (d, _) in leaf.drivers.items() if d.sample is not None},
+                           leaf.component is not None)
+        leaf.checked = leaf.block.check(ctx)
+        if not isinstance(leaf.checked, Checked):
+            raise DiagramError(f"internal: {type(leaf.block).__name__}.check returned {leaf.checked!r}, "
+                               "not a Checked", leaf.path)
     _propagate_types(leaves, fl.required)
     for leaf in leaves:
         leaf.declared_out_types = dict(leaf.out_types)
@@ -494,6 +507,7 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
         b.port_types = {(k, False): v for k, v in leaf.in_types.items()}
         b.port_types.update({(k, True): v for k, v in leaf.out_types.items()})
         b.declared_out_types = dict(leaf.declared_out_types)
+        b.checked = leaf.checked.values
 
     def rate_of(leaf: Leaf) -> int | str:
         s = leaf.sample
@@ -580,7 +594,9 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
     _fold_self_comparisons(codes)
     codes, states, params = _remove_dead_code(codes, b.states, params, roots, boundary, diags)
     return Program(root.name, mode, codes, states, params, rate_list, signals, inputs, outputs, diags,
-                   _base_tick(leaves, solver_step), comps, io)
+                   _base_tick(leaves, solver_step), comps, io,
+                   {l.path: l.sample for l in leaves if l.sample is not None},
+                   {l.path: l.checked for l in leaves})
 
 
 #: x op x for one exact value x: ``==``, ``<=``, ``>=`` hold, ``!=``, ``<``, ``>`` do not

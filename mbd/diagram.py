@@ -68,6 +68,8 @@ class Outport(Block):
 class Diagram(Block):
     """A block diagram; used inside another diagram it is a (virtual) subsystem."""
 
+    virtual = True  # flattened by the compiler, never lowered
+
     def __init__(self, name: str = "model", sample_time: "SampleTime | float | None" = None):
         super().__init__(_check_name(name, name), sample_time)
         self.children: dict[str, Block] = {}
@@ -87,6 +89,11 @@ class Diagram(Block):
             raise DiagramError(f"a block named {base!r} already exists", self.path)
         block.name = base
         block.parent = self
+        try:
+            block.check_declarations()  # with its path known, before anything is lowered
+        except MbdError:
+            block.parent = None
+            raise
         self.children[base] = block
         return block
 

@@ -52,6 +52,13 @@ class IRError(MbdError, ValueError):
     a bad op fails in its own lowering, naming itself."""
 
 
+class BlockClassError(MbdError, TypeError):
+    """A Block subclass declares an API inconsistent with its kind (a continuous block without
+    ``derivatives``, a lowering method with the wrong parameters, no docstring ...); raised when
+    the class is defined (``Block.__init_subclass__``). ``field`` is the class's qualified name.
+    A TypeError, as Python's own errors for a malformed class are."""
+
+
 class DiagramError(MbdError):
     """A diagram is structurally invalid. ``path`` (and ``block_path``) is the block path at fault;
     the message starts with it."""

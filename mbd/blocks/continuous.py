@@ -8,16 +8,20 @@ re-evaluated at every solver stage.
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
-from mbd.block import CONTINUOUS, Block, Port
+from mbd.block import CONTINUOUS, Block, CheckContext, Checked, Port
 from mbd.blocks._linear import (LinearSystem, control_system, make_ss, normalize_tf, setup_linear_ports,
                                 system_dt, tf_from_control, tf_to_ss)
 from mbd.blocks._common import fail, real_number
 from mbd.errors import ParameterError
 from mbd.types import DOUBLE
+
+if TYPE_CHECKING:
+    from mbd.builder import Builder
+    from mbd.ir import State, Var
 
 __all__ = ["Integrator", "StateSpace", "TransferFunction", "TransportDelay"]
 
@@ -51,42 +55,42 @@ class Integrator(Block):
         self.outputs = [Port("y", DOUBLE, unit)]
         self.feedthrough = set()
 
-    def check(self) -> None:
-        self.initial = real_number(self, "initial", self.initial)
-        if self.lower is not None:
-            self.lower = real_number(self, "lower", self.lower)
-        if self.upper is not None:
-            self.upper = real_number(self, "upper", self.upper)
-        if self.lower is not None and self.upper is not None and not self.lower < self.upper:
-            raise fail(self, f"needs lower < upper, got lower={self.lower!r}, upper={self.upper!r}")
-        if (self.lower is not None and self.initial < self.lower) or \
-                (self.upper is not None and self.initial > self.upper):
-            raise fail(self, f"initial = {self.initial!r} lies outside the limits [{self.lower}, {self.upper}]")
+    def check(self, ctx: CheckContext) -> Checked:
+        initial = real_number(self, "initial", self.initial)
+        lower = None if self.lower is None else real_number(self, "lower", self.lower)
+        upper = None if self.upper is None else real_number(self, "upper", self.upper)
+        if lower is not None and upper is not None and not lower < upper:
+            raise fail(self, f"needs lower < upper, got lower={lower!r}, upper={upper!r}")
+        if (lower is not None and initial < lower) or (upper is not None and initial > upper):
+            raise fail(self, f"initial = {initial!r} lies outside the limits [{lower}, {upper}]")
+        return Checked({"initial": initial, "lower": lower, "upper": upper})
 
-    def _state(self, b):
-        return b.state("x", DOUBLE, self.initial, kind="continuous")
+    def _state(self, b: Builder) -> State:
+        return b.state("x", DOUBLE, b.structural("initial"), kind="continuous")
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
+        lower, upper = b.structural("lower"), b.structural("upper")
         x = b.read(self._state(b))
-        if self.lower is not None:
-            x = b.max(x, b.const(self.lower, DOUBLE, "lower"), DOUBLE)
-        if self.upper is not None:
-            x = b.min(x, b.const(self.upper, DOUBLE, "upper"), DOUBLE)
+        if lower is not None:
+            x = b.max(x, b.const(lower, DOUBLE, "lower"), DOUBLE)
+        if upper is not None:
+            x = b.min(x, b.const(upper, DOUBLE, "upper"), DOUBLE)
         return {"y": x}
 
-    def derivatives(self, b, u):
+    def derivatives(self, b: Builder, u: dict[str, Var]) -> None:
+        lower, upper = b.structural("lower"), b.structural("upper")
         s = self._state(b)
         du = b.convert(u["u"], DOUBLE)
-        if self.lower is None and self.upper is None:
+        if lower is None and upper is None:
             b.derivative(s, du)
             return
         x = b.read(s)
         zero = b.const(0.0, DOUBLE)
         stop = []
-        if self.upper is not None:
-            stop.append(b.and_(b.cmp(">=", x, b.const(self.upper, DOUBLE, "upper")), b.cmp(">", du, zero)))
-        if self.lower is not None:
-            stop.append(b.and_(b.cmp("<=", x, b.const(self.lower, DOUBLE, "lower")), b.cmp("<", du, zero)))
+        if upper is not None:
+            stop.append(b.and_(b.cmp(">=", x, b.const(upper, DOUBLE, "upper")), b.cmp(">", du, zero)))
+        if lower is not None:
+            stop.append(b.and_(b.cmp("<=", x, b.const(lower, DOUBLE, "lower")), b.cmp("<", du, zero)))
         cond = stop[0] if len(stop) == 1 else b.or_(stop[0], stop[1])
         b.derivative(s, b.select(cond, zero, du))
 
@@ -99,12 +103,18 @@ class _ContinuousLinear(Block):
 
     continuous_states = True
 
-    def _setup(self, build, unit: str | None) -> None:
+    sys: LinearSystem
+    input_names: list[str]
+    output_names: list[str]
+    _invalid: str | None
+
+    def _setup(self, build: Callable[[], LinearSystem], unit: str | None) -> None:
         setup_linear_ports(self, build, DOUBLE, unit)
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         if self._invalid is not None:
             raise fail(self, self._invalid)
+        return Checked()
 
     @staticmethod
     def _control_system(sys: Any, kind: str, block: str) -> Any:
@@ -119,11 +129,11 @@ class _ContinuousLinear(Block):
                                  "block, or give a continuous system (dt=0)")
         return cs[1]
 
-    def _states(self, b) -> list:
+    def _states(self, b: Builder) -> list[State]:
         return [b.state(f"x{i + 1}", DOUBLE, float(self.sys.x0[i]), kind="continuous") for i in range(self.sys.n)]
 
     @staticmethod
-    def _row(b, terms) -> Any:
+    def _row(b: Builder, terms: list[tuple[float, Var]]) -> Var:
         total = None
         for coef, var in terms:
             if coef == 0.0:
@@ -132,7 +142,7 @@ class _ContinuousLinear(Block):
             total = prod if total is None else b.add(total, prod, DOUBLE)
         return total if total is not None else b.const(0.0, DOUBLE)
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         xs = [b.read(s) for s in self._states(b)]
         us = {n: b.convert(v, DOUBLE) for n, v in u.items()}
         S = self.sys
@@ -143,7 +153,7 @@ class _ContinuousLinear(Block):
             res[yn] = self._row(b, terms)
         return res
 
-    def derivatives(self, b, u):
+    def derivatives(self, b: Builder, u: dict[str, Var]) -> None:
         states = self._states(b)
         xs = [b.read(s) for s in states]
         us = [b.convert(u[n], DOUBLE) for n in self.input_names]

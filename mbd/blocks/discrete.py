@@ -20,17 +20,22 @@ Common rules
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
-from mbd.block import Block, Port, SampleTime, seconds_to_fraction
+from mbd.block import (Block, Calibration, CheckContext, Checked, Port, SampleTime, SampleTimeLike,
+                       make_calibration, seconds_to_fraction)
 from mbd.blocks._common import (block_type, check_modes, fail, opt_real_number, opt_type, real_number,
                                 representable)
 from mbd.blocks._linear import (LinearSystem, LinearTypes, control_system, linear_row, make_ss, normalize_tf,
                                 setup_linear_ports, system_dt, tf_from_control, tf_to_ss)
 from mbd.errors import ParameterError
 from mbd.types import DOUBLE, INT32, DataType, fixdt
+
+if TYPE_CHECKING:
+    from mbd.builder import Builder
+    from mbd.ir import State, Var
 
 __all__ = ["UnitDelay", "Delay", "DiscreteIntegrator", "DiscreteTransferFunction", "DiscreteStateSpace",
            "DiscretePID", "ZeroOrderHold", "RateTransition"]
@@ -46,32 +51,16 @@ def _check_limits(block: Block, lower: float | None, upper: float | None) -> Non
         raise fail(block, f"needs lower < upper, got lower={lower!r}, upper={upper!r}")
 
 
-def _enclosing_component(block: Block) -> Any:
-    from mbd.diagram import Component
-    node = block.parent
-    while node is not None:
-        if isinstance(node, Component):
-            return node
-        node = node.parent
-    return None
-
-
-def resolved_sample_time(block: Block) -> SampleTime | None:
-    """The sample time the compiler resolved for ``block`` (set before :meth:`Block.check`)."""
-    return block.resolved_sample_time
-
-
-def _declared_period(block: Block) -> float:
+def _declared_period(block: Block, ctx: CheckContext) -> float:
     """The sample period of a block whose equations use ``Ts`` (see the module docstring)."""
-    ts = resolved_sample_time(block)
-    if ts is None or not ts.is_discrete:
-        got = "an unresolved sample time" if ts is None else f"a {ts} sample time"
+    ts = ctx.sample_time
+    if not ts.is_discrete:
         raise fail(block, f"{type(block).__name__} uses its sample period, so it must run at one discrete rate "
-                    f"(it has {got}): give it sample_time=<period> or place it inside a Component")
+                    f"(it has a {ts} sample time): give it sample_time=<period> or place it inside a Component")
     return ts.period
 
 
-def _lowering_period(b: Any, block: Block, expected: float) -> float:
+def _lowering_period(b: Builder, block: Block, expected: float) -> float:
     """``Ts`` at lowering time; the calibrations derived from it in ``check`` used the same one."""
     if b.period != expected:
         raise fail(block, f"internal: lowered at a period of {b.period} s, but the block's parameters "
@@ -79,7 +68,7 @@ def _lowering_period(b: Any, block: Block, expected: float) -> float:
     return expected
 
 
-def _const_param(b: Any, name: str, value: float, t: DataType | None, like: DataType) -> Any:
+def _const_param(b: Builder, name: str, value: float, t: DataType | None, like: DataType) -> Var:
     """A structural parameter as a constant quantized offline to nearest, in ``t``; ``t`` None:
     the floating type ``like`` if ``like`` is floating, else the 16-bit type of best precision.
     The Builder reports the precision loss (``Builder.parameter``)."""
@@ -99,7 +88,7 @@ def _derived_acc_type(out: DataType) -> DataType:
     return fixdt(True, 32, 29 - _int_bits(out))
 
 
-def _clamp(b: Any, x: Any, lower: float | None, upper: float | None, t: DataType, rnd: str) -> Any:
+def _clamp(b: Builder, x: Var, lower: float | None, upper: float | None, t: DataType, rnd: str) -> Var:
     if lower is not None:
         x = b.max(x, b.const(lower, t, "lower"), t, rnd, "saturate")
     if upper is not None:
@@ -117,7 +106,7 @@ class UnitDelay(Block):
     an error)."""
 
     def __init__(self, initial: float = 0.0, dtype: "DataType | str | None" = None, name: str | None = None,
-                 sample_time=None):
+                 sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         self.initial = float(initial)
         t = opt_type(dtype)
@@ -125,11 +114,11 @@ class UnitDelay(Block):
         self.outputs = [Port("y", t)]
         self.feedthrough = set()
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         x = b.state("x", b.out_type("y"), self.initial)
         return {"y": b.read(x)}
 
-    def update(self, b, u):
+    def update(self, b: Builder, u: dict[str, Var]) -> None:
         x = b.state("x", b.out_type("y"), self.initial)
         b.update(x, u["u"])
 
@@ -143,7 +132,7 @@ class Delay(Block):
     that type), else the input's type; ``initial`` is quantized to it (nearest)."""
 
     def __init__(self, n: int = 1, initial: float = 0.0, dtype: "DataType | str | None" = None,
-                 name: str | None = None, sample_time=None):
+                 name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         self.n = n
         self.initial = initial
@@ -152,19 +141,19 @@ class Delay(Block):
         self.outputs = [Port("y", t)]
         self.feedthrough = set()
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         if isinstance(self.n, bool) or not isinstance(self.n, (int, np.integer)) or self.n < 1:
             raise fail(self, f"Delay length n must be an integer >= 1, got {self.n!r}")
-        self.initial = real_number(self, "initial", self.initial)
+        return Checked({"initial": real_number(self, "initial", self.initial)})
 
-    def _states(self, b):
+    def _states(self, b: Builder) -> list[State]:
         t = b.out_type("y")
-        return [b.state(f"x{i + 1}", t, self.initial) for i in range(int(self.n))]
+        return [b.state(f"x{i + 1}", t, b.structural("initial")) for i in range(int(self.n))]
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         return {"y": b.read(self._states(b)[-1])}
 
-    def update(self, b, u):
+    def update(self, b: Builder, u: dict[str, Var]) -> None:
         xs = self._states(b)
         olds = [b.read(x) for x in xs[:-1]]
         b.update(xs[0], u["u"])
@@ -207,7 +196,7 @@ class DiscreteIntegrator(Block):
                  lower: float | None = None, upper: float | None = None,
                  dtype: "DataType | str | None" = None, param_type: "DataType | str | None" = None,
                  rnd: str = "floor", ovf: str = "saturate", tunable: bool = False,
-                 name: str | None = None, sample_time=None):
+                 name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         self.gain, self.method, self.initial = gain, method, initial
         self.lower, self.upper = lower, upper
@@ -217,48 +206,49 @@ class DiscreteIntegrator(Block):
         self.inputs = [Port("u")]
         self.outputs = [Port("y", block_type(self.path, "dtype", dtype))]
         self.feedthrough = {"u"} if method == "backward" else set()
-        self._ts: float | None = None
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         check_modes(self.path, self.rnd, self.ovf)
         if self.method not in ("forward", "backward"):
             raise fail(self, f"method must be 'forward' or 'backward' (Euler), got {self.method!r}")
-        self.gain = real_number(self, "gain", self.gain)
-        self.initial = real_number(self, "initial", self.initial)
-        self.lower = opt_real_number(self, "lower", self.lower)
-        self.upper = opt_real_number(self, "upper", self.upper)
-        _check_limits(self, self.lower, self.upper)
-        if (self.lower is not None and self.initial < self.lower) or \
-                (self.upper is not None and self.initial > self.upper):
-            raise fail(self, f"initial = {self.initial!r} lies outside the limits [{self.lower}, {self.upper}]")
-        self._ts = _declared_period(self)
+        gain = real_number(self, "gain", self.gain)
+        initial = real_number(self, "initial", self.initial)
+        lower = opt_real_number(self, "lower", self.lower)
+        upper = opt_real_number(self, "upper", self.upper)
+        _check_limits(self, lower, upper)
+        if (lower is not None and initial < lower) or (upper is not None and initial > upper):
+            raise fail(self, f"initial = {initial!r} lies outside the limits [{lower}, {upper}]")
+        ts = _declared_period(self, ctx)
         if self.param_type is not None:
-            representable(self.path, "K*Ts", self.gain * self._ts, self.param_type)
+            representable(self.path, "K*Ts", gain * ts, self.param_type)
+        cals: dict[str, Calibration] = {}
         if self.tunable:
-            self.calibration("k_ts", self.gain * self._ts, self.param_type,
-                             description="integrator gain times sample period, K*Ts")
+            cals["k_ts"] = make_calibration("k_ts", gain * ts, self.param_type,
+                                            description="integrator gain times sample period, K*Ts")
+        return Checked({"gain": gain, "initial": initial, "lower": lower, "upper": upper, "ts": ts}, cals)
 
-    def _c(self, b):
-        ts = _lowering_period(b, self, self._ts)
+    def _c(self, b: Builder) -> Var:
+        ts = _lowering_period(b, self, b.structural("ts"))
         if self.tunable:
             return b.param("k_ts")
-        return _const_param(b, "k_ts", self.gain * ts, self.param_type, b.declared_out_type("y"))
+        return _const_param(b, "k_ts", b.structural("gain") * ts, self.param_type, b.declared_out_type("y"))
 
-    def _check_limit_types(self, b):
-        for what, v in (("lower", self.lower), ("upper", self.upper)):
+    def _check_limit_types(self, b: Builder) -> None:
+        for what in ("lower", "upper"):
+            v = b.structural(what)
             if v is not None:
                 representable(self.path, what, v, b.declared_out_type("y"))
 
-    def _step(self, b, x, u):
+    def _step(self, b: Builder, x: Var, u: Var) -> Var:
         t = b.out_type("y")
         inc = b.mul(self._c(b), u, t, self.rnd, self.ovf, hint="inc")
         s = b.add(x, inc, t, self.rnd, self.ovf)
-        return _clamp(b, s, self.lower, self.upper, t, self.rnd)
+        return _clamp(b, s, b.structural("lower"), b.structural("upper"), t, self.rnd)
 
-    def _state(self, b):
-        return b.state("x", b.out_type("y"), self.initial)
+    def _state(self, b: Builder) -> State:
+        return b.state("x", b.out_type("y"), b.structural("initial"))
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         self._check_limit_types(b)
         x = b.read(self._state(b))
         if self.method == "forward":
@@ -267,7 +257,7 @@ class DiscreteIntegrator(Block):
         b.keep({"y": y})
         return {"y": y}
 
-    def update(self, b, u):
+    def update(self, b: Builder, u: dict[str, Var]) -> None:
         st = self._state(b)
         if self.method == "forward":
             b.update(st, self._step(b, b.read(st), u["u"]))
@@ -313,30 +303,31 @@ class _DiscreteLinear(Block):
             return dt
         return sample_time
 
-    def _check_dt(self) -> None:
+    def _check_dt(self, ctx: CheckContext) -> None:
         dt = self._sys_dt
         if dt is None:
             return
-        ts = resolved_sample_time(self)
-        if ts is not None and ts.is_discrete and ts.exact_period != seconds_to_fraction(dt):
+        ts = ctx.sample_time
+        if ts.is_discrete and ts.exact_period != seconds_to_fraction(dt):
             raise fail(self, f"the python-control system has dt={dt} s but the block runs at {ts}")
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         if self._invalid is not None:
             raise fail(self, self._invalid)
         check_modes(self.path, self.rnd, self.ovf)
-        self._check_dt()
+        self._check_dt(ctx)
+        return Checked()
 
-    def _types(self, b) -> tuple[DataType, DataType, LinearTypes]:
+    def _types(self, b: Builder) -> tuple[DataType, DataType, LinearTypes]:
         out = self.dtype or DOUBLE
         st = self.state_type or out
         acc = self.acc_type or st
         return out, st, LinearTypes(self.coef_type, acc, self.rnd, self.ovf)
 
-    def _states(self, b, st: DataType) -> list:
+    def _states(self, b: Builder, st: DataType) -> list[State]:
         return [b.state(f"x{i + 1}", st, float(self.sys.x0[i])) for i in range(self.sys.n)]
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         out, st, lt = self._types(b)
         xs = [b.read(s) for s in self._states(b, st)]
         S = self.sys
@@ -348,7 +339,7 @@ class _DiscreteLinear(Block):
             res[yn] = linear_row(b, terms, out, lt)
         return res
 
-    def update(self, b, u):
+    def update(self, b: Builder, u: dict[str, Var]) -> None:
         out, st, lt = self._types(b)
         states = self._states(b, st)
         xs = [b.read(s) for s in states]
@@ -387,7 +378,7 @@ class DiscreteStateSpace(_DiscreteLinear):
     def __init__(self, A: Any, B: Any = None, C: Any = None, D: Any = 0.0, x0: Any = 0.0, *,
                  dtype: "DataType | str | None" = None, state_type: "DataType | str | None" = None,
                  coef_type: "DataType | str | None" = None, acc_type: "DataType | str | None" = None,
-                 rnd: str = "floor", ovf: str = "saturate", name: str | None = None, sample_time=None):
+                 rnd: str = "floor", ovf: str = "saturate", name: str | None = None, sample_time: SampleTimeLike = None):
         self._sys_dt: float | None = None
         pending: list[str] = []
         if control_system(A) is not None:
@@ -432,7 +423,7 @@ class DiscreteTransferFunction(_DiscreteLinear):
     def __init__(self, num: Any, den: Any = None, variable: str = "z", *,
                  dtype: "DataType | str | None" = None, state_type: "DataType | str | None" = None,
                  coef_type: "DataType | str | None" = None, acc_type: "DataType | str | None" = None,
-                 rnd: str = "floor", ovf: str = "saturate", name: str | None = None, sample_time=None):
+                 rnd: str = "floor", ovf: str = "saturate", name: str | None = None, sample_time: SampleTimeLike = None):
         self._sys_dt = None
         pending: list[str] = []
         if control_system(num) is not None:
@@ -513,7 +504,7 @@ class DiscretePID(Block):
                  dtype: "DataType | str | None" = None, acc_type: "DataType | str | None" = None,
                  state_type: "DataType | str | None" = None, filter_type: "DataType | str | None" = None,
                  param_types: "dict[str, DataType | str] | None" = None,
-                 rnd: str = "floor", ovf: str = "saturate", name: str | None = None, sample_time=None):
+                 rnd: str = "floor", ovf: str = "saturate", name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         self.kp, self.ki, self.kd, self.n = kp, ki, kd, n
         self.lower, self.upper = lower, upper
@@ -527,7 +518,6 @@ class DiscretePID(Block):
         self.rnd, self.ovf = rnd, ovf
         self.inputs = [Port("u")]
         self.outputs = [Port("y", self.dtype)]
-        self._ts: float | None = None
 
     CALIBRATIONS = ("kp", "ki_ts", "kd", "n", "n_ts", "kb_ts")
 
@@ -547,80 +537,83 @@ class DiscretePID(Block):
     def _back_calculation(self) -> bool:
         return self.anti_windup == "back_calculation" and self._limited
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         check_modes(self.path, self.rnd, self.ovf)
-        for k in ("kp", "ki", "kd", "n", "kb", "initial_integrator", "initial_filter"):
-            setattr(self, k, real_number(self, k, getattr(self, k)))
-        self.lower = opt_real_number(self, "lower", self.lower)
-        self.upper = opt_real_number(self, "upper", self.upper)
-        _check_limits(self, self.lower, self.upper)
+        v: dict[str, Any] = {k: real_number(self, k, getattr(self, k))
+                             for k in ("kp", "ki", "kd", "n", "kb", "initial_integrator", "initial_filter")}
+        v["lower"] = opt_real_number(self, "lower", self.lower)
+        v["upper"] = opt_real_number(self, "upper", self.upper)
+        _check_limits(self, v["lower"], v["upper"])
         if self.anti_windup not in ("none", "back_calculation", "clamping"):
             raise fail(self, f"anti_windup must be 'none', 'back_calculation' or 'clamping', got {self.anti_windup!r}")
-        if self.kb < 0:
-            raise fail(self, f"the back-calculation gain kb must be >= 0, got {self.kb!r}")
-        if self.anti_windup == "back_calculation" and self.kb == 0:
+        if v["kb"] < 0:
+            raise fail(self, f"the back-calculation gain kb must be >= 0, got {v['kb']!r}")
+        if self.anti_windup == "back_calculation" and v["kb"] == 0:
             raise fail(self, "anti_windup='back_calculation' needs a back-calculation gain kb > 0")
         unknown = set(self.param_types) - set(self.CALIBRATIONS)
         if unknown:
             raise fail(self, f"param_types names unknown calibrations {sorted(unknown)}; "
                         f"the calibrations are {', '.join(self.CALIBRATIONS)}")
-        ts = self._ts = _declared_period(self)
-        if self.has_d and not 0 < self.n * ts < 2:
+        ts = v["ts"] = _declared_period(self, ctx)
+        if self.has_d and not 0 < v["n"] * ts < 2:
             raise fail(self, f"the derivative filter needs 0 < N*Ts < 2 for a stable forward-Euler filter, "
-                        f"got N*Ts = {self.n * ts!r}")
-        self.calibrations.clear()
-        values = {"kp": self.kp}
+                        f"got N*Ts = {v['n'] * ts!r}")
+        values = {"kp": v["kp"]}
         if self.has_i:
-            values["ki_ts"] = self.ki * ts
+            values["ki_ts"] = v["ki"] * ts
             if self._back_calculation:
-                values["kb_ts"] = self.kb * ts
+                values["kb_ts"] = v["kb"] * ts
         if self.has_d:
-            values.update(kd=self.kd, n=self.n, n_ts=self.n * ts)
+            values.update(kd=v["kd"], n=v["n"], n_ts=v["n"] * ts)
         desc = {"kp": "proportional gain", "ki_ts": "integral gain times sample period, ki*Ts",
                 "kd": "derivative gain", "n": "derivative filter coefficient N [1/s]",
                 "n_ts": "derivative filter coefficient times sample period, N*Ts",
                 "kb_ts": "back-calculation gain times sample period, kb*Ts"}
-        for k, v in values.items():
+        cals: dict[str, Calibration] = {}
+        for k, value in values.items():
             pt = self.param_types.get(k)
             if pt is not None:
-                representable(self.path, f"calibration {k}", v, pt)
-            self.calibration(k, v, pt, description=desc[k])
+                representable(self.path, f"calibration {k}", value, pt)
+            cals[k] = make_calibration(k, value, pt, description=desc[k])
+        return Checked(v, cals)
 
-    def _types(self, b) -> tuple[DataType, DataType, DataType, DataType]:
+    def _types(self, b: Builder) -> tuple[DataType, DataType, DataType, DataType]:
         out = b.declared_out_type("y")
         if out.is_bool:
             raise fail(self, "the output type cannot be boolean")
         acc = self.acc_type or _derived_acc_type(out)
         return out, acc, self.state_type or acc, self.filter_type or acc
 
-    def output(self, b, u):
-        _lowering_period(b, self, self._ts)
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
+        _lowering_period(b, self, b.structural("ts"))
+        lower, upper = b.structural("lower"), b.structural("upper")
         out, acc, st, ft = self._types(b)
-        for what, v in (("lower", self.lower), ("upper", self.upper)):
-            if v is not None:
-                representable(self.path, what, v, out)
+        for what, limit in (("lower", lower), ("upper", upper)):
+            if limit is not None:
+                representable(self.path, what, limit, out)
         r, o = self.rnd, self.ovf
         e = u["u"]
         v = b.mul(b.param("kp"), e, acc, r, o, hint="p")
         if self.has_i:
-            xi = b.read(b.state("xi", st, self.initial_integrator))
+            xi = b.read(b.state("xi", st, b.structural("initial_integrator")))
             v = b.add(v, b.convert(xi, acc, r, o), acc, r, o, hint="pi")
         w = None
         if self.has_d:
-            xf = b.read(b.state("xf", ft, self.initial_filter))
+            xf = b.read(b.state("xf", ft, b.structural("initial_filter")))
             w = b.sub(b.mul(b.param("kd"), e, acc, r, o), b.convert(xf, acc, r, o), acc, r, o, hint="w")
             v = b.add(v, b.mul(b.param("n"), w, acc, r, o, hint="d"), acc, r, o, hint="v")
-        vs = _clamp(b, v, self.lower, self.upper, b.t(acc), r)
+        vs = _clamp(b, v, lower, upper, b.t(acc), r)
         b.keep({"v": v, "vs": vs, "w": w})
         return {"y": b.convert(vs, out, r, o)}
 
-    def update(self, b, u):
+    def update(self, b: Builder, u: dict[str, Var]) -> None:
         out, acc, st, ft = self._types(b)
         r, o = self.rnd, self.ovf
         e = u["u"]
         low = b.kept()
+        lower, upper = b.structural("lower"), b.structural("upper")
         if self.has_i:
-            s = b.state("xi", st, self.initial_integrator)
+            s = b.state("xi", st, b.structural("initial_integrator"))
             xi = b.read(s)
             inc = b.mul(b.param("ki_ts"), e, acc, r, o, hint="ki_e")
             if self._back_calculation:
@@ -630,17 +623,17 @@ class DiscretePID(Block):
             if self.anti_windup == "clamping" and self._limited:
                 zero = b.const(0.0, acc)
                 conds = []
-                if self.upper is not None:
-                    hi = b.const(self.upper, acc, "upper")
+                if upper is not None:
+                    hi = b.const(upper, acc, "upper")
                     conds.append(b.and_(b.cmp(">", low["v"], hi), b.cmp(">", inc, zero)))
-                if self.lower is not None:
-                    lo = b.const(self.lower, acc, "lower")
+                if lower is not None:
+                    lo = b.const(lower, acc, "lower")
                     conds.append(b.and_(b.cmp("<", low["v"], lo), b.cmp("<", inc, zero)))
                 stop = conds[0] if len(conds) == 1 else b.or_(conds[0], conds[1])
                 new = b.select(stop, xi, new)
             b.update(s, new)
         if self.has_d:
-            s = b.state("xf", ft, self.initial_filter)
+            s = b.state("xf", ft, b.structural("initial_filter"))
             xf = b.read(s)
             b.update(s, b.add(xf, b.mul(b.param("n_ts"), low["w"], acc, r, o), ft, r, o))
 
@@ -661,7 +654,7 @@ class ZeroOrderHold(Block):
         self.inputs = [Port("u")]
         self.outputs = [Port("y")]
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         return {"y": b.copy(u["u"])}
 
 
@@ -705,18 +698,16 @@ class RateTransition(Block):
         self.inputs = [Port("u")]
         self.outputs = [Port("y")]
         self.feedthrough = set() if self.delay else {"u"}
-        self.ratio: int | None = None
 
-    def check(self) -> None:
-        self.initial = real_number(self, "initial", self.initial)
-        own = resolved_sample_time(self)
-        if own is None or not own.is_discrete or \
-                (self.sample_time.kind == "inherited" and _enclosing_component(self) is None):
+    def check(self, ctx: CheckContext) -> Checked:
+        initial = real_number(self, "initial", self.initial)
+        own = ctx.sample_time
+        if not own.is_discrete or (self.sample_time.kind == "inherited" and not ctx.in_component):
             raise fail(self, "a RateTransition needs a discrete sample time: give it sample_time=<period> "
                         "(or place it inside a Component)")
         if not self.delay:
-            return
-        src = self.input_sample_times.get("u")
+            return Checked({"initial": initial, "ratio": None})
+        src = ctx.input_sample_times.get("u")
         if src is None or not src.is_discrete:
             raise fail(self, "delay=True needs the input's discrete rate to be known from the declarations "
                         "(an explicit sample time or a component)")
@@ -727,22 +718,24 @@ class RateTransition(Block):
         if src.exact_offset != own.exact_offset:
             raise fail(self, f"delay=True needs the input and the block to have the same offset "
                         f"({src.offset} s vs {own.offset} s)")
-        self.ratio = int(ratio)
+        #: R = Ts_in / Ts, the number of fast steps per slow one (docstring)
+        return Checked({"initial": initial, "ratio": int(ratio)})
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         if not self.delay:
             return {"y": b.copy(u["u"])}
-        return {"y": b.read(b.state("h", b.out_type("y"), self.initial))}
+        return {"y": b.read(b.state("h", b.out_type("y"), b.structural("initial")))}
 
-    def update(self, b, u):
+    def update(self, b: Builder, u: dict[str, Var]) -> None:
         if not self.delay:
             return
-        h = b.state("h", b.out_type("y"), self.initial)
-        if self.ratio == 1:
+        ratio: int = b.structural("ratio")
+        h = b.state("h", b.out_type("y"), b.structural("initial"))
+        if ratio == 1:
             b.update(h, u["u"])
             return
         c = b.state("c", INT32, 0)
         cv = b.read(c)
-        last = b.cmp("==", cv, b.const(self.ratio - 1, INT32))
+        last = b.cmp("==", cv, b.const(ratio - 1, INT32))
         b.update(h, b.select(last, b.convert(u["u"], h.type), b.read(h)))
         b.update(c, b.select(last, b.const(0, INT32), b.add(cv, b.const(1, INT32), INT32)))

@@ -6,26 +6,33 @@ to everything). Logical inputs are true when nonzero. Boolean outputs are of typ
 """
 from __future__ import annotations
 
-from mbd.block import Block, Port
+from typing import TYPE_CHECKING
+
+from mbd.block import Block, CheckContext, Checked, Port, SampleTimeLike
 from mbd.blocks._common import (block_type, check_modes, compare_to_real, fail, normalize_op,
                                 real_number)
+from mbd.fixpt import Comparison
 from mbd.types import BOOLEAN, DataType
+
+if TYPE_CHECKING:
+    from mbd.builder import Builder
+    from mbd.ir import Var
 
 
 class RelationalOperator(Block):
     """``y = u1 <op> u2`` (boolean) for ``op`` in ``== != < <= > >=`` (``~=`` is accepted for
     ``!=``), exact across binary points: ``sfix8_En1`` 1.5 equals ``sfix16_En8`` 1.5."""
 
-    def __init__(self, op: str = "==", name: str | None = None, sample_time=None):
+    def __init__(self, op: str = "==", name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         self.op = normalize_op(self, op)
         self.inputs = [Port("u1"), Port("u2")]
         self.outputs = [Port("y", BOOLEAN)]
 
-    def output_types(self, input_types):
+    def output_types(self, input_types: dict[str, DataType | None]) -> dict[str, DataType | None]:
         return {"y": BOOLEAN}
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         return {"y": b.cmp(self.op, u["u1"], u["u2"])}
 
 
@@ -43,7 +50,7 @@ class LogicalOperator(Block):
     ``n`` defaults to 2 (1 for ``NOT``, which takes exactly one input). Every input is evaluated
     (no short circuit)."""
 
-    def __init__(self, op: str = "AND", n: int | None = None, name: str | None = None, sample_time=None):
+    def __init__(self, op: str = "AND", n: int | None = None, name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         key = op.upper() if isinstance(op, str) else op
         if key not in _LOGICAL_OPS:
@@ -58,10 +65,10 @@ class LogicalOperator(Block):
         self.inputs = [Port("u")] if key == "NOT" else [Port(f"u{i + 1}") for i in range(n)]
         self.outputs = [Port("y", BOOLEAN)]
 
-    def output_types(self, input_types):
+    def output_types(self, input_types: dict[str, DataType | None]) -> dict[str, DataType | None]:
         return {"y": BOOLEAN}
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         if self.op == "NOT":
             return {"y": b.not_(u["u"])}
         xs = [u[f"u{i + 1}"] for i in range(self.n)]
@@ -80,24 +87,24 @@ class CompareToConstant(Block):
     placed on ``u``'s grid with the rounding direction that keeps the comparison exact, and a
     constant outside ``u``'s range gives the constant answer)."""
 
-    def __init__(self, op: str, constant: float, name: str | None = None, sample_time=None):
+    def __init__(self, op: str, constant: float, name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         self.op = normalize_op(self, op)
         self.constant = constant
         self.inputs = [Port("u")]
         self.outputs = [Port("y", BOOLEAN)]
 
-    def check(self) -> None:
-        self.constant = real_number(self, "constant", self.constant)
+    def check(self, ctx: CheckContext) -> Checked:
+        return Checked({"constant": real_number(self, "constant", self.constant)})
 
-    def output_types(self, input_types):
+    def output_types(self, input_types: dict[str, DataType | None]) -> dict[str, DataType | None]:
         return {"y": BOOLEAN}
 
-    def output(self, b, u):
-        return {"y": compare_to_real(b, self.op, u["u"], self.constant)}
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
+        return {"y": compare_to_real(b, self.op, u["u"], b.structural("constant"))}
 
 
-_CRITERIA = {">=": ">=", ">": ">", "!=0": "!=", "~=0": "!="}
+_CRITERIA = {">=": Comparison.GE, ">": Comparison.GT, "!=0": Comparison.NE, "~=0": Comparison.NE}
 
 
 class Switch(Block):
@@ -110,7 +117,7 @@ class Switch(Block):
     (no lazy evaluation). Stateless, direct feedthrough from all three inputs."""
 
     def __init__(self, threshold: float = 0.0, criterion: str = ">=", dtype: "DataType | str | None" = None,
-                 rnd: str = "floor", ovf: str = "saturate", name: str | None = None, sample_time=None):
+                 rnd: str = "floor", ovf: str = "saturate", name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         if criterion not in _CRITERIA:
             raise fail(self, f"unknown switch criterion {criterion!r}; expected '>=', '>' or '!=0'")
@@ -119,14 +126,14 @@ class Switch(Block):
         self.inputs = [Port("u1"), Port("u2"), Port("u3")]
         self.outputs = [Port("y", block_type(self.path, "dtype", dtype))]
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         check_modes(self.path, self.rnd, self.ovf)
-        self.threshold = real_number(self, "threshold", self.threshold)
+        return Checked({"threshold": real_number(self, "threshold", self.threshold)})
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         t = b.out_type("y")
         op = _CRITERIA[self.criterion]
-        value = 0.0 if op == "!=" else self.threshold
+        value = 0.0 if op == Comparison.NE else b.structural("threshold")
         cond = compare_to_real(b, op, u["u2"], value, hint="pass")
         a = b.convert(u["u1"], t, self.rnd, self.ovf)
         c = b.convert(u["u3"], t, self.rnd, self.ovf)

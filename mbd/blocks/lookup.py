@@ -15,10 +15,17 @@ type; the output type is ``dtype`` if given, else ``table_type`` if given, else 
 """
 from __future__ import annotations
 
-from mbd.block import Block, Port
+from collections.abc import Iterable, Sequence
+from typing import TYPE_CHECKING
+
+from mbd.block import Block, CheckContext, Checked, Port, SampleTimeLike
 from mbd.blocks._common import (block_type, check_increasing, check_modes, check_quantized_increasing,
                                 declared_in_type, fail, real_number, representable)
 from mbd.types import DataType
+
+if TYPE_CHECKING:
+    from mbd.builder import Builder
+    from mbd.ir import Var
 
 
 class Lookup1D(Block):
@@ -30,9 +37,9 @@ class Lookup1D(Block):
     ``bp_type`` (default: the input type); table: the same length, in ``table_type`` (default:
     the output type)."""
 
-    def __init__(self, breakpoints, table, bp_type: "DataType | str | None" = None,
+    def __init__(self, breakpoints: Iterable[float], table: Iterable[float], bp_type: "DataType | str | None" = None,
                  table_type: "DataType | str | None" = None, dtype: "DataType | str | None" = None,
-                 rnd: str = "floor", name: str | None = None, sample_time=None):
+                 rnd: str = "floor", name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         self.breakpoints, self.table = list(breakpoints), list(table)
         self.bp_type = block_type(self.path, "bp_type", bp_type)
@@ -42,26 +49,28 @@ class Lookup1D(Block):
         self.inputs = [Port("u")]
         self.outputs = [Port("y", self.dtype or self.table_type)]
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         check_modes(self.path, self.rnd)
-        self.breakpoints = [real_number(self, "breakpoint", v) for v in self.breakpoints]
-        self.table = [real_number(self, "table value", v) for v in self.table]
-        check_increasing(self, "breakpoints", self.breakpoints)
-        if len(self.table) != len(self.breakpoints):
-            raise fail(self, f"{len(self.breakpoints)} breakpoints but {len(self.table)} table values")
+        breakpoints = tuple(real_number(self, "breakpoint", v) for v in self.breakpoints)
+        table = tuple(real_number(self, "table value", v) for v in self.table)
+        check_increasing(self, "breakpoints", breakpoints)
+        if len(table) != len(breakpoints):
+            raise fail(self, f"{len(breakpoints)} breakpoints but {len(table)} table values")
         if self.bp_type is not None:
-            check_quantized_increasing(self, "breakpoint", self.breakpoints, self.bp_type)
+            check_quantized_increasing(self, "breakpoint", breakpoints, self.bp_type)
         if self.table_type is not None:
-            for v in self.table:
+            for v in table:
                 representable(self.path, "table value", v, self.table_type)
+        return Checked({"breakpoints": breakpoints, "table": table})
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
+        breakpoints, table = b.structural("breakpoints"), b.structural("table")
         bpt = self.bp_type or declared_in_type(b, "u")
         tt = self.table_type or b.declared_out_type("y")
-        check_quantized_increasing(self, "breakpoint", self.breakpoints, bpt)
-        for v in self.table:
+        check_quantized_increasing(self, "breakpoint", breakpoints, bpt)
+        for v in table:
             representable(self.path, "table value", v, tt)
-        return {"y": b.lookup1d(u["u"], self.breakpoints, self.table, bpt, tt, b.out_type("y"), self.rnd)}
+        return {"y": b.lookup1d(u["u"], breakpoints, table, bpt, tt, b.out_type("y"), self.rnd)}
 
 
 class Lookup2D(Block):
@@ -75,10 +84,10 @@ class Lookup2D(Block):
     is rounded once with ``rnd`` to the output type and saturated. ``bpx_type`` / ``bpy_type``
     default to the types of ``u1`` / ``u2``, ``table_type`` to the output type."""
 
-    def __init__(self, bpx, bpy, table, bpx_type: "DataType | str | None" = None,
+    def __init__(self, bpx: Iterable[float], bpy: Iterable[float], table: Iterable[Iterable[float]], bpx_type: "DataType | str | None" = None,
                  bpy_type: "DataType | str | None" = None, table_type: "DataType | str | None" = None,
                  dtype: "DataType | str | None" = None, rnd: str = "floor", name: str | None = None,
-                 sample_time=None):
+                 sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         self.bpx, self.bpy = list(bpx), list(bpy)
         try:
@@ -93,36 +102,39 @@ class Lookup2D(Block):
         self.inputs = [Port("u1"), Port("u2")]
         self.outputs = [Port("y", self.dtype or self.table_type)]
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         check_modes(self.path, self.rnd)
-        self.bpx = [real_number(self, "bpx breakpoint", v) for v in self.bpx]
-        self.bpy = [real_number(self, "bpy breakpoint", v) for v in self.bpy]
-        check_increasing(self, "bpx", self.bpx)
-        check_increasing(self, "bpy", self.bpy)
-        if len(self.table) != len(self.bpx) or any(len(row) != len(self.bpy) for row in self.table):
+        bpx = tuple(real_number(self, "bpx breakpoint", v) for v in self.bpx)
+        bpy = tuple(real_number(self, "bpy breakpoint", v) for v in self.bpy)
+        check_increasing(self, "bpx", bpx)
+        check_increasing(self, "bpy", bpy)
+        if len(self.table) != len(bpx) or any(len(row) != len(bpy) for row in self.table):
             shape = f"{len(self.table)} rows of lengths {sorted({len(r) for r in self.table})}"
-            raise fail(self, f"table must have {len(self.bpx)} rows (one per bpx) of {len(self.bpy)} "
+            raise fail(self, f"table must have {len(bpx)} rows (one per bpx) of {len(bpy)} "
                        f"values (one per bpy); got {shape}")
-        self.table = [[real_number(self, "table value", v) for v in row] for row in self.table]
+        table = tuple(tuple(real_number(self, "table value", v) for v in row) for row in self.table)
         if self.bpx_type is not None:
-            check_quantized_increasing(self, "bpx breakpoint", self.bpx, self.bpx_type)
+            check_quantized_increasing(self, "bpx breakpoint", bpx, self.bpx_type)
         if self.bpy_type is not None:
-            check_quantized_increasing(self, "bpy breakpoint", self.bpy, self.bpy_type)
+            check_quantized_increasing(self, "bpy breakpoint", bpy, self.bpy_type)
         if self.table_type is not None:
-            for row in self.table:
+            for row in table:
                 for v in row:
                     representable(self.path, "table value", v, self.table_type)
+        return Checked({"bpx": bpx, "bpy": bpy, "table": table})
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
+        bpx, bpy = b.structural("bpx"), b.structural("bpy")
+        table: Sequence[Sequence[float]] = b.structural("table")
         bxt = self.bpx_type or declared_in_type(b, "u1")
         byt = self.bpy_type or declared_in_type(b, "u2")
         tt = self.table_type or b.declared_out_type("y")
-        check_quantized_increasing(self, "bpx breakpoint", self.bpx, bxt)
-        check_quantized_increasing(self, "bpy breakpoint", self.bpy, byt)
-        for row in self.table:
+        check_quantized_increasing(self, "bpx breakpoint", bpx, bxt)
+        check_quantized_increasing(self, "bpy breakpoint", bpy, byt)
+        for row in table:
             for v in row:
                 representable(self.path, "table value", v, tt)
-        return {"y": b.lookup2d(u["u1"], u["u2"], self.bpx, self.bpy, self.table, bxt, byt, tt,
+        return {"y": b.lookup2d(u["u1"], u["u2"], bpx, bpy, table, bxt, byt, tt,
                                 b.out_type("y"), self.rnd)}
 
 

@@ -15,12 +15,19 @@ from __future__ import annotations
 import math
 from fractions import Fraction
 
+from typing import TYPE_CHECKING
+
 from mbd import fixpt
-from mbd.block import Block, Port
+from mbd.block import Block, CheckContext, Checked, Port, SampleTimeLike
 from mbd.blocks._common import (UFIX1, block_type, check_modes, compare_to_real, declared_in_type,
                                 fail, real_number, representable)
+from mbd.fixpt import Overflow, Rounding
 from mbd.ir import FLOAT_FUNCTIONS
 from mbd.types import BOOLEAN, DOUBLE, SINGLE, DataType, fixdt
+
+if TYPE_CHECKING:
+    from mbd.builder import Builder
+    from mbd.ir import State, Var
 
 
 
@@ -35,7 +42,7 @@ class Gain(Block):
 
     def __init__(self, k: float, dtype: "DataType | str | None" = None, param_type: "DataType | str | None" = None,
                  rnd: str = "floor", ovf: str = "saturate", tunable: bool = False, name: str | None = None,
-                 sample_time=None):
+                 sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         self.k = real_number(self, "gain k", k)
         self.param_type = block_type(self.path, "param_type", param_type)
@@ -46,12 +53,13 @@ class Gain(Block):
         if tunable:
             self.calibration("k", self.k, self.param_type)
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         check_modes(self.path, self.rnd, self.ovf)
         if self.param_type is not None:
             representable(self.path, "gain k", self.k, self.param_type)
+        return Checked()
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         if self.tunable:
             k = b.param("k")
         else:
@@ -73,7 +81,7 @@ class Sum(Block):
 
     def __init__(self, signs: str = "++", dtype: "DataType | str | None" = None,
                  acc_type: "DataType | str | None" = None, rnd: str = "floor", ovf: str = "saturate",
-                 name: str | None = None, sample_time=None):
+                 name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         if not isinstance(signs, str) or not signs or any(c not in "+-" for c in signs):
             raise fail(self, f"Sum signs must be a non-empty string of '+' and '-', got {signs!r}")
@@ -83,10 +91,11 @@ class Sum(Block):
         self.inputs = [Port(f"u{i + 1}") for i in range(len(signs))]
         self.outputs = [Port("y", block_type(self.path, "dtype", dtype))]
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         check_modes(self.path, self.rnd, self.ovf)
+        return Checked()
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         out = b.out_type("y")
         acc = b.t(self.acc_type) if self.acc_type is not None else out
         terms = [b.convert(u[f"u{i + 1}"], acc, self.rnd, self.ovf) for i in range(len(self.signs))]
@@ -114,7 +123,7 @@ class Product(Block):
     ``y = convert(u1)``."""
 
     def __init__(self, ops: str = "**", dtype: "DataType | str | None" = None, rnd: str = "floor",
-                 ovf: str = "saturate", name: str | None = None, sample_time=None):
+                 ovf: str = "saturate", name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         if not isinstance(ops, str) or not ops or any(c not in "*/" for c in ops):
             raise fail(self, f"Product ops must be a non-empty string of '*' and '/', got {ops!r}")
@@ -123,10 +132,11 @@ class Product(Block):
         self.inputs = [Port(f"u{i + 1}") for i in range(len(ops))]
         self.outputs = [Port("y", block_type(self.path, "dtype", dtype))]
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         check_modes(self.path, self.rnd, self.ovf)
+        return Checked()
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         out, r, o = b.out_type("y"), self.rnd, self.ovf
         if self.ops[0] == "*":
             acc = u["u1"]
@@ -144,7 +154,7 @@ class Divide(Product):
     ``u1``'s type; division by zero as the IR's ``div`` defines it)."""
 
     def __init__(self, dtype: "DataType | str | None" = None, rnd: str = "floor", ovf: str = "saturate",
-                 name: str | None = None, sample_time=None):
+                 name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__("*/", dtype, rnd, ovf, name, sample_time)
 
 
@@ -153,16 +163,17 @@ class Abs(Block):
     ``|min|`` of a signed type saturates to its maximum (or wraps) unless the output is wider."""
 
     def __init__(self, dtype: "DataType | str | None" = None, rnd: str = "floor", ovf: str = "saturate",
-                 name: str | None = None, sample_time=None):
+                 name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         self.rnd, self.ovf = rnd, ovf
         self.inputs = [Port("u")]
         self.outputs = [Port("y", block_type(self.path, "dtype", dtype))]
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         check_modes(self.path, self.rnd, self.ovf)
+        return Checked()
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         return {"y": b.abs(u["u"], b.out_type("y"), self.rnd, self.ovf)}
 
 
@@ -173,12 +184,12 @@ class Sign(Block):
     The constants are quantized to nearest with saturation: in an unsigned type -1 becomes 0, and
     in a type whose range ends below 1 (``ufix8_En8``) +1 becomes its maximum."""
 
-    def __init__(self, dtype: "DataType | str | None" = None, name: str | None = None, sample_time=None):
+    def __init__(self, dtype: "DataType | str | None" = None, name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         self.inputs = [Port("u")]
         self.outputs = [Port("y", block_type(self.path, "dtype", dtype))]
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         x, t = u["u"], b.out_type("y")
         zero = b.const(0, x.type)
         rest = b.convert(x, t, "nearest", "saturate")  # only used when x is 0 or NaN: exact
@@ -196,7 +207,7 @@ class MinMax(Block):
     if any input is NaN."""
 
     def __init__(self, kind: str = "min", n: int = 2, dtype: "DataType | str | None" = None,
-                 rnd: str = "floor", ovf: str = "saturate", name: str | None = None, sample_time=None):
+                 rnd: str = "floor", ovf: str = "saturate", name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         if kind not in ("min", "max"):
             raise fail(self, f"MinMax kind must be 'min' or 'max', got {kind!r}")
@@ -207,10 +218,11 @@ class MinMax(Block):
         self.inputs = [Port(f"u{i + 1}") for i in range(n)]
         self.outputs = [Port("y", block_type(self.path, "dtype", dtype))]
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         check_modes(self.path, self.rnd, self.ovf)
+        return Checked()
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         out, r, o = b.out_type("y"), self.rnd, self.ovf
         xs = [u[f"u{i + 1}"] for i in range(self.n)]
         pick = b.min if self.kind == "min" else b.max
@@ -249,7 +261,7 @@ class Saturation(Block):
     converted once."""
 
     def __init__(self, lower: float, upper: float, dtype: "DataType | str | None" = None, rnd: str = "floor",
-                 name: str | None = None, sample_time=None):
+                 name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         self.lower = real_number(self, "lower", lower)
         self.upper = real_number(self, "upper", upper)
@@ -259,10 +271,11 @@ class Saturation(Block):
         self.inputs = [Port("u")]
         self.outputs = [Port("y", block_type(self.path, "dtype", dtype))]
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         check_modes(self.path, self.rnd)
+        return Checked()
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         t = b.out_type("y")
         x = b.convert(u["u"], t, self.rnd, "saturate")
         # limits are parameters of the output type: one outside its range is an error, not a clamp
@@ -280,24 +293,26 @@ class DeadZone(Block):
     ``rnd``/``ovf``."""
 
     def __init__(self, lower: float, upper: float, dtype: "DataType | str | None" = None, rnd: str = "floor",
-                 ovf: str = "saturate", name: str | None = None, sample_time=None):
+                 ovf: str = "saturate", name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         self.lower, self.upper = lower, upper
         self.rnd, self.ovf = rnd, ovf
         self.inputs = [Port("u")]
         self.outputs = [Port("y", block_type(self.path, "dtype", dtype))]
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         check_modes(self.path, self.rnd, self.ovf)
-        self.lower = real_number(self, "lower", self.lower)
-        self.upper = real_number(self, "upper", self.upper)
-        if not self.lower <= self.upper:
-            raise fail(self, f"DeadZone needs lower <= upper, got [{self.lower}, {self.upper}]")
+        lower = real_number(self, "lower", self.lower)
+        upper = real_number(self, "upper", self.upper)
+        if not lower <= upper:
+            raise fail(self, f"DeadZone needs lower <= upper, got [{lower}, {upper}]")
+        return Checked({"lower": lower, "upper": upper})
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         x, t = u["u"], b.out_type("y")
         tin = declared_in_type(b, "u")
-        lo, hi = b.parameter("lower", self.lower, tin), b.parameter("upper", self.upper, tin)
+        lo = b.parameter("lower", b.structural("lower"), tin)
+        hi = b.parameter("upper", b.structural("upper"), tin)
         below = b.select(b.cmp("<", x, lo), b.sub(x, lo, t, self.rnd, self.ovf), b.const(0, t))
         return {"y": b.select(b.cmp(">", x, hi), b.sub(x, hi, t, self.rnd, self.ovf), below)}
 
@@ -327,47 +342,47 @@ class RateLimiter(Block):
 
     def __init__(self, rising: float, falling: float, initial: float = 0.0,
                  dtype: "DataType | str | None" = None, rnd: str = "floor", name: str | None = None,
-                 sample_time=None):
+                 sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         self.rising, self.falling, self.initial = rising, falling, initial
         self.rnd = rnd
         self.inputs = [Port("u")]
         self.outputs = [Port("y", block_type(self.path, "dtype", dtype))]
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         check_modes(self.path, self.rnd)
-        self.rising = real_number(self, "rising", self.rising)
-        self.falling = real_number(self, "falling", self.falling)
-        self.initial = real_number(self, "initial", self.initial)
-        if self.rising < 0:
-            raise fail(self, f"rising slew rate must be >= 0, got {self.rising!r}")
-        if self.falling > 0:
-            raise fail(self, f"falling slew rate must be <= 0, got {self.falling!r}")
+        v = {what: real_number(self, what, getattr(self, what)) for what in ("rising", "falling", "initial")}
+        if v["rising"] < 0:
+            raise fail(self, f"rising slew rate must be >= 0, got {v['rising']!r}")
+        if v["falling"] > 0:
+            raise fail(self, f"falling slew rate must be <= 0, got {v['falling']!r}")
+        return Checked(v)
 
-    def _limited(self, b, x):
+    def _limited(self, b: Builder, x: Var) -> tuple[State, Var]:
         t = b.out_type("y")
         ts = b.period
         declared = b.declared_out_type("y")
         steps = {}
-        for what, rate in (("rising", self.rising), ("falling", self.falling)):
+        for what in ("rising", "falling"):
+            rate = b.structural(what)
             step = rate * ts
             if declared.is_fixed and step != 0 and fixpt.quantize(step, declared) == 0:
                 raise fail(self, f"{what} * Ts = {step!r} quantizes to 0 in {declared.name}; "
                            "use a finer output type")
             steps[what] = b.parameter(f"{what} * Ts", step, declared)
-        state = b.state("y", t, self.initial)
+        state = b.state("y", t, b.structural("initial"))
         prev = b.read(state)
         hi = b.add(prev, steps["rising"], t, self.rnd, "saturate")
         lo = b.add(prev, steps["falling"], t, self.rnd, "saturate")
         xin = b.convert(x, t, self.rnd, "saturate")
         return state, b.min(b.max(xin, lo, t), hi, t)
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         state, y = self._limited(b, u["u"])
         b.keep((state, y))
         return {"y": y}
 
-    def update(self, b, u):
+    def update(self, b: Builder, u: dict[str, Var]) -> None:
         state, y = b.kept()
         b.update(state, y)
 
@@ -388,35 +403,36 @@ class Relay(Block):
     resolves to a continuous or constant rate is a ParameterError naming its path."""
 
     def __init__(self, on_point: float, off_point: float, on_value: float = 1.0, off_value: float = 0.0,
-                 dtype: "DataType | str | None" = None, name: str | None = None, sample_time=None):
+                 dtype: "DataType | str | None" = None, name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         self.on_point, self.off_point, self.on_value, self.off_value = on_point, off_point, on_value, off_value
         self.inputs = [Port("u")]
         self.outputs = [Port("y", block_type(self.path, "dtype", dtype))]
 
-    def check(self) -> None:
-        for what in ("on_point", "off_point", "on_value", "off_value"):
-            setattr(self, what, real_number(self, what, getattr(self, what)))
-        if self.on_point < self.off_point:
-            raise fail(self, f"Relay needs on_point >= off_point, got {self.on_point} < {self.off_point}")
+    def check(self, ctx: CheckContext) -> Checked:
+        v = {what: real_number(self, what, getattr(self, what))
+             for what in ("on_point", "off_point", "on_value", "off_value")}
+        if v["on_point"] < v["off_point"]:
+            raise fail(self, f"Relay needs on_point >= off_point, got {v['on_point']} < {v['off_point']}")
+        return Checked(v)
 
-    def _decide(self, b, x):
+    def _decide(self, b: Builder, x: Var) -> tuple[State, Var]:
         _ = b.period  # raises ParameterError unless the relay resolved to a discrete rate
         state = b.state("on", BOOLEAN, 0.0)
         prev = b.read(state)
-        switch_on = compare_to_real(b, ">=", x, self.on_point)
-        switch_off = compare_to_real(b, "<=", x, self.off_point)
+        switch_on = compare_to_real(b, ">=", x, b.structural("on_point"))
+        switch_off = compare_to_real(b, "<=", x, b.structural("off_point"))
         return state, b.or_(switch_on, b.and_(b.not_(switch_off), prev), hint="on")
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         declared = b.declared_out_type("y")
         state, on = self._decide(b, u["u"])
         b.keep((state, on))
-        on_value = b.parameter("on_value", self.on_value, declared)
-        off_value = b.parameter("off_value", self.off_value, declared)
+        on_value = b.parameter("on_value", b.structural("on_value"), declared)
+        off_value = b.parameter("off_value", b.structural("off_value"), declared)
         return {"y": b.select(on, on_value, off_value)}
 
-    def update(self, b, u):
+    def update(self, b: Builder, u: dict[str, Var]) -> None:
         state, on = b.kept()
         b.update(state, on)
 
@@ -439,7 +455,7 @@ class Quantizer(Block):
 
     def __init__(self, interval: float, dtype: "DataType | str | None" = None,
                  param_type: "DataType | str | None" = None, rnd: str = "floor", ovf: str = "saturate",
-                 name: str | None = None, sample_time=None):
+                 name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         self.interval = interval
         self.param_type = block_type(self.path, "param_type", param_type)
@@ -447,34 +463,36 @@ class Quantizer(Block):
         self.inputs = [Port("u")]
         self.outputs = [Port("y", block_type(self.path, "dtype", dtype))]
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         check_modes(self.path, self.rnd, self.ovf)
-        self.interval = real_number(self, "interval", self.interval)
-        if self.interval <= 0:
-            raise fail(self, f"quantization interval must be positive, got {self.interval!r}")
+        interval = real_number(self, "interval", self.interval)
+        if interval <= 0:
+            raise fail(self, f"quantization interval must be positive, got {interval!r}")
         if self.param_type is not None:
-            representable(self.path, "interval", self.interval, self.param_type)
+            representable(self.path, "interval", interval, self.param_type)
+        return Checked({"interval": interval})
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         x, out = u["u"], b.out_type("y")
+        interval = b.structural("interval")
         if x.type.is_float:
-            return {"y": self._float(b, x, out)}
-        pt = self.param_type or fixpt.best_precision_type(self.interval, 16, signed=False)
-        q_real = fixpt.quantize_parameter(self.interval, pt, name=f"{self.path}: interval").quantized
+            return {"y": self._float(b, x, out, interval)}
+        pt = self.param_type or fixpt.best_precision_type(interval, 16, signed=False)
+        q_real = fixpt.quantize_parameter(interval, pt, name=f"{self.path}: interval").quantized
         if q_real <= 0:
-            raise fail(self, f"interval {self.interval!r} quantizes to {q_real!r} in {pt.name}")
+            raise fail(self, f"interval {interval!r} quantizes to {q_real!r} in {pt.name}")
         tin = x.type
         biggest = max(abs(tin.min_real), abs(tin.max_real))
         word = math.ceil(Fraction(biggest) / Fraction(q_real)).bit_length() + 1
         if word > 32:
             raise fail(self, f"round(u / {q_real!r}) for u in {tin.name} needs a {word}-bit integer "
                        "(more than 32 bits); use a larger interval")
-        q = b.parameter("interval", self.interval, pt)
-        n = b.div(x, q, fixdt(True, max(word, 2), 0), "round", "saturate", hint="n")
+        q = b.parameter("interval", interval, pt)
+        n = b.div(x, q, fixdt(True, max(word, 2), 0), Rounding.ROUND, Overflow.SATURATE, hint="n")
         return {"y": b.mul(n, q, out, self.rnd, self.ovf)}
 
-    def _float(self, b, x, out):
-        q = b.const_stored(self.interval, DOUBLE, "interval")
+    def _float(self, b: Builder, x: Var, out: DataType, interval: float) -> Var:
+        q = b.const_stored(interval, DOUBLE, "interval")
         ratio = b.div(x, q, DOUBLE, hint="ratio")
         mag = b.abs(ratio, DOUBLE)
         small = b.cmp("<", mag, b.const(self._BIG, DOUBLE))
@@ -494,7 +512,7 @@ class DataTypeConversion(Block):
     This is the explicit conversion a type-mismatch error asks for. Real-world-value mode only."""
 
     def __init__(self, dtype: "DataType | str", rnd: str = "floor", ovf: str = "saturate",
-                 name: str | None = None, sample_time=None):
+                 name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         t = block_type(self.path, "dtype", dtype)
         if t is None:
@@ -504,10 +522,11 @@ class DataTypeConversion(Block):
         self.inputs = [Port("u")]
         self.outputs = [Port("y", t)]
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         check_modes(self.path, self.rnd, self.ovf)
+        return Checked()
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         return {"y": b.convert(u["u"], b.out_type("y"), self.rnd, self.ovf)}
 
 
@@ -525,7 +544,7 @@ class MathFunction(Block):
     FUNCTIONS = tuple(f for f in FLOAT_FUNCTIONS if f not in ("floor", "ceil"))
 
     def __init__(self, func: str, dtype: "DataType | str | None" = None, rnd: str = "floor",
-                 ovf: str = "saturate", name: str | None = None, sample_time=None):
+                 ovf: str = "saturate", name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         if func not in self.FUNCTIONS:
             raise fail(self, f"unknown math function {func!r}; expected one of {', '.join(self.FUNCTIONS)}")
@@ -536,10 +555,11 @@ class MathFunction(Block):
         self.inputs = [Port("u")] if n == 1 else [Port(f"u{i + 1}") for i in range(n)]
         self.outputs = [Port("y", self.dtype)]
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         check_modes(self.path, self.rnd, self.ovf)
+        return Checked()
 
-    def output_types(self, input_types):
+    def output_types(self, input_types: dict[str, DataType | None]) -> dict[str, DataType | None]:
         if self.dtype is not None:
             return {"y": self.dtype}
         ts = [input_types.get(p.name) for p in self.inputs]
@@ -547,7 +567,7 @@ class MathFunction(Block):
             return {"y": None}
         return {"y": SINGLE if all(t == SINGLE for t in ts) else DOUBLE}
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         r = b.call(self.func, *(u[p.name] for p in self.inputs))
         return {"y": b.convert(r, b.out_type("y"), self.rnd, self.ovf)}
 

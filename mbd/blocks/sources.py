@@ -21,10 +21,16 @@ from __future__ import annotations
 
 import math
 
-from mbd.block import Block, Port
+from typing import TYPE_CHECKING
+
+from mbd.block import Block, CheckContext, Checked, Port, SampleTimeLike
 from mbd.blocks._common import (block_type, check_increasing, check_modes, fail, real_number,
                                 representable)
 from mbd.types import DOUBLE, DataType
+
+if TYPE_CHECKING:
+    from mbd.builder import Builder
+    from mbd.ir import Var
 
 
 class Constant(Block):
@@ -32,7 +38,7 @@ class Constant(Block):
     ``tunable=True`` makes the value a calibration parameter."""
 
     def __init__(self, value: float, dtype: "DataType | str | None" = None, tunable: bool = False,
-                 name: str | None = None, sample_time=None):
+                 name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(name, sample_time)
         self.value = float(value)
         self.dtype = block_type(self.path, "dtype", dtype) or DOUBLE
@@ -41,11 +47,12 @@ class Constant(Block):
         if tunable:
             self.calibration("value", self.value, self.dtype)
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         real_number(self, "value", self.value)
         representable(self.path, "value", self.value, self.dtype)
+        return Checked()
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         if self.tunable:
             return {"y": b.param("value")}
         return {"y": b.const(self.value, b.out_type("y"))}
@@ -56,14 +63,16 @@ class _TimeSource(Block):
 
     time_dependent = True
 
-    def __init__(self, dtype, rnd: str, ovf: str, name: str | None, sample_time):
+    def __init__(self, dtype: "DataType | str | None", rnd: str, ovf: str, name: str | None,
+                 sample_time: SampleTimeLike):
         super().__init__(name, sample_time)
         self.dtype = block_type(self.path, "dtype", dtype) or DOUBLE
         self.rnd, self.ovf = rnd, ovf
         self.outputs = [Port("y", self.dtype)]
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         check_modes(self.path, self.rnd, self.ovf)
+        return Checked()
 
 
 class Step(_TimeSource):
@@ -75,17 +84,18 @@ class Step(_TimeSource):
     after ``time``, see the module docstring)."""
 
     def __init__(self, time: float = 1.0, initial: float = 0.0, final: float = 1.0,
-                 dtype: "DataType | str | None" = None, name: str | None = None, sample_time=None):
+                 dtype: "DataType | str | None" = None, name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(dtype, "nearest", "saturate", name, sample_time)
         self.step_time, self.initial, self.final = float(time), float(initial), float(final)
 
-    def check(self) -> None:
+    def check(self, ctx: CheckContext) -> Checked:
         for what in ("step_time", "initial", "final"):
             real_number(self, what, getattr(self, what))
         representable(self.path, "initial", self.initial, self.dtype)
         representable(self.path, "final", self.final, self.dtype)
+        return Checked()
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         t = b.out_type("y")
         now = b.time(major=True)  # a jump acts at a tick (major step), never inside a solver step
         cond = b.cmp(">=", now, b.const(self.step_time, DOUBLE))
@@ -102,23 +112,23 @@ class Ramp(_TimeSource):
 
     def __init__(self, slope: float = 1.0, start_time: float = 0.0, initial: float = 0.0,
                  dtype: "DataType | str | None" = None, rnd: str = "floor", ovf: str = "saturate",
-                 name: str | None = None, sample_time=None):
+                 name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(dtype, rnd, ovf, name, sample_time)
         self.slope, self.start_time, self.initial = slope, start_time, initial
 
-    def check(self) -> None:
-        super().check()
-        self.slope = real_number(self, "slope", self.slope)
-        self.start_time = real_number(self, "start_time", self.start_time)
-        self.initial = real_number(self, "initial", self.initial)
-        representable(self.path, "initial", self.initial, self.dtype)
+    def check(self, ctx: CheckContext) -> Checked:
+        super().check(ctx)
+        v = {what: real_number(self, what, getattr(self, what)) for what in ("slope", "start_time", "initial")}
+        representable(self.path, "initial", v["initial"], self.dtype)
+        return Checked(v)
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
+        start, slope, initial = b.structural("start_time"), b.structural("slope"), b.structural("initial")
         now = b.time()
-        started = b.cmp(">=", now, b.const(self.start_time, DOUBLE))
-        elapsed = b.sub(now, b.const(self.start_time, DOUBLE), DOUBLE)
-        init = b.const(self.initial, DOUBLE, "initial")
-        ramp = b.add(b.mul(b.const(self.slope, DOUBLE, "slope"), elapsed, DOUBLE), init, DOUBLE)
+        started = b.cmp(">=", now, b.const(start, DOUBLE))
+        elapsed = b.sub(now, b.const(start, DOUBLE), DOUBLE)
+        init = b.const(initial, DOUBLE, "initial")
+        ramp = b.add(b.mul(b.const(slope, DOUBLE, "slope"), elapsed, DOUBLE), init, DOUBLE)
         y = b.select(started, ramp, init)
         return {"y": b.convert(y, b.out_type("y"), self.rnd, self.ovf)}
 
@@ -132,21 +142,21 @@ class Sine(_TimeSource):
 
     def __init__(self, amplitude: float = 1.0, frequency_hz: float = 1.0, phase: float = 0.0,
                  bias: float = 0.0, dtype: "DataType | str | None" = None, rnd: str = "floor",
-                 ovf: str = "saturate", name: str | None = None, sample_time=None):
+                 ovf: str = "saturate", name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(dtype, rnd, ovf, name, sample_time)
         self.amplitude, self.frequency_hz, self.phase, self.bias = amplitude, frequency_hz, phase, bias
 
-    def check(self) -> None:
-        super().check()
-        for what in ("amplitude", "frequency_hz", "phase", "bias"):
-            setattr(self, what, real_number(self, what, getattr(self, what)))
+    def check(self, ctx: CheckContext) -> Checked:
+        super().check(ctx)
+        return Checked({what: real_number(self, what, getattr(self, what))
+                        for what in ("amplitude", "frequency_hz", "phase", "bias")})
 
-    def output(self, b, u):
-        w = b.const(2.0 * math.pi * self.frequency_hz, DOUBLE, "omega")
-        arg = b.add(b.mul(w, b.time(), DOUBLE), b.const(self.phase, DOUBLE, "phase"), DOUBLE)
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
+        w = b.const(2.0 * math.pi * b.structural("frequency_hz"), DOUBLE, "omega")
+        arg = b.add(b.mul(w, b.time(), DOUBLE), b.const(b.structural("phase"), DOUBLE, "phase"), DOUBLE)
         s = b.call("sin", arg)
-        y = b.add(b.mul(b.const(self.amplitude, DOUBLE, "amplitude"), s, DOUBLE),
-                  b.const(self.bias, DOUBLE, "bias"), DOUBLE)
+        y = b.add(b.mul(b.const(b.structural("amplitude"), DOUBLE, "amplitude"), s, DOUBLE),
+                  b.const(b.structural("bias"), DOUBLE, "bias"), DOUBLE)
         return {"y": b.convert(y, b.out_type("y"), self.rnd, self.ovf)}
 
 
@@ -169,31 +179,31 @@ class Pulse(_TimeSource):
 
     def __init__(self, amplitude: float = 1.0, period: float = 1.0, width: float = 0.5,
                  delay: float = 0.0, dtype: "DataType | str | None" = None, name: str | None = None,
-                 sample_time=None):
+                 sample_time: SampleTimeLike = None):
         super().__init__(dtype, "nearest", "saturate", name, sample_time)
         self.amplitude, self.period, self.width, self.delay = amplitude, period, width, delay
 
-    def check(self) -> None:
-        for what in ("amplitude", "period", "width", "delay"):
-            setattr(self, what, real_number(self, what, getattr(self, what)))
-        if self.period <= 0:
-            raise fail(self, f"period must be positive, got {self.period!r}")
-        if not 0.0 <= self.width <= 1.0:
-            raise fail(self, f"width is a fraction of the period and must lie in [0, 1], got {self.width!r}")
-        representable(self.path, "amplitude", self.amplitude, self.dtype)
+    def check(self, ctx: CheckContext) -> Checked:
+        v = {what: real_number(self, what, getattr(self, what)) for what in ("amplitude", "period", "width", "delay")}
+        if v["period"] <= 0:
+            raise fail(self, f"period must be positive, got {v['period']!r}")
+        if not 0.0 <= v["width"] <= 1.0:
+            raise fail(self, f"width is a fraction of the period and must lie in [0, 1], got {v['width']!r}")
+        representable(self.path, "amplitude", v["amplitude"], self.dtype)
+        return Checked(v)
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         tol = b.const(self.TOL, DOUBLE, "tol")
         # its edges are jumps: they act at a tick (major step), never inside a solver step
-        f = b.div(b.sub(b.time(major=True), b.const(self.delay, DOUBLE, "delay"), DOUBLE),
-                  b.const(self.period, DOUBLE, "period"), DOUBLE, hint="phase")
+        f = b.div(b.sub(b.time(major=True), b.const(b.structural("delay"), DOUBLE, "delay"), DOUBLE),
+                  b.const(b.structural("period"), DOUBLE, "period"), DOUBLE, hint="phase")
         n = b.call("floor", b.add(f, tol, DOUBLE))
         frac = b.sub(f, n, DOUBLE)
         started = b.cmp(">=", f, b.const(-self.TOL, DOUBLE))
-        high = b.cmp("<", frac, b.const(self.width - self.TOL, DOUBLE))
+        high = b.cmp("<", frac, b.const(b.structural("width") - self.TOL, DOUBLE))
         on = b.and_(started, high)
         t = b.out_type("y")
-        return {"y": b.select(on, b.const(self.amplitude, t, "amplitude"), b.const(0.0, t))}
+        return {"y": b.select(on, b.const(b.structural("amplitude"), t, "amplitude"), b.const(0.0, t))}
 
 
 class PiecewiseLinear(_TimeSource):
@@ -208,26 +218,28 @@ class PiecewiseLinear(_TimeSource):
     equal is lowered as that constant (the same output, no lookup)."""
 
     def __init__(self, times, values, dtype: "DataType | str | None" = None, rnd: str = "floor",
-                 name: str | None = None, sample_time=None):
+                 name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(dtype, rnd, "saturate", name, sample_time)
         self.times = list(times)
         self.values = list(values)
 
-    def check(self) -> None:
-        super().check()
-        self.times = [real_number(self, "times", v) for v in self.times]
-        self.values = [real_number(self, "values", v) for v in self.values]
-        if len(self.times) != len(self.values):
-            raise fail(self, f"{len(self.times)} times but {len(self.values)} values")
-        check_increasing(self, "times", self.times)
-        for v in self.values:
+    def check(self, ctx: CheckContext) -> Checked:
+        super().check(ctx)
+        times = tuple(real_number(self, "times", v) for v in self.times)
+        values = tuple(real_number(self, "values", v) for v in self.values)
+        if len(times) != len(values):
+            raise fail(self, f"{len(times)} times but {len(values)} values")
+        check_increasing(self, "times", times)
+        for v in values:
             representable(self.path, "value", v, self.dtype)
+        return Checked({"times": times, "values": values})
 
-    def output(self, b, u):
-        if all(v == self.values[0] for v in self.values):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
+        times, values = b.structural("times"), b.structural("values")
+        if all(v == values[0] for v in values):
             # a flat profile is a constant: it folds into its users instead of a lookup per step
-            return {"y": b.convert(b.const(self.values[0], DOUBLE), b.out_type("y"), self.rnd, "saturate")}
-        y = b.lookup1d(b.time(), self.times, self.values, DOUBLE, DOUBLE, b.out_type("y"), self.rnd, hint="pwl")
+            return {"y": b.convert(b.const(values[0], DOUBLE), b.out_type("y"), self.rnd, "saturate")}
+        y = b.lookup1d(b.time(), times, values, DOUBLE, DOUBLE, b.out_type("y"), self.rnd, hint="pwl")
         return {"y": y}
 
 

@@ -540,7 +540,9 @@ def test_rate_transition_between_a_50_ms_and_a_10_ms_component_in_fixed_point():
         k = np.arange(51)
         np.testing.assert_array_equal(r["rt"], k // 5)
         np.testing.assert_array_equal(r["y"], np.concatenate([[0], (k // 5)[:-1]]))
-    assert rt.ratio == 5
+    # the resolved ratio Ts_in / Ts = 50 ms / 10 ms lives in the compiled program, not on the block
+    assert compile_model(m, "fixed").checked["m/rt"].values["ratio"] == 5
+    assert not hasattr(rt, "ratio")
 
 
 def test_zero_order_hold_samples_a_continuous_ramp():
