@@ -23,6 +23,7 @@ from codegen.names import c_comment, c_identifier
 from mbd.compiler import Program
 from mbd.errors import CodegenError
 from mbd.ir import Op, Var
+from mbd.ir import C_CLOSED_LOOP_OPS, check_supported
 from mbd.pybackend import derivative_slice, derivative_values, split_program
 
 
@@ -64,6 +65,7 @@ def print_closed_loop(p: Program, name: str | None = None,
     components are not printed from the IR but called through their own ``<comp>_step_<rate>``
     functions (compile the unit with their ``.c`` files), which makes the run a software-in-the-loop
     run of the ECU code, all in C."""
+    check_supported(p, C_CLOSED_LOOP_OPS, "C closed loop")
     from mbd.diagram import Inport
 
     components = components or {}

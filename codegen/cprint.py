@@ -33,6 +33,7 @@ from codegen.names import NameTable, c_comment, c_identifier, requirement_ids, r
 from mbd.compiler import Program
 from mbd.errors import CodegenError
 from mbd.ir import Op, Var
+from mbd.ir import C_COMPONENT_OPS, check_supported
 from mbd.types import DOUBLE, DataType, fixdt
 
 _UFIX1 = fixdt(False, 1, 0)
@@ -736,6 +737,7 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
     it (or with no key covering this component) the output is exactly what it is without traces.
     Traces are not part of the model: they do not change the model hash."""
     refuse_simulation_time(p)
+    check_supported(p, C_COMPONENT_OPS, "C component printer")
     comp_path = comp_path or (p.components[0] if p.components else p.name)
     requirements = trace_requirements([b.path for b in p.blocks], comp_path, traces)
     cname = c_identifier(name or p.name)

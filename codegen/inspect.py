@@ -23,10 +23,12 @@ from pathlib import Path
 from codegen.package import RUNTIME_HEADER, TARGET_HEADER, ObjectSize, measure_size
 from codegen.profiles import HOST_TOOLCHAIN, PROFILES, TARGET_TOOLCHAINS, TargetProfile, Toolchain
 from mbd.errors import CodegenError
+from mbd.ir import FLOAT_FUNCTIONS
 
-#: the math functions the printer may call, declared by the fake <math.h>
-_MATH_FUNCTIONS = ("sqrt", "exp", "log", "sin", "cos", "tan", "tanh", "atan", "floor", "ceil", "fabs")
-_MATH_FUNCTIONS_2 = ("atan2", "pow", "fmod")
+#: the math functions the printer may call, declared by the fake <math.h>: the IR's ``call``
+#: functions (``mbd.ir.FLOAT_FUNCTIONS``) and the printer's own ``fabs`` and ``fmod``
+_MATH_FUNCTIONS = tuple(f for f, n in FLOAT_FUNCTIONS.items() if n == 1) + ("fabs",)
+_MATH_FUNCTIONS_2 = tuple(f for f, n in FLOAT_FUNCTIONS.items() if n == 2) + ("fmod",)
 
 
 # ===================================================================== floating point

@@ -320,7 +320,7 @@ class Attrs(Mapping[str, Any]):
 
 def _fail(kind: str, origin: str, message: str, attr: str | None = None) -> IRError:
     where = f"{origin}: " if origin else ""
-    what = f"op {kind!r}" + (f" attribute {attr!r}" if attr else "")
+    what = f"op {str(kind)!r}" + (f" attribute {attr!r}" if attr else "")
     return IRError(f"{where}{what}: {message}", block_path=origin or None, field=attr)
 
 

@@ -18,7 +18,7 @@ from typing import Any, Callable
 
 from mbd import fixpt
 from mbd.compiler import BlockCode, Program
-from mbd.ir import OP_KINDS, Op, OpKind, State, Var, reads_major_time
+from mbd.ir import OP_KINDS, PYTHON_BACKEND_OPS, Op, OpKind, State, Var, check_supported, reads_major_time
 from mbd.types import DOUBLE, DataType
 
 _INF = float("inf")
@@ -296,6 +296,7 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     implementations: their blocks are not generated; their inports' conversions still are, and
     one call per due rate takes their place, after every input is computed (components run as a
     unit, ``docs/simulation.md``)."""
+    check_supported(p, PYTHON_BACKEND_OPS, "Python backend")
     from mbd.errors import SimulationError
 
     if solver not in ("rk4", "scipy"):
@@ -615,6 +616,7 @@ class ComponentStep:
 
 def compile_component_step(p: Program) -> ComponentStep:
     """Python step functions of a component's program (``component_interface(c).program``)."""
+    check_supported(p, PYTHON_BACKEND_OPS, "Python backend")
     from mbd.errors import SimulationError
 
     em = _Emitter()

@@ -92,13 +92,15 @@ from typing import Any, Callable, Iterable, Sequence
 
 from mbd import blocks as B
 from mbd.errors import CodegenError, MbdError, ParameterError
+from mbd.fixpt import Overflow, Rounding
 from mbd.types import BOOLEAN, DOUBLE, SINGLE, DataType, fixdt, parse_type
 
 #: 2: the ``cal`` field (calibration stored values written before stepping); a version-1 spec
 #: loads as one with ``cal = {}`` (:func:`migrate`)
 SPEC_VERSION = 2
-ROUNDINGS = ("floor", "ceiling", "zero", "nearest", "round", "convergent")
-OVERFLOWS = ("saturate", "wrap")
+# plain strings (the specs are printed as reproducers), taken from the one definition in mbd.fixpt
+ROUNDINGS = tuple(m.value for m in Rounding)
+OVERFLOWS = tuple(m.value for m in Overflow)
 #: component periods (whole milliseconds, so every rate is a whole number of ECU base ticks)
 PERIODS = (0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1)
 #: the flags of every fuzz build (on top of the C99 and host-build flags)
