@@ -13,12 +13,16 @@ Nothing is checked per step: :func:`mbd.compiler.compile_model` validates the wh
 """
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from mbd.block import Block, Port, PortRef, SampleTime, as_sample_time
 from mbd import fixpt
 from mbd.errors import DiagramError, MbdError, MultipleDriversError, SimulationError
 from mbd.types import DataType, parse_type
+
+if TYPE_CHECKING:
+    from mbd.builder import Builder
+    from mbd.ir import Var
 
 _RESERVED = {"", ".", ".."}
 
@@ -45,7 +49,7 @@ class Inport(Block):
             raise DiagramError(f"inport {name!r}: {e}") from None
         self.outputs = [Port("y", self.dtype, unit)]
 
-    def output(self, b, u):  # lowered by the compiler (input op or boundary conversion)
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:  # lowered by the compiler
         raise AssertionError("Inport is lowered by the compiler")
 
 
@@ -58,10 +62,10 @@ class Outport(Block):
         self.unit = unit
         self.inputs = [Port("u", self.dtype, unit)]
 
-    def output_types(self, input_types):
+    def output_types(self, input_types: dict[str, DataType | None]) -> dict[str, DataType | None]:
         return {}
 
-    def output(self, b, u):
+    def output(self, b: Builder, u: dict[str, Var]) -> dict[str, Var]:
         return {}
 
 
@@ -100,13 +104,15 @@ class Diagram(Block):
     def inport(self, name: str, dtype: "DataType | str | None" = None, unit: str | None = None,
                rnd: str = "nearest", ovf: str = "saturate") -> Inport:
         """Add an input port to this diagram; returns the Inport block to wire inside."""
-        blk = self.add(Inport(name, dtype, unit, rnd, ovf), name)
+        blk = Inport(name, dtype, unit, rnd, ovf)
+        self.add(blk, name)
         self.inputs.append(Port(name, blk.dtype, unit))
         return blk
 
     def outport(self, name: str, dtype: "DataType | str | None" = None, unit: str | None = None) -> Outport:
         """Add an output port to this diagram; returns the Outport block to wire inside."""
-        blk = self.add(Outport(name, dtype, unit), name)
+        blk = Outport(name, dtype, unit)
+        self.add(blk, name)
         self.outputs.append(Port(name, blk.dtype, unit))
         return blk
 
@@ -183,7 +189,8 @@ class Diagram(Block):
         walk(self, "")
         return found
 
-    def output_types(self, input_types):  # a diagram is flattened; never asked
+    def output_types(self, input_types: dict[str, DataType | None]) -> dict[str, DataType | None]:
+        # a diagram is flattened; never asked
         raise AssertionError("diagrams are flattened before type propagation")
 
 

@@ -28,9 +28,12 @@ from dataclasses import dataclass
 from enum import StrEnum
 from fractions import Fraction
 from functools import lru_cache
-from typing import Callable, Union
+from typing import TYPE_CHECKING, Any, Callable, Union
 
 from mbd.errors import DataTypeError, ParameterError
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+
 from mbd.types import DOUBLE, MAX_FRACTION_LENGTH, MIN_FRACTION_LENGTH, DataType, fixdt, parse_type
 
 __all__ = [
@@ -47,6 +50,12 @@ V = Union[int, float]
 """A stored value: ``int`` for fixed-point, integer and boolean types, ``float`` for floating types."""
 
 TypeLike = Union[DataType, str]
+
+#: An operation closure of the factories below, on stored values: ints for fixed-point, integer and
+#: boolean types, floats for floating types. Which of the two depends on the DataTypes the closure
+#: was made for, which a static type cannot express, so operands and result are Any.
+Unary = Callable[[Any], "V"]
+Binary = Callable[[Any, Any], "V"]
 
 class Rounding(StrEnum):
     """Simulink rounding modes (docs/fixed-point.md R3). ``nearest``: ties toward +inf;
@@ -138,6 +147,7 @@ def shift_round(x: int, shift: int, rnd: str) -> int:
     rounder = _SHIFT_ROUNDERS.get(rnd)
     if rounder is None:
         check_rounding(rnd)
+        raise AssertionError(f"no shift rounder for {rnd!r}")  # check_rounding raised already
     if shift <= 0:
         return x << -shift
     return rounder(x, shift)
@@ -268,7 +278,7 @@ def _make_rshift(s: int, rnd: str) -> Callable[[int], int]:
     raise AssertionError("unreachable")
 
 
-def _identity(v):
+def _identity(v: Any) -> Any:
     return v
 
 
@@ -322,7 +332,8 @@ def to_single(x: float) -> float:
     """Round ``x`` to the nearest IEEE binary32 value (ties to even); beyond the binary32 range
     the result is ``+-inf`` as IEEE 754 specifies; NaN stays NaN."""
     try:
-        return _SINGLE_STRUCT.unpack(_SINGLE_STRUCT.pack(x))[0]
+        single: float = _SINGLE_STRUCT.unpack(_SINGLE_STRUCT.pack(x))[0]
+        return single
     except OverflowError:
         # struct refuses exactly the finite values that a C cast rounds to infinity.
         return math.copysign(_INF, x)
@@ -412,12 +423,10 @@ def _make_from_double(t: DataType, rnd: str, ovf: str) -> Callable[[float], V] |
     return from_double
 
 
-def _compose1(f: Callable | None, g: Callable | None) -> Callable:
+def _compose1(f: Callable[[Any], Any] | None, g: Callable[[Any], Any] | None) -> Callable[[Any], Any]:
     """``x -> g(f(x))`` with None standing for the identity."""
-    if f is None and g is None:
-        return _identity
     if f is None:
-        return g
+        return _identity if g is None else g
     if g is None:
         return f
     return lambda x: g(f(x))
@@ -434,7 +443,7 @@ def _any_float(*types: DataType) -> bool:
 
 # ===================================================================== op factories
 @lru_cache(maxsize=None)
-def converter(src: TypeLike, dst: TypeLike, rnd: str, ovf: str) -> Callable[[V], V]:
+def converter(src: TypeLike, dst: TypeLike, rnd: str, ovf: str) -> Unary:
     """Conversion of a stored value of ``src`` to ``dst`` (R5).
 
     Fixed -> fixed: ``fit(shift_round(q, src.frac - dst.frac, rnd), dst, ovf)``.
@@ -450,7 +459,7 @@ def converter(src: TypeLike, dst: TypeLike, rnd: str, ovf: str) -> Callable[[V],
 
 
 def _binary_float(ta: DataType, tb: DataType, out: DataType, rnd: str, ovf: str,
-                  op: Callable[[float, float], float]) -> Callable[[V, V], V]:
+                  op: Callable[[float, float], float]) -> Binary:
     ra, rb = _make_to_double(ta), _make_to_double(tb)
     q = _make_from_double(out, rnd, ovf)
     if ra is None and rb is None:  # float operands are their own reals
@@ -469,7 +478,7 @@ def _aligned_pair(ta: DataType, tb: DataType) -> tuple[int, int, int]:
 
 
 def _additive(ta: DataType, tb: DataType, out: DataType, rnd: str, ovf: str,
-              sign: int) -> Callable[[V, V], V]:
+              sign: int) -> Binary:
     f, sa, sb = _aligned_pair(ta, tb)
     (alo, ahi), (blo, bhi) = _stored_range(ta), _stored_range(tb)
     alo, ahi, blo, bhi = alo << sa, ahi << sa, blo << sb, bhi << sb
@@ -488,7 +497,7 @@ def _additive(ta: DataType, tb: DataType, out: DataType, rnd: str, ovf: str,
 
 
 @lru_cache(maxsize=None)
-def adder(ta: TypeLike, tb: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Callable[[V, V], V]:
+def adder(ta: TypeLike, tb: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Binary:
     """``a + b``: the exact sum (binary points aligned by left shifts to ``max(fa, fb)``),
     then converted to ``out`` with ``rnd`` and ``ovf`` (R6). Any float type: computed in double (R10)."""
     ta, tb, out = _type(ta), _type(tb), _type(out)
@@ -499,7 +508,7 @@ def adder(ta: TypeLike, tb: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Call
 
 
 @lru_cache(maxsize=None)
-def subtracter(ta: TypeLike, tb: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Callable[[V, V], V]:
+def subtracter(ta: TypeLike, tb: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Binary:
     """``a - b``: the exact difference, then converted to ``out`` (R6). Any float type: in double."""
     ta, tb, out = _type(ta), _type(tb), _type(out)
     _checked(rnd, ovf)
@@ -509,7 +518,7 @@ def subtracter(ta: TypeLike, tb: TypeLike, out: TypeLike, rnd: str, ovf: str) ->
 
 
 @lru_cache(maxsize=None)
-def multiplier(ta: TypeLike, tb: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Callable[[V, V], V]:
+def multiplier(ta: TypeLike, tb: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Binary:
     """``a * b``: the exact product ``qa * qb`` (fraction length ``fa + fb``), then converted to
     ``out`` (R6). Any float type: computed in double (R10)."""
     ta, tb, out = _type(ta), _type(tb), _type(out)
@@ -534,7 +543,7 @@ def ieee_div(x: float, y: float) -> float:
 
 
 @lru_cache(maxsize=None)
-def divider(ta: TypeLike, tb: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Callable[[V, V], V]:
+def divider(ta: TypeLike, tb: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Binary:
     """``a / b`` rounded ONCE to ``out`` (R8).
 
     Fixed: with ``k = fo + fb - fa`` the stored result is
@@ -571,7 +580,7 @@ def divider(ta: TypeLike, tb: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Ca
 
 
 @lru_cache(maxsize=None)
-def negator(ta: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Callable[[V], V]:
+def negator(ta: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Unary:
     """``-a`` exactly, then converted to ``out`` (R6); ``-min`` of a signed type overflows
     unless ``out`` is wider. Float: in double."""
     ta, out = _type(ta), _type(out)
@@ -585,7 +594,7 @@ def negator(ta: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Callable[[V], V]
 
 
 @lru_cache(maxsize=None)
-def absolute(ta: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Callable[[V], V]:
+def absolute(ta: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Unary:
     """``|a|`` exactly, then converted to ``out`` (R6). Float: in double."""
     ta, out = _type(ta), _type(out)
     _checked(rnd, ovf)
@@ -610,7 +619,7 @@ def _nan_max(x: float, y: float) -> float:
 
 
 def _minmax(ta: DataType, tb: DataType, out: DataType, rnd: str, ovf: str,
-            is_min: bool) -> Callable[[V, V], V]:
+            is_min: bool) -> Binary:
     if _any_float(ta, tb, out):
         return _binary_float(ta, tb, out, rnd, ovf, _nan_min if is_min else _nan_max)
     f, sa, sb = _aligned_pair(ta, tb)
@@ -629,7 +638,7 @@ def _minmax(ta: DataType, tb: DataType, out: DataType, rnd: str, ovf: str,
 
 
 @lru_cache(maxsize=None)
-def minimum(ta: TypeLike, tb: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Callable[[V, V], V]:
+def minimum(ta: TypeLike, tb: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Binary:
     """The smaller of the exact real values of a and b, converted to ``out`` (R6).
     Float: in double; NaN if either operand is NaN."""
     ta, tb, out = _type(ta), _type(tb), _type(out)
@@ -638,7 +647,7 @@ def minimum(ta: TypeLike, tb: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Ca
 
 
 @lru_cache(maxsize=None)
-def maximum(ta: TypeLike, tb: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Callable[[V, V], V]:
+def maximum(ta: TypeLike, tb: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Binary:
     """The larger of the exact real values of a and b, converted to ``out`` (R6).
     Float: in double; NaN if either operand is NaN."""
     ta, tb, out = _type(ta), _type(tb), _type(out)
@@ -647,7 +656,7 @@ def maximum(ta: TypeLike, tb: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Ca
 
 
 @lru_cache(maxsize=None)
-def comparator(op: str, ta: TypeLike, tb: TypeLike) -> Callable[[V, V], int]:
+def comparator(op: str, ta: TypeLike, tb: TypeLike) -> Callable[[Any, Any], int]:
     """``a op b`` on the EXACT real values, 1 if true else 0 (R9).
 
     Fixed: both stored values are left-shifted to the common fraction length ``max(fa, fb)``
@@ -677,7 +686,7 @@ def c_ldexp(x: float, n: int) -> float:
 
 
 @lru_cache(maxsize=None)
-def shifter(ta: TypeLike, n: int, out: TypeLike, rnd: str, ovf: str) -> Callable[[V], V]:
+def shifter(ta: TypeLike, n: int, out: TypeLike, rnd: str, ovf: str) -> Unary:
     """The real value of a times ``2**n``, converted to ``out`` (R12).
 
     Fixed: the stored integer of a, read with fraction length ``fa - n``, converted to ``out``;
@@ -698,7 +707,7 @@ def shifter(ta: TypeLike, n: int, out: TypeLike, rnd: str, ovf: str) -> Callable
 
 
 # ===================================================================== lookup tables
-def _check_breakpoints(bp: tuple, what: str) -> None:
+def _check_breakpoints(bp: tuple[V, ...], what: str) -> None:
     if len(bp) < 2:
         raise ParameterError(f"{what}: a lookup table needs at least 2 breakpoints, got {len(bp)}")
     for lo, hi in zip(bp, bp[1:]):
@@ -706,14 +715,14 @@ def _check_breakpoints(bp: tuple, what: str) -> None:
             raise ParameterError(f"{what}: breakpoints must be strictly increasing ({lo} then {hi})")
 
 
-def _segment(b: list, x) -> int:
+def _segment(b: list[Any], x: Any) -> int:
     """Index i of the segment ``b[i] <= x <= b[i+1]`` for a clamped x; an interior breakpoint
     starts the segment to its right (both give the same table value)."""
     return min(bisect_right(b, x) - 1, len(b) - 2)
 
 
-def interpolator1d(tx: TypeLike, bp, tbp: TypeLike, table, ttab: TypeLike, out: TypeLike,
-                   rnd: str) -> Callable[[V], V]:
+def interpolator1d(tx: TypeLike, bp: "Sequence[V]", tbp: TypeLike, table: "Sequence[V]", ttab: TypeLike, out: TypeLike,
+                   rnd: str) -> Unary:
     """1-D linear interpolation with end clamping, rounded once to ``out`` and saturated (R14).
 
     ``bp`` are strictly increasing stored values of ``tbp``; ``table`` the stored values of
@@ -731,8 +740,8 @@ def interpolator1d(tx: TypeLike, bp, tbp: TypeLike, table, ttab: TypeLike, out: 
 
 
 @lru_cache(maxsize=None)
-def _interpolator1d(tx: DataType, bp: tuple, tbp: DataType, table: tuple, ttab: DataType,
-                    out: DataType, rnd: str) -> Callable[[V], V]:
+def _interpolator1d(tx: DataType, bp: tuple[Any, ...], tbp: DataType, table: tuple[Any, ...], ttab: DataType,
+                    out: DataType, rnd: str) -> Unary:
     check_rounding(rnd)
     if len(table) != len(bp):
         raise ParameterError(f"lookup table: {len(bp)} breakpoints but {len(table)} table values")
@@ -740,14 +749,15 @@ def _interpolator1d(tx: DataType, bp: tuple, tbp: DataType, table: tuple, ttab: 
     if _any_float(tx, tbp, ttab, out):
         rx = _make_to_double(tx) or float
         rb, rt = _make_to_double(tbp) or float, _make_to_double(ttab) or float
-        b = [rb(v) for v in bp]
+        b: list[Any] = [rb(v) for v in bp]  # floats here, stored ints in the fixed-point branch
         t = [rt(v) for v in table]
         q = _make_from_double(out, rnd, "saturate") or _identity
         b0, bn = b[0], b[-1]
         if tx == tbp == ttab == out == DOUBLE:
             # the same formula with the differences precomputed (identical IEEE results), no
             # conversions: this closure runs at every RK4 stage of a plant's input
-            segs = [(b[i], t[i], t[i + 1] - t[i], b[i + 1] - b[i]) for i in range(len(b) - 1)]
+            segs: list[tuple[float, float, float, float]] = [
+                (b[i], t[i], t[i + 1] - t[i], b[i + 1] - b[i]) for i in range(len(b) - 1)]
             last = len(segs) - 1
 
             def lookup_double(x: float) -> float:
@@ -791,8 +801,9 @@ def _interpolator1d(tx: DataType, bp: tuple, tbp: DataType, table: tuple, ttab: 
     return lookup
 
 
-def interpolator2d(tx: TypeLike, ty: TypeLike, bpx, tbpx: TypeLike, bpy, tbpy: TypeLike,
-                   table, ttab: TypeLike, out: TypeLike, rnd: str) -> Callable[[V, V], V]:
+def interpolator2d(tx: TypeLike, ty: TypeLike, bpx: "Sequence[V]", tbpx: TypeLike, bpy: "Sequence[V]",
+                   tbpy: TypeLike, table: "Sequence[Sequence[V]]", ttab: TypeLike, out: TypeLike,
+                   rnd: str) -> Binary:
     """2-D bilinear interpolation with end clamping of both inputs, rounded once (R14).
 
     ``table[i][j]`` is the value at ``(bpx[i], bpy[j])``: rows follow ``bpx``, columns ``bpy``.
@@ -810,9 +821,9 @@ def interpolator2d(tx: TypeLike, ty: TypeLike, bpx, tbpx: TypeLike, bpy, tbpy: T
 
 
 @lru_cache(maxsize=None)
-def _interpolator2d(tx: DataType, ty: DataType, bpx: tuple, tbpx: DataType, bpy: tuple,
-                    tbpy: DataType, table: tuple, ttab: DataType, out: DataType,
-                    rnd: str) -> Callable[[V, V], V]:
+def _interpolator2d(tx: DataType, ty: DataType, bpx: tuple[Any, ...], tbpx: DataType, bpy: tuple[Any, ...],
+                    tbpy: DataType, table: tuple[tuple[Any, ...], ...], ttab: DataType, out: DataType,
+                    rnd: str) -> Binary:
     check_rounding(rnd)
     _check_breakpoints(bpx, "2-D lookup table (x)")
     _check_breakpoints(bpy, "2-D lookup table (y)")
@@ -824,8 +835,8 @@ def _interpolator2d(tx: DataType, ty: DataType, bpx: tuple, tbpx: DataType, bpy:
         rx, ry = _make_to_double(tx) or float, _make_to_double(ty) or float
         rbx, rby = _make_to_double(tbpx) or float, _make_to_double(tbpy) or float
         rt = _make_to_double(ttab) or float
-        bx = [rbx(v) for v in bpx]
-        by = [rby(v) for v in bpy]
+        bx: list[Any] = [rbx(v) for v in bpx]  # floats here, stored ints in the fixed-point branch
+        by: list[Any] = [rby(v) for v in bpy]
         t = [[rt(v) for v in row] for row in table]
         q = _make_from_double(out, rnd, "saturate") or _identity
 

@@ -34,15 +34,15 @@ class LinearSystem:
 
     @property
     def n(self) -> int:
-        return self.A.shape[0]
+        return int(self.A.shape[0])
 
     @property
     def m(self) -> int:
-        return self.B.shape[1]
+        return int(self.B.shape[1])
 
     @property
     def p(self) -> int:
-        return self.C.shape[0]
+        return int(self.C.shape[0])
 
 
 def _coeffs(what: str, name: str, v: Any) -> np.ndarray:

@@ -149,7 +149,7 @@ class _ContinuousLinear(Block):
         res = {}
         for i, yn in enumerate(self.output_names):
             terms = [(S.C[i, j], xs[j]) for j in range(S.n)]
-            terms += [(S.D[i, j], us[n]) for j, n in enumerate(self.input_names) if n in self.feedthrough]
+            terms += [(S.D[i, j], us[n]) for j, n in enumerate(self.input_names) if n in self.direct_feedthrough()]
             res[yn] = self._row(b, terms)
         return res
 

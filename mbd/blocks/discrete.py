@@ -272,14 +272,22 @@ class _DiscreteLinear(Block):
     Malformed coefficients are reported by :meth:`check` (when the block's path is known); until
     then the block has the ports ``u`` and ``y``."""
 
-    def _setup_types(self, dtype, state_type, coef_type, acc_type, rnd, ovf) -> None:
+    sys: LinearSystem
+    input_names: list[str]
+    output_names: list[str]
+    _invalid: str | None
+    _sys_dt: float | None
+
+    def _setup_types(self, dtype: "DataType | str | None", state_type: "DataType | str | None",
+                     coef_type: "DataType | str | None", acc_type: "DataType | str | None",
+                     rnd: str, ovf: str) -> None:
         self.dtype = block_type(self.path, "dtype", dtype)
         self.state_type = block_type(self.path, "state_type", state_type)
         self.coef_type = block_type(self.path, "coef_type", coef_type)
         self.acc_type = block_type(self.path, "acc_type", acc_type)
         self.rnd, self.ovf = rnd, ovf
 
-    def _setup_ports(self, build) -> None:
+    def _setup_ports(self, build: Callable[[], LinearSystem]) -> None:
         setup_linear_ports(self, build, self.dtype or DOUBLE, None)
 
     @staticmethod
@@ -335,7 +343,7 @@ class _DiscreteLinear(Block):
         for i, yn in enumerate(self.output_names):
             terms = [(S.C[i, j], xs[j], f"c{i + 1}{j + 1}") for j in range(S.n)]
             terms += [(S.D[i, j], u[un], f"d{i + 1}{j + 1}") for j, un in enumerate(self.input_names)
-                      if un in self.feedthrough]
+                      if un in self.direct_feedthrough()]
             res[yn] = linear_row(b, terms, out, lt)
         return res
 
@@ -649,7 +657,7 @@ class ZeroOrderHold(Block):
     rates use :class:`RateTransition`. With an inherited sample time outside a component it takes
     its input's rate, and then it is a plain pass-through."""
 
-    def __init__(self, sample_time=None, name: str | None = None):
+    def __init__(self, sample_time: SampleTimeLike = None, name: str | None = None):
         super().__init__(name, sample_time)
         self.inputs = [Port("u")]
         self.outputs = [Port("y")]
@@ -691,7 +699,8 @@ class RateTransition(Block):
 
     rate_transition = True
 
-    def __init__(self, sample_time=None, delay: bool = False, initial: float = 0.0, name: str | None = None):
+    def __init__(self, sample_time: SampleTimeLike = None, delay: bool = False, initial: float = 0.0,
+                 name: str | None = None):
         super().__init__(name, sample_time)
         self.delay = bool(delay)
         self.initial = initial

@@ -244,12 +244,13 @@ class MinMax(Block):
         conv = [b.convert(x, out, r, o) for x in xs]
         y = conv[-1]
         for i in range(self.n - 2, -1, -1):
-            wins = None
+            wins: Var | None = None
             for j, x in enumerate(xs):
                 if j == i:
                     continue
                 c = b.cmp(strict if j < i else loose, xs[i], x)
                 wins = c if wins is None else b.and_(wins, c)
+            assert wins is not None  # n >= 3: every input has another to beat
             y = b.select(wins, conv[i], y)
         return {"y": y}
 

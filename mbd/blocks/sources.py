@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 
+from collections.abc import Iterable
 from typing import TYPE_CHECKING
 
 from mbd.block import Block, CheckContext, Checked, Port, SampleTimeLike
@@ -217,7 +218,7 @@ class PiecewiseLinear(_TimeSource):
     (default double) with ``rnd`` (default floor) and saturation. A profile whose values are all
     equal is lowered as that constant (the same output, no lookup)."""
 
-    def __init__(self, times, values, dtype: "DataType | str | None" = None, rnd: str = "floor",
+    def __init__(self, times: Iterable[float], values: Iterable[float], dtype: "DataType | str | None" = None, rnd: str = "floor",
                  name: str | None = None, sample_time: SampleTimeLike = None):
         super().__init__(dtype, rnd, "saturate", name, sample_time)
         self.times = list(times)
