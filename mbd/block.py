@@ -18,7 +18,8 @@ from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from fractions import Fraction
 from types import MappingProxyType
-from typing import TYPE_CHECKING, Any, ClassVar, Literal, Union
+from enum import StrEnum
+from typing import TYPE_CHECKING, Any, ClassVar, Union
 
 from mbd.errors import BlockClassError, DiagramError, ParameterError
 from mbd.types import DataType, parse_type
@@ -27,7 +28,13 @@ if TYPE_CHECKING:
     from mbd.builder import Builder
     from mbd.ir import Var
 
-SampleKind = Literal["continuous", "discrete", "inherited", "constant"]
+class SampleKind(StrEnum):
+    """The kinds of sample time (:class:`SampleTime`); a member equals its string."""
+
+    CONTINUOUS = "continuous"
+    DISCRETE = "discrete"
+    INHERITED = "inherited"
+    CONSTANT = "constant"
 
 
 def seconds_to_fraction(x: "float | int | Fraction") -> Fraction:
@@ -71,7 +78,7 @@ class SampleTime:
     exact_period: Fraction
     exact_offset: Fraction
 
-    def __init__(self, kind: SampleKind, period: "float | Fraction | None" = None,
+    def __init__(self, kind: "SampleKind | str", period: "float | Fraction | None" = None,
                  offset: "float | Fraction | None" = None, *,
                  exact_period: Fraction | None = None, exact_offset: Fraction | None = None) -> None:
         # the exact_* keywords (the field names) make dataclasses.replace work, which passes them
@@ -79,8 +86,11 @@ class SampleTime:
         # replace(ts, period=...) cannot be silently ignored
         period = _one_of("period", period, exact_period)
         offset = _one_of("offset", offset, exact_offset)
-        if kind not in ("continuous", "discrete", "inherited", "constant"):
-            raise ParameterError(f"unknown sample time kind {kind!r}")
+        try:
+            kind = SampleKind(kind)
+        except ValueError:
+            raise ParameterError(f"unknown sample time kind {kind!r}; expected one of {', '.join(SampleKind)}",
+                                 field="sample_time") from None
         if kind == "discrete":
             for what, v in (("period", period), ("offset", offset)):
                 if not isinstance(v, Fraction) and not math.isfinite(float(v)):
@@ -126,7 +136,7 @@ class SampleTime:
     def __str__(self) -> str:
         if self.kind == "discrete":
             return f"discrete({self.period:g} s{', offset ' + format(self.offset, 'g') + ' s' if self.offset else ''})"
-        return self.kind
+        return self.kind.value
 
 
 #: what a block's ``sample_time`` argument may be (see :func:`as_sample_time`)

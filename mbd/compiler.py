@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 
 from mbd import fixpt
+from mbd.fixpt import Comparison
 from mbd.block import (CONSTANT, CONTINUOUS, Block, Calibration, CheckContext, Checked, PortRef, SampleTime,
                        seconds_to_fraction)
 from mbd.builder import Builder, is_overridden
@@ -600,7 +601,8 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
 
 
 #: x op x for one exact value x: ``==``, ``<=``, ``>=`` hold, ``!=``, ``<``, ``>`` do not
-_SELF_COMPARISON = {"==": 1, "<=": 1, ">=": 1, "!=": 0, "<": 0, ">": 0}
+_SELF_COMPARISON = {Comparison.EQ: 1, Comparison.LE: 1, Comparison.GE: 1,
+                    Comparison.NE: 0, Comparison.LT: 0, Comparison.GT: 0}
 
 
 def _fold_self_comparisons(codes: list[BlockCode]) -> None:
@@ -622,7 +624,7 @@ def _fold_self_comparisons(codes: list[BlockCode]) -> None:
                 if len(op.args) != 2 or op.args[0].id != op.args[1].id or op.dst is None:
                     continue
                 x = op.args[0]
-                if op.kind == "cmp" and (not x.type.is_float or op.attrs["op"] in ("<", ">")):
+                if op.kind == OpKind.CMP and (not x.type.is_float or op.attrs["op"] in (Comparison.LT, Comparison.GT)):
                     value = _SELF_COMPARISON[op.attrs["op"]]
                 elif op.kind == "xor":
                     value = 0
