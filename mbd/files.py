@@ -135,8 +135,8 @@ def check_creatable(folder: Path, error: type[MbdError] = OutputFolderError, wha
     if found is not None:
         probe, why = found
         if probe == folder.absolute():
-            raise error(f"{what} {folder}: {'exists and ' if why == 'is not a folder' else ''}{why}")
-        raise error(f"cannot create the {what} {folder}: {probe} {why}")
+            raise error(f"{what} {folder}: {'exists and ' if why == 'is not a folder' else ''}{why}", file=str(folder))
+        raise error(f"cannot create the {what} {folder}: {probe} {why}", file=str(folder))
 
 
 def check_replaceable(target: Path, error: type[MbdError] = OutputFolderError, marker: str | None = None) -> None:
@@ -148,13 +148,13 @@ def check_replaceable(target: Path, error: type[MbdError] = OutputFolderError, m
     if str(target) in ("", "."):
         raise error("the output folder must be named (not empty, not '.')")
     if target.exists() and not target.is_dir():
-        raise error(f"{target} exists and is not a folder")
+        raise error(f"{target} exists and is not a folder", file=str(target))
     if marker is not None and target.is_dir() and any(target.iterdir()) and not (target / marker).exists():
         raise error(f"{target} is a folder this tool did not write (it has no {marker}); refusing to replace it: "
-                    "choose another output folder or empty this one")
+                    "choose another output folder or empty this one", file=str(target))
     found = _obstacle(target.absolute().parent)
     if found is not None:
-        raise error(f"cannot create the output folder {target}: {found[0]} {found[1]}")
+        raise error(f"cannot create the output folder {target}: {found[0]} {found[1]}", file=str(target))
 
 
 @contextmanager
@@ -174,7 +174,7 @@ def staged_folder(target: Path, error: type[MbdError] = OutputFolderError, marke
     try:
         parent.mkdir(parents=True, exist_ok=True)
     except OSError as e:  # named by the user's path, not by the staging folder's
-        raise error(f"cannot write the output folder {target}: {e.strerror or e}") from None
+        raise error(f"cannot write the output folder {target}: {e.strerror or e}", file=str(target)) from None
     with _parent_lock(target, wait=True):
         _recover(target)
         check_replaceable(target, error, marker)  # again: the recovery may have restored it
@@ -187,7 +187,7 @@ def _swap(target: Path, parent: Path, error: type[MbdError]) -> Iterator[Path]:
     try:
         tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.new-", dir=parent))
     except OSError as e:
-        raise error(f"cannot write the output folder {target}: {e.strerror or e}") from None
+        raise error(f"cannot write the output folder {target}: {e.strerror or e}", file=str(target)) from None
     old = parent / f".{target.name}.old-{tmp.name.rsplit('-', 1)[-1]}"
     moved_old = False
     try:

@@ -76,7 +76,8 @@ def import_user_module(name: str, what: str = "model module", missing_ok: bool =
             raise ModelError(f"no {what} {name!r} (is it on the Python path?)") from None
         raise ModelError(f"{what} {name!r} failed to import: {e}") from None
     except SyntaxError as e:
-        raise ModelError(f"{e.filename}:{e.lineno}: syntax error in {what} {name!r}: {e.msg}") from None
+        raise ModelError(f"{e.filename}:{e.lineno}: syntax error in {what} {name!r}: {e.msg}",
+                         file=e.filename) from None
     except MbdError:
         raise
     except KeyboardInterrupt:

@@ -132,3 +132,12 @@ def test_a_requirement_error_keeps_file_and_field(tmp_path):
     assert err.value.file is not None and err.value.file.endswith("feature.yaml")
     assert err.value.field == "feature"
     assert isinstance(err.value, ValueError)
+
+
+def test_an_output_folder_error_keeps_the_folder_as_file(tmp_path):
+    from mbd.files import check_replaceable
+    target = tmp_path / "out"
+    target.write_text("not a folder")
+    with pytest.raises(E.OutputFolderError) as err:
+        check_replaceable(target)
+    assert err.value.file == str(target)
