@@ -24,7 +24,7 @@ from typing import TYPE_CHECKING, Any, Callable
 
 import numpy as np
 
-from mbd.block import (Block, Calibration, CheckContext, Checked, Port, SampleTime, SampleTimeLike,
+from mbd.block import (Block, Calibration, CheckContext, Checked, Port, SampleTimeLike,
                        make_calibration, seconds_to_fraction)
 from mbd.blocks._common import (block_type, check_modes, fail, opt_real_number, opt_type, real_number,
                                 representable)

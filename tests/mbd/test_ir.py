@@ -208,3 +208,25 @@ def test_a_calibration_param_op_carries_its_param():
     d.connect(d.add(Constant(1.0), "c"), d.add(g, "g"), out)
     p = compile_model(d)
     assert [op.attrs["param"].name for c in p.blocks for op in c.output_ops if op.kind == "param"] == ["m/g/k"]
+
+
+# ----------------------------------------------------------------- vocabularies, defined once
+def test_the_vocabularies_are_enums_equal_to_their_strings():
+    assert [m.value for m in Rounding] == ["floor", "ceiling", "zero", "nearest", "round", "convergent"]
+    assert [m.value for m in Overflow] == ["saturate", "wrap"]
+    assert [m.value for m in Comparison] == ["==", "!=", "<", "<=", ">", ">="]
+    assert "wrap" in Overflow.__members__.values() and Rounding("nearest") is Rounding.NEAREST
+    from mbd.compiler import MODES
+    from mbd.ir import CompileMode
+    assert MODES == ("float", "fixed") and "fixed" in MODES and CompileMode("float") is CompileMode.FLOAT
+
+
+def test_the_copies_elsewhere_derive_from_the_one_definition():
+    from codegen.inspect import _MATH_FUNCTIONS, _MATH_FUNCTIONS_2
+    from difftest import fuzz
+    from mbd.blocks import MathFunction
+    assert set(_MATH_FUNCTIONS) - {"fabs"} == {f for f, n in FLOAT_FUNCTIONS.items() if n == 1}
+    assert set(_MATH_FUNCTIONS_2) - {"fmod"} == {f for f, n in FLOAT_FUNCTIONS.items() if n == 2}
+    assert set(MathFunction.FUNCTIONS) == set(FLOAT_FUNCTIONS) - {"floor", "ceil"}
+    assert fuzz.ROUNDINGS == tuple(Rounding) and fuzz.OVERFLOWS == tuple(Overflow)
+    assert all(type(m) is str for m in fuzz.ROUNDINGS)   # plain strings: specs print as reproducers
