@@ -152,6 +152,8 @@ class _Bad(Exception):
 def _stored_value(v: Any) -> int | float:
     # a stored value: an int for fixed-point, integer and boolean types, a float for floating
     # types (checked against dst's type in Op.__post_init__)
+    if type(v) is int or type(v) is float:  # the common case, without the ABC checks below
+        return v
     if isinstance(v, bool):
         return int(v)
     if isinstance(v, numbers.Integral):
@@ -170,10 +172,14 @@ def _instance(cls: type) -> Callable[[Any], Any]:
 
 
 def _enum(cls: type[StrEnum]) -> Callable[[Any], Any]:
+    members = cls._value2member_map_
+
     def check(v: Any) -> Any:
+        if type(v) is cls:
+            return v
         try:
-            return cls(v)
-        except (ValueError, TypeError):
+            return members[v]   # a member equals (and hashes as) its string
+        except (KeyError, TypeError):
             raise _Bad(f"one of {', '.join(cls)}") from None
     return check
 
@@ -368,7 +374,7 @@ class Op:
 
     def __post_init__(self) -> None:
         try:
-            kind = OpKind(self.kind)
+            kind = self.kind if type(self.kind) is OpKind else OpKind(self.kind)
         except ValueError:
             raise _fail(str(self.kind), self.origin, f"unknown IR op kind; expected one of "
                         f"{', '.join(OpKind)}") from None
