@@ -22,15 +22,18 @@ from dataclasses import dataclass, field
 from fractions import Fraction
 
 from mbd import fixpt
-from mbd.block import CONSTANT, CONTINUOUS, Block, PortRef, SampleTime, seconds_to_fraction
+from mbd.fixpt import Comparison
+from mbd.block import (CONSTANT, CONTINUOUS, Block, Calibration, CheckContext, Checked, PortRef, SampleTime,
+                       seconds_to_fraction)
 from mbd.builder import Builder, is_overridden
 from mbd.diagram import Component, Diagram, Inport, Outport
-from mbd.errors import (AlgebraicLoopError, DiagramError, MultipleDriversError, ParameterError,
+from mbd.errors import (AlgebraicLoopError, DiagramError, MbdError, MultipleDriversError, ParameterError,
                         SampleTimeError, TypeInferenceError, TypeMismatchError, UnconnectedInputError)
-from mbd.ir import Op, Param, State, Var
+from mbd.ir import CompileMode, Op, OpKind, Param, State, StateKind, Var
 from mbd.types import DOUBLE, DataType
 
-MODES = ("float", "fixed")
+#: the compile modes (members of :class:`~mbd.ir.CompileMode`)
+MODES: tuple[CompileMode, ...] = tuple(CompileMode)
 
 
 @dataclass(eq=False)
@@ -49,6 +52,9 @@ class Leaf:
     declared_out_types: dict[str, DataType | None] = field(default_factory=dict)
     #: "root-inport", "root-outport", "boundary-inport" or "" for an ordinary block
     role: str = ""
+    #: what the block's check() returned: its normalized structural parameters and derived
+    #: calibrations (never written onto the block)
+    checked: Checked = field(default_factory=Checked)
 
 
 @dataclass(eq=False)
@@ -108,6 +114,10 @@ class Program:
     components: list[str]
     #: per component path (components inside a larger model): the vars at its boundary
     component_io: dict[str, "ComponentIO"] = field(default_factory=dict)
+    #: per leaf block path (dead blocks included): the resolved sample time and what its check()
+    #: returned -- the resolved facts the compiler keeps here instead of on the blocks
+    sample_times: dict[str, SampleTime] = field(default_factory=dict)
+    checked: dict[str, Checked] = field(default_factory=dict)
 
     def rate_ticks(self, rate: SampleTime) -> tuple[int, int]:
         """(period, offset) of a discrete rate in base ticks, exact."""
@@ -118,11 +128,11 @@ class Program:
 
     @property
     def continuous_states(self) -> list[State]:
-        return [s for s in self.states if s.kind == "continuous"]
+        return [s for s in self.states if s.kind == StateKind.CONTINUOUS]
 
     @property
     def discrete_states(self) -> list[State]:
-        return [s for s in self.states if s.kind == "discrete"]
+        return [s for s in self.states if s.kind == StateKind.DISCRETE]
 
 
 # ===================================================================== flattening
@@ -293,7 +303,7 @@ def _propagate_types(leaves: list[Leaf], required: list[tuple[str, DataType, Lea
             else:
                 try:
                     outs = leaf.block.output_types(dict(ins))
-                except DiagramError:
+                except MbdError:
                     raise
                 except (ValueError, TypeError) as e:
                     raise DiagramError(str(e), leaf.path) from None
@@ -326,7 +336,8 @@ def _propagate_types(leaves: list[Leaf], required: list[tuple[str, DataType, Lea
 def _quantize_calibrations(leaf: Leaf, override: bool, diags: list[Diagnostic]) -> dict[str, Param]:
     out: dict[str, Param] = {}
     base = leaf.component.path if leaf.component is not None else None
-    for name, cal in leaf.block.calibrations.items():
+    cals: dict[str, Calibration] = {**leaf.block.calibrations, **leaf.checked.calibrations}
+    for name, cal in cals.items():
         rel = leaf.path[len(base) + 1:] if base and leaf.path.startswith(base + "/") else leaf.path
         pname = f"{rel}/{name}"
         declared = cal.dtype
@@ -459,10 +470,14 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
     leaves = fl.leaves
     _resolve_sample_times(leaves)
     for leaf in leaves:
-        leaf.block.resolved_sample_time = leaf.sample
-        leaf.block.input_sample_times = {p: d.sample for p, (d, _) in leaf.drivers.items()}
-    for leaf in leaves:
-        leaf.block.check()
+        assert leaf.sample is not None
+        ctx = CheckContext(leaf.path, leaf.sample,
+                           {p: d.sample for p, (d, _) in leaf.drivers.items() if d.sample is not None},
+                           leaf.component is not None)
+        leaf.checked = leaf.block.check(ctx)
+        if not isinstance(leaf.checked, Checked):
+            raise DiagramError(f"internal: {type(leaf.block).__name__}.check returned {leaf.checked!r}, "
+                               "not a Checked", leaf.path)
     _propagate_types(leaves, fl.required)
     for leaf in leaves:
         leaf.declared_out_types = dict(leaf.out_types)
@@ -493,6 +508,7 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
         b.port_types = {(k, False): v for k, v in leaf.in_types.items()}
         b.port_types.update({(k, True): v for k, v in leaf.out_types.items()})
         b.declared_out_types = dict(leaf.declared_out_types)
+        b.checked = leaf.checked.values
 
     def rate_of(leaf: Leaf) -> int | str:
         s = leaf.sample
@@ -505,7 +521,7 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
         b.ops = []
         blk = leaf.block
         if leaf.role == "root-inport":
-            v = b._emit("input", b.t(leaf.out_types["y"]), hint=blk.name, port=blk.name)
+            v = b.emit_input(blk.name, b.t(leaf.out_types["y"]), hint=blk.name)
             outs = {"y": v}
             inputs.append((blk.name, v, blk.unit))
         elif leaf.role == "boundary-inport":
@@ -579,11 +595,14 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
     _fold_self_comparisons(codes)
     codes, states, params = _remove_dead_code(codes, b.states, params, roots, boundary, diags)
     return Program(root.name, mode, codes, states, params, rate_list, signals, inputs, outputs, diags,
-                   _base_tick(leaves, solver_step), comps, io)
+                   _base_tick(leaves, solver_step), comps, io,
+                   {l.path: l.sample for l in leaves if l.sample is not None},
+                   {l.path: l.checked for l in leaves})
 
 
 #: x op x for one exact value x: ``==``, ``<=``, ``>=`` hold, ``!=``, ``<``, ``>`` do not
-_SELF_COMPARISON = {"==": 1, "<=": 1, ">=": 1, "!=": 0, "<": 0, ">": 0}
+_SELF_COMPARISON = {Comparison.EQ: 1, Comparison.LE: 1, Comparison.GE: 1,
+                    Comparison.NE: 0, Comparison.LT: 0, Comparison.GT: 0}
 
 
 def _fold_self_comparisons(codes: list[BlockCode]) -> None:
@@ -605,13 +624,13 @@ def _fold_self_comparisons(codes: list[BlockCode]) -> None:
                 if len(op.args) != 2 or op.args[0].id != op.args[1].id or op.dst is None:
                     continue
                 x = op.args[0]
-                if op.kind == "cmp" and (not x.type.is_float or op.attrs["op"] in ("<", ">")):
+                if op.kind == OpKind.CMP and (not x.type.is_float or op.attrs["op"] in (Comparison.LT, Comparison.GT)):
                     value = _SELF_COMPARISON[op.attrs["op"]]
                 elif op.kind == "xor":
                     value = 0
                 else:
                     continue
-                ops[i] = Op("const", op.dst, (), {"value": value}, op.origin)
+                ops[i] = Op(OpKind.CONST, op.dst, (), {"value": value}, op.origin)
 
 
 DEAD_BLOCK_MESSAGE = ("dead block removed: none of its outputs reaches an outport, a logged signal or "
