@@ -14,6 +14,8 @@ from __future__ import annotations
 
 from enum import StrEnum
 
+from mbd.ir import CompileMode
+
 __all__ = ["Verdict", "PASS", "FAIL", "ERROR", "VERDICTS", "Level", "LEVELS", "Mode", "MODES",
            "RUN_MODES", "SIM_MODE"]
 
@@ -80,4 +82,4 @@ RUN_MODES: tuple[Mode, ...] = (Mode.MIL_FLOAT, Mode.MIL_FIXED, Mode.SIL)
 #: the name the requirement files and the report have always used for :data:`RUN_MODES`
 MODES = RUN_MODES
 #: the simulator's compile mode (``mbd.simulate.Simulator(mode=...)``) of each MIL mode
-SIM_MODE: dict[Mode, str] = {Mode.MIL_FLOAT: "float", Mode.MIL_FIXED: "fixed"}
+SIM_MODE: dict[Mode, CompileMode] = {Mode.MIL_FLOAT: CompileMode.FLOAT, Mode.MIL_FIXED: CompileMode.FIXED}
