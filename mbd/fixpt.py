@@ -30,6 +30,7 @@ from functools import lru_cache
 from typing import Callable, Union
 
 from mbd.errors import DataTypeError, ParameterError
+from mbd.intervals import Interval
 from mbd.types import DOUBLE, MAX_FRACTION_LENGTH, MIN_FRACTION_LENGTH, DataType, fixdt, parse_type
 
 __all__ = [
@@ -250,20 +251,21 @@ def _make_fit(t: DataType, ovf: str) -> Callable[[int], int]:
 
 
 def _requantizer(
-    shift: int, out: DataType, rnd: str, ovf: str, vrange: tuple[int, int] | None = None
+    shift: int, out: DataType, rnd: str, ovf: str, vrange: Interval | None = None
 ) -> Callable[[int], int]:
     """A closure taking an exact integer ``v`` with fraction length ``out.frac + shift`` to a
     stored value of the fixed-point or boolean type ``out``.
 
-    ``vrange`` bounds the possible ``v``; when the rounded range provably fits ``out`` the overflow
-    step is left out (rounding is monotonic, so the rounded extremes bound every result).
+    ``vrange`` bounds the possible ``v`` (:mod:`mbd.intervals`, the range analysis the C printer
+    shares); when the rounded range provably fits ``out`` the overflow step is left out (rounding
+    is monotonic, so the rounded extremes bound every result).
     """
     if out.is_bool:
         # Any nonzero real is true (R7); the exact value is nonzero iff v is.
         return lambda v: 1 if v else 0
     rs = _make_rshift(shift, rnd)
     lo, hi = out.min_stored, out.max_stored
-    if vrange is not None and lo <= rs(vrange[0]) and rs(vrange[1]) <= hi:
+    if vrange is not None and vrange.rounded(rs).fits(out):
         return rs
     ft = _make_fit(out, ovf)
     if rs is _identity:
@@ -278,9 +280,9 @@ def _arith_view(t: DataType) -> DataType:
     return _UFIX1 if t.is_bool else t
 
 
-def _stored_range(t: DataType) -> tuple[int, int]:
-    t = _arith_view(t)
-    return t.min_stored, t.max_stored
+def _stored_range(t: DataType) -> Interval:
+    """The stored values of a fixed-point or boolean type (boolean as ufix1: ``[0, 1]``)."""
+    return Interval.of_type(t)
 
 
 # ===================================================================== real <-> stored
@@ -437,12 +439,8 @@ def _aligned_pair(ta: DataType, tb: DataType) -> tuple[int, int, int]:
 def _additive(ta: DataType, tb: DataType, out: DataType, rnd: str, ovf: str,
               sign: int) -> Callable[[V, V], V]:
     f, sa, sb = _aligned_pair(ta, tb)
-    (alo, ahi), (blo, bhi) = _stored_range(ta), _stored_range(tb)
-    alo, ahi, blo, bhi = alo << sa, ahi << sa, blo << sb, bhi << sb
-    if sign > 0:
-        vr = (alo + blo, ahi + bhi)
-    else:
-        vr = (alo - bhi, ahi - blo)
+    ra, rb = _stored_range(ta).scale(sa), _stored_range(tb).scale(sb)
+    vr = ra + rb if sign > 0 else ra - rb
     conv = _requantizer(f - _arith_view(out).frac, out, rnd, ovf, vr)
     if sign > 0:
         if sa == 0 and sb == 0:
@@ -483,9 +481,8 @@ def multiplier(ta: TypeLike, tb: TypeLike, out: TypeLike, rnd: str, ovf: str) ->
     if _any_float(ta, tb, out):
         return _binary_float(ta, tb, out, rnd, ovf, operator.mul)
     va, vb = _arith_view(ta), _arith_view(tb)
-    corners = [x * y for x in _stored_range(ta) for y in _stored_range(tb)]
     conv = _requantizer(va.frac + vb.frac - _arith_view(out).frac, out, rnd, ovf,
-                        (min(corners), max(corners)))
+                        _stored_range(ta) * _stored_range(tb))
     return lambda a, b: conv(a * b)
 
 
@@ -545,8 +542,7 @@ def negator(ta: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Callable[[V], V]
     if _any_float(ta, out):
         return _compose1(_compose1(_make_to_double(ta), operator.neg),
                          _make_from_double(out, rnd, ovf))
-    lo, hi = _stored_range(ta)
-    conv = _requantizer(_arith_view(ta).frac - _arith_view(out).frac, out, rnd, ovf, (-hi, -lo))
+    conv = _requantizer(_arith_view(ta).frac - _arith_view(out).frac, out, rnd, ovf, -_stored_range(ta))
     return lambda a: conv(-a)
 
 
@@ -557,9 +553,7 @@ def absolute(ta: TypeLike, out: TypeLike, rnd: str, ovf: str) -> Callable[[V], V
     _checked(rnd, ovf)
     if _any_float(ta, out):
         return _compose1(_compose1(_make_to_double(ta), abs), _make_from_double(out, rnd, ovf))
-    lo, hi = _stored_range(ta)
-    conv = _requantizer(_arith_view(ta).frac - _arith_view(out).frac, out, rnd, ovf,
-                        (0 if lo <= 0 <= hi else min(abs(lo), abs(hi)), max(abs(lo), abs(hi))))
+    conv = _requantizer(_arith_view(ta).frac - _arith_view(out).frac, out, rnd, ovf, abs(_stored_range(ta)))
     return lambda a: conv(abs(a))
 
 
@@ -580,8 +574,8 @@ def _minmax(ta: DataType, tb: DataType, out: DataType, rnd: str, ovf: str,
     if _any_float(ta, tb, out):
         return _binary_float(ta, tb, out, rnd, ovf, _nan_min if is_min else _nan_max)
     f, sa, sb = _aligned_pair(ta, tb)
-    (alo, ahi), (blo, bhi) = _stored_range(ta), _stored_range(tb)
-    vr = (min(alo << sa, blo << sb), max(ahi << sa, bhi << sb))
+    # the hull of both operands bounds min and max alike (what the C printer assumes too)
+    vr = _stored_range(ta).scale(sa).hull(_stored_range(tb).scale(sb))
     conv = _requantizer(f - _arith_view(out).frac, out, rnd, ovf, vr)
     if is_min:
         def pick(a: int, b: int) -> int:
