@@ -28,15 +28,18 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import mbd.ir
+from codegen.cast import (CBinary, CCall, CCast, CExpr, CFunction, CIdent, CLine, CLiteral, CMember, CParam,
+                          CParen, CTernary, CUnary, expr_text, is_atom, render_function)
 from codegen.ccode import CField, ComponentCode, CRate
 from codegen.names import NameTable, c_comment, c_identifier, requirement_ids, requirement_tag
 from mbd.compiler import Program
 from mbd.errors import CodegenError
+from mbd.intervals import Interval
 from mbd.ir import Op, Var
 from mbd.types import DOUBLE, DataType, fixdt
 
 _UFIX1 = fixdt(False, 1, 0)
-_I32 = (-(1 << 31), (1 << 31) - 1)
 _I64 = (-(1 << 63), (1 << 63) - 1)
 _C_MATH = {"sqrt": "sqrt", "exp": "exp", "log": "log", "sin": "sin", "cos": "cos", "tan": "tan",
            "tanh": "tanh", "atan": "atan", "atan2": "atan2", "pow": "pow", "floor": "floor", "ceil": "ceil"}
@@ -97,6 +100,35 @@ def literal(v: Any, t: DataType) -> str:
     return f"({ct}){int_literal(v, ct)}"
 
 
+# ----------------------------------------------------------------- literal nodes
+def int_lit(v: int, ct: str = "") -> CLiteral:
+    """:func:`int_literal` as a node: the integer ``v`` written for C type ``ct``."""
+    return CLiteral(int_literal(v, ct), int(v), None, ct)
+
+
+def float_lit(x: float, single: bool = False) -> CLiteral:
+    """:func:`float_literal` as a node."""
+    return CLiteral(float_literal(x, single), float(x), None, "float" if single else "double")
+
+
+def lit(v: Any, t: DataType) -> CLiteral:
+    """:func:`literal` as a node: the stored value ``v`` of ``t``, with ``t``."""
+    return CLiteral(literal(v, t), v, t, ctype(t))
+
+
+def _uint(v: int) -> CLiteral:
+    """A small unsigned count (a shift distance, a word length): ``12u``."""
+    return CLiteral(f"{int(v)}u", int(v), None, "unsigned")
+
+
+def _plain(v: int) -> CLiteral:
+    """A small signed int argument (a fraction length, an exponent, a flag), in decimal."""
+    return CLiteral(str(int(v)), int(v), None, "int")
+
+
+_ZERO = _plain(0)
+
+
 def scaling(t: DataType) -> str:
     """A human description of a type's scaling, for comments."""
     if t.is_float:
@@ -109,44 +141,87 @@ def scaling(t: DataType) -> str:
 
 @dataclass(frozen=True)
 class _Int:
-    """An exact integer intermediate: a C expression of C type ``c``, its value range and its
-    fraction length."""
+    """An exact integer intermediate: a C expression of C type ``c``, the interval of its values
+    (:mod:`mbd.intervals`, the analysis ``mbd.fixpt`` elides saturation with) and its fraction
+    length."""
 
-    expr: str
-    lo: int
-    hi: int
+    expr: CExpr
+    r: Interval
     frac: int
     c: str
 
 
-def _int_ctype(lo: int, hi: int, headroom: int = 0) -> str:
-    """The narrowest of int32_t / int64_t that holds [lo - headroom, hi + headroom]."""
-    lo, hi = lo - headroom, hi + headroom
-    if _I32[0] <= lo and hi <= _I32[1]:
+def _int_ctype(r: Interval, headroom: int = 0) -> str:
+    """The narrowest of int32_t / int64_t that holds ``r`` widened by ``headroom`` on both sides."""
+    r = r.widen(headroom)
+    if r.fits_signed(32):
         return "int32_t"
-    if _I64[0] <= lo and hi <= _I64[1]:
+    if r.fits_signed(64):
         return "int64_t"
-    raise CodegenError(f"an intermediate in [{lo}, {hi}] needs more than 64 bits")
+    raise CodegenError(f"an intermediate in [{r.lo}, {r.hi}] needs more than 64 bits")
 
 
 def _suffix(ct: str) -> str:
     return "i32" if ct == "int32_t" else "i64"
 
 
-def _cast(x: _Int, ct: str) -> str:
-    """``x`` as C type ``ct``: the cast applies to the value, before any operation on it."""
-    e = x.expr if _is_atom(x.expr) else f"({x.expr})"
-    return e if x.c == ct else f"({ct}){e}"
+def _cast(x: _Int, ct: str) -> CExpr:
+    """``x`` as an operand of C type ``ct``: parenthesized unless an atom, then cast if its type
+    is another (the cast applies to the value, before any operation on it)."""
+    e = x.expr if is_atom(x.expr) else CParen(x.expr)
+    return e if x.c == ct else CCast(ct, e, wrap="never")
 
 
-def _is_atom(e: str) -> bool:
-    return e.replace("_", "").replace("->", "").replace(".", "").isalnum()
+def _name_node(name: "str | CExpr") -> CExpr:
+    """A var's C name as a node; a name given as text (``s3``, ``in->speed``) is a name or a member."""
+    if not isinstance(name, str):
+        return name
+    if "->" in name:
+        base, member = name.split("->", 1)
+        return CMember(base, member)
+    return CIdent(name)
+
+
+def _table_function(ret: str, name: str, params: Sequence[tuple[str, str]], lines: Sequence[str]) -> CFunction:
+    """A static lookup-table function; ``lines`` are its body, each indented by four spaces per
+    level from the function's own column (several lines may be joined by ``\\n``)."""
+    body = []
+    for text in lines:
+        for ln in text.split("\n"):
+            stripped = ln.lstrip(" ")
+            body.append(CLine(stripped, (len(ln) - len(stripped)) // 4 - 1))
+    return CFunction(ret, name, tuple(CParam(t, n) for t, n in params), tuple(body), static=True)
+
+
+def op_kinds() -> tuple[str, ...]:
+    """Every op kind of the IR, as ``mbd.ir`` declares them (the ``OpKind`` enum where it exists,
+    else the keys of ``OP_KINDS``)."""
+    kinds = getattr(mbd.ir, "OpKind", None)
+    if kinds is not None:
+        return tuple(str(getattr(k, "value", k)) for k in kinds)
+    return tuple(str(getattr(k, "value", k)) for k in mbd.ir.OP_KINDS)
+
+
+def check_printer_complete(cls: type) -> None:
+    """Raise :class:`CodegenError` unless ``cls`` has a ``_print_<kind>`` method for every op kind
+    of the IR (:func:`op_kinds`); run on :class:`_Printer` when this module is imported, so an op
+    kind added to the IR without a C printing stops the import, not a print halfway through."""
+    missing = [k for k in op_kinds() if not callable(getattr(cls, f"_print_{k}", None))]
+    if missing:
+        raise CodegenError(f"{cls.__name__} has no C printing for IR op kind(s) {', '.join(missing)} "
+                           f"(define _print_<kind> for each)")
 
 
 class _Printer:
-    """Prints the ops of one program; collects the runtime helpers it calls."""
+    """Prints the ops of one program as C expression nodes; collects the runtime helpers they call
+    and the static lookup-table functions they define.
 
-    def __init__(self, names: dict[int, str], prefix: str = "mbd"):
+    One method per op kind, ``_print_<kind>(op)``, returns the node of the op's value
+    (:func:`check_printer_complete` holds every kind to having one). :meth:`node` dispatches;
+    :meth:`expr` is the same rendered as text."""
+
+    def __init__(self, names: "Mapping[int, str | CExpr]", prefix: str = "mbd"):
+        #: var id -> its C name: a node, or text (a plain name, or ``base->member``)
         self.names = names
         #: the prefix of the static functions this printer defines (``<prefix>_lut_<n>``): the C
         #: name of the component or of the closed loop, so that two printed programs compiled
@@ -155,165 +230,234 @@ class _Printer:
         self.helpers: set[str] = set()
         self.uses_float = False
         self.uses_math = False
-        #: static function definitions (lookup tables) the expressions call, one per lookup op
+        #: the static lookup-table functions the expressions call, one per lookup op, as nodes
+        self.functions: list[CFunction] = []
+        #: the same rendered as C text (what the closed-loop printer places in its unit)
         self.tables: list[str] = []
         self.table_of_op: dict[int, str] = {}
+
+    def name(self, v: Var) -> CExpr:
+        return _name_node(self.names[v.id])
+
+    # ----------------------------------------------------------------- entry points
+    def node(self, op: Op) -> CExpr:
+        """The C expression node of the value ``op`` computes."""
+        return getattr(self, f"_print_{getattr(op.kind, 'value', op.kind)}")(op)
+
+    def expr(self, op: Op) -> str:
+        """:meth:`node` rendered as C text."""
+        return expr_text(self.node(op))
+
+    def _define(self, fn: CFunction) -> None:
+        self.functions.append(fn)
+        self.tables.append(render_function(fn))
 
     # ----------------------------------------------------------------- integer building blocks
     def val(self, v: Var) -> _Int:
         t = _UFIX1 if v.type.is_bool else v.type
-        return _Int(self.names[v.id], t.min_stored, t.max_stored, t.frac, ctype(v.type))
+        return _Int(self.name(v), Interval.of_type(t), t.frac, ctype(v.type))
 
     def scale(self, x: _Int, k: int) -> _Int:
         """x * 2**k for k >= 0 (a multiplication: never a shift of a negative value)."""
         if k == 0:
             return x
-        lo, hi = x.lo << k, x.hi << k
-        ct = _int_ctype(lo, hi)
-        return _Int(f"{_cast(x, ct)} * {int_literal(1 << k, ct)}", lo, hi, x.frac + k, ct)
+        r = x.r.scale(k)
+        ct = _int_ctype(r)
+        return _Int(CBinary("*", _cast(x, ct), int_lit(1 << k, ct)), r, x.frac + k, ct)
 
     def align(self, a: _Int, b: _Int) -> tuple[_Int, _Int]:
         f = max(a.frac, b.frac)
         return self.scale(a, f - a.frac), self.scale(b, f - b.frac)
 
     def binary(self, a: _Int, b: _Int, op: str) -> _Int:
-        corners = {"+": (a.lo + b.lo, a.hi + b.hi), "-": (a.lo - b.hi, a.hi - b.lo)}
         if op == "*":
-            c = [x * y for x in (a.lo, a.hi) for y in (b.lo, b.hi)]
-            lo, hi, frac = min(c), max(c), a.frac + b.frac
+            r, frac = a.r * b.r, a.frac + b.frac
         else:
-            (lo, hi), frac = corners[op], a.frac
-        ct = _int_ctype(lo, hi)
-        return _Int(f"{_cast(a, ct)} {op} {_cast(b, ct)}", lo, hi, frac, ct)
+            r, frac = (a.r + b.r if op == "+" else a.r - b.r), a.frac
+        ct = _int_ctype(r)
+        return _Int(CBinary(op, _cast(a, ct), _cast(b, ct)), r, frac, ct)
 
-    def requantize(self, x: _Int, out: DataType, rnd: str, ovf: str) -> str:
+    def requantize(self, x: _Int, out: DataType, rnd: str, ovf: str) -> CExpr:
         """The stored value of ``out`` for the exact value x * 2**-x.frac (rnd, then ovf)."""
         if out.is_bool:
-            return f"({x.expr}) != 0"
+            return CBinary("!=", CParen(x.expr), _ZERO)
         s = x.frac - out.frac
         if s > 0:
             # headroom for the rounding bias and for the negation of the portable floor shift
-            ct = _int_ctype(x.lo, x.hi, headroom=(1 << s) if rnd != "floor" else 1)
+            ct = _int_ctype(x.r, headroom=(1 << s) if rnd != "floor" else 1)
             if ct == "int32_t" and s > 30:
                 ct = "int64_t"       # the i32 helpers shift by at most 30 bits
             if s > 62:
                 raise CodegenError(f"a right shift by {s} bits (more than the runtime's 62)")
             name = f"mbd_shr_{rnd}_{_suffix(ct)}"
             self.helpers.add(name)
-            x = _Int(f"{name}({_cast(x, ct)}, {s}u)", x.lo >> s, -((-x.hi) >> s), out.frac, ct)
+            x = _Int(CCall(name, (_cast(x, ct), _uint(s))), x.r.shr(s), out.frac, ct)
         elif s < 0:
-            if ovf == "saturate" and (x.lo << -s < _I64[0] // 2 or x.hi << -s > _I64[1] // 2):
+            if ovf == "saturate" and (x.r.lo << -s < _I64[0] // 2 or x.r.hi << -s > _I64[1] // 2):
                 # pre-saturate on the input grid so that the scaled value stays in 64 bits;
                 # values beyond the output's range saturate the same either way
                 k = -s
-                lo_in = -((-out.min_stored) >> k) - 1
-                hi_in = (out.max_stored >> k) + 1
-                ct = _int_ctype(min(x.lo, lo_in), max(x.hi, hi_in))
+                pre = Interval(-((-out.min_stored) >> k) - 1, (out.max_stored >> k) + 1)
+                ct = _int_ctype(x.r.hull(pre))
                 self.helpers.add(f"mbd_sat_{_suffix(ct)}")
-                x = _Int(f"mbd_sat_{_suffix(ct)}({_cast(x, ct)}, {int_literal(lo_in, ct)}, {int_literal(hi_in, ct)})",
-                         max(x.lo, lo_in), min(x.hi, hi_in), x.frac, ct)
+                x = _Int(CCall(f"mbd_sat_{_suffix(ct)}", (_cast(x, ct), int_lit(pre.lo, ct), int_lit(pre.hi, ct))),
+                         x.r.clamp(pre), x.frac, ct)
             x = self.scale(x, -s)
-        lo, hi = out.min_stored, out.max_stored
         ct_out = ctype(out)
-        if lo <= x.lo and x.hi <= hi:
+        if x.r.fits(out):
             return _cast(x, ct_out)
         if ovf == "saturate":
-            ct = _int_ctype(min(x.lo, lo), max(x.hi, hi))
+            ct = _int_ctype(x.r.hull(Interval.of_type(out)))
             name = f"mbd_sat_{_suffix(ct)}"
             self.helpers.add(name)
-            return f"({ct_out}){name}({_cast(x, ct)}, {int_literal(lo, ct)}, {int_literal(hi, ct)})"
-        ct = "int64_t"
+            return CCast(ct_out, CCall(name, (_cast(x, ct), int_lit(out.min_stored, ct), int_lit(out.max_stored, ct))),
+                         wrap="never")
         name = f"mbd_wrap_{'s' if out.signed else 'u'}_i64"
         self.helpers.add(name)
-        return f"({ct_out}){name}({_cast(x, ct)}, {out.word}u)"
+        return CCast(ct_out, CCall(name, (_cast(x, "int64_t"), _uint(out.word))), wrap="never")
 
-    # ----------------------------------------------------------------- one op
-    def expr(self, op: Op) -> str:
-        k, d, a, at = op.kind, op.dst, op.args, op.attrs
-        n = [self.names[v.id] for v in a]
-        dt = d.type
-        if k == "const":
-            return literal(at["value"], dt)
-        if k == "param" or k == "input" or k == "state":
-            raise AssertionError("printed by the caller")
-        if k == "time":
-            raise CodegenError(f"{op.origin}: a component cannot read the simulation time in C")
-        if k == "not":
-            return f"!{n[0]}"
-        same = len(a) == 2 and a[0].id == a[1].id
-        if k in ("and", "or"):
-            return n[0] if same else f"{n[0]} {'&&' if k == 'and' else '||'} {n[1]}"
-        if k == "xor":
-            # x xor x never reaches the printer: the compiler folds it to false
-            # (mbd.compiler._fold_self_comparisons), so this is never a self-comparison
-            return f"{n[0]} != {n[1]}"
-        if k == "select":
-            return f"{n[0]} ? {n[1]} : {n[2]}"
-        floating = dt.is_float or any(v.type.is_float for v in a)
-        if k == "cmp":
-            # a fixed or integer value compared with itself, and a double with < or >, is folded
-            # to its constant by the compiler (mbd.compiler._fold_self_comparisons)
-            if floating and same:
+    # ----------------------------------------------------------------- one method per op kind
+    def _print_const(self, op: Op) -> CExpr:
+        return lit(op.attrs["value"], op.dst.type)
+
+    def _print_param(self, op: Op) -> CExpr:
+        raise AssertionError("printed by the caller (a calibration member)")
+
+    def _print_input(self, op: Op) -> CExpr:
+        raise AssertionError("printed by the caller (an input member)")
+
+    def _print_state(self, op: Op) -> CExpr:
+        raise AssertionError("printed by the caller (a state member)")
+
+    def _print_update(self, op: Op) -> CExpr:
+        raise AssertionError("printed by the caller (a state commit)")
+
+    def _print_derivative(self, op: Op) -> CExpr:
+        raise AssertionError("printed by the caller (an integration stage)")
+
+    def _print_time(self, op: Op) -> CExpr:
+        raise CodegenError(f"{op.origin}: a component cannot read the simulation time in C")
+
+    def _print_not(self, op: Op) -> CExpr:
+        return CUnary("!", self.name(op.args[0]))
+
+    def _print_and(self, op: Op) -> CExpr:
+        return self._logical(op, "&&")
+
+    def _print_or(self, op: Op) -> CExpr:
+        return self._logical(op, "||")
+
+    def _logical(self, op: Op, c: str) -> CExpr:
+        a, b = op.args
+        return self.name(a) if a.id == b.id else CBinary(c, self.name(a), self.name(b))
+
+    def _print_xor(self, op: Op) -> CExpr:
+        # x xor x never reaches the printer: the compiler folds it to false
+        # (mbd.compiler._fold_self_comparisons), so this is never a self-comparison
+        return CBinary("!=", self.name(op.args[0]), self.name(op.args[1]))
+
+    def _print_select(self, op: Op) -> CExpr:
+        c, a, b = (self.name(v) for v in op.args)
+        return CTernary(c, a, b)
+
+    def _print_cmp(self, op: Op) -> CExpr:
+        a, c = op.args, op.attrs["op"]
+        # a fixed or integer value compared with itself, and a double with < or >, is folded
+        # to its constant by the compiler (mbd.compiler._fold_self_comparisons)
+        if _floating(op):
+            if a[0].id == a[1].id:
                 # a double compared with itself: x <= x, x >= x and x == x are true unless x is
                 # NaN, so they are printed as the NaN test x == x (and != as x != x), which
                 # neither compilers nor cppcheck call tautological
                 x = self.to_double(a[0])
-                return f"{x} {'!=' if at['op'] == '!=' else '=='} {x}"
-            if floating:
-                return f"{self.to_double(a[0])} {at['op']} {self.to_double(a[1])}"
-            x, y = self.align(self.val(a[0]), self.val(a[1]))
-            ct = _int_ctype(min(x.lo, y.lo), max(x.hi, y.hi))
-            return f"{_cast(x, ct)} {at['op']} {_cast(y, ct)}"
-        if k == "lookup1d":
-            return self.lookup1d(op)
-        if k == "lookup2d":
-            return self.lookup2d(op)
-        if k == "call":
-            self.uses_float = self.uses_math = True
-            call = f"{_C_MATH[at['func']]}({', '.join(self.to_double(v) for v in a)})"
-            return self.from_double(call, dt, "nearest", "saturate")
-        if k in ("min", "max") and same:
+                return CBinary("!=" if c == "!=" else "==", x, x)
+            return CBinary(c, self.to_double(a[0]), self.to_double(a[1]))
+        x, y = self.align(self.val(a[0]), self.val(a[1]))
+        ct = _int_ctype(x.r.hull(y.r))
+        return CBinary(c, _cast(x, ct), _cast(y, ct))
+
+    def _print_call(self, op: Op) -> CExpr:
+        self.uses_float = self.uses_math = True
+        call = CCall(_C_MATH[op.attrs["func"]], tuple(self.to_double(v) for v in op.args))
+        return self.from_double(call, op.dst.type, "nearest", "saturate")
+
+    def _print_min(self, op: Op) -> CExpr:
+        return self._minmax(op, "<=")
+
+    def _print_max(self, op: Op) -> CExpr:
+        return self._minmax(op, ">=")
+
+    def _minmax(self, op: Op, c: str) -> CExpr:
+        a, dt, at = op.args, op.dst.type, op.attrs
+        if a[0].id == a[1].id:
             # min(x, x) = max(x, x) = x (also NaN for NaN), converted to the output type: no
             # self-comparison in the C
-            if floating:
+            if _floating(op):
                 self.uses_float = True
                 return self.from_double(self.to_double(a[0]), dt, at["rnd"], at["ovf"])
             return self.requantize(self.val(a[0]), dt, at["rnd"], at["ovf"])
-        if floating:
+        if _floating(op):
             return self.float_op(op)
-        r, o = at["rnd"], at["ovf"]
-        if k == "convert":
-            return self.requantize(self.val(a[0]), dt, r, o)
-        if k in ("add", "sub", "mul"):
-            x, y = self.val(a[0]), self.val(a[1])
-            if k != "mul":
-                x, y = self.align(x, y)
-            return self.requantize(self.binary(x, y, {"add": "+", "sub": "-", "mul": "*"}[k]), dt, r, o)
-        if k in ("min", "max"):
-            x, y = self.align(self.val(a[0]), self.val(a[1]))
-            ct = _int_ctype(min(x.lo, y.lo), max(x.hi, y.hi))
-            c = "<=" if k == "min" else ">="
-            pick = _Int(f"{_cast(x, ct)} {c} {_cast(y, ct)} ? {_cast(x, ct)} : {_cast(y, ct)}",
-                        min(x.lo, y.lo), max(x.hi, y.hi), x.frac, ct)
-            return self.requantize(pick, dt, r, o)
-        if k == "neg":
-            x = self.val(a[0])
-            ct = _int_ctype(-x.hi, -x.lo)
-            return self.requantize(_Int(f"-{_cast(x, ct)}", -x.hi, -x.lo, x.frac, ct), dt, r, o)
-        if k == "abs":
-            x = self.val(a[0])
-            ct = _int_ctype(-x.hi, max(-x.lo, x.hi))
-            lo = 0 if x.lo <= 0 <= x.hi else min(abs(x.lo), abs(x.hi))
-            e = f"{x.expr} < 0 ? -{_cast(x, ct)} : {_cast(x, ct)}" if x.lo < 0 else _cast(x, ct)
-            return self.requantize(_Int(e, lo, max(abs(x.lo), abs(x.hi)), x.frac, ct), dt, r, o)
-        if k == "shift":
-            x = self.val(a[0])
-            return self.requantize(_Int(x.expr, x.lo, x.hi, x.frac - at["n"], x.c), dt, r, o)
-        if k == "div":
-            return self.fixed_div(a[0], a[1], dt, r, o)
-        raise CodegenError(f"{op.origin}: no C printing for IR op {k!r}")
+        x, y = self.align(self.val(a[0]), self.val(a[1]))
+        r = x.r.hull(y.r)   # bounds min and max alike, as mbd.fixpt assumes
+        ct = _int_ctype(r)
+        cx, cy = _cast(x, ct), _cast(y, ct)
+        return self.requantize(_Int(CTernary(CBinary(c, cx, cy), cx, cy), r, x.frac, ct), dt, at["rnd"], at["ovf"])
 
-    def lookup1d(self, op: Op) -> str:
+    def _print_convert(self, op: Op) -> CExpr:
+        if _floating(op):
+            return self.float_op(op)
+        return self.requantize(self.val(op.args[0]), op.dst.type, op.attrs["rnd"], op.attrs["ovf"])
+
+    def _print_add(self, op: Op) -> CExpr:
+        return self._arith(op, "+")
+
+    def _print_sub(self, op: Op) -> CExpr:
+        return self._arith(op, "-")
+
+    def _print_mul(self, op: Op) -> CExpr:
+        return self._arith(op, "*")
+
+    def _arith(self, op: Op, c: str) -> CExpr:
+        if _floating(op):
+            return self.float_op(op)
+        x, y = self.val(op.args[0]), self.val(op.args[1])
+        if c != "*":
+            x, y = self.align(x, y)
+        return self.requantize(self.binary(x, y, c), op.dst.type, op.attrs["rnd"], op.attrs["ovf"])
+
+    def _print_div(self, op: Op) -> CExpr:
+        if _floating(op):
+            return self.float_op(op)
+        return self.fixed_div(op.args[0], op.args[1], op.dst.type, op.attrs["rnd"], op.attrs["ovf"])
+
+    def _print_neg(self, op: Op) -> CExpr:
+        if _floating(op):
+            return self.float_op(op)
+        x = self.val(op.args[0])
+        r = -x.r
+        ct = _int_ctype(r)
+        return self.requantize(_Int(CUnary("-", _cast(x, ct)), r, x.frac, ct), op.dst.type,
+                               op.attrs["rnd"], op.attrs["ovf"])
+
+    def _print_abs(self, op: Op) -> CExpr:
+        if _floating(op):
+            return self.float_op(op)
+        x = self.val(op.args[0])
+        # the C type holds the negation of the negative values and the value itself
+        ct = _int_ctype(Interval(-x.r.hi, max(-x.r.lo, x.r.hi)))
+        cx = _cast(x, ct)
+        e = CTernary(CBinary("<", x.expr, _ZERO), CUnary("-", cx), cx) if x.r.lo < 0 else cx
+        return self.requantize(_Int(e, abs(x.r), x.frac, ct), op.dst.type, op.attrs["rnd"], op.attrs["ovf"])
+
+    def _print_shift(self, op: Op) -> CExpr:
+        if _floating(op):
+            return self.float_op(op)
+        x = self.val(op.args[0])
+        return self.requantize(_Int(x.expr, x.r, x.frac - op.attrs["n"], x.c), op.dst.type,
+                               op.attrs["rnd"], op.attrs["ovf"])
+
+    def _print_lookup1d(self, op: Op) -> CExpr:
         """A call of a static function holding the table (fixpt.interpolator1d, exactly)."""
         at, x, out = op.attrs, op.args[0], op.dst.type
         bp, tb, tab, tt = at["bp"], at["bp_type"], at["table"], at["table_type"]
@@ -321,17 +465,15 @@ class _Printer:
         if id(op) in self.table_of_op:  # the same op printed again (an RK4 stage): one table
             fn = self.table_of_op[id(op)]
             if floating:
-                return self.from_double(f"{fn}({self.to_double(x)})", out, at["rnd"], "saturate")
-            return f"{fn}({self.names[x.id]})"
+                return self.from_double(CCall(fn, (self.to_double(x),)), out, at["rnd"], "saturate")
+            return CCall(fn, (self.name(x),))
         fn = self.table_of_op[id(op)] = f"{self.prefix}_lut_{len(self.tables) + 1}"
         n = len(bp)
         if floating:
             self.uses_float = True
             b = [float(v) * (2.0 ** -tb.frac if tb.is_fixed else 1.0) for v in bp]
             t = [float(v) * (2.0 ** -tt.frac if tt.is_fixed else 1.0) for v in tab]
-            body = [f"static double {fn}(double x)",
-                    "{",
-                    f"    /* {c_comment(op.origin)}: linear interpolation, ends clamped */",
+            body = [f"    /* {c_comment(op.origin)}: linear interpolation, ends clamped */",
                     f"    static const double bp[{n}] = {{{', '.join(float_literal(v) for v in b)}}};",
                     f"    static const double tv[{n}] = {{{', '.join(float_literal(v) for v in t)}}};",
                     f"    static const double dt[{n - 1}] = {{{', '.join(float_literal(t[i + 1] - t[i]) for i in range(n - 1))}}};",
@@ -342,10 +484,9 @@ class _Printer:
                     "    }",
                     "    x = x < bp[0] ? bp[0] : (x > bp[%d] ? bp[%d] : x);" % (n - 1, n - 1),
                     *(["    while (i + 2u < %du && bp[i + 1u] <= x) {" % n, "        ++i;", "    }"] if n > 2 else []),
-                    "    return tv[i] + (x - bp[i]) * dt[i] / db[i];",
-                    "}"]
-            self.tables.append("\n".join(body))
-            return self.from_double(f"{fn}({self.to_double(x)})", out, at["rnd"], "saturate")
+                    "    return tv[i] + (x - bp[i]) * dt[i] / db[i];"]
+            self._define(_table_function("double", fn, [("double", "x")], body))
+            return self.from_double(CCall(fn, (self.to_double(x),)), out, at["rnd"], "saturate")
         if out.is_bool:
             raise CodegenError(f"{op.origin}: a lookup table with a boolean output is not printed as C")
         fx = (_UFIX1 if x.type.is_bool else x.type).frac
@@ -357,9 +498,9 @@ class _Printer:
         dt = [tab[i + 1] - tab[i] for i in range(n - 1)]
         num_max = max(abs(tab[i]) * d[i] + d[i] * abs(dt[i]) for i in range(n - 1))
         big = max(num_max << max(k, 0), 2 * (max(d) << max(-k, 0)), abs(out.min_stored), out.max_stored)
-        ct = _int_ctype(-big, big, headroom=1)
-        xs = _int_ctype(min(b[0], x.type.min_stored << sx if not x.type.is_bool else 0),
-                        max(b[-1], (x.type.max_stored if not x.type.is_bool else 1) << sx))
+        ct = _int_ctype(Interval(-big, big), headroom=1)
+        xr = Interval.of_type(x.type).scale(sx)
+        xs = _int_ctype(xr.hull(Interval(b[0], b[-1])))
         div = f"mbd_div_{at['rnd']}_{_suffix(ct)}"
         sat = f"mbd_sat_{_suffix(ct)}"
         self.helpers |= {div, sat}
@@ -369,16 +510,12 @@ class _Printer:
             f"{div}({num}, d)" if k == 0 else f"{div}({num}, d * {int_literal(1 << -k, ct)})")
         scale = f" * {int_literal(1 << sx, xs)}" if sx else ""
         # clamp only the ends the input can pass (a comparison that is always false is noise)
-        x_lo = (0 if x.type.is_bool else x.type.min_stored) << sx
-        x_hi = (1 if x.type.is_bool else x.type.max_stored) << sx
         clamp = "x0"
-        if x_hi > b[-1]:
+        if xr.hi > b[-1]:
             clamp = f"(x0 > bp[{n - 1}] ? bp[{n - 1}] : x0)"
-        if x_lo < b[0]:
+        if xr.lo < b[0]:
             clamp = f"x0 < bp[0] ? bp[0] : {clamp}"
-        body = [f"static {ctype(out)} {fn}({xin} x)",
-                "{",
-                f"    /* {c_comment(op.origin)}: linear interpolation, ends clamped, exact and rounded once "
+        body = [f"    /* {c_comment(op.origin)}: linear interpolation, ends clamped, exact and rounded once "
                 f"({at['rnd']}) to {out.name} */",
                 f"    static const {xs} bp[{n}] = {{{', '.join(int_literal(v, xs) for v in b)}}};  /* on a 2^-{f} grid */",
                 f"    static const {ct} tv[{n}] = {{{', '.join(int_literal(v, ct) for v in tab)}}};  /* {tt.name} */",
@@ -389,10 +526,9 @@ class _Printer:
                 f"    {ct} d;",
                 *([f"    while (i + 2u < {n}u && bp[i + 1u] <= xv) {{", "        ++i;", "    }"] if n > 2 else []),
                 f"    d = {_grid_difference('bp[i + 1u]', 'bp[i]', xs, ct)};",
-                f"    return ({ctype(out)}){sat}({q}, {int_literal(out.min_stored, ct)}, {int_literal(out.max_stored, ct)});",
-                "}"]
-        self.tables.append("\n".join(body))
-        return f"{fn}({self.names[x.id]})"
+                f"    return ({ctype(out)}){sat}({q}, {int_literal(out.min_stored, ct)}, {int_literal(out.max_stored, ct)});"]
+        self._define(_table_function(ctype(out), fn, [(xin, "x")], body))
+        return CCall(fn, (self.name(x),))
 
     def _grid(self, v: Var, bp_type: DataType, bp: Sequence[int]) -> tuple[list[int], str, int, str]:
         """One input of an integer lookup: the breakpoints on the common grid of the input and the
@@ -404,16 +540,16 @@ class _Printer:
         f = max(xt.frac, bp_type.frac)
         sx, sb = f - xt.frac, f - bp_type.frac
         b = [q << sb for q in bp]
-        x_lo, x_hi = xt.min_stored << sx, xt.max_stored << sx
-        xs = _int_ctype(min(b[0], x_lo), max(b[-1], x_hi))
+        xr = Interval.of_type(xt).scale(sx)
+        xs = _int_ctype(xr.hull(Interval(b[0], b[-1])))
         clamp = "x0"
-        if x_hi > b[-1]:
+        if xr.hi > b[-1]:
             clamp = f"(x0 > {{a}}[{len(b) - 1}] ? {{a}}[{len(b) - 1}] : x0)"
-        if x_lo < b[0]:
+        if xr.lo < b[0]:
             clamp = f"x0 < {{a}}[0] ? {{a}}[0] : {clamp}"
         return b, xs, sx, clamp
 
-    def lookup2d(self, op: Op) -> str:
+    def _print_lookup2d(self, op: Op) -> CExpr:
         """A call of a static function holding the 2-D table: fixpt.interpolator2d, exactly (R14).
 
         Integer types: both inputs are clamped to their breakpoints; with x in segment i and y in
@@ -428,12 +564,11 @@ class _Printer:
         bx, by, tab = at["bpx"], at["bpy"], at["table"]
         tbx, tby, tt = at["bpx_type"], at["bpy_type"], at["table_type"]
         floating = any(ty.is_float for ty in (x.type, y.type, tbx, tby, tt, out))
-        call_args = (f"{self.to_double(x)}, {self.to_double(y)}" if floating
-                     else f"{self.names[x.id]}, {self.names[y.id]}")
+        call_args = (self.to_double(x), self.to_double(y)) if floating else (self.name(x), self.name(y))
         if id(op) in self.table_of_op:  # the same op printed again (an RK4 stage): one table
             fn = self.table_of_op[id(op)]
-            return self.from_double(f"{fn}({call_args})", out, at["rnd"], "saturate") if floating \
-                else f"{fn}({call_args})"
+            return self.from_double(CCall(fn, call_args), out, at["rnd"], "saturate") if floating \
+                else CCall(fn, call_args)
         fn = self.table_of_op[id(op)] = f"{self.prefix}_lut_{len(self.tables) + 1}"
         nx, ny = len(bx), len(by)
         origin = c_comment(op.origin)
@@ -444,9 +579,7 @@ class _Printer:
                 return float(q) * (2.0 ** -ty.frac if ty.is_fixed else 1.0)
 
             rows = ",\n        ".join("{" + ", ".join(float_literal(real(q, tt)) for q in row) + "}" for row in tab)
-            body = [f"static double {fn}(double x, double y)",
-                    "{",
-                    f"    /* {origin}: bilinear interpolation, both inputs clamped; along x, then along y */",
+            body = [f"    /* {origin}: bilinear interpolation, both inputs clamped; along x, then along y */",
                     f"    static const double bx[{nx}] = {{{', '.join(float_literal(real(q, tbx)) for q in bx)}}};",
                     f"    static const double by[{ny}] = {{{', '.join(float_literal(real(q, tby)) for q in by)}}};",
                     f"    static const double tv[{nx}][{ny}] = {{",
@@ -470,10 +603,9 @@ class _Printer:
                     "    u = (x - bx[i]) / (bx[i + 1u] - bx[i]);",
                     "    z0 = tv[i][j] + u * (tv[i + 1u][j] - tv[i][j]);",
                     "    z1 = tv[i][j + 1u] + u * (tv[i + 1u][j + 1u] - tv[i][j + 1u]);",
-                    "    return z0 + (y - by[j]) * (z1 - z0) / (by[j + 1u] - by[j]);",
-                    "}"]
-            self.tables.append("\n".join(body))
-            return self.from_double(f"{fn}({call_args})", out, at["rnd"], "saturate")
+                    "    return z0 + (y - by[j]) * (z1 - z0) / (by[j + 1u] - by[j]);"]
+            self._define(_table_function("double", fn, [("double", "x"), ("double", "y")], body))
+            return self.from_double(CCall(fn, call_args), out, at["rnd"], "saturate")
         if out.is_bool:
             raise CodegenError(f"{op.origin}: a lookup table with a boolean output is not printed as C")
         gx, xs, sx, clamp_x = self._grid(x, tbx, bx)
@@ -487,7 +619,7 @@ class _Printer:
         den_max = max(dxs) * max(dys)
         big = max(num_max << max(k, 0), 2 * (den_max << max(-k, 0)), abs(out.min_stored), out.max_stored)
         try:
-            ct = _int_ctype(-big, big, headroom=1)
+            ct = _int_ctype(Interval(-big, big), headroom=1)
         except CodegenError:
             raise CodegenError(f"{op.origin}: the 2-D lookup's exact interpolation needs an intermediate of "
                                f"{big.bit_length() + 1} bits, more than 64 (fewer or closer breakpoints, or "
@@ -497,9 +629,7 @@ class _Printer:
         num = "num" if k == 0 else f"num * {int_literal(1 << k, ct)}" if k > 0 else "num"
         den = "dx * dy" if k >= 0 else f"dx * dy * {int_literal(1 << -k, ct)}"
         rows = ",\n        ".join("{" + ", ".join(int_literal(q, ct) for q in row) + "}" for row in tab)
-        body = [f"static {ctype(out)} {fn}({ctype(x.type)} x, {ctype(y.type)} y)",
-                "{",
-                f"    /* {origin}: bilinear interpolation, both inputs clamped, exact and rounded once "
+        body = [f"    /* {origin}: bilinear interpolation, both inputs clamped, exact and rounded once "
                 f"({at['rnd']}) to {out.name} */",
                 f"    static const {xs} bx[{nx}] = {{{', '.join(int_literal(q, xs) for q in gx)}}};  "
                 f"/* on a 2^-{max(x.type.frac if not x.type.is_bool else 0, tbx.frac)} grid */",
@@ -527,10 +657,9 @@ class _Printer:
                 "    num = (dx - ex) * (dy - ey) * tv[i][j] + ex * (dy - ey) * tv[i + 1u][j]",
                 "        + (dx - ex) * ey * tv[i][j + 1u] + ex * ey * tv[i + 1u][j + 1u];",
                 f"    return ({ctype(out)}){sat}({div}({num}, {den}), {int_literal(out.min_stored, ct)}, "
-                f"{int_literal(out.max_stored, ct)});",
-                "}"]
-        self.tables.append("\n".join(body))
-        return f"{fn}({call_args})"
+                f"{int_literal(out.max_stored, ct)});"]
+        self._define(_table_function(ctype(out), fn, [(ctype(x.type), "x"), (ctype(y.type), "y")], body))
+        return CCall(fn, call_args)
 
     @staticmethod
     def _clamped_input(v: str, ct: str, shift: int, clamp: str) -> list[str]:
@@ -540,56 +669,57 @@ class _Printer:
         return [f"    const {ct} {v}g = ({ct}){v}{scale};",
                 f"    const {ct} {v}v = {clamp.replace('x0', v + 'g')};"]
 
-    def fixed_div(self, va: Var, vb: Var, out: DataType, rnd: str, ovf: str) -> str:
+    def fixed_div(self, va: Var, vb: Var, out: DataType, rnd: str, ovf: str) -> CExpr:
         x, y = self.val(va), self.val(vb)
         if out.is_bool:
-            return f"{y.expr} != 0 ? ({x.expr} != 0) : ({x.expr} > 0)"
+            return CTernary(CBinary("!=", y.expr, _ZERO), CParen(CBinary("!=", x.expr, _ZERO)),
+                            CParen(CBinary(">", x.expr, _ZERO)))
         kk = (out.frac) + y.frac - x.frac
         num, den = (self.scale(x, kk), y) if kk >= 0 else (x, self.scale(y, -kk))
-        big = max(abs(num.lo), abs(num.hi), 2 * max(abs(den.lo), abs(den.hi)))
-        ct = _int_ctype(-big, big, headroom=1)
+        big = max(abs(num.r.lo), abs(num.r.hi), 2 * max(abs(den.r.lo), abs(den.r.hi)))
+        ct = _int_ctype(Interval(-big, big), headroom=1)
         name = f"mbd_div_{rnd}_{_suffix(ct)}"
         self.helpers.add(name)
-        q = _Int(f"{name}({_cast(num, ct)}, {_cast(den, ct)})", -big, big, out.frac, ct)
+        q = _Int(CCall(name, (_cast(num, ct), _cast(den, ct))), Interval(-big, big), out.frac, ct)
         lo, hi = out.min_stored, out.max_stored
-        if x.lo >= 0 or lo == 0:   # the dividend cannot be negative, or the minimum is 0 anyway
-            by_zero = f"({x.expr} > 0 ? {literal(hi, out)} : {literal(0, out)})"
+        positive = CBinary(">", x.expr, _ZERO)
+        if x.r.lo >= 0 or lo == 0:   # the dividend cannot be negative, or the minimum is 0 anyway
+            by_zero = CParen(CTernary(positive, lit(hi, out), lit(0, out)))
         else:
-            by_zero = f"({x.expr} > 0 ? {literal(hi, out)} : ({x.expr} < 0 ? {literal(lo, out)} : {literal(0, out)}))"
-        return f"{y.expr} == 0 ? {by_zero} : {self.requantize(q, out, rnd, ovf)}"
+            by_zero = CParen(CTernary(positive, lit(hi, out),
+                                      CParen(CTernary(CBinary("<", x.expr, _ZERO), lit(lo, out), lit(0, out)))))
+        return CTernary(CBinary("==", y.expr, _ZERO), by_zero, self.requantize(q, out, rnd, ovf))
 
     # ----------------------------------------------------------------- floating point
-    def to_double(self, v: Var) -> str:
+    def to_double(self, v: Var) -> CExpr:
         """A double expression for the real value of ``v`` (exact for every type up to 32 bits),
         the same computation as ``fixpt._make_to_double``: ``q * 2^-F`` for fixed point.
 
         The expression is an operand: a name, a cast of a name, or parenthesized, so it can be
         placed next to any operator (``a / b`` of a fixed-point ``b`` must divide by the whole
         ``((double)b * 2^-F)``, not by ``(double)b`` and then multiply)."""
-        name = self.names[v.id]
+        name = self.name(v)
         t = v.type
         if t == DOUBLE:
             return name
         self.uses_float = True
-        if t.is_float:
-            return f"(double){name}"
         if t.is_bool:
-            return f"({name} ? 1.0 : 0.0)"
-        if t.frac == 0:
-            return f"(double){name}"
-        return f"((double){name} * {float_literal(2.0 ** -t.frac)})"
+            return CParen(CTernary(name, float_lit(1.0), float_lit(0.0)))
+        if t.is_float or t.frac == 0:
+            return CCast("double", name, wrap="never")
+        return CParen(CBinary("*", CCast("double", name, wrap="never"), float_lit(2.0 ** -t.frac)))
 
-    def from_double(self, e: str, out: DataType, rnd: str, ovf: str) -> str:
+    def from_double(self, e: CExpr, out: DataType, rnd: str, ovf: str) -> CExpr:
         """The stored value of ``out`` for the double expression ``e`` (fixpt.quantize)."""
         if out == DOUBLE:
             return e
         self.uses_float = True
         if out.is_float:
-            return f"(float)({e})"
+            return CCast("float", e, wrap="always")
         if out.is_bool:
             # nonzero and not NaN (R7, R11): `e != 0.0` would be true for NaN
             self.helpers.add("mbd_d2b")
-            return f"mbd_d2b({e}) != 0"
+            return CBinary("!=", CCall("mbd_d2b", (e,)), _ZERO)
         # the helper gets the fraction length, not e * 2^F: that product over- or underflows in
         # double where fixpt.quantize is exact (mbd_fixpt.h splits e into an integer mantissa)
         if abs(out.frac) > 16384:
@@ -598,25 +728,27 @@ class _Printer:
         if ovf == "saturate":
             name = f"mbd_d2q_{rnd}"
             self.helpers.add(name)
-            return (f"({ct}){name}({e}, {out.frac}, {int_literal(out.min_stored, 'int64_t')}, "
-                    f"{int_literal(out.max_stored, 'int64_t')})")
+            return CCast(ct, CCall(name, (e, _plain(out.frac), int_lit(out.min_stored, "int64_t"),
+                                          int_lit(out.max_stored, "int64_t"))), wrap="never")
         name = f"mbd_d2q_wrap_{rnd}"
         self.helpers.add(name)
-        return f"({ct}){name}({e}, {out.frac}, {out.word}u, {1 if out.signed else 0})"
+        return CCast(ct, CCall(name, (e, _plain(out.frac), _uint(out.word), _plain(1 if out.signed else 0))),
+                     wrap="never")
 
-    def float_op(self, op: Op) -> str:
-        k, d, a, at = op.kind, op.dst, op.args, op.attrs
+    def float_op(self, op: Op) -> CExpr:
+        k, d, a, at = str(getattr(op.kind, "value", op.kind)), op.dst, op.args, op.attrs
         self.uses_float = True
         x = [self.to_double(v) for v in a]
+        e: CExpr
         if k == "convert":
             e = x[0]
         elif k in ("add", "sub", "mul", "div"):
-            e = f"{x[0]} {dict(add='+', sub='-', mul='*', div='/')[k]} {x[1]}"
+            e = CBinary(dict(add="+", sub="-", mul="*", div="/")[k], x[0], x[1])
         elif k == "neg":
-            e = f"-{x[0]}"
+            e = CUnary("-", x[0])
         elif k == "abs":
             self.uses_math = True
-            e = f"fabs({x[0]})"
+            e = CCall("fabs", (x[0],))
         elif k in ("min", "max"):
             # the Python backend's rule: NaN if either operand is (the second if both are), else
             # the smaller (larger) one, the first on a tie (so min(-0.0, +0.0) is -0.0). The NaN
@@ -625,16 +757,25 @@ class _Printer:
             # compare-and-mask that loses the sign of a tied zero (a saturation of -0.0 at 0.0
             # gave +0.0; tests/sil/regressions/clang_negative_zero_saturation.json)
             c = "<=" if k == "min" else ">="
-            e = (f"{x[1]} != {x[1]} ? {x[1]} : ({x[0]} != {x[0]} ? {x[0]} : "
-                 f"({x[0]} {c} {x[1]} ? {x[0]} : {x[1]}))")
+            e = CTernary(CBinary("!=", x[1], x[1]), x[1],
+                         CParen(CTernary(CBinary("!=", x[0], x[0]), x[0],
+                                         CParen(CTernary(CBinary(c, x[0], x[1]), x[0], x[1])))))
         elif k == "shift":
             # ldexp, not a multiplication by a literal 2^n: 2^n itself over- or underflows
             # for |n| > 1023, where ldexp(x, n) is still the one correctly rounded result
             self.uses_math = True
-            e = f"ldexp({x[0]}, {int(at['n'])})"
+            e = CCall("ldexp", (x[0], _plain(at["n"])))
         else:
             raise CodegenError(f"{op.origin}: no C printing for floating IR op {k!r}")
         return self.from_double(e, d.type, at.get("rnd", "nearest"), at.get("ovf", "saturate"))
+
+
+def _floating(op: Op) -> bool:
+    """Whether ``op`` computes in floating point: its result or an operand is a float type."""
+    return op.dst.type.is_float or any(v.type.is_float for v in op.args)
+
+
+check_printer_complete(_Printer)
 
 
 def _grid_difference(a: str, b: str, grid: str, ct: str) -> str:

@@ -109,6 +109,12 @@ class Interval:
         """The intersection; :class:`ValueError` if it is empty."""
         return Interval(max(self.lo, other.lo), min(self.hi, other.hi))
 
+    def clamp(self, bounds: "Interval") -> "Interval":
+        """The exact range of ``v`` saturated to ``bounds`` (``min(max(v, lo), hi)``)."""
+        lo = min(max(self.lo, bounds.lo), bounds.hi)
+        hi = max(min(self.hi, bounds.hi), bounds.lo)
+        return Interval(lo, hi)
+
     def widen(self, headroom: int) -> "Interval":
         """``[lo - headroom, hi + headroom]``: room for a rounding bias or a negation."""
         return Interval(self.lo - headroom, self.hi + headroom)
