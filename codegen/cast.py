@@ -180,16 +180,41 @@ def substitute(e: CExpr, table: "dict[CExpr, CExpr]") -> CExpr:
     return e
 
 
+class CText(str):
+    """C text rendered from a node, carrying the node as ``.node``: what a caller that still
+    composes text receives (a literal in an f-string, a table function in a list of definitions)
+    without the data of the node being lost to whoever reads it later."""
+
+    node: Any
+
+    def __new__(cls, text: str, node: Any) -> "CText":
+        self = super().__new__(cls, text)
+        self.node = node
+        return self
+
+
+def node_of(text: Any) -> Any:
+    """The node a :class:`CText` was rendered from; None for plain text."""
+    return getattr(text, "node", None)
+
+
 # ===================================================================== statements
 @dataclass(frozen=True)
+class Trace:
+    """What a printed line traces: a block path, the kind of its code there (``"output"``,
+    ``"update"``, ``"init"``) and the requirement IDs the line lists."""
+
+    block: str
+    kind: str
+    requirements: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
 class CComment:
-    """A whole-line comment ``/* text */``. A comment that traces a block carries its ``block`` path,
-    its ``kind`` (``"output"`` or ``"update"``) and the requirement IDs the text ends in."""
+    """A whole-line comment ``/* text */``; a block comment of a step carries its :class:`Trace`."""
 
     text: str
-    block: str = ""
-    kind: str = ""
-    requirements: tuple[str, ...] = ()
+    trace: Trace | None = None
 
 
 @dataclass(frozen=True)
@@ -203,6 +228,8 @@ class CDecl:
     const: bool = True
     type: DataType | None = None
     note: str = ""
+    #: the column the note starts after (the statement is padded to ``align`` characters)
+    align: int = 0
 
 
 @dataclass(frozen=True)
@@ -212,13 +239,19 @@ class CAssign:
     target: CExpr
     value: CExpr
     note: str = ""
+    #: the column the note starts after (the statement is padded to ``align`` characters)
+    align: int = 0
+    #: what the line traces (a state's initial value traces its block)
+    trace: Trace | None = None
 
 
 @dataclass(frozen=True)
 class CExprStmt:
-    """``expr;`` (a call for its effect)."""
+    """``expr;`` (a call for its effect, or a ``(void)`` cast)."""
 
     expr: CExpr
+    note: str = ""
+    align: int = 0
 
 
 @dataclass(frozen=True)
@@ -263,11 +296,11 @@ def stmt_lines(s: CStmt, depth: int = 0) -> list[str]:
     if isinstance(s, CDecl):
         head = f"{'const ' if s.const else ''}{s.ctype} {s.name}"
         init = f" = {expr_text(s.value)}" if s.value is not None else ""
-        return [f"{pad}{head}{init};{_note(s.note)}"]
+        return [f"{pad}{_noted(f'{head}{init};', s.note, s.align)}"]
     if isinstance(s, CAssign):
-        return [f"{pad}{expr_text(s.target)} = {expr_text(s.value)};{_note(s.note)}"]
+        return [f"{pad}{_noted(f'{expr_text(s.target)} = {expr_text(s.value)};', s.note, s.align)}"]
     if isinstance(s, CExprStmt):
-        return [f"{pad}{expr_text(s.expr)};"]
+        return [f"{pad}{_noted(f'{expr_text(s.expr)};', s.note, s.align)}"]
     if isinstance(s, CIf):
         out = [f"{pad}if ({expr_text(s.cond)}) {{"]
         for st in s.then:
@@ -282,8 +315,8 @@ def stmt_lines(s: CStmt, depth: int = 0) -> list[str]:
     raise TypeError(f"not a C statement node: {s!r}")
 
 
-def _note(note: str) -> str:
-    return f"  /* {note} */" if note else ""
+def _noted(stmt: str, note: str, align: int) -> str:
+    return f"{stmt.ljust(align)}  /* {note} */" if note else stmt
 
 
 # ===================================================================== functions and struct fields
@@ -398,8 +431,10 @@ class Writer:
         self.emit(*fn.signature_lines(), "{")
         body_start = self.line
         for st in fn.body:
-            if isinstance(st, CComment) and st.block:
-                self.positions.traced.append(TracedLine(self.line, fn.name, st.block, st.kind, st.requirements))
+            trace = getattr(st, "trace", None)
+            if trace is not None:
+                self.positions.traced.append(TracedLine(self.line, fn.name, trace.block, trace.kind,
+                                                        trace.requirements))
             self.emit(*stmt_lines(st, 1))
         self.positions.functions.append(FunctionSpan(fn.name, start, body_start, self.line))
         self.emit("}")

@@ -8,6 +8,9 @@ units, descriptions) is already safe to place inside a C comment.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Union
+
+from codegen.cast import CStmt
 
 
 @dataclass(frozen=True)
@@ -17,7 +20,9 @@ class CField:
     name: str
     ctype: str
     comment: str
-    #: the C initializer (literal) for state and calibration members, "" otherwise
+    #: the C initializer (literal) for state and calibration members, "" otherwise; the C printer's
+    #: is a :class:`codegen.cast.CText` whose ``node`` is the :class:`codegen.cast.CLiteral` with the
+    #: stored value and the data type (what the comments' real values are computed from)
     init: str = ""
     #: the model name of the signal, state or parameter (for the manifest)
     model_name: str = ""
@@ -37,7 +42,9 @@ class CRate:
     period: float               # seconds
     offset: float               # seconds
     period_ticks: int           # in ECU base ticks (filled by the packager; 0 until then)
-    body: tuple[str, ...]       # C statements, without indentation; comment lines start with "/*"
+    #: the statements: :mod:`codegen.cast` nodes; a ``str`` is a statement as text, without
+    #: indentation (comment lines start with "/*"), still accepted from printers that write text
+    body: tuple[Union[CStmt, str], ...]
 
 
 @dataclass(frozen=True)
@@ -53,7 +60,8 @@ class ComponentCode:
     rates: tuple[CRate, ...]
     #: runtime helpers (from codegen/runtime/mbd_fixpt.h) the step code calls
     helpers: frozenset[str] = field(default_factory=frozenset)
-    #: static const tables (lookup breakpoints and values): C definitions, one per entry
+    #: static functions and tables (lookup breakpoints and values): C definitions, one per entry;
+    #: a :class:`codegen.cast.CText` carrying its :class:`codegen.cast.CFunction` is printed from it
     tables: tuple[str, ...] = ()
     uses_float: bool = False
     uses_math_h: bool = False

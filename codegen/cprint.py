@@ -30,7 +30,7 @@ from typing import Any
 
 import mbd.ir
 from codegen.cast import (CBinary, CCall, CCast, CExpr, CFunction, CIdent, CLine, CLiteral, CMember, CParam,
-                          CParen, CTernary, CUnary, expr_text, is_atom, render_function)
+                          CParen, CTernary, CText, CUnary, expr_text, is_atom, render_function)
 from codegen.ccode import CField, ComponentCode, CRate
 from codegen.names import NameTable, c_comment, c_identifier, requirement_ids, requirement_tag
 from mbd.compiler import Program
@@ -89,7 +89,13 @@ def float_literal(x: float, single: bool = False) -> str:
 
 
 def literal(v: Any, t: DataType) -> str:
-    """A C literal for the stored value ``v`` of ``t``."""
+    """A C literal for the stored value ``v`` of ``t``: the text of :func:`lit`, carrying that node
+    (:class:`codegen.cast.CText`), so a struct member initialized with it keeps its stored value
+    and type."""
+    return CText(_literal_text(v, t), lit(v, t))
+
+
+def _literal_text(v: Any, t: DataType) -> str:
     if t.is_bool:
         return "true" if v else "false"
     if t.is_float:
@@ -113,7 +119,7 @@ def float_lit(x: float, single: bool = False) -> CLiteral:
 
 def lit(v: Any, t: DataType) -> CLiteral:
     """:func:`literal` as a node: the stored value ``v`` of ``t``, with ``t``."""
-    return CLiteral(literal(v, t), v, t, ctype(t))
+    return CLiteral(_literal_text(v, t), v, t, ctype(t))
 
 
 def _uint(v: int) -> CLiteral:
@@ -232,7 +238,8 @@ class _Printer:
         self.uses_math = False
         #: the static lookup-table functions the expressions call, one per lookup op, as nodes
         self.functions: list[CFunction] = []
-        #: the same rendered as C text (what the closed-loop printer places in its unit)
+        #: the same rendered as C text, each carrying its node (what the closed-loop printer places
+        #: in its unit, and what a component's ``tables`` hold)
         self.tables: list[str] = []
         self.table_of_op: dict[int, str] = {}
 
@@ -250,7 +257,7 @@ class _Printer:
 
     def _define(self, fn: CFunction) -> None:
         self.functions.append(fn)
-        self.tables.append(render_function(fn))
+        self.tables.append(CText(render_function(fn), fn))
 
     # ----------------------------------------------------------------- integer building blocks
     def val(self, v: Var) -> _Int:

@@ -40,6 +40,8 @@ from typing import Any, Callable
 
 import jinja2
 
+from codegen.cast import (CAssign, CCast, CExprStmt, CFunction, CIdent, CLine, CLiteral, CMember, CParam,
+                          FunctionSpan, Trace, Writer, node_of)
 from codegen.ccode import CField, ComponentCode
 from codegen.names import (NameTable, c_comment, is_c_identifier, is_safe_identifier, requirement_ids,
                            requirement_tag)
@@ -89,6 +91,8 @@ class GeneratedECU:
     #: what compiling the components reported (``mbd.compiler.Diagnostic``: dead blocks removed,
     #: lossy parameter quantization), component by component
     diagnostics: tuple = ()
+    #: per component (C name), where its code is in its ``.c``, as the printer recorded it
+    positions: "dict[str, ComponentPositions]" = dataclasses.field(default_factory=dict)
 
     def component_source(self, component: str) -> Path:
         """The ``.c`` file of a component."""
@@ -143,6 +147,7 @@ class _Rendered:
     components: tuple[ComponentCode, ...]
     manifest: dict
     diagnostics: tuple = ()
+    positions: "dict[str, ComponentPositions]" = dataclasses.field(default_factory=dict)
 
 
 # ===================================================================== templates
@@ -255,13 +260,16 @@ def _strip_comments_and_literals(code: str) -> str:
     return re.sub(r"'(?:\\.|[^'\\])*'", "''", code)
 
 
+# A step body given as text (a printer that writes statements as strings, not nodes) is laid out by
+# reading the text: the parameters it names, and one indentation level per open brace. A body of
+# codegen.cast nodes needs neither (CFunction.reads, the nodes' own nesting).
 def _unused_params(body: tuple[str, ...]) -> list[str]:
     code = _strip_comments_and_literals("\n".join(body))
     return [p for p in STEP_PARAMS if not re.search(rf"(?<![\w.])(?<!->){p}\b", code)]
 
 
-def _indent_body(body: tuple[str, ...], level: int = 1) -> list[str]:
-    """The statements, one indentation level per open brace (the printer gives them flat)."""
+def _text_body(body: tuple[str, ...], level: int = 0) -> list[str]:
+    """The statements of a body given as text, one indentation level per open brace."""
     lines: list[str] = []
     depth = 0
     for stmt in body:
@@ -304,29 +312,16 @@ def _members(fields: tuple[CField, ...]) -> list[dict]:
     return [{"decl": d.ljust(width), "comment": _member_comment(f)} for d, f in zip(decls, fields)]
 
 
-#: a stored integer as the printer writes it: 12, -3, 40000u, (uint16_t)32768u, INT32_C(-5)
-_INT_LITERAL_RE = re.compile(r"\(?(?:\([a-z0-9_]+\))?(?:[A-Z0-9_]+_C\()?(-?\d+)[uUlL]*\)?\)?")
-
-
-def _stored_integer(init: str) -> int | None:
-    m = _INT_LITERAL_RE.fullmatch(init.replace(" ", ""))
-    return int(m.group(1)) if m else None
-
-
 def _real_text(f: CField) -> str | None:
-    """The real value an initializer stands for, from its stored integer and the type."""
-    try:
-        t = parse_type(f.type_name)
-    except Exception:
+    """The real value a member's initializer stands for, from the stored value and data type the
+    printer's literal carries (:func:`codegen.cast.node_of`); None for an initializer without them
+    (a printer that writes plain text) and for a boolean (``true``/``false`` say it already)."""
+    lit = node_of(f.init)
+    if not isinstance(lit, CLiteral) or lit.type is None or lit.type.is_bool:
         return None
-    if t.is_float:
-        return f.init
-    q = _stored_integer(f.init)
-    if q is None:
-        return None
-    if t.is_bool:
-        return "true" if q else "false"
-    return repr(float(Fraction(q) * Fraction(2) ** -t.frac))
+    if lit.type.is_float:
+        return lit.text
+    return repr(float(Fraction(int(lit.value)) * Fraction(2) ** -lit.type.frac))
 
 
 def _cal_inits(fields: tuple[CField, ...]) -> list[dict]:
@@ -349,19 +344,6 @@ def _cal_inits(fields: tuple[CField, ...]) -> list[dict]:
 def _state_block(f: CField) -> str:
     """The block a state member belongs to: its model name is ``<block path>/<state name>``."""
     return f.model_name.rsplit("/", 1)[0] if "/" in (f.model_name or "") else ""
-
-
-def _state_inits(fields: tuple[CField, ...], requirements: Mapping[str, Sequence[str]] | None = None) -> list[dict]:
-    stmts = [f"s->{f.name} = {f.init or '0'};" for f in fields]
-    width = max((len(s) for s in stmts), default=0)
-    rows = []
-    for stmt, f in zip(stmts, fields):
-        real = _real_text(f)
-        label = f.model_name or f.name
-        text = f"{label}: initial value {real}" if real is not None else f"{label}: initial value"
-        text = c_comment(text) + requirement_tag((requirements or {}).get(_state_block(f), ()))
-        rows.append({"stmt": stmt.ljust(width), "comment": text})
-    return rows
 
 
 def _requirement_lines(model_path: str, ids: Sequence[str]) -> list[str]:
@@ -388,28 +370,121 @@ def _zero_statements(part: str, fields: tuple[CField, ...]) -> list[str]:
 
 
 # ===================================================================== rendering
+@dataclass(frozen=True)
+class ComponentPositions:
+    """Where the printer put a component's code in ``<comp>.c``, recorded while printing it
+    (:class:`codegen.cast.Writer`): its functions in file order, and its block locations, the
+    ``"component"`` entry (the file header) first. ``complete`` is False when some step body was
+    given as text, whose block comments the writer cannot know (:func:`locate_blocks` then reads
+    the file instead)."""
+
+    file: str
+    functions: tuple[FunctionSpan, ...]
+    blocks: tuple[BlockLocation, ...]
+    complete: bool = True
+
+
 def render_component(code: ComponentCode, profile: TargetProfile, env: jinja2.Environment | None = None) -> dict[str, str]:
     """``<comp>.h`` and ``<comp>.c`` of one printed component."""
+    return render_component_positions(code, profile, env)[0]
+
+
+def _step_function(code: ComponentCode, r) -> tuple[CFunction, bool]:
+    """The step function of rate ``r`` as a node, and whether its body came as nodes (a body of
+    text, from a printer that writes text, is laid out by :func:`_text_body`)."""
+    params = (CParam(f"{code.name}_state_t *", "s"), CParam(f"const {code.name}_cal_t *", "cal"),
+              CParam(f"const {code.name}_in_t *", "in"), CParam(f"{code.name}_out_t *", "out"))
+    as_nodes = all(not isinstance(st, str) for st in r.body)
+    if as_nodes:
+        body = tuple(r.body)
+        unused = [p.name for p in params if p.name not in CFunction("void", "", params, body).reads()]
+    else:
+        body = tuple(CLine(line) for line in _text_body(r.body))
+        unused = _unused_params(tuple(str(st) for st in r.body))
+    casts = tuple(CExprStmt(CCast("void", CIdent(p)), note="not used at this rate", align=10) for p in unused)
+    return CFunction("void", f"{code.name}_step_{r.suffix}", params, casts + body, wrap_after=2), as_nodes
+
+
+def _rate_doc(r) -> str:
+    ticks = f"{r.period_ticks} base tick{'s' if r.period_ticks != 1 else ''}" if r.period_ticks else ""
+    doc = f"One step of the {_time_text(r.period)} rate"
+    doc += f" ({ticks}" + (f", offset {_time_text(r.offset)}" if r.offset else "") + ")" if ticks else \
+        (f" (offset {_time_text(r.offset)})" if r.offset else "")
+    return c_comment(doc + ": outputs, then the state updates.")
+
+
+def _init_function(code: ComponentCode, model_path: str) -> CFunction:
+    """``<comp>_init``: every state member set to its initial value, the value's comment giving the
+    real value and tracing the state's block (with its requirement IDs)."""
+    fields = code.states
+    if not fields:
+        body: tuple = (CAssign(CMember("s", "reserved"), CLiteral("0u", 0), note="no state: the reserved member"),)
+    else:
+        width = max(len(f"s->{f.name} = {f.init or '0'};") for f in fields)
+        inside = model_path + "/"
+        stmts = []
+        for f in fields:
+            real = _real_text(f)
+            label = c_comment(f.model_name or f.name)
+            ids = tuple(code.requirements.get(_state_block(f), ()))
+            text = f"{f.model_name or f.name}: initial value {real}" if real is not None else \
+                f"{f.model_name or f.name}: initial value"
+            value = node_of(f.init) or CLiteral(f.init or "0", None)
+            trace = Trace(label.rsplit("/", 1)[0], "init", ids) if label.startswith(inside) else None
+            stmts.append(CAssign(CMember("s", f.name), value, note=c_comment(text) + requirement_tag(ids),
+                                 align=width, trace=trace))
+        body = tuple(stmts)
+    return CFunction("void", f"{code.name}_init", (CParam(f"{code.name}_state_t *", "s"),), body)
+
+
+def render_component_positions(code: ComponentCode, profile: TargetProfile,
+                               env: jinja2.Environment | None = None) -> tuple[dict[str, str], ComponentPositions]:
+    """``<comp>.h`` and ``<comp>.c`` of one printed component, and where its code is in the ``.c``
+    (:class:`ComponentPositions`), recorded by the writer that printed it."""
     env = env or template_environment()
+    model_path = c_comment(code.model_path)
     rates = []
+    steps = []
     for r in code.rates:
-        function = f"{code.name}_step_{r.suffix}"
-        ticks = f"{r.period_ticks} base tick{'s' if r.period_ticks != 1 else ''}" if r.period_ticks else ""
-        doc = f"One step of the {_time_text(r.period)} rate"
-        doc += f" ({ticks}" + (f", offset {_time_text(r.offset)}" if r.offset else "") + ")" if ticks else \
-            (f" (offset {_time_text(r.offset)})" if r.offset else "")
-        doc += ": outputs, then the state updates."
-        rates.append({"function": function, "doc": c_comment(doc), "indent": " " * (len("void ") + len(function) + 1),
-                      "unused": [f"(void){p};".ljust(10) for p in _unused_params(r.body)],
-                      "body": _indent_body(r.body)})
+        fn, as_nodes = _step_function(code, r)
+        steps.append((fn, as_nodes))
+        rates.append({"function": fn.name, "doc": _rate_doc(r), "indent": " " * (len("void ") + len(fn.name) + 1)})
+    own_ids = code.requirements.get(code.model_path, ())
     context = dict(
-        c=code, profile=profile, model_path=c_comment(code.model_path), guard=f"{code.name.upper()}_H",
+        c=code, profile=profile, model_path=model_path, guard=f"{code.name.upper()}_H",
         inputs=_members(code.inputs), outputs=_members(code.outputs), states=_members(code.states),
-        calibrations=_members(code.calibrations), cal_inits=_cal_inits(code.calibrations),
-        state_inits=_state_inits(code.states, code.requirements), rates=rates,
-        requirement_lines=_requirement_lines(code.model_path, code.requirements.get(code.model_path, ())))
-    return {f"{code.name}.h": _render(env, "component.h.j2", **context),
-            f"{code.name}.c": _render(env, "component.c.j2", **context)}
+        calibrations=_members(code.calibrations), cal_inits=_cal_inits(code.calibrations), rates=rates,
+        requirement_lines=_requirement_lines(code.model_path, own_ids))
+    c_name = f"{code.name}.c"
+    w = Writer()
+    w.text(_render(env, "component.c.j2", part="top", **context))
+    header = BlockLocation(model_path, c_name, 1, "", (), "component")
+    for line in context["requirement_lines"]:
+        header = BlockLocation(model_path, c_name, w.line, "", requirement_ids(own_ids), "component")
+        w.emit(f" * {line}")
+    w.text(_render(env, "component.c.j2", part="data", **context))
+    if code.tables:
+        w.emit("", "/* Lookup tables (breakpoints and values, stored integers). */")
+        for t in code.tables:
+            fn = node_of(t)
+            if isinstance(fn, CFunction):
+                w.function(fn)
+            else:
+                w.text(str(t) + "\n")
+    w.emit("")
+    w.function(_init_function(code, model_path))
+    for (fn, _), r in zip(steps, rates):
+        w.emit("", f"/* {r['doc']} */")
+        w.function(fn)
+    inside = model_path + "/"
+    blocks = tuple(BlockLocation(t.block, c_name, t.line, t.function, t.requirements, t.kind)
+                   for t in w.positions.traced if t.block == model_path or t.block.startswith(inside))
+    positions = ComponentPositions(c_name, tuple(w.positions.functions), (header, *blocks),
+                                   complete=all(as_nodes for _, as_nodes in steps))
+    c_text = w.render()
+    if not c_text.isascii():
+        raise CodegenError(f"{c_name}: rendered text is not ASCII (a model text escaped sanitizing)")
+    return {f"{code.name}.h": _render(env, "component.h.j2", **context), c_name: c_text}, positions
 
 
 def render_target_header(ecu_name: str, profile: TargetProfile, use_float: bool,
@@ -747,8 +822,10 @@ def _render_ecu(ecu, printer: Printer | None = None, traces: Traces | None = Non
     _check_global_names(ecu.name, codes)
 
     rendered: dict[str, str] = {}
+    positions: dict[str, ComponentPositions] = {}
     for code in codes:
-        rendered.update(render_component(code, profile, env))
+        texts, positions[code.name] = render_component_positions(code, profile, env)
+        rendered.update(texts)
     rendered[TARGET_HEADER] = render_target_header(ecu.name, profile, any(c.uses_float for c in codes), env)
     rendered.update(render_scheduler(ecu, codes, offsets, env))
     files = {name: text.encode("ascii") for name, text in rendered.items()}
@@ -759,7 +836,7 @@ def _render_ecu(ecu, printer: Printer | None = None, traces: Traces | None = Non
     manifest = _manifest(ecu, codes, hashes, offsets, groups, files, roles)
     files[MANIFEST] = (json.dumps(manifest, indent=2, sort_keys=True, ensure_ascii=True, allow_nan=False)
                        + "\n").encode("ascii")
-    return _Rendered(files, tuple(codes), manifest, tuple(diagnostics))
+    return _Rendered(files, tuple(codes), manifest, tuple(diagnostics), positions)
 
 
 def _write_file(path: Path, data: bytes) -> None:
@@ -791,7 +868,7 @@ def generate_ecu(ecu, out_dir: "str | Path", printer: Printer | None = None, *,
     return GeneratedECU(ecu.name, target,
                         {n: hashlib.sha256(d).hexdigest() for n, d in sorted(rendered.files.items())},
                         sum(d.count(b"\n") for d in rendered.files.values()), rendered.components,
-                        rendered.manifest, rendered.diagnostics)
+                        rendered.manifest, rendered.diagnostics, rendered.positions)
 
 
 def recorded_traces(ecu_dir: "str | Path") -> dict[str, tuple[str, ...]]:
@@ -879,18 +956,6 @@ def _split_tag(text: str) -> tuple[str, tuple[str, ...]]:
     return m.group("text"), tuple(m.group("ids").split(", ")) if m.group("ids") else ()
 
 
-@dataclass(frozen=True)
-class FunctionSpan:
-    """A function definition of a generated file: its name, the 1-based line its signature starts
-    on, and its body's lines ``body_start`` (the line after the ``{``) up to ``body_end`` (the
-    closing ``}``, exclusive)."""
-
-    name: str
-    line: int
-    body_start: int
-    body_end: int
-
-
 def _function_spans(source: list[str]) -> list[FunctionSpan]:
     """The function definitions of generated C, read as the templates write it: a signature at
     column 0 (possibly over several lines), a ``{`` line, the body, a ``}`` line; a signature that
@@ -914,9 +979,37 @@ def _function_spans(source: list[str]) -> list[FunctionSpan]:
     return spans
 
 
-def locate_functions(ecu_dir: "str | Path", component: str) -> list[FunctionSpan]:
+def recorded_positions(ecu, ecu_dir: "str | Path", component: str,
+                       traces: Traces | None = None) -> ComponentPositions:
+    """Where a generated component's code is, as the printer records it: printing is deterministic,
+    so the positions in the committed ``<ecu_dir>/<component>.c`` are recomputed by printing the
+    ECU's model again (with ``traces``, by default the ones its manifest records,
+    :func:`recorded_traces`). The file must be what the model prints now, byte for byte, or the
+    positions would describe another text: a stale file is a :class:`CodegenError`."""
+    ecu_dir = Path(ecu_dir)
+    path = ecu_dir / f"{component}.c"
+    rendered = _render_ecu(ecu, None, recorded_traces(ecu_dir) if traces is None else traces)
+    if component not in rendered.positions:
+        raise CodegenError(f"ECU {ecu.name} has no component {component!r}")
+    try:
+        on_disk = path.read_bytes()
+    except OSError as e:
+        raise CodegenError(f"{path}: cannot read the generated component: {e.strerror or e}") from None
+    if rendered.files[f"{component}.c"] != on_disk:
+        raise CodegenError(f"{path}: not what the model prints now (run 'mbd codegen'), so the printer's "
+                           "positions do not describe it")
+    return rendered.positions[component]
+
+
+def locate_functions(ecu_dir: "str | Path", component: str,
+                     positions: ComponentPositions | None = None) -> list[FunctionSpan]:
     """The functions ``<ecu_dir>/<component>.c`` defines (``cruise_ctrl_init``,
-    ``cruise_ctrl_step_10ms``, and any static helper), in file order."""
+    ``cruise_ctrl_step_10ms``, and any static helper), in file order.
+
+    With ``positions`` (:attr:`GeneratedECU.positions`, :func:`recorded_positions`) they are the
+    spans the printer recorded; without, the file is read as the templates write it."""
+    if positions is not None:
+        return list(positions.functions)
     path = Path(ecu_dir) / f"{component}.c"
     try:
         return _function_spans(path.read_text(encoding="ascii").splitlines())
@@ -924,9 +1017,14 @@ def locate_functions(ecu_dir: "str | Path", component: str) -> list[FunctionSpan
         raise CodegenError(f"{path}: cannot read the generated component: {e.strerror or e}") from None
 
 
-def locate_blocks(ecu_dir: "str | Path", component: str) -> list[BlockLocation]:
+def locate_blocks(ecu_dir: "str | Path", component: str,
+                  positions: ComponentPositions | None = None) -> list[BlockLocation]:
     """Where each block of a generated component is: every block comment of ``<component>.c``
     with its 1-based line, the function it is in and the requirement IDs it lists, in file order.
+
+    With ``positions`` (:attr:`GeneratedECU.positions`, :func:`recorded_positions`) whose step
+    bodies were printed from nodes (``complete``), these are the locations the printer recorded.
+    Otherwise the file is read as described below.
 
     The scanner reads the file as the templates write it: a function starts at a line at column 0
     that declares a function (``void cruise_ctrl_step_10ms(...``) and is followed by a ``{`` line,
@@ -940,6 +1038,8 @@ def locate_blocks(ecu_dir: "str | Path", component: str) -> list[BlockLocation]:
     ``Requirements of <component>: ...`` listing its own requirements, or line 1 when it has none. Blocks that print no statements
     (inports, outports) have no comment and so no location.
     """
+    if positions is not None and positions.complete:
+        return list(positions.blocks)
     ecu_dir = Path(ecu_dir)
     name = f"{component}.c"
     try:

@@ -5,7 +5,7 @@ import pytest
 
 import codegen.cprint as cprint
 from codegen.cast import (CAssign, CBinary, CCall, CCast, CComment, CDecl, CFunction, CIdent, CIf, CLiteral,
-                          CMember, CParam, CParen, CTernary, CUnary, Writer, expr_text, is_atom, stmt_lines,
+                          CMember, CParam, CParen, CTernary, CUnary, Trace, Writer, expr_text, is_atom, stmt_lines,
                           substitute)
 from mbd.errors import CodegenError
 from mbd.ir import Op, Var
@@ -26,7 +26,7 @@ def test_expressions_render_without_inferred_parentheses():
 
 
 def test_statements_and_a_function_record_their_positions():
-    body = (CComment("c/g [R-1]", block="c/g", kind="output", requirements=("R-1",)),
+    body = (CComment("c/g [R-1]", Trace("c/g", "output", ("R-1",))),
             CDecl("int16_t", "g_y", CMember("in", "u"), note="copy"),
             CIf(CIdent("g_y"), (CAssign(CMember("out", "y"), CIdent("g_y")),)),
             CComment("plain"))

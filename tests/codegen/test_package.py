@@ -164,7 +164,7 @@ def test_error_while_rendering_second_component_leaves_previous_output(tmp_path,
     ecu = two_component_ecu()
     generate_ecu(ecu, tmp_path, stand_in_printer)
     before = _tree(tmp_path / "sched")
-    real = package.render_component
+    real = package.render_component_positions
     calls = []
 
     def failing(code, profile, env=None):
@@ -173,7 +173,7 @@ def test_error_while_rendering_second_component_leaves_previous_output(tmp_path,
             raise RuntimeError("template exploded on the second component")
         return real(code, profile, env)
 
-    monkeypatch.setattr(package, "render_component", failing)
+    monkeypatch.setattr(package, "render_component_positions", failing)
     with pytest.raises(RuntimeError, match="second component"):
         generate_ecu(two_component_ecu(k=0.25), tmp_path, stand_in_printer)
     assert calls == ["fast", "slow"]

@@ -1,0 +1,122 @@
+"""Step bodies as nodes, and the positions the printer records while printing ``<comp>.c``
+(``codegen.package.ComponentPositions``), checked against an independent reading of the file: the
+scanner of ``locate_blocks``/``locate_functions`` and, where gcc is installed, pycparser."""
+from __future__ import annotations
+
+import shutil
+import sys
+from dataclasses import replace
+from pathlib import Path
+
+import pytest
+
+from codegen.cast import (CAssign, CBinary, CComment, CDecl, CIdent, CIf, CLiteral, CMember, CText, Trace)
+from codegen.ccode import ComponentCode, CRate
+from codegen.names import NameTable, c_comment, c_identifier
+from codegen.package import (_function_spans, generate_ecu, locate_blocks, locate_functions,
+                             recorded_positions)
+from codegen.profiles import HOST_X86_64
+from codegen.ecu import ECU
+from mbd.errors import CodegenError
+from models.ecus import ECUS
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from test_generated import kitchen_sink  # noqa: E402
+from test_package import _field, two_component_ecu  # noqa: E402
+from test_traceability import _enclosing, _functions_by_pycparser  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def node_printer(program, profile) -> ComponentCode:
+    """A stand-in printer whose step bodies are nodes: a traced block comment, a local, an output
+    written under a condition on the first state (a nested block) and nothing read from ``cal``
+    or ``in``; its initializers carry their stored values."""
+    name = c_identifier(program.name)
+    ins, outs, sts, cals = NameTable(), NameTable(), NameTable(), NameTable()
+    inputs = tuple(_field(n, v.type, u, ins) for n, v, u in program.inputs)
+    outputs = tuple(_field(n, v.type, u, outs) for n, v, u in program.outputs)
+
+    def init(q, t):
+        return CText(str(int(q)), CLiteral(str(int(q)), int(q), t))
+    states = tuple(_field(f"{s.origin}/{s.name}", s.type, s.unit, sts, init=init(s.init, s.type))
+                   for s in program.states)
+    calibrations = tuple(_field(p.name, p.type, p.unit, cals, init=init(p.stored, p.type), value=p.value)
+                         for p in program.params)
+    block = program.states[0].origin if program.states else program.blocks[-1].path
+    rates = []
+    for r in program.rates:
+        suffix = f"{round(r.period * 1000)}ms"
+        body = [CComment(f"{c_comment(block)} [T-1]", Trace(c_comment(block), "output", ("T-1",))),
+                CDecl("int16_t", "zero", CLiteral("0", 0))]
+        if states and outputs:
+            body.append(CIf(CBinary(">", CMember("s", states[0].name), CLiteral("0", 0)),
+                            (CAssign(CMember("out", outputs[0].name), CIdent("zero")),)))
+        rates.append(CRate(suffix, r.period, r.offset, 0, tuple(body)))
+    return ComponentCode(name, program.name, inputs, outputs, states, calibrations, tuple(rates),
+                         requirements={block: ("T-1",)})
+
+
+def test_a_body_of_nodes_is_laid_out_from_the_nodes(tmp_path):
+    gen = generate_ecu(two_component_ecu(), tmp_path, node_printer)
+    lines = (gen.path / "fast.c").read_text().splitlines()
+    start = lines.index("void fast_step_10ms(fast_state_t *s, const fast_cal_t *cal,")
+    assert lines[start:start + 11] == [
+        "void fast_step_10ms(fast_state_t *s, const fast_cal_t *cal,",
+        "                    const fast_in_t *in, fast_out_t *out)",
+        "{",
+        "    (void)cal;  /* not used at this rate */",   # the body reads s and out only
+        "    (void)in;   /* not used at this rate */",
+        "    /* fast/delay [T-1] */",
+        "    const int16_t zero = 0;",
+        "    if (s->fast_delay_x > 0) {",
+        "        out->y = zero;",
+        "    }",
+        "}"]
+    # the stored value the initializer carries gives the real value of the comment: 0.25 in sfix16_En8
+    assert "    s->fast_delay_x = 64;  /* fast/delay/x: initial value 0.25 [T-1] */" in lines
+
+
+@pytest.mark.parametrize("printer", ["nodes", "real"])
+def test_recorded_positions_agree_with_the_file(tmp_path, printer):
+    if printer == "nodes":
+        gen, comp = generate_ecu(two_component_ecu(), tmp_path, node_printer), "fast"
+    else:
+        gen, comp = generate_ecu(ECU("sink_host", HOST_X86_64, [kitchen_sink]), tmp_path), "sink"
+    pos = gen.positions[comp]
+    source = (gen.path / f"{comp}.c").read_text().splitlines()
+    # functions: the same spans as reading the file, and each span's lines are what it says
+    assert pos.functions == tuple(_function_spans(source)) == tuple(locate_functions(gen.path, comp, pos))
+    for f in pos.functions:
+        assert f.name + "(" in source[f.line - 1] and source[f.body_start - 2] == "{" \
+            and source[f.body_end - 1] == "}"
+    if printer == "real":
+        assert any(f.name.startswith("sink_lut_") for f in pos.functions)
+    if pos.complete:
+        assert locate_blocks(gen.path, comp, pos) == locate_blocks(gen.path, comp) == list(pos.blocks)
+        assert [b.kind for b in pos.blocks] == ["component", "init", "output"]
+    else:   # a body printed as text: the init values and the header are recorded all the same
+        scanned = locate_blocks(gen.path, comp)
+        recorded = {b for b in pos.blocks}
+        assert recorded == {b for b in scanned if b.kind in ("component", "init")}
+    if shutil.which("gcc"):
+        functions = _functions_by_pycparser(gen.path, comp, HOST_X86_64, tmp_path)
+        assert [(f.line, f.name) for f in pos.functions] == functions
+        for b in pos.blocks[1:]:
+            assert _enclosing(functions, b.line) == b.function
+
+
+def test_positions_are_recomputed_for_a_committed_folder_and_refused_when_stale(tmp_path):
+    committed = REPO / "generated_c" / "adas"
+    pos = recorded_positions(ECUS["adas"], committed, "cruise_ctrl")
+    assert pos.functions == tuple(locate_functions(committed, "cruise_ctrl"))
+    assert [b for b in pos.blocks if b.kind in ("component", "init")] == \
+        [b for b in locate_blocks(committed, "cruise_ctrl") if b.kind in ("component", "init")]
+    stale = tmp_path / "adas"
+    shutil.copytree(committed, stale)
+    c_file = stale / "cruise_ctrl.c"
+    c_file.write_text(c_file.read_text().replace("cruise_ctrl_init", "cruise_ctrl_init ", 1))
+    with pytest.raises(CodegenError, match="not what the model prints now"):
+        recorded_positions(ECUS["adas"], stale, "cruise_ctrl")
+    with pytest.raises(CodegenError, match="no component 'nope'"):
+        recorded_positions(ECUS["adas"], committed, "nope")
