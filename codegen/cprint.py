@@ -24,13 +24,14 @@ results are rounded through ``(float)`` from a double computation, as ``mbd.fixp
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import mbd.ir
-from codegen.cast import (CBinary, CCall, CCast, CExpr, CFunction, CIdent, CLine, CLiteral, CMember, CParam,
-                          CParen, CTernary, CText, CUnary, expr_text, is_atom, render_function)
+from codegen.cast import (CAssign, CBinary, CCall, CCast, CComment, CDecl, CExpr, CFunction, CIdent, CLine,
+                          CLiteral, CMember, CParam, CParen, CStmt, CTernary, CText, CUnary, Trace, expr_text,
+                          is_atom, render_function)
 from codegen.ccode import CField, ComponentCode, CRate
 from codegen.names import NameTable, c_comment, c_identifier, requirement_ids, requirement_tag
 from mbd.compiler import Program
@@ -794,6 +795,45 @@ def _grid_difference(a: str, b: str, grid: str, ct: str) -> str:
     subtraction is done in the wider of the two types and only its result narrowed."""
     wide = "int64_t" if "int64_t" in (grid, ct) else "int32_t"
     return f"({ct})(({wide}){a} - ({wide}){b})" if wide != ct else f"(({ct}){a} - ({ct}){b})"
+
+
+# ----------------------------------------------------------------- statements of a step body
+def block_comment(path: str, kind: str, ids: Sequence[str] = ()) -> CComment:
+    """The comment naming the block whose statements follow, ``/* <path>[ (update)][ [IDs]] */``,
+    tracing it (:class:`codegen.cast.Trace`: the path as printed, ``kind`` ``"output"`` or
+    ``"update"``, the requirement IDs)."""
+    label = c_comment(path)
+    ids = requirement_ids(ids, path) if ids else ()
+    return CComment(f"{label}{' (update)' if kind == 'update' else ''}{requirement_tag(ids)}",
+                    Trace(label, kind, tuple(ids)))
+
+
+def snapshot_commits(commits: Sequence[tuple[CExpr, CExpr]], states: Mapping[CExpr, str],
+                     namer: "Callable[[str], str] | None" = None) -> list[CStmt]:
+    """State writes ``target = value`` that all take effect together, as statements: a value that
+    is itself a state (a key of ``states``, which maps each state to its C type; a delay line
+    shifting, ``x2 = x1``) is read into a ``const`` local before the first write. The local is
+    named ``namer("old_<state>")`` (``old_<n>`` without a namer), one per state read."""
+    snaps: dict[CExpr, CIdent] = {}
+    reads: list[CStmt] = []
+    writes: list[CStmt] = []
+    for target, value in commits:
+        if value in states:
+            if value not in snaps:
+                base = "old_" + (value.member if isinstance(value, CMember) else expr_text(value))
+                snaps[value] = CIdent(namer(base) if namer else f"old_{len(snaps) + 1}")
+                reads.append(CDecl(states[value], snaps[value].name, value))
+            value = snaps[value]
+        writes.append(CAssign(target, value))
+    return reads + writes
+
+
+def held_substitution(held: Mapping[int, str], names: "Mapping[int, str | CExpr]",
+                      read_at_other_rate: "Callable[[int], bool]") -> dict[CExpr, CExpr]:
+    """The substitution (:func:`codegen.cast.substitute`) that makes an expression read the held
+    copy ``s-><member>`` of every value in ``held`` (var id -> state member) computed at another
+    rate (``read_at_other_rate(var id)``) instead of the value's own name."""
+    return {_name_node(names[i]): CMember("s", m) for i, m in held.items() if read_at_other_rate(i)}
 
 
 def _member(path: str, comp_path: str) -> str:

@@ -104,3 +104,29 @@ def test_const_is_a_literal_with_its_type_and_stored_value():
     node = cprint._Printer({}).node(Op("const", Var(1, t), (), {"value": -384}))
     assert isinstance(node, CLiteral) and node.value == -384 and node.type == t
     assert node.text == "(int16_t)-384"
+
+
+# ===================================================================== statements of a step body
+def test_block_comment_traces_its_block_and_sorted_ids():
+    c = cprint.block_comment("c/pi", "update", ["B-2", "A-1", "A-1"])
+    assert stmt_lines(c) == ["/* c/pi (update) [A-1, B-2] */"]
+    assert c.trace == Trace("c/pi", "update", ("A-1", "B-2"))
+    assert stmt_lines(cprint.block_comment("c/e", "output")) == ["/* c/e */"]
+
+
+def test_state_commits_read_a_shifted_state_before_writing_it():
+    """A delay line x2 <- x1, x1 <- u: x1's old value must reach x2, so it is read first."""
+    x1, x2, u = CMember("s", "x1"), CMember("s", "x2"), CMember("in", "u")
+    stmts = cprint.snapshot_commits([(x2, x1), (x1, u)], {x1: "int16_t", x2: "int16_t"}, lambda base: base)
+    assert [ln for st in stmts for ln in stmt_lines(st)] == [
+        "const int16_t old_x1 = s->x1;", "s->x2 = old_x1;", "s->x1 = in->u;"]
+    plain = cprint.snapshot_commits([(x1, u)], {x1: "int16_t"})
+    assert [ln for st in plain for ln in stmt_lines(st)] == ["s->x1 = in->u;"]
+
+
+def test_held_values_are_substituted_as_nodes():
+    names = {1: "pi_v", 2: "in->u"}
+    subs = cprint.held_substitution({1: "held_pi_v"}, names, lambda i: True)
+    e = CBinary("+", CIdent("pi_v"), CIdent("pi_v_2"))
+    assert expr_text(substitute(e, subs)) == "s->held_pi_v + pi_v_2"
+    assert cprint.held_substitution({1: "held_pi_v"}, names, lambda i: False) == {}
