@@ -20,7 +20,7 @@ from __future__ import annotations
 from codegen.ccode import ComponentCode
 from codegen.cprint import _Printer, _snapshot_commits, ctype, literal
 from codegen.names import c_comment, c_identifier
-from mbd.compiler import Program
+from mbd.compiler import BlockRole, Program, Rate
 from mbd.errors import CodegenError
 from mbd.ir import Op, Var
 from mbd.pybackend import derivative_slice, derivative_values, split_program
@@ -64,15 +64,13 @@ def print_closed_loop(p: Program, name: str | None = None,
     components are not printed from the IR but called through their own ``<comp>_step_<rate>``
     functions (compile the unit with their ``.c`` files), which makes the run a software-in-the-loop
     run of the ECU code, all in C."""
-    from mbd.diagram import Inport
-
     components = components or {}
     cname = c_identifier(name or p.name)
     replaced = {id(c) for c in p.blocks if c.component in components
-                and not (isinstance(c.block, Inport) and c.block.parent.path == c.component)}
+                and c.role is not BlockRole.BOUNDARY_INPORT}
     last_of = {c.component: j for j, c in enumerate(p.blocks) if id(c) in replaced}
     _, cont_blocks, timed = split_program(p)
-    consts = [c for c in p.blocks if c.rate == "constant"]
+    consts = [c for c in p.blocks if c.rate.is_constant]
     cstates = p.continuous_states
     num, den = p.base_tick.numerator, p.base_tick.denominator
     h = float(p.base_tick)
@@ -117,7 +115,7 @@ def print_closed_loop(p: Program, name: str | None = None,
 
     # ---- before the loop: constants and calibrations (except the outputs of blocks at an offset
     # rate, which read 0 until their first hit), then the constant blocks
-    pinned = {v.id for c in p.blocks if isinstance(c.rate, int) and rate_ticks[c.rate][1] > 0
+    pinned = {v.id for c in p.blocks if c.rate.is_discrete and rate_ticks[c.rate.index][1] > 0
               for v in c.outputs.values()}
     for c in p.blocks:
         for op in c.output_ops + c.update_ops + c.derivative_ops:
@@ -137,11 +135,11 @@ def print_closed_loop(p: Program, name: str | None = None,
         body.append(f"        const bool h{i} = {cond};")
     current = None
     for c in timed:
-        if c.rate == "constant":
+        if c.rate.is_constant:
             continue
         if id(c) in replaced:
             if last_of[c.component] == p.blocks.index(c):
-                if isinstance(current, int):
+                if current is not None and current.is_discrete:
                     body.append("        }")
                 current = None
                 body.extend(_component_calls(c.component, components[c.component], p, names))
@@ -150,16 +148,16 @@ def print_closed_loop(p: Program, name: str | None = None,
         if not ops:
             continue
         if c.rate != current:
-            if isinstance(current, int):
+            if current is not None and current.is_discrete:
                 body.append("        }")
             current = c.rate
-            if isinstance(c.rate, int):
-                body.append(f"        if (h{c.rate}) {{")
-        ind = "            " if isinstance(c.rate, int) else "        "
+            if c.rate.is_discrete:
+                body.append(f"        if (h{c.rate.index}) {{")
+        ind = "            " if c.rate.is_discrete else "        "
         body.append(f"{ind}/* {c_comment(c.path)} */")
         for op in ops:
             emit(op, pr, ind)
-    if isinstance(current, int):
+    if current is not None and current.is_discrete:
         body.append("        }")
     for i, sig in enumerate(p.signals):
         body.append(f"        log[{i} * (n_ticks + 1) + k] = (double){names[sig.var.id]};")
@@ -167,7 +165,7 @@ def print_closed_loop(p: Program, name: str | None = None,
     body.append("            break;")
     body.append("        }")
     for ri in range(len(rate_ticks)):
-        group = [c for c in timed if c.rate == ri and c.update_ops and id(c) not in replaced]
+        group = [c for c in timed if c.rate == Rate.discrete(ri) and c.update_ops and id(c) not in replaced]
         if not group:
             continue
         body.append(f"        if (h{ri}) {{")

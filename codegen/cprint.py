@@ -30,7 +30,7 @@ from typing import Any
 
 from codegen.ccode import CField, ComponentCode, CRate
 from codegen.names import NameTable, c_comment, c_identifier, requirement_ids, requirement_tag
-from mbd.compiler import Program
+from mbd.compiler import Program, Rate
 from mbd.errors import CodegenError
 from mbd.ir import Op, Var
 from mbd.types import DOUBLE, DataType, fixdt
@@ -808,7 +808,7 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
     for ri, rate in enumerate(p.rates):
         body: list[str] = []
         commits: list[str] = []
-        blocks = [c for c in p.blocks if c.rate == ri]
+        blocks = [c for c in p.blocks if c.rate == Rate.discrete(ri)]
         for code in blocks:
             stmts = []
             for op in code.output_ops:
@@ -824,8 +824,8 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
                 body.append(f"/* {c_comment(code.path)}{requirement_tag(requirements.get(code.path, ()))} */")
                 body.extend(stmts)
         for (port, v, _), member in zip(p.outputs, out_fields):
-            if rate_of_var.get(v.id, ri) == ri:
-                src = f"s->{held[v.id]}" if v.id in held and rate_of_var.get(v.id) != ri else names[v.id]
+            if rate_of_var.get(v.id, Rate.discrete(ri)) == Rate.discrete(ri):
+                src = f"s->{held[v.id]}" if v.id in held and rate_of_var.get(v.id) != Rate.discrete(ri) else names[v.id]
                 body.append(f"out->{member.name} = {src};")
         for code in blocks:
             stmts = []

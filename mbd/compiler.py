@@ -16,6 +16,7 @@ Validation happens here, once, never per step:
 """
 from __future__ import annotations
 
+import enum
 import heapq
 import math
 from dataclasses import dataclass, field
@@ -33,6 +34,72 @@ from mbd.types import DOUBLE, DataType
 MODES = ("float", "fixed")
 
 
+class BlockRole(enum.StrEnum):
+    """What a leaf block is to the program, as far as the backends care.
+
+    The values are the words used while flattening (a ``StrEnum``, so they compare equal to them)."""
+
+    #: an inport of the compiled diagram itself: its value is an input of the program
+    ROOT_INPORT = "root-inport"
+    #: an outport of the compiled diagram itself: its driver's value is an output of the program
+    ROOT_OUTPORT = "root-outport"
+    #: an inport of a component inside a larger model: converts the outside value to the
+    #: interface type; it stays in the program when the component is implemented outside (SIL)
+    BOUNDARY_INPORT = "boundary-inport"
+    #: every other block
+    ORDINARY = "ordinary"
+
+
+class RateKind(enum.Enum):
+    CONSTANT = "constant"
+    DISCRETE = "discrete"
+    CONTINUOUS = "continuous"
+
+
+@dataclass(frozen=True)
+class Rate:
+    """When a block's code runs: once before the first tick (constant), at the hits of discrete
+    rate ``index`` (an index into :attr:`Program.rates`), or at every tick and RK4 stage
+    (continuous). Build one with :meth:`constant`, :meth:`continuous` or :meth:`discrete`."""
+
+    kind: RateKind
+    index: int | None = None
+
+    def __post_init__(self) -> None:
+        if (self.kind is RateKind.DISCRETE) != (self.index is not None):
+            raise ValueError(f"a {self.kind.value} rate {'needs' if self.index is None else 'has no'} index")
+        if self.index is not None and (isinstance(self.index, bool) or not isinstance(self.index, int)
+                                       or self.index < 0):
+            raise ValueError(f"a discrete rate index is an int >= 0, got {self.index!r}")
+
+    @staticmethod
+    def constant() -> "Rate":
+        return Rate(RateKind.CONSTANT)
+
+    @staticmethod
+    def continuous() -> "Rate":
+        return Rate(RateKind.CONTINUOUS)
+
+    @staticmethod
+    def discrete(index: int) -> "Rate":
+        return Rate(RateKind.DISCRETE, index)
+
+    @property
+    def is_constant(self) -> bool:
+        return self.kind is RateKind.CONSTANT
+
+    @property
+    def is_continuous(self) -> bool:
+        return self.kind is RateKind.CONTINUOUS
+
+    @property
+    def is_discrete(self) -> bool:
+        return self.kind is RateKind.DISCRETE
+
+    def __str__(self) -> str:
+        return f"rate {self.index}" if self.index is not None else self.kind.value
+
+
 @dataclass(eq=False)
 class Leaf:
     """A non-virtual block of the flattened diagram."""
@@ -47,18 +114,18 @@ class Leaf:
     out_types: dict[str, DataType | None] = field(default_factory=dict)
     #: the output types before the data type override (they choose parameter and accumulator types)
     declared_out_types: dict[str, DataType | None] = field(default_factory=dict)
-    #: "root-inport", "root-outport", "boundary-inport" or "" for an ordinary block
-    role: str = ""
+    role: BlockRole = BlockRole.ORDINARY
 
 
 @dataclass(eq=False)
 class BlockCode:
-    """The lowered code of one leaf block."""
+    """The lowered code of one leaf block: what the backends need of it, not the block itself."""
 
     path: str
-    block: Block
+    role: BlockRole
+    kind: str                  # the block's class name (``UnitDelay``): part of the model hash
     sample: SampleTime
-    rate: int | str            # index into Program.rates, or "continuous" / "constant"
+    rate: Rate
     component: str | None      # path of the enclosing component
     outputs: dict[str, Var]
     output_ops: list[Op]
@@ -168,12 +235,12 @@ class _Flattener:
                     raise DiagramError("components cannot be nested inside components", child.path)
                 self._walk(child, child if isinstance(child, Component) else comp)
                 continue
-            role = ""
+            role = BlockRole.ORDINARY
             if isinstance(child, Inport):
                 if d is self.root:
-                    role = "root-inport"
+                    role = BlockRole.ROOT_INPORT
                 elif isinstance(d, Component):
-                    role = "boundary-inport"
+                    role = BlockRole.BOUNDARY_INPORT
                     if child.dtype is None:
                         raise DiagramError("a component inport needs a data type (its interface is typed)", child.path)
                 else:
@@ -181,7 +248,7 @@ class _Flattener:
             elif isinstance(child, Outport):
                 if d is not self.root:
                     continue  # virtual
-                role = "root-outport"
+                role = BlockRole.ROOT_OUTPORT
             leaf = Leaf(child, child.path, len(self.leaves), comp, role=role)
             self.leaves.append(leaf)
             self.leaf_of[id(child)] = leaf
@@ -362,7 +429,7 @@ def _sort(leaves: list[Leaf], root: Diagram, slow_to_fast_edges: bool = False) -
     edges: set[tuple[int, int]] = set()
     feedthrough_drivers: dict[int, set[int]] = {}
     for leaf in leaves:
-        ft = leaf.block.direct_feedthrough() if leaf.role == "" else set(leaf.drivers)
+        ft = leaf.block.direct_feedthrough() if leaf.role is BlockRole.ORDINARY else set(leaf.drivers)
         if not slow_to_fast_edges and getattr(leaf.block, "rate_transition", False) and leaf.sample.is_discrete:
             # slow to fast: the fast side reads what the slow rate last computed, as the faster
             # task does on the ECU (it runs first at a tick where both are due): no ordering
@@ -494,9 +561,11 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
         b.port_types.update({(k, True): v for k, v in leaf.out_types.items()})
         b.declared_out_types = dict(leaf.declared_out_types)
 
-    def rate_of(leaf: Leaf) -> int | str:
+    def rate_of(leaf: Leaf) -> Rate:
         s = leaf.sample
-        return rate_index[s] if s.is_discrete else s.kind
+        if s.is_discrete:
+            return Rate.discrete(rate_index[s])
+        return Rate.constant() if s.kind == "constant" else Rate.continuous()
 
     for leaf in order:
         setup(leaf)
@@ -504,15 +573,15 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
         params.extend(b.block_params.values())
         b.ops = []
         blk = leaf.block
-        if leaf.role == "root-inport":
+        if leaf.role is BlockRole.ROOT_INPORT:
             v = b._emit("input", b.t(leaf.out_types["y"]), hint=blk.name, port=blk.name)
             outs = {"y": v}
             inputs.append((blk.name, v, blk.unit))
-        elif leaf.role == "boundary-inport":
+        elif leaf.role is BlockRole.BOUNDARY_INPORT:
             drv, dp = leaf.drivers["u"]
             src = outvars[(id(drv), dp)]
             outs = {"y": b.convert(src, leaf.out_types["y"], blk.rnd, blk.ovf, hint=blk.name)}
-        elif leaf.role == "root-outport":
+        elif leaf.role is BlockRole.ROOT_OUTPORT:
             drv, dp = leaf.drivers["u"]
             outputs.append((blk.name, outvars[(id(drv), dp)], blk.unit))
             outs = {}
@@ -534,10 +603,10 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
                 raise DiagramError(f"internal: output {k!r} lowered as {v.type.name}, declared "
                                    f"{b.out_type(k).name}", leaf.path)
             outvars[(id(leaf), k)] = v
-        codes.append(BlockCode(leaf.path, blk, leaf.sample, rate_of(leaf),
+        codes.append(BlockCode(leaf.path, leaf.role, type(blk).__name__, leaf.sample, rate_of(leaf),
                                leaf.component.path if leaf.component else None, outs, b.ops, [], []))
     for leaf, code in zip(order, codes):
-        if leaf.role:
+        if leaf.role is not BlockRole.ORDINARY:
             continue
         setup(leaf)
         b.block_params = {p.name.rsplit("/", 1)[-1]: p for p in params if p.origin == leaf.path}
@@ -558,7 +627,7 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
 
     diags.extend(Diagnostic(path, msg) for path, msg in dict.fromkeys(b.diagnostics))
     position = {leaf.index: k for k, leaf in enumerate(execution)}
-    boundary = {id(code) for leaf, code in zip(order, codes) if leaf.role}
+    boundary = {id(code) for leaf, code in zip(order, codes) if leaf.role is not BlockRole.ORDINARY}
     codes = [code for _, code in sorted(zip(order, codes), key=lambda lc: position[lc[0].index])]
     signals = _logged_signals(root, fl, outvars)
     comps = sorted({l.component.path for l in leaves if l.component is not None})

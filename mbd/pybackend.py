@@ -17,7 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any, Callable
 
 from mbd import fixpt
-from mbd.compiler import BlockCode, Program
+from mbd.compiler import BlockCode, BlockRole, Program, Rate
 from mbd.ir import OP_KINDS, Op, State, Var, reads_major_time
 from mbd.types import DOUBLE, DataType
 
@@ -261,9 +261,9 @@ class CompiledSimulation:
 
 
 def split_program(p: Program) -> tuple[list[BlockCode], list[BlockCode], list[BlockCode]]:
-    const = [c for c in p.blocks if c.rate == "constant"]
-    cont = [c for c in p.blocks if c.rate == "continuous"]
-    return const, cont, [c for c in p.blocks if c.rate not in ("constant",)]
+    const = [c for c in p.blocks if c.rate.is_constant]
+    cont = [c for c in p.blocks if c.rate.is_continuous]
+    return const, cont, [c for c in p.blocks if not c.rate.is_constant]
 
 
 def _hoistable(op: Op, pinned: frozenset[int] = frozenset()) -> bool:
@@ -300,13 +300,11 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
 
     if solver not in ("rk4", "scipy"):
         raise SimulationError(f"unknown solver {solver!r}; expected 'rk4' or 'scipy'")
-    from mbd.diagram import Inport
-
     externals = externals or {}
 
     def replaced_blocks(prog: Program) -> set[int]:
         return {id(c) for c in prog.blocks if c.component in externals
-                and not (isinstance(c.block, Inport) and c.block.parent.path == c.component)}
+                and c.role is not BlockRole.BOUNDARY_INPORT}
 
     replaced = replaced_blocks(p)
     for path in externals:
@@ -321,7 +319,7 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     em = _Emitter()
     rate_ticks = [p.rate_ticks(r) for r in p.rates]
     # the outputs of blocks at a rate with an offset read 0 until the first hit: never constants
-    pinned = frozenset(v.id for c in p.blocks if isinstance(c.rate, int) and rate_ticks[c.rate][1] > 0
+    pinned = frozenset(v.id for c in p.blocks if c.rate.is_discrete and rate_ticks[c.rate.index][1] > 0
                        for v in c.outputs.values())
     p = _fold_constants(p, em, pinned)
     replaced = replaced_blocks(p)  # folding made new BlockCodes
@@ -384,8 +382,8 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
         if c.rate != current:
             current = c.rate
             body.new_segment(0)
-            if isinstance(c.rate, int):
-                body.raw(f"if h{c.rate}:")
+            if c.rate.is_discrete:
+                body.raw(f"if h{c.rate.index}:")
                 body.new_segment(1)
         body.raw(_comment(c.path))
         for op in ops:
@@ -397,7 +395,7 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     body.raw("    break")
     # ---- 2. discrete updates of the due rate groups (state writes take effect at the end)
     for ri in range(len(rate_ticks)):
-        group = [c for c in timed if c.rate == ri and c.update_ops and id(c) not in replaced]
+        group = [c for c in timed if c.rate == Rate.discrete(ri) and c.update_ops and id(c) not in replaced]
         if not group:
             continue
         body.new_segment(0)
@@ -619,7 +617,7 @@ def compile_component_step(p: Program) -> ComponentStep:
 
     em = _Emitter()
     slot = {st.id: i for i, st in enumerate(p.states)}
-    rate_of: dict[int, Any] = {}
+    rate_of: dict[int, Rate] = {}
     for c in p.blocks:
         for op in c.output_ops + c.update_ops:
             # inputs and calibrations read the same at every rate of a step; every other value
@@ -643,11 +641,11 @@ def compile_component_step(p: Program) -> ComponentStep:
     outs_of_rate: list[list[str]] = []
     for ri in range(len(p.rates)):
         body = _Body(em)
-        blocks = [c for c in p.blocks if c.rate == ri]
+        blocks = [c for c in p.blocks if c.rate == Rate.discrete(ri)]
         # inputs and calibrations are read the same at every rate: each rate's function reads
         # the ones it uses itself (the unused ones are dead and not printed)
         for c in p.blocks:
-            if c.rate != ri:
+            if c.rate != Rate.discrete(ri):
                 for op in c.output_ops + c.update_ops:
                     if op.kind in ("input", "param"):
                         body.op(op, vname, "0.0", sname)
@@ -665,7 +663,7 @@ def compile_component_step(p: Program) -> ComponentStep:
                     body.op(op, vname, "0.0", sname)
         for target, value in commits:
             body.raw(f"{target} = {{}}", value)
-        outs = [(n, v) for n, v, _ in p.outputs if rate_of.get(v.id, ri) == ri]
+        outs = [(n, v) for n, v, _ in p.outputs if rate_of.get(v.id, Rate.discrete(ri)) == Rate.discrete(ri)]
         outs_of_rate.append([n for n, _ in outs])
         body.raw("return (" + "".join("{}, " for _ in outs) + ")", *(vname(v) for _, v in outs))
         keep = frozenset(vname(Var(i, DOUBLE)) for i in held)

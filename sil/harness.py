@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from mbd.block import seconds_to_fraction
-from mbd.compiler import component_interface
+from mbd.compiler import Rate, component_interface
 from mbd.diagram import Diagram
 from mbd.errors import SilError
 from mbd.pybackend import ExternalComponent
@@ -81,7 +81,7 @@ def _external(built: Any, program, path: str) -> ExternalComponent:
                            f"{built.component}_step_{suffix} is not a rate of the model")
         ri = rate_index[key]
         step = built.step(suffix)
-        outs = [(out_member[n], n) for n, v in io.outports if block_rate.get(v.id) == ri]
+        outs = [(out_member[n], n) for n, v in io.outports if block_rate.get(v.id) == Rate.discrete(ri)]
         setters = [(in_member[n], j) for j, (n, _) in enumerate(io.inports)]
 
         def call(*values, step=step, outs=outs, setters=setters):

@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 
 from mbd.block import SampleTime, as_sample_time, discrete
 from mbd.blocks import Constant, Ramp, RateTransition, Sum, UnitDelay, ZeroOrderHold
-from mbd.compiler import compile_model
+from mbd.compiler import Rate, compile_model
 from mbd.diagram import Diagram
 from mbd.errors import ParameterError
 from mbd.simulate import simulate
@@ -70,7 +70,7 @@ def test_holds_at_0p3_and_3_times_0p1_are_one_rate_group():
     d.log(s.out.y, name="diff")
     p = compile_model(d)
     assert len(p.rates) == 1
-    assert {c.rate for c in p.blocks if c.path in ("m/a", "m/b", "m/s")} == {0}
+    assert {c.rate for c in p.blocks if c.path in ("m/a", "m/b", "m/s")} == {Rate.discrete(0)}
     assert p.rate_ticks(p.rates[0]) == (1, 0)
     np.testing.assert_array_equal(simulate(d, 0.9)["diff"], np.zeros(4))
 

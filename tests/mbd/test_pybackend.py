@@ -25,6 +25,7 @@ from mbd.blocks import (Abs, CompareToConstant, Constant, DataTypeConversion, De
                         Lookup2D, MathFunction, MinMax, PiecewiseLinear, Product, RateTransition,
                         RelationalOperator, Relay, Saturation, Sign, Sine, Step, Sum, Switch,
                         UnitDelay)
+from mbd.compiler import Rate
 from mbd.diagram import Component, Diagram
 from mbd.plant import SymbolicPlant
 from mbd.fixpt import MATH_FUNCTIONS
@@ -147,7 +148,7 @@ def reference_run(program, n_ticks: int):
     tick = program.base_tick
     blocks = program.blocks
     rate_ticks = [program.rate_ticks(r) for r in program.rates]
-    cont_blocks = [c for c in blocks if c.rate == "continuous"]
+    cont_blocks = [c for c in blocks if c.rate.is_continuous]
     cstates = program.continuous_states
     states = {s.id: s.init for s in program.states}
     env: dict = {}
@@ -167,11 +168,11 @@ def reference_run(program, n_ticks: int):
     current = lambda s: states[s.id]  # noqa: E731
     # before a block's first hit its outputs are 0; constant blocks run once, before tick 0
     for c in blocks:
-        if c.rate != "constant":
+        if not c.rate.is_constant:
             for op in c.output_ops:
                 env[op.dst.id] = _zero(op.dst.type)
     for c in blocks:
-        if c.rate == "constant":
+        if c.rate.is_constant:
             run_ops(c.output_ops, env, current, 0.0)
 
     logs = [[] for _ in program.signals]
@@ -180,7 +181,7 @@ def reference_run(program, n_ticks: int):
         due = [k >= off and (k - off) % per == 0 for per, off in rate_ticks]
         # 1. outputs of the due blocks, in the sorted order; then logging
         for c in blocks:
-            if c.rate == "continuous" or (isinstance(c.rate, int) and due[c.rate]):
+            if c.rate.is_continuous or (c.rate.is_discrete and due[c.rate.index]):
                 run_ops(c.output_ops, env, current, t)
         for log, sig in zip(logs, program.signals):
             log.append(env[sig.var.id])
@@ -192,7 +193,7 @@ def reference_run(program, n_ticks: int):
                 continue
             commits: list = []
             for c in blocks:
-                if c.rate == ri:
+                if c.rate == Rate.discrete(ri):
                     run_ops(c.update_ops, env, current, t, commits=commits)
             for sid, value in commits:
                 states[sid] = value
@@ -652,7 +653,7 @@ def test_ieee_and_boolean_corner_cases_match_the_reference(folded):
     assert assert_same_run(sim, 0.7) > 0
     if folded:  # the folding computed them all: no operation is left, in the loop or before it
         assert not re.search(r"\b_f(\d+|div0)\(", sim.source), sim.source
-        assert any(c.rate == "continuous" for c in sim.program.blocks)
+        assert any(c.rate.is_continuous for c in sim.program.blocks)
 
 
 # ===================================================================== 2. continuous closed loop
@@ -785,7 +786,7 @@ def _grade_model(source: str, rate: str) -> Diagram:
 def test_a_constant_chain_is_folded_out_of_the_loop_without_changing_the_trajectory(rate):
     folded = Simulator(_grade_model("const", rate), mode="fixed", dt=0.005)
     live = Simulator(_grade_model("pwl", rate), mode="fixed", dt=0.005)
-    assert (rate == "continuous") == any(c.rate == "continuous" and c.path.endswith("/sin")
+    assert (rate == "continuous") == any(c.rate.is_continuous and c.path.endswith("/sin")
                                          for c in folded.program.blocks)
     # both against the reference, and against each other, bit for bit
     assert_same_run(folded, 2.0)
