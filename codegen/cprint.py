@@ -33,6 +33,7 @@ from codegen.names import NameTable, c_comment, c_identifier, requirement_ids, r
 from mbd.compiler import Program, Rate
 from mbd.errors import CodegenError
 from mbd.ir import Op, Var
+from mbd.schedule import tick_plan
 from mbd.types import DOUBLE, DataType, fixdt
 
 _UFIX1 = fixdt(False, 1, 0)
@@ -772,14 +773,14 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
             frac=t.frac if t.is_fixed else 0, unit=prm.unit, value=prm.value))
     out_fields = _outputs(p)
     pr = _Printer(names, cname)
+    # every scheduling fact (rates, held values, commits and their snapshots) is the tick plan's
+    plan = tick_plan(p)
     # ---- locals: one const per op result, named after block and hint
-    rate_of_var: dict[int, Any] = {}
     for code in p.blocks:
         leaf = code.path.rsplit("/", 1)[-1]
         for op in code.output_ops + code.update_ops:
             if op.dst is None:
                 continue
-            rate_of_var[op.dst.id] = code.rate
             if op.kind == "param":
                 names[op.dst.id] = f"cal->{param_member[op.attrs['param'].name]}"
             elif op.kind == "state":
@@ -790,58 +791,54 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
                 names[op.dst.id] = local_names.add(c_identifier(f"{leaf}_{op.dst.hint or 'v'}"))
     # values used by another rate than the one computing them are held in the state struct
     held: dict[int, str] = {}
-    for code in p.blocks:
-        for op in code.output_ops + code.update_ops:
-            for v in op.args:
-                # inputs and calibrations read the same at every rate of a tick; a state read does
-                # not (a faster rate's update may have run), so it is held like any other value
-                if v.id in rate_of_var and rate_of_var[v.id] != code.rate and v.id not in held \
-                        and not names[v.id].startswith(("cal->", "in->")):
-                    m = st_names.add(c_identifier(f"held_{names[v.id]}"))
-                    held[v.id] = m
-                    states.append(CField(m, ctype(v.type), c_comment(f"held between rates: {names[v.id]}, "
-                                                                     f"{scaling(v.type)}"),
-                                         init=literal(0 if not v.type.is_float else 0.0, v.type),
-                                         type_name=v.type.name, frac=v.type.frac if v.type.is_fixed else 0))
-    state_ctype = {state_names[st.id]: ctype(st.type) for st in p.states}
+    for v in plan.held:
+        m = held[v.id] = st_names.add(c_identifier(f"held_{names[v.id]}"))
+        states.append(CField(m, ctype(v.type), c_comment(f"held between rates: {names[v.id]}, {scaling(v.type)}"),
+                             init=literal(0 if not v.type.is_float else 0.0, v.type),
+                             type_name=v.type.name, frac=v.type.frac if v.type.is_fixed else 0))
+    own_names = {v.id: names[v.id] for v in plan.held}
+    out_member = {port: f.name for (port, _, _), f in zip(p.outputs, out_fields)}
     rates = []
     for ri, rate in enumerate(p.rates):
+        # the printer reads ``names``: at this rate, a value held for it is read from its copy
+        for v in plan.held:
+            names[v.id] = f"s->{held[v.id]}" if plan.reads_held(v, Rate.discrete(ri)) else own_names[v.id]
         body: list[str] = []
-        commits: list[str] = []
-        blocks = [c for c in p.blocks if c.rate == Rate.discrete(ri)]
-        for code in blocks:
+        for step in plan.outputs_of_rate(ri):
             stmts = []
-            for op in code.output_ops:
+            for op in step.ops:
                 if op.kind == "state" and op.dst.id in held:
                     stmts.append(f"s->{held[op.dst.id]} = {names[op.dst.id]};  /* held for another rate */")
                 if op.dst is None or op.kind in ("param", "state", "input"):
                     continue
-                stmts.append(f"const {ctype(op.dst.type)} {names[op.dst.id]} = "
-                             f"{_uses_held(_expr(pr, op), op, held, names, code.rate, rate_of_var)};{_note(op)}")
+                stmts.append(f"const {ctype(op.dst.type)} {names[op.dst.id]} = {_expr(pr, op)};{_note(op)}")
                 if op.dst.id in held:
                     stmts.append(f"s->{held[op.dst.id]} = {names[op.dst.id]};")
             if stmts:
-                body.append(f"/* {c_comment(code.path)}{requirement_tag(requirements.get(code.path, ()))} */")
+                body.append(f"/* {c_comment(step.path)}{requirement_tag(requirements.get(step.path, ()))} */")
                 body.extend(stmts)
-        for (port, v, _), member in zip(p.outputs, out_fields):
-            if rate_of_var.get(v.id, Rate.discrete(ri)) == Rate.discrete(ri):
-                src = f"s->{held[v.id]}" if v.id in held and rate_of_var.get(v.id) != Rate.discrete(ri) else names[v.id]
-                body.append(f"out->{member.name} = {src};")
-        for code in blocks:
-            stmts = []
-            for op in code.update_ops:
-                if op.kind == "update":
-                    value = _uses_held(names[op.args[0].id], op, held, names, code.rate, rate_of_var)
-                    commits.append(f"{state_names[op.attrs['state'].id]} = {value};")
-                elif op.dst is not None and op.kind not in ("param", "state", "input"):
-                    stmts.append(f"const {ctype(op.dst.type)} {names[op.dst.id]} = "
-                                 f"{_uses_held(_expr(pr, op), op, held, names, code.rate, rate_of_var)};{_note(op)}")
-            if stmts:
-                body.append(f"/* {c_comment(code.path)} (update){requirement_tag(requirements.get(code.path, ()))} */")
-                body.extend(stmts)
-        if commits:
-            body.append("/* state updates take effect together, after every output of the step */")
-            body.extend(_snapshot_commits(commits, "s->", state_ctype, local_names.add))
+        for port, v in plan.rate_outputs[ri]:
+            body.append(f"out->{out_member[port]} = {names[v.id]};")
+        group = plan.update_group(ri)
+        if group is not None:
+            for step in group.steps:
+                stmts = [f"const {ctype(op.dst.type)} {names[op.dst.id]} = {_expr(pr, op)};{_note(op)}"
+                         for op in step.ops if op.dst is not None and op.kind not in ("param", "state", "input")]
+                if stmts:
+                    body.append(f"/* {c_comment(step.path)} (update){requirement_tag(requirements.get(step.path, ()))} */")
+                    body.extend(stmts)
+            if group.commits:
+                body.append("/* state updates take effect together, after every output of the step */")
+                # C reads a state in place: a commit of a value another commit overwrites reads a
+                # copy taken before the first write
+                snapshot: dict[int, str] = {}
+                for st in group.snapshots:
+                    member = state_names[st.id]
+                    snapshot[st.id] = local_names.add("old_" + member[len("s->"):].replace("->", "_"))
+                    body.append(f"const {ctype(st.type)} {snapshot[st.id]} = {member};")
+                for cm in group.commits:
+                    value = snapshot[cm.snapshot.id] if cm.snapshot is not None else names[cm.value.id]
+                    body.append(f"{state_names[cm.state.id]} = {value};")
         ms = rate.period * 1000
         suffix = f"{ms:g}ms".replace(".", "p") if ms >= 1 else f"{rate.period * 1e6:g}us".replace(".", "p")
         if rate.offset:
@@ -901,17 +898,3 @@ def _outputs(p: Program) -> list[CField]:
         fields.append(CField(m, ctype(v.type), c_comment(f"{port}: {scaling(v.type)}{', ' + unit if unit else ''}"),
                              model_name=port, type_name=v.type.name, frac=v.type.frac, unit=unit))
     return fields
-
-
-def _uses_held(expr: str, op: Op, held: dict[int, str], names: dict[int, str], rate: Any,
-               rate_of_var: dict[int, Any]) -> str:
-    """Rewrite the operands computed at another rate to their held copies in the state struct."""
-    for v in op.args:
-        if v.id in held and rate_of_var.get(v.id) != rate:
-            expr = _replace_ident(expr, names[v.id], f"s->{held[v.id]}")
-    return expr
-
-
-def _replace_ident(expr: str, name: str, new: str) -> str:
-    import re
-    return re.sub(rf"(?<![\w>]){re.escape(name)}(?!\w)", new, expr)
