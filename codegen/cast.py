@@ -273,6 +273,8 @@ class CLine:
 
 
 CStmt = Union[CComment, CDecl, CAssign, CExprStmt, CIf, CLine]
+#: the statement node classes (for isinstance)
+CSTMT_TYPES = (CComment, CDecl, CAssign, CExprStmt, CIf, CLine)
 
 
 def stmt_exprs(s: CStmt) -> tuple[CExpr, ...]:

@@ -18,7 +18,8 @@ its stored integer, exactly); ``final_states`` receives the states at ``t_end`` 
 from __future__ import annotations
 
 from codegen.ccode import ComponentCode
-from codegen.cprint import _Printer, _snapshot_commits, ctype, literal
+from codegen.cast import CIdent, stmt_lines
+from codegen.cprint import _Printer, ctype, literal, snapshot_commits
 from codegen.names import c_comment, c_identifier
 from mbd.compiler import BlockRole, Program, Rate
 from mbd.errors import CodegenError
@@ -174,11 +175,11 @@ def print_closed_loop(p: Program, name: str | None = None,
             body.append(f"            /* {c_comment(c.path)} (update) */")
             for op in c.update_ops:
                 if op.kind == "update":
-                    commits.append(f"            {state_name[op.attrs['state'].id]} = {names[op.args[0].id]};")
+                    commits.append((CIdent(state_name[op.attrs["state"].id]), CIdent(names[op.args[0].id])))
                 else:
                     emit(op, pr, "            ")
-        state_ctypes = {state_name[st.id]: ctype(st.type) for st in p.states}
-        body.extend("            " + ln for ln in _snapshot_commits([c.strip() for c in commits], "s", state_ctypes))
+        state_ctypes = {CIdent(state_name[st.id]): ctype(st.type) for st in p.states}
+        body.extend(ln for st in snapshot_commits(commits, state_ctypes) for ln in stmt_lines(st, 3))
         body.append("        }")
     if cstates:
         deriv_of = derivative_values(cont_blocks, cstates)

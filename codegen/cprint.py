@@ -244,6 +244,9 @@ class _Printer:
         #: in its unit, and what a component's ``tables`` hold)
         self.tables: list[str] = []
         self.table_of_op: dict[int, str] = {}
+        #: set when an expression printed since it was last cleared uses a 64-bit integer (an
+        #: ``int64_t`` intermediate, an ``_i64`` helper): what a profile without int64 refuses
+        self.int64 = False
 
     def name(self, v: Var) -> CExpr:
         return _name_node(self.names[v.id])
@@ -262,6 +265,12 @@ class _Printer:
         self.tables.append(CText(render_function(fn), fn))
 
     # ----------------------------------------------------------------- integer building blocks
+    def _ctype(self, r: Interval, headroom: int = 0) -> str:
+        """:func:`_int_ctype`, noting a 64-bit choice in :attr:`int64`."""
+        ct = _int_ctype(r, headroom)
+        self.int64 = self.int64 or ct == "int64_t"
+        return ct
+
     def val(self, v: Var) -> _Int:
         t = _UFIX1 if v.type.is_bool else v.type
         return _Int(self.name(v), Interval.of_type(t), t.frac, ctype(v.type))
@@ -271,7 +280,7 @@ class _Printer:
         if k == 0:
             return x
         r = x.r.scale(k)
-        ct = _int_ctype(r)
+        ct = self._ctype(r)
         return _Int(CBinary("*", _cast(x, ct), int_lit(1 << k, ct)), r, x.frac + k, ct)
 
     def align(self, a: _Int, b: _Int) -> tuple[_Int, _Int]:
@@ -283,7 +292,7 @@ class _Printer:
             r, frac = a.r * b.r, a.frac + b.frac
         else:
             r, frac = (a.r + b.r if op == "+" else a.r - b.r), a.frac
-        ct = _int_ctype(r)
+        ct = self._ctype(r)
         return _Int(CBinary(op, _cast(a, ct), _cast(b, ct)), r, frac, ct)
 
     def requantize(self, x: _Int, out: DataType, rnd: str, ovf: str) -> CExpr:
@@ -293,9 +302,10 @@ class _Printer:
         s = x.frac - out.frac
         if s > 0:
             # headroom for the rounding bias and for the negation of the portable floor shift
-            ct = _int_ctype(x.r, headroom=(1 << s) if rnd != "floor" else 1)
+            ct = self._ctype(x.r, headroom=(1 << s) if rnd != "floor" else 1)
             if ct == "int32_t" and s > 30:
                 ct = "int64_t"       # the i32 helpers shift by at most 30 bits
+                self.int64 = True
             if s > 62:
                 raise CodegenError(f"a right shift by {s} bits (more than the runtime's 62)")
             name = f"mbd_shr_{rnd}_{_suffix(ct)}"
@@ -307,7 +317,7 @@ class _Printer:
                 # values beyond the output's range saturate the same either way
                 k = -s
                 pre = Interval(-((-out.min_stored) >> k) - 1, (out.max_stored >> k) + 1)
-                ct = _int_ctype(x.r.hull(pre))
+                ct = self._ctype(x.r.hull(pre))
                 self.helpers.add(f"mbd_sat_{_suffix(ct)}")
                 x = _Int(CCall(f"mbd_sat_{_suffix(ct)}", (_cast(x, ct), int_lit(pre.lo, ct), int_lit(pre.hi, ct))),
                          x.r.clamp(pre), x.frac, ct)
@@ -316,13 +326,14 @@ class _Printer:
         if x.r.fits(out):
             return _cast(x, ct_out)
         if ovf == "saturate":
-            ct = _int_ctype(x.r.hull(Interval.of_type(out)))
+            ct = self._ctype(x.r.hull(Interval.of_type(out)))
             name = f"mbd_sat_{_suffix(ct)}"
             self.helpers.add(name)
             return CCast(ct_out, CCall(name, (_cast(x, ct), int_lit(out.min_stored, ct), int_lit(out.max_stored, ct))),
                          wrap="never")
         name = f"mbd_wrap_{'s' if out.signed else 'u'}_i64"
         self.helpers.add(name)
+        self.int64 = True
         return CCast(ct_out, CCall(name, (_cast(x, "int64_t"), _uint(out.word))), wrap="never")
 
     # ----------------------------------------------------------------- one method per op kind
@@ -382,7 +393,7 @@ class _Printer:
                 return CBinary("!=" if c == "!=" else "==", x, x)
             return CBinary(c, self.to_double(a[0]), self.to_double(a[1]))
         x, y = self.align(self.val(a[0]), self.val(a[1]))
-        ct = _int_ctype(x.r.hull(y.r))
+        ct = self._ctype(x.r.hull(y.r))
         return CBinary(c, _cast(x, ct), _cast(y, ct))
 
     def _print_call(self, op: Op) -> CExpr:
@@ -409,7 +420,7 @@ class _Printer:
             return self.float_op(op)
         x, y = self.align(self.val(a[0]), self.val(a[1]))
         r = x.r.hull(y.r)   # bounds min and max alike, as mbd.fixpt assumes
-        ct = _int_ctype(r)
+        ct = self._ctype(r)
         cx, cy = _cast(x, ct), _cast(y, ct)
         return self.requantize(_Int(CTernary(CBinary(c, cx, cy), cx, cy), r, x.frac, ct), dt, at["rnd"], at["ovf"])
 
@@ -445,7 +456,7 @@ class _Printer:
             return self.float_op(op)
         x = self.val(op.args[0])
         r = -x.r
-        ct = _int_ctype(r)
+        ct = self._ctype(r)
         return self.requantize(_Int(CUnary("-", _cast(x, ct)), r, x.frac, ct), op.dst.type,
                                op.attrs["rnd"], op.attrs["ovf"])
 
@@ -454,7 +465,7 @@ class _Printer:
             return self.float_op(op)
         x = self.val(op.args[0])
         # the C type holds the negation of the negative values and the value itself
-        ct = _int_ctype(Interval(-x.r.hi, max(-x.r.lo, x.r.hi)))
+        ct = self._ctype(Interval(-x.r.hi, max(-x.r.lo, x.r.hi)))
         cx = _cast(x, ct)
         e = CTernary(CBinary("<", x.expr, _ZERO), CUnary("-", cx), cx) if x.r.lo < 0 else cx
         return self.requantize(_Int(e, abs(x.r), x.frac, ct), op.dst.type, op.attrs["rnd"], op.attrs["ovf"])
@@ -507,9 +518,9 @@ class _Printer:
         dt = [tab[i + 1] - tab[i] for i in range(n - 1)]
         num_max = max(abs(tab[i]) * d[i] + d[i] * abs(dt[i]) for i in range(n - 1))
         big = max(num_max << max(k, 0), 2 * (max(d) << max(-k, 0)), abs(out.min_stored), out.max_stored)
-        ct = _int_ctype(Interval(-big, big), headroom=1)
+        ct = self._ctype(Interval(-big, big), headroom=1)
         xr = Interval.of_type(x.type).scale(sx)
-        xs = _int_ctype(xr.hull(Interval(b[0], b[-1])))
+        xs = self._ctype(xr.hull(Interval(b[0], b[-1])))
         div = f"mbd_div_{at['rnd']}_{_suffix(ct)}"
         sat = f"mbd_sat_{_suffix(ct)}"
         self.helpers |= {div, sat}
@@ -550,7 +561,7 @@ class _Printer:
         sx, sb = f - xt.frac, f - bp_type.frac
         b = [q << sb for q in bp]
         xr = Interval.of_type(xt).scale(sx)
-        xs = _int_ctype(xr.hull(Interval(b[0], b[-1])))
+        xs = self._ctype(xr.hull(Interval(b[0], b[-1])))
         clamp = "x0"
         if xr.hi > b[-1]:
             clamp = f"(x0 > {{a}}[{len(b) - 1}] ? {{a}}[{len(b) - 1}] : x0)"
@@ -628,7 +639,7 @@ class _Printer:
         den_max = max(dxs) * max(dys)
         big = max(num_max << max(k, 0), 2 * (den_max << max(-k, 0)), abs(out.min_stored), out.max_stored)
         try:
-            ct = _int_ctype(Interval(-big, big), headroom=1)
+            ct = self._ctype(Interval(-big, big), headroom=1)
         except CodegenError:
             raise CodegenError(f"{op.origin}: the 2-D lookup's exact interpolation needs an intermediate of "
                                f"{big.bit_length() + 1} bits, more than 64 (fewer or closer breakpoints, or "
@@ -686,7 +697,7 @@ class _Printer:
         kk = (out.frac) + y.frac - x.frac
         num, den = (self.scale(x, kk), y) if kk >= 0 else (x, self.scale(y, -kk))
         big = max(abs(num.r.lo), abs(num.r.hi), 2 * max(abs(den.r.lo), abs(den.r.hi)))
-        ct = _int_ctype(Interval(-big, big), headroom=1)
+        ct = self._ctype(Interval(-big, big), headroom=1)
         name = f"mbd_div_{rnd}_{_suffix(ct)}"
         self.helpers.add(name)
         q = _Int(CCall(name, (_cast(num, ct), _cast(den, ct))), Interval(-big, big), out.frac, ct)
@@ -734,6 +745,7 @@ class _Printer:
         if abs(out.frac) > 16384:
             raise CodegenError(f"fraction length {out.frac} of {out.name} is beyond the runtime's 16384")
         ct = ctype(out)
+        self.int64 = True   # the runtime's double -> fixed helpers compute in int64_t
         if ovf == "saturate":
             name = f"mbd_d2q_{rnd}"
             self.helpers.add(name)
@@ -914,8 +926,9 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
 
     The code is the same for every target profile: every operation names its C types explicitly
     (so the width of ``int`` never matters) and the one target-dependent choice, whether ``>>`` is
-    arithmetic, is made by the runtime header from the ECU's ``mbd_target.h``. ``profile`` is
-    accepted for that reason and not otherwise used.
+    arithmetic, is made by the runtime header from the ECU's ``mbd_target.h``. ``profile`` is read
+    for one thing: a profile with ``has_int64=False`` refuses an op whose C needs a 64-bit integer
+    (:class:`CodegenError` naming the block), so code for it has none in its step functions.
 
     ``traces`` maps block paths (or the component's path) to requirement IDs
     (:func:`trace_requirements` says which key covers which block). With it, each block's comment
@@ -931,21 +944,21 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
     # ---- struct members
     in_names, out_names, st_names, cal_names = (NameTable() for _ in range(4))
     local_names = NameTable(reserved=("s", "cal", "in", "out"))
-    names: dict[int, str] = {}
+    names: dict[int, CExpr] = {}
     inputs = []
     input_member: dict[str, str] = {}
     for port, v, unit in p.inputs:
         m = input_member[port] = in_names.add(c_identifier(port))
-        names[v.id] = f"in->{m}"
+        names[v.id] = CMember("in", m)
         inputs.append(CField(m, ctype(v.type), c_comment(f"{port}: {scaling(v.type)}{', ' + unit if unit else ''}"),
                              model_name=port, type_name=v.type.name, frac=v.type.frac, unit=unit))
     states = []
-    state_names: dict[int, str] = {}
+    state_names: dict[int, CMember] = {}
     for s in p.states:
         if s.kind != "discrete":
             raise CodegenError(f"{s.origin}: a component cannot have continuous state {s.name!r}")
         m = st_names.add(c_identifier(f"{_member(s.origin, comp_path)}_{s.name}"))
-        state_names[s.id] = f"s->{m}"
+        state_names[s.id] = CMember("s", m)
         states.append(CField(m, ctype(s.type), c_comment(f"{s.origin} state {s.name}: {scaling(s.type)}"),
                              init=literal(s.init, s.type), model_name=f"{s.origin}/{s.name}",
                              type_name=s.type.name, frac=s.type.frac if s.type.is_fixed else 0))
@@ -961,6 +974,7 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
             frac=t.frac if t.is_fixed else 0, unit=prm.unit, value=prm.value))
     out_fields = _outputs(p)
     pr = _Printer(names, cname)
+    has_int64 = bool(getattr(profile, "has_int64", True))
     # every scheduling fact (rates, held values, commits and their snapshots) is the tick plan's
     plan = tick_plan(p)
     # ---- locals: one const per op result, named after block and hint
@@ -970,18 +984,19 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
             if op.dst is None:
                 continue
             if op.kind == "param":
-                names[op.dst.id] = f"cal->{param_member[op.attrs['param'].name]}"
+                names[op.dst.id] = CMember("cal", param_member[op.attrs["param"].name])
             elif op.kind == "state":
                 names[op.dst.id] = state_names[op.attrs["state"].id]
             elif op.kind == "input":
-                names[op.dst.id] = f"in->{input_member[op.attrs['port']]}"
+                names[op.dst.id] = CMember("in", input_member[op.attrs["port"]])
             else:
-                names[op.dst.id] = local_names.add(c_identifier(f"{leaf}_{op.dst.hint or 'v'}"))
+                names[op.dst.id] = CIdent(local_names.add(c_identifier(f"{leaf}_{op.dst.hint or 'v'}")))
     # values used by another rate than the one computing them are held in the state struct
-    held: dict[int, str] = {}
+    held: dict[int, CMember] = {}
     for v in plan.held:
-        m = held[v.id] = st_names.add(c_identifier(f"held_{names[v.id]}"))
-        states.append(CField(m, ctype(v.type), c_comment(f"held between rates: {names[v.id]}, {scaling(v.type)}"),
+        own = expr_text(names[v.id])
+        held[v.id] = CMember("s", st_names.add(c_identifier(f"held_{own}")))
+        states.append(CField(held[v.id].member, ctype(v.type), c_comment(f"held between rates: {own}, {scaling(v.type)}"),
                              init=literal(0 if not v.type.is_float else 0.0, v.type),
                              type_name=v.type.name, frac=v.type.frac if v.type.is_fixed else 0))
     own_names = {v.id: names[v.id] for v in plan.held}
@@ -990,43 +1005,43 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
     for ri, rate in enumerate(p.rates):
         # the printer reads ``names``: at this rate, a value held for it is read from its copy
         for v in plan.held:
-            names[v.id] = f"s->{held[v.id]}" if plan.reads_held(v, Rate.discrete(ri)) else own_names[v.id]
-        body: list[str] = []
+            names[v.id] = held[v.id] if plan.reads_held(v, Rate.discrete(ri)) else own_names[v.id]
+        body: list[CStmt] = []
         for step in plan.outputs_of_rate(ri):
-            stmts = []
+            stmts: list[CStmt] = []
             for op in step.ops:
                 if op.kind == "state" and op.dst.id in held:
-                    stmts.append(f"s->{held[op.dst.id]} = {names[op.dst.id]};  /* held for another rate */")
+                    stmts.append(CAssign(held[op.dst.id], names[op.dst.id], note="held for another rate"))
                 if op.dst is None or op.kind in ("param", "state", "input"):
                     continue
-                stmts.append(f"const {ctype(op.dst.type)} {names[op.dst.id]} = {_expr(pr, op)};{_note(op)}")
+                stmts.append(_decl(pr, op, names, has_int64))
                 if op.dst.id in held:
-                    stmts.append(f"s->{held[op.dst.id]} = {names[op.dst.id]};")
+                    stmts.append(CAssign(held[op.dst.id], names[op.dst.id]))
             if stmts:
-                body.append(f"/* {c_comment(step.path)}{requirement_tag(requirements.get(step.path, ()))} */")
+                body.append(block_comment(step.path, "output", requirements.get(step.path, ())))
                 body.extend(stmts)
         for port, v in plan.rate_outputs[ri]:
-            body.append(f"out->{out_member[port]} = {names[v.id]};")
+            body.append(CAssign(CMember("out", out_member[port]), names[v.id]))
         group = plan.update_group(ri)
         if group is not None:
             for step in group.steps:
-                stmts = [f"const {ctype(op.dst.type)} {names[op.dst.id]} = {_expr(pr, op)};{_note(op)}"
-                         for op in step.ops if op.dst is not None and op.kind not in ("param", "state", "input")]
+                stmts = [_decl(pr, op, names, has_int64) for op in step.ops
+                         if op.dst is not None and op.kind not in ("param", "state", "input")]
                 if stmts:
-                    body.append(f"/* {c_comment(step.path)} (update){requirement_tag(requirements.get(step.path, ()))} */")
+                    body.append(block_comment(step.path, "update", requirements.get(step.path, ())))
                     body.extend(stmts)
             if group.commits:
-                body.append("/* state updates take effect together, after every output of the step */")
+                body.append(CComment("state updates take effect together, after every output of the step"))
                 # C reads a state in place: a commit of a value another commit overwrites reads a
                 # copy taken before the first write
-                snapshot: dict[int, str] = {}
+                snapshot: dict[int, CIdent] = {}
                 for st in group.snapshots:
                     member = state_names[st.id]
-                    snapshot[st.id] = local_names.add("old_" + member[len("s->"):].replace("->", "_"))
-                    body.append(f"const {ctype(st.type)} {snapshot[st.id]} = {member};")
+                    snapshot[st.id] = CIdent(local_names.add("old_" + member.member))
+                    body.append(CDecl(ctype(st.type), snapshot[st.id].name, member, type=st.type))
                 for cm in group.commits:
                     value = snapshot[cm.snapshot.id] if cm.snapshot is not None else names[cm.value.id]
-                    body.append(f"{state_names[cm.state.id]} = {value};")
+                    body.append(CAssign(state_names[cm.state.id], value))
         ms = rate.period * 1000
         suffix = f"{ms:g}ms".replace(".", "p") if ms >= 1 else f"{rate.period * 1e6:g}us".replace(".", "p")
         if rate.offset:
@@ -1037,45 +1052,43 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
                          pr.uses_float, pr.uses_math, requirements)
 
 
-def _snapshot_commits(commits: list[str], state_prefix: str, ctypes: dict[str, str],
-                      namer: "Any | None" = None) -> list[str]:
-    """State writes ``target = value;`` that all take effect together: a value that is itself a
-    state (a delay line shifting: ``x2 = x1``) is read into a local before the first write."""
-    snaps: dict[str, str] = {}     # state -> the local holding its old value (one per state)
-    lines, out = [], []
-    for line in commits:
-        target, value = (x.strip() for x in line.rstrip(";").split("=", 1))
-        if value.startswith(state_prefix) and value in ctypes:
-            if value not in snaps:
-                base = "old_" + value[len(state_prefix):].replace("->", "_")
-                snaps[value] = namer(base) if namer else f"old_{len(snaps) + 1}"
-                lines.append(f"const {ctypes[value]} {snaps[value]} = {value};")
-            value = snaps[value]
-        out.append(f"{target} = {value};")
-    return lines + out
+def _decl(pr: "_Printer", op: Op, names: Mapping[int, CExpr], has_int64: bool = True) -> CDecl:
+    """``const <ctype> <name> = <value>;  /* note */``: the op's result as a local. Without
+    ``has_int64`` (the profile's), an op whose C needs a 64-bit integer is refused."""
+    name = names[op.dst.id]
+    assert isinstance(name, CIdent)
+    pr.int64 = False
+    value = _node(pr, op)
+    if pr.int64 and not has_int64:
+        raise CodegenError(
+            f"{op.origin}: this {op.kind} -> {op.dst.type.name} needs a 64-bit integer in C, and the target profile "
+            "has none (has_int64=False); code through 32-bit helpers is not generated yet: give the block "
+            "narrower types, or generate for a profile with int64_t")
+    return CDecl(ctype(op.dst.type), name.name, value, type=op.dst.type, note=_note(op))
 
 
-def _expr(pr: "_Printer", op: Op) -> str:
-    """``pr.expr(op)``, with the block path in any error."""
+def _node(pr: "_Printer", op: Op) -> CExpr:
+    """``pr.node(op)``, with the block path in any error."""
     try:
-        return pr.expr(op)
+        return pr.node(op)
     except CodegenError as e:
         msg = str(e)
         raise CodegenError(msg if msg.startswith(op.origin + ":") else f"{op.origin}: {msg}") from None
 
 
 def _note(op: Op) -> str:
-    """A trailing comment: what the statement computes, its type and its rounding/overflow."""
+    """The text of a trailing comment: what the statement computes, its type and its
+    rounding/overflow ("" for none)."""
     t = op.dst.type
     if op.kind == "const":
         v = op.attrs["value"]
         real = v * 2.0 ** -t.frac if t.is_fixed else v
-        return f"  /* {real!r} in {t.name} */" if t.is_fixed else ""
+        return f"{real!r} in {t.name}" if t.is_fixed else ""
     if op.kind == "convert" and op.args[0].type == t:
-        return f"  /* copy ({t.name}) */"
+        return f"copy ({t.name})"
     modes = ", ".join(op.attrs[m] for m in ("rnd", "ovf") if m in op.attrs) if t.is_fixed else ""
     modes = f", {modes}" if modes else ""
-    return f"  /* {op.kind} -> {t.name}{modes} */"
+    return f"{op.kind} -> {t.name}{modes}"
 
 
 def _outputs(p: Program) -> list[CField]:

@@ -40,7 +40,7 @@ from typing import Any, Callable
 
 import jinja2
 
-from codegen.cast import (CAssign, CCast, CExprStmt, CFunction, CIdent, CLine, CLiteral, CMember, CParam,
+from codegen.cast import (CSTMT_TYPES, CAssign, CCast, CExprStmt, CFunction, CIdent, CLiteral, CMember, CParam,
                           FunctionSpan, Trace, Writer, node_of)
 from codegen.ccode import CField, ComponentCode
 from codegen.names import (NameTable, c_comment, is_c_identifier, is_safe_identifier, requirement_ids,
@@ -65,8 +65,6 @@ MANIFEST_VERSION = 2
 #: ``"held"``, a value one rate computes and another reads, kept in the struct between the two
 #: step functions (the printer adds these; the model has no such state)
 STATE_ROLES = ("state", "held")
-#: the parameters of every step function; a body that does not use one gets a ``(void)`` cast
-STEP_PARAMS = ("s", "cal", "in", "out")
 #: the column the scheduler's calls are wrapped at
 LINE_WIDTH = 100
 
@@ -254,35 +252,12 @@ def _check_code(code: ComponentCode, runtime: str | None) -> None:
 
 # ===================================================================== layout helpers
 def _strip_comments_and_literals(code: str) -> str:
+    """C text without its comments and string/char literals (for reading a file that has no
+    recorded positions, :func:`_function_spans`)."""
     code = re.sub(r"/\*.*?\*/", " ", code, flags=re.S)
     code = re.sub(r"//[^\n]*", " ", code)
     code = re.sub(r'"(?:\\.|[^"\\])*"', '""', code)
     return re.sub(r"'(?:\\.|[^'\\])*'", "''", code)
-
-
-# A step body given as text (a printer that writes statements as strings, not nodes) is laid out by
-# reading the text: the parameters it names, and one indentation level per open brace. A body of
-# codegen.cast nodes needs neither (CFunction.reads, the nodes' own nesting).
-def _unused_params(body: tuple[str, ...]) -> list[str]:
-    code = _strip_comments_and_literals("\n".join(body))
-    return [p for p in STEP_PARAMS if not re.search(rf"(?<![\w.])(?<!->){p}\b", code)]
-
-
-def _text_body(body: tuple[str, ...], level: int = 0) -> list[str]:
-    """The statements of a body given as text, one indentation level per open brace."""
-    lines: list[str] = []
-    depth = 0
-    for stmt in body:
-        for raw in str(stmt).split("\n"):
-            line = raw.strip()
-            if not line:
-                lines.append("")
-                continue
-            code = _strip_comments_and_literals(line)
-            lead = depth - 1 if code.lstrip().startswith("}") else depth
-            lines.append("    " * (level + max(lead, 0)) + line)
-            depth = max(depth + code.count("{") - code.count("}"), 0)
-    return lines
 
 
 def _scaling(type_name: str, frac: int) -> str:
@@ -374,14 +349,11 @@ def _zero_statements(part: str, fields: tuple[CField, ...]) -> list[str]:
 class ComponentPositions:
     """Where the printer put a component's code in ``<comp>.c``, recorded while printing it
     (:class:`codegen.cast.Writer`): its functions in file order, and its block locations, the
-    ``"component"`` entry (the file header) first. ``complete`` is False when some step body was
-    given as text, whose block comments the writer cannot know (:func:`locate_blocks` then reads
-    the file instead)."""
+    ``"component"`` entry (the file header) first."""
 
     file: str
     functions: tuple[FunctionSpan, ...]
     blocks: tuple[BlockLocation, ...]
-    complete: bool = True
 
 
 def render_component(code: ComponentCode, profile: TargetProfile, env: jinja2.Environment | None = None) -> dict[str, str]:
@@ -389,20 +361,19 @@ def render_component(code: ComponentCode, profile: TargetProfile, env: jinja2.En
     return render_component_positions(code, profile, env)[0]
 
 
-def _step_function(code: ComponentCode, r) -> tuple[CFunction, bool]:
-    """The step function of rate ``r`` as a node, and whether its body came as nodes (a body of
-    text, from a printer that writes text, is laid out by :func:`_text_body`)."""
-    params = (CParam(f"{code.name}_state_t *", "s"), CParam(f"const {code.name}_cal_t *", "cal"),
-              CParam(f"const {code.name}_in_t *", "in"), CParam(f"{code.name}_out_t *", "out"))
-    as_nodes = all(not isinstance(st, str) for st in r.body)
-    if as_nodes:
-        body = tuple(r.body)
-        unused = [p.name for p in params if p.name not in CFunction("void", "", params, body).reads()]
-    else:
-        body = tuple(CLine(line) for line in _text_body(r.body))
-        unused = _unused_params(tuple(str(st) for st in r.body))
+def _step_function(code: ComponentCode, r) -> CFunction:
+    """The step function of rate ``r`` as a node: the parameters its body does not read
+    (:meth:`codegen.cast.CFunction.reads`) get a ``(void)`` cast first."""
+    params = tuple(CParam(t, n) for t, n in ((f"{code.name}_state_t *", "s"), (f"const {code.name}_cal_t *", "cal"),
+                                           (f"const {code.name}_in_t *", "in"), (f"{code.name}_out_t *", "out")))
+    for st in r.body:
+        if not isinstance(st, CSTMT_TYPES):
+            raise CodegenError(f"{code.name}_step_{r.suffix}: a statement of the body is {type(st).__name__} "
+                               f"{st!r}, not a codegen.cast statement node")
+    body = tuple(r.body)
+    unused = [p.name for p in params if p.name not in CFunction("void", "", params, body).reads()]
     casts = tuple(CExprStmt(CCast("void", CIdent(p)), note="not used at this rate", align=10) for p in unused)
-    return CFunction("void", f"{code.name}_step_{r.suffix}", params, casts + body, wrap_after=2), as_nodes
+    return CFunction("void", f"{code.name}_step_{r.suffix}", params, casts + body, wrap_after=2)
 
 
 def _rate_doc(r) -> str:
@@ -446,8 +417,8 @@ def render_component_positions(code: ComponentCode, profile: TargetProfile,
     rates = []
     steps = []
     for r in code.rates:
-        fn, as_nodes = _step_function(code, r)
-        steps.append((fn, as_nodes))
+        fn = _step_function(code, r)
+        steps.append(fn)
         rates.append({"function": fn.name, "doc": _rate_doc(r), "indent": " " * (len("void ") + len(fn.name) + 1)})
     own_ids = code.requirements.get(code.model_path, ())
     context = dict(
@@ -473,14 +444,13 @@ def render_component_positions(code: ComponentCode, profile: TargetProfile,
                 w.text(str(t) + "\n")
     w.emit("")
     w.function(_init_function(code, model_path))
-    for (fn, _), r in zip(steps, rates):
+    for fn, r in zip(steps, rates):
         w.emit("", f"/* {r['doc']} */")
         w.function(fn)
     inside = model_path + "/"
     blocks = tuple(BlockLocation(t.block, c_name, t.line, t.function, t.requirements, t.kind)
                    for t in w.positions.traced if t.block == model_path or t.block.startswith(inside))
-    positions = ComponentPositions(c_name, tuple(w.positions.functions), (header, *blocks),
-                                   complete=all(as_nodes for _, as_nodes in steps))
+    positions = ComponentPositions(c_name, tuple(w.positions.functions), (header, *blocks))
     c_text = w.render()
     if not c_text.isascii():
         raise CodegenError(f"{c_name}: rendered text is not ASCII (a model text escaped sanitizing)")
@@ -1023,9 +993,9 @@ def locate_blocks(ecu_dir: "str | Path", component: str,
     """Where each block of a generated component is: every block comment of ``<component>.c``
     with its 1-based line, the function it is in and the requirement IDs it lists, in file order.
 
-    With ``positions`` (:attr:`GeneratedECU.positions`, :func:`recorded_positions`) whose step
-    bodies were printed from nodes (``complete``), these are the locations the printer recorded.
-    Otherwise the file is read as described below.
+    With ``positions`` (:attr:`GeneratedECU.positions`, :func:`recorded_positions`) these are the
+    locations the printer recorded. Without (a folder whose model is not at hand), the file is
+    read as described below.
 
     The scanner reads the file as the templates write it: a function starts at a line at column 0
     that declares a function (``void cruise_ctrl_step_10ms(...``) and is followed by a ``{`` line,
@@ -1039,7 +1009,7 @@ def locate_blocks(ecu_dir: "str | Path", component: str,
     ``Requirements of <component>: ...`` listing its own requirements, or line 1 when it has none. Blocks that print no statements
     (inports, outports) have no comment and so no location.
     """
-    if positions is not None and positions.complete:
+    if positions is not None:
         return list(positions.blocks)
     ecu_dir = Path(ecu_dir)
     name = f"{component}.c"

@@ -549,6 +549,7 @@ def _trace_code(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> No
     instances = {p.instance: p.component for (feature_name, _), placed in ctx.placed.items()
                  if feature_name == rs.feature for p in placed}
     located: dict[str, list] = {}
+    positions: dict[str, object] = {}   # per component: the printer's positions, printed once
     for rec in feature.requirements:
         for t in rec.traces:
             inst = next((i for i in instances if t == i or t.startswith(i + "/")), None)
@@ -557,7 +558,8 @@ def _trace_code(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> No
             comp = instances[inst]
             if comp not in located:
                 ecu, ecu_dir = ctx.components[comp]
-                located[comp] = [(loc, ecu_dir) for loc in locate_blocks(ecu_dir, comp)]
+                positions[comp] = _positions(ctx, comp)
+                located[comp] = [(loc, ecu_dir) for loc in locate_blocks(ecu_dir, comp, positions[comp])]
             block = comp + t[len(inst):]
             found = []
             for loc, ecu_dir in located[comp]:
@@ -569,15 +571,27 @@ def _trace_code(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> No
                 # ... and every function of it: a requirement on the whole component is on all of its code
                 ecu_dir = ctx.components[comp][1]
                 found += [CodeLocation(comp, _relative(ecu_dir / f"{comp}.c"), fn.line, fn.name)
-                          for fn in _entry_points(ecu_dir, comp)]
+                          for fn in _entry_points(ecu_dir, comp, positions[comp])]
             rec.code += [w for w in found if w not in rec.code]
 
 
-def _entry_points(ecu_dir: Path, comp: str):
+def _entry_points(ecu_dir: Path, comp: str, positions=None):
     """The component's own functions (``<comp>_init``, ``<comp>_step_<rate>``), not its helpers."""
     from codegen.package import locate_functions
 
-    return [fn for fn in locate_functions(ecu_dir, comp) if fn.name.startswith(comp + "_")]
+    return [fn for fn in locate_functions(ecu_dir, comp, positions) if fn.name.startswith(comp + "_")]
+
+
+def _positions(ctx: _Context, comp: str):
+    """Where the printer put the component's code, recomputed by printing its ECU again
+    (``codegen.package.recorded_positions``); None, so the committed file is read instead, when
+    ``codegen --check`` did not find it current (the printer's positions would describe another text)."""
+    from codegen.package import recorded_positions
+
+    ecu, ecu_dir = ctx.components[comp]
+    if ctx.report.codegen.get(ecu, ["not checked"]):
+        return None
+    return recorded_positions(ctx.ecus[ecu], ecu_dir, comp)
 
 
 def _metrics(ctx: _Context) -> None:

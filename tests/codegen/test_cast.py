@@ -130,3 +130,39 @@ def test_held_values_are_substituted_as_nodes():
     e = CBinary("+", CIdent("pi_v"), CIdent("pi_v_2"))
     assert expr_text(substitute(e, subs)) == "s->held_pi_v + pi_v_2"
     assert cprint.held_substitution({1: "held_pi_v"}, names, lambda i: False) == {}
+
+
+# ===================================================================== a profile without int64_t
+def _no_int64():
+    from dataclasses import replace
+
+    from codegen.profiles import HOST_X86_64
+    return replace(HOST_X86_64, name="host_no_int64", has_int64=False)
+
+
+def test_a_profile_without_int64_refuses_an_op_that_needs_one():
+    """cruise_ctrl's PI adds two sfix32_En24 values: the exact sum needs 33 bits, an int64_t."""
+    from mbd.compiler import component_interface
+    from models.ecus import ECUS
+
+    program = component_interface(ECUS["adas"].components[0].build(), "fixed").program
+    with pytest.raises(CodegenError, match=r"cruise_ctrl/pi: this add -> sfix32_En24 needs a 64-bit integer in C, "
+                                           r"and the target profile has none \(has_int64=False\)"):
+        cprint.print_component(program, _no_int64())
+
+
+def test_a_profile_without_int64_prints_32_bit_code_unchanged():
+    """A gain of sfix16_En8 by a ufix16_En15 calibration: the product and its shift fit 32 bits."""
+    import sys
+    from pathlib import Path
+
+    from mbd.compiler import component_interface
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    from test_package import gain_component
+
+    program = component_interface(gain_component(), "fixed").program
+    with_int64 = cprint.print_component(program, None)
+    without = cprint.print_component(program, _no_int64())
+    assert without == with_int64
+    text = "\n".join(ln for r in without.rates for st in r.body for ln in stmt_lines(st))
+    assert "int64" not in text and "_i64" not in text and "INT64" not in text

@@ -24,6 +24,7 @@ import pytest
 import codegen.package as package
 import mbd.files
 import models.ecus
+from codegen.cast import CAssign, CBinary, CCall, CComment, CExprStmt, CIf, CLiteral, CMember, CText
 from codegen.ccode import CField, ComponentCode, CRate
 from codegen.names import NameTable, c_comment, c_identifier
 from codegen.package import ObjectSize, check_ecu, generate_ecu, summary_line
@@ -60,6 +61,15 @@ def _field(name: str, t, unit, table: NameTable, **kw) -> CField:
                   model_name=name, type_name=t.name, frac=frac, unit=unit, **kw)
 
 
+def _int(v: int) -> CLiteral:
+    return CLiteral(str(v), v)
+
+
+def _init(q, t) -> CText:
+    """An initializer: the stored value as a decimal literal, carrying its value and type."""
+    return CText(str(int(q)), CLiteral(str(int(q)), int(q), t))
+
+
 def stand_in_printer(program, profile, trace_ids: dict[str, int] | None = None) -> ComponentCode:
     """A minimal printer: the component's interface and structs from the program, and step bodies
     that zero the outputs and, with ``trace_ids``, call ``test_trace(<id>)`` (declared in a table
@@ -68,18 +78,20 @@ def stand_in_printer(program, profile, trace_ids: dict[str, int] | None = None) 
     ins, outs, sts, cals = NameTable(), NameTable(), NameTable(), NameTable()
     inputs = tuple(_field(n, v.type, u, ins) for n, v, u in program.inputs)
     outputs = tuple(_field(n, v.type, u, outs) for n, v, u in program.outputs)
-    states = tuple(_field(f"{s.origin}/{s.name}", s.type, s.unit, sts, init=str(int(s.init))) for s in program.states)
-    calibrations = tuple(_field(p.name, p.type, p.unit, cals, init=str(int(p.stored)), value=p.value)
+    states = tuple(_field(f"{s.origin}/{s.name}", s.type, s.unit, sts, init=_init(s.init, s.type))
+                   for s in program.states)
+    calibrations = tuple(_field(p.name, p.type, p.unit, cals, init=_init(p.stored, p.type), value=p.value)
                          for p in program.params)
     rates = []
     for r in program.rates:
         suffix = f"{round(r.period * 1000)}ms" + (f"_o{round(r.offset * 1000)}ms" if r.offset else "")
-        body = [f"/* {c_comment(program.name)}: stand-in body */"]
+        body: list = [CComment(f"{c_comment(program.name)}: stand-in body")]
         if trace_ids is not None:
-            body.append(f"test_trace({trace_ids[program.name]});")
-        body += [f"out->{o.name} = 0;" for o in outputs]
+            body.append(CExprStmt(CCall("test_trace", (_int(trace_ids[program.name]),))))
+        body += [CAssign(CMember("out", o.name), _int(0)) for o in outputs]
         if states:
-            body += ["if (s->%s > 0) {" % states[0].name, "s->%s = 0;" % states[0].name, "}"]
+            x = CMember("s", states[0].name)
+            body.append(CIf(CBinary(">", x, _int(0)), (CAssign(x, _int(0)),)))
         rates.append(CRate(suffix, r.period, r.offset, 0, tuple(body)))
     tables = ("void test_trace(int id);  /* the test's recorder */",) if trace_ids is not None else ()
     return ComponentCode(name, program.name, inputs, outputs, states, calibrations, tuple(rates), tables=tables)

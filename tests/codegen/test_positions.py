@@ -29,7 +29,7 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def node_printer(program, profile) -> ComponentCode:
-    """A stand-in printer whose step bodies are nodes: a traced block comment, a local, an output
+    """A stand-in printer: a traced block comment, a local, an output
     written under a condition on the first state (a nested block) and nothing read from ``cal``
     or ``in``; its initializers carry their stored values."""
     name = c_identifier(program.name)
@@ -57,7 +57,7 @@ def node_printer(program, profile) -> ComponentCode:
                          requirements={block: ("T-1",)})
 
 
-def test_a_body_of_nodes_is_laid_out_from_the_nodes(tmp_path):
+def test_a_body_is_laid_out_from_its_nodes(tmp_path):
     gen = generate_ecu(two_component_ecu(), tmp_path, node_printer)
     lines = (gen.path / "fast.c").read_text().splitlines()
     start = lines.index("void fast_step_10ms(fast_state_t *s, const fast_cal_t *cal,")
@@ -92,13 +92,11 @@ def test_recorded_positions_agree_with_the_file(tmp_path, printer):
             and source[f.body_end - 1] == "}"
     if printer == "real":
         assert any(f.name.startswith("sink_lut_") for f in pos.functions)
-    if pos.complete:
-        assert locate_blocks(gen.path, comp, pos) == locate_blocks(gen.path, comp) == list(pos.blocks)
-        assert [b.kind for b in pos.blocks] == ["component", "init", "output"]
-    else:   # a body printed as text: the init values and the header are recorded all the same
-        scanned = locate_blocks(gen.path, comp)
-        recorded = {b for b in pos.blocks}
-        assert recorded == {b for b in scanned if b.kind in ("component", "init")}
+    # blocks: what reading the file finds (every whole-line block comment of the steps, the state
+    # initial values and the header), line for line
+    assert list(pos.blocks) == locate_blocks(gen.path, comp) == locate_blocks(gen.path, comp, pos)
+    assert {b.kind for b in pos.blocks} == {"component", "init", "output"}
+    assert len(pos.blocks) > (2 if printer == "nodes" else 15)
     if shutil.which("gcc"):
         functions = _functions_by_pycparser(gen.path, comp, HOST_X86_64, tmp_path)
         assert [(f.line, f.name) for f in pos.functions] == functions
@@ -110,8 +108,7 @@ def test_positions_are_recomputed_for_a_committed_folder_and_refused_when_stale(
     committed = REPO / "generated_c" / "adas"
     pos = recorded_positions(ECUS["adas"], committed, "cruise_ctrl")
     assert pos.functions == tuple(locate_functions(committed, "cruise_ctrl"))
-    assert [b for b in pos.blocks if b.kind in ("component", "init")] == \
-        [b for b in locate_blocks(committed, "cruise_ctrl") if b.kind in ("component", "init")]
+    assert list(pos.blocks) == locate_blocks(committed, "cruise_ctrl")
     stale = tmp_path / "adas"
     shutil.copytree(committed, stale)
     c_file = stale / "cruise_ctrl.c"
@@ -120,3 +117,13 @@ def test_positions_are_recomputed_for_a_committed_folder_and_refused_when_stale(
         recorded_positions(ECUS["adas"], stale, "cruise_ctrl")
     with pytest.raises(CodegenError, match="no component 'nope'"):
         recorded_positions(ECUS["adas"], committed, "nope")
+
+
+def test_a_body_given_as_text_is_refused(tmp_path):
+    """Statements are nodes: text would have to be read back to be laid out, which nothing does."""
+    def printer(program, profile):
+        code = node_printer(program, profile)
+        return replace(code, rates=tuple(replace(r, body=("out->y = 0;",)) for r in code.rates))
+    with pytest.raises(CodegenError, match=r"fast_step_10ms: a statement of the body is str 'out->y = 0;'"):
+        generate_ecu(two_component_ecu(), tmp_path, printer)
+    assert not (tmp_path / "sched").exists()

@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from codegen.cast import statements_text
 from codegen.ccode import ComponentCode
 from codegen.cprint import print_component, trace_requirements
 from codegen.names import requirement_ids, requirement_tag
@@ -224,8 +225,10 @@ def nested() -> Component:
 def test_a_subsystem_key_traces_to_every_block_inside_it():
     p = component_interface(nested(), "fixed").program
     code = print_component(p, traces={"nest/sub": ["SUB-1"], "nest/sub/g": ["G-1"]})
-    body = "\n".join(code.rates[0].body)
+    body = "\n".join(statements_text(code.rates[0].body))
     assert "/* nest/sub/g [G-1, SUB-1] */" in body and "/* nest/subx */" in body
+    traces = [st.trace for st in code.rates[0].body if getattr(st, "trace", None)]
+    assert ("nest/sub/g", ("G-1", "SUB-1")) in [(t.block, t.requirements) for t in traces]
     # a unit delay prints no statement of its own (only the state commit): no comment in the step,
     # but its IDs are recorded, and its state's initial value carries them
     assert "nest/sub/d" not in body
