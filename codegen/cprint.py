@@ -181,13 +181,9 @@ def _cast(x: _Int, ct: str) -> CExpr:
 
 
 def _name_node(name: "str | CExpr") -> CExpr:
-    """A var's C name as a node; a name given as text (``s3``, ``in->speed``) is a name or a member."""
-    if not isinstance(name, str):
-        return name
-    if "->" in name:
-        base, member = name.split("->", 1)
-        return CMember(base, member)
-    return CIdent(name)
+    """A var's C name as a node; a name given as text (the closed loop's ``s3``, ``v12``) is an
+    identifier."""
+    return CIdent(name) if isinstance(name, str) else name
 
 
 def _table_function(ret: str, name: str, params: Sequence[tuple[str, str]], lines: Sequence[str]) -> CFunction:
@@ -229,7 +225,7 @@ class _Printer:
     :meth:`expr` is the same rendered as text."""
 
     def __init__(self, names: "Mapping[int, str | CExpr]", prefix: str = "mbd"):
-        #: var id -> its C name: a node, or text (a plain name, or ``base->member``)
+        #: var id -> its C name: a node, or an identifier as text
         self.names = names
         #: the prefix of the static functions this printer defines (``<prefix>_lut_<n>``): the C
         #: name of the component or of the closed loop, so that two printed programs compiled
@@ -839,14 +835,6 @@ def snapshot_commits(commits: Sequence[tuple[CExpr, CExpr]], states: Mapping[CEx
             value = snaps[value]
         writes.append(CAssign(target, value))
     return reads + writes
-
-
-def held_substitution(held: Mapping[int, str], names: "Mapping[int, str | CExpr]",
-                      read_at_other_rate: "Callable[[int], bool]") -> dict[CExpr, CExpr]:
-    """The substitution (:func:`codegen.cast.substitute`) that makes an expression read the held
-    copy ``s-><member>`` of every value in ``held`` (var id -> state member) computed at another
-    rate (``read_at_other_rate(var id)``) instead of the value's own name."""
-    return {_name_node(names[i]): CMember("s", m) for i, m in held.items() if read_at_other_rate(i)}
 
 
 def _member(path: str, comp_path: str) -> str:

@@ -80,7 +80,7 @@ def test_a_saturating_add_is_a_node_carrying_the_output_range():
     range), which int16 cannot hold, so it is computed in int32_t and saturated to [-32768, 32767]."""
     t = parse_type("sfix16_En4")
     a, b, d = Var(1, t, "a"), Var(2, t, "b"), Var(3, t, "y")
-    pr = cprint._Printer({1: "a", 2: "in->b"})
+    pr = cprint._Printer({1: "a", 2: CMember("in", "b")})
     node = pr.node(Op("add", d, (a, b), {"rnd": "floor", "ovf": "saturate"}, "c/sum"))
     assert isinstance(node, CCast) and node.ctype == "int16_t"
     call = node.operand
@@ -122,14 +122,6 @@ def test_state_commits_read_a_shifted_state_before_writing_it():
         "const int16_t old_x1 = s->x1;", "s->x2 = old_x1;", "s->x1 = in->u;"]
     plain = cprint.snapshot_commits([(x1, u)], {x1: "int16_t"})
     assert [ln for st in plain for ln in stmt_lines(st)] == ["s->x1 = in->u;"]
-
-
-def test_held_values_are_substituted_as_nodes():
-    names = {1: "pi_v", 2: "in->u"}
-    subs = cprint.held_substitution({1: "held_pi_v"}, names, lambda i: True)
-    e = CBinary("+", CIdent("pi_v"), CIdent("pi_v_2"))
-    assert expr_text(substitute(e, subs)) == "s->held_pi_v + pi_v_2"
-    assert cprint.held_substitution({1: "held_pi_v"}, names, lambda i: False) == {}
 
 
 # ===================================================================== a profile without int64_t
