@@ -8,9 +8,10 @@ units, descriptions) is already safe to place inside a C comment.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Union
+from typing import Any, Union
 
-from codegen.cast import CStmt
+from codegen.cast import CLiteral, CStmt, node_of
+from mbd.types import DataType
 
 
 @dataclass(frozen=True)
@@ -32,6 +33,18 @@ class CField:
     unit: str | None = None
     #: the physical value of a calibration (for the manifest and the comment)
     value: float | None = None
+
+    @property
+    def stored(self) -> Any:
+        """The stored value the initializer stands for (None when the printer gave plain text)."""
+        lit = node_of(self.init)
+        return lit.value if isinstance(lit, CLiteral) else None
+
+    @property
+    def dtype(self) -> DataType | None:
+        """The data type of the initializer's stored value (None when the printer gave plain text)."""
+        lit = node_of(self.init)
+        return lit.type if isinstance(lit, CLiteral) else None
 
 
 @dataclass(frozen=True)

@@ -288,15 +288,15 @@ def _members(fields: tuple[CField, ...]) -> list[dict]:
 
 
 def _real_text(f: CField) -> str | None:
-    """The real value a member's initializer stands for, from the stored value and data type the
-    printer's literal carries (:func:`codegen.cast.node_of`); None for an initializer without them
+    """The real value a member's initializer stands for, from the stored value and data type its
+    literal carries (:attr:`CField.stored`, :attr:`CField.dtype`); None for an initializer without them
     (a printer that writes plain text) and for a boolean (``true``/``false`` say it already)."""
-    lit = node_of(f.init)
-    if not isinstance(lit, CLiteral) or lit.type is None or lit.type.is_bool:
+    t = f.dtype
+    if t is None or t.is_bool:
         return None
-    if lit.type.is_float:
-        return lit.text
-    return repr(float(Fraction(int(lit.value)) * Fraction(2) ** -lit.type.frac))
+    if t.is_float:
+        return str(f.init)
+    return repr(float(Fraction(int(f.stored)) * Fraction(2) ** -t.frac))
 
 
 def _cal_inits(fields: tuple[CField, ...]) -> list[dict]:

@@ -158,3 +158,12 @@ def test_a_profile_without_int64_prints_32_bit_code_unchanged():
     assert without == with_int64
     text = "\n".join(ln for r in without.rates for st in r.body for ln in stmt_lines(st))
     assert "int64" not in text and "_i64" not in text and "INT64" not in text
+
+
+def test_a_struct_member_carries_the_stored_value_and_type_of_its_initializer():
+    from codegen.ccode import CField
+
+    t = parse_type("ufix16_En15")
+    f = CField("kp", "uint16_t", "", init=cprint.literal(40000, t))
+    assert f.init == "(uint16_t)40000u" and f.stored == 40000 and f.dtype == t
+    assert CField("x", "int16_t", "", init="0").stored is None
