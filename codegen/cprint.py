@@ -234,10 +234,9 @@ class _Printer:
         self.helpers: set[str] = set()
         self.uses_float = False
         self.uses_math = False
-        #: the static lookup-table functions the expressions call, one per lookup op, as nodes
-        self.functions: list[CFunction] = []
-        #: the same rendered as C text, each carrying its node (what the closed-loop printer places
-        #: in its unit, and what a component's ``tables`` hold)
+        #: the static lookup-table functions the expressions call, one per lookup op: each the C
+        #: text of a :class:`codegen.cast.CFunction` carrying that node (the closed-loop printer
+        #: places the text in its unit; a component's ``tables`` are printed from the nodes)
         self.tables: list[str] = []
         self.table_of_op: dict[int, str] = {}
         #: set when an expression printed since it was last cleared uses a 64-bit integer (an
@@ -257,7 +256,6 @@ class _Printer:
         return expr_text(self.node(op))
 
     def _define(self, fn: CFunction) -> None:
-        self.functions.append(fn)
         self.tables.append(CText(render_function(fn), fn))
 
     # ----------------------------------------------------------------- integer building blocks
