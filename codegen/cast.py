@@ -395,12 +395,25 @@ class TracedLine:
     requirements: tuple[str, ...]
 
 
+@dataclass(frozen=True)
+class Region:
+    """The lines a block comment introduces: from the comment (``start``) up to ``end``
+    (exclusive), where the next comment or the function's closing brace is."""
+
+    block: str
+    kind: str
+    function: str
+    start: int
+    end: int
+
+
 @dataclass
 class Positions:
     """What a :class:`Writer` recorded while printing one file."""
 
     functions: list[FunctionSpan] = field(default_factory=list)
     traced: list[TracedLine] = field(default_factory=list)
+    regions: list[Region] = field(default_factory=list)
 
 
 class Writer:
@@ -427,17 +440,27 @@ class Writer:
         self.lines.extend(lines)
 
     def function(self, fn: CFunction) -> None:
-        """Print ``fn`` and record its span; every traced :class:`CComment` in its body (a block
-        comment) is recorded with its line."""
+        """Print ``fn`` and record its span; every statement carrying a :class:`Trace` is recorded
+        with its line, and every traced :class:`CComment` (a block comment) with its region."""
         start = self.line
         self.emit(*fn.signature_lines(), "{")
         body_start = self.line
+        region: tuple[Trace, int] | None = None   # the block comment whose statements are printing
+
+        def close() -> None:
+            if region is not None:
+                self.positions.regions.append(Region(region[0].block, region[0].kind, fn.name, region[1], self.line))
+
         for st in fn.body:
             trace = getattr(st, "trace", None)
             if trace is not None:
                 self.positions.traced.append(TracedLine(self.line, fn.name, trace.block, trace.kind,
                                                         trace.requirements))
+            if isinstance(st, CComment):
+                close()
+                region = (trace, self.line) if trace is not None else None
             self.emit(*stmt_lines(st, 1))
+        close()
         self.positions.functions.append(FunctionSpan(fn.name, start, body_start, self.line))
         self.emit("}")
 

@@ -41,7 +41,7 @@ from typing import Any, Callable
 import jinja2
 
 from codegen.cast import (CSTMT_TYPES, CAssign, CCast, CExprStmt, CFunction, CIdent, CLiteral, CMember, CParam,
-                          FunctionSpan, Trace, Writer, node_of)
+                          FunctionSpan, Region, Trace, Writer, node_of)
 from codegen.ccode import CField, ComponentCode
 from codegen.names import (NameTable, c_comment, is_c_identifier, is_safe_identifier, requirement_ids,
                            requirement_tag)
@@ -349,11 +349,13 @@ def _zero_statements(part: str, fields: tuple[CField, ...]) -> list[str]:
 class ComponentPositions:
     """Where the printer put a component's code in ``<comp>.c``, recorded while printing it
     (:class:`codegen.cast.Writer`): its functions in file order, and its block locations, the
-    ``"component"`` entry (the file header) first."""
+    ``"component"`` entry (the file header) first; and the region of each block comment of the
+    steps (the comment and the statements it introduces)."""
 
     file: str
     functions: tuple[FunctionSpan, ...]
     blocks: tuple[BlockLocation, ...]
+    regions: tuple[Region, ...] = ()
 
 
 def render_component(code: ComponentCode, profile: TargetProfile, env: jinja2.Environment | None = None) -> dict[str, str]:
@@ -450,7 +452,8 @@ def render_component_positions(code: ComponentCode, profile: TargetProfile,
     inside = model_path + "/"
     blocks = tuple(BlockLocation(t.block, c_name, t.line, t.function, t.requirements, t.kind)
                    for t in w.positions.traced if t.block == model_path or t.block.startswith(inside))
-    positions = ComponentPositions(c_name, tuple(w.positions.functions), (header, *blocks))
+    regions = tuple(r for r in w.positions.regions if r.block == model_path or r.block.startswith(inside))
+    positions = ComponentPositions(c_name, tuple(w.positions.functions), (header, *blocks), regions)
     c_text = w.render()
     if not c_text.isascii():
         raise CodegenError(f"{c_name}: rendered text is not ASCII (a model text escaped sanitizing)")

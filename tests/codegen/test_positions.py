@@ -127,3 +127,22 @@ def test_a_body_given_as_text_is_refused(tmp_path):
     with pytest.raises(CodegenError, match=r"fast_step_10ms: a statement of the body is str 'out->y = 0;'"):
         generate_ecu(two_component_ecu(), tmp_path, printer)
     assert not (tmp_path / "sched").exists()
+
+
+def test_each_block_comment_has_the_region_of_its_statements(tmp_path):
+    gen = generate_ecu(ECU("sink_host", HOST_X86_64, [kitchen_sink]), tmp_path)
+    pos = gen.positions["sink"]
+    source = (gen.path / "sink.c").read_text().splitlines()
+    comments = {(b.line, b.block, b.kind, b.function) for b in pos.blocks if b.kind in ("output", "update")}
+    assert {(r.start, r.block, r.kind, r.function) for r in pos.regions} == comments
+    spans = {f.name: f for f in pos.functions}
+    for r in pos.regions:
+        assert spans[r.function].body_start <= r.start < r.end <= spans[r.function].body_end
+        # after its comment, a region holds statements only: no other comment starts in it
+        assert all(not source[n - 1].lstrip().startswith("/*") for n in range(r.start + 1, r.end)), r
+    ordered = sorted(pos.regions, key=lambda r: r.start)
+    assert all(a.end <= b.start for a, b in zip(ordered, ordered[1:]))
+    adas = generate_ecu(ECUS["adas"], tmp_path / "adas").positions["cruise_ctrl"]
+    lines = (tmp_path / "adas" / "adas" / "cruise_ctrl.c").read_text().splitlines()
+    (error,) = [r for r in adas.regions if r.block == "cruise_ctrl/error"]
+    assert any("const int16_t error_v = " in lines[n - 1] for n in range(error.start, error.end))
