@@ -2,9 +2,9 @@
 
 The double-precision backend: the same printer as the components (``codegen.cprint``) prints every
 op, including the continuous plants, and the tick procedure of ``docs/simulation.md`` is printed
-around them exactly as the Python backend runs it (``mbd.pybackend``): outputs of the due blocks in
-sorted order, logging, the discrete updates committed together, then one RK4 step whose stages,
-stage times and association are the Python backend's. With ``-ffp-contract=off`` (no fused
+around them from the tick plan (``mbd.schedule``) that the Python backend prints too: outputs of
+the due blocks in sorted order, logging, the discrete updates committed together, then one RK4
+step whose stages, stage times and association are the Python backend's. With ``-ffp-contract=off`` (no fused
 multiply-add) and the same libm, the C run is bit-identical to MIL, which is what lets a SIL run
 compare a fixed-point controller bit for bit even though its inputs come from a double plant.
 
@@ -17,42 +17,44 @@ its stored integer, exactly); ``final_states`` receives the states at ``t_end`` 
 """
 from __future__ import annotations
 
+from fractions import Fraction
+
 from codegen.ccode import ComponentCode
-from codegen.cprint import _Printer, _snapshot_commits, ctype, literal
+from codegen.cprint import _Printer, ctype, literal
 from codegen.names import c_comment, c_identifier
-from mbd.compiler import BlockRole, Program, Rate
+from mbd.compiler import Program, Rate
 from mbd.errors import CodegenError
-from mbd.ir import Op, Var
-from mbd.pybackend import derivative_slice, derivative_values, split_program
+from mbd.ir import Op, Var, reads_major_time
+from mbd.schedule import ExternalCall, tick_plan
+
+#: the C names of the RK4 stage times, by stage time (fraction of the tick)
+_STAGE_TIME = {Fraction(0): "t", Fraction(1, 2): "t_h", Fraction(1): "t_1"}
 
 
-def _component_calls(path: str, code: "ComponentCode", p: Program, names: dict[int, str]) -> list[str]:
-    """The inputs written, the due step functions called (fastest first), the outputs read back."""
-    io = p.component_io[path]
-    out_var = dict(io.outports)
-    rate_index = {(r.period, r.offset): i for i, r in enumerate(p.rates)}
-    lines = [f"        /* {c_comment(path)}: the generated ECU code */"]
-    for field, (_, v) in zip(code.inputs, io.inports):
-        lines.append(f"        {code.name}_in.{field.name} = {names[v.id]};")
-    for rate in code.rates:
-        ri = rate_index[(rate.period, rate.offset)]
+def _component_calls(call: ExternalCall, code: "ComponentCode", p: Program, names: dict[int, str]) -> list[str]:
+    """The plan's call of a component: the inputs written, the step functions of its rates called
+    (fastest first), the outputs read back. Ports are matched to struct members by name. A step
+    function of another rate is not called: none of the component's code is live there."""
+    suffix_of = {(r.period, r.offset): r.suffix for r in code.rates}
+    wanted = [(p.rates[ri].period, p.rates[ri].offset) for ri in call.rates]
+    missing = [str(p.rates[ri]) for ri, key in zip(call.rates, wanted) if key not in suffix_of]
+    if missing:
+        raise CodegenError(f"{call.component}: its generated code {code.name} has no step function for "
+                           f"{', '.join(missing)}")
+    in_member = {f.model_name: f.name for f in code.inputs}
+    out_var = {n: v for outs in call.outports for n, v in outs}
+    lines = [f"        /* {c_comment(call.component)}: the generated ECU code */"]
+    for port, v in call.inports:
+        lines.append(f"        {code.name}_in.{in_member[port]} = {names[v.id]};")
+    for ri, key in zip(call.rates, wanted):
         lines.append(f"        if (h{ri}) {{")
-        lines.append(f"            {code.name}_step_{rate.suffix}(&{code.name}_s, &{code.name}_cal_default, "
+        lines.append(f"            {code.name}_step_{suffix_of[key]}(&{code.name}_s, &{code.name}_cal_default, "
                      f"&{code.name}_in, &{code.name}_out);")
         lines.append("        }")
     for field in code.outputs:
-        lines.append(f"        {names[out_var[field.model_name].id]} = {code.name}_out.{field.name};")
+        if field.model_name in out_var:
+            lines.append(f"        {names[out_var[field.model_name].id]} = {code.name}_out.{field.name};")
     return lines
-
-
-class _StageNames(dict):
-    """Var names for one RK4 stage: continuous values get the stage's suffix."""
-
-    def __init__(self, base: dict[int, str], cont: set[int], suffix: str):
-        super().__init__(base)
-        for i in cont:
-            if i in base:
-                self[i] = base[i] + suffix
 
 
 def print_closed_loop(p: Program, name: str | None = None,
@@ -63,18 +65,15 @@ def print_closed_loop(p: Program, name: str | None = None,
     ``components`` maps component paths to their generated C (``codegen.cprint``): those
     components are not printed from the IR but called through their own ``<comp>_step_<rate>``
     functions (compile the unit with their ``.c`` files), which makes the run a software-in-the-loop
-    run of the ECU code, all in C."""
+    run of the ECU code, all in C.
+
+    The tick is the program's tick plan (:func:`mbd.schedule.tick_plan`) with ``components``
+    external, printed: nothing about rates, order, commits or stages is decided here."""
     components = components or {}
     cname = c_identifier(name or p.name)
-    replaced = {id(c) for c in p.blocks if c.component in components
-                and c.role is not BlockRole.BOUNDARY_INPORT}
-    last_of = {c.component: j for j, c in enumerate(p.blocks) if id(c) in replaced}
-    _, cont_blocks, timed = split_program(p)
-    consts = [c for c in p.blocks if c.rate.is_constant]
-    cstates = p.continuous_states
+    plan = tick_plan(p, components)
     num, den = p.base_tick.numerator, p.base_tick.denominator
     h = float(p.base_tick)
-    rate_ticks = [p.rate_ticks(r) for r in p.rates]
 
     names: dict[int, str] = {}
     decls: dict[str, str] = {}
@@ -103,58 +102,47 @@ def print_closed_loop(p: Program, name: str | None = None,
     pr = _Printer(names, cname)
     lines: list[str] = []
 
-    hoisted: set[int] = set()
-
-    def emit(op: Op, printer: _Printer, indent: str = "    ") -> None:
-        if op.dst is None or op.kind in ("state", "time") or id(op) in hoisted:
+    def emit(op: Op, printer: _Printer, indent: str = "    ", hoisting: bool = False) -> None:
+        if op.dst is None or op.kind in ("state", "time") or (plan.is_hoisted(op) and not hoisting):
             return
         if op.kind == "param":
             lines.append(f"{indent}{printer.names[op.dst.id]} = {literal(op.attrs['param'].stored, op.dst.type)};")
             return
         lines.append(f"{indent}{printer.names[op.dst.id]} = {printer.expr(op)};")
 
-    # ---- before the loop: constants and calibrations (except the outputs of blocks at an offset
-    # rate, which read 0 until their first hit), then the constant blocks
-    pinned = {v.id for c in p.blocks if c.rate.is_discrete and rate_ticks[c.rate.index][1] > 0
-              for v in c.outputs.values()}
-    for c in p.blocks:
-        for op in c.output_ops + c.update_ops + c.derivative_ops:
-            if op.kind in ("const", "param") and op.dst.id not in pinned:
-                emit(op, pr)
-                hoisted.add(id(op))
-    for c in consts:
-        lines.append(f"    /* {c_comment(c.path)} (constant) */")
-        for op in c.output_ops:
+    # ---- before the loop: the hoisted constants and calibrations, then the constant blocks
+    for op in plan.hoisted:
+        emit(op, pr, hoisting=True)
+    for step in plan.constant:
+        lines.append(f"    /* {c_comment(step.path)} (constant) */")
+        for op in step.ops:
             emit(op, pr)
     body: list[str] = []
     lines_before = lines
     lines = body
     body.append("        const double t = (double)(k * INT64_C(%d)) / %d.0;" % (num, den))
-    for i, (per, off) in enumerate(rate_ticks):
-        cond = f"k % {per} == 0" if off == 0 else f"k >= {off} && (k - {off}) % {per} == 0"
-        body.append(f"        const bool h{i} = {cond};")
-    current = None
-    for c in timed:
-        if c.rate.is_constant:
-            continue
-        if id(c) in replaced:
-            if last_of[c.component] == p.blocks.index(c):
-                if current is not None and current.is_discrete:
-                    body.append("        }")
-                current = None
-                body.extend(_component_calls(c.component, components[c.component], p, names))
-            continue
-        ops = [op for op in c.output_ops if op.dst is not None and op.kind not in ("state", "time")]
-        if not ops:
-            continue
-        if c.rate != current:
+    for g in plan.guards:
+        cond = f"k % {g.period} == 0" if g.offset == 0 else f"k >= {g.offset} && (k - {g.offset}) % {g.period} == 0"
+        body.append(f"        const bool h{g.rate} = {cond};")
+    current: Rate | None = None
+    for item in plan.outputs:
+        if isinstance(item, ExternalCall):
             if current is not None and current.is_discrete:
                 body.append("        }")
-            current = c.rate
-            if c.rate.is_discrete:
-                body.append(f"        if (h{c.rate.index}) {{")
-        ind = "            " if c.rate.is_discrete else "        "
-        body.append(f"{ind}/* {c_comment(c.path)} */")
+            current = None
+            body.extend(_component_calls(item, components[item.component], p, names))
+            continue
+        ops = [op for op in item.ops if op.dst is not None and op.kind not in ("state", "time")]
+        if not ops:
+            continue
+        if item.rate != current:
+            if current is not None and current.is_discrete:
+                body.append("        }")
+            current = item.rate
+            if item.rate.is_discrete:
+                body.append(f"        if (h{item.rate.index}) {{")
+        ind = "            " if item.rate.is_discrete else "        "
+        body.append(f"{ind}/* {c_comment(item.path)} */")
         for op in ops:
             emit(op, pr, ind)
     if current is not None and current.is_discrete:
@@ -164,63 +152,55 @@ def print_closed_loop(p: Program, name: str | None = None,
     body.append("        if (k == n_ticks) {")
     body.append("            break;")
     body.append("        }")
-    for ri in range(len(rate_ticks)):
-        group = [c for c in timed if c.rate == Rate.discrete(ri) and c.update_ops and id(c) not in replaced]
-        if not group:
-            continue
-        body.append(f"        if (h{ri}) {{")
-        commits = []
-        for c in group:
-            body.append(f"            /* {c_comment(c.path)} (update) */")
-            for op in c.update_ops:
-                if op.kind == "update":
-                    commits.append(f"            {state_name[op.attrs['state'].id]} = {names[op.args[0].id]};")
-                else:
-                    emit(op, pr, "            ")
-        state_ctypes = {state_name[st.id]: ctype(st.type) for st in p.states}
-        body.extend("            " + ln for ln in _snapshot_commits([c.strip() for c in commits], "s", state_ctypes))
+    for group in plan.updates:
+        body.append(f"        if (h{group.rate}) {{")
+        for step in group.steps:
+            body.append(f"            /* {c_comment(step.path)} (update) */")
+            for op in step.ops:
+                emit(op, pr, "            ")
+        # C reads a state in place: a commit of a value another commit overwrites reads a copy
+        # taken before the first write
+        snapshot = {st.id: f"old_{j + 1}" for j, st in enumerate(group.snapshots)}
+        for st in group.snapshots:
+            body.append(f"            const {ctype(st.type)} {snapshot[st.id]} = {state_name[st.id]};")
+        for cm in group.commits:
+            value = snapshot[cm.snapshot.id] if cm.snapshot is not None else names[cm.value.id]
+            body.append(f"            {state_name[cm.state.id]} = {value};")
         body.append("        }")
-    if cstates:
-        deriv_of = derivative_values(cont_blocks, cstates)
-        stage_ops = derivative_slice(cont_blocks, deriv_of)
-        derivative_only = {id(op) for c in cont_blocks for op in c.derivative_ops}
-        cont = {op.dst.id for c in cont_blocks for op in c.output_ops + c.derivative_ops
-                if op.dst is not None and op.kind not in ("const", "param")}
+    cp = plan.continuous
+    if cp is not None:
         body.append("        /* continuous integration: classical RK4 over one tick */")
         body.append(f"        const double t_h = (double)((2 * k + 1) * INT64_C({num})) / {2 * den}.0;")
         body.append(f"        const double t_1 = (double)((k + 1) * INT64_C({num})) / {den}.0;")
-        for stage in (1, 2, 3, 4):
-            suffix = "" if stage == 1 else f"_{stage}"
-            stage_names = _StageNames(names, cont, suffix)
-            for s in cstates:
-                if stage > 1:
-                    stage_names_state = f"x{s.id}_{stage}"
-                    for c in cont_blocks:
-                        for op in c.output_ops + c.derivative_ops:
-                            if op.kind == "state" and op.attrs["state"].id == s.id and op.dst is not None:
-                                stage_names[op.dst.id] = stage_names_state
-            tname = {1: "t", 2: "t_h", 3: "t_h", 4: "t_1"}[stage]
-            for c in cont_blocks:
-                for op in c.output_ops + c.derivative_ops:
-                    if op.kind == "time" and op.dst is not None:
-                        # a discontinuous source reads the major-step time t in every stage
-                        # (docs/simulation.md), as mbd.pybackend._rk4 does
-                        stage_names[op.dst.id] = "t" if op.attrs.get("major") else tname
+        for stage, after in zip(cp.stages, cp.stages[1:] + (None,)):
+            suffix = "" if stage.number == 1 else f"_{stage.number}"
+            # a stage's values get names of their own; its state reads are the stage's states and
+            # its time reads the stage's time, except a discontinuous source's (the tick's t)
+            stage_names = dict(names)
+            for vid in cp.stage_vars:
+                stage_names[vid] = names[vid] + suffix
+            for op in cp.slice:
+                if op.dst is None:
+                    continue
+                if op.kind == "state" and stage.number > 1:
+                    stage_names[op.dst.id] = f"x{op.attrs['state'].id}_{stage.number}"
+                elif op.kind == "time":
+                    stage_names[op.dst.id] = "t" if reads_major_time(op) else _STAGE_TIME[stage.time]
             sp = _Printer(stage_names, cname)
             sp.tables, sp.table_of_op = pr.tables, pr.table_of_op
-            ops = [op for op in stage_ops if id(op) in derivative_only] if stage == 1 else stage_ops
-            for op in ops:
+            for op in stage.ops:
                 if op.dst is not None and op.kind not in ("state", "time", "const", "param"):
                     decls.setdefault(stage_names[op.dst.id], ctype(op.dst.type))
                 emit(op, sp, "        ")
             pr.helpers |= sp.helpers
-            for s in cstates:
-                body.append(f"        const double d{s.id}_{stage} = {stage_names[deriv_of[s.id].id]};")
-            if stage < 4:
-                cc = h / 2 if stage < 3 else h
-                for s in cstates:
-                    body.append(f"        const double x{s.id}_{stage + 1} = {state_name[s.id]} + {cc!r} * d{s.id}_{stage};")
-        for s in cstates:
+            for s, d in zip(cp.states, cp.derivatives):
+                body.append(f"        const double d{s.id}_{stage.number} = {stage_names[d.id]};")
+            if after is not None:
+                cc = float(after.time) * h
+                for s in cp.states:
+                    body.append(f"        const double x{s.id}_{after.number} = {state_name[s.id]} + {cc!r} * "
+                                f"d{s.id}_{stage.number};")
+        for s in cp.states:
             body.append(f"        {state_name[s.id]} = {state_name[s.id]} + {h / 6!r} * "
                         f"(d{s.id}_1 + 2.0 * (d{s.id}_2 + d{s.id}_3) + d{s.id}_4);")
     out = [f"/* {c_comment(p.name)}: the closed loop as one C unit (generated by mbd; do not edit) */",

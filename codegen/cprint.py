@@ -849,24 +849,6 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
                          pr.uses_float, pr.uses_math, requirements)
 
 
-def _snapshot_commits(commits: list[str], state_prefix: str, ctypes: dict[str, str],
-                      namer: "Any | None" = None) -> list[str]:
-    """State writes ``target = value;`` that all take effect together: a value that is itself a
-    state (a delay line shifting: ``x2 = x1``) is read into a local before the first write."""
-    snaps: dict[str, str] = {}     # state -> the local holding its old value (one per state)
-    lines, out = [], []
-    for line in commits:
-        target, value = (x.strip() for x in line.rstrip(";").split("=", 1))
-        if value.startswith(state_prefix) and value in ctypes:
-            if value not in snaps:
-                base = "old_" + value[len(state_prefix):].replace("->", "_")
-                snaps[value] = namer(base) if namer else f"old_{len(snaps) + 1}"
-                lines.append(f"const {ctypes[value]} {snaps[value]} = {value};")
-            value = snaps[value]
-        out.append(f"{target} = {value};")
-    return lines + out
-
-
 def _expr(pr: "_Printer", op: Op) -> str:
     """``pr.expr(op)``, with the block path in any error."""
     try:
