@@ -3,7 +3,10 @@
 :func:`compile_simulation` turns a :class:`~mbd.compiler.Program` into one generated function that
 runs the whole closed loop tick by tick (the procedure of ``docs/simulation.md``), with every
 signal and state in a local variable. It is not a per-block interpreter: block boundaries vanish,
-constants and calibrations are hoisted out of the loop, and RK4's four stages are unrolled.
+constants and calibrations are hoisted out of the loop, and RK4's four stages are unrolled. What
+runs when (phases, rate guards, hoisted and held values, state commits, RK4 stage slices, the calls
+of external components) is the tick plan of ``mbd.schedule``, printed here as it is by the C
+backends.
 
 Fixed-point and single-precision operations call the closures that ``mbd.fixpt``'s factories
 return, bound once as locals, so their meaning comes from one place. Operations on doubles are
@@ -14,11 +17,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from fractions import Fraction
 from typing import Any, Callable
 
 from mbd import fixpt
-from mbd.compiler import BlockCode, BlockRole, Program, Rate
+from mbd.compiler import Program, Rate
+from mbd.errors import SimulationError
 from mbd.ir import OP_KINDS, Op, State, Var, reads_major_time
+from mbd.schedule import BlockStep, ContinuousPhase, ExternalCall, tick_plan
 from mbd.types import DOUBLE, DataType
 
 _INF = float("inf")
@@ -260,26 +266,15 @@ class CompiledSimulation:
     solver: str
 
 
-def split_program(p: Program) -> tuple[list[BlockCode], list[BlockCode], list[BlockCode]]:
-    const = [c for c in p.blocks if c.rate.is_constant]
-    cont = [c for c in p.blocks if c.rate.is_continuous]
-    return const, cont, [c for c in p.blocks if not c.rate.is_constant]
-
-
-def _hoistable(op: Op, pinned: frozenset[int] = frozenset()) -> bool:
-    """Constants and calibrations are computed once, before the loop, except the ``pinned`` ones:
-    the outputs of blocks whose rate has an offset, which must read 0 before their first hit."""
-    return op.kind in ("const", "param") and op.dst.id not in pinned
-
-
 @dataclass
 class ExternalComponent:
     """A component implemented outside the generated Python (its compiled C, in SIL).
 
-    ``calls`` lists, fastest rate first, ``(rate, function)``: at each hit of program rate
-    ``rate`` the harness calls ``function(*inports)`` with the stored values of the component's
-    inports (``ComponentIO`` order) and it returns the stored values of the outports that rate
-    computes, in ``outputs[rate]`` order (outport names)."""
+    ``calls`` lists ``(rate, function)``, one per rate of the component in the program (the tick
+    plan's :class:`~mbd.schedule.ExternalCall` rates): at each hit of program rate ``rate`` the
+    simulation calls ``function(*inports)`` with the stored values of the component's inports
+    (``ComponentIO`` order), fastest rate first, and it returns the stored values of the outports
+    that rate computes, in ``outputs[rate]`` order (outport names)."""
 
     calls: list[tuple[int, Callable[..., tuple]]]
     outputs: dict[int, list[str]]
@@ -295,40 +290,17 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     it stops at every sample hit). ``externals`` replaces components (by path) with outside
     implementations: their blocks are not generated; their inports' conversions still are, and
     one call per due rate takes their place, after every input is computed (components run as a
-    unit, ``docs/simulation.md``)."""
-    from mbd.errors import SimulationError
+    unit, ``docs/simulation.md``).
 
+    The loop prints the tick plan (:func:`mbd.schedule.tick_plan`) of the program after constant
+    folding; the plan of the program as compiled says which values are pinned, which the folding
+    must not treat as known."""
     if solver not in ("rk4", "scipy"):
         raise SimulationError(f"unknown solver {solver!r}; expected 'rk4' or 'scipy'")
     externals = externals or {}
-
-    def replaced_blocks(prog: Program) -> set[int]:
-        return {id(c) for c in prog.blocks if c.component in externals
-                and c.role is not BlockRole.BOUNDARY_INPORT}
-
-    replaced = replaced_blocks(p)
-    for path in externals:
-        if path not in p.component_io:
-            raise SimulationError(f"no component {path!r} to replace; components: {', '.join(p.component_io)}")
-    inside = {op.dst.id for c in p.blocks if id(c) in replaced for op in c.output_ops if op.dst is not None}
-    outport_vars = {v.id for path in externals for _, v in p.component_io[path].outports}
-    for sig in p.signals:
-        if sig.var.id in inside and sig.var.id not in outport_vars:
-            raise SimulationError(f"signal {sig.name!r} ({sig.source}) is inside a component implemented "
-                                  "outside the simulator; log its outports instead")
     em = _Emitter()
-    rate_ticks = [p.rate_ticks(r) for r in p.rates]
-    # the outputs of blocks at a rate with an offset read 0 until the first hit: never constants
-    pinned = frozenset(v.id for c in p.blocks if c.rate.is_discrete and rate_ticks[c.rate.index][1] > 0
-                       for v in c.outputs.values())
-    p = _fold_constants(p, em, pinned)
-    replaced = replaced_blocks(p)  # folding made new BlockCodes
-    const_blocks, cont_blocks, timed = split_program(p)
-    cstates = p.continuous_states
-    # values computed in the continuous section get a fresh name in every RK4 stage, except the
-    # major-step time (discontinuous sources): it is the tick's ``t`` in every stage
-    cont_defined = {op.dst.id for c in cont_blocks for op in c.output_ops + c.derivative_ops
-                    if op.dst is not None and not _hoistable(op) and not reads_major_time(op)}
+    p = _fold_constants(p, em, tick_plan(p, externals).pinned)
+    plan = tick_plan(p, externals)
 
     def vname(v: Var) -> str:
         return f"v{v.id}"
@@ -336,27 +308,22 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     def sname(s: State) -> str:
         return f"s{s.id}"
 
-    def hoisted(op: Op) -> bool:
-        return _hoistable(op, pinned)
-
     pro = _Body(em)
     # ---- hoisted constants and calibrations (loop invariant), states, held outputs
-    for c in p.blocks:
-        for op in c.output_ops + c.update_ops + c.derivative_ops:
-            if hoisted(op):
-                pro.op(op, vname, "0.0", sname)
+    for op in plan.hoisted:
+        pro.op(op, vname, "0.0", sname)
     for st in p.states:
         pro.raw(f"{sname(st)} = {literal(st.init)}")
-    for c in timed:
-        for op in c.output_ops:
-            if op.dst is not None and not hoisted(op):
-                pro.raw(f"{vname(op.dst)} = {zero_of(op.dst.type)!r}")
+    for item in plan.outputs:  # before a block's first hit its outputs read 0
+        held_outputs = [op.dst for op in item.loop_ops if op.dst is not None] if isinstance(item, BlockStep) \
+            else [v for outs in item.outports for _, v in outs]
+        for v in held_outputs:
+            pro.raw(f"{vname(v)} = {zero_of(v.type)!r}")
     # ---- constant-rate blocks: once, before the loop
     pro.raw("t = 0.0")
-    for c in const_blocks:
-        for op in c.output_ops:
-            if not _hoistable(op):
-                pro.op(op, vname, "t", sname)
+    for step in plan.constant:
+        for op in step.loop_ops:
+            pro.op(op, vname, "t", sname)
     num, den = p.base_tick.numerator, p.base_tick.denominator
     for i, sig in enumerate(p.signals):
         pro.raw(f"L{i} = [0] * (n_ticks + 1)")
@@ -364,29 +331,25 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     body = _Body(em)
     # ---- 1. outputs of the due rate groups and of the continuous blocks, in sorted order
     body.raw(f"t = k * {num} / {den}")
-    for i, (per, off) in enumerate(rate_ticks):
-        body.raw(f"h{i} = k % {per} == 0" if off == 0 else f"h{i} = k >= {off} and (k - {off}) % {per} == 0")
-    last_of: dict[str, int] = {}
-    for j, c in enumerate(timed):
-        if id(c) in replaced:
-            last_of[c.component] = j
-    current: Any = None
-    for j, c in enumerate(timed):
-        ops = [op for op in c.output_ops if not hoisted(op)] if id(c) not in replaced else []
-        if id(c) in replaced and last_of.get(c.component) == j:
-            _external_calls(body, c.component, externals, p, list(externals).index(c.component), em)
+    for g in plan.guards:
+        body.raw(f"h{g.rate} = k % {g.period} == 0" if g.offset == 0 else
+                 f"h{g.rate} = k >= {g.offset} and (k - {g.offset}) % {g.period} == 0")
+    current: Rate | None = None
+    for item in plan.outputs:
+        if isinstance(item, ExternalCall):
+            _external_calls(body, item, externals[item.component], list(externals).index(item.component), em)
             current = None
             continue
-        if not ops:
+        if not item.loop_ops:
             continue
-        if c.rate != current:
-            current = c.rate
+        if item.rate != current:
+            current = item.rate
             body.new_segment(0)
-            if c.rate.is_discrete:
-                body.raw(f"if h{c.rate.index}:")
+            if item.rate.is_discrete:
+                body.raw(f"if h{item.rate.index}:")
                 body.new_segment(1)
-        body.raw(_comment(c.path))
-        for op in ops:
+        body.raw(_comment(item.path))
+        for op in item.loop_ops:
             body.op(op, vname, "t", sname)
     body.new_segment(0)
     for i, sig in enumerate(p.signals):
@@ -394,30 +357,25 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     body.raw("if k == n_ticks:")
     body.raw("    break")
     # ---- 2. discrete updates of the due rate groups (state writes take effect at the end)
-    for ri in range(len(rate_ticks)):
-        group = [c for c in timed if c.rate == Rate.discrete(ri) and c.update_ops and id(c) not in replaced]
-        if not group:
-            continue
+    for group in plan.updates:
         body.new_segment(0)
-        body.raw(f"if h{ri}:")
+        body.raw(f"if h{group.rate}:")
         body.new_segment(1)
-        commits: list[tuple[str, str]] = []
-        for c in group:
-            body.raw(_comment(f"{c.path} (update)"))
-            for op in c.update_ops:
-                if op.kind == "update":
-                    commits.append((sname(op.attrs["state"]), vname(op.args[0])))
-                elif not hoisted(op):
-                    body.op(op, vname, "t", sname)
-        for target, value in commits:
-            body.raw(f"{target} = {{}}", value)
+        for step in group.steps:
+            body.raw(_comment(f"{step.path} (update)"))
+            for op in step.loop_ops:
+                body.op(op, vname, "t", sname)
+        # a discrete state read is a local copy (``v = s``, never folded), taken before the first
+        # write: the plan's snapshots need no statement of their own here
+        for cm in group.commits:
+            body.raw(f"{sname(cm.state)} = {{}}", vname(cm.value))
     # ---- 3. continuous integration over the tick, discrete outputs held
     body.new_segment(0)
-    if cstates:
+    if plan.continuous is not None:
         if solver == "rk4":
-            _rk4(p, body, cont_blocks, cstates, cont_defined, vname, sname, solver_step)
+            _rk4(p, body, plan.continuous, sname, solver_step)
         else:
-            _scipy(p, em, body, cont_blocks, cstates, cont_defined, vname, sname, method, rtol, atol)
+            _scipy(p, em, body, plan.continuous, vname, sname, method, rtol, atol)
 
     src = ["def run(n_ticks):"]
     src += pro.render("    ", keep_all=True)
@@ -432,21 +390,27 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     return CompiledSimulation(p, source, ns["run"], solver)
 
 
-def _external_calls(body: "_Body", path: str, externals: dict[str, ExternalComponent], p: Program,
-                    index: int, em: "_Emitter") -> None:
-    """One call per rate of an external component, at its place in the sorted order."""
-    ext = externals[path]
-    io = p.component_io[path]
-    out_var = dict(io.outports)
-    ins = [f"v{v.id}" for _, v in io.inports]
-    for ri, fn in ext.calls:
+def _external_calls(body: "_Body", call: ExternalCall, ext: ExternalComponent, index: int, em: "_Emitter") -> None:
+    """The plan's call of an external component: one call per rate of the component, fastest first.
+    A step function of another rate is not called: none of the component's code is live there."""
+    functions = dict(ext.calls)
+    missing = [ri for ri in call.rates if ri not in functions]
+    if missing:
+        raise SimulationError(f"{call.component}: the external implementation has no step function for the "
+                              f"rate(s) {missing} of the model (it has {sorted(functions)})")
+    out_var = dict(v for outs in call.outports for v in outs)
+    ins = [f"v{v.id}" for _, v in call.inports]
+    for ri, planned in zip(call.rates, call.outports):
+        if set(ext.outputs.get(ri, ())) != {n for n, _ in planned}:
+            raise SimulationError(f"{call.component}: the external step of rate {ri} returns "
+                                  f"{ext.outputs.get(ri, [])}, the model computes {[n for n, _ in planned]} there")
         name = f"_x{index}_{ri}"
-        em.bindings[name] = fn
+        em.bindings[name] = functions[ri]
         outs = [f"v{out_var[n].id}" for n in ext.outputs[ri]]
         body.new_segment(0)
         body.raw(f"if h{ri}:")
         body.new_segment(1)
-        body.raw(_comment(f"{path} (external)"))
+        body.raw(_comment(f"{call.component} (external)"))
         lhs = ", ".join(outs) + ("," if len(outs) == 1 else "") if outs else "_"
         body.raw(f"{lhs} = {name}(" + ", ".join("{}" for _ in ins) + ")", *ins)
     body.new_segment(0)
@@ -486,91 +450,63 @@ def _fold_constants(p: Program, em: _Emitter, pinned: frozenset[int] = frozenset
     return dataclasses.replace(p, blocks=blocks)
 
 
-def derivative_values(cont_blocks: list[BlockCode], cstates: list[State]) -> dict[int, Var]:
-    from mbd.errors import SimulationError
-    deriv_of = {op.attrs["state"].id: op.args[0] for c in cont_blocks for op in c.derivative_ops
-                if op.kind == "derivative"}
-    missing = [s for s in cstates if s.id not in deriv_of]
-    if missing:
-        raise SimulationError(f"{missing[0].origin}: continuous state {missing[0].name!r} has no derivative")
-    return deriv_of
+#: the time names of the RK4 stages, by stage time (fraction of the tick)
+_STAGE_TIME = {Fraction(0): "t", Fraction(1, 2): "t_h", Fraction(1): "t_1"}
 
 
-def derivative_slice(cont_blocks: list[BlockCode], deriv_of: dict[int, Var]) -> list[Op]:
-    """The continuous ops (outputs, then derivatives) that the derivatives depend on, in order:
-    a stage re-evaluates only what feeds a derivative."""
-    ops = [op for c in cont_blocks for op in c.output_ops if not _hoistable(op)]
-    ops += [op for c in cont_blocks for op in c.derivative_ops if not _hoistable(op) and op.dst is not None]
-    needed = {v.id for v in deriv_of.values()}
-    kept: list[Op] = []
-    for op in reversed(ops):
-        if op.dst.id in needed:
-            kept.append(op)
-            needed.update(a.id for a in op.args)
-    kept.reverse()
-    return kept
-
-
-def _rk4(p, body: _Body, cont_blocks, cstates, cont_defined, vname, sname, solver_step) -> None:
+def _rk4(p: Program, body: _Body, cp: ContinuousPhase, sname: Callable[[State], str],
+         solver_step: float | None) -> None:
     from mbd.block import seconds_to_fraction
-    from mbd.errors import SimulationError
     h_frac = seconds_to_fraction(solver_step) if solver_step else p.base_tick
     if h_frac != p.base_tick:
         raise SimulationError(f"the RK4 step {float(h_frac)} s must equal the base tick "
                               f"{float(p.base_tick)} s (every discrete period is a multiple of it)")
     h = float(h_frac)
-    deriv_of = derivative_values(cont_blocks, cstates)
-    stage_ops = derivative_slice(cont_blocks, deriv_of)
-    derivative_only = [op for c in cont_blocks for op in c.derivative_ops
-                       if not _hoistable(op) and op.dst is not None]
     num, den = p.base_tick.numerator, p.base_tick.denominator
     body.raw("# continuous integration: classical RK4 over one tick")
-    for stage in (1, 2, 3, 4):
-        suffix = "" if stage == 1 else f"_{stage}"
+    for stage, after in zip(cp.stages, cp.stages[1:] + (None,)):
+        suffix = "" if stage.number == 1 else f"_{stage.number}"
 
-        def vn(v: Var, suffix=suffix) -> str:
-            return f"v{v.id}{suffix}" if v.id in cont_defined else f"v{v.id}"
+        def vn(v: Var, suffix: str = suffix) -> str:
+            return f"v{v.id}{suffix}" if v.id in cp.stage_vars else f"v{v.id}"
 
-        def sn(s: State, stage=stage) -> str:
-            return sname(s) if stage == 1 else f"x{s.id}_{stage}"
+        def sn(s: State, number: int = stage.number) -> str:
+            return sname(s) if number == 1 else f"x{s.id}_{number}"
 
-        tname = {1: "t", 2: "t_h", 3: "t_h", 4: "t_1"}[stage]
-        if stage == 2:  # stage times from the tick count, exactly as t itself
+        tname = _STAGE_TIME[stage.time]
+        if stage.number == 2:  # stage times from the tick count, exactly as t itself
             body.raw(f"t_h = (2 * k + 1) * {num} / {2 * den}")
             body.raw(f"t_1 = (k + 1) * {num} / {den}")
-        # stage 1 reuses the tick's outputs; later stages re-evaluate what the derivatives need
-        ops = [op for op in stage_ops if op in derivative_only] if stage == 1 else stage_ops
-        for op in ops:
+        for op in stage.ops:
             # a discontinuous source reads the major-step time t in every stage (it holds over
             # the step: docs/simulation.md)
             body.op(op, vn, "t" if reads_major_time(op) else tname, sn)
-        for s in cstates:
-            body.raw(f"d{s.id}_{stage} = {{}}", vn(deriv_of[s.id]))
-        if stage < 4:
-            c = h / 2 if stage < 3 else h
-            for s in cstates:
-                body.raw(f"x{s.id}_{stage + 1} = {sname(s)} + {c!r} * d{s.id}_{stage}")
-    for s in cstates:
+        for s, d in zip(cp.states, cp.derivatives):
+            body.raw(f"d{s.id}_{stage.number} = {{}}", vn(d))
+        if after is not None:
+            c = float(after.time) * h
+            for s in cp.states:
+                body.raw(f"x{s.id}_{after.number} = {sname(s)} + {c!r} * d{s.id}_{stage.number}")
+    for s in cp.states:
         body.raw(f"{sname(s)} = {sname(s)} + {h / 6!r} * (d{s.id}_1 + 2.0 * (d{s.id}_2 + d{s.id}_3) + d{s.id}_4)")
 
 
-def _scipy(p, em: _Emitter, body: _Body, cont_blocks, cstates, cont_defined, vname, sname, method, rtol, atol) -> None:
+def _scipy(p: Program, em: _Emitter, body: _Body, cp: ContinuousPhase, vname: Callable[[Var], str],
+           sname: Callable[[State], str], method: str, rtol: float, atol: float) -> None:
     from scipy.integrate import solve_ivp
-    from mbd.errors import SimulationError
-    deriv_of = derivative_values(cont_blocks, cstates)
     # the major-step time is not re-evaluated between ticks: it is held (the tick's t), like a
-    # discrete output (it is not in cont_defined)
-    ops = [op for op in derivative_slice(cont_blocks, deriv_of) if not reads_major_time(op)]
-    operands = [a for op in ops for a in op.args] + list(deriv_of.values())
-    held = sorted({a.id for a in operands if a.id not in cont_defined})
+    # discrete output (it is no stage var)
+    ops = [op for op in cp.slice if not reads_major_time(op)]
+    operands = [a for op in ops for a in op.args] + list(cp.derivatives)
+    held = sorted({a.id for a in operands if a.id not in cp.stage_vars})
     fn = _Body(em)
-    for i, s in enumerate(cstates):
+    for i, s in enumerate(cp.states):
         fn.raw(f"y{s.id} = y[{i}]")
     for j, vid in enumerate(held):
         fn.raw(f"v{vid} = H[{j}]")
     for op in ops:
         fn.op(op, vname, "t", lambda s: f"y{s.id}")
-    fn.raw("return [" + ", ".join("{}" for _ in cstates) + "]", *(vname(deriv_of[s.id]) for s in cstates))
+    fn.raw("return [" + ", ".join("{}" for _ in cp.states) + "]", *(vname(d) for d in cp.derivatives))
     source = "def _deriv(t, y, H):\n" + "\n".join(fn.render("    ")) + "\n"
     ns = dict(em.bindings)
     exec(compile(source, f"<mbd:{p.name}:deriv>", "exec"), ns)
@@ -584,10 +520,10 @@ def _scipy(p, em: _Emitter, body: _Body, cont_blocks, cstates, cont_defined, vna
 
     em.bindings["_integrate"] = integrate
     num, den = p.base_tick.numerator, p.base_tick.denominator
-    ys = ", ".join(sname(s) for s in cstates)
+    ys = ", ".join(sname(s) for s in cp.states)
     slots = ", ".join("{}" for _ in held)
     body.raw("# continuous integration: scipy solve_ivp from this tick to the next")
-    body.raw(f"{ys}{',' if len(cstates) == 1 else ''} = _integrate(t, (k + 1) * {num} / {den}, [{ys}], "
+    body.raw(f"{ys}{',' if len(cp.states) == 1 else ''} = _integrate(t, (k + 1) * {num} / {den}, [{ys}], "
              f"({slots}{',' if len(held) == 1 else ''}))", *(f"v{vid}" for vid in held))
 
 
@@ -612,24 +548,14 @@ class ComponentStep:
 
 
 def compile_component_step(p: Program) -> ComponentStep:
-    """Python step functions of a component's program (``component_interface(c).program``)."""
-    from mbd.errors import SimulationError
-
+    """Python step functions of a component's program (``component_interface(c).program``): one
+    per rate, printing the tick plan's phases of that rate; the values the plan holds between
+    rates live in the state list after the states."""
     em = _Emitter()
+    plan = tick_plan(p)
     slot = {st.id: i for i, st in enumerate(p.states)}
-    rate_of: dict[int, Rate] = {}
-    for c in p.blocks:
-        for op in c.output_ops + c.update_ops:
-            # inputs and calibrations read the same at every rate of a step; every other value
-            # another rate reads is held (a state read included: a faster update may have run)
-            if op.dst is not None and op.kind not in ("input", "param"):
-                rate_of[op.dst.id] = c.rate
-    held: dict[int, int] = {}
-    for c in p.blocks:
-        for op in c.output_ops + c.update_ops:
-            for a in op.args:
-                if a.id in rate_of and rate_of[a.id] != c.rate and a.id not in held:
-                    held[a.id] = len(slot) + len(held)
+    held = {v.id: len(slot) + j for j, v in enumerate(plan.held)}
+
     def vname(v: Var) -> str:
         return f"S[{held[v.id]}]" if v.id in held else f"v{v.id}"
 
@@ -641,29 +567,25 @@ def compile_component_step(p: Program) -> ComponentStep:
     outs_of_rate: list[list[str]] = []
     for ri in range(len(p.rates)):
         body = _Body(em)
-        blocks = [c for c in p.blocks if c.rate == Rate.discrete(ri)]
         # inputs and calibrations are read the same at every rate: each rate's function reads
         # the ones it uses itself (the unused ones are dead and not printed)
-        for c in p.blocks:
-            if c.rate != Rate.discrete(ri):
-                for op in c.output_ops + c.update_ops:
-                    if op.kind in ("input", "param"):
-                        body.op(op, vname, "0.0", sname)
-        for c in blocks:
-            for op in c.output_ops:
+        for op in plan.invariant_reads[ri]:
+            body.op(op, vname, "0.0", sname)
+        for step in plan.outputs_of_rate(ri):
+            for op in step.ops:
                 if op.kind == "time":
                     raise SimulationError(f"{op.origin}: a component stepped on its own has no time")
                 body.op(op, vname, "0.0", sname)
-        commits = []
-        for c in blocks:
-            for op in c.update_ops:
-                if op.kind == "update":
-                    commits.append((sname(op.attrs["state"]), vname(op.args[0])))
-                else:
+        group = plan.update_group(ri)
+        if group is not None:
+            for step in group.steps:
+                for op in step.ops:
                     body.op(op, vname, "0.0", sname)
-        for target, value in commits:
-            body.raw(f"{target} = {{}}", value)
-        outs = [(n, v) for n, v, _ in p.outputs if rate_of.get(v.id, Rate.discrete(ri)) == Rate.discrete(ri)]
+            # state reads are local copies (or held slots) taken before the first write: the
+            # plan's snapshots need no statement of their own
+            for cm in group.commits:
+                body.raw(f"{sname(cm.state)} = {{}}", vname(cm.value))
+        outs = plan.rate_outputs[ri]
         outs_of_rate.append([n for n, _ in outs])
         body.raw("return (" + "".join("{}, " for _ in outs) + ")", *(vname(v) for _, v in outs))
         keep = frozenset(vname(Var(i, DOUBLE)) for i in held)
