@@ -271,11 +271,11 @@ def reader_tolerances(program, result: SimResult) -> dict[str, tuple[float, floa
     """The tolerance of each logged signal of ``result`` (:func:`type_tolerance`): a double signal
     that drives a component inport gets that inport's LSB. ``program`` is the MIL-fixed program
     of the same model (``mbd.compiler.Program``), where the inports' conversions are visible."""
-    from mbd.diagram import Inport
+    from mbd.compiler import BlockRole
 
     reader_lsb: dict[int, float] = {}
     for code in program.blocks:
-        if isinstance(code.block, Inport) and code.component is not None:
+        if code.role is BlockRole.BOUNDARY_INPORT:
             for op in code.output_ops:
                 if op.kind == "convert" and op.dst.type.is_fixed:
                     reader_lsb[op.args[0].id] = 2.0 ** -op.dst.type.frac

@@ -23,10 +23,11 @@ from typing import Any
 import numpy as np
 
 from mbd.block import seconds_to_fraction
-from mbd.compiler import Rate, component_interface
+from mbd.compiler import component_interface
 from mbd.diagram import Diagram
 from mbd.errors import SilError
 from mbd.pybackend import ExternalComponent
+from mbd.schedule import ExternalCall, tick_plan
 from mbd.simulate import SimResult, Simulator, result_from_logs
 
 IMPLEMENTATIONS = ("mil-float", "mil-fixed", "sil", "sil-accelerated")
@@ -62,37 +63,43 @@ def find_placements(model: Diagram, generated: Path | None = None) -> dict[str, 
 def _external(built: Any, program, path: str) -> ExternalComponent:
     """Adapt a built component to the Python backend: inports in, outports of the rate out.
 
-    Ports are matched to struct members by name (the manifest's ``name`` -> ``c_name``), never by
-    position: the closed loop lists a component's ports in its own order (``ComponentIO``), which
-    need not be the order of the generated structs (the component program's)."""
+    Which step functions are called, in which order (the ECU scheduler's: fastest first, then by
+    offset) and which outports each returns is the tick plan's call of the component
+    (``mbd.schedule.ExternalCall``). Ports are matched to struct members by name (the manifest's
+    ``name`` -> ``c_name``), never by position: the closed loop lists a component's ports in its
+    own order (``ComponentIO``), which need not be the order of the generated structs (the
+    component program's)."""
+    planned = next(c for c in tick_plan(program, [path]).outputs
+                   if isinstance(c, ExternalCall) and c.component == path)
     io = program.component_io[path]
     rate_index = {(seconds_to_fraction(r.period), seconds_to_fraction(r.offset)): i
                   for i, r in enumerate(program.rates)}
-    block_rate = {v.id: c.rate for c in program.blocks for v in c.outputs.values()}
     in_member = _members_by_port(built, "inputs", [n for n, _ in io.inports])
     out_member = _members_by_port(built, "outputs", [n for n, _ in io.outports])
     inp, out, state, cal = built.new_inputs(), built.new_outputs(), built.new_state(), built.default_cal()
-    calls, outputs = [], {}
+    step_of_rate = {}
     for suffix in built.rates:
         period, offset = _rate_of_suffix(built, suffix)
         key = (seconds_to_fraction(period), seconds_to_fraction(offset))
         if key not in rate_index:
             raise SilError(f"{built.component}: the rate {period:g} s (offset {offset:g} s) of "
                            f"{built.component}_step_{suffix} is not a rate of the model")
-        ri = rate_index[key]
-        step = built.step(suffix)
-        outs = [(out_member[n], n) for n, v in io.outports if block_rate.get(v.id) == Rate.discrete(ri)]
-        setters = [(in_member[n], j) for j, (n, _) in enumerate(io.inports)]
+        step_of_rate[rate_index[key]] = built.step(suffix)
+    setters = [(in_member[n], j) for j, (n, _) in enumerate(planned.inports)]
+    calls, outputs = [], {}
+    for ri, written in zip(planned.rates, planned.outports):
+        if ri not in step_of_rate:
+            raise SilError(f"{built.component}: the model runs it at {program.rates[ri]}, but its "
+                           "generated code has no step function for that rate")
+        outs = [(out_member[n], n) for n, _ in written]
 
-        def call(*values, step=step, outs=outs, setters=setters):
+        def call(*values, step=step_of_rate[ri], outs=outs):
             for member, j in setters:
                 setattr(inp, member, values[j])
             step(state, cal, inp, out)
             return tuple(getattr(out, m) for m, _ in outs)
         calls.append((ri, call))
         outputs[ri] = [n for _, n in outs]
-    # the ECU scheduler's order at a tick where several rates hit: fastest first, then by offset
-    calls.sort(key=lambda c: (program.rates[c[0]].period, program.rates[c[0]].offset))
     init = getattr(built.lib, f"{built.component}_init")
     ext = ExternalComponent(calls, outputs)
     ext.state = state  # type: ignore[attr-defined]
