@@ -31,6 +31,15 @@ from mbd.schedule import ExternalCall, tick_plan
 _STAGE_TIME = {Fraction(0): "t", Fraction(1, 2): "t_h", Fraction(1): "t_1"}
 
 
+def _reads_in_place(op: Op) -> bool:
+    """A read of a continuous state names the state itself: it changes only in phase 3, after
+    every reader of the tick. A discrete state read is a local of its own, set at the hits of
+    its block, as in the Python backend: between hits it holds the value of the last hit (the
+    state may have been updated since), and every commit of the tick reads the values of before
+    the update phase."""
+    return op.kind == "state" and op.attrs["state"].kind == "continuous"
+
+
 def _component_calls(call: ExternalCall, code: "ComponentCode", p: Program, names: dict[int, str]) -> list[str]:
     """The plan's call of a component: the inputs written, the step functions of its rates called
     (fastest first), the outputs read back. Ports are matched to struct members by name. A step
@@ -86,7 +95,7 @@ def print_closed_loop(p: Program, name: str | None = None,
     for c in p.blocks:
         for op in c.output_ops + c.update_ops + c.derivative_ops:
             if op.dst is not None:
-                if op.kind == "state":
+                if _reads_in_place(op):
                     names[op.dst.id] = state_name[op.attrs["state"].id]
                 elif op.kind == "time":
                     names[op.dst.id] = "t"
@@ -103,7 +112,10 @@ def print_closed_loop(p: Program, name: str | None = None,
     lines: list[str] = []
 
     def emit(op: Op, printer: _Printer, indent: str = "    ", hoisting: bool = False) -> None:
-        if op.dst is None or op.kind in ("state", "time") or (plan.is_hoisted(op) and not hoisting):
+        if op.dst is None or op.kind == "time" or _reads_in_place(op) or (plan.is_hoisted(op) and not hoisting):
+            return
+        if op.kind == "state":
+            lines.append(f"{indent}{printer.names[op.dst.id]} = {state_name[op.attrs['state'].id]};")
             return
         if op.kind == "param":
             lines.append(f"{indent}{printer.names[op.dst.id]} = {literal(op.attrs['param'].stored, op.dst.type)};")
@@ -132,7 +144,7 @@ def print_closed_loop(p: Program, name: str | None = None,
             current = None
             body.extend(_component_calls(item, components[item.component], p, names))
             continue
-        ops = [op for op in item.ops if op.dst is not None and op.kind not in ("state", "time")]
+        ops = [op for op in item.ops if op.dst is not None and op.kind != "time" and not _reads_in_place(op)]
         if not ops:
             continue
         if item.rate != current:
@@ -158,14 +170,10 @@ def print_closed_loop(p: Program, name: str | None = None,
             body.append(f"            /* {c_comment(step.path)} (update) */")
             for op in step.ops:
                 emit(op, pr, "            ")
-        # C reads a state in place: a commit of a value another commit overwrites reads a copy
-        # taken before the first write
-        snapshot = {st.id: f"old_{j + 1}" for j, st in enumerate(group.snapshots)}
-        for st in group.snapshots:
-            body.append(f"            const {ctype(st.type)} {snapshot[st.id]} = {state_name[st.id]};")
+        # a discrete state read is a local, copied at its block's hit, before any write: the
+        # plan's snapshots are met by construction (no commit reads a state in place)
         for cm in group.commits:
-            value = snapshot[cm.snapshot.id] if cm.snapshot is not None else names[cm.value.id]
-            body.append(f"            {state_name[cm.state.id]} = {value};")
+            body.append(f"            {state_name[cm.state.id]} = {names[cm.value.id]};")
         body.append("        }")
     cp = plan.continuous
     if cp is not None:

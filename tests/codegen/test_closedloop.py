@@ -83,3 +83,53 @@ def test_closed_loop_with_the_generated_ecu_code_is_bit_identical_to_mil_fixed(t
     for i, sig in enumerate(signals):
         np.testing.assert_array_equal(got[i], ref.stored[sig.name].astype(np.float64), err_msg=sig.name)
     assert component_interface(model.find("cruise_ctrl")).outports[0].type.name == "sfix16_En14"
+
+
+def _delay_line_model():
+    """A counter c (a UnitDelay fed back through +1) at 30 ms offset 10 ms into a Delay of 3,
+    and a 20 ms UnitDelay sampling an integrator of 1 (x = t): the state commits of the delay
+    line must take effect together (x2 := old x1, x3 := old x2), the sampler commits a
+    continuous state."""
+    from mbd.blocks import Constant, Delay, Integrator, Sum, UnitDelay
+    from mbd.diagram import Diagram
+
+    m = Diagram("dl")
+    x = m.add(Integrator(0.0), "x")
+    m.connect(m.add(Constant(1.0), "one"), x)
+    sampler = m.add(UnitDelay(0.0, sample_time=0.02), "sampler")
+    m.connect(x, sampler)
+    c = m.add(UnitDelay(0, dtype="int16", sample_time=(0.03, 0.01)), "c")
+    inc = m.add(Sum("++", dtype="int16"), "inc")
+    m.connect(c, inc.inp.u1)
+    m.connect(m.add(Constant(1, "int16"), "step"), inc.inp.u2)
+    m.connect(inc, c)
+    d = m.add(Delay(3, dtype="int16"), "d")
+    m.connect(c, d)
+    m.log(c.out.y, name="c")
+    m.log(d.out.y, name="d")
+    m.log(sampler.out.y, name="sampled")
+    return m
+
+
+def test_state_writes_take_effect_together_in_the_c_loop(tmp_path):
+    sim = Simulator(_delay_line_model(), mode="fixed", dt=0.01)
+    n = 40
+    ref = sim.run(n * 0.01)
+    ffi, lib = build(sim.program, tmp_path)
+    signals = sim.program.signals
+    log = ffi.new("double[]", len(signals) * (n + 1))
+    final = ffi.new("double[]", len(sim.program.states))
+    assert lib.loop_run(n, log, final) == n
+    got = dict(zip([s.name for s in signals],
+                   np.frombuffer(ffi.buffer(log), dtype=np.float64).reshape(len(signals), n + 1)))
+    # by hand: the 30 ms rate hits at ticks 1, 4, 7, ...; at its j-th hit c = j and the delay
+    # shows c three hits ago (its initial 0 before); both read 0 before the first hit
+    hits = [(k - 1) // 3 if k >= 1 else None for k in range(n + 1)]
+    want_c = [0 if j is None else j for j in hits]
+    want_d = [0 if j is None else max(j - 3, 0) for j in hits]
+    assert list(got["c"]) == want_c and list(ref.stored["c"]) == want_c
+    assert list(got["d"]) == want_d and list(ref.stored["d"]) == want_d
+    # the sampler shows x = t of its previous 20 ms hit (0 before its second hit)
+    want_s = [0.02 * (k // 2 - 1) if k >= 2 else 0.0 for k in range(n + 1)]
+    np.testing.assert_allclose(got["sampled"], want_s, rtol=0, atol=1e-12)
+    assert np.array_equal(got["sampled"], ref.stored["sampled"])
