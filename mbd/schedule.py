@@ -25,8 +25,8 @@ API
 * ``guards``: one :class:`RateGuard` per discrete rate, ``guards[i].rate == i``: rate ``i`` hits
   at tick ``k`` iff ``k >= offset and (k - offset) % period == 0`` (:meth:`RateGuard.hits`),
   period and offset in base ticks, exact;
-* ``constant``: the :class:`BlockStep` of every constant-rate block, in sorted order: computed
-  once, before the first tick;
+* ``constant``: the :class:`BlockStep` of every constant-rate block that is not replaced, in
+  sorted order: computed once, before the first tick;
 * ``outputs``: phase 1 of a tick, in sorted (execution) order: a :class:`BlockStep` (its
   outputs) for every block that is neither constant nor replaced, at its rate (a discrete one runs
   only when its guard hits), and one :class:`ExternalCall` per external component, at the place
@@ -60,9 +60,11 @@ API
 In an :class:`UpdateGroup` the ``update`` ops are not among them: they are the group's commits.
 
 ``ExternalCall(component, rates, inports, outports)``: at this point of the output phase, for
-each rate index in ``rates`` (the component's rates, fastest first) whose guard hits, call the
-component's step of that rate with the values of ``inports`` (``(name, var)``, ``ComponentIO``
-order); ``outports[j]`` lists the ``(name, var)`` that the step of ``rates[j]`` writes.
+each rate index in ``rates`` (the rates of the component's live blocks, fastest first) whose guard
+hits, call the component's step of that rate with the values of ``inports`` (``(name, var)``,
+``ComponentIO`` order); ``outports[j]`` lists the ``(name, var)`` that the step of ``rates[j]``
+writes. (A component compiled alone can have a step function for a rate whose blocks are all
+dead: it does nothing and is not called.)
 
 ``UpdateGroup(rate, steps, commits, snapshots)``: the update code of the blocks at ``rate``
 (``steps``), then the state writes (``commits``: :class:`Commit` ``(state, value, snapshot)``, in
@@ -71,7 +73,8 @@ group's first write. A commit whose value is the current value of a state this g
 (a delay line shifting, ``x2 := x1``) has ``snapshot`` set to that state: a backend that reads
 states in place must copy each state of ``snapshots`` (in first-use order) before the first write
 and read the copy. (A backend whose state reads already copy the value, as the Python backend's
-``v = s`` does, meets this by construction. No commit reads a state of another group: a discrete
+``v = s`` and the accelerated C loop's locals do, meets this by construction; the C component
+printer reads states in place and prints the snapshots. No commit reads a state of another group: a discrete
 update reads vars of its own rate, or of a slower rate through a delayed ``RateTransition`` at
 the faster rate, whose group runs first; continuous states change only in phase 3.)
 
@@ -329,7 +332,8 @@ def tick_plan(p: Program, external: Iterable[str] = ()) -> TickPlan:
                                if computed_at.get(v.id, Rate.discrete(ri)) == Rate.discrete(ri))
                          for ri in range(len(p.rates)))
 
-    return TickPlan(p, ext, guards, tuple(step(c, c.output_ops) for c in p.blocks if c.rate.is_constant),
+    return TickPlan(p, ext, guards, tuple(step(c, c.output_ops) for c in p.blocks
+                                         if c.rate.is_constant and id(c) not in replaced),
                     tuple(outputs), tuple(updates), _continuous_phase(p), hoisted, pinned,
                     MappingProxyType(computed_at), frozenset(invariant), tuple(held.values()),
                     invariant_reads, rate_outputs)
