@@ -74,9 +74,10 @@ group's first write. A commit whose value is the current value of a state this g
 states in place must copy each state of ``snapshots`` (in first-use order) before the first write
 and read the copy. (A backend whose state reads already copy the value, as the Python backend's
 ``v = s`` and the accelerated C loop's locals do, meets this by construction; the C component
-printer reads states in place and prints the snapshots. No commit reads a state of another group: a discrete
-update reads vars of its own rate, or of a slower rate through a delayed ``RateTransition`` at
-the faster rate, whose group runs first; continuous states change only in phase 3.)
+printer reads states in place and prints the snapshots. No commit reads a state of another
+group: a discrete update reads vars of its own rate, or of a slower rate through a delayed
+``RateTransition`` at the faster rate, whose group runs first; continuous states change only in
+phase 3.)
 
 ``ContinuousPhase(states, derivatives, slice, stages, stage_vars)``: ``derivatives[j]`` is the
 var of ``d states[j] / dt``; ``slice`` the ops (continuous outputs, then derivative code) that
