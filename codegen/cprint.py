@@ -24,7 +24,7 @@ results are rounded through ``(float)`` from a double computation, as ``mbd.fixp
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -813,26 +813,6 @@ def block_comment(path: str, kind: str, ids: Sequence[str] = ()) -> CComment:
     ids = requirement_ids(ids, path) if ids else ()
     return CComment(f"{label}{' (update)' if kind == 'update' else ''}{requirement_tag(ids)}",
                     Trace(label, kind, tuple(ids)))
-
-
-def snapshot_commits(commits: Sequence[tuple[CExpr, CExpr]], states: Mapping[CExpr, str],
-                     namer: "Callable[[str], str] | None" = None) -> list[CStmt]:
-    """State writes ``target = value`` that all take effect together, as statements: a value that
-    is itself a state (a key of ``states``, which maps each state to its C type; a delay line
-    shifting, ``x2 = x1``) is read into a ``const`` local before the first write. The local is
-    named ``namer("old_<state>")`` (``old_<n>`` without a namer), one per state read."""
-    snaps: dict[CExpr, CIdent] = {}
-    reads: list[CStmt] = []
-    writes: list[CStmt] = []
-    for target, value in commits:
-        if value in states:
-            if value not in snaps:
-                base = "old_" + (value.member if isinstance(value, CMember) else expr_text(value))
-                snaps[value] = CIdent(namer(base) if namer else f"old_{len(snaps) + 1}")
-                reads.append(CDecl(states[value], snaps[value].name, value))
-            value = snaps[value]
-        writes.append(CAssign(target, value))
-    return reads + writes
 
 
 def _member(path: str, comp_path: str) -> str:

@@ -114,16 +114,6 @@ def test_block_comment_traces_its_block_and_sorted_ids():
     assert stmt_lines(cprint.block_comment("c/e", "output")) == ["/* c/e */"]
 
 
-def test_state_commits_read_a_shifted_state_before_writing_it():
-    """A delay line x2 <- x1, x1 <- u: x1's old value must reach x2, so it is read first."""
-    x1, x2, u = CMember("s", "x1"), CMember("s", "x2"), CMember("in", "u")
-    stmts = cprint.snapshot_commits([(x2, x1), (x1, u)], {x1: "int16_t", x2: "int16_t"}, lambda base: base)
-    assert [ln for st in stmts for ln in stmt_lines(st)] == [
-        "const int16_t old_x1 = s->x1;", "s->x2 = old_x1;", "s->x1 = in->u;"]
-    plain = cprint.snapshot_commits([(x1, u)], {x1: "int16_t"})
-    assert [ln for st in plain for ln in stmt_lines(st)] == ["s->x1 = in->u;"]
-
-
 # ===================================================================== a profile without int64_t
 def _no_int64():
     from dataclasses import replace
