@@ -1,0 +1,121 @@
+"""What every test shares: the check that a test which runs a C compiler is marked ``sil``.
+
+The tiers (README, "Tests"): ``pytest`` runs everything but ``slow`` (the gate CI runs);
+``pytest -m "not sil and not slow"`` is the fast tier, with no C compiler; ``pytest -m slow`` the
+long campaigns. For the fast tier to mean something, ``sil`` must be on every test that compiles
+C, and this file enforces it: while a test without the marker runs (its setup, call and teardown,
+session fixtures set up for it included), every C compiler on ``PATH`` is shadowed by a recording
+shim, so a compiler started by cffi, ``sil.build``, ``subprocess`` or a child process (``mbd
+verify`` in a subprocess) is seen, and the test fails naming the commands. A compiler named by an
+absolute path bypasses the shim; nothing in the toolchain does that. The shims run the real
+compiler, so the test behaves as it would without them.
+
+A session fixture that compiles is charged to the first test that asks for it; in the fast tier
+that is a test without ``sil``, so the check is complete there.
+"""
+from __future__ import annotations
+
+import os
+import shutil
+import stat
+import tempfile
+from pathlib import Path
+
+import pytest
+
+#: the C compilers the toolchain and the tests run (sil.build's sysconfig CC is gcc or cc)
+COMPILERS = ("gcc", "cc", "clang", "avr-gcc", "arm-none-eabi-gcc")
+#: the environment variable the shims append their command lines to
+LOG_VARIABLE = "MBD_TEST_COMPILER_LOG"
+
+_SHIM = """#!/bin/sh
+# recording shim of tests/conftest.py: note the command, then run the real compiler
+printf '%s\\n' "{name} $*" >> "${{{log}:-/dev/null}}"
+exec {real} "$@"
+"""
+
+_state = pytest.StashKey[dict]()
+
+
+def _install_shims(folder: Path) -> dict[str, str]:
+    """A shim per compiler found on ``PATH`` (none for one that is missing, so that a test's
+    ``shutil.which`` still tells what is installed): ``{name: real path}``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    found = {}
+    for name in COMPILERS:
+        real = shutil.which(name)
+        if real is None:
+            continue
+        shim = folder / name
+        shim.write_text(_SHIM.format(name=name, log=LOG_VARIABLE, real=real))
+        shim.chmod(shim.stat().st_mode | stat.S_IXUSR | stat.S_IXGRP | stat.S_IXOTH)
+        found[name] = real
+    return found
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    folder = Path(tempfile.mkdtemp(prefix="mbd-compiler-shims-"))
+    config.stash[_state] = {"folder": folder, "log": folder / "invocations.log",
+                            "compilers": _install_shims(folder / "bin")}
+
+
+def pytest_unconfigure(config: pytest.Config) -> None:
+    state = config.stash.get(_state, None)
+    if state is not None:
+        shutil.rmtree(state["folder"], ignore_errors=True)
+
+
+def _guarded(item: pytest.Item) -> bool:
+    return item.get_closest_marker("sil") is None
+
+
+def _log_size(log: Path) -> int:
+    try:
+        return log.stat().st_size
+    except FileNotFoundError:
+        return 0
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_setup(item: pytest.Item):
+    state = item.config.stash[_state]
+    if _guarded(item) and state["compilers"]:
+        item.stash[_state] = {"path": os.environ.get("PATH", ""), "log": os.environ.get(LOG_VARIABLE),
+                              "start": _log_size(state["log"])}
+        os.environ["PATH"] = f"{state['folder'] / 'bin'}{os.pathsep}{os.environ.get('PATH', '')}"
+        os.environ[LOG_VARIABLE] = str(state["log"])
+    yield
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_teardown(item: pytest.Item, nextitem: pytest.Item | None):
+    yield
+    saved = item.stash.get(_state, None)
+    if saved is not None:
+        os.environ["PATH"] = saved["path"]
+        if saved["log"] is None:
+            os.environ.pop(LOG_VARIABLE, None)
+        else:
+            os.environ[LOG_VARIABLE] = saved["log"]
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item: pytest.Item, call: pytest.CallInfo):
+    outcome = yield
+    saved = item.stash.get(_state, None)
+    if saved is None or saved.get("reported"):
+        return
+    log = item.config.stash[_state]["log"]
+    if _log_size(log) <= saved["start"]:
+        return
+    with open(log, "rb") as f:
+        f.seek(saved["start"])
+        commands = f.read().decode(errors="replace").splitlines()
+    saved["reported"] = True
+    report = outcome.get_result()
+    shown = "\n".join(f"  {c[:300]}" for c in commands[:5])
+    more = f"\n  ... {len(commands) - 5} more" if len(commands) > 5 else ""
+    report.outcome = "failed"
+    report.longrepr = (f"{item.nodeid} ran a C compiler ({len(commands)} command(s), in its {call.when}) but "
+                       f"is not marked `sil` (tests/conftest.py):\n{shown}{more}\n"
+                       "mark it @pytest.mark.sil (or its module: pytestmark = pytest.mark.sil)")
