@@ -11,7 +11,7 @@ from codegen.closedloop import print_closed_loop
 from models import cruise_control as cc
 from mbd.simulate import Simulator
 
-from _cbuild import load_extension
+from support.cbuild import load_extension
 
 RUNTIME = Path(__file__).resolve().parents[2] / "codegen" / "runtime"
 FLAGS = ["-std=c99", "-O2", "-fno-wrapv", "-ffp-contract=off", "-UNDEBUG"]

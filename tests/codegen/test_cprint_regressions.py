@@ -351,7 +351,7 @@ def test_closed_loop_with_lookups_outside_and_inside_the_component_compiles_and_
     from mbd.diagram import Diagram
     from mbd.simulate import Simulator
 
-    from _cbuild import load_extension
+    from support.cbuild import load_extension
 
     def controller() -> Component:
         c = Component("ctl", 0.01)

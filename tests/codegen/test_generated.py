@@ -30,7 +30,7 @@ from mbd.pybackend import compile_component_step
 from codegen.ecu import ECU
 from models.ecus import ECUS
 
-from _cbuild import load_extension
+from support.cbuild import load_extension
 
 ROOT = Path(__file__).resolve().parents[2]
 GENERATED = ROOT / "generated_c"

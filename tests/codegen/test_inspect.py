@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -19,8 +18,8 @@ from mbd.errors import CodegenError
 from codegen.ecu import ECU
 from models.ecus import ECUS
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_generated import kitchen_sink  # noqa: E402
+# a sibling test module: pytest's default (prepend) import mode puts this folder on sys.path
+from test_generated import kitchen_sink
 
 REPO = Path(__file__).resolve().parents[2]
 needs_gcc = pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("size") is None,

@@ -142,16 +142,17 @@ def test_generating_twice_is_byte_identical(tmp_path):
 
 
 def test_output_does_not_depend_on_hash_seed(tmp_path):
-    script = f"""
+    script = """
 import sys
-sys.path.insert(0, {str(Path(__file__).parent)!r})
 import test_package as t
 from codegen.package import generate_ecu
 generate_ecu(t.two_component_ecu(), sys.argv[1], t.stand_in_printer)
 """
+    # the child imports this module and the packages: this folder and the repository on its path
+    path = os.pathsep.join([str(Path(__file__).parent), str(REPO), os.environ.get("PYTHONPATH", "")])
     trees = []
     for seed in ("1", "2"):
-        env = dict(os.environ, PYTHONHASHSEED=seed)
+        env = dict(os.environ, PYTHONHASHSEED=seed, PYTHONPATH=path)
         out = tmp_path / seed
         r = subprocess.run([sys.executable, "-c", script, str(out)], env=env, cwd=REPO, capture_output=True, text=True)
         assert r.returncode == 0, r.stderr

@@ -6,7 +6,6 @@ import json
 import re
 import shutil
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -23,9 +22,9 @@ from mbd.errors import CodegenError
 from codegen.ecu import ECU
 from models.ecus import ECUS
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_generated import kitchen_sink  # noqa: E402
-from test_package import stand_in_printer, two_component_ecu  # noqa: E402
+# a sibling test module: pytest's default (prepend) import mode puts this folder on sys.path
+from test_generated import kitchen_sink
+from test_package import stand_in_printer, two_component_ecu
 
 REPO = Path(__file__).resolve().parents[2]
 COMMITTED = REPO / "generated_c"

@@ -10,7 +10,6 @@ References are the exact solutions of ``y = 2/(0.1 s + 1) u`` for piecewise-cons
 (``codegen.closedloop``) must be bit-identical to MIL."""
 from __future__ import annotations
 
-import importlib.util
 import math
 from pathlib import Path
 
@@ -23,6 +22,7 @@ from mbd.compiler import compile_model
 from mbd.diagram import Diagram
 from mbd.ir import reads_major_time
 from mbd.simulate import Simulator, simulate
+from support.cbuild import load_extension
 
 TAU, GAIN = 0.1, 2.0
 
@@ -124,15 +124,11 @@ def test_continuous_sources_keep_reading_the_stage_time():
 def _closed_loop_run(program, tmp_path: Path) -> tuple[np.ndarray, np.ndarray]:
     from codegen.closedloop import print_closed_loop
 
-    spec = importlib.util.spec_from_file_location(
-        "_cbuild_for_mbd_tests", Path(__file__).resolve().parents[1] / "codegen" / "_cbuild.py")
-    cbuild = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(cbuild)
     runtime = Path(__file__).resolve().parents[2] / "codegen" / "runtime"
     (tmp_path / "mbd_target.h").write_text("#define MBD_ARITHMETIC_SHIFT 1\n#define MBD_USE_FLOAT 1\n")
     ffi = cffi.FFI()
     ffi.cdef("int64_t loop_run(int64_t n_ticks, double *log, double *final_states);")
-    ffi, lib = cbuild.load_extension(ffi, "loop", tmp_path, print_closed_loop(program, "loop"),
+    ffi, lib = load_extension(ffi, "loop", tmp_path, print_closed_loop(program, "loop"),
                                      include_dirs=[str(tmp_path), str(runtime)],
                                      extra_compile_args=["-std=c99", "-O2", "-ffp-contract=off"],
                                      libraries=["m"])

@@ -17,7 +17,7 @@ from mbd.errors import DataTypeError, ParameterError
 from mbd.types import (BOOLEAN, DOUBLE, INT8, INT16, INT32, SINGLE, UINT8, fixdt,
                        parse_type)
 
-from _exact import ref_round
+from support.exact import ref_round
 
 T = parse_type
 MODES = fx.ROUNDING_MODES
@@ -617,7 +617,9 @@ def test_R14_lookup1d_rounds_once(mode):
 
 def ref_lookup1d(x, tx, bp, tbp, table, ttab, out, rnd):
     """Independent reference: reals as Fractions, linear scan for the segment."""
-    r = lambda q, t: Fraction(q) / Fraction(2) ** t.frac
+    def r(q, t):
+        return Fraction(q) / Fraction(2) ** t.frac
+
     xs = min(max(r(x, tx), r(bp[0], tbp)), r(bp[-1], tbp))
     b = [r(v, tbp) for v in bp]
     t = [r(v, ttab) for v in table]
@@ -664,7 +666,9 @@ def test_R14_lookup2d_bilinear_and_clamped():
 
 
 def ref_lookup2d(x, y, tx, ty, bpx, tbpx, bpy, tbpy, table, ttab, out, rnd):
-    r = lambda q, t: Fraction(q) / Fraction(2) ** t.frac
+    def r(q, t):
+        return Fraction(q) / Fraction(2) ** t.frac
+
     bx, by = [r(v, tbpx) for v in bpx], [r(v, tbpy) for v in bpy]
     xs = min(max(r(x, tx), bx[0]), bx[-1])
     ys = min(max(r(y, ty), by[0]), by[-1])
@@ -672,7 +676,9 @@ def ref_lookup2d(x, y, tx, ty, bpx, tbpx, bpy, tbpy, table, ttab, out, rnd):
     j = next(k for k in range(len(by) - 1) if by[k] <= ys <= by[k + 1])
     u = (xs - bx[i]) / (bx[i + 1] - bx[i])
     v = (ys - by[j]) / (by[j + 1] - by[j])
-    t = lambda a, b: r(table[a][b], ttab)
+    def t(a, b):
+        return r(table[a][b], ttab)
+
     z = ((1 - u) * (1 - v) * t(i, j) + u * (1 - v) * t(i + 1, j)
          + (1 - u) * v * t(i, j + 1) + u * v * t(i + 1, j + 1))
     return ref_fit(ref_round(z * Fraction(2) ** out.frac, rnd), out.signed, out.word, "saturate")
@@ -756,7 +762,10 @@ def test_R6_R9_R12_unary_minmax_compare_shift_against_fraction_reference():
         fns = (fx.negator(ta, out, rnd, ovf), fx.absolute(ta, out, rnd, ovf),
                fx.minimum(ta, tb, out, rnd, ovf), fx.maximum(ta, tb, out, rnd, ovf),
                fx.shifter(ta, n, out, rnd, ovf), fx.comparator(cmp, ta, tb))
-        to_out = lambda r: ref_fit(ref_round(r * Fraction(2) ** out.frac, rnd), out.signed, out.word, ovf)
+
+        def to_out(r, out=out, rnd=rnd, ovf=ovf):
+            return ref_fit(ref_round(r * Fraction(2) ** out.frac, rnd), out.signed, out.word, ovf)
+
         for _ in range(8):
             a = rng.choice([ta.min_stored, ta.max_stored, rng.randint(ta.min_stored, ta.max_stored)])
             b = rng.randint(tb.min_stored, tb.max_stored)

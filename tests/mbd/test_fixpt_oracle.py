@@ -69,7 +69,7 @@ from fxpmath import Fxp  # noqa: E402
 from mbd import fixpt as fx  # noqa: E402
 from mbd.types import DataType, fixdt  # noqa: E402
 
-from _exact import ref_round  # noqa: E402
+from support.exact import ref_round  # noqa: E402
 
 SEED = 2026
 BATCH = 48

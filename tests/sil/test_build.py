@@ -25,12 +25,13 @@ from models.cruise_control import cruise_controller
 from sil.build import (VARIANTS, BuildVariant, SanitizerError, SilError, build_component, build_unit,
                        cdef_from_header, check_interface, coverage_report, reset_coverage, run_sanitized)
 
-import _helpers
+import support.sil_helpers as _helpers
 
 ROOT = Path(__file__).resolve().parents[2]
 ADAS = ROOT / "generated_c" / "adas"
 COMP = "cruise_ctrl"
-HELPERS_DIR = Path(__file__).resolve().parent
+#: what a sanitized child needs on its path to import support.sil_helpers
+HELPERS_DIR = Path(__file__).resolve().parents[1]
 
 needs_gcc = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
 pytestmark = needs_gcc
@@ -315,24 +316,24 @@ def test_the_sanitizers_report_undefined_behaviour_and_bad_reads(cache):
         unit.lib
     args = ("bad", BAD_SOURCE, BAD_CDEF, str(cache))
     # in range: clean, and the build came from the cache
-    assert run_sanitized("_helpers:call_unit", *args, "add_max", 0, sys_path=[HELPERS_DIR]) == 2147483647
+    assert run_sanitized("support.sil_helpers:call_unit", *args, "add_max", 0, sys_path=[HELPERS_DIR]) == 2147483647
     with pytest.raises(SanitizerError) as e:
-        run_sanitized("_helpers:call_unit", *args, "add_max", 1, sys_path=[HELPERS_DIR])
+        run_sanitized("support.sil_helpers:call_unit", *args, "add_max", 1, sys_path=[HELPERS_DIR])
     assert "runtime error: signed integer overflow: 1 + 2147483647" in e.value.report
     assert "bad.c:3" in e.value.report and isinstance(e.value, SilError)
     with pytest.raises(SanitizerError) as e:
-        run_sanitized("_helpers:read_past_end", *args, 4, 4, sys_path=[HELPERS_DIR])
+        run_sanitized("support.sil_helpers:read_past_end", *args, 4, 4, sys_path=[HELPERS_DIR])
     assert "AddressSanitizer: heap-buffer-overflow" in e.value.report and "read_at" in e.value.report
-    assert run_sanitized("_helpers:read_past_end", *args, 4, 3, sys_path=[HELPERS_DIR]) == 3
+    assert run_sanitized("support.sil_helpers:read_past_end", *args, 4, 3, sys_path=[HELPERS_DIR]) == 3
     with pytest.raises(SanitizerError) as e:
-        run_sanitized("_helpers:call_unit", *args, "heap_read", 4, sys_path=[HELPERS_DIR])
+        run_sanitized("support.sil_helpers:call_unit", *args, "heap_read", 4, sys_path=[HELPERS_DIR])
     assert "bad.c:5" in e.value.report
 
 
 def test_the_cruise_controller_is_sanitizer_clean_for_10000_random_steps(built, cache):
     san = build_component(ADAS, COMP, "sanitize", cache)
     assert not san.from_cache and not san.loadable
-    result = run_sanitized("_helpers:run_component", str(ADAS), COMP, "sanitize", str(cache), 10_000, 7,
+    result = run_sanitized("support.sil_helpers:run_component", str(ADAS), COMP, "sanitize", str(cache), 10_000, 7,
                            sys_path=[HELPERS_DIR])
     assert result["from_cache"]  # the child loaded what this process built
     assert len(result["trace"]) == 10_000

@@ -34,7 +34,7 @@ from sil import harness
 from sil.build import build_component, check_interface
 from sil.compare import compare_bitexact
 
-import _helpers
+import support.sil_helpers as _helpers
 
 pytestmark = [pytest.mark.sil, pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")]
 

@@ -9,7 +9,7 @@ import builtins
 
 import numpy as np
 import pytest
-from _stl_oracle import rtamt_robustness
+from support.stl_oracle import rtamt_robustness
 
 from mbd.errors import AssessmentError, ExpressionError
 from vmodel.expr import always, eventually, parse_expression, sample_period

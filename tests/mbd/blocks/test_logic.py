@@ -13,7 +13,7 @@ from mbd.diagram import Diagram
 from mbd.errors import ParameterError
 from mbd.simulate import simulate
 
-from _harness import exact, run, sweep
+from support.block_harness import exact, run, sweep
 
 OPS = {"==": operator.eq, "!=": operator.ne, "<": operator.lt, "<=": operator.le, ">": operator.gt,
        ">=": operator.ge}

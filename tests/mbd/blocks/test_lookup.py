@@ -11,7 +11,7 @@ import pytest
 from mbd.blocks import Constant, Lookup1D, Lookup2D, PiecewiseLinear
 from mbd.errors import ParameterError
 
-from _harness import exact, run, sweep
+from support.block_harness import exact, run, sweep
 from mbd.types import parse_type
 
 

@@ -16,7 +16,7 @@ from mbd.diagram import Component, Diagram
 from mbd.errors import ParameterError, TypeMismatchError
 from mbd.simulate import simulate
 
-from _harness import exact, run, sweep
+from support.block_harness import exact, run, sweep
 from mbd.types import parse_type
 
 
