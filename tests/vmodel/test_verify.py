@@ -49,6 +49,7 @@ def test_a_malformed_requirement_file_exits_2_naming_file_line_id_and_field(tmp_
     assert f"cruise_control.yaml:{line}: CC-SYS-003: verified_by.scenario: unknown scenario 'hill_60deg'" in r.stderr
 
 
+@pytest.mark.sil
 def test_a_failing_requirement_exits_1_and_is_reported(tmp_path):
     """A bound the design cannot meet (the 4 degree hill costs 0.73 m/s): the run completes, the
     verdict table, the report and the JUnit XML show the failure, and the exit status is 1."""
@@ -65,6 +66,7 @@ def test_a_failing_requirement_exits_1_and_is_reported(tmp_path):
     assert "CC-SYS-001" in html and "FAIL" in html
 
 
+@pytest.mark.sil
 def test_a_failing_child_fails_the_requirement_it_refines(tmp_path):
     """CC-SYS-006 is verified by its children: a ROM budget the code cannot meet fails CC-SW-007,
     and with it CC-SYS-006, naming the child."""
@@ -80,6 +82,7 @@ def test_a_failing_child_fails_the_requirement_it_refines(tmp_path):
     assert parent.kind == "children" and "CC-SW-007 FAIL" in parent.detail and not report.ok
 
 
+@pytest.mark.sil
 def test_an_untested_requirement_fails_the_run(tmp_path):
     """A requirement nothing verifies has not passed: it is listed untested and the exit is 1."""
     extra = ("\n  - id: CC-SYS-099\n    level: system\n    text: Something nobody checks.\n"
@@ -93,14 +96,14 @@ def test_an_untested_requirement_fails_the_run(tmp_path):
     assert "CC-SYS-099" in (out / "report.md").read_text().split("Untested", 1)[1]
 
 
-def test_the_shipped_feature_passes_and_writes_the_report(tmp_path, capsys):
-    out = tmp_path / "report"
-    code = main(["verify", "--no-coverage", "--out", str(out)])
-    captured = capsys.readouterr()
-    assert code == 0, captured.out
+@pytest.mark.sil
+def test_the_shipped_feature_passes_and_writes_the_report(shipped_verify):
+    out = shipped_verify.report_dir
+    code = shipped_verify.exit_code
+    assert code == 0, shipped_verify.stdout
     # progress while it runs, the verdict table at the end
-    assert "hill_4deg: SIL" in captured.err and "codegen --check adas: up to date" in captured.err
-    table = captured.out
+    assert "hill_4deg: SIL" in shipped_verify.stderr and "codegen --check adas: up to date" in shipped_verify.stderr
+    table = shipped_verify.stdout
     for rid in ("CC-SYS-001", "CC-SW-002", "CC-UNIT-002"):
         assert rid in table
     assert "mbd verify: PASS" in table
@@ -114,15 +117,12 @@ def test_the_shipped_feature_passes_and_writes_the_report(tmp_path, capsys):
     assert int(junit.get("failures")) == 0 and int(junit.get("errors")) == 0 and int(junit.get("tests")) >= 30
 
 
-def test_code_locations_point_at_the_block_comments(tmp_path):
+@pytest.mark.sil
+def test_code_locations_point_at_the_block_comments(verified_report):
     """Every file:line of the traceability matrix is a line of the generated C whose comment
     names the traced block and the requirement, or, for a requirement on the whole component, the
     definition of one of its functions."""
-    from vmodel.verify import Options, verify
-
-    report = verify(Options(features=("cruise_control",), requirements_dir=REQUIREMENTS,
-                            generated_dir=ROOT / "generated_c", report_dir=None, coverage=False, plots=False))
-    (feature,) = report.features
+    (feature,) = [f for f in verified_report.features if f.name == "cruise_control"]
     checked = functions = 0
     for rec in feature.requirements:
         for loc in rec.code:
