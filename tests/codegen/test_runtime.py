@@ -39,7 +39,6 @@ import sys
 import tempfile
 from contextlib import contextmanager
 from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -241,6 +240,22 @@ def rt(request, runtimes) -> Runtime:
     return runtimes[request.param]
 
 
+@pytest.fixture(scope="session")
+def cases():
+    """``cases(make, *args)``: the cases of a generator (``cases(shift_cases, 32)``), made once per
+    session and shared by every test (and both builds) that checks them; the generators are
+    deterministic (a fresh rng per family), so sharing changes no case."""
+    made: dict[tuple, Cases] = {}
+
+    def get(make, *args) -> Cases:
+        key = (make.__name__, *args)
+        if key not in made:
+            made[key] = make(*args)
+        return made[key]
+
+    return get
+
+
 def assert_same(got: np.ndarray, want: np.ndarray, what: str, **inputs: np.ndarray) -> None:
     bad = np.flatnonzero(got != want)
     if bad.size:
@@ -273,7 +288,6 @@ class Cases:
         return self.n_exhaustive + self.n_edge + self.n_random
 
 
-@lru_cache(maxsize=None)
 def shift_cases(width: int) -> Cases:
     """(x, s) with 1 <= s <= width - 2 and |x| + 2^s <= INT_MAX (the helpers' precondition)."""
     rng = np.random.default_rng(SEED)
@@ -315,7 +329,6 @@ def shift_cases(width: int) -> Cases:
     return Cases({"x": x, "s": s}, expected, len(ex_x), len(ed_x), n)
 
 
-@lru_cache(maxsize=None)
 def div_cases(width: int) -> Cases:
     """(n, d) with d != 0 and n, d != INT_MIN (the helpers' precondition)."""
     rng = np.random.default_rng(SEED)
@@ -363,7 +376,6 @@ def _types(width_limit_unsigned: int = 32):
             + [fixdt(False, w, 0) for w in range(1, width_limit_unsigned + 1)])
 
 
-@lru_cache(maxsize=None)
 def sat_cases(width: int) -> Cases:
     """(x, lo, hi) with [lo, hi] the stored range of a type; reference fixpt.saturate."""
     rng = np.random.default_rng(SEED)
@@ -396,7 +408,6 @@ def sat_cases(width: int) -> Cases:
     return Cases({"x": x, "lo": lo, "hi": hi}, {"": want}, n_ex, n_ed, n)
 
 
-@lru_cache(maxsize=None)
 def wrap_cases(signed: bool) -> Cases:
     """(x, w) for any int64 x and 2 <= w <= 32 (signed) / 1 <= w <= 32; reference fixpt.wrap."""
     rng = np.random.default_rng(SEED)
@@ -462,7 +473,6 @@ def _extreme_d2q_cases() -> tuple[list[float], list[int], list[tuple[bool, int]]
     return out_x, out_f, out_t
 
 
-@lru_cache(maxsize=None)
 def d2q_cases(ovf: str) -> Cases:
     """Double inputs x with the fixed-point type ``fixdt(signed, w, F)`` they are quantized into.
 
@@ -553,8 +563,9 @@ def d2q_cases(ovf: str) -> Cases:
 # ----------------------------------------------------------------------------- bit-exactness
 @pytest.mark.parametrize("width", [32, 64])
 @pytest.mark.parametrize("mode", MODES)
-def test_shr_matches_shift_round(rt, mode, width):
-    c = shift_cases(width)
+@pytest.mark.sil
+def test_shr_matches_shift_round(rt, cases, mode, width):
+    c = cases(shift_cases, width)
     got = rt.call(f"mbd_shr_{mode}_i{width}", c.inputs["x"], c.inputs["s"])
     assert_same(got, c.expected[mode], f"mbd_shr_{mode}_i{width}", **c.inputs)
     assert c.n_random >= N_RANDOM and c.n_exhaustive == 2049 * 12
@@ -562,24 +573,27 @@ def test_shr_matches_shift_round(rt, mode, width):
 
 @pytest.mark.parametrize("width", [32, 64])
 @pytest.mark.parametrize("mode", MODES)
-def test_div_matches_div_round(rt, mode, width):
-    c = div_cases(width)
+@pytest.mark.sil
+def test_div_matches_div_round(rt, cases, mode, width):
+    c = cases(div_cases, width)
     got = rt.call(f"mbd_div_{mode}_i{width}", c.inputs["n"], c.inputs["d"])
     assert_same(got, c.expected[mode], f"mbd_div_{mode}_i{width}", **c.inputs)
     assert c.n_random >= N_RANDOM
 
 
 @pytest.mark.parametrize("width", [32, 64])
-def test_sat_matches_saturate(rt, width):
-    c = sat_cases(width)
+@pytest.mark.sil
+def test_sat_matches_saturate(rt, cases, width):
+    c = cases(sat_cases, width)
     got = rt.call(f"mbd_sat_i{width}", c.inputs["x"], c.inputs["lo"], c.inputs["hi"])
     assert_same(got, c.expected[""], f"mbd_sat_i{width}", **c.inputs)
     assert c.n_random >= N_RANDOM
 
 
 @pytest.mark.parametrize("signed", [True, False], ids=["s", "u"])
-def test_wrap_matches_wrap(rt, signed):
-    c = wrap_cases(signed)
+@pytest.mark.sil
+def test_wrap_matches_wrap(rt, cases, signed):
+    c = cases(wrap_cases, signed)
     name = "mbd_wrap_s_i64" if signed else "mbd_wrap_u_i64"
     got = rt.call(name, c.inputs["x"], c.inputs["w"])
     assert_same(got, c.expected[""], name, **c.inputs)
@@ -587,49 +601,53 @@ def test_wrap_matches_wrap(rt, signed):
 
 
 @pytest.mark.parametrize("mode", MODES)
-def test_d2q_matches_quantize_saturate(rt, mode):
-    c = d2q_cases("saturate")
+@pytest.mark.sil
+def test_d2q_matches_quantize_saturate(rt, cases, mode):
+    c = cases(d2q_cases, "saturate")
     got = rt.call(f"mbd_d2q_{mode}", c.inputs["x"], c.inputs["F"], c.inputs["lo"], c.inputs["hi"])
     assert_same(got, c.expected[mode], f"mbd_d2q_{mode}", **c.inputs)
     assert c.n_random >= N_RANDOM
 
 
 @pytest.mark.parametrize("mode", MODES)
-def test_d2q_wrap_matches_quantize_wrap(rt, mode):
-    c = d2q_cases("wrap")
+@pytest.mark.sil
+def test_d2q_wrap_matches_quantize_wrap(rt, cases, mode):
+    c = cases(d2q_cases, "wrap")
     got = rt.call(f"mbd_d2q_wrap_{mode}", c.inputs["x"], c.inputs["F"], c.inputs["w"],
                   c.inputs["signed"])
     assert_same(got, c.expected[mode], f"mbd_d2q_wrap_{mode}", **c.inputs)
     assert c.n_random >= N_RANDOM
 
 
-def test_case_counts_and_coverage_of_the_limits():
+@pytest.mark.sil  # checks the inputs of the C runs above, at their cost (computing them): their tier
+def test_case_counts_and_coverage_of_the_limits(cases):
     """Every family has its exhaustive, edge and >= N_RANDOM random cases, and the edge cases
     reach the limits of the preconditions (printed with -s)."""
     for width in (32, 64):
         imax = 2 ** (width - 1) - 1
-        c = shift_cases(width)
+        c = cases(shift_cases, width)
         x, s = c.inputs["x"].tolist(), c.inputs["s"].tolist()
         assert any(abs(a) + (1 << b) == imax for a, b in zip(x, s))  # |x| + 2^s == INT_MAX
         assert set(s) == set(range(1, width - 1))
-        c = div_cases(width)
+        c = cases(div_cases, width)
         n, d = c.inputs["n"].tolist(), c.inputs["d"].tolist()
         assert -imax in n and imax in n and -imax in d and imax in d
         assert sum(2 * (abs(a) % abs(b)) > imax for a, b in zip(n, d)) > 100  # 2|r| overflows
-    families = {f"shr i{w}": shift_cases(w) for w in (32, 64)}
-    families.update({f"div i{w}": div_cases(w) for w in (32, 64)})
-    families.update({f"sat i{w}": sat_cases(w) for w in (32, 64)})
-    families.update({"wrap_s": wrap_cases(True), "wrap_u": wrap_cases(False)})
-    families.update({"d2q": d2q_cases("saturate"), "d2q_wrap": d2q_cases("wrap")})
+    families = {f"shr i{w}": cases(shift_cases, w) for w in (32, 64)}
+    families.update({f"div i{w}": cases(div_cases, w) for w in (32, 64)})
+    families.update({f"sat i{w}": cases(sat_cases, w) for w in (32, 64)})
+    families.update({"wrap_s": cases(wrap_cases, True), "wrap_u": cases(wrap_cases, False)})
+    families.update({"d2q": cases(d2q_cases, "saturate"), "d2q_wrap": cases(d2q_cases, "wrap")})
     for name, c in families.items():
         assert c.n_random >= N_RANDOM and c.n_exhaustive > 0 and c.n_edge > 0
         print(f"{name:9s} exhaustive {c.n_exhaustive:7d}  edge {c.n_edge:6d}  random "
               f"{c.n_random:7d}  modes {len(c.expected)}  per build {c.size * len(c.expected):8d}")
 
 
-def test_d2q_cases_exercise_ties_and_scaling():
+@pytest.mark.sil  # checks the inputs of the C runs above, at their cost (computing them): their tier
+def test_d2q_cases_exercise_ties_and_scaling(cases):
     """The double cases really contain exact ties, non-finite values and scaled inputs."""
-    c = d2q_cases("saturate")
+    c = cases(d2q_cases, "saturate")
     v = c.inputs["v"]
     with np.errstate(invalid="ignore"):
         ties = np.sum(np.isfinite(v) & (v - np.floor(v) == 0.5))
@@ -651,6 +669,7 @@ def test_d2q_of_the_reported_extremes():
 
 
 @pytest.mark.parametrize("mode", MODES)
+@pytest.mark.sil
 def test_d2q_reported_extremes_in_c(rt, mode):
     """ufix12_En2 wrap of 1e308 and sfix16_E4 of 5e-324 in every mode, C against mbd.fixpt."""
     x = np.array([1e308, -1e308, 5e-324, -5e-324])
@@ -667,6 +686,7 @@ def test_d2q_reported_extremes_in_c(rt, mode):
     assert_same(rt.call(f"mbd_d2q_{mode}", x, f, lo, hi), np.array(want), f"mbd_d2q_{mode}", x=x, f=f)
 
 
+@pytest.mark.sil
 def test_d2b_is_zero_for_nan_and_zeros(rt):
     """R7/R11: a double is true iff nonzero and not NaN (the former printed ``!= 0.0`` gave 1
     for NaN)."""
@@ -676,6 +696,7 @@ def test_d2b_is_zero_for_nan_and_zeros(rt):
     assert_same(rt.call("mbd_d2b", v), want, "mbd_d2b", v=v)
 
 
+@pytest.mark.sil
 def test_ubsan_is_active(runtimes):
     """The sanitizer reports: a deliberate signed overflow outside the header is caught on fd 2
     (so the absence of reports during the comparisons means something)."""
@@ -744,6 +765,7 @@ COMPILERS = {
 
 @pytest.mark.parametrize("arith", [1, 0], ids=["arith_shift", "portable_shift"])
 @pytest.mark.parametrize("cc", list(COMPILERS))
+@pytest.mark.sil
 def test_compiles_warning_free(cc, arith, c_dir):
     if shutil.which(cc) is None:
         pytest.skip(f"{cc} is not installed")
@@ -761,6 +783,7 @@ def test_compiles_warning_free(cc, arith, c_dir):
         assert subprocess.run([str(exe)], timeout=60).returncode == 0
 
 
+@pytest.mark.sil
 def test_avr_refuses_double_helpers(c_dir):
     """avr-gcc 5.4's double is 32 bits: MBD_USE_FLOAT=1 must fail to compile, not miscompute."""
     if shutil.which("avr-gcc") is None:
@@ -769,6 +792,7 @@ def test_avr_refuses_double_helpers(c_dir):
     assert res.returncode != 0 and "mbd_fixpt_double_must_be_64_bits" in res.stderr
 
 
+@pytest.mark.sil
 def test_missing_target_profile_is_an_error(tmp_path):
     cc = shutil.which("gcc") or shutil.which("clang")
     if cc is None:
