@@ -16,6 +16,8 @@ from support.cbuild import load_extension
 RUNTIME = Path(__file__).resolve().parents[2] / "codegen" / "runtime"
 FLAGS = ["-std=c99", "-O2", "-fno-wrapv", "-ffp-contract=off", "-UNDEBUG"]
 
+pytestmark = pytest.mark.sil  # every test compiles its loop
+
 
 def build(program, tmp_path: Path):
     """Compile the program's closed loop with cffi into tmp_path; return (ffi, lib)."""
@@ -29,6 +31,7 @@ def build(program, tmp_path: Path):
 
 @pytest.mark.parametrize("mode", ["float", "fixed"])
 @pytest.mark.parametrize("scenario", ["hill_6deg", "set_speed_step"])
+@pytest.mark.sil
 def test_closed_loop_in_c_is_bit_identical_to_mil(tmp_path, mode, scenario):
     sc = cc.SCENARIOS[scenario]
     sim = Simulator(sc.build(), mode=mode, dt=sc.dt)
@@ -52,6 +55,7 @@ def test_closed_loop_in_c_is_bit_identical_to_mil(tmp_path, mode, scenario):
         assert stored == real, st
 
 
+@pytest.mark.sil
 def test_closed_loop_with_the_generated_ecu_code_is_bit_identical_to_mil_fixed(tmp_path):
     """Accelerated SIL: plant and scenario printed from the IR, the controller through the
     generated cruise_ctrl_step_10ms of generated_c/adas, all in one C run."""

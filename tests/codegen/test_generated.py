@@ -145,6 +145,7 @@ def _cases():
 
 @pytest.mark.parametrize("ecu_name, index", [(e, i) for e, ecu in ecus_under_test().items()
                                              for i in range(len(ecu.components))])
+@pytest.mark.sil
 def test_generated_component_is_bit_exact_with_mil_fixed_under_ubsan(generated, tmp_path, ecu_name, index, capfd):
     gen, ecu = generated[ecu_name]
     comp = ecu.components[index].build()
@@ -191,6 +192,7 @@ def test_generated_component_is_bit_exact_with_mil_fixed_under_ubsan(generated, 
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed to preprocess")
+@pytest.mark.sil
 def test_fixed_point_components_contain_no_floating_point(generated, tmp_path):
     checked = 0
     for name, (gen, ecu) in generated.items():
@@ -232,6 +234,7 @@ STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Wsign-c
     ("arm-none-eabi-gcc", ["-mcpu=cortex-m4", "-mthumb"], "cortex_m4"),
     ("avr-gcc", ["-mmcu=atmega2560"], "ecm16"),
 ])
+@pytest.mark.sil
 def test_the_real_printer_output_builds_warning_free(tmp_path, compiler, flags, profile_name):
     """The cruise controller and the kitchen sink, printed for the compiler's own profile."""
     if shutil.which(compiler) is None:
@@ -249,6 +252,7 @@ def test_the_real_printer_output_builds_warning_free(tmp_path, compiler, flags, 
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed to preprocess")
+@pytest.mark.sil
 def test_no_arithmetic_depends_on_the_width_of_int(generated, tmp_path):
     """On ECM16, int is 16 bits: an addition of two int16_t would be computed in int and could
     overflow there. Every +, -, * of a step function must therefore have operands cast to a

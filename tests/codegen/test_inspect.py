@@ -100,6 +100,7 @@ def test_every_shipped_profile_has_its_documented_toolchain():
 
 # ===================================================================== ROM and RAM
 @pytest.mark.parametrize("profile_name", ["cortex_m4", "ecm16", "host_x86_64"])
+@pytest.mark.sil
 def test_rom_and_ram_match_an_independent_build(tmp_path, profile_name):
     cc, size_tool, flags = DOCUMENTED[profile_name]
     _need(cc, size_tool)
@@ -127,6 +128,7 @@ def test_rom_and_ram_match_an_independent_build(tmp_path, profile_name):
 
 
 @needs_gcc
+@pytest.mark.sil
 def test_ram_is_the_sizeof_of_the_four_structs_as_a_host_program_prints_them(tmp_path):
     gen = _generate(tmp_path / "gen", HOST_X86_64, CRUISE, kitchen_sink)
     for comp in ("cruise_ctrl", "sink"):
@@ -149,6 +151,7 @@ def test_ram_is_the_sizeof_of_the_four_structs_as_a_host_program_prints_them(tmp
 
 
 @needs_gcc
+@pytest.mark.sil
 def test_a_large_local_shows_in_the_stack_frame(tmp_path):
     """An independent expectation: a function with a 400-byte local array needs at least that."""
     from codegen.inspect import stack_frames
@@ -162,6 +165,7 @@ def test_a_large_local_shows_in_the_stack_frame(tmp_path):
 
 
 @needs_gcc
+@pytest.mark.sil
 def test_a_helper_that_was_not_inlined_adds_its_frame_to_the_stack(tmp_path):
     """The bound is the deepest entry frame plus the deepest helper frame, each as gcc's own
     stack-usage file reports it for an independent build."""
@@ -185,6 +189,7 @@ def test_a_helper_that_was_not_inlined_adds_its_frame_to_the_stack(tmp_path):
 
 
 @needs_gcc
+@pytest.mark.sil
 def test_without_the_cross_compiler_the_host_gcc_measures(tmp_path, monkeypatch):
     gen = _generate(tmp_path / "gen", CORTEX_M4)
     real = shutil.which
@@ -233,6 +238,7 @@ def test_component_lines_match_the_manifest(tmp_path):
 
 # ===================================================================== floating point
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed to preprocess")
+@pytest.mark.sil
 def test_float_check_finds_the_doubles_of_a_double_component_and_none_in_the_fixed_point_ones(tmp_path):
     gen = _generate(tmp_path, HOST_X86_64, CRUISE, kitchen_sink, double_component)
     assert [c.uses_float for c in gen.components] == [False, False, True]
@@ -259,6 +265,7 @@ def test_float_check_finds_the_doubles_of_a_double_component_and_none_in_the_fix
     (CORTEX_M4, {"__aeabi_dmul", "__aeabi_dadd", "__aeabi_i2d", "__aeabi_f2iz"}),   # ARM RTABI names
     (ECM16, {"__mulsf3", "__addsf3", "__floatsisf", "__fixsfsi"}),                  # avr-gcc: double is float
 ])
+@pytest.mark.sil
 def test_the_object_check_sees_the_soft_float_calls_of_the_target(tmp_path, profile, expected):
     from codegen.inspect import find_float_calls, toolchain_for
 
@@ -272,6 +279,7 @@ def test_the_object_check_sees_the_soft_float_calls_of_the_target(tmp_path, prof
     assert find_float_calls(committed / "cruise_ctrl.c", committed, ECUS["adas"].profile) == []
 
 
+@pytest.mark.sil
 def test_float_check_errors(tmp_path, monkeypatch):
     bad = tmp_path / "bad.c"
     bad.write_text("int f( {\n")

@@ -114,6 +114,7 @@ def _compile(tmp_path, source: str, name: str = "t.c") -> subprocess.CompletedPr
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
+@pytest.mark.sil
 def test_sanitized_names_compile_everywhere_a_name_goes(tmp_path):
     members, table = [], NameTable()
     for name in HOSTILE:
@@ -145,6 +146,7 @@ int hostile_sum(hostile_t v)
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
+@pytest.mark.sil
 def test_cleaned_comments_cannot_inject_code(tmp_path):
     # every line: a cleaned comment between two declarations; -std=c99 makes gcc honour trigraphs,
     # so a surviving "??/" would splice the next line into the comment and lose a declaration
@@ -164,6 +166,7 @@ def test_cleaned_comments_cannot_inject_code(tmp_path):
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
+@pytest.mark.sil
 def test_the_raw_texts_would_break_the_code(tmp_path):
     # the reference for the test above: without cleaning, the same texts do break the C
     r = _compile(tmp_path, "int a; /* a*/ evil(); /*b */ int b;\n")

@@ -348,6 +348,7 @@ def cli_ecus(monkeypatch, stub_cprint):
     return ecus
 
 
+@pytest.mark.sil
 def test_cli_generates_every_ecu_with_a_summary_line(tmp_path, cli_ecus, capsys):
     assert main(["codegen", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out.splitlines()
@@ -362,6 +363,7 @@ def test_cli_generates_every_ecu_with_a_summary_line(tmp_path, cli_ecus, capsys)
         assert "size: n/a" in out[0]
 
 
+@pytest.mark.sil
 def test_cli_one_ecu_and_check_exit_codes(tmp_path, cli_ecus, capsys):
     assert main(["codegen", "--ecu", "sched", "--out", str(tmp_path)]) == 0
     assert sorted(p.name for p in tmp_path.iterdir()) == ["sched"]
@@ -412,6 +414,7 @@ def _target_probe(tmp_path: Path, profile: TargetProfile) -> Path:
 
 
 @needs_gcc
+@pytest.mark.sil
 def test_target_header_accepts_the_matching_profile(tmp_path):
     r = _compile([_target_probe(tmp_path, HOST_X86_64)], tmp_path / "p.o")
     assert r.returncode == 0, r.stderr
@@ -427,18 +430,21 @@ def test_target_header_accepts_the_matching_profile(tmp_path):
     (TargetProfile("wide_short", 8, 32, 32, 64, True, True), "32-bit short (SHRT_MAX == 2147483647)"),
     (TargetProfile("wide_int", 8, 16, 64, 64, True, True), "64-bit int (INT_MAX == 9223372036854775807)"),
 ])
+@pytest.mark.sil
 def test_target_header_rejects_a_wrong_profile(tmp_path, profile, message):
     r = _compile([_target_probe(tmp_path, profile)], tmp_path / "p.o")
     assert r.returncode != 0 and "#error" in r.stderr and message in r.stderr, r.stderr
 
 
 @needs_gcc
+@pytest.mark.sil
 def test_host_build_still_rejects_a_different_int(tmp_path):
     r = _compile([_target_probe(tmp_path, ECM16)], tmp_path / "p.o", extra=("-DMBD_HOST_BUILD",))
     assert r.returncode != 0 and "16-bit int" in r.stderr
 
 
 @pytest.mark.skipif(shutil.which("avr-gcc") is None, reason="avr-gcc not installed")
+@pytest.mark.sil
 def test_target_header_on_a_16_bit_compiler(tmp_path):
     avr = ("-mmcu=atmega2560",)
     assert _compile([_target_probe(tmp_path, ECM16)], tmp_path / "p.o", "avr-gcc", avr).returncode == 0
@@ -468,6 +474,7 @@ def test_profiles_refuse_other_division_and_bad_sizes():
 # ===================================================================== the generated C compiles
 @needs_gcc
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
+@pytest.mark.sil
 def test_generated_ecu_compiles_warning_free(tmp_path, cc):
     if shutil.which(cc) is None:
         pytest.skip(f"{cc} not installed")
@@ -486,6 +493,7 @@ def test_generated_ecu_compiles_warning_free(tmp_path, cc):
     ("avr-gcc", ECM16, ("-mmcu=atmega2560",)),
     ("avr-gcc", ECM16_LOGICAL_SHIFT, ("-mmcu=atmega2560",)),
 ])
+@pytest.mark.sil
 def test_generated_ecu_compiles_for_the_targets(tmp_path, cc, profile, flags):
     if shutil.which(cc) is None:
         pytest.skip(f"{cc} not installed")
@@ -496,6 +504,7 @@ def test_generated_ecu_compiles_for_the_targets(tmp_path, cc, profile, flags):
 
 
 @needs_gcc
+@pytest.mark.sil
 def test_hostile_model_names_cannot_inject(tmp_path):
     def hostile():
         c = Component("int", 0.01)
@@ -613,6 +622,7 @@ def _expected_calls(ticks, skip=()) -> list[tuple[int, int]]:
 
 
 @needs_gcc
+@pytest.mark.sil
 def test_scheduler_runs_rate_groups_in_rate_monotonic_order(tmp_path):
     exe = _ticker(tmp_path)
     out = subprocess.run([str(exe)], capture_output=True, text=True, check=True).stdout.splitlines()
@@ -623,6 +633,7 @@ def test_scheduler_runs_rate_groups_in_rate_monotonic_order(tmp_path):
 
 
 @needs_gcc
+@pytest.mark.sil
 def test_scheduler_flags_reentry_as_overrun_and_drops_that_tick(tmp_path):
     exe = _ticker(tmp_path)
     out = subprocess.run([str(exe), "reenter"], capture_output=True, text=True, check=True).stdout.splitlines()
@@ -642,6 +653,7 @@ def _real_printer():
 
 
 @needs_gcc
+@pytest.mark.sil
 def test_adas_with_the_real_printer_compiles(tmp_path):
     _real_printer()
     gen = generate_ecu(ECUS["adas"], tmp_path)
@@ -679,6 +691,7 @@ def test_a_folder_codegen_did_not_write_is_never_replaced(tmp_path):
     generate_ecu(ecu, tmp_path, stand_in_printer)
 
 
+@pytest.mark.sil
 def test_generation_reports_the_dead_blocks_it_removed(tmp_path, monkeypatch, capsys):
     """A Gain of the inport connected to nothing: no code, and a note naming it (issue 9: dead
     blocks are reduced like Simulink's block reduction, and the user is told), from the API and

@@ -141,6 +141,7 @@ def test_traced_generation_is_deterministic_and_checkable(tmp_path, traced):
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
+@pytest.mark.sil
 def test_traced_code_still_builds_warning_free(traced, tmp_path):
     strict = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Werror", "-DMBD_HOST_BUILD"]
     r = subprocess.run(["gcc", *strict, "-c", str(traced.path / "cruise_ctrl.c"), "-o", str(tmp_path / "c.o")],
@@ -265,6 +266,7 @@ def _enclosing(functions: list[tuple[int, str]], line: int) -> str:
 
 
 @pytest.mark.parametrize("where", ["fresh", "committed"])
+@pytest.mark.sil
 def test_locate_blocks_finds_the_cruise_controller_blocks(tmp_path, where):
     folder = generate_ecu(ECUS["adas"], tmp_path).path if where == "fresh" else COMMITTED / "adas"
     # the committed output may carry the IDs mbd codegen took from requirements/
@@ -316,6 +318,7 @@ def test_locate_blocks_reports_the_requirement_ids(traced):
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed to preprocess")
+@pytest.mark.sil
 def test_locate_blocks_on_a_multirate_component_with_lookup_tables(tmp_path):
     """The kitchen sink: two rates, held values, static lookup-table functions whose comments name
     a block path too (they are not step code and must not be reported)."""

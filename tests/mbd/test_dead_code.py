@@ -155,6 +155,7 @@ def _build_warning_free(comps: list, tmp_path: Path, compiler: str) -> list[str]
 
 @pytest.mark.skipif(not COMPILERS, reason="gcc or clang is needed")
 @pytest.mark.parametrize("compiler", COMPILERS)
+@pytest.mark.sil
 def test_components_with_dead_code_build_warning_free(tmp_path, compiler):
     comps = [_component_with_a_dead_gain(), _component_with_dead_state_and_an_unused_intermediate()]
     assert _build_warning_free(comps, tmp_path, compiler) == []
@@ -163,6 +164,7 @@ def test_components_with_dead_code_build_warning_free(tmp_path, compiler):
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed")
+@pytest.mark.sil
 def test_random_components_build_warning_free(tmp_path):
     # the fuzzer's components (before the fix, 18 of 63 left an unused const local)
     from difftest.fuzz import random_component
@@ -224,5 +226,6 @@ def test_a_self_comparison_is_folded_and_what_only_it_read_is_removed():
 
 @pytest.mark.skipif(not COMPILERS, reason="gcc or clang is needed")
 @pytest.mark.parametrize("compiler", COMPILERS)
+@pytest.mark.sil
 def test_a_self_comparison_builds_warning_free(tmp_path, compiler):
     assert _build_warning_free([_component_with_a_self_comparison()], tmp_path, compiler) == []

@@ -136,6 +136,7 @@ def _closed_loop_run(program, tmp_path: Path) -> tuple[np.ndarray, np.ndarray]:
 
 
 @pytest.mark.parametrize("source", ["step", "pulse"])
+@pytest.mark.sil
 def test_closed_loop_c_holds_the_source_over_the_step_bit_identical_to_mil(tmp_path, source):
     d = Diagram("m")
     src = d.add(Step(time=0.5) if source == "step" else Pulse(amplitude=1.5, period=0.2, delay=0.1), "src")

@@ -70,6 +70,7 @@ def test_variant_flags_are_explicit():
         build_component(ADAS, COMP, "fast")
 
 
+@pytest.mark.sil
 def test_flags_are_recorded_on_the_result_and_in_build_json(built):
     assert built.compile_args == VARIANTS["default"].compile_args
     info = json.loads(built.build_info_file.read_text())
@@ -85,6 +86,7 @@ def test_flags_are_recorded_on_the_result_and_in_build_json(built):
 
 
 # ===================================================================== the cache
+@pytest.mark.sil
 def test_an_unchanged_component_comes_from_the_cache_without_compiling(built, cache, monkeypatch):
     assert not built.from_cache
     monkeypatch.setattr(sb, "_compile", _no_compiler)
@@ -93,6 +95,7 @@ def test_an_unchanged_component_comes_from_the_cache_without_compiling(built, ca
     assert again.lib is built.lib  # one extension, imported once
 
 
+@pytest.mark.sil
 def test_changing_a_flag_rebuilds(built, cache):
     variant = BuildVariant("probe", VARIANTS["default"].compile_args + ("-DSIL_PROBE=1",))
     other = build_component(ADAS, COMP, variant, cache)
@@ -101,6 +104,7 @@ def test_changing_a_flag_rebuilds(built, cache):
     assert build_component(ADAS, COMP, variant, cache).from_cache
 
 
+@pytest.mark.sil
 def test_changing_a_source_or_header_byte_rebuilds(tmp_path, cache):
     ecu = _copy_ecu(tmp_path)
     first = build_component(ecu, COMP, "default", cache)
@@ -118,6 +122,7 @@ def test_changing_a_source_or_header_byte_rebuilds(tmp_path, cache):
     assert not third.from_cache and len({first.key, second.key, third.key}) == 3
 
 
+@pytest.mark.sil
 def test_concurrent_builds_of_one_component_agree(tmp_path):
     cache = tmp_path / "cache"
     script = ("import sys; from sil.build import build_component; "
@@ -136,6 +141,7 @@ def test_concurrent_builds_of_one_component_agree(tmp_path):
 
 
 # ===================================================================== the cdef
+@pytest.mark.sil
 def test_the_cdef_is_the_header_without_comments_and_preprocessor_lines(built):
     header = (ADAS / f"{COMP}.h").read_text()
     cdef = cdef_from_header(header, f"{COMP}.h")
@@ -166,6 +172,7 @@ def test_a_header_cffi_cannot_parse_is_refused_naming_the_file(tmp_path, cache, 
     assert str(header) in str(e.value) and isinstance(e.value, MbdError)
 
 
+@pytest.mark.sil
 def test_struct_helpers(built):
     s, cal = built.new_state(), built.default_cal()
     init = json.loads((ADAS / "manifest.json").read_text())["components"][0]["states"][0]["init"]
@@ -179,6 +186,7 @@ def test_struct_helpers(built):
 
 
 # ===================================================================== interface and hash
+@pytest.mark.sil
 def test_the_built_interface_matches_the_model(built):
     interface = component_interface(cruise_controller(), "fixed")
     check_interface(built, interface)
@@ -188,6 +196,7 @@ def test_the_built_interface_matches_the_model(built):
     assert checked.from_cache
 
 
+@pytest.mark.sil
 def test_a_manifest_hash_that_differs_from_the_model_is_refused(built):
     changed = cruise_controller(u0=0.3)  # another initial integrator state: same interface, other model
     with pytest.raises(SilError) as e:
@@ -216,6 +225,7 @@ def test_an_interface_that_differs_from_the_model_is_refused_before_compiling(tm
     assert "outputs" not in msg and "model_sha256" not in msg
 
 
+@pytest.mark.sil
 def test_built_structs_that_differ_from_the_manifest_are_refused(built, tmp_path):
     manifest = json.loads(json.dumps(built.manifest))
     manifest["outputs"][0]["c_name"] = "throttle"
@@ -228,6 +238,7 @@ def test_built_structs_that_differ_from_the_manifest_are_refused(built, tmp_path
 
 
 # ===================================================================== compiler errors
+@pytest.mark.sil
 def test_a_compiler_error_surfaces_with_the_compilers_own_message(cache):
     source = "#include <stdint.h>\nint64_t broken_run(int64_t n, double *log, double *s)\n{\n    return n + 1\n}\n"
     with pytest.raises(SilError) as e:
@@ -257,6 +268,7 @@ def test_the_cache_folder_defaults_to_build_sil_cache_or_mbd_sil_cache(monkeypat
 
 
 # ===================================================================== bit-exact with MIL-fixed
+@pytest.mark.sil
 def test_the_default_build_computes_what_mil_fixed_computes(built):
     program = component_interface(cruise_controller(), "fixed").program
     ref = compile_component_step(program)
@@ -277,6 +289,7 @@ def test_the_default_build_computes_what_mil_fixed_computes(built):
     assert 0 in us and 16384 in us and len(us) > 500
 
 
+@pytest.mark.sil
 def test_a_closed_loop_unit_is_bit_identical_to_mil(tmp_path, cache):
     from codegen.closedloop import print_closed_loop
     from mbd.simulate import Simulator
@@ -309,6 +322,7 @@ int heap_read(int i) { int *p = malloc(4 * sizeof(int)); int k, v; for (k = 0; k
 BAD_CDEF = "int add_max(int a); int read_at(const int *p, int i); int heap_read(int i);"
 
 
+@pytest.mark.sil
 def test_the_sanitizers_report_undefined_behaviour_and_bad_reads(cache):
     unit = build_unit("bad", BAD_SOURCE, (), "sanitize", cache, BAD_CDEF)
     assert not unit.loadable  # this process has no ASan runtime: loading would abort it
@@ -330,6 +344,7 @@ def test_the_sanitizers_report_undefined_behaviour_and_bad_reads(cache):
     assert "bad.c:5" in e.value.report
 
 
+@pytest.mark.sil
 def test_the_cruise_controller_is_sanitizer_clean_for_10000_random_steps(built, cache):
     san = build_component(ADAS, COMP, "sanitize", cache)
     assert not san.from_cache and not san.loadable
@@ -342,6 +357,7 @@ def test_the_cruise_controller_is_sanitizer_clean_for_10000_random_steps(built, 
 
 
 # ===================================================================== coverage
+@pytest.mark.sil
 def test_coverage_of_random_steps_is_reported_in_text_and_html(cache, tmp_path):
     cov = build_component(ADAS, COMP, "coverage", cache)
     reset_coverage(cov)

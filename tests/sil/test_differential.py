@@ -41,6 +41,7 @@ def _report(capsys, text: str) -> None:
 
 
 # ===================================================================== the campaign
+@pytest.mark.sil
 def test_random_diagrams_are_bit_exact_with_mil_fixed_and_free_of_undefined_behaviour(capsys):
     """Everything drawn (fuzz.FEATURES, nothing avoided): mixed fixed/float, floating inports with
     extremes, multi-rate with offsets, non-default calibrations, Lookup1D and Lookup2D, plant-side
@@ -91,6 +92,7 @@ def _marks(r: dict) -> list:
 
 
 @pytest.mark.parametrize("reg", [pytest.param(r, id=r["name"], marks=_marks(r)) for r in REGRESSIONS])
+@pytest.mark.sil
 def test_regression_replays(replayed, reg):
     res = replayed[reg["name"]]
     assert res.ok, res.describe()
@@ -213,6 +215,7 @@ def _chain_spec(name: str) -> dict:
                          {"name": "y2", "type": "sfix32_En12", "src": "b2"}]}
 
 
+@pytest.mark.sil
 def test_the_check_reports_the_first_divergence_of_a_miscompiled_component():
     def miscompile(name, text):  # the difference becomes a sum, in C only
         if not name.startswith("bad"):
@@ -228,6 +231,7 @@ def test_the_check_reports_the_first_divergence_of_a_miscompiled_component():
     assert d["step"] >= 0 and d["what"] == "output" and d["signal"] == "y1" and d["c"] != d["mil"]
 
 
+@pytest.mark.sil
 def test_a_sanitizer_report_fails_one_component_and_the_batch_goes_on():
     def overflow(name, text):  # signed overflow at the first step of one component
         if not name.startswith("ub"):
@@ -242,6 +246,7 @@ def test_a_sanitizer_report_fails_one_component_and_the_batch_goes_on():
     assert "signed integer overflow" in ub.message
 
 
+@pytest.mark.sil
 def test_check_component_takes_a_component():
     comp = fuzz.build_component(_chain_spec("plain"))
     res = fuzz.check_component(comp, 300, random.Random(4), compiler="clang" if shutil.which("clang") else "gcc")
@@ -275,6 +280,7 @@ def _tunable_spec(name: str, cal: dict) -> dict:
             "outports": [{"name": "y1", "type": "int32", "src": "b1"}], "cal": cal}
 
 
+@pytest.mark.sil
 def test_non_default_calibrations_are_written_into_the_c_struct_and_given_to_mil(monkeypatch):
     spec = _tunable_spec("tuned", {"b1/k": -32768})
     comp, program = fuzz.validate(spec)
@@ -314,6 +320,7 @@ def test_shrink_simplifies_calibrations_lookup2d_and_offsets():
     assert not (b["args"].get("sample_time") or [0, 0])[1]
 
 
+@pytest.mark.sil
 def test_build_components_checks_every_component_against_its_model(tmp_path):
     from codegen.package import generate_ecu
     from codegen.ecu import ECU, ECUComponent
@@ -334,6 +341,7 @@ def test_build_components_checks_every_component_against_its_model(tmp_path):
         build_components(gen.path, ["ca", "cb"], cache_dir=tmp_path / "cache", models={"cb": other})
 
 
+@pytest.mark.sil
 def test_a_strict_warning_is_the_build_error_of_its_component(tmp_path):
     (tmp_path / "good.c").write_text("int good(int x);\nint good(int x) { return x + 1; }\n")
     (tmp_path / "bad.c").write_text("int bad(int x);\nint bad(int x) { int unused = x; return 2; }\n")

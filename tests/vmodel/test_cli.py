@@ -244,6 +244,7 @@ def test_codegen_and_sil_output_folder_under_a_file_is_refused_before_any_work(t
     assert captured.out == "", "work was done before the output folder was checked"
 
 
+@pytest.mark.sil
 def test_a_kill_between_the_renames_of_codegen_is_recovered_by_the_next_run(tmp_path):
     """`mbd codegen` swaps generated_c/<ecu> by two renames; a kill between them used to leave no
     folder at all, for good. The next run (here `codegen --check`) puts the old one back."""
