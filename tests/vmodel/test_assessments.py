@@ -7,7 +7,7 @@ import math
 import control
 import numpy as np
 import pytest
-from _stl_oracle import rtamt_robustness
+from support.stl_oracle import rtamt_robustness
 
 from vmodel.assessments import (
     Outcome, assess_always, assess_bound, assess_eventually, assess_margin, assess_step, assess_trigger_response,
@@ -147,14 +147,18 @@ def test_trigger_never_occurs_is_vacuous() -> None:
 
 def test_a_hold_cut_off_by_the_end_of_the_trace_is_inconclusive() -> None:
     t = np.arange(10.0)
-    a = np.zeros(10); a[8] = 1
-    b = np.zeros(10); b[9] = 1
+    a = np.zeros(10)
+    a[8] = 1
+    b = np.zeros(10)
+    b[9] = 1
     # the hold of 3 s would end past the trace: the one sample that exists shows nothing held
     out = assess_trigger_response(t, P("a > 0.5"), P("b > 0.5"), {"a": a, "b": b}, within=2.0, hold=3.0)
     assert not out.passed and out.detail.startswith("inconclusive") and out.worst_time == 8.0
     # the same response with its whole hold inside the trace passes
-    a = np.zeros(10); a[2] = 1
-    b = np.zeros(10); b[3:7] = 1
+    a = np.zeros(10)
+    a[2] = 1
+    b = np.zeros(10)
+    b[3:7] = 1
     out = assess_trigger_response(t, P("a > 0.5"), P("b > 0.5"), {"a": a, "b": b}, within=2.0, hold=3.0)
     assert out.passed and out.measured == 1.0
 
