@@ -7,6 +7,8 @@ run's own arrays, perturbed here by hand."""
 from __future__ import annotations
 
 import copy
+from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -15,7 +17,7 @@ from mbd.errors import SilError
 from mbd.simulate import SimResult, Simulator
 from mbd.types import parse_type
 from models import cruise_control as cc
-from sil.baseline import BaselineError, baseline_path, check_baseline, save_baseline
+from sil.baseline import BaselineError, baseline_path, check_baseline, load_baseline, save_baseline
 from sil.compare import BASELINE_ULPS
 
 MODULE, SCENARIO = "models.cruise_control", "hill_4deg"
@@ -109,3 +111,40 @@ def test_a_missing_baseline_or_another_type_is_a_baseline_error(run, root, tmp_p
     with pytest.raises(BaselineError, match="time axis differs"):
         check_baseline(shorter, MODULE, SCENARIO, root)
     assert issubclass(BaselineError, SilError) and baseline_path(MODULE, SCENARIO, root).is_file()
+
+
+# ===================================================================== the committed baselines themselves
+COMMITTED_ROOT = Path(__file__).resolve().parents[2] / "sil" / "baselines"
+COMMITTED = sorted((COMMITTED_ROOT / MODULE).glob("*.npz"))
+
+
+def test_every_scenario_has_a_committed_baseline():
+    assert [p.stem for p in COMMITTED] == sorted(cc.SCENARIOS)
+
+
+@pytest.mark.parametrize("path", COMMITTED, ids=lambda p: p.stem)
+def test_a_committed_baseline_is_checked_on_its_stored_integers(path):
+    """The committed files (what ``mbd sil --check-baseline`` and tests/sil/test_harness.py check
+    SIL against) keep every fixed-point signal as stored integers, and the check holds them to
+    the bit: one LSB more in one stored sample of any of them fails, naming the signal, the time
+    and both stored values. (How far a double may move: the tests above.)"""
+    stored = load_baseline(path, SimpleNamespace(units={}, name=path.stem))
+    fixed = [n for n in stored.names if stored.types[n].is_fixed]
+    doubles = [n for n in stored.names if stored.types[n].is_float]
+    assert fixed and doubles, stored.types
+    for n in fixed:
+        assert stored.stored[n].dtype.kind in "iu", (n, stored.stored[n].dtype)
+    same = check_baseline(_copy(stored), MODULE, path.stem, COMMITTED_ROOT)
+    assert same.ok and all(s.differing == 0 for s in same.signals), same.table()
+    assert {s.name: s.ulps for s in same.signals} == {**{n: None for n in fixed}, **{n: BASELINE_ULPS for n in doubles}}
+    for n in fixed:
+        got = _copy(stored)
+        k = _moving_sample(got.stored[n])
+        ref_stored = int(stored.stored[n][k])
+        got.stored[n][k] += 1
+        got.signals[n][k] += 2.0 ** -stored.types[n].frac
+        cmp = check_baseline(got, MODULE, path.stem, COMMITTED_ROOT)
+        assert [s.name for s in cmp.signals if not s.ok] == [n], cmp.table()
+        d = cmp.first_divergence
+        assert (d.signal, d.time, d.reference_stored, d.value_stored) == (n, stored.time[k], ref_stored,
+                                                                           ref_stored + 1)
