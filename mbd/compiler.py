@@ -322,6 +322,24 @@ def _propagate_types(leaves: list[Leaf], required: list[tuple[str, DataType, Lea
                                     "insert a DataTypeConversion block", path)
 
 
+def infer_output_types(block: Block, input_types: dict[str, DataType | None]) -> dict[str, DataType | None]:
+    """The output types compiling gives ``block`` (a block inside a diagram, not an inport or an
+    outport of one) when its inputs have ``input_types`` (input port name -> type; ``None`` or a
+    missing port: not known yet): by output port name, ``None`` where the rule cannot tell yet.
+
+    It is the rule of one step of the type propagation of :func:`compile_model`, in declared types
+    (before MIL-float's override to double): the block's :meth:`~mbd.block.Block.output_types`,
+    whose ``ValueError`` or ``TypeError`` becomes a :class:`DiagramError` naming the block's path.
+    It does not check the inputs against the ports' required types; compiling does."""
+    ins = {p.name: input_types.get(p.name) for p in block.inputs}
+    try:
+        return dict(block.output_types(ins))
+    except DiagramError:
+        raise
+    except (ValueError, TypeError) as e:
+        raise DiagramError(str(e), block.path) from None
+
+
 # ===================================================================== parameters
 def _quantize_calibrations(leaf: Leaf, override: bool, diags: list[Diagnostic]) -> dict[str, Param]:
     out: dict[str, Param] = {}

@@ -55,7 +55,7 @@ __all__ = [
     "SilError", "SanitizerError", "BuildVariant", "VARIANTS", "BuiltComponent", "BuiltUnit", "CoverageSummary",
     "build_component", "build_unit", "cdef_from_header", "check_interface", "default_cache_dir",
     "coverage_report", "reset_coverage", "asan_runtime", "sanitizer_environment", "run_in_sanitized_subprocess",
-    "run_sanitized", "sanitizer_report",
+    "run_sanitized", "sanitizer_report", "variant_with", "compiler_override",
 ]
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -1231,3 +1231,46 @@ def build_components(ecu_dir: "str | Path", components: Sequence[str], variant: 
                 continue
         result[component] = built
     return result
+
+
+# ===================================================================== other compilers and flags
+def variant_with(name: str, extra_compile_args: Sequence[str], *, compiler: str = "gcc",
+                 base: "str | BuildVariant" = "default") -> BuildVariant:
+    """The variant ``name``: ``base``'s flags with ``extra_compile_args`` appended (after them, so
+    they override). Every ``-fsanitize=...`` among them is a link flag too, so the sanitizer's
+    runtime is linked; with clang (``compiler``, as :func:`compiler_override` selects it) that
+    runtime is linked as a shared library (``-shared-libsan``) found through an rpath to clang's
+    resource folder, because clang links it statically only into executables, not into an
+    extension module."""
+    var = _variant(base)
+    sanitizers = tuple(a for a in extra_compile_args if a.startswith("-fsanitize="))
+    link = var.link_args + sanitizers
+    if sanitizers and Path(compiler).name.startswith("clang"):
+        try:
+            res = subprocess.run([compiler, "-print-resource-dir"], capture_output=True, text=True, check=True)
+        except (OSError, subprocess.CalledProcessError) as e:
+            raise SilError(f"variant {name}: {compiler} -print-resource-dir failed: {e}") from None
+        link += ("-shared-libsan", f"-Wl,-rpath,{Path(res.stdout.strip()) / 'lib' / 'linux'}")
+    return BuildVariant(name, var.compile_args + tuple(extra_compile_args), link)
+
+
+@contextlib.contextmanager
+def compiler_override(compiler: str):
+    """Inside the ``with`` block, builds run the C compiler ``compiler`` (``gcc``, ``clang`` or a
+    path) instead of ``$CC`` or Python's own: ``$CC`` is set to it and, for a compiler other than
+    gcc, ``$LDSHARED`` to ``<compiler> -shared`` (distutils would otherwise link with Python's
+    gcc command line). Both are part of the build key (:func:`find_compiler`, ``_BUILD_ENV``), so a
+    build with another compiler is another cache entry. The previous values are restored after;
+    the environment is the process's, so no other thread should build meanwhile."""
+    saved = {k: os.environ.get(k) for k in ("CC", "LDSHARED")}
+    os.environ["CC"] = compiler
+    if Path(compiler).name != "gcc":
+        os.environ["LDSHARED"] = f"{compiler} -shared"
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v

@@ -70,7 +70,6 @@ from __future__ import annotations
 import copy
 import dataclasses
 import hashlib
-import importlib.util
 import json
 import math
 import multiprocessing
@@ -103,7 +102,6 @@ OVERFLOWS = ("saturate", "wrap")
 PERIODS = (0.001, 0.002, 0.005, 0.01, 0.02, 0.05, 0.1)
 #: the flags of every fuzz build (on top of the C99 and host-build flags)
 UBSAN_FLAGS = ("-fsanitize=undefined", "-fno-sanitize-recover=undefined")
-BUILD_FLAGS = ("-std=c99", "-O2", "-fno-wrapv", "-UNDEBUG", "-DMBD_HOST_BUILD")
 REGRESSIONS = Path(__file__).resolve().parents[1] / "sil" / "regressions"
 
 #: Patterns of known, open toolchain bugs that the generator can steer around, so that a campaign
@@ -313,30 +311,23 @@ def _ovf(r: random.Random) -> str:
     return r.choice(OVERFLOWS)
 
 
-# ===================================================================== type inference (the rules of the blocks)
-_FIRST_INPUT_KINDS = {"Gain", "Sum", "Product", "Divide", "Abs", "Sign", "MinMax", "Saturation", "DeadZone",
-                      "Switch", "RateLimiter", "Relay", "Quantizer", "UnitDelay", "Delay", "DiscreteIntegrator",
-                      "ZeroOrderHold", "RateTransition", "DiscretePID"}
+# ===================================================================== type inference (the compiler's rules)
+def infer_out_type(kind: str, args: dict, in_types: Sequence[DataType | None]) -> DataType:
+    """The type of the output ``y`` of a block of ``kind`` built from ``args`` whose inputs, in
+    port order, have ``in_types`` (``None``, or left off the end: not known yet, as the input of a
+    feedback delay that is wired later). The rule is the compiler's
+    (:func:`mbd.compiler.infer_output_types` on the block :func:`build_component` makes of the spec
+    entry), so the generator knows the type every signal will have and keeps no rules of its own.
+    A block whose type cannot be told yet is a ``ValueError``."""
+    from mbd.compiler import infer_output_types
 
-
-def infer_out_type(kind: str, args: dict, in_types: Sequence[DataType]) -> DataType:
-    """The output type a block of ``kind`` gets (docs/blocks.md: declared, else inherited)."""
-    if kind in ("RelationalOperator", "LogicalOperator", "CompareToConstant"):
-        return BOOLEAN
-    dtype = args.get("dtype")
-    if dtype is not None:
-        return parse_type(dtype)
-    if kind == "DataTypeConversion":
-        raise ValueError("DataTypeConversion needs a dtype")
-    if kind == "Lookup1D":
-        return parse_type(args["table_type"]) if args.get("table_type") else in_types[0]
-    if kind == "Lookup2D":
-        if not args.get("table_type"):
-            raise ValueError("a Lookup2D needs a dtype or a table_type")
-        return parse_type(args["table_type"])
-    if kind in ("DiscreteTransferFunction", "DiscreteStateSpace", "Constant"):
-        return parse_type("double")
-    return in_types[0]
+    block = _block_of(kind, args)
+    ports = [p.name for p in block.inputs]
+    out = infer_output_types(block, dict(zip(ports, in_types)))
+    t = out.get("y")
+    if t is None:
+        raise ValueError(f"a {kind} with {args} on inputs {[x.name for x in in_types]} has no output type yet")
+    return t
 
 
 # ===================================================================== the generator
@@ -1315,51 +1306,6 @@ def random_component(rng: Any, max_blocks: int = 12, name: str = "fuzz", rejecte
     return comp
 
 
-# ===================================================================== building C (cffi)
-def _cdef(header: str) -> str:
-    """The declarations of a generated header, for cffi (comments and preprocessor lines removed)."""
-    text = re.sub(r"/\*.*?\*/", "", header, flags=re.S)
-    return "\n".join(line for line in text.splitlines() if not line.lstrip().startswith("#"))
-
-
-def build_extension(module: str, cdef: str, source: str, workdir: Path, include_dirs: Sequence[str],
-                    flags: Sequence[str], cc: str = "gcc") -> tuple[Any, Any]:
-    """Compile ``source`` (one translation unit) with cffi in API mode and import it: ``(ffi, lib)``.
-
-    ``cc`` is ``gcc`` or ``clang`` (clang links its sanitizer runtime as a shared library, found by
-    an rpath). The one place this module touches the compiler, so that it can be switched to
-    ``sil.build``."""
-    import subprocess
-
-    import cffi
-
-    link = list(flags)
-    saved = {k: os.environ.get(k) for k in ("CC", "LDSHARED")}
-    if cc == "clang":
-        if any(f.startswith("-fsanitize") for f in flags):
-            res = subprocess.run(["clang", "-print-resource-dir"], capture_output=True, text=True, check=True)
-            link += ["-shared-libsan", f"-Wl,-rpath,{Path(res.stdout.strip()) / 'lib' / 'linux'}"]
-        os.environ["CC"], os.environ["LDSHARED"] = "clang", "clang -shared"
-    elif cc != "gcc":
-        raise ValueError(f"unknown compiler {cc!r}")
-    ffi = cffi.FFI()
-    ffi.cdef(cdef)
-    ffi.set_source(module, source, include_dirs=list(include_dirs),
-                   extra_compile_args=[*BUILD_FLAGS, *flags], extra_link_args=link)
-    try:
-        so = ffi.compile(tmpdir=str(workdir), verbose=False)
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-    spec = importlib.util.spec_from_file_location(module, so)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.ffi, mod.lib
-
-
 # ===================================================================== stepping C against MIL-fixed
 @dataclass
 class Result:
@@ -1652,17 +1598,12 @@ def _worker(conn: Any, job: _Job, log_path: str) -> None:
 
 
 def _variant(compiler: str, flags: Sequence[str]) -> Any:
-    """The sil.build variant of a fuzz build: sil.build's flags plus ``flags`` (UBSan), linked
-    with the sanitizer runtime (clang's as a shared library, found by an rpath)."""
-    import subprocess
+    """The sil.build variant of a fuzz build: sil.build's default flags plus ``flags`` (UBSan),
+    linked with the sanitizer runtime (:func:`sil.build.variant_with`)."""
+    from sil.build import variant_with
 
-    from sil.build import COMMON_FLAGS, BuildVariant
-
-    link = [f for f in flags if f.startswith("-fsanitize=")]
-    if compiler == "clang" and link:
-        res = subprocess.run(["clang", "-print-resource-dir"], capture_output=True, text=True, check=True)
-        link += ["-shared-libsan", f"-Wl,-rpath,{Path(res.stdout.strip()) / 'lib' / 'linux'}"]
-    return BuildVariant(f"fuzz-{compiler}-{'ubsan' if link else 'plain'}", (*COMMON_FLAGS, *flags), tuple(link))
+    sanitized = any(f.startswith("-fsanitize=") for f in flags)
+    return variant_with(f"fuzz-{compiler}-{'ubsan' if sanitized else 'plain'}", flags, compiler=compiler)
 
 
 def strict_warnings(folder: Path, names: Sequence[str], compiler: str = "clang") -> dict[str, str]:
@@ -1700,10 +1641,9 @@ def _build(job: _Job, items: Sequence[_Item]) -> tuple[dict[str, Any], dict[str,
     interface check of every component against its model and its manifest):
     ``(codes, built, failed)`` by component name; ``failed`` holds the components that did not
     get through (a C printer refusal, the interface check, a strict warning), with the reason."""
-    from codegen.package import generate_ecu
-    from mbd.compiler import component_interface
     from codegen.ecu import ECU, ECUComponent
-    from sil.build import build_components
+    from codegen.package import generate_ecu
+    from sil.build import build_components, compiler_override
 
     profile = _fuzz_profile(job.profile)
     failed: dict[str, str] = {}
@@ -1736,13 +1676,11 @@ def _build(job: _Job, items: Sequence[_Item]) -> tuple[dict[str, Any], dict[str,
     if job.strict:
         failed.update(strict_warnings(gen.path, names, job.compiler))
     names = [n for n in names if n not in failed]
-    os.environ["CC"] = job.compiler
-    if job.compiler == "clang":
-        os.environ["LDSHARED"] = "clang -shared"
     refused: dict[str, Any] = {}
     models = {it.name: it.build() for it in ok if it.name in names} if job.interface_check else {}
-    built = build_components(gen.path, names, _variant(job.compiler, job.flags), Path(job.workdir) / "cache",
-                             models=models, refused=refused)
+    with compiler_override(job.compiler):
+        built = build_components(gen.path, names, _variant(job.compiler, job.flags), Path(job.workdir) / "cache",
+                                 models=models, refused=refused)
     for n, e in refused.items():
         failed[n] = f"interface check (sil.build): {e}"
     return codes, built, failed
@@ -2191,7 +2129,7 @@ def spec_types(spec: dict) -> dict[str, DataType]:
         for b in spec["blocks"]:
             ins = [types.get(x) for x in b["in"]]
             try:
-                types[b["name"]] = infer_out_type(b["kind"], b["args"], [t for t in ins if t is not None])
+                types[b["name"]] = infer_out_type(b["kind"], b["args"], ins)
             except (IndexError, ValueError, MbdError):
                 pass
     return types
@@ -2534,7 +2472,7 @@ def replay_regressions(regs: Sequence[dict], processes: int = 2) -> dict[str, Re
 
 __all__ = ["random_spec", "random_valid_spec", "random_component", "build_component", "validate", "Rejected",
            "check_component", "check_spec", "check_specs", "step_and_compare", "Result", "Summary",
-           "run_campaign", "shrink", "FailurePredicate", "save_regression", "load_regressions", "build_extension",
+           "run_campaign", "shrink", "FailurePredicate", "save_regression", "load_regressions",
            "replay_regressions", "migrate", "failure_signature", "spec_features", "block_family", "type_family", "known_defect",
            "check_loop", "check_loops", "loop_recipe", "loop_model", "LoopResult", "AVOID", "KNOWN_DEFECTS",
            "FEATURES", "strict_warnings", "apply_calibrations", "draw_calibrations"]

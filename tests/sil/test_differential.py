@@ -120,6 +120,33 @@ def test_specs_are_json_data_and_a_seed_gives_the_same_diagrams():
     assert json.loads(json.dumps(a)) == a
 
 
+def test_the_generator_types_every_signal_as_compiling_does():
+    """The generator keeps no type rules of its own (``fuzz.infer_out_type`` asks
+    ``mbd.compiler.infer_output_types``): the type it gives every signal of a drawn spec, block
+    by block (``fuzz.spec_types``), is the type compiling the spec gives that block's output."""
+    from mbd.compiler import component_interface
+    from mbd.errors import MbdError
+
+    r = random.Random(11)
+    checked = 0
+    seen = set()
+    for i in range(30):
+        spec = fuzz.random_spec(r, 12, f"t{i}")
+        try:
+            program = component_interface(fuzz.build_component(spec), "fixed").program
+        except MbdError:        # a draw the toolchain refuses (counted by the campaign as rejected)
+            continue
+        kind_of = {b["name"]: b["kind"] for b in spec["blocks"]}
+        types = fuzz.spec_types(spec)
+        for code in program.blocks:
+            name = code.path.rsplit("/", 1)[-1]
+            if name in kind_of and "y" in code.outputs:
+                assert types[name] == code.outputs["y"].type, (spec["name"], name, kind_of[name])
+                checked += 1
+                seen.add(kind_of[name])
+    assert checked > 100 and len(seen) >= 20, (checked, sorted(seen))
+
+
 def test_drawn_diagrams_cover_the_block_library_and_its_modes():
     rejected: Counter = Counter()
     r = random.Random(11)
