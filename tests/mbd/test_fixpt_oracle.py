@@ -7,7 +7,7 @@ then a batch of random operands (uniform over the stored range, mixed with the r
 values and, for conversions, constructed ties) is computed by ``mbd.fixpt`` and by fxpmath, and every
 result must be identical. A *case* is one (operands, types, rounding, overflow) combination; the
 default run checks more than 100 000 cases (the count is printed: run with ``-s`` to see it), the
-``slow`` variant ten times as many. Seed: ``numpy.random.default_rng(2026)``.
+``slow`` variant fifty times as many. Seed: ``numpy.random.default_rng(2026)``.
 
 Checked operations and how fxpmath acts as the oracle:
 
@@ -73,7 +73,9 @@ from support.exact import ref_round  # noqa: E402
 
 SEED = 2026
 BATCH = 48
-CONFIGS_PER_OP = 1500  # x 7 operations x BATCH operands = 504 000 cases by default
+# x 7 operations x BATCH operands = 100 800 cases by default (this test is in the fast tier, and fxpmath
+# costs about 0.1 ms a case); the slow variant checks 5 040 000, what it checked before
+CONFIGS_PER_OP = 300
 
 FXP_ROUNDING = {
     "floor": "floor", "ceiling": "ceil", "zero": "fix",
@@ -351,8 +353,8 @@ def test_R3_R4_R5_R6_R8_against_fxpmath_oracle():
 
 @pytest.mark.slow
 def test_R3_R4_R5_R6_R8_against_fxpmath_oracle_slow():
-    """The same with ten times as many cases (run with ``-m slow``)."""
-    _run_and_assert(10 * CONFIGS_PER_OP, 1_000_000)
+    """The same with fifty times as many cases (run with ``-m slow``)."""
+    _run_and_assert(50 * CONFIGS_PER_OP, 5_000_000)
 
 
 def test_R3_fxpmath_mode_names_mean_what_the_oracle_assumes():
