@@ -9,11 +9,12 @@ included), ``sil.build.build_components`` with its interface checks, and gcc or 
 with MIL-fixed on every output and state at every step, with no sanitizer report. Small closed
 loops with plant-side lookups are run as accelerated SIL against MIL-fixed.
 
-The default run checks 200 diagrams and 3 loops from a fixed seed with the generator steering
-around the known open defects of issue 9 (``fuzz.KNOWN_DEFECTS``: each is kept in view by a
-strict-xfail regression); ``-m slow`` runs 2000 diagrams and 20 loops so, and 2000 more drawing
-everything (no avoidance), which prints the counts per known defect (an xfail while they are open). Every regression under ``regressions/`` (a shrunk diagram that once
-failed) is replayed every run; the ones of open bugs are strict xfails naming the bug.
+The default run (the gate CI runs) checks a quick campaign of 40 diagrams and one loop from a fixed
+seed, drawing everything, in four batches (gcc and clang, each also strict); ``-m slow`` runs the
+200-diagram campaign with its coverage checks, and 2000 diagrams and 20 loops. What the generator
+draws is checked without compiling (the tests of the generator below, in the fast tier). Every
+regression under ``regressions/`` (a shrunk diagram that once failed) is replayed every run; the
+ones of open bugs are strict xfails naming the bug.
 """
 from __future__ import annotations
 
@@ -30,9 +31,10 @@ from difftest import fuzz
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed to build the generated C")
 
 SEED = 20261213
-DIAGRAMS = 200
+DIAGRAMS = 200          # the campaign with its coverage checks (-m slow)
 STEPS = 600
 LOOPS = 3
+QUICK = 40              # the default gate's campaign: four batches of ten
 
 
 def _report(capsys, text: str) -> None:
@@ -41,6 +43,19 @@ def _report(capsys, text: str) -> None:
 
 
 # ===================================================================== the campaign
+@pytest.mark.sil
+def test_a_quick_campaign_is_bit_exact_with_mil_fixed_and_free_of_undefined_behaviour(capsys):
+    """The default gate's campaign: 40 diagrams drawing everything and one closed loop, through the
+    whole pipeline, in four batches of ten so that both compilers build with UBSan, plain and
+    strict (-Werror); not one failure."""
+    summary = fuzz.run_campaign(QUICK, seed=SEED, steps=STEPS, max_blocks=14, batch_size=10, loops=1)
+    _report(capsys, str(summary))
+    assert summary.failed == 0, str(summary)
+    assert summary.diagrams == QUICK and summary.loops == 1 and summary.steps == QUICK * STEPS
+    assert summary.blocks >= 5 * QUICK and summary.rejected < QUICK
+
+
+@pytest.mark.slow
 @pytest.mark.sil
 def test_random_diagrams_are_bit_exact_with_mil_fixed_and_free_of_undefined_behaviour(capsys):
     """Everything drawn (fuzz.FEATURES, nothing avoided): mixed fixed/float, floating inports with
