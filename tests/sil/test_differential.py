@@ -9,11 +9,12 @@ included), ``sil.build.build_components`` with its interface checks, and gcc or 
 with MIL-fixed on every output and state at every step, with no sanitizer report. Small closed
 loops with plant-side lookups are run as accelerated SIL against MIL-fixed.
 
-The default run checks 200 diagrams and 3 loops from a fixed seed with the generator steering
-around the known open defects of issue 9 (``fuzz.KNOWN_DEFECTS``: each is kept in view by a
-strict-xfail regression); ``-m slow`` runs 2000 diagrams and 20 loops so, and 2000 more drawing
-everything (no avoidance), which prints the counts per known defect (an xfail while they are open). Every regression under ``regressions/`` (a shrunk diagram that once
-failed) is replayed every run; the ones of open bugs are strict xfails naming the bug.
+The default run (the gate CI runs) checks a quick campaign of 40 diagrams and one loop from a fixed
+seed, drawing everything, in four batches (gcc and clang, each also strict); ``-m slow`` runs the
+200-diagram campaign with its coverage checks, and 2000 diagrams and 20 loops. What the generator
+draws is checked without compiling (the tests of the generator below, in the fast tier). Every
+regression under ``regressions/`` (a shrunk diagram that once failed) is replayed every run; the
+ones of open bugs are strict xfails naming the bug.
 """
 from __future__ import annotations
 
@@ -30,9 +31,10 @@ from difftest import fuzz
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed to build the generated C")
 
 SEED = 20261213
-DIAGRAMS = 200
+DIAGRAMS = 200          # the campaign with its coverage checks (-m slow)
 STEPS = 600
 LOOPS = 3
+QUICK = 40              # the default gate's campaign: four batches of ten
 
 
 def _report(capsys, text: str) -> None:
@@ -41,6 +43,20 @@ def _report(capsys, text: str) -> None:
 
 
 # ===================================================================== the campaign
+@pytest.mark.sil
+def test_a_quick_campaign_is_bit_exact_with_mil_fixed_and_free_of_undefined_behaviour(capsys):
+    """The default gate's campaign: 40 diagrams drawing everything and one closed loop, through the
+    whole pipeline, in four batches of ten so that both compilers build with UBSan, plain and
+    strict (-Werror); not one failure."""
+    summary = fuzz.run_campaign(QUICK, seed=SEED, steps=STEPS, max_blocks=14, batch_size=10, loops=1)
+    _report(capsys, str(summary))
+    assert summary.failed == 0, str(summary)
+    assert summary.diagrams == QUICK and summary.loops == 1 and summary.steps == QUICK * STEPS
+    assert summary.blocks >= 5 * QUICK and summary.rejected < QUICK
+
+
+@pytest.mark.slow
+@pytest.mark.sil
 def test_random_diagrams_are_bit_exact_with_mil_fixed_and_free_of_undefined_behaviour(capsys):
     """Everything drawn (fuzz.FEATURES, nothing avoided): mixed fixed/float, floating inports with
     extremes, multi-rate with offsets, non-default calibrations, Lookup1D and Lookup2D, plant-side
@@ -91,6 +107,7 @@ def _marks(r: dict) -> list:
 
 
 @pytest.mark.parametrize("reg", [pytest.param(r, id=r["name"], marks=_marks(r)) for r in REGRESSIONS])
+@pytest.mark.sil
 def test_regression_replays(replayed, reg):
     res = replayed[reg["name"]]
     assert res.ok, res.describe()
@@ -116,6 +133,33 @@ def test_specs_are_json_data_and_a_seed_gives_the_same_diagrams():
     b = [fuzz.random_spec(random.Random(5), 12, f"d{i}") for i in range(30)]
     assert a == b
     assert json.loads(json.dumps(a)) == a
+
+
+def test_the_generator_types_every_signal_as_compiling_does():
+    """The generator keeps no type rules of its own (``fuzz.infer_out_type`` asks
+    ``mbd.compiler.infer_output_types``): the type it gives every signal of a drawn spec, block
+    by block (``fuzz.spec_types``), is the type compiling the spec gives that block's output."""
+    from mbd.compiler import component_interface
+    from mbd.errors import MbdError
+
+    r = random.Random(11)
+    checked = 0
+    seen = set()
+    for i in range(30):
+        spec = fuzz.random_spec(r, 12, f"t{i}")
+        try:
+            program = component_interface(fuzz.build_component(spec), "fixed").program
+        except MbdError:        # a draw the toolchain refuses (counted by the campaign as rejected)
+            continue
+        kind_of = {b["name"]: b["kind"] for b in spec["blocks"]}
+        types = fuzz.spec_types(spec)
+        for code in program.blocks:
+            name = code.path.rsplit("/", 1)[-1]
+            if name in kind_of and "y" in code.outputs:
+                assert types[name] == code.outputs["y"].type, (spec["name"], name, kind_of[name])
+                checked += 1
+                seen.add(kind_of[name])
+    assert checked > 100 and len(seen) >= 20, (checked, sorted(seen))
 
 
 def test_drawn_diagrams_cover_the_block_library_and_its_modes():
@@ -213,6 +257,7 @@ def _chain_spec(name: str) -> dict:
                          {"name": "y2", "type": "sfix32_En12", "src": "b2"}]}
 
 
+@pytest.mark.sil
 def test_the_check_reports_the_first_divergence_of_a_miscompiled_component():
     def miscompile(name, text):  # the difference becomes a sum, in C only
         if not name.startswith("bad"):
@@ -228,6 +273,7 @@ def test_the_check_reports_the_first_divergence_of_a_miscompiled_component():
     assert d["step"] >= 0 and d["what"] == "output" and d["signal"] == "y1" and d["c"] != d["mil"]
 
 
+@pytest.mark.sil
 def test_a_sanitizer_report_fails_one_component_and_the_batch_goes_on():
     def overflow(name, text):  # signed overflow at the first step of one component
         if not name.startswith("ub"):
@@ -242,6 +288,7 @@ def test_a_sanitizer_report_fails_one_component_and_the_batch_goes_on():
     assert "signed integer overflow" in ub.message
 
 
+@pytest.mark.sil
 def test_check_component_takes_a_component():
     comp = fuzz.build_component(_chain_spec("plain"))
     res = fuzz.check_component(comp, 300, random.Random(4), compiler="clang" if shutil.which("clang") else "gcc")
@@ -275,6 +322,7 @@ def _tunable_spec(name: str, cal: dict) -> dict:
             "outports": [{"name": "y1", "type": "int32", "src": "b1"}], "cal": cal}
 
 
+@pytest.mark.sil
 def test_non_default_calibrations_are_written_into_the_c_struct_and_given_to_mil(monkeypatch):
     spec = _tunable_spec("tuned", {"b1/k": -32768})
     comp, program = fuzz.validate(spec)
@@ -314,6 +362,7 @@ def test_shrink_simplifies_calibrations_lookup2d_and_offsets():
     assert not (b["args"].get("sample_time") or [0, 0])[1]
 
 
+@pytest.mark.sil
 def test_build_components_checks_every_component_against_its_model(tmp_path):
     from codegen.package import generate_ecu
     from codegen.ecu import ECU, ECUComponent
@@ -334,6 +383,7 @@ def test_build_components_checks_every_component_against_its_model(tmp_path):
         build_components(gen.path, ["ca", "cb"], cache_dir=tmp_path / "cache", models={"cb": other})
 
 
+@pytest.mark.sil
 def test_a_strict_warning_is_the_build_error_of_its_component(tmp_path):
     (tmp_path / "good.c").write_text("int good(int x);\nint good(int x) { return x + 1; }\n")
     (tmp_path / "bad.c").write_text("int bad(int x);\nint bad(int x) { int unused = x; return 2; }\n")
