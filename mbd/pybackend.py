@@ -309,16 +309,23 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
         return f"s{s.id}"
 
     pro = _Body(em)
-    # ---- hoisted constants and calibrations (loop invariant), states, held outputs
+    # ---- before the first hit every output reads 0: an external component's outports first (one
+    # can be a var the program computes too, e.g. an outport wired straight from an inport, whose
+    # own initial value then wins), then the hoisted constants and calibrations (loop invariant),
+    # the states and the other held outputs
+    for item in plan.outputs:
+        if isinstance(item, ExternalCall):
+            for v in dict(v for outs in item.outports for v in outs).values():
+                pro.raw(f"{vname(v)} = {zero_of(v.type)!r}")
     for op in plan.hoisted:
         pro.op(op, vname, "0.0", sname)
     for st in p.states:
         pro.raw(f"{sname(st)} = {literal(st.init)}")
-    for item in plan.outputs:  # before a block's first hit its outputs read 0
-        held_outputs = [op.dst for op in item.loop_ops if op.dst is not None] if isinstance(item, BlockStep) \
-            else [v for outs in item.outports for _, v in outs]
-        for v in held_outputs:
-            pro.raw(f"{vname(v)} = {zero_of(v.type)!r}")
+    for item in plan.outputs:
+        if isinstance(item, BlockStep):
+            for op in item.loop_ops:
+                if op.dst is not None:
+                    pro.raw(f"{vname(op.dst)} = {zero_of(op.dst.type)!r}")
     # ---- constant-rate blocks: once, before the loop
     pro.raw("t = 0.0")
     for step in plan.constant:

@@ -975,3 +975,64 @@ def test_a_harness_block_can_read_a_component_output_in_float_mode():
     m.log(rt.out.y, name="y")
     assert_same_run(Simulator(m, mode="fixed"), 0.1)
     assert_same_run(Simulator(m, mode="float"), 0.1)
+
+
+# ===================================================================== the tick plan, printed
+def _passthrough_two_rates() -> Component:
+    """An outport wired straight from an inport (10 ms) beside a 20 ms Gain brought back to
+    10 ms: both outports are computed at 10 ms."""
+    c = Component("pt", 0.01)
+    a = c.inport("a", "sfix16_En8")
+    direct = c.outport("direct", "sfix16_En8")
+    slow = c.outport("slow", "sfix16_En8")
+    down = c.add(RateTransition(0.02), "down")
+    g = c.add(Gain(2.0, sample_time=0.02), "g")
+    up = c.add(RateTransition(), "up")
+    c.connect(a, direct)
+    c.connect(a, down)
+    c.connect(down, g)
+    c.connect(g, up)
+    c.connect(up, slow)
+    return c
+
+
+def test_a_component_step_returns_the_outports_of_its_rate_as_its_c_step_writes_them():
+    from mbd.compiler import component_interface
+    from mbd.pybackend import compile_component_step
+
+    step = compile_component_step(component_interface(_passthrough_two_rates()).program)
+    # the 10 ms step writes both outports (the 20 ms value through "up"); the 20 ms step writes
+    # none, not even the inport's passthrough, which its 10 ms block computes
+    assert step.outputs_of_rate == [["direct", "slow"], []]
+    state = step.init()
+    assert step.step(0, state, {"a": 256}) == {"direct": 256, "slow": 0}
+    assert step.step(1, state, {"a": 256}) == {}
+    # 2 * 1.0 computed at 20 ms comes back at the next 10 ms step (held between the rates)
+    assert step.step(0, state, {"a": 512}) == {"direct": 512, "slow": 512}
+
+
+def test_an_external_component_needs_a_step_function_for_every_rate_the_plan_calls():
+    from mbd.compiler import compile_model
+    from mbd.errors import SimulationError
+    from mbd.pybackend import ExternalComponent, compile_simulation
+
+    m = Diagram("ext")
+    comp = m.add(_passthrough_two_rates(), "pt")
+    m.connect(m.add(Constant(1.0, "sfix16_En8"), "one"), comp.inp.a)
+    m.log(comp.out.direct, name="direct")
+    p = compile_model(m, "fixed")
+    with pytest.raises(SimulationError, match=r"ext/pt: the external implementation has no step function "
+                                              r"for the rate\(s\) \[1\]"):
+        compile_simulation(p, externals={"ext/pt": ExternalComponent([(0, lambda a: (a, a))],
+                                                                     {0: ["direct", "slow"]})})
+    with pytest.raises(SimulationError, match=r"ext/pt: the external step of rate 0 returns \['direct'\]"):
+        compile_simulation(p, externals={"ext/pt": ExternalComponent(
+            [(0, lambda a: (a,)), (1, lambda a: ())], {0: ["direct"], 1: []})})
+    calls = []
+    sim = compile_simulation(p, externals={"ext/pt": ExternalComponent(
+        [(0, lambda a: calls.append(0) or (a, a)), (1, lambda a: calls.append(1) or ())],
+        {0: ["direct", "slow"], 1: []})})
+    logs, _ = sim.run(3)
+    # ticks of 10 ms: the 20 ms step at ticks 0 and 2, after the 10 ms one (fastest first)
+    assert calls == [0, 1, 0, 0, 1, 0]
+    assert list(logs[0]) == [256] * 4
