@@ -15,12 +15,14 @@ printed as Python float expressions, whose IEEE semantics are exactly those docu
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any, Callable
 
 from mbd import fixpt
+from mbd.block import seconds_to_fraction
 from mbd.compiler import Program, Rate
 from mbd.errors import SimulationError
 from mbd.ir import OP_KINDS, PYTHON_BACKEND_OPS, Op, OpKind, State, Var, check_supported, reads_major_time
@@ -432,8 +434,6 @@ def _fold_constants(p: Program, em: _Emitter, pinned: frozenset[int] = frozenset
     grade costs no ``sin`` per RK4 stage. A ``pinned`` var (the output of a block at an offset
     rate) becomes a constant op itself, but is not a known value to its readers: it is 0 until its
     block's first hit."""
-    import dataclasses
-
     known: dict[int, Any] = {}
 
     def fold(ops: list[Op]) -> list[Op]:
@@ -464,7 +464,6 @@ _STAGE_TIME = {Fraction(0): "t", Fraction(1, 2): "t_h", Fraction(1): "t_1"}
 
 def _rk4(p: Program, body: _Body, cp: ContinuousPhase, sname: Callable[[State], str],
          solver_step: float | None) -> None:
-    from mbd.block import seconds_to_fraction
     h_frac = seconds_to_fraction(solver_step) if solver_step else p.base_tick
     if h_frac != p.base_tick:
         raise SimulationError(f"the RK4 step {float(h_frac)} s must equal the base tick "

@@ -29,6 +29,7 @@ from enum import StrEnum
 
 import numpy as np
 
+from mbd.compiler import BlockRole
 from mbd.simulate import SimResult
 from mbd.types import DataType
 
@@ -285,8 +286,6 @@ def reader_tolerances(program, result: SimResult) -> dict[str, tuple[float, floa
     """The tolerance of each logged signal of ``result`` (:func:`type_tolerance`): a double signal
     that drives a component inport gets that inport's LSB. ``program`` is the MIL-fixed program
     of the same model (``mbd.compiler.Program``), where the inports' conversions are visible."""
-    from mbd.compiler import BlockRole
-
     reader_lsb: dict[int, float] = {}
     for code in program.blocks:
         if code.role is BlockRole.BOUNDARY_INPORT:

@@ -10,6 +10,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from mbd.block import Port
 from mbd.errors import ParameterError
 from mbd.types import DataType
 
@@ -268,8 +269,6 @@ def setup_linear_ports(block: Any, build: Any, out_type: Any, unit: str | None) 
     u), outputs y1..yp (or y) of ``out_type``; an input feeds through iff its column of D is
     nonzero. A ParameterError from ``build`` is kept for the block's ``check`` (where the error can
     name the block's full path)."""
-    from mbd.block import Port
-
     block._invalid = None
     try:
         sysm = build()

@@ -77,6 +77,7 @@ def test_a_body_is_laid_out_from_its_nodes(tmp_path):
     assert "    s->fast_delay_x = 64;  /* fast/delay/x: initial value 0.25 [T-1] */" in lines
 
 
+@pytest.mark.sil  # generating the ECU measures its object sizes with the C compiler
 @pytest.mark.parametrize("printer", ["nodes", "real"])
 def test_recorded_positions_agree_with_the_file(tmp_path, printer):
     if printer == "nodes":
