@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-import vmodel.cli
+import vmodel.commands
 import vmodel.verify
 from vmodel.cli import main
 from vmodel.verdicts import VerifyReport
@@ -51,10 +51,9 @@ def shipped_verify(tmp_path_factory: pytest.TempPathFactory) -> VerifyRun:
     stdout, stderr = io.StringIO(), io.StringIO()
     with pytest.MonkeyPatch.context() as mp:
         mp.chdir(ROOT)                      # the command's defaults are relative to the checkout
-        # the command line calls vmodel.verify.verify (by module attribute, or by a name it imported)
+        # the command line (vmodel.commands, imported once a command is parsed) calls the verify it imported
         mp.setattr(vmodel.verify, "verify", recording_verify)
-        if hasattr(vmodel.cli, "verify"):
-            mp.setattr(vmodel.cli, "verify", recording_verify)
+        mp.setattr(vmodel.commands, "verify", recording_verify)
         with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
             code = main(["verify", "--no-coverage", "--out", str(out)])
     assert len(reports) == 1, f"mbd verify ran verify() {len(reports)} times"
