@@ -260,16 +260,6 @@ def _check_code(code: ComponentCode, runtime: str | None) -> None:
                                "does not define")
 
 
-# ===================================================================== layout helpers
-def _strip_comments_and_literals(code: str) -> str:
-    """C text without its comments and string/char literals (for reading a file that has no
-    recorded positions, :func:`_function_spans`)."""
-    code = re.sub(r"/\*.*?\*/", " ", code, flags=re.S)
-    code = re.sub(r"//[^\n]*", " ", code)
-    code = re.sub(r'"(?:\\.|[^"\\])*"', '""', code)
-    return re.sub(r"'(?:\\.|[^'\\])*'", "''", code)
-
-
 def _scaling(type_name: str, frac: int) -> str:
     try:
         t = parse_type(type_name)
@@ -891,64 +881,6 @@ def check_ecu(ecu, committed_dir: "str | Path", printer: Printer | None = None, 
 
 
 # ===================================================================== where each block is
-#: a function definition's first line as the templates print it, at column 0:
-#: ``void cruise_ctrl_step_10ms(cruise_ctrl_state_t *s, ...`` or ``static int16_t mbd_lut_1(int16_t x)``
-_FUNCTION_LINE_RE = re.compile(r"(?:static\s+|inline\s+|const\s+)*[A-Za-z_]\w*[\s*]+([A-Za-z_]\w*)\s*\(")
-#: ``[CC-SW-002, CC-UNIT-001]`` at the end of a comment (codegen.names.requirement_tag)
-_TAG_RE = re.compile(r"(?P<text>.*?)(?: \[(?P<ids>[A-Za-z0-9_.-]+(?:, [A-Za-z0-9_.-]+)*)\])?")
-#: a block comment of a step body: a whole line ``/* <path>[ (update)][ [IDs]] */``
-_BLOCK_COMMENT_RE = re.compile(r"\s+/\* (?P<body>.*) \*/")
-#: a state initialisation of ``<comp>_init``: ``s->m = v;  /* <block>/<state>: initial value ...[ [IDs]] */``
-_INIT_COMMENT_RE = re.compile(r"\s+s->\w+ = .*;\s+/\* (?P<label>.+?): initial value(?P<rest>.*) \*/")
-#: the component's file header (``requirement_lines`` of component.c.j2)
-_HEADER_REQUIREMENTS_RE = re.compile(r" \* Requirements of (?P<path>.*): (?P<ids>[A-Za-z0-9_.-]+(?:, [A-Za-z0-9_.-]+)*)\.")
-
-
-def _component_model_path(ecu_dir: Path, component: str, source: list[str]) -> str:
-    """The component's model path as its comments print it: from the manifest, else the header."""
-    try:
-        entry = Manifest.read(ecu_dir).component(component)
-        if entry is not None:
-            return c_comment(entry.model_path)
-    except ValueError:     # no manifest, or a malformed one: the file header is the fallback
-        pass
-    for line in source[:4]:
-        m = re.search(r"-- the \w+ component \(model (.*)\) as ", line)
-        if m:
-            return m.group(1)
-    raise CodegenError(f"{ecu_dir / (component + '.c')}: neither the manifest nor the file header names "
-                       "the component's model path (not a generated component?)")
-
-
-def _split_tag(text: str) -> tuple[str, tuple[str, ...]]:
-    m = _TAG_RE.fullmatch(text)
-    assert m is not None  # the pattern matches every string
-    return m.group("text"), tuple(m.group("ids").split(", ")) if m.group("ids") else ()
-
-
-def _function_spans(source: list[str]) -> list[FunctionSpan]:
-    """The function definitions of generated C, read as the templates write it: a signature at
-    column 0 (possibly over several lines), a ``{`` line, the body, a ``}`` line; a signature that
-    ends in ``;`` is a prototype."""
-    spans: list[FunctionSpan] = []
-    pending: tuple[str, int] | None = None   # a signature that has started, before its "{"
-    current: tuple[str, int, int] | None = None
-    for n, line in enumerate(source, start=1):
-        if current is None:
-            if line == "{" and pending:
-                current, pending = (pending[0], pending[1], n + 1), None
-                continue
-            m = _FUNCTION_LINE_RE.match(line)
-            if m and not line.startswith(("typedef", "extern")):
-                pending = (m.group(1), n)
-            if pending and _strip_comments_and_literals(line).rstrip().endswith(";"):
-                pending = None  # a prototype, not a definition
-        elif line == "}":
-            spans.append(FunctionSpan(current[0], current[1], current[2], n))
-            current = None
-    return spans
-
-
 def recorded_positions(ecu, ecu_dir: "str | Path", component: str,
                        traces: Traces | None = None) -> ComponentPositions:
     """Where a generated component's code is, as the printer records it: printing is deterministic,
@@ -971,81 +903,25 @@ def recorded_positions(ecu, ecu_dir: "str | Path", component: str,
     return rendered.positions[component]
 
 
-def locate_functions(ecu_dir: "str | Path", component: str,
-                     positions: ComponentPositions | None = None) -> list[FunctionSpan]:
+def locate_functions(ecu_dir: "str | Path", component: str, positions: ComponentPositions) -> list[FunctionSpan]:
     """The functions ``<ecu_dir>/<component>.c`` defines (``cruise_ctrl_init``,
-    ``cruise_ctrl_step_10ms``, and any static helper), in file order.
-
-    With ``positions`` (:attr:`GeneratedECU.positions`, :func:`recorded_positions`) they are the
-    spans the printer recorded; without, the file is read as the templates write it."""
-    if positions is not None:
-        return list(positions.functions)
-    path = Path(ecu_dir) / f"{component}.c"
-    try:
-        return _function_spans(path.read_text(encoding="ascii").splitlines())
-    except OSError as e:
-        raise CodegenError(f"{path}: cannot read the generated component: {e.strerror or e}") from None
+    ``cruise_ctrl_step_10ms``, and any static helper), in file order: the spans the printer
+    recorded (:attr:`GeneratedECU.positions`, or :func:`recorded_positions` for a committed
+    folder). Nothing reads the C text back."""
+    return list(positions.functions)
 
 
-def locate_blocks(ecu_dir: "str | Path", component: str,
-                  positions: ComponentPositions | None = None) -> list[BlockLocation]:
-    """Where each block of a generated component is: every block comment of ``<component>.c``
-    with its 1-based line, the function it is in and the requirement IDs it lists, in file order.
-
-    With ``positions`` (:attr:`GeneratedECU.positions`, :func:`recorded_positions`) these are the
-    locations the printer recorded. Without (a folder whose model is not at hand), the file is
-    read as described below.
-
-    The scanner reads the file as the templates write it: a function starts at a line at column 0
-    that declares a function (``void cruise_ctrl_step_10ms(...``) and is followed by a ``{`` line,
-    and ends at the ``}`` line at column 0. In ``<component>_step_<rate>`` a whole-line comment
-    ``/* <block path> */`` (kind ``"output"``) or ``/* <block path> (update) */`` (``"update"``),
-    optionally ending in ``[ID, ...]``, names the block of the statements that follow; in
-    ``<component>_init`` the comment ``<block path>/<state>: initial value ...`` of each state
-    (``"init"``) names its block. Only paths inside the component (its model path, from the
-    manifest) count, so the step's other comments and those of lookup-table functions never do.
-    The first entry (kind ``"component"``, function "") is the component itself: the header line
-    ``Requirements of <component>: ...`` listing its own requirements, or line 1 when it has none. Blocks that print no statements
-    (inports, outports) have no comment and so no location.
-    """
-    if positions is not None:
-        return list(positions.blocks)
-    ecu_dir = Path(ecu_dir)
-    name = f"{component}.c"
-    try:
-        source = (ecu_dir / name).read_text(encoding="ascii").splitlines()
-    except OSError as e:
-        raise CodegenError(f"{ecu_dir / name}: cannot read the generated component: {e.strerror or e}") from None
-    model_path = _component_model_path(ecu_dir, component, source)
-    inside = model_path + "/"
-    header = BlockLocation(model_path, name, 1, "", (), "component")
-    for n, line in enumerate(source[:12], start=1):
-        h = _HEADER_REQUIREMENTS_RE.fullmatch(line)
-        if h and h.group("path") == model_path:
-            header = BlockLocation(model_path, name, n, "", tuple(h.group("ids").split(", ")), "component")
-            break
-    found: list[BlockLocation] = []
-    step_prefix, init = f"{component}_step_", f"{component}_init"
-    for fn in _function_spans(source):
-        for n in range(fn.body_start, fn.body_end):
-            line = source[n - 1]
-            if fn.name.startswith(step_prefix):
-                m = _BLOCK_COMMENT_RE.fullmatch(line)
-                if not m:
-                    continue
-                text, ids = _split_tag(m.group("body"))
-                kind = "output"
-                if text.endswith(" (update)"):
-                    text, kind = text[:-len(" (update)")], "update"
-                if text == model_path or text.startswith(inside):
-                    found.append(BlockLocation(text, name, n, fn.name, ids, kind))
-            elif fn.name == init:
-                m = _INIT_COMMENT_RE.fullmatch(line)
-                if not m or not m.group("label").startswith(inside):
-                    continue
-                block = m.group("label").rsplit("/", 1)[0]
-                found.append(BlockLocation(block, name, n, fn.name, _split_tag(m.group("rest"))[1], "init"))
-    return [header, *found]
+def locate_blocks(ecu_dir: "str | Path", component: str, positions: ComponentPositions) -> list[BlockLocation]:
+    """Where each block of a generated component is, as the printer recorded it
+    (:attr:`GeneratedECU.positions`, or :func:`recorded_positions` for a committed folder): every
+    block comment of ``<component>.c`` with its 1-based line, the function it is in and the
+    requirement IDs it lists, in file order. The first entry (kind ``"component"``, function "")
+    is the component itself: the header line ``Requirements of <component>: ...`` listing its own
+    requirements, or line 1 when it has none. In ``<component>_step_<rate>`` a block's statements
+    follow its comment (kind ``"output"`` or ``"update"``); in ``<component>_init`` each state's
+    initialisation (``"init"``) names its block. Blocks that print no statements (inports,
+    outports) have no location."""
+    return list(positions.blocks)
 
 
 # ===================================================================== sizes

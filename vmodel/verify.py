@@ -37,7 +37,8 @@ import numpy as np
 
 from codegen.ecu import ECU
 from codegen.inspect import component_lines, find_float_calls, find_floating_point, measure_component_memory
-from codegen.package import check_ecu, locate_blocks, locate_functions, recorded_positions
+from codegen.package import (ComponentPositions, FunctionSpan, check_ecu, locate_blocks, locate_functions,
+                             recorded_positions)
 from mbd.errors import MbdError, SimulationError, VerificationError
 from mbd.files import recover
 from mbd.scenario import build_scenario, call_user_code, load_model_module, scenarios_of
@@ -387,7 +388,12 @@ def _trace_code(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> No
             if comp not in located:
                 ecu, ecu_dir = ctx.components[comp]
                 positions[comp] = _positions(ctx, comp)
-                located[comp] = [(loc, ecu_dir) for loc in locate_blocks(ecu_dir, comp, positions[comp])]
+                if positions[comp] is None:
+                    ctx.report.notes.append(f"{comp}: the generated C in {_relative(ecu_dir)} is not what the model "
+                                            "prints now, so its requirements are not traced to lines of it")
+                    located[comp] = []
+                else:
+                    located[comp] = [(loc, ecu_dir) for loc in locate_blocks(ecu_dir, comp, positions[comp])]
             block = comp + t[len(inst):]
             found = []
             for loc, ecu_dir in located[comp]:
@@ -395,7 +401,7 @@ def _trace_code(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> No
                 if (loc.kind == "component") if block == comp else \
                         (loc.kind != "component" and (loc.block == block or loc.block.startswith(block + "/"))):
                     found.append(CodeLocation(loc.block, _relative(ecu_dir / loc.file), loc.line, loc.function))
-            if block == comp:
+            if block == comp and positions[comp] is not None:
                 # ... and every function of it: a requirement on the whole component is on all of its code
                 ecu_dir = ctx.components[comp][1]
                 found += [CodeLocation(comp, _relative(ecu_dir / f"{comp}.c"), fn.line, fn.name)
@@ -403,15 +409,16 @@ def _trace_code(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> No
             rec.code += [w for w in found if w not in rec.code]
 
 
-def _entry_points(ecu_dir: Path, comp: str, positions=None):
+def _entry_points(ecu_dir: Path, comp: str, positions: ComponentPositions) -> list[FunctionSpan]:
     """The component's own functions (``<comp>_init``, ``<comp>_step_<rate>``), not its helpers."""
     return [fn for fn in locate_functions(ecu_dir, comp, positions) if fn.name.startswith(comp + "_")]
 
 
-def _positions(ctx: _Context, comp: str):
+def _positions(ctx: _Context, comp: str) -> ComponentPositions | None:
     """Where the printer put the component's code, recomputed by printing its ECU again
-    (``codegen.package.recorded_positions``); None, so the committed file is read instead, when
-    ``codegen --check`` did not find it current (the printer's positions would describe another text)."""
+    (``codegen.package.recorded_positions``); None when ``codegen --check`` did not find the
+    committed file current (the printer's positions would describe another text, and the check
+    has already failed the run)."""
     ecu, ecu_dir = ctx.components[comp]
     if ctx.report.codegen.get(ecu, ["not checked"]):
         return None

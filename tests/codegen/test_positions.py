@@ -3,8 +3,8 @@
 scanner of ``locate_blocks``/``locate_functions`` and, where gcc is installed, pycparser."""
 from __future__ import annotations
 
+import re
 import shutil
-import sys
 from dataclasses import replace
 from pathlib import Path
 
@@ -13,17 +13,17 @@ import pytest
 from codegen.cast import (CAssign, CBinary, CComment, CDecl, CIdent, CIf, CLiteral, CMember, CText, Trace)
 from codegen.ccode import ComponentCode, CRate
 from codegen.names import NameTable, c_comment, c_identifier
-from codegen.package import (_function_spans, generate_ecu, locate_blocks, locate_functions,
+from codegen.package import (generate_ecu, locate_blocks, locate_functions,
                              recorded_positions)
 from codegen.profiles import HOST_X86_64
 from codegen.ecu import ECU
 from mbd.errors import CodegenError
 from models.ecus import ECUS
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from test_generated import kitchen_sink  # noqa: E402
-from test_package import _field, two_component_ecu  # noqa: E402
-from test_traceability import _enclosing, _functions_by_pycparser  # noqa: E402
+# sibling test modules: pytest's default (prepend) import mode puts this folder on sys.path
+from test_generated import kitchen_sink
+from test_package import _field, two_component_ecu
+from test_traceability import _enclosing, _functions_by_pycparser
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -86,16 +86,22 @@ def test_recorded_positions_agree_with_the_file(tmp_path, printer):
         gen, comp = generate_ecu(ECU("sink_host", HOST_X86_64, [kitchen_sink]), tmp_path), "sink"
     pos = gen.positions[comp]
     source = (gen.path / f"{comp}.c").read_text().splitlines()
-    # functions: the same spans as reading the file, and each span's lines are what it says
-    assert pos.functions == tuple(_function_spans(source)) == tuple(locate_functions(gen.path, comp, pos))
+    # functions: each span's lines are what it says (and below, the C parser agrees)
+    assert pos.functions == tuple(locate_functions(gen.path, comp, pos))
     for f in pos.functions:
         assert f.name + "(" in source[f.line - 1] and source[f.body_start - 2] == "{" \
             and source[f.body_end - 1] == "}"
     if printer == "real":
         assert any(f.name.startswith("sink_lut_") for f in pos.functions)
-    # blocks: what reading the file finds (every whole-line block comment of the steps, the state
-    # initial values and the header), line for line
-    assert list(pos.blocks) == locate_blocks(gen.path, comp) == locate_blocks(gen.path, comp, pos)
+    # blocks: every whole-line block comment of the steps (found here by reading the text, as an
+    # independent account) and nothing else, line for line
+    assert list(pos.blocks) == locate_blocks(gen.path, comp, pos)
+    inside = {f.name: range(f.body_start, f.body_end) for f in pos.functions}
+    comments = [i for i, line in enumerate(source, start=1) if re.fullmatch(r"    /\* [^ ]+( \(update\))?( \[.*\])? \*/", line)
+                and any(i in r for n, r in inside.items() if n.startswith(comp + "_step_"))]
+    assert [b.line for b in pos.blocks if b.kind in ("output", "update")] == comments
+    for b in pos.blocks:
+        assert b.block.split("/")[-1] in source[b.line - 1] or b.kind == "component"
     assert {b.kind for b in pos.blocks} == {"component", "init", "output"}
     assert len(pos.blocks) > (2 if printer == "nodes" else 15)
     if shutil.which("gcc"):
@@ -108,8 +114,11 @@ def test_recorded_positions_agree_with_the_file(tmp_path, printer):
 def test_positions_are_recomputed_for_a_committed_folder_and_refused_when_stale(tmp_path):
     committed = REPO / "generated_c" / "adas"
     pos = recorded_positions(ECUS["adas"], committed, "cruise_ctrl")
-    assert pos.functions == tuple(locate_functions(committed, "cruise_ctrl"))
-    assert list(pos.blocks) == locate_blocks(committed, "cruise_ctrl")
+    lines = (committed / "cruise_ctrl.c").read_text().splitlines()
+    assert [f.name for f in pos.functions] == ["cruise_ctrl_init", "cruise_ctrl_step_10ms"]
+    assert all(lines[f.line - 1].startswith(f"void {f.name}(") for f in pos.functions)
+    assert [(b.block, b.kind) for b in pos.blocks if b.kind in ("output", "update")] == \
+        [("cruise_ctrl/error", "output"), ("cruise_ctrl/pi", "output"), ("cruise_ctrl/pi", "update")]
     stale = tmp_path / "adas"
     shutil.copytree(committed, stale)
     c_file = stale / "cruise_ctrl.c"

@@ -14,7 +14,8 @@ from codegen.cast import statements_text
 from codegen.ccode import ComponentCode
 from codegen.cprint import print_component, trace_requirements
 from codegen.names import requirement_ids, requirement_tag
-from codegen.package import BlockLocation, check_ecu, generate_ecu, locate_blocks, recorded_traces
+from codegen.package import (BlockLocation, check_ecu, generate_ecu, locate_blocks, locate_functions,
+                             recorded_positions, recorded_traces)
 from codegen.profiles import HOST_X86_64
 from mbd.blocks import Gain, UnitDelay
 from mbd.compiler import component_interface
@@ -241,7 +242,7 @@ def test_a_subsystem_key_traces_to_every_block_inside_it():
 def test_a_long_list_of_component_requirements_stays_on_the_line_naming_the_component(tmp_path):
     ids = [f"CC-SYS-{i:03d}" for i in range(40)]
     gen = generate_ecu(ECUS["adas"], tmp_path, traces={"cruise_ctrl": ids})
-    header = locate_blocks(gen.path, "cruise_ctrl")[0]
+    header = locate_blocks(gen.path, "cruise_ctrl", gen.positions["cruise_ctrl"])[0]
     assert header.kind == "component" and header.requirements == tuple(ids)
     line = (gen.path / "cruise_ctrl.c").read_text().splitlines()[header.line - 1]
     assert line == f" * Requirements of cruise_ctrl: {', '.join(ids)}."
@@ -274,7 +275,7 @@ def test_locate_blocks_finds_the_cruise_controller_blocks(tmp_path, where):
     folder = generate_ecu(ECUS["adas"], tmp_path).path if where == "fresh" else COMMITTED / "adas"
     # the committed output may carry the IDs mbd codegen took from requirements/
     recorded = recorded_traces(folder)
-    locs = locate_blocks(folder, "cruise_ctrl")
+    locs = locate_blocks(folder, "cruise_ctrl", recorded_positions(ECUS["adas"], folder, "cruise_ctrl"))
     steps = [l for l in locs if l.function == "cruise_ctrl_step_10ms"]
     assert [(l.block, l.kind) for l in steps] == [("cruise_ctrl/error", "output"), ("cruise_ctrl/pi", "output"),
                                                  ("cruise_ctrl/pi", "update")]
@@ -304,7 +305,7 @@ def _copy(folder: Path, tmp_path: Path) -> Path:
 
 
 def test_locate_blocks_reports_the_requirement_ids(traced):
-    locs = locate_blocks(traced.path, "cruise_ctrl")
+    locs = locate_blocks(traced.path, "cruise_ctrl", traced.positions["cruise_ctrl"])
     by = {(l.block, l.kind): l for l in locs}
     pi = ("CC-SW-002", "CC-UNIT-001")
     assert by[("cruise_ctrl", "component")].requirements == ("CC-SYS-001",)
@@ -326,7 +327,7 @@ def test_locate_blocks_on_a_multirate_component_with_lookup_tables(tmp_path):
     """The kitchen sink: two rates, held values, static lookup-table functions whose comments name
     a block path too (they are not step code and must not be reported)."""
     gen = generate_ecu(ECU("sink_host", HOST_X86_64, [kitchen_sink]), tmp_path)
-    locs = locate_blocks(gen.path, "sink")
+    locs = locate_blocks(gen.path, "sink", gen.positions["sink"])
     lines = (gen.path / "sink.c").read_text().splitlines()
     functions = _functions_by_pycparser(gen.path, "sink", HOST_X86_64, tmp_path)
     names = {name for _, name in functions}
@@ -346,24 +347,10 @@ def test_locate_blocks_on_a_multirate_component_with_lookup_tables(tmp_path):
     assert {l.block for l in locs[1:]} <= blocks
 
 
-def test_locate_blocks_without_a_manifest_reads_the_header(tmp_path):
-    folder = _copy(COMMITTED / "adas", tmp_path)
-    (folder / "manifest.json").unlink()
-    assert locate_blocks(folder, "cruise_ctrl") == locate_blocks(COMMITTED / "adas", "cruise_ctrl")
-    with pytest.raises(CodegenError, match="cannot read"):
-        locate_blocks(folder, "nope")
-
-
-def test_locate_functions_finds_each_definition_and_its_body(traced, tmp_path):
-    from codegen.package import locate_functions
-
+def test_locate_functions_finds_each_definition_and_its_body(traced):
     lines = (traced.path / "cruise_ctrl.c").read_text().splitlines()
-    spans = locate_functions(traced.path, "cruise_ctrl")
+    spans = locate_functions(traced.path, "cruise_ctrl", traced.positions["cruise_ctrl"])
     assert [f.name for f in spans] == ["cruise_ctrl_init", "cruise_ctrl_step_10ms"]
     for f in spans:
         assert lines[f.line - 1].startswith(f"void {f.name}(")      # the signature's first line
         assert lines[f.body_start - 2] == "{" and lines[f.body_end - 1] == "}"
-    # a prototype is not a definition
-    (tmp_path / "proto.c").write_text("void f(int x);\nint g(void)\n{\n    return 1;\n}\n")
-    assert [(f.name, f.line, f.body_start, f.body_end) for f in locate_functions(tmp_path, "proto")] == \
-        [("g", 2, 4, 5)]
