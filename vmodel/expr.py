@@ -27,6 +27,7 @@ from typing import Any, Callable, ClassVar, Mapping
 import numpy as np
 
 from mbd.errors import AssessmentError, ExpressionError
+from mbd.fixpt import Comparison
 
 __all__ = ["Expr", "parse_expression", "always", "eventually", "sample_period", "window_samples",
            "MAX_LENGTH", "MAX_DEPTH", "UNIFORM_TOLERANCE"]
@@ -291,8 +292,9 @@ class _Call(_Node):
         return out
 
 
-_COMPARE: dict[str, Callable] = {"<": np.less, "<=": np.less_equal, ">": np.greater, ">=": np.greater_equal,
-                                 "==": np.equal, "!=": None}
+_COMPARE: dict[Comparison, Callable | None] = {
+    Comparison.LT: np.less, Comparison.LE: np.less_equal, Comparison.GT: np.greater, Comparison.GE: np.greater_equal,
+    Comparison.EQ: np.equal, Comparison.NE: None}
 
 
 @dataclass(frozen=True)
@@ -561,7 +563,8 @@ _REFUSED: dict[type, str] = {
 _BINOPS = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
 _REFUSED_BINOPS = {ast.Pow: "**", ast.Mod: "%", ast.FloorDiv: "//", ast.MatMult: "@", ast.LShift: "<<",
                    ast.RShift: ">>", ast.BitAnd: "&", ast.BitOr: "|", ast.BitXor: "^"}
-_CMPOPS = {ast.Lt: "<", ast.LtE: "<=", ast.Gt: ">", ast.GtE: ">=", ast.Eq: "==", ast.NotEq: "!="}
+_CMPOPS = {ast.Lt: Comparison.LT, ast.LtE: Comparison.LE, ast.Gt: Comparison.GT, ast.GtE: Comparison.GE,
+           ast.Eq: Comparison.EQ, ast.NotEq: Comparison.NE}
 
 
 class _Parser:
