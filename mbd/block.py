@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import inspect
 import math
+import sys
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from fractions import Fraction
@@ -312,8 +313,9 @@ class Block:
     :meth:`check` to validate (and normalize) structural parameters.
 
     A subclass whose declarations contradict its kind is refused when the class is defined
-    (:meth:`__init_subclass__`, :class:`~mbd.errors.BlockClassError`): it needs a docstring (its
-    semantics), the methods above must keep their parameters, a block with
+    (:meth:`__init_subclass__`, :class:`~mbd.errors.BlockClassError`): a class that defines
+    :meth:`output`, :meth:`update` or :meth:`derivatives` needs a docstring (its semantics; a
+    preset subclass that only sets parameters inherits them), the methods above must keep their parameters, a block with
     ``continuous_states`` must define :meth:`derivatives` and no :meth:`update`, a
     ``rate_transition`` block cannot have continuous states, the class flags must be bools, and a
     concrete block (one whose name does not start with ``_``, not a virtual diagram) must define
@@ -337,8 +339,13 @@ class Block:
         def refuse(message: str) -> BlockClassError:
             return BlockClassError(f"block class {where}: {message}", field=cls.__qualname__)
 
-        if not (cls.__dict__.get("__doc__") or "").strip():
-            raise refuse("needs a docstring stating its semantics (equations, rounding, state update order)")
+        # A class that defines semantics (output, update or derivatives) must state them; a preset
+        # of another block (``class HalfGain(Gain)`` with only an ``__init__``) inherits them.
+        # Under ``python -OO`` docstrings are stripped, so there is nothing to check.
+        defines = [m for m in ("output", "update", "derivatives") if m in cls.__dict__]
+        if defines and sys.flags.optimize < 2 and not (cls.__dict__.get("__doc__") or "").strip():
+            raise refuse(f"defines {', '.join(defines)} and so needs a docstring stating its semantics "
+                         "(equations, rounding, state update order)")
         for flag in ("continuous_states", "time_dependent", "rate_transition", "virtual"):
             if not isinstance(getattr(cls, flag), bool):
                 raise refuse(f"{flag} must be a bool, got {getattr(cls, flag)!r}")

@@ -32,9 +32,29 @@ def test_a_subclass_of_a_library_block_is_guarded_too():
             super().__init__(2.0)
 
     assert Doubling().k == 2.0
-    with pytest.raises(BlockClassError, match="needs a docstring"):
+    with pytest.raises(BlockClassError, match="defines output and so needs a docstring"):
         class Undocumented(blocks.Gain):
-            pass
+            def output(self, b, u):
+                return super().output(b, u)
+
+
+def test_a_preset_of_a_library_block_needs_no_docstring_of_its_own():
+    """A subclass that only fixes parameters inherits its parent's semantics (review of issue 10:
+    this usual pattern was refused)."""
+    class HalfGain(blocks.Gain):
+        def __init__(self, **kw) -> None:
+            super().__init__(0.5, **kw)
+
+    assert HalfGain().k == 0.5
+
+
+def test_the_block_library_imports_under_python_OO():
+    """``python -OO`` strips docstrings: the guard cannot ask for them there."""
+    import subprocess
+    import sys
+    r = subprocess.run([sys.executable, "-OO", "-c", "import mbd.blocks, mbd.compiler; print('ok')"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0 and r.stdout.strip() == "ok", r.stderr
 
 
 def test_a_block_without_a_docstring_is_refused():
