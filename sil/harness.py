@@ -172,6 +172,10 @@ class Runner:
             self.externals = {path: _external(b, self.probe.program, path) for path, b in built.items()}
             self.sim = Simulator(model, mode="fixed", dt=dt, externals=self.externals)
         else:
+            if not placements:
+                # the accelerated loop takes its target header from a component's ECU folder
+                raise SilError(f"{model.name}: a sil-accelerated run needs a component whose generated C it "
+                               "runs, and the model has none (run it as mil-fixed)")
             self.unit = _accelerated_unit(model, self.probe, placements, variant, cache_dir)
 
     def run(self, t_end: float) -> SimResult:

@@ -104,3 +104,51 @@ def test_cli_sil_coverage_report(tmp_path, capsys):
     statements = float(line.split("statements ")[1].split(" %")[0])
     assert 90.0 <= statements <= 100.0                 # the 6 deg hill drives both PI limits
     assert (tmp_path / "coverage" / "coverage.html").exists()
+
+
+def _wiring_component():
+    from mbd.diagram import Component
+    c = Component("wire", 0.01)
+    c.connect(c.inport("u", "sfix16_En8"), c.outport("y", "sfix16_En8"))
+    return c
+
+
+def _wiring_loop():
+    from mbd.blocks import Sine
+    from mbd.diagram import Diagram
+    d = Diagram("wl")
+    c = d.add(_wiring_component(), "wire")
+    d.connect(d.add(Sine(1.0, 1.0), "src"), c.inp.u)
+    d.name_signal(c.out.y, "y")
+    d.log("y")
+    return d
+
+
+@pytest.mark.parametrize("implementation", ["sil", "sil-accelerated"])
+def test_a_component_that_is_only_wiring_runs_its_c(tmp_path, implementation):
+    """Review of issue 10: a component whose outport is driven straight by its inport replaces no
+    block, and the tick plan placed no call of it (the SIL run raised StopIteration). Its C is
+    called after its inport, and the run is bit-exact with MIL-fixed, which quantizes the Sine to
+    sfix16_En8 (1/256, to nearest) at the inport."""
+    from codegen.ecu import ECU, ECUComponent
+    from codegen.package import generate_ecu
+    from codegen.profiles import HOST_X86_64
+
+    gen = generate_ecu(ECU("wecu", HOST_X86_64.with_base_rate(0.01), (ECUComponent(_wiring_component, 0.01),)),
+                       tmp_path / "gen")
+    placements = {"wl/wire": harness.Placement(gen.path, "wire")}
+    got = harness.run(_wiring_loop(), 0.05, implementation, cache_dir=tmp_path / "cache", placements=placements)
+    ref = Simulator(_wiring_loop(), mode="fixed").run(0.05)
+    assert compare_bitexact(ref, got).ok
+    t = np.arange(6) * 0.01
+    assert np.array_equal(got.signals["y"], np.round(np.sin(2 * np.pi * t) * 256) / 256)  # 1 Hz
+
+
+def test_an_accelerated_run_without_a_component_is_refused_with_a_reason(tmp_path):
+    from mbd.blocks import Sine
+    from mbd.diagram import Diagram
+    d = Diagram("nc")
+    d.name_signal(d.add(Sine(1.0, 1.0), "src").only_output(), "s")
+    d.log("s")
+    with pytest.raises(SilError, match="needs a component whose generated C it runs"):
+        harness.run(d, 0.02, "sil-accelerated", cache_dir=tmp_path, placements={})
