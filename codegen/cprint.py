@@ -978,7 +978,9 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
         for step in plan.outputs_of_rate(ri):
             stmts: list[CStmt] = []
             for op in step.ops:
-                if op.kind == "state" and op.dst.id in held:
+                if op.kind in ("state", "param") and op.dst.id in held:
+                    # read in place at its own rate, copied for the others (a calibration is held
+                    # when its block's rate has an offset: 0 elsewhere until that rate's first hit)
                     stmts.append(CAssign(held[op.dst.id], names[op.dst.id], note="held for another rate"))
                 if op.dst is None or op.kind in ("param", "state", "input"):
                     continue

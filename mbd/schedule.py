@@ -39,17 +39,21 @@ API
 * ``hoisted``: the loop-invariant ops, in program order (every ``const`` and ``param`` op of every
   block that is not replaced, except the pinned ones): a simulation may compute them once before
   the first tick; :meth:`TickPlan.is_hoisted` tests one;
-* ``pinned``: the var ids of the outputs of blocks at a rate with an offset: they read 0 until the
-  first hit, so they are neither hoisted nor known constants, even if their op is a ``const``;
+* ``pinned``: the var ids of the outputs of blocks at a rate with an offset (they read 0 until the
+  first hit) and every held ``const`` or ``param`` value (another rate reads the copy made at the
+  value's own hits, 0 before the first: a slow discrete constant read through a rate transition;
+  a constant-rate block's value is there before the first tick): they are neither
+  hoisted nor known constants, even if their op is a ``const`` or ``param``;
 * ``computed_at``: var id -> the :class:`~mbd.compiler.Rate` of the block whose output or update
   code defines it (derivative code excluded);
-* ``invariant``: the var ids of ``input`` and ``param`` ops: they read the same at every rate of a
-  tick, so they are never held;
+* ``invariant``: the var ids of ``input`` and ``param`` ops, except the ``param`` outputs of a block
+  at an offset rate (0 until its first hit): they read the same at every rate of a tick, so they
+  are never held;
 * ``held``: the vars read by code at another rate than the one computing them (state reads
   included: a faster rate's update may have run since), each once, in order of first read; a
   backend that runs each rate's step on its own (a component's step functions) keeps them between
   rates; :meth:`TickPlan.reads_held` says whether code at ``rate`` reads ``v``'s held copy;
-* ``invariant_reads``: per discrete rate ``i``, the ``input`` and ``param`` ops of the blocks at
+* ``invariant_reads``: per discrete rate ``i``, the ops of ``invariant`` values of the blocks at
   other rates, program order: what rate ``i``'s step function reads itself when it runs alone;
 * ``rate_outputs``: per discrete rate ``i``, the program outputs ``(name, var)`` that rate ``i``'s
   step writes: those whose var is computed at rate ``i``;
@@ -271,15 +275,8 @@ def tick_plan(p: Program, external: Iterable[str] = ()) -> TickPlan:
                                   "outside the simulator; log its outports instead")
 
     guards = tuple(RateGuard(i, *p.rate_ticks(r)) for i, r in enumerate(p.rates))
-    pinned = frozenset(v.id for c in p.blocks if c.rate.is_discrete and c.rate.index is not None
-                       and guards[c.rate.index].offset > 0 for v in c.outputs.values())
-    hoisted = tuple(op for c in p.blocks if id(c) not in replaced
-                    for op in c.output_ops + c.update_ops + c.derivative_ops
-                    if op.kind in _LOOP_INVARIANT_KINDS and op.dst is not None and op.dst.id not in pinned)
-    hoisted_ids = {id(op) for op in hoisted}
-
-    def step(c: BlockCode, ops: list[Op]) -> BlockStep:
-        return BlockStep(c.path, c.rate, tuple(ops), tuple(op for op in ops if id(op) not in hoisted_ids))
+    offset_outputs = frozenset(v.id for c in p.blocks if c.rate.is_discrete and c.rate.index is not None
+                               and guards[c.rate.index].offset > 0 for v in c.outputs.values())
 
     # ---- which rate computes each value; what another rate reads is held
     computed_at: dict[int, Rate] = {}
@@ -288,7 +285,9 @@ def tick_plan(p: Program, external: Iterable[str] = ()) -> TickPlan:
         for op in c.output_ops + c.update_ops:
             if op.dst is not None:
                 computed_at[op.dst.id] = c.rate
-                if op.kind in _RATE_INVARIANT_KINDS:
+                # a calibration read at an offset rate is 0 until that rate's first hit, so it is
+                # not the same at every rate of a tick
+                if op.kind in _RATE_INVARIANT_KINDS and op.dst.id not in offset_outputs:
                     invariant.add(op.dst.id)
     held: dict[int, Var] = {}
     for c in p.blocks:
@@ -296,6 +295,19 @@ def tick_plan(p: Program, external: Iterable[str] = ()) -> TickPlan:
             for a in op.args:
                 if a.id in computed_at and computed_at[a.id] != c.rate and a.id not in invariant:
                     held.setdefault(a.id, a)
+    # A constant another rate reads is that rate's copy of it, made at the constant's own hits
+    # (a faster rate at a common hit runs first and reads the copy of the previous hit: 0 at
+    # tick 0): pinned like the outputs of an offset rate, so no simulation computes it early.
+    loop_invariant = {op.dst.id for c in p.blocks for op in c.output_ops + c.update_ops
+                      if op.kind in _LOOP_INVARIANT_KINDS and op.dst is not None}
+    pinned = offset_outputs | frozenset(i for i in held if i in loop_invariant and computed_at[i].is_discrete)
+    hoisted = tuple(op for c in p.blocks if id(c) not in replaced
+                    for op in c.output_ops + c.update_ops + c.derivative_ops
+                    if op.kind in _LOOP_INVARIANT_KINDS and op.dst is not None and op.dst.id not in pinned)
+    hoisted_ids = {id(op) for op in hoisted}
+
+    def step(c: BlockCode, ops: list[Op]) -> BlockStep:
+        return BlockStep(c.path, c.rate, tuple(ops), tuple(op for op in ops if id(op) not in hoisted_ids))
 
     # ---- phase 1: outputs in sorted order, one call per external component at its last block
     timed = [c for c in p.blocks if not c.rate.is_constant]
@@ -334,7 +346,8 @@ def tick_plan(p: Program, external: Iterable[str] = ()) -> TickPlan:
 
     # ---- per rate, for step functions run alone
     invariant_reads = tuple(tuple(op for c in p.blocks if c.rate != Rate.discrete(ri)
-                                  for op in c.output_ops + c.update_ops if op.kind in _RATE_INVARIANT_KINDS)
+                                  for op in c.output_ops + c.update_ops
+                                  if op.dst is not None and op.dst.id in invariant)
                             for ri in range(len(p.rates)))
     rate_outputs = tuple(tuple((n, v) for n, v, _ in p.outputs
                                if computed_at.get(v.id, Rate.discrete(ri)) == Rate.discrete(ri))

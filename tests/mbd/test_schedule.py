@@ -333,3 +333,17 @@ def test_rk4_stages_reevaluate_only_what_feeds_a_derivative():
 
 def test_a_program_without_continuous_states_has_no_continuous_phase():
     assert tick_plan(component_interface(cc.cruise_controller()).program).continuous is None
+
+
+def test_a_slow_constant_read_by_a_faster_rate_is_pinned_and_held():
+    """A Constant at 20 ms read at 10 ms through a RateTransition: the fast side reads the copy
+    made at the constant's hits (0 before the first), so no simulation may compute it early."""
+    c = Component("sk", 0.01)
+    k = c.add(Constant(1.5, dtype="sfix16_En8", sample_time=0.02), "k")
+    rt = c.add(RateTransition(), "rt")
+    c.connect(k, rt)
+    c.connect(rt, c.outport("y", "sfix16_En8"))
+    p = component_interface(c, "fixed").program
+    plan = tick_plan(p)
+    v = _var_of(p, "sk/k")
+    assert v.id in plan.pinned and v in plan.held and not plan.hoisted

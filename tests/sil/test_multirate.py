@@ -282,3 +282,45 @@ def test_a_component_named_like_the_loop_runs_in_accelerated_sil(tmp_path, cache
     got = harness.run(loop2("loop"), 1.0, "sil-accelerated", dt=BASE / 10, cache_dir=cache, placements=placements)
     cmp = compare_bitexact(ref, got)
     assert cmp.ok, cmp.table()
+
+
+def _slow_constants() -> Component:
+    """A 10 ms component reading, through hold rate transitions, a Constant at 20 ms and a tunable
+    Constant at 20 ms offset 10 ms."""
+    from mbd.blocks import Constant
+    c = Component("slowk", 0.01)
+    c.inport("u", "sfix16_En8")
+    ka = c.add(Constant(1.5, dtype="sfix16_En8", sample_time=0.02), "ka")
+    ra = c.add(RateTransition(), "ra")
+    c.connect(ka, ra)
+    c.connect(ra, c.outport("ya", "sfix16_En8"))
+    kb = c.add(Constant(2.5, dtype="sfix16_En8", tunable=True, sample_time=(0.02, 0.01)), "kb")
+    rb = c.add(RateTransition(), "rb")
+    c.connect(kb, rb)
+    c.connect(rb, c.outport("yb", "sfix16_En8"))
+    return c
+
+
+@pytest.mark.parametrize("implementation", ["mil-fixed", "sil", "sil-accelerated"])
+def test_slow_constants_reach_the_fast_rate_at_the_tick_after_their_first_hit(tmp_path, implementation):
+    """Review of issue 10: a slow Constant was hoisted by the simulation (the fast side saw it at
+    tick 0) but held by the C, and a tunable Constant at an offset rate was pinned by the
+    simulation (0 until its first hit) but read in place by the C. docs/simulation.md: at a
+    common hit the fast side runs first and reads what the slow rate computed at its previous
+    hit, 0 before the first. So ya (hits at 0, 20 ms, ...) is 0 at tick 0 and 1.5 from 10 ms on;
+    yb (first hit at 10 ms) is 0 at ticks 0 and 1 and 2.5 from 20 ms on."""
+    d = Diagram("slowloop")
+    comp = d.add(_slow_constants(), "slowk")
+    d.connect(d.add(Sine(1.0, 1.0), "src"), comp.inp.u)
+    d.name_signal(comp.out.ya, "ya")
+    d.name_signal(comp.out.yb, "yb")
+    d.log("ya", "yb")
+    if implementation == "mil-fixed":
+        got = Simulator(d, mode="fixed").run(0.05)
+    else:
+        gen = generate_ecu(ECU("slowecu", HOST_X86_64.with_base_rate(0.01), (ECUComponent(_slow_constants, 0.01),)),
+                           tmp_path / "gen")
+        got = harness.run(d, 0.05, implementation, cache_dir=tmp_path / "cache",
+                          placements={"slowloop/slowk": harness.Placement(gen.path, "slowk")})
+    assert list(got.signals["ya"]) == [0.0, 1.5, 1.5, 1.5, 1.5, 1.5]
+    assert list(got.signals["yb"]) == [0.0, 0.0, 2.5, 2.5, 2.5, 2.5]
