@@ -170,15 +170,49 @@ def _int_ctype(r: Interval, headroom: int = 0) -> str:
     raise CodegenError(f"an intermediate in [{r.lo}, {r.hi}] needs more than 64 bits")
 
 
+#: the C type of a wide intermediate on a profile without int64_t: the runtime's ``mbd_wide``, an
+#: exact two's-complement 64-bit integer in two uint32_t words (``mbd_fixpt.h``, ``MBD_HAS_INT64 0``)
+WIDE = "mbd_wide"
+
+
 def _suffix(ct: str) -> str:
-    return "i32" if ct == "int32_t" else "i64"
+    """The helper suffix of an intermediate's C type: ``i32``, ``i64``, or ``w`` (:data:`WIDE`)."""
+    return "i32" if ct == "int32_t" else ("w" if ct == WIDE else "i64")
+
+
+def _wide_lit(v: int) -> CExpr:
+    """The wide integer ``v`` (in [-2^63, 2^63 - 1]) as an expression of :data:`WIDE`: sign-extended
+    from an int32_t literal when it fits, else its two words."""
+    if -(1 << 31) <= v < (1 << 31):
+        return CCall("mbd_wide_of_i32", (int_lit(v, "int32_t"),))
+    u = v % (1 << 64)
+    return CCall("mbd_wide_make", (int_lit(u >> 32, "uint32_t"), int_lit(u & 0xFFFFFFFF, "uint32_t")))
+
+
+def _lit_ct(v: int, ct: str) -> CExpr:
+    """The integer ``v`` as an operand of C type ``ct`` (:func:`int_lit`, or :func:`_wide_lit`)."""
+    return _wide_lit(v) if ct == WIDE else int_lit(v, ct)
+
+
+_WIDE_HELPERS = ("mbd_wide_of_i32", "mbd_wide_of_u32", "mbd_wide_make", "mbd_wide_to_i32", "mbd_wide_lo")
 
 
 def _cast(x: _Int, ct: str) -> CExpr:
     """``x`` as an operand of C type ``ct``: parenthesized unless an atom, then cast if its type
     is another (the cast applies to the value, before any operation on it)."""
+    if x.c == ct == WIDE:   # a helper's argument: no parentheses needed
+        return x.expr
     e = x.expr if is_atom(x.expr) else CParen(x.expr)
-    return e if x.c == ct else CCast(ct, e, wrap="never")
+    if x.c == ct:
+        return e
+    if ct == WIDE:   # widen: sign- or zero-extend into the word pair
+        return CCall("mbd_wide_of_u32" if x.c == "uint32_t" else "mbd_wide_of_i32", (x.expr,))
+    if x.c == WIDE:  # narrow a wide value that fits ct (the callers' range analysis says it does)
+        if ct == "uint32_t":
+            return CCall("mbd_wide_lo", (x.expr,))
+        n = CCall("mbd_wide_to_i32", (x.expr,))
+        return n if ct == "int32_t" else CCast(ct, n, wrap="never")
+    return CCast(ct, e, wrap="never")
 
 
 def _name_node(name: "str | CExpr") -> CExpr:
@@ -225,7 +259,7 @@ class _Printer:
     (:func:`check_printer_complete` holds every kind to having one). :meth:`node` dispatches;
     :meth:`expr` is the same rendered as text."""
 
-    def __init__(self, names: "Mapping[int, str | CExpr]", prefix: str = "mbd"):
+    def __init__(self, names: "Mapping[int, str | CExpr]", prefix: str = "mbd", wide: bool = False):
         #: var id -> its C name: a node, or an identifier as text
         self.names = names
         #: the prefix of the static functions this printer defines (``<prefix>_lut_<n>``): the C
@@ -243,6 +277,11 @@ class _Printer:
         #: set when an expression printed since it was last cleared uses a 64-bit integer (an
         #: ``int64_t`` intermediate, an ``_i64`` helper): what a profile without int64 refuses
         self.int64 = False
+        #: the profile has no int64_t: an intermediate beyond 32 bits is a :data:`WIDE` value, and
+        #: its operations are calls of the runtime's 32-bit-only wide helpers (``mbd_fixpt.h``)
+        self.wide = wide
+        if wide:
+            self.helpers.update(_WIDE_HELPERS)
 
     def name(self, v: Var) -> CExpr:
         return _name_node(self.names[v.id])
@@ -263,8 +302,15 @@ class _Printer:
     def _ctype(self, r: Interval, headroom: int = 0) -> str:
         """:func:`_int_ctype`, noting a 64-bit choice in :attr:`int64`."""
         ct = _int_ctype(r, headroom)
+        if ct == "int64_t" and self.wide:
+            return WIDE
         self.int64 = self.int64 or ct == "int64_t"
         return ct
+
+    def _wcall(self, name: str, *args: CExpr) -> CCall:
+        """A call of the wide helper ``name`` (noted in :attr:`helpers`)."""
+        self.helpers.add(name)
+        return CCall(name, tuple(args))
 
     def val(self, v: Var) -> _Int:
         t = _UFIX1 if v.type.is_bool else v.type
@@ -276,6 +322,8 @@ class _Printer:
             return x
         r = x.r.scale(k)
         ct = self._ctype(r)
+        if ct == WIDE:   # x * 2^k modulo 2^64 is the exact product: it is in range
+            return _Int(self._wcall("mbd_wide_shl", _cast(x, ct), _uint(k)), r, x.frac + k, ct)
         return _Int(CBinary("*", _cast(x, ct), int_lit(1 << k, ct)), r, x.frac + k, ct)
 
     def align(self, a: _Int, b: _Int) -> tuple[_Int, _Int]:
@@ -288,6 +336,9 @@ class _Printer:
         else:
             r, frac = (a.r + b.r if op == "+" else a.r - b.r), a.frac
         ct = self._ctype(r)
+        if ct == WIDE:
+            name = {"+": "mbd_wide_add", "-": "mbd_wide_sub", "*": "mbd_wide_mul"}[op]
+            return _Int(self._wcall(name, _cast(a, ct), _cast(b, ct)), r, frac, ct)
         return _Int(CBinary(op, _cast(a, ct), _cast(b, ct)), r, frac, ct)
 
     def requantize(self, x: _Int, out: DataType, rnd: str, ovf: str) -> CExpr:
@@ -299,8 +350,12 @@ class _Printer:
             # headroom for the rounding bias and for the negation of the portable floor shift
             ct = self._ctype(x.r, headroom=(1 << s) if rnd != "floor" else 1)
             if ct == "int32_t" and s > 30:
-                ct = "int64_t"       # the i32 helpers shift by at most 30 bits
-                self.int64 = True
+                # the i32 helpers shift by at most 30 bits
+                if self.wide:
+                    ct = WIDE
+                else:
+                    ct = "int64_t"
+                    self.int64 = True
             if s > 62:
                 raise CodegenError(f"a right shift by {s} bits (more than the runtime's 62)")
             name = f"mbd_shr_{rnd}_{_suffix(ct)}"
@@ -314,7 +369,7 @@ class _Printer:
                 pre = Interval(-((-out.min_stored) >> k) - 1, (out.max_stored >> k) + 1)
                 ct = self._ctype(x.r.hull(pre))
                 self.helpers.add(f"mbd_sat_{_suffix(ct)}")
-                x = _Int(CCall(f"mbd_sat_{_suffix(ct)}", (_cast(x, ct), int_lit(pre.lo, ct), int_lit(pre.hi, ct))),
+                x = _Int(CCall(f"mbd_sat_{_suffix(ct)}", (_cast(x, ct), _lit_ct(pre.lo, ct), _lit_ct(pre.hi, ct))),
                          x.r.clamp(pre), x.frac, ct)
             x = self.scale(x, -s)
         ct_out = ctype(out)
@@ -324,8 +379,15 @@ class _Printer:
             ct = self._ctype(x.r.hull(Interval.of_type(out)))
             name = f"mbd_sat_{_suffix(ct)}"
             self.helpers.add(name)
+            if ct == WIDE:
+                sat = CCall(name, (_cast(x, ct), _wide_lit(out.min_stored), _wide_lit(out.max_stored)))
+                return _cast(_Int(sat, Interval.of_type(out), x.frac, WIDE), ct_out)
             return CCast(ct_out, CCall(name, (_cast(x, ct), int_lit(out.min_stored, ct), int_lit(out.max_stored, ct))),
                          wrap="never")
+        if self.wide:
+            name = f"mbd_wrap_{'s' if out.signed else 'u'}_w"
+            self.helpers.add(name)
+            return CCast(ct_out, CCall(name, (_cast(x, WIDE), _uint(out.word))), wrap="never")
         name = f"mbd_wrap_{'s' if out.signed else 'u'}_i64"
         self.helpers.add(name)
         self.int64 = True
@@ -389,6 +451,8 @@ class _Printer:
             return CBinary(c, self.to_double(a[0]), self.to_double(a[1]))
         x, y = self.align(self.val(a[0]), self.val(a[1]))
         ct = self._ctype(x.r.hull(y.r))
+        if ct == WIDE:
+            return CBinary(c, self._wcall("mbd_wide_cmp", _cast(x, ct), _cast(y, ct)), _ZERO)
         return CBinary(c, _cast(x, ct), _cast(y, ct))
 
     def _print_call(self, op: Op) -> CExpr:
@@ -417,7 +481,8 @@ class _Printer:
         r = x.r.hull(y.r)   # bounds min and max alike, as mbd.fixpt assumes
         ct = self._ctype(r)
         cx, cy = _cast(x, ct), _cast(y, ct)
-        return self.requantize(_Int(CTernary(CBinary(c, cx, cy), cx, cy), r, x.frac, ct), dt, at["rnd"], at["ovf"])
+        test = CBinary(c, self._wcall("mbd_wide_cmp", cx, cy), _ZERO) if ct == WIDE else CBinary(c, cx, cy)
+        return self.requantize(_Int(CTernary(test, cx, cy), r, x.frac, ct), dt, at["rnd"], at["ovf"])
 
     def _print_convert(self, op: Op) -> CExpr:
         if _floating(op):
@@ -452,7 +517,8 @@ class _Printer:
         x = self.val(op.args[0])
         r = -x.r
         ct = self._ctype(r)
-        return self.requantize(_Int(CUnary("-", _cast(x, ct)), r, x.frac, ct), op.dst.type,
+        neg = self._wcall("mbd_wide_neg", _cast(x, ct)) if ct == WIDE else CUnary("-", _cast(x, ct))
+        return self.requantize(_Int(neg, r, x.frac, ct), op.dst.type,
                                op.attrs["rnd"], op.attrs["ovf"])
 
     def _print_abs(self, op: Op) -> CExpr:
@@ -462,7 +528,8 @@ class _Printer:
         # the C type holds the negation of the negative values and the value itself
         ct = self._ctype(Interval(-x.r.hi, max(-x.r.lo, x.r.hi)))
         cx = _cast(x, ct)
-        e = CTernary(CBinary("<", x.expr, _ZERO), CUnary("-", cx), cx) if x.r.lo < 0 else cx
+        neg = self._wcall("mbd_wide_neg", cx) if ct == WIDE else CUnary("-", cx)
+        e = CTernary(CBinary("<", x.expr, _ZERO), neg, cx) if x.r.lo < 0 else cx
         return self.requantize(_Int(e, abs(x.r), x.frac, ct), op.dst.type, op.attrs["rnd"], op.attrs["ovf"])
 
     def _print_shift(self, op: Op) -> CExpr:
@@ -516,6 +583,7 @@ class _Printer:
         ct = self._ctype(Interval(-big, big), headroom=1)
         xr = Interval.of_type(x.type).scale(sx)
         xs = self._ctype(xr.hull(Interval(b[0], b[-1])))
+        self._refuse_wide_lookup(op, ct, xs)
         div = f"mbd_div_{at['rnd']}_{_suffix(ct)}"
         sat = f"mbd_sat_{_suffix(ct)}"
         self.helpers |= {div, sat}
@@ -639,6 +707,7 @@ class _Printer:
             raise CodegenError(f"{op.origin}: the 2-D lookup's exact interpolation needs an intermediate of "
                                f"{big.bit_length() + 1} bits, more than 64 (fewer or closer breakpoints, or "
                                "a narrower table type, fit)") from None
+        self._refuse_wide_lookup(op, ct, xs, ys)
         div, sat = f"mbd_div_{at['rnd']}_{_suffix(ct)}", f"mbd_sat_{_suffix(ct)}"
         self.helpers |= {div, sat}
         num = "num" if k == 0 else f"num * {int_literal(1 << k, ct)}" if k > 0 else "num"
@@ -675,6 +744,17 @@ class _Printer:
                 f"{int_literal(out.max_stored, ct)});"]
         self._define(_table_function(ctype(out), fn, [(ctype(x.type), "x"), (ctype(y.type), "y")], body))
         return CCall(fn, call_args)
+
+    @staticmethod
+    def _refuse_wide_lookup(op: Op, *cts: str) -> None:
+        """A lookup table's body is C text written for int32_t / int64_t: one whose exact
+        interpolation needs more than 32 bits is refused on a profile without int64_t."""
+        if WIDE in cts:
+            raise CodegenError(
+                f"{op.origin}: this {op.kind}'s exact interpolation needs an intermediate of more than 32 bits, "
+                "and the target profile has no int64_t (has_int64=False); lookup tables are not printed "
+                "through the 32-bit wide helpers: use fewer or closer breakpoints or a narrower table or "
+                "output type, or a profile with int64_t")
 
     @staticmethod
     def _clamped_input(v: str, ct: str, shift: int, clamp: str) -> list[str]:
@@ -894,8 +974,10 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
     The code is the same for every target profile: every operation names its C types explicitly
     (so the width of ``int`` never matters) and the one target-dependent choice, whether ``>>`` is
     arithmetic, is made by the runtime header from the ECU's ``mbd_target.h``. ``profile`` is read
-    for one thing: a profile with ``has_int64=False`` refuses an op whose C needs a 64-bit integer
-    (:class:`CodegenError` naming the block), so code for it has none in its step functions.
+    for one thing: with ``has_int64=False`` an intermediate beyond 32 bits is a ``mbd_wide`` (two
+    ``uint32_t`` words) computed by the runtime's wide helpers, exactly as the int64_t code computes
+    it, so the code has no 64-bit type; floating-point ops and lookup tables needing more than 32
+    bits are refused for such a profile (:class:`CodegenError` naming the block).
 
     ``traces`` maps block paths (or the component's path) to requirement IDs
     (:func:`trace_requirements` says which key covers which block). With it, each block's comment
@@ -941,8 +1023,8 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
             init=literal(prm.stored, t), model_name=prm.name, type_name=t.name,
             frac=t.frac if t.is_fixed else 0, unit=prm.unit, value=prm.value))
     out_fields = _outputs(p)
-    pr = _Printer(names, cname)
     has_int64 = bool(getattr(profile, "has_int64", True))
+    pr = _Printer(names, cname, wide=not has_int64)
     # every scheduling fact (rates, held values, commits and their snapshots) is the tick plan's
     plan = tick_plan(p)
     # ---- locals: one const per op result, named after block and hint
@@ -1022,16 +1104,22 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
 
 def _decl(pr: "_Printer", op: Op, names: Mapping[int, CExpr], has_int64: bool = True) -> CDecl:
     """``const <ctype> <name> = <value>;  /* note */``: the op's result as a local. Without
-    ``has_int64`` (the profile's), an op whose C needs a 64-bit integer is refused."""
+    ``has_int64`` (the profile's; the printer then computes wide integers with the 32-bit wide
+    helpers), a floating-point op is refused: the runtime's double -> fixed helpers compute in
+    int64_t (and a 32-bit-only MCU's double is rarely binary64)."""
     name = names[op.dst.id]
     assert isinstance(name, CIdent)
     pr.int64 = False
+    if not has_int64 and _floating(op):
+        raise CodegenError(
+            f"{op.origin}: this {op.kind} -> {op.dst.type.name} computes in floating point, and the target profile "
+            "has no int64_t (has_int64=False), which the runtime's double -> fixed helpers need: give the block "
+            "fixed-point types, or generate for a profile with int64_t")
     value = _node(pr, op)
-    if pr.int64 and not has_int64:
+    if pr.int64 and not has_int64:   # not reached by the integer ops, which print wide helpers instead
         raise CodegenError(
             f"{op.origin}: this {op.kind} -> {op.dst.type.name} needs a 64-bit integer in C, and the target profile "
-            "has none (has_int64=False); code through 32-bit helpers is not generated yet: give the block "
-            "narrower types, or generate for a profile with int64_t")
+            "has none (has_int64=False): give the block narrower types, or generate for a profile with int64_t")
     return CDecl(ctype(op.dst.type), name.name, value, type=op.dst.type, note=_note(op))
 
 

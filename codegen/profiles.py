@@ -94,6 +94,12 @@ ECM16 = TargetProfile("ecm16", 8, 16, 16, 32, has_int64=True, arithmetic_shift=T
 #: negative value right (exercises the portable path of the runtime)
 ECM16_LOGICAL_SHIFT = replace(ECM16, name="ecm16_logical_shift", arithmetic_shift=False,
                               description="16-bit int target, no assumption on signed >>")
+#: an 8-bit AVR (ATmega2560, avr-gcc) whose code must not use a 64-bit integer: avr-gcc has
+#: int64_t, but in slow library code, so the wide intermediates are printed through the runtime's
+#: 32-bit-only helpers (docs/codegen.md, "Targets without int64"). Not in :data:`PROFILES` (the
+#: ECU map's shipped profiles); pass it to an ECU directly.
+AVR8_NARROW = replace(ECM16, name="avr8_narrow", has_int64=False,
+                        description="8-bit AVR (ATmega2560), 16-bit int, no 64-bit integer in the code")
 #: the build host (x86-64 Linux, LP64), for tests
 HOST_X86_64 = TargetProfile("host_x86_64", 8, 16, 32, 64, has_int64=True, arithmetic_shift=True,
                             description="x86-64 LP64 build host (tests)")

@@ -688,8 +688,16 @@ def test_ubsan_is_active(runtimes):
 
 
 # ----------------------------------------------------------------------------- header text
+def without_wide_section(text: str) -> str:
+    """The header without its ``#if !MBD_HAS_INT64`` section (the 32-bit-only wide helpers, which
+    tests/codegen/test_no_int64.py declares and checks)."""
+    start = text.index("#if !MBD_HAS_INT64\n")
+    end = text.index("#endif /* !MBD_HAS_INT64 */", start)
+    return text[:start] + text[end:]
+
+
 def test_header_declares_exactly_the_api():
-    text = HEADER.read_text()
+    text = without_wide_section(HEADER.read_text())
     sigs = header_signatures(text)
     assert sigs == API
     assert len(re.findall(r"^static inline", text, re.MULTILINE)) == len(API)

@@ -1192,6 +1192,9 @@ def _fuzz_profile(name: str = "host"):
         # the same host without the assumption that >> of a negative value is arithmetic: the
         # runtime's portable shift path (the code itself is the same for every profile)
         return dataclasses.replace(HOST_X86_64, name="host_logical_shift", arithmetic_shift=False)
+    if name == "host_narrow":
+        # the host without int64_t in the generated code: wide intermediates through mbd_wide
+        return dataclasses.replace(HOST_X86_64, name="host_narrow", has_int64=False)
     raise ValueError(f"unknown fuzz profile {name!r}")
 
 
