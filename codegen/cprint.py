@@ -280,8 +280,6 @@ class _Printer:
         #: the profile has no int64_t: an intermediate beyond 32 bits is a :data:`WIDE` value, and
         #: its operations are calls of the runtime's 32-bit-only wide helpers (``mbd_fixpt.h``)
         self.wide = wide
-        if wide:
-            self.helpers.update(_WIDE_HELPERS)
 
     def name(self, v: Var) -> CExpr:
         return _name_node(self.names[v.id])
@@ -1097,6 +1095,9 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
         if rate.offset:
             suffix += f"_o{rate.offset * 1000:g}ms".replace(".", "p")
         rates.append(CRate(suffix, rate.period, rate.offset, 0, tuple(body)))
+    if any(h.endswith("_w") or h.startswith("mbd_wide_") for h in pr.helpers):
+        # the conversions into and out of mbd_wide (printed by _cast, which notes no helper)
+        pr.helpers.update(_WIDE_HELPERS)
     return ComponentCode(cname, comp_path, tuple(inputs), tuple(out_fields), tuple(states),
                          tuple(calibrations), tuple(rates), frozenset(pr.helpers), tuple(pr.tables),
                          pr.uses_float, pr.uses_math, requirements)
