@@ -385,7 +385,7 @@ def test_random_fixed_point_components_are_bit_exact_without_int64(monkeypatch):
     results = fuzz.check_specs(specs, steps=300, seed=3, batch_size=20, processes=1, profile="host_narrow")
     bad = [res.describe() for res in results if not res.ok]
     assert not bad, bad[:3]
-    assert wide >= 15, (wide, refused)
+    assert wide >= 30, (wide, refused)   # 44 of the 60 of this seed need a wide intermediate
 
 
 # ----------------------------------------------------------------------------- the files
