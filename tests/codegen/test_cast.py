@@ -122,15 +122,18 @@ def _no_int64():
     return replace(HOST_X86_64, name="host_no_int64", has_int64=False)
 
 
-def test_a_profile_without_int64_refuses_an_op_that_needs_one():
-    """cruise_ctrl's PI adds two sfix32_En24 values: the exact sum needs 33 bits, an int64_t."""
+def test_a_profile_without_int64_prints_a_wide_op_through_the_32_bit_helpers():
+    """cruise_ctrl's PI adds two sfix32_En24 values: the exact sum needs 33 bits, an int64_t on a
+    profile that has one, the runtime's mbd_wide (two uint32_t words) on one that has not
+    (bit-exactness: tests/codegen/test_no_int64.py)."""
     from mbd.compiler import component_interface
     from models.ecus import ECUS
 
     program = component_interface(ECUS["adas"].components[0].build(), "fixed").program
-    with pytest.raises(CodegenError, match=r"cruise_ctrl/pi: this add -> sfix32_En24 needs a 64-bit integer in C, "
-                                           r"and the target profile has none \(has_int64=False\)"):
-        cprint.print_component(program, _no_int64())
+    code = cprint.print_component(program, _no_int64())
+    text = "\n".join(ln for r in code.rates for st in r.body for ln in stmt_lines(st))
+    assert "mbd_wide_add(mbd_wide_of_i32(" in text and "mbd_wide_add" in code.helpers
+    assert "int64" not in text and "_i64" not in text and "INT64" not in text
 
 
 def test_a_profile_without_int64_prints_32_bit_code_unchanged():
