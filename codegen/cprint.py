@@ -31,7 +31,7 @@ from typing import Any
 import mbd.ir
 from codegen.cast import (CAssign, CBinary, CCall, CCast, CComment, CDecl, CExpr, CFunction, CIdent, CLine,
                           CLiteral, CMember, CParam, CParen, CStmt, CTernary, CText, CUnary, Trace, expr_text,
-                          is_atom, render_function)
+                          is_atom, render_function, stmt_exprs, walk)
 from codegen.ccode import CField, ComponentCode, CRate
 from codegen.names import NameTable, c_comment, c_identifier, requirement_ids, requirement_tag
 from mbd.compiler import Program, Rate
@@ -342,6 +342,8 @@ class _Printer:
     def requantize(self, x: _Int, out: DataType, rnd: str, ovf: str) -> CExpr:
         """The stored value of ``out`` for the exact value x * 2**-x.frac (rnd, then ovf)."""
         if out.is_bool:
+            if x.c == WIDE:
+                return CBinary("!=", self._wcall("mbd_wide_cmp", x.expr, _wide_lit(0)), _ZERO)
             return CBinary("!=", CParen(x.expr), _ZERO)
         s = x.frac - out.frac
         if s > 0:
@@ -1095,9 +1097,12 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
         if rate.offset:
             suffix += f"_o{rate.offset * 1000:g}ms".replace(".", "p")
         rates.append(CRate(suffix, rate.period, rate.offset, 0, tuple(body)))
-    if any(h.endswith("_w") or h.startswith("mbd_wide_") for h in pr.helpers):
-        # the conversions into and out of mbd_wide (printed by _cast, which notes no helper)
-        pr.helpers.update(_WIDE_HELPERS)
+    if pr.wide:
+        # the conversions into and out of mbd_wide that the bodies call (printed by _cast, which
+        # notes no helper)
+        called = {e.func for r in rates for st in r.body for x in stmt_exprs(st) for e in walk(x)
+                  if isinstance(e, CCall)}
+        pr.helpers.update(called & set(_WIDE_HELPERS))
     return ComponentCode(cname, comp_path, tuple(inputs), tuple(out_fields), tuple(states),
                          tuple(calibrations), tuple(rates), frozenset(pr.helpers), tuple(pr.tables),
                          pr.uses_float, pr.uses_math, requirements)

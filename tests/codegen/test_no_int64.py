@@ -322,6 +322,12 @@ def _wide_specs() -> list[dict]:
                 {"kind": "Product", "name": "d", "in": ["b", "a"],
                  "args": {"ops": "*/", "dtype": "sfix32_En2", "rnd": rnd, "ovf": ovf}},
             ], [("y1", "sfix32_E30", "p"), ("y2", "ufix32_En1", "s"), ("y3", "sfix32_En2", "d")]))
+    # a wide product and a wide gain read as booleans (nonzero)
+    specs.append(_spec("wbool", [("a", "sfix32_En8"), ("b", "sfix32_En20")], [
+        {"kind": "Product", "name": "p", "in": ["a", "b"],
+         "args": {"ops": "**", "dtype": "boolean", "rnd": "floor", "ovf": "saturate"}},
+        {"kind": "Gain", "name": "g", "in": ["a"], "args": {"k": 3.0e5, "dtype": "boolean", "rnd": "floor", "ovf": "wrap"}},
+    ], [("y", "boolean", "p"), ("z", "boolean", "g")]))
     return specs
 
 
@@ -353,10 +359,11 @@ def test_wide_components_are_bit_exact_without_int64():
         assert _uses_wide(code), spec["name"]
         wide_ops = {h for h in code.helpers if h.endswith("_w") or h.startswith("mbd_wide_")}
         assert {"mbd_wide_mul", "mbd_wide_add"} & wide_ops, spec["name"]
+    assert "mbd_wide_cmp" in _narrow_code(specs[-1]).helpers   # the booleans test the wide value
     results = fuzz.check_specs(specs, steps=400, seed=17, batch_size=12, processes=1, profile="host_narrow")
     bad = [r.describe() for r in results if not r.ok]
     assert not bad, bad[:3]
-    assert len(results) == len(specs) == 24
+    assert len(results) == len(specs) == 25
 
 
 #: what a has_int64=False profile still refuses, and only this
