@@ -583,7 +583,7 @@ class _Printer:
         ct = self._ctype(Interval(-big, big), headroom=1)
         xr = Interval.of_type(x.type).scale(sx)
         xs = self._ctype(xr.hull(Interval(b[0], b[-1])))
-        self._refuse_wide_lookup(op, ct, xs)
+        self._refuse_wide_lookup(op, xs)   # a wide table value type is printed below, a wide grid is not
         div = f"mbd_div_{at['rnd']}_{_suffix(ct)}"
         sat = f"mbd_sat_{_suffix(ct)}"
         self.helpers |= {div, sat}
@@ -598,6 +598,10 @@ class _Printer:
             clamp = f"(x0 > bp[{n - 1}] ? bp[{n - 1}] : x0)"
         if xr.lo < b[0]:
             clamp = f"x0 < bp[0] ? bp[0] : {clamp}"
+        if ct == WIDE:
+            body = self._lookup1d_wide_body(op, b, tab, dt, xs, f, k, scale, clamp, div, sat)
+            self._define(_table_function(ctype(out), fn, [(xin, "x")], body))
+            return CCall(fn, (self.name(x),))
         body = [f"    /* {c_comment(op.origin)}: linear interpolation, ends clamped, exact and rounded once "
                 f"({at['rnd']}) to {out.name} */",
                 f"    static const {xs} bp[{n}] = {{{', '.join(int_literal(v, xs) for v in b)}}};  /* on a 2^-{f} grid */",
@@ -745,16 +749,64 @@ class _Printer:
         self._define(_table_function(ctype(out), fn, [(ctype(x.type), "x"), (ctype(y.type), "y")], body))
         return CCall(fn, call_args)
 
+    def _lookup1d_wide_body(self, op: Op, b: Sequence[int], tab: Sequence[int], dt: Sequence[int], xs: str,
+                            f: int, k: int, scale: str, clamp: str, div: str, sat: str) -> list[str]:
+        """The body of a 1-D integer lookup whose exact interpolation needs more than 32 bits, on a
+        profile without int64_t: the int64_t body's computation (numerator ``tv[i] * d + (xv -
+        bp[i]) * dv[i]``, scaled by ``2^k``, one rounding division by the segment width ``d``,
+        saturated) with every wide operation a wide helper and the table values and differences
+        stored as ``mbd_wide`` words. The breakpoint grid ``xs`` is ``int32_t`` (a wider grid is
+        refused by the caller)."""
+        out = op.dst.type
+        n = len(b)
+        w = "mbd_wide_of_i32"
+        self.helpers |= {w, "mbd_wide_add", "mbd_wide_sub", "mbd_wide_mul"}
+
+        def words(v: int) -> str:
+            u = v % (1 << 64)
+            return "{" + int_literal(u >> 32, "uint32_t") + ", " + int_literal(u & 0xFFFFFFFF, "uint32_t") + "}"
+
+        num = f"mbd_wide_add(mbd_wide_mul(tv[i], d), mbd_wide_mul(mbd_wide_sub({w}(xv), {w}(bp[i])), dv[i]))"
+        if k > 0:
+            self.helpers.add("mbd_wide_shl")
+            q = f"{div}(mbd_wide_shl({num}, {k}u), d)"
+        elif k == 0:
+            q = f"{div}({num}, d)"
+        else:
+            self.helpers.add("mbd_wide_shl")
+            q = f"{div}({num}, mbd_wide_shl(d, {-k}u))"
+        sat_call = f"{sat}({q}, {expr_text(_wide_lit(out.min_stored))}, {expr_text(_wide_lit(out.max_stored))})"
+        ct_out = ctype(out)
+        if ct_out == "uint32_t":
+            self.helpers.add("mbd_wide_lo")
+            ret = f"mbd_wide_lo({sat_call})"
+        else:
+            self.helpers.add("mbd_wide_to_i32")
+            ret = f"mbd_wide_to_i32({sat_call})" if ct_out == "int32_t" else f"({ct_out})mbd_wide_to_i32({sat_call})"
+        return [f"    /* {c_comment(op.origin)}: linear interpolation, ends clamped, exact and rounded once "
+                f"({op.attrs['rnd']}) to {out.name}; wide values in mbd_wide (no int64_t on this target) */",
+                f"    static const {xs} bp[{n}] = {{{', '.join(int_literal(v, xs) for v in b)}}};  /* on a 2^-{f} grid */",
+                f"    static const mbd_wide tv[{n}] = {{{', '.join(words(v) for v in tab)}}};  /* {op.attrs['table_type'].name} */",
+                f"    static const mbd_wide dv[{n - 1}] = {{{', '.join(words(v) for v in dt)}}};",
+                f"    const {xs} x0 = ({xs})x{scale};",
+                f"    const {xs} xv = {clamp};",
+                "    unsigned i = 0u;",
+                "    mbd_wide d;",
+                *([f"    while (i + 2u < {n}u && bp[i + 1u] <= xv) {{", "        ++i;", "    }"] if n > 2 else []),
+                f"    d = mbd_wide_sub({w}(bp[i + 1u]), {w}(bp[i]));",
+                f"    return {ret};"]
+
     @staticmethod
     def _refuse_wide_lookup(op: Op, *cts: str) -> None:
-        """A lookup table's body is C text written for int32_t / int64_t: one whose exact
-        interpolation needs more than 32 bits is refused on a profile without int64_t."""
+        """On a profile without int64_t, a 2-D lookup whose exact interpolation needs more than 32
+        bits, and a 1-D one whose breakpoint grid does, are refused (only the 1-D body with
+        32-bit breakpoints is printed through the wide helpers)."""
         if WIDE in cts:
             raise CodegenError(
                 f"{op.origin}: this {op.kind}'s exact interpolation needs an intermediate of more than 32 bits, "
-                "and the target profile has no int64_t (has_int64=False); lookup tables are not printed "
-                "through the 32-bit wide helpers: use fewer or closer breakpoints or a narrower table or "
-                "output type, or a profile with int64_t")
+                "and the target profile has no int64_t (has_int64=False); 2-D tables, and 1-D tables whose "
+                "breakpoint grid exceeds 32 bits, are not printed through the 32-bit wide helpers: use fewer "
+                "or closer breakpoints or a narrower table, input or output type, or a profile with int64_t")
 
     @staticmethod
     def _clamped_input(v: str, ct: str, shift: int, clamp: str) -> list[str]:

@@ -328,6 +328,17 @@ def _wide_specs() -> list[dict]:
          "args": {"ops": "**", "dtype": "boolean", "rnd": "floor", "ovf": "saturate"}},
         {"kind": "Gain", "name": "g", "in": ["a"], "args": {"k": 3.0e5, "dtype": "boolean", "rnd": "floor", "ovf": "wrap"}},
     ], [("y", "boolean", "p"), ("z", "boolean", "g")]))
+    # 1-D lookups whose exact interpolation needs more than 32 bits (table values or output
+    # fractions far from the input's), one per rounding mode; signed and unsigned outputs
+    cases = [("floor", "sfix32_En16", "sfix32_En20"), ("nearest", "sfix32_En4", "ufix32_En0"),
+             ("convergent", "sfix16_En0", "sfix32_En10"), ("zero", "ufix32_En8", "sfix16_En4"),
+             ("round", "sfix32_En8", "sfix32_En8"), ("ceiling", "sfix32_En16", "sfix32_En18")]
+    for i, (rnd, tt, dt) in enumerate(cases):
+        table = [0.0, 3.0, 100.0, 7.0, 30000.0] if tt.startswith("u") else [-20000.0, 3.0, 100.0, -7.0, 30000.0]
+        specs.append(_spec(f"wlut{i}", [("a", "sfix32_En8")], [
+            {"kind": "Lookup1D", "name": "t", "in": ["a"],
+             "args": {"breakpoints": [-1000.0, -3.5, 0.0, 7.25, 5000.0], "table": table, "bp_type": None,
+                      "table_type": tt, "dtype": dt, "rnd": rnd}}], [("y", dt, "t")]))
     return specs
 
 
@@ -359,16 +370,19 @@ def test_wide_components_are_bit_exact_without_int64():
         assert _uses_wide(code), spec["name"]
         wide_ops = {h for h in code.helpers if h.endswith("_w") or h.startswith("mbd_wide_")}
         assert {"mbd_wide_mul", "mbd_wide_add"} & wide_ops, spec["name"]
-    assert "mbd_wide_cmp" in _narrow_code(specs[-1]).helpers   # the booleans test the wide value
+    assert "mbd_wide_cmp" in _narrow_code(next(s for s in specs if s["name"] == "wbool")).helpers
     results = fuzz.check_specs(specs, steps=400, seed=17, batch_size=12, processes=1, profile="host_narrow")
     bad = [r.describe() for r in results if not r.ok]
     assert not bad, bad[:3]
-    assert len(results) == len(specs) == 25
+    assert len(results) == len(specs) == 31
 
 
 #: what a has_int64=False profile still refuses, and only this
 _REFUSALS = ("computes in floating point, and the target profile has no int64_t",
-             "exact interpolation needs an intermediate of more than 32 bits, and the target profile has no int64_t")
+             "lookup2d's exact interpolation needs an intermediate of more than 32 bits, and the target profile "
+             "has no int64_t",
+             "lookup1d's exact interpolation needs an intermediate of more than 32 bits, and the target profile "
+             "has no int64_t")
 
 
 @pytest.mark.sil
