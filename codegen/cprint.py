@@ -11,6 +11,9 @@ How fixed-point ops are printed without undefined behaviour:
   or a negation; an intermediate that needs more than 63 bits is a :class:`CodegenError`.
   Operands are cast to that type before the operation, so C's integer promotions (16-bit ``int``
   on the ECM16 profile) never decide a width, and no signed operation can overflow.
+* On a profile without int64_t (``has_int64=False``) an intermediate that needs more than 32 bits
+  is an ``mbd_wide`` (two ``uint32_t`` words) and each operation on it a call of the runtime's
+  32-bit-only wide helpers, which compute exactly what the int64_t expression computes.
 * Binary points are aligned by multiplying by a power of two, never by shifting a negative value.
 * Rounding right shifts, rounding divisions, saturation and wrapping are the helpers of
   ``codegen/runtime/mbd_fixpt.h`` (``mbd_shr_<mode>``, ``mbd_div_<mode>``, ``mbd_sat``,
@@ -199,7 +202,9 @@ _WIDE_HELPERS = ("mbd_wide_of_i32", "mbd_wide_of_u32", "mbd_wide_make", "mbd_wid
 
 def _cast(x: _Int, ct: str) -> CExpr:
     """``x`` as an operand of C type ``ct``: parenthesized unless an atom, then cast if its type
-    is another (the cast applies to the value, before any operation on it)."""
+    is another (the cast applies to the value, before any operation on it). Into or out of
+    :data:`WIDE` the conversion is a runtime call (``mbd_wide_of_i32``/``_of_u32`` widen,
+    ``mbd_wide_to_i32``/``mbd_wide_lo`` narrow a value the range analysis says fits ``ct``)."""
     if x.c == ct == WIDE:   # a helper's argument: no parentheses needed
         return x.expr
     e = x.expr if is_atom(x.expr) else CParen(x.expr)
@@ -298,7 +303,8 @@ class _Printer:
 
     # ----------------------------------------------------------------- integer building blocks
     def _ctype(self, r: Interval, headroom: int = 0) -> str:
-        """:func:`_int_ctype`, noting a 64-bit choice in :attr:`int64`."""
+        """:func:`_int_ctype`, noting a 64-bit choice in :attr:`int64`; on a profile without
+        int64_t (:attr:`wide`) that choice is :data:`WIDE` instead."""
         ct = _int_ctype(r, headroom)
         if ct == "int64_t" and self.wide:
             return WIDE
