@@ -11,6 +11,9 @@ How fixed-point ops are printed without undefined behaviour:
   or a negation; an intermediate that needs more than 63 bits is a :class:`CodegenError`.
   Operands are cast to that type before the operation, so C's integer promotions (16-bit ``int``
   on the ECM16 profile) never decide a width, and no signed operation can overflow.
+* On a profile without int64_t (``has_int64=False``) an intermediate that needs more than 32 bits
+  is an ``mbd_wide`` (two ``uint32_t`` words) and each operation on it a call of the runtime's
+  32-bit-only wide helpers, which compute exactly what the int64_t expression computes.
 * Binary points are aligned by multiplying by a power of two, never by shifting a negative value.
 * Rounding right shifts, rounding divisions, saturation and wrapping are the helpers of
   ``codegen/runtime/mbd_fixpt.h`` (``mbd_shr_<mode>``, ``mbd_div_<mode>``, ``mbd_sat``,
@@ -31,7 +34,7 @@ from typing import Any
 import mbd.ir
 from codegen.cast import (CAssign, CBinary, CCall, CCast, CComment, CDecl, CExpr, CFunction, CIdent, CLine,
                           CLiteral, CMember, CParam, CParen, CStmt, CTernary, CText, CUnary, Trace, expr_text,
-                          is_atom, render_function)
+                          is_atom, render_function, stmt_exprs, walk)
 from codegen.ccode import CField, ComponentCode, CRate
 from codegen.names import NameTable, c_comment, c_identifier, requirement_ids, requirement_tag
 from mbd.compiler import Program, Rate
@@ -170,15 +173,51 @@ def _int_ctype(r: Interval, headroom: int = 0) -> str:
     raise CodegenError(f"an intermediate in [{r.lo}, {r.hi}] needs more than 64 bits")
 
 
+#: the C type of a wide intermediate on a profile without int64_t: the runtime's ``mbd_wide``, an
+#: exact two's-complement 64-bit integer in two uint32_t words (``mbd_fixpt.h``, ``MBD_HAS_INT64 0``)
+WIDE = "mbd_wide"
+
+
 def _suffix(ct: str) -> str:
-    return "i32" if ct == "int32_t" else "i64"
+    """The helper suffix of an intermediate's C type: ``i32``, ``i64``, or ``w`` (:data:`WIDE`)."""
+    return "i32" if ct == "int32_t" else ("w" if ct == WIDE else "i64")
+
+
+def _wide_lit(v: int) -> CExpr:
+    """The wide integer ``v`` (in [-2^63, 2^63 - 1]) as an expression of :data:`WIDE`: sign-extended
+    from an int32_t literal when it fits, else its two words."""
+    if -(1 << 31) <= v < (1 << 31):
+        return CCall("mbd_wide_of_i32", (int_lit(v, "int32_t"),))
+    u = v % (1 << 64)
+    return CCall("mbd_wide_make", (int_lit(u >> 32, "uint32_t"), int_lit(u & 0xFFFFFFFF, "uint32_t")))
+
+
+def _lit_ct(v: int, ct: str) -> CExpr:
+    """The integer ``v`` as an operand of C type ``ct`` (:func:`int_lit`, or :func:`_wide_lit`)."""
+    return _wide_lit(v) if ct == WIDE else int_lit(v, ct)
+
+
+_WIDE_HELPERS = ("mbd_wide_of_i32", "mbd_wide_of_u32", "mbd_wide_make", "mbd_wide_to_i32", "mbd_wide_lo")
 
 
 def _cast(x: _Int, ct: str) -> CExpr:
     """``x`` as an operand of C type ``ct``: parenthesized unless an atom, then cast if its type
-    is another (the cast applies to the value, before any operation on it)."""
+    is another (the cast applies to the value, before any operation on it). Into or out of
+    :data:`WIDE` the conversion is a runtime call (``mbd_wide_of_i32``/``_of_u32`` widen,
+    ``mbd_wide_to_i32``/``mbd_wide_lo`` narrow a value the range analysis says fits ``ct``)."""
+    if x.c == ct == WIDE:   # a helper's argument: no parentheses needed
+        return x.expr
     e = x.expr if is_atom(x.expr) else CParen(x.expr)
-    return e if x.c == ct else CCast(ct, e, wrap="never")
+    if x.c == ct:
+        return e
+    if ct == WIDE:   # widen: sign- or zero-extend into the word pair
+        return CCall("mbd_wide_of_u32" if x.c == "uint32_t" else "mbd_wide_of_i32", (x.expr,))
+    if x.c == WIDE:  # narrow a wide value that fits ct (the callers' range analysis says it does)
+        if ct == "uint32_t":
+            return CCall("mbd_wide_lo", (x.expr,))
+        n = CCall("mbd_wide_to_i32", (x.expr,))
+        return n if ct == "int32_t" else CCast(ct, n, wrap="never")
+    return CCast(ct, e, wrap="never")
 
 
 def _name_node(name: "str | CExpr") -> CExpr:
@@ -225,7 +264,7 @@ class _Printer:
     (:func:`check_printer_complete` holds every kind to having one). :meth:`node` dispatches;
     :meth:`expr` is the same rendered as text."""
 
-    def __init__(self, names: "Mapping[int, str | CExpr]", prefix: str = "mbd"):
+    def __init__(self, names: "Mapping[int, str | CExpr]", prefix: str = "mbd", wide: bool = False):
         #: var id -> its C name: a node, or an identifier as text
         self.names = names
         #: the prefix of the static functions this printer defines (``<prefix>_lut_<n>``): the C
@@ -243,6 +282,9 @@ class _Printer:
         #: set when an expression printed since it was last cleared uses a 64-bit integer (an
         #: ``int64_t`` intermediate, an ``_i64`` helper): what a profile without int64 refuses
         self.int64 = False
+        #: the profile has no int64_t: an intermediate beyond 32 bits is a :data:`WIDE` value, and
+        #: its operations are calls of the runtime's 32-bit-only wide helpers (``mbd_fixpt.h``)
+        self.wide = wide
 
     def name(self, v: Var) -> CExpr:
         return _name_node(self.names[v.id])
@@ -261,10 +303,18 @@ class _Printer:
 
     # ----------------------------------------------------------------- integer building blocks
     def _ctype(self, r: Interval, headroom: int = 0) -> str:
-        """:func:`_int_ctype`, noting a 64-bit choice in :attr:`int64`."""
+        """:func:`_int_ctype`, noting a 64-bit choice in :attr:`int64`; on a profile without
+        int64_t (:attr:`wide`) that choice is :data:`WIDE` instead."""
         ct = _int_ctype(r, headroom)
+        if ct == "int64_t" and self.wide:
+            return WIDE
         self.int64 = self.int64 or ct == "int64_t"
         return ct
+
+    def _wcall(self, name: str, *args: CExpr) -> CCall:
+        """A call of the wide helper ``name`` (noted in :attr:`helpers`)."""
+        self.helpers.add(name)
+        return CCall(name, tuple(args))
 
     def val(self, v: Var) -> _Int:
         t = _UFIX1 if v.type.is_bool else v.type
@@ -276,6 +326,8 @@ class _Printer:
             return x
         r = x.r.scale(k)
         ct = self._ctype(r)
+        if ct == WIDE:   # x * 2^k modulo 2^64 is the exact product: it is in range
+            return _Int(self._wcall("mbd_wide_shl", _cast(x, ct), _uint(k)), r, x.frac + k, ct)
         return _Int(CBinary("*", _cast(x, ct), int_lit(1 << k, ct)), r, x.frac + k, ct)
 
     def align(self, a: _Int, b: _Int) -> tuple[_Int, _Int]:
@@ -288,19 +340,28 @@ class _Printer:
         else:
             r, frac = (a.r + b.r if op == "+" else a.r - b.r), a.frac
         ct = self._ctype(r)
+        if ct == WIDE:
+            name = {"+": "mbd_wide_add", "-": "mbd_wide_sub", "*": "mbd_wide_mul"}[op]
+            return _Int(self._wcall(name, _cast(a, ct), _cast(b, ct)), r, frac, ct)
         return _Int(CBinary(op, _cast(a, ct), _cast(b, ct)), r, frac, ct)
 
     def requantize(self, x: _Int, out: DataType, rnd: str, ovf: str) -> CExpr:
         """The stored value of ``out`` for the exact value x * 2**-x.frac (rnd, then ovf)."""
         if out.is_bool:
+            if x.c == WIDE:
+                return CBinary("!=", self._wcall("mbd_wide_cmp", x.expr, _wide_lit(0)), _ZERO)
             return CBinary("!=", CParen(x.expr), _ZERO)
         s = x.frac - out.frac
         if s > 0:
             # headroom for the rounding bias and for the negation of the portable floor shift
             ct = self._ctype(x.r, headroom=(1 << s) if rnd != "floor" else 1)
             if ct == "int32_t" and s > 30:
-                ct = "int64_t"       # the i32 helpers shift by at most 30 bits
-                self.int64 = True
+                # the i32 helpers shift by at most 30 bits
+                if self.wide:
+                    ct = WIDE
+                else:
+                    ct = "int64_t"
+                    self.int64 = True
             if s > 62:
                 raise CodegenError(f"a right shift by {s} bits (more than the runtime's 62)")
             name = f"mbd_shr_{rnd}_{_suffix(ct)}"
@@ -314,7 +375,7 @@ class _Printer:
                 pre = Interval(-((-out.min_stored) >> k) - 1, (out.max_stored >> k) + 1)
                 ct = self._ctype(x.r.hull(pre))
                 self.helpers.add(f"mbd_sat_{_suffix(ct)}")
-                x = _Int(CCall(f"mbd_sat_{_suffix(ct)}", (_cast(x, ct), int_lit(pre.lo, ct), int_lit(pre.hi, ct))),
+                x = _Int(CCall(f"mbd_sat_{_suffix(ct)}", (_cast(x, ct), _lit_ct(pre.lo, ct), _lit_ct(pre.hi, ct))),
                          x.r.clamp(pre), x.frac, ct)
             x = self.scale(x, -s)
         ct_out = ctype(out)
@@ -324,8 +385,15 @@ class _Printer:
             ct = self._ctype(x.r.hull(Interval.of_type(out)))
             name = f"mbd_sat_{_suffix(ct)}"
             self.helpers.add(name)
+            if ct == WIDE:
+                sat = CCall(name, (_cast(x, ct), _wide_lit(out.min_stored), _wide_lit(out.max_stored)))
+                return _cast(_Int(sat, Interval.of_type(out), x.frac, WIDE), ct_out)
             return CCast(ct_out, CCall(name, (_cast(x, ct), int_lit(out.min_stored, ct), int_lit(out.max_stored, ct))),
                          wrap="never")
+        if self.wide:
+            name = f"mbd_wrap_{'s' if out.signed else 'u'}_w"
+            self.helpers.add(name)
+            return CCast(ct_out, CCall(name, (_cast(x, WIDE), _uint(out.word))), wrap="never")
         name = f"mbd_wrap_{'s' if out.signed else 'u'}_i64"
         self.helpers.add(name)
         self.int64 = True
@@ -389,6 +457,8 @@ class _Printer:
             return CBinary(c, self.to_double(a[0]), self.to_double(a[1]))
         x, y = self.align(self.val(a[0]), self.val(a[1]))
         ct = self._ctype(x.r.hull(y.r))
+        if ct == WIDE:
+            return CBinary(c, self._wcall("mbd_wide_cmp", _cast(x, ct), _cast(y, ct)), _ZERO)
         return CBinary(c, _cast(x, ct), _cast(y, ct))
 
     def _print_call(self, op: Op) -> CExpr:
@@ -417,7 +487,8 @@ class _Printer:
         r = x.r.hull(y.r)   # bounds min and max alike, as mbd.fixpt assumes
         ct = self._ctype(r)
         cx, cy = _cast(x, ct), _cast(y, ct)
-        return self.requantize(_Int(CTernary(CBinary(c, cx, cy), cx, cy), r, x.frac, ct), dt, at["rnd"], at["ovf"])
+        test = CBinary(c, self._wcall("mbd_wide_cmp", cx, cy), _ZERO) if ct == WIDE else CBinary(c, cx, cy)
+        return self.requantize(_Int(CTernary(test, cx, cy), r, x.frac, ct), dt, at["rnd"], at["ovf"])
 
     def _print_convert(self, op: Op) -> CExpr:
         if _floating(op):
@@ -452,7 +523,8 @@ class _Printer:
         x = self.val(op.args[0])
         r = -x.r
         ct = self._ctype(r)
-        return self.requantize(_Int(CUnary("-", _cast(x, ct)), r, x.frac, ct), op.dst.type,
+        neg = self._wcall("mbd_wide_neg", _cast(x, ct)) if ct == WIDE else CUnary("-", _cast(x, ct))
+        return self.requantize(_Int(neg, r, x.frac, ct), op.dst.type,
                                op.attrs["rnd"], op.attrs["ovf"])
 
     def _print_abs(self, op: Op) -> CExpr:
@@ -462,7 +534,8 @@ class _Printer:
         # the C type holds the negation of the negative values and the value itself
         ct = self._ctype(Interval(-x.r.hi, max(-x.r.lo, x.r.hi)))
         cx = _cast(x, ct)
-        e = CTernary(CBinary("<", x.expr, _ZERO), CUnary("-", cx), cx) if x.r.lo < 0 else cx
+        neg = self._wcall("mbd_wide_neg", cx) if ct == WIDE else CUnary("-", cx)
+        e = CTernary(CBinary("<", x.expr, _ZERO), neg, cx) if x.r.lo < 0 else cx
         return self.requantize(_Int(e, abs(x.r), x.frac, ct), op.dst.type, op.attrs["rnd"], op.attrs["ovf"])
 
     def _print_shift(self, op: Op) -> CExpr:
@@ -516,6 +589,7 @@ class _Printer:
         ct = self._ctype(Interval(-big, big), headroom=1)
         xr = Interval.of_type(x.type).scale(sx)
         xs = self._ctype(xr.hull(Interval(b[0], b[-1])))
+        self._refuse_wide_lookup(op, xs)   # a wide table value type is printed below, a wide grid is not
         div = f"mbd_div_{at['rnd']}_{_suffix(ct)}"
         sat = f"mbd_sat_{_suffix(ct)}"
         self.helpers |= {div, sat}
@@ -530,6 +604,10 @@ class _Printer:
             clamp = f"(x0 > bp[{n - 1}] ? bp[{n - 1}] : x0)"
         if xr.lo < b[0]:
             clamp = f"x0 < bp[0] ? bp[0] : {clamp}"
+        if ct == WIDE:
+            body = self._lookup1d_wide_body(op, b, tab, dt, xs, f, k, scale, clamp, div, sat)
+            self._define(_table_function(ctype(out), fn, [(xin, "x")], body))
+            return CCall(fn, (self.name(x),))
         body = [f"    /* {c_comment(op.origin)}: linear interpolation, ends clamped, exact and rounded once "
                 f"({at['rnd']}) to {out.name} */",
                 f"    static const {xs} bp[{n}] = {{{', '.join(int_literal(v, xs) for v in b)}}};  /* on a 2^-{f} grid */",
@@ -639,6 +717,7 @@ class _Printer:
             raise CodegenError(f"{op.origin}: the 2-D lookup's exact interpolation needs an intermediate of "
                                f"{big.bit_length() + 1} bits, more than 64 (fewer or closer breakpoints, or "
                                "a narrower table type, fit)") from None
+        self._refuse_wide_lookup(op, ct, xs, ys)
         div, sat = f"mbd_div_{at['rnd']}_{_suffix(ct)}", f"mbd_sat_{_suffix(ct)}"
         self.helpers |= {div, sat}
         num = "num" if k == 0 else f"num * {int_literal(1 << k, ct)}" if k > 0 else "num"
@@ -675,6 +754,65 @@ class _Printer:
                 f"{int_literal(out.max_stored, ct)});"]
         self._define(_table_function(ctype(out), fn, [(ctype(x.type), "x"), (ctype(y.type), "y")], body))
         return CCall(fn, call_args)
+
+    def _lookup1d_wide_body(self, op: Op, b: Sequence[int], tab: Sequence[int], dt: Sequence[int], xs: str,
+                            f: int, k: int, scale: str, clamp: str, div: str, sat: str) -> list[str]:
+        """The body of a 1-D integer lookup whose exact interpolation needs more than 32 bits, on a
+        profile without int64_t: the int64_t body's computation (numerator ``tv[i] * d + (xv -
+        bp[i]) * dv[i]``, scaled by ``2^k``, one rounding division by the segment width ``d``,
+        saturated) with every wide operation a wide helper and the table values and differences
+        stored as ``mbd_wide`` words. The breakpoint grid ``xs`` is ``int32_t`` (a wider grid is
+        refused by the caller)."""
+        out = op.dst.type
+        n = len(b)
+        w = "mbd_wide_of_i32"
+        self.helpers |= {w, "mbd_wide_add", "mbd_wide_sub", "mbd_wide_mul"}
+
+        def words(v: int) -> str:
+            u = v % (1 << 64)
+            return "{" + int_literal(u >> 32, "uint32_t") + ", " + int_literal(u & 0xFFFFFFFF, "uint32_t") + "}"
+
+        num = f"mbd_wide_add(mbd_wide_mul(tv[i], d), mbd_wide_mul(mbd_wide_sub({w}(xv), {w}(bp[i])), dv[i]))"
+        if k > 0:
+            self.helpers.add("mbd_wide_shl")
+            q = f"{div}(mbd_wide_shl({num}, {k}u), d)"
+        elif k == 0:
+            q = f"{div}({num}, d)"
+        else:
+            self.helpers.add("mbd_wide_shl")
+            q = f"{div}({num}, mbd_wide_shl(d, {-k}u))"
+        sat_call = f"{sat}({q}, {expr_text(_wide_lit(out.min_stored))}, {expr_text(_wide_lit(out.max_stored))})"
+        ct_out = ctype(out)
+        if ct_out == "uint32_t":
+            self.helpers.add("mbd_wide_lo")
+            ret = f"mbd_wide_lo({sat_call})"
+        else:
+            self.helpers.add("mbd_wide_to_i32")
+            ret = f"mbd_wide_to_i32({sat_call})" if ct_out == "int32_t" else f"({ct_out})mbd_wide_to_i32({sat_call})"
+        return [f"    /* {c_comment(op.origin)}: linear interpolation, ends clamped, exact and rounded once "
+                f"({op.attrs['rnd']}) to {out.name}; wide values in mbd_wide (no int64_t on this target) */",
+                f"    static const {xs} bp[{n}] = {{{', '.join(int_literal(v, xs) for v in b)}}};  /* on a 2^-{f} grid */",
+                f"    static const mbd_wide tv[{n}] = {{{', '.join(words(v) for v in tab)}}};  /* {op.attrs['table_type'].name} */",
+                f"    static const mbd_wide dv[{n - 1}] = {{{', '.join(words(v) for v in dt)}}};",
+                f"    const {xs} x0 = ({xs})x{scale};",
+                f"    const {xs} xv = {clamp};",
+                "    unsigned i = 0u;",
+                "    mbd_wide d;",
+                *([f"    while (i + 2u < {n}u && bp[i + 1u] <= xv) {{", "        ++i;", "    }"] if n > 2 else []),
+                f"    d = mbd_wide_sub({w}(bp[i + 1u]), {w}(bp[i]));",
+                f"    return {ret};"]
+
+    @staticmethod
+    def _refuse_wide_lookup(op: Op, *cts: str) -> None:
+        """On a profile without int64_t, a 2-D lookup whose exact interpolation needs more than 32
+        bits, and a 1-D one whose breakpoint grid does, are refused (only the 1-D body with
+        32-bit breakpoints is printed through the wide helpers)."""
+        if WIDE in cts:
+            raise CodegenError(
+                f"{op.origin}: this {op.kind}'s exact interpolation needs an intermediate of more than 32 bits, "
+                "and the target profile has no int64_t (has_int64=False); 2-D tables, and 1-D tables whose "
+                "breakpoint grid exceeds 32 bits, are not printed through the 32-bit wide helpers: use fewer "
+                "or closer breakpoints or a narrower table, input or output type, or a profile with int64_t")
 
     @staticmethod
     def _clamped_input(v: str, ct: str, shift: int, clamp: str) -> list[str]:
@@ -894,8 +1032,10 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
     The code is the same for every target profile: every operation names its C types explicitly
     (so the width of ``int`` never matters) and the one target-dependent choice, whether ``>>`` is
     arithmetic, is made by the runtime header from the ECU's ``mbd_target.h``. ``profile`` is read
-    for one thing: a profile with ``has_int64=False`` refuses an op whose C needs a 64-bit integer
-    (:class:`CodegenError` naming the block), so code for it has none in its step functions.
+    for one thing: with ``has_int64=False`` an intermediate beyond 32 bits is a ``mbd_wide`` (two
+    ``uint32_t`` words) computed by the runtime's wide helpers, exactly as the int64_t code computes
+    it, so the code has no 64-bit type; floating-point ops and lookup tables needing more than 32
+    bits are refused for such a profile (:class:`CodegenError` naming the block).
 
     ``traces`` maps block paths (or the component's path) to requirement IDs
     (:func:`trace_requirements` says which key covers which block). With it, each block's comment
@@ -941,8 +1081,8 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
             init=literal(prm.stored, t), model_name=prm.name, type_name=t.name,
             frac=t.frac if t.is_fixed else 0, unit=prm.unit, value=prm.value))
     out_fields = _outputs(p)
-    pr = _Printer(names, cname)
     has_int64 = bool(getattr(profile, "has_int64", True))
+    pr = _Printer(names, cname, wide=not has_int64)
     # every scheduling fact (rates, held values, commits and their snapshots) is the tick plan's
     plan = tick_plan(p)
     # ---- locals: one const per op result, named after block and hint
@@ -1017,6 +1157,12 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
         if rate.offset:
             suffix += f"_o{rate.offset * 1000:g}ms".replace(".", "p")
         rates.append(CRate(suffix, rate.period, rate.offset, 0, tuple(body)))
+    if pr.wide:
+        # the conversions into and out of mbd_wide that the bodies call (printed by _cast, which
+        # notes no helper)
+        called = {e.func for r in rates for st in r.body for x in stmt_exprs(st) for e in walk(x)
+                  if isinstance(e, CCall)}
+        pr.helpers.update(called & set(_WIDE_HELPERS))
     return ComponentCode(cname, comp_path, tuple(inputs), tuple(out_fields), tuple(states),
                          tuple(calibrations), tuple(rates), frozenset(pr.helpers), tuple(pr.tables),
                          pr.uses_float, pr.uses_math, requirements)
@@ -1024,16 +1170,22 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
 
 def _decl(pr: "_Printer", op: Op, names: Mapping[int, CExpr], has_int64: bool = True) -> CDecl:
     """``const <ctype> <name> = <value>;  /* note */``: the op's result as a local. Without
-    ``has_int64`` (the profile's), an op whose C needs a 64-bit integer is refused."""
+    ``has_int64`` (the profile's; the printer then computes wide integers with the 32-bit wide
+    helpers), a floating-point op is refused: the runtime's double -> fixed helpers compute in
+    int64_t (and a 32-bit-only MCU's double is rarely binary64)."""
     name = names[op.dst.id]
     assert isinstance(name, CIdent)
     pr.int64 = False
+    if not has_int64 and _floating(op):
+        raise CodegenError(
+            f"{op.origin}: this {op.kind} -> {op.dst.type.name} computes in floating point, and the target profile "
+            "has no int64_t (has_int64=False), which the runtime's double -> fixed helpers need: give the block "
+            "fixed-point types, or generate for a profile with int64_t")
     value = _node(pr, op)
-    if pr.int64 and not has_int64:
+    if pr.int64 and not has_int64:   # not reached by the integer ops, which print wide helpers instead
         raise CodegenError(
             f"{op.origin}: this {op.kind} -> {op.dst.type.name} needs a 64-bit integer in C, and the target profile "
-            "has none (has_int64=False); code through 32-bit helpers is not generated yet: give the block "
-            "narrower types, or generate for a profile with int64_t")
+            "has none (has_int64=False): give the block narrower types, or generate for a profile with int64_t")
     return CDecl(ctype(op.dst.type), name.name, value, type=op.dst.type, note=_note(op))
 
 
