@@ -138,11 +138,8 @@ def test_a_profile_without_int64_prints_a_wide_op_through_the_32_bit_helpers():
 
 def test_a_profile_without_int64_prints_32_bit_code_unchanged():
     """A gain of sfix16_En8 by a ufix16_En15 calibration: the product and its shift fit 32 bits."""
-    import sys
-    from pathlib import Path
-
     from mbd.compiler import component_interface
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    # a sibling test module: pytest's default (prepend) import mode puts this folder on sys.path
     from test_package import gain_component
 
     program = component_interface(gain_component(), "fixed").program
