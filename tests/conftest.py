@@ -6,9 +6,13 @@ long campaigns. For the fast tier to mean something, ``sil`` must be on every te
 C, and this file enforces it: while a test without the marker runs (its setup, call and teardown,
 session fixtures set up for it included), every C compiler on ``PATH`` is shadowed by a recording
 shim, so a compiler started by cffi, ``sil.build``, ``subprocess`` or a child process (``mbd
-verify`` in a subprocess) is seen, and the test fails naming the commands. A compiler named by an
-absolute path bypasses the shim; nothing in the toolchain does that. The shims run the real
-compiler, so the test behaves as it would without them.
+verify`` in a subprocess) is seen, and the test fails naming the commands. The compiler that
+``$CC`` names (``sil.build`` honours it) and the one Python was built with (``sysconfig``'s
+``CC``, e.g. ``x86_64-linux-gnu-gcc``) are shadowed too: while a guarded test runs, ``$CC`` names
+the shim. Another compiler named by an absolute path bypasses the shim; nothing in the toolchain
+does that. The shims run the real compiler, so the test behaves as it would without them. A
+build served from a warm persistent cache (``build/sil-cache``) runs no compiler and so is not
+seen: the check is complete on a fresh checkout, which is what CI runs.
 
 A session fixture that compiles is charged to the first test that asks for it; in the fast tier
 that is a test without ``sil``, so the check is complete there.
@@ -18,13 +22,23 @@ from __future__ import annotations
 import os
 import shutil
 import stat
+import sysconfig
 import tempfile
 from pathlib import Path
 
 import pytest
 
-#: the C compilers the toolchain and the tests run (sil.build's sysconfig CC is gcc or cc)
-COMPILERS = ("gcc", "cc", "clang", "avr-gcc", "arm-none-eabi-gcc")
+#: the C compilers the toolchain and the tests run by name
+_NAMED = ("gcc", "cc", "clang", "avr-gcc", "arm-none-eabi-gcc")
+
+
+def _compilers() -> tuple[str, ...]:
+    """The names above, plus the one ``$CC`` and Python's own build (``sysconfig``) name."""
+    extra = [(os.environ.get("CC") or "").split()[:1], (sysconfig.get_config_var("CC") or "").split()[:1]]
+    return tuple(dict.fromkeys([*_NAMED, *(os.path.basename(e[0]) for e in extra if e)]))
+
+
+COMPILERS = _compilers()
 #: the environment variable the shims append their command lines to
 LOG_VARIABLE = "MBD_TEST_COMPILER_LOG"
 
@@ -81,9 +95,12 @@ def pytest_runtest_setup(item: pytest.Item):
     state = item.config.stash[_state]
     if _guarded(item) and state["compilers"]:
         item.stash[_state] = {"path": os.environ.get("PATH", ""), "log": os.environ.get(LOG_VARIABLE),
-                              "start": _log_size(state["log"])}
+                              "cc": os.environ.get("CC"), "start": _log_size(state["log"])}
         os.environ["PATH"] = f"{state['folder'] / 'bin'}{os.pathsep}{os.environ.get('PATH', '')}"
         os.environ[LOG_VARIABLE] = str(state["log"])
+        cc = (os.environ.get("CC") or "").split()
+        if cc and os.path.basename(cc[0]) in state["compilers"]:
+            os.environ["CC"] = " ".join([str(state["folder"] / "bin" / os.path.basename(cc[0])), *cc[1:]])
     yield
 
 
@@ -93,6 +110,10 @@ def pytest_runtest_teardown(item: pytest.Item, nextitem: pytest.Item | None):
     saved = item.stash.get(_state, None)
     if saved is not None:
         os.environ["PATH"] = saved["path"]
+        if saved["cc"] is None:
+            os.environ.pop("CC", None)
+        else:
+            os.environ["CC"] = saved["cc"]
         if saved["log"] is None:
             os.environ.pop(LOG_VARIABLE, None)
         else:

@@ -45,6 +45,12 @@ def test_compiles_marked(tmp_path):
 def test_runs_no_compiler():
     assert shutil_which_gcc()
 
+def test_compiles_through_CC_unmarked(tmp_path):
+    # $CC names the compiler by its absolute path, as sil.build honours it
+    import os
+    (tmp_path / "g.c").write_text(SOURCE)
+    subprocess.run([os.environ["CC"], "-c", str(tmp_path / "g.c"), "-o", str(tmp_path / "g.o")], check=True)
+
 def shutil_which_gcc():
     import shutil
     return shutil.which("gcc")
@@ -53,16 +59,18 @@ def shutil_which_gcc():
 
 @pytest.mark.sil  # the inner suite really compiles (its shims run the real gcc, through ours)
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed")
-def test_a_test_that_compiles_without_the_sil_marker_fails(pytester: pytest.Pytester) -> None:
+def test_a_test_that_compiles_without_the_sil_marker_fails(pytester: pytest.Pytester,
+                                                          monkeypatch: pytest.MonkeyPatch) -> None:
     pytester.makeconftest(CONFTEST.read_text())
     pytester.makeini("[pytest]\nmarkers =\n    sil: compiles C\naddopts = --strict-markers\n")
     pytester.makepyfile(test_inner=SUITE)
+    monkeypatch.setenv("CC", shutil.which("gcc"))
     result = pytester.runpytest_subprocess("-p", "no:cacheprovider")
     # the compile in a session fixture fails the setup of the test that asked for it: an error
-    result.assert_outcomes(passed=2, failed=2, errors=1)
+    result.assert_outcomes(passed=2, failed=3, errors=1)
     text = result.stdout.str()
     for name in ("test_compiles_unmarked", "test_compiles_in_a_child_process_unmarked",
-                 "test_uses_a_compiling_session_fixture_unmarked"):
+                 "test_uses_a_compiling_session_fixture_unmarked", "test_compiles_through_CC_unmarked"):
         assert f"test_inner.py::{name} ran a C compiler" in text, text
     assert "gcc -c" in text and "gcc -E -x c -" in text
     assert "test_compiles_marked ran a C compiler" not in text
