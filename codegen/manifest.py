@@ -90,8 +90,18 @@ class _Reader:
         return tuple(items)
 
     def number(self, key: str, *, optional: bool = False) -> Number:
-        return self.get(key, (float, int, str), optional=optional, nullable=True)
+        """A JSON number, or one of the texts the writer gives a non-finite value ('inf',
+        '-inf', 'nan': JSON has no literal for them)."""
+        value = self.get(key, (float, int, str), optional=optional, nullable=True)
+        if isinstance(value, str) and value not in _NON_FINITE:
+            raise ManifestError(f"must be a number (or one of {', '.join(_NON_FINITE)}), not {value!r}",
+                                self.file, self._at(key))
+        return value
 
+
+
+#: how the writer spells a non-finite number (repr of the float)
+_NON_FINITE = ("inf", "-inf", "nan")
 
 
 @dataclass(frozen=True)

@@ -17,6 +17,7 @@ built (:class:`~mbd.errors.IRError` naming the kind, the attribute and the origi
 from __future__ import annotations
 
 import numbers
+import struct
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from enum import StrEnum
@@ -293,6 +294,16 @@ OP_ARITY: Mapping[OpKind, int | None] = MappingProxyType({
 NO_DST: frozenset[OpKind] = frozenset({OpKind.UPDATE, OpKind.DERIVATIVE})
 
 
+def _exact(v: Any) -> Any:
+    """``v`` with every float replaced by its IEEE 754 bit pattern (tuples followed), for
+    equality and hashing that tell -0.0 from 0.0 and let a NaN equal itself."""
+    if isinstance(v, float):
+        return ("float", struct.pack("<d", v))
+    if isinstance(v, tuple):
+        return tuple(_exact(x) for x in v)
+    return v
+
+
 class Attrs(Mapping[str, Any]):
     """The immutable attributes of an op: a read-only mapping, equal to any mapping with the
     same items and hashable (its values are enum members, ints, floats, tuples, types, and
@@ -313,11 +324,15 @@ class Attrs(Mapping[str, Any]):
         return len(self._items)
 
     def __hash__(self) -> int:
-        return hash(frozenset(self._items.items()))
+        return hash(frozenset((k, _exact(v)) for k, v in self._items.items()))
 
     def __eq__(self, other: object) -> bool:
+        # floats compare by bit pattern: a const of -0.0 is not a const of 0.0 (1/x tells them
+        # apart), and a NaN value equals itself
         if isinstance(other, Mapping):
-            return self._items == dict(other.items())
+            theirs = dict(other.items())
+            return self._items.keys() == theirs.keys() and all(
+                _exact(v) == _exact(theirs[k]) for k, v in self._items.items())
         return NotImplemented
 
     def __repr__(self) -> str:

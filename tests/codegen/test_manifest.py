@@ -116,3 +116,13 @@ def test_a_field_entry_writes_the_keys_of_its_section():
                                                 "init": "(uint16_t)32768u", "value": 0.5}
     with pytest.raises(ManifestError, match="no struct section 'input'"):
         Manifest.read(ADAS).components[0].fields("input")
+
+
+def test_a_number_field_holding_other_text_is_refused(tmp_path):
+    """Review of issue 10: ``period: "abc"`` loaded, and failed later in a float() far away."""
+    data = json.loads((ADAS / "manifest.json").read_text())
+    data["base_rate"] = "fast"
+    bad = tmp_path / "manifest.json"
+    bad.write_text(json.dumps(data))
+    with pytest.raises(ManifestError, match="base_rate"):
+        Manifest.read(tmp_path)

@@ -230,3 +230,16 @@ def test_the_copies_elsewhere_derive_from_the_one_definition():
     assert set(MathFunction.FUNCTIONS) == set(FLOAT_FUNCTIONS) - {"floor", "ceil"}
     assert fuzz.ROUNDINGS == tuple(Rounding) and fuzz.OVERFLOWS == tuple(Overflow)
     assert all(type(m) is str for m in fuzz.ROUNDINGS)   # plain strings: specs print as reproducers
+
+
+def test_constants_of_minus_zero_and_zero_are_different_ops():
+    """1/x tells -0.0 from 0.0, so two consts of them are not the same op (review of issue 10:
+    they compared and hashed equal); a NaN constant equals itself."""
+    from mbd.ir import Op, OpKind, Var
+    from mbd.types import DOUBLE
+    v = Var(1, DOUBLE)
+    neg, pos = Op(OpKind.CONST, v, (), {"value": -0.0}), Op(OpKind.CONST, v, (), {"value": 0.0})
+    assert neg != pos and neg.attrs != pos.attrs
+    nan = float("nan")
+    assert Op(OpKind.CONST, v, (), {"value": nan}) == Op(OpKind.CONST, v, (), {"value": nan})
+    assert hash(Op(OpKind.CONST, v, (), {"value": 1.0})) == hash(Op(OpKind.CONST, v, (), {"value": 1.0}))
