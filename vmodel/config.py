@@ -49,7 +49,12 @@ class ConfigError(MbdError, ValueError):
     ``pyproject.toml`` read (None for an override), ``field`` the field at fault."""
 
     def __init__(self, message: str, file: Path | None = None, field: str | None = None):
-        where = f"{file}: [tool.mbd] {field}" if file is not None and field else (str(file) if file else field)
+        if file is not None and field in ("tool", "tool.mbd"):
+            where = f"{file}: [{field}]"      # the table itself, not a field of it
+        elif file is not None and field:
+            where = f"{file}: [tool.mbd] {field}"
+        else:
+            where = str(file) if file else field
         super().__init__(f"{where}: {message}" if where else message)
         self.file = file
         self.field = field
