@@ -91,7 +91,9 @@ def test_a_bad_field_is_an_error_naming_the_file_and_the_field(tmp_path, table, 
         load_config(root, environ={})
     e = info.value
     assert isinstance(e, MbdError) and e.file == root / "pyproject.toml" and e.field == field
-    assert str(e).startswith(f"{root / 'pyproject.toml'}: [tool.mbd] {field}: ") and words in str(e)
+    # the table itself is named once ([tool.mbd]), a field of it after the table
+    where = f"[{field}]" if field in ("tool", "tool.mbd") else f"[tool.mbd] {field}"
+    assert str(e).startswith(f"{root / 'pyproject.toml'}: {where}: ") and words in str(e)
 
 
 def test_a_file_that_is_not_toml_is_an_error_naming_it(tmp_path):
