@@ -93,6 +93,8 @@ class _Context:
     runs: dict[tuple[str, str], dict] = field(default_factory=dict)       # (feature, scenario) -> mode -> SimResult
     #: (feature, scenario) -> its comparisons, for a scenario with a SIL run
     comparisons: dict[tuple[str, str], BackToBack] = field(default_factory=dict)
+    #: component -> where the printer put its code (None: its committed C is stale), printed once
+    positions: dict[str, ComponentPositions | None] = field(default_factory=dict)
     #: (feature, scenario) -> True when the scenario's diagram holds no component at all
     component_free: dict[tuple[str, str], bool] = field(default_factory=dict)
     #: (feature, scenario) -> its components on selected ECUs, found once when it is run
@@ -419,19 +421,22 @@ def _positions(ctx: _Context, comp: str) -> ComponentPositions | None:
     (``codegen.package.recorded_positions``); None when ``codegen --check`` did not find the
     committed file current (the printer's positions would describe another text, and the check
     has already failed the run)."""
-    ecu, ecu_dir = ctx.components[comp]
-    if ctx.report.codegen.get(ecu, ["not checked"]):
-        return None
-    return recorded_positions(ctx.ecus[ecu], ecu_dir, comp)
+    if comp not in ctx.positions:
+        ecu, ecu_dir = ctx.components[comp]
+        current = not ctx.report.codegen.get(ecu, ["not checked"])
+        ctx.positions[comp] = recorded_positions(ctx.ecus[ecu], ecu_dir, comp) if current else None
+    return ctx.positions[comp]
 
 
 def _metrics(ctx: _Context) -> None:
     for comp, (ecu, ecu_dir) in ctx.components.items():
         mem = _memory(ctx, comp)
+        positions = _positions(ctx, comp)
+        functions = tuple(fn.name for fn in _entry_points(ecu_dir, comp, positions)) if positions else ()
         ctx.report.components.append(ComponentMetrics(
             ecu, comp, ctx.ecus[ecu].profile.name, _relative(ecu_dir / f"{comp}.c"), component_lines(ecu_dir, comp),
             mem.rom if mem else None, mem.ram if mem else None, mem.compiler if mem else "",
-            functions=tuple(fn.name for fn in _entry_points(ecu_dir, comp))))
+            functions=functions))
 
 
 def _coverage(ctx: _Context, sets: list[RequirementSet]) -> None:

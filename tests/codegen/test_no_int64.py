@@ -145,6 +145,7 @@ def _rand64(r: random.Random, bits: int | None = None) -> int:
     return r.randint(-(1 << b), (1 << b) - 1)
 
 
+@pytest.mark.sil  # compiles the runtime header
 def test_ring_operations_match_python_integers(driver):
     """add, sub, mul (modulo 2^64, which is the exact result when it is in range), neg, shl, the
     comparison and the conversions, on every pair of edge values and 20 000 random pairs."""
@@ -201,6 +202,7 @@ def _shift_cases(r: random.Random) -> list[tuple[int, int]]:
     return cases
 
 
+@pytest.mark.sil  # compiles the runtime header
 def test_rounding_shifts_match_fixpt(driver):
     """mbd_shr_<mode>_w(x, s) == fixpt.shift_round(x, s, mode) for every mode."""
     cases = _shift_cases(random.Random(7))
@@ -213,6 +215,7 @@ def test_rounding_shifts_match_fixpt(driver):
     assert ties > 1000
 
 
+@pytest.mark.sil  # compiles the runtime header
 def test_rounding_divisions_match_fixpt(driver):
     """mbd_div_<mode>_w(n, d) == fixpt.div_round(n, d, mode): d != 0, n and d not -2^63 (the
     precondition of mbd_div_*_i64); edge pairs, exact ties, both word-size paths of the division."""
@@ -234,6 +237,7 @@ def test_rounding_divisions_match_fixpt(driver):
     assert not bad, bad[:10]
 
 
+@pytest.mark.sil  # compiles the runtime header
 def test_saturation_and_wrap_match_python(driver):
     """mbd_sat_w clamps; mbd_wrap_s_w / mbd_wrap_u_w are fixpt.wrap into a w-bit type."""
     r = random.Random(3)
@@ -255,6 +259,7 @@ def test_saturation_and_wrap_match_python(driver):
     assert not bad, bad[:10]
 
 
+@pytest.mark.sil  # compiles the runtime header
 def test_no_64_bit_type_in_the_preprocessed_runtime():
     """With MBD_HAS_INT64 0 nothing of mbd_fixpt.h that is compiled names a 64-bit type (the
     header's <stdint.h> is left out: its own typedefs are the C library's)."""
@@ -272,6 +277,7 @@ def test_no_64_bit_type_in_the_preprocessed_runtime():
     assert "mbd_wide" not in out64 and "mbd_shr_floor_i64" in out64
 
 
+@pytest.mark.sil  # compiles the runtime header
 def test_float_needs_int64():
     """MBD_USE_FLOAT with MBD_HAS_INT64 0 stops the build: the double helpers compute in int64_t."""
     cc = shutil.which("gcc")
