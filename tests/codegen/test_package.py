@@ -119,6 +119,9 @@ def two_component_ecu(k: float = 0.5, profile: TargetProfile = HOST_X86_64) -> E
 @pytest.fixture
 def stub_cprint(monkeypatch):
     """``codegen.cprint`` replaced by the stand-in printer (for the CLI, which uses the default)."""
+    # the CLI imports its commands (and through them codegen.closedloop, which imports the real
+    # printer's helpers) once a command is parsed: load them before the printer is replaced
+    importlib.import_module("vmodel.commands")
     monkeypatch.setitem(sys.modules, "codegen.cprint", types.SimpleNamespace(print_component=stand_in_printer))
 
 
