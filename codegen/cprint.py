@@ -1081,8 +1081,7 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
             init=literal(prm.stored, t), model_name=prm.name, type_name=t.name,
             frac=t.frac if t.is_fixed else 0, unit=prm.unit, value=prm.value))
     out_fields = _outputs(p)
-    has_int64 = bool(getattr(profile, "has_int64", True))
-    pr = _Printer(names, cname, wide=not has_int64)
+    pr = _Printer(names, cname, wide=not getattr(profile, "has_int64", True))
     # every scheduling fact (rates, held values, commits and their snapshots) is the tick plan's
     plan = tick_plan(p)
     # ---- locals: one const per op result, named after block and hint
@@ -1124,7 +1123,7 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
                     stmts.append(CAssign(held[op.dst.id], names[op.dst.id], note="held for another rate"))
                 if op.dst is None or op.kind in ("param", "state", "input"):
                     continue
-                stmts.append(_decl(pr, op, names, has_int64))
+                stmts.append(_decl(pr, op, names))
                 if op.dst.id in held:
                     stmts.append(CAssign(held[op.dst.id], names[op.dst.id]))
             if stmts:
@@ -1135,7 +1134,7 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
         group = plan.update_group(ri)
         if group is not None:
             for step in group.steps:
-                stmts = [_decl(pr, op, names, has_int64) for op in step.ops
+                stmts = [_decl(pr, op, names) for op in step.ops
                          if op.dst is not None and op.kind not in ("param", "state", "input")]
                 if stmts:
                     body.append(block_comment(step.path, "update", requirements.get(step.path, ())))
@@ -1168,21 +1167,21 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
                          pr.uses_float, pr.uses_math, requirements)
 
 
-def _decl(pr: "_Printer", op: Op, names: Mapping[int, CExpr], has_int64: bool = True) -> CDecl:
-    """``const <ctype> <name> = <value>;  /* note */``: the op's result as a local. Without
-    ``has_int64`` (the profile's; the printer then computes wide integers with the 32-bit wide
+def _decl(pr: "_Printer", op: Op, names: Mapping[int, CExpr]) -> CDecl:
+    """``const <ctype> <name> = <value>;  /* note */``: the op's result as a local. For a profile
+    without int64_t (``pr.wide``: the printer computes wide integers with the 32-bit wide
     helpers), a floating-point op is refused: the runtime's double -> fixed helpers compute in
     int64_t (and a 32-bit-only MCU's double is rarely binary64)."""
     name = names[op.dst.id]
     assert isinstance(name, CIdent)
     pr.int64 = False
-    if not has_int64 and _floating(op):
+    if pr.wide and _floating(op):
         raise CodegenError(
             f"{op.origin}: this {op.kind} -> {op.dst.type.name} computes in floating point, and the target profile "
             "has no int64_t (has_int64=False), which the runtime's double -> fixed helpers need: give the block "
             "fixed-point types, or generate for a profile with int64_t")
     value = _node(pr, op)
-    if pr.int64 and not has_int64:   # not reached by the integer ops, which print wide helpers instead
+    if pr.int64 and pr.wide:   # not reached by the integer ops, which print wide helpers instead
         raise CodegenError(
             f"{op.origin}: this {op.kind} -> {op.dst.type.name} needs a 64-bit integer in C, and the target profile "
             "has none (has_int64=False): give the block narrower types, or generate for a profile with int64_t")
