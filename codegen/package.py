@@ -862,10 +862,22 @@ def check_ecu(ecu, committed_dir: "str | Path", printer: Printer | None = None, 
     generation (into a temporary folder), byte for byte; empty when the committed output is
     current. ``committed_dir`` is the folder given to :func:`generate_ecu` (``generated_c``);
     ``traces`` must be those the committed output was generated with."""
+    return compare_ecu(ecu, committed_dir, printer, traces=traces)[0]
+
+
+def compare_ecu(ecu, committed_dir: "str | Path", printer: Printer | None = None, *,
+                traces: Traces | None = None) -> tuple[list[str], dict[str, ComponentPositions]]:
+    """:func:`check_ecu`'s differences, and where the fresh generation's printer put each
+    component's code (:attr:`GeneratedECU.positions`): with no differences, the positions in the
+    committed files, so a caller that checks and then traces renders the ECU once."""
     committed = Path(committed_dir) / ecu.name
     with tempfile.TemporaryDirectory(prefix="mbd-codegen-check-") as tmp:
-        fresh = generate_ecu(ecu, tmp, printer, traces=traces).path
-        want = {p.relative_to(fresh).as_posix(): p.read_bytes() for p in sorted(fresh.rglob("*")) if p.is_file()}
+        gen = generate_ecu(ecu, tmp, printer, traces=traces)
+        want = {p.relative_to(gen.path).as_posix(): p.read_bytes() for p in sorted(gen.path.rglob("*")) if p.is_file()}
+    return _differences(ecu, committed, want), dict(gen.positions)
+
+
+def _differences(ecu, committed: Path, want: Mapping[str, bytes]) -> list[str]:
     if not committed.is_dir():
         return [f"missing: {ecu.name}/ (not generated yet)"]
     have = {p.relative_to(committed).as_posix(): p.read_bytes() for p in sorted(committed.rglob("*")) if p.is_file()}

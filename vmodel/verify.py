@@ -37,8 +37,7 @@ import numpy as np
 
 from codegen.ecu import ECU
 from codegen.inspect import component_lines, find_float_calls, find_floating_point, measure_component_memory
-from codegen.package import (ComponentPositions, FunctionSpan, check_ecu, locate_blocks, locate_functions,
-                             recorded_positions)
+from codegen.package import ComponentPositions, FunctionSpan, compare_ecu, locate_blocks, locate_functions
 from mbd.errors import MbdError, SimulationError, VerificationError
 from mbd.files import recover
 from mbd.scenario import build_scenario, call_user_code, load_model_module, scenarios_of
@@ -93,7 +92,7 @@ class _Context:
     runs: dict[tuple[str, str], dict] = field(default_factory=dict)       # (feature, scenario) -> mode -> SimResult
     #: (feature, scenario) -> its comparisons, for a scenario with a SIL run
     comparisons: dict[tuple[str, str], BackToBack] = field(default_factory=dict)
-    #: component -> where the printer put its code (None: its committed C is stale), printed once
+    #: component -> where the printer put its code (None: its committed C is stale), from the codegen check
     positions: dict[str, ComponentPositions | None] = field(default_factory=dict)
     #: (feature, scenario) -> True when the scenario's diagram holds no component at all
     component_free: dict[tuple[str, str], bool] = field(default_factory=dict)
@@ -160,13 +159,16 @@ def _codegen_check(ctx: _Context, traces: dict[str, tuple[str, ...]]) -> None:
         note = recover(Path(ctx.opts.generated_dir) / name)
         if note:
             ctx.report.notes.append(note)
-        diffs = check_ecu(ecu, ctx.opts.generated_dir, traces=traces)
+        diffs, positions = compare_ecu(ecu, ctx.opts.generated_dir, traces=traces)
         ctx.report.codegen[name] = diffs
         ctx.timed("codegen --check", time.perf_counter() - t0)
         ctx.say(f"codegen --check {name}: " + ("up to date" if not diffs else f"STALE ({len(diffs)} differences)"))
         for entry in ecu.components:
             comp = call_user_code(entry.build, f"ECU {name!r}: building a component")
             ctx.components[comp.name] = (name, Path(ctx.opts.generated_dir) / name)
+            # the fresh generation's positions are those of the committed files only when they
+            # are current; a stale file is traced to no line (_trace_code)
+            ctx.positions[comp.name] = None if diffs else positions.get(comp.name)
 
 
 # ===================================================================== 3-4. runs, back-to-back
@@ -417,15 +419,11 @@ def _entry_points(ecu_dir: Path, comp: str, positions: ComponentPositions) -> li
 
 
 def _positions(ctx: _Context, comp: str) -> ComponentPositions | None:
-    """Where the printer put the component's code, recomputed by printing its ECU again
-    (``codegen.package.recorded_positions``); None when ``codegen --check`` did not find the
-    committed file current (the printer's positions would describe another text, and the check
-    has already failed the run)."""
-    if comp not in ctx.positions:
-        ecu, ecu_dir = ctx.components[comp]
-        current = not ctx.report.codegen.get(ecu, ["not checked"])
-        ctx.positions[comp] = recorded_positions(ctx.ecus[ecu], ecu_dir, comp) if current else None
-    return ctx.positions[comp]
+    """Where the printer put the component's code, recorded by the codegen check's generation
+    (:func:`codegen.package.compare_ecu`); None when the check did not find the committed file
+    current (those positions would describe another text, and the check has already failed the
+    run)."""
+    return ctx.positions.get(comp)
 
 
 def _metrics(ctx: _Context) -> None:

@@ -137,6 +137,27 @@ def test_code_locations_point_at_the_block_comments(verified_report):
 
 
 
+@pytest.mark.sil
+def test_stale_generated_code_fails_the_check_and_is_traced_to_no_line(tmp_path):
+    """The positions of the code come from the codegen check's own generation, and describe the
+    committed files only when they are current: with cruise_ctrl.c edited, the check fails, no
+    requirement points at a line of it, and the report says why."""
+    generated = tmp_path / "generated_c"
+    shutil.copytree(ROOT / "generated_c", generated)
+    c_file = generated / "adas" / "cruise_ctrl.c"
+    c_file.write_text(c_file.read_text().replace("cruise_ctrl_init", "cruise_ctrl_init ", 1))
+    from vmodel.verify import Options, verify
+
+    report = verify(Options(requirements_dir=ROOT / "requirements", generated_dir=generated, report_dir=None,
+                            coverage=False, plots=False))
+    assert report.codegen["adas"] and not report.ok
+    (feature,) = report.features
+    assert not [loc for rec in feature.requirements for loc in rec.code if loc.file.endswith("cruise_ctrl.c")]
+    assert any("cruise_ctrl: the generated C" in n and "not traced to lines" in n for n in report.notes)
+    (metrics,) = report.components
+    assert metrics.functions == ()
+
+
 # ------------------------------------------------------------------------ regression: bad input
 def run_cli_with(tmp_path: Path, *args: str) -> subprocess.CompletedProcess:
     """``run_cli`` with ``tmp_path`` on the Python path too (for model modules written there)."""
