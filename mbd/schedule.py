@@ -29,9 +29,9 @@ API
   sorted order: computed once, before the first tick;
 * ``outputs``: phase 1 of a tick, in sorted (execution) order: a :class:`BlockStep` (its
   outputs) for every block that is neither constant nor replaced, at its rate (a discrete one runs
-  only when its guard hits), and one :class:`ExternalCall` per external component, at the place
-  of its last replaced block (a component that is only wiring, replacing no block: right after
-  its last boundary inport);
+  only when its guard hits), and one :class:`ExternalCall` per external component, right after
+  its last block in sorted order (the place of its last replaced block; for a component that is
+  only wiring, replacing no block, its last boundary inport);
 * ``updates``: phase 2, one :class:`UpdateGroup` per discrete rate that has update code, fastest
   first; a group runs when its rate's guard hits;
 * ``continuous``: phase 3, the :class:`ContinuousPhase` (RK4 over the tick, discrete outputs
@@ -309,20 +309,18 @@ def tick_plan(p: Program, external: Iterable[str] = ()) -> TickPlan:
     def step(c: BlockCode, ops: list[Op]) -> BlockStep:
         return BlockStep(c.path, c.rate, tuple(ops), tuple(op for op in ops if id(op) not in hoisted_ids))
 
-    # ---- phase 1: outputs in sorted order, one call per external component at its last block
+    # ---- phase 1: outputs in sorted order, one call per external component after its last block.
+    # A component runs as a unit (docs/simulation.md, "Order"): its boundary inports, which stay
+    # in the program, come before its other blocks and no outside reader of its outputs comes
+    # before its last block, so that is where its step functions are called -- also for a
+    # component that is only wiring, whose blocks are all boundary inports.
     timed = [c for c in p.blocks if not c.rate.is_constant]
-    last_of = {c.component: j for j, c in enumerate(timed) if id(c) in replaced}
-    # a component that is only wiring (outports driven straight by inports) replaces no block:
-    # it is still called, after its last boundary inport, as its C is what runs on the ECU
-    last_inport = {c.component: j for j, c in enumerate(timed)
-                   if c.component in ext and c.component not in last_of}
+    last_of = {c.component: j for j, c in enumerate(timed) if c.component in ext}
     outputs: list[BlockStep | ExternalCall] = []
     for j, c in enumerate(timed):
         if id(c) not in replaced:
             outputs.append(step(c, c.output_ops))
-            if c.component is not None and last_inport.get(c.component) == j:
-                outputs.append(_external_call(p, c.component, computed_at))
-        elif c.component is not None and last_of[c.component] == j:
+        if c.component in ext and last_of[c.component] == j:
             outputs.append(_external_call(p, c.component, computed_at))
 
     # ---- phase 2: discrete updates per rate; state writes take effect together
