@@ -1117,15 +1117,18 @@ def print_component(p: Program, profile: Any = None, comp_path: str | None = Non
         for step in plan.outputs_of_rate(ri):
             stmts: list[CStmt] = []
             for op in step.ops:
-                if op.kind in ("state", "param") and op.dst.id in held:
-                    # read in place at its own rate, copied for the others (a calibration is held
-                    # when its block's rate has an offset: 0 elsewhere until that rate's first hit)
-                    stmts.append(CAssign(held[op.dst.id], names[op.dst.id], note="held for another rate"))
-                if op.dst is None or op.kind in ("param", "state", "input"):
+                if op.dst is None:
                     continue
-                stmts.append(_decl(pr, op, names))
+                # a state, calibration or input is read in place (a struct member); every other
+                # value is a local of its own
+                in_place = op.kind in ("param", "state", "input")
+                if not in_place:
+                    stmts.append(_decl(pr, op, names))
                 if op.dst.id in held:
-                    stmts.append(CAssign(held[op.dst.id], names[op.dst.id]))
+                    # copied for the other rates (a calibration is held when its block's rate has
+                    # an offset: 0 elsewhere until that rate's first hit; an input never is)
+                    stmts.append(CAssign(held[op.dst.id], names[op.dst.id],
+                                         note="held for another rate" if in_place else ""))
             if stmts:
                 body.append(block_comment(step.path, "output", requirements.get(step.path, ())))
                 body.extend(stmts)
