@@ -9,6 +9,7 @@ difference between MIL-float and MIL-fixed; blocks never test for it.
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from types import MappingProxyType
 from typing import TYPE_CHECKING, Any
 
@@ -30,6 +31,42 @@ def is_overridden(t: DataType) -> bool:
     return t.is_fixed and not (t.frac == 0 and t.word in (8, 16, 32))
 
 
+@dataclass(frozen=True)
+class PrecisionLoss:
+    """What quantizing one parameter cost: its ``name``, declared ``value``, the ``quantized``
+    value in ``type`` (a type name) and the ``relative_error`` (``fixpt.QuantizedParameter``)."""
+
+    name: str
+    value: float
+    quantized: float
+    type: str
+    relative_error: float
+
+
+@dataclass(frozen=True)
+class Diagnostic:
+    """A compile-time note on a block: a removed dead block, or a parameter's precision loss
+    (``loss`` set; the threshold is ``compile_model``'s ``precision_tolerance``)."""
+
+    path: str
+    message: str
+    loss: PrecisionLoss | None = None
+
+
+def precision_lost(q: fixpt.QuantizedParameter, tolerance: float | None) -> bool:
+    """The precision-loss rule: the relative error of the quantization exceeds ``tolerance``, or,
+    when it is None, one LSB of the type relative to its full scale (``q.lossy``)."""
+    return q.lossy if tolerance is None else q.rel_error > tolerance
+
+
+def precision_diagnostic(path: str, what: str, name: str, value: float, declared: DataType,
+                         q: fixpt.QuantizedParameter) -> Diagnostic:
+    return Diagnostic(path, f"{what} {name!r} = {value!r} quantized to {q.quantized!r} in {declared.name}: "
+                            f"relative error {q.rel_error:.3g}",
+                      PrecisionLoss(name, float(value), q.quantized, declared.name, q.rel_error))
+
+
+
 class Builder:
     """Emits the ops of one block at a time; the compiler sets the block's facts (``origin``,
     ``sample``, ``port_types``, ``checked`` ...) before it asks the block to lower itself."""
@@ -47,7 +84,10 @@ class Builder:
         self.port_types: dict[tuple[str, bool], DataType] = {}
         self.declared_out_types: dict[str, DataType] = {}
         self.block_params: dict[str, Param] = {}
-        self.diagnostics: list[tuple[str, str]] = []
+        #: compile-time notes (``mbd.compiler.Diagnostic``: precision losses of parameters)
+        self.diagnostics: list[Any] = []
+        #: the precision-loss threshold (``compile_model``'s ``precision_tolerance``)
+        self.precision_tolerance: float | None = None
         self._kept: dict[str, Any] = {}
         #: the resolved sample time of the block being lowered (set by the compiler)
         self.sample: "SampleTime | None" = None
@@ -133,15 +173,14 @@ class Builder:
 
         ``t`` None chooses the ``word``-bit type of best precision for ``value``. A value outside
         ``t``'s range is a ParameterError naming the block; a relative quantization error above
-        one LSB of the type is recorded as a precision-loss diagnostic. Under the data type
+        one LSB of the type (or ``precision_tolerance``) is recorded as a precision-loss diagnostic. Under the data type
         override the constant is the ideal double value."""
         declared = parse_type(t) if t is not None else fixpt.best_precision_type(float(value), word)
         if self.override_double and is_overridden(declared):
             return self._emit(OpKind.CONST, DOUBLE, hint=name, value=float(value))
         q = fixpt.quantize_parameter(float(value), declared, name=f"{self.origin}: parameter {name!r}")
-        if q.lossy:
-            self.diagnostics.append((self.origin, f"parameter {name!r} = {value!r} quantized to {q.quantized!r} "
-                                                  f"in {declared.name}: relative error {q.rel_error:.3g}"))
+        if precision_lost(q, self.precision_tolerance):
+            self.diagnostics.append(precision_diagnostic(self.origin, "parameter", name, value, declared, q))
         return self._emit(OpKind.CONST, declared, hint=name, value=q.stored)
 
     def const_stored(self, stored: Any, t: "DataType | str", hint: str = "") -> Var:

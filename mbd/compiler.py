@@ -26,7 +26,8 @@ from mbd import fixpt
 from mbd.fixpt import Comparison
 from mbd.block import (CONSTANT, CONTINUOUS, Block, Calibration, CheckContext, Checked, PortRef, SampleTime,
                        seconds_to_fraction)
-from mbd.builder import Builder, is_overridden
+from mbd.builder import Diagnostic as Diagnostic, PrecisionLoss as PrecisionLoss  # re-exported: part of Program
+from mbd.builder import Builder, is_overridden, precision_diagnostic, precision_lost
 from mbd.diagram import Component, Diagram, Inport, Outport
 from mbd.errors import (AlgebraicLoopError, DiagramError, MbdError, MultipleDriversError, ParameterError,
                         SampleTimeError, TypeInferenceError, TypeMismatchError, UnconnectedInputError)
@@ -145,12 +146,6 @@ class Signal:
     var: Var
     unit: str | None
     source: str                # block path and port of the driver
-
-
-@dataclass(frozen=True)
-class Diagnostic:
-    path: str
-    message: str
 
 
 @dataclass(frozen=True)
@@ -418,7 +413,8 @@ def infer_output_types(block: Block, input_types: dict[str, DataType | None]) ->
 
 
 # ===================================================================== parameters
-def _quantize_calibrations(leaf: Leaf, override: bool, diags: list[Diagnostic]) -> dict[str, Param]:
+def _quantize_calibrations(leaf: Leaf, override: bool, diags: list[Diagnostic],
+                           tolerance: float | None = None) -> dict[str, Param]:
     out: dict[str, Param] = {}
     base = leaf.component.path if leaf.component is not None else None
     cals: dict[str, Calibration] = {**leaf.block.calibrations, **leaf.checked.calibrations}
@@ -432,9 +428,8 @@ def _quantize_calibrations(leaf: Leaf, override: bool, diags: list[Diagnostic]) 
             q = fixpt.quantize_parameter(cal.value, declared, name=f"{leaf.path}: calibration {name!r}")
         except ParameterError:
             raise
-        if q.lossy and not override:
-            diags.append(Diagnostic(leaf.path, f"calibration {name!r} = {cal.value!r} quantized to "
-                                    f"{q.quantized!r} in {declared.name}: relative error {q.rel_error:.3g}"))
+        if precision_lost(q, tolerance) and not override:
+            diags.append(precision_diagnostic(leaf.path, "calibration", name, cal.value, declared, q))
         if override and is_overridden(declared):
             out[name] = Param(pname, DOUBLE, cal.value, float(cal.value), leaf.path, cal.unit, cal.description)
         else:
@@ -541,13 +536,16 @@ def _base_tick(leaves: list[Leaf], solver_step: float | None) -> Fraction:
     return g
 
 
-def compile_model(root: Diagram, mode: str = "float", solver_step: float | None = None) -> Program:
+def compile_model(root: Diagram, mode: str = "float", solver_step: float | None = None,
+                  precision_tolerance: float | None = None) -> Program:
     """Validate ``root`` and lower it to a :class:`Program`.
 
     ``mode`` chooses how components compute: ``"float"`` (every fixed-point type overridden to
     double: MIL-float) or ``"fixed"`` (their declared types: MIL-fixed). Blocks outside components
     always use their declared types. ``solver_step`` (seconds) joins the base tick for fixed-step
-    integration.
+    integration. ``precision_tolerance`` is the precision-loss threshold: a parameter whose
+    quantization has a larger relative error is a :class:`Diagnostic` with a ``loss``; None (the
+    default) means one LSB of its type relative to full scale (:func:`precision_lost`).
     """
     if mode not in MODES:
         raise DiagramError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}", root.path)
@@ -578,6 +576,7 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
     rate_index = {r: i for i, r in enumerate(rate_list)}
 
     b = Builder()
+    b.precision_tolerance = precision_tolerance
     diags: list[Diagnostic] = []
     params: list[Param] = []
     outvars: dict[tuple[int, str], Var] = {}
@@ -603,7 +602,7 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
 
     for leaf in order:
         setup(leaf)
-        b.block_params = _quantize_calibrations(leaf, b.override_double, diags)
+        b.block_params = _quantize_calibrations(leaf, b.override_double, diags, precision_tolerance)
         params.extend(b.block_params.values())
         b.ops = []
         blk = leaf.block
@@ -659,7 +658,7 @@ def compile_model(root: Diagram, mode: str = "float", solver_step: float | None 
                 any(op.kind == "derivative" for op in code.update_ops):
             raise DiagramError("internal: state updates and derivatives emitted in the wrong phase", leaf.path)
 
-    diags.extend(Diagnostic(path, msg) for path, msg in dict.fromkeys(b.diagnostics))
+    diags.extend(dict.fromkeys(b.diagnostics))
     position = {leaf.index: k for k, leaf in enumerate(execution)}
     boundary = {id(code) for leaf, code in zip(order, codes) if leaf.role is not BlockRole.ORDINARY}
     codes = [code for _, code in sorted(zip(order, codes), key=lambda lc: position[lc[0].index])]

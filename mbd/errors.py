@@ -197,3 +197,43 @@ class VerificationError(MbdError):
 class OutputFolderError(MbdError):
     """An output folder (``--out``, a build or scratch folder a command writes) cannot be created,
     written or replaced. The message names the folder as the user gave it."""
+
+
+class FixedPointDiagnosticError(SimulationError):
+    """A fixed-point diagnostic whose action is ``error`` (``simulate(..., diagnostics="error")``,
+    :mod:`mbd.diagnostics`) fired: the run stops at the first saturation, wrap or division by
+    zero, or before it starts for a parameter's precision loss. ``diagnostic`` is the
+    :class:`mbd.diagnostics.FixedPointDiagnostic` (kind, block path, signal, type, time);
+    ``block_path`` and ``field`` (the signal) name the place."""
+
+    def __init__(self, message: str, *, diagnostic: object = None) -> None:
+        super().__init__(message, block_path=getattr(diagnostic, "block_path", None),
+                         field=getattr(diagnostic, "signal", None))
+        self.diagnostic = diagnostic
+
+
+# ===================================================================== warnings
+class FixedPointWarning(UserWarning):
+    """A fixed-point diagnostic of a run whose action is ``warn`` (:mod:`mbd.diagnostics`).
+    ``diagnostic`` is the :class:`mbd.diagnostics.FixedPointDiagnostic`. Filter the whole family
+    with ``warnings.simplefilter("ignore", FixedPointWarning)``, or one kind by its subclass."""
+
+    def __init__(self, message: str = "", *, diagnostic: object = None) -> None:
+        super().__init__(message)
+        self.diagnostic = diagnostic
+
+
+class SaturationWarning(FixedPointWarning):
+    """An op saturated: its exact result was outside its output type's range."""
+
+
+class WrapWarning(FixedPointWarning):
+    """An op with ``ovf="wrap"`` overflowed: its result was taken modulo ``2**word`` and changed."""
+
+
+class DivisionByZeroWarning(FixedPointWarning):
+    """A fixed-point division had a zero divisor (its result is the type's extreme, R8)."""
+
+
+class PrecisionLossWarning(FixedPointWarning):
+    """A parameter's quantization into its type lost more than the precision-loss threshold."""

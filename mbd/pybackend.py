@@ -24,6 +24,7 @@ from typing import Any, Callable
 from mbd import fixpt
 from mbd.block import seconds_to_fraction
 from mbd.compiler import Program, Rate
+from mbd.diagnostics import DiagnosticEvent, Monitor
 from mbd.errors import SimulationError
 from mbd.ir import OP_KINDS, PYTHON_BACKEND_OPS, Op, OpKind, State, Var, check_supported, reads_major_time
 from mbd.schedule import BlockStep, ContinuousPhase, ExternalCall, tick_plan
@@ -37,11 +38,16 @@ _INLINABLE = frozenset(OP_KINDS) - {"state", "time", "input", "const", "param", 
 
 
 class _Emitter:
-    """Prints ops as Python expressions; collects the closures they need (bound once)."""
+    """Prints ops as Python expressions; collects the closures they need (bound once).
 
-    def __init__(self) -> None:
+    With a ``monitor`` (:class:`mbd.diagnostics.Monitor`, diagnostics on) every fixed-point op
+    that can saturate, wrap or divide by zero gets a closure of its own, the shared one wrapped
+    to count its events (:meth:`bind_op`); without one the bindings are exactly the plain ones."""
+
+    def __init__(self, monitor: Monitor | None = None) -> None:
         self.bindings: dict[str, Any] = {"_fdiv0": fixpt.ieee_div, "_INF": _INF, "_NAN": math.nan}
         self._fn_names: dict[tuple, str] = {}
+        self.monitor = monitor
 
     def bind(self, key: tuple, factory: Callable[[], Any]) -> str:
         name = self._fn_names.get(key)
@@ -50,6 +56,15 @@ class _Emitter:
             self._fn_names[key] = name
             self.bindings[name] = factory()
         return name
+
+    def bind_op(self, op: Op, key: tuple, factory: Callable[[], Any], **describe: Any) -> str:
+        """:meth:`bind` for the closure of ``op`` (``describe``: what :meth:`Monitor.instrument`
+        needs to know of a closure that is not the op's own); instrumented per op when a monitor
+        counts diagnostics."""
+        if self.monitor is None:
+            return self.bind(key, factory)
+        monitor = self.monitor
+        return self.bind(("diag", id(op), key), lambda: monitor.instrument(op, factory(), **describe))
 
     def expr(self, op: Op, args: list[str], time: str, state: Callable[[State], str]) -> str:
         """The Python expression computing ``op.dst`` from operand expressions ``args``."""
@@ -74,8 +89,9 @@ class _Emitter:
         if k == "call":
             fn = self.bind(("math", at["func"]), lambda: fixpt.MATH_FUNCTIONS[at["func"]])
             if dt != DOUBLE:
-                conv = self.bind(("conv", DOUBLE, dt, "nearest", "saturate"),
-                                 lambda: fixpt.converter(DOUBLE, dt, "nearest", "saturate"))
+                conv = self.bind_op(op, ("conv", DOUBLE, dt, "nearest", "saturate"),
+                                    lambda: fixpt.converter(DOUBLE, dt, "nearest", "saturate"),
+                                    kind="convert", args=(DOUBLE,), rnd="nearest", ovf="saturate")
                 return f"{conv}({fn}({', '.join(args)}))"
             return f"{fn}({', '.join(args)})"
         if k == "cmp":
@@ -114,16 +130,17 @@ class _Emitter:
                 return f"{fn}({x[0]}, {int(at['n'])})"
         r, o = at.get("rnd", "nearest"), at.get("ovf", "saturate")
         if k == "convert":
-            fn = self.bind(("conv", a[0].type, dt, r, o), lambda: fixpt.converter(a[0].type, dt, r, o))
+            fn = self.bind_op(op, ("conv", a[0].type, dt, r, o), lambda: fixpt.converter(a[0].type, dt, r, o))
         elif k in ("add", "sub", "mul", "div", "min", "max"):
             factory = {"add": fixpt.adder, "sub": fixpt.subtracter, "mul": fixpt.multiplier,
                        "div": fixpt.divider, "min": fixpt.minimum, "max": fixpt.maximum}[k]
-            fn = self.bind((k, a[0].type, a[1].type, dt, r, o), lambda: factory(a[0].type, a[1].type, dt, r, o))
+            fn = self.bind_op(op, (k, a[0].type, a[1].type, dt, r, o), lambda: factory(a[0].type, a[1].type, dt, r, o))
         elif k in ("neg", "abs"):
             factory = fixpt.negator if k == "neg" else fixpt.absolute
-            fn = self.bind((k, a[0].type, dt, r, o), lambda: factory(a[0].type, dt, r, o))
+            fn = self.bind_op(op, (k, a[0].type, dt, r, o), lambda: factory(a[0].type, dt, r, o))
         elif k == "shift":
-            fn = self.bind((k, a[0].type, at["n"], dt, r, o), lambda: fixpt.shifter(a[0].type, at["n"], dt, r, o))
+            fn = self.bind_op(op, (k, a[0].type, at["n"], dt, r, o),
+                              lambda: fixpt.shifter(a[0].type, at["n"], dt, r, o))
         else:
             raise AssertionError(f"unhandled IR op {k}")
         return f"{fn}({', '.join(args)})"
@@ -284,7 +301,8 @@ class ExternalComponent:
 
 def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | None = None,
                        method: str = "RK45", rtol: float = 1e-8, atol: float = 1e-10,
-                       externals: dict[str, ExternalComponent] | None = None) -> CompiledSimulation:
+                       externals: dict[str, ExternalComponent] | None = None,
+                       monitor: Monitor | None = None) -> CompiledSimulation:
     """Generate ``run(n_ticks) -> (logs, final_states)`` for a closed-loop program.
 
     ``solver`` is ``"rk4"`` (fixed step ``solver_step`` seconds, equal to the base tick) or
@@ -292,7 +310,8 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     it stops at every sample hit). ``externals`` replaces components (by path) with outside
     implementations: their blocks are not generated; their inports' conversions still are, and
     one call per due rate takes their place, after every input is computed (components run as a
-    unit, ``docs/simulation.md``).
+    unit, ``docs/simulation.md``). ``monitor`` (:class:`mbd.diagnostics.Monitor`) instruments the
+    fixed-point ops to count saturations, wraps and divisions by zero; None compiles the plain code.
 
     The loop prints the tick plan (:func:`mbd.schedule.tick_plan`) of the program after constant
     folding; the plan of the program as compiled says which values are pinned, which the folding
@@ -301,8 +320,14 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     if solver not in ("rk4", "scipy"):
         raise SimulationError(f"unknown solver {solver!r}; expected 'rk4' or 'scipy'")
     externals = externals or {}
-    em = _Emitter()
-    p = _fold_constants(p, em, tick_plan(p, externals).pinned)
+    em = _Emitter(monitor)
+    if monitor is not None:
+        monitor.folding = True
+    try:
+        p = _fold_constants(p, em, tick_plan(p, externals).pinned)
+    finally:
+        if monitor is not None:
+            monitor.folding = False
     plan = tick_plan(p, externals)
 
     def vname(v: Var) -> str:
@@ -444,7 +469,13 @@ def _fold_constants(p: Program, em: _Emitter, pinned: frozenset[int] = frozenset
                     known[op.dst.id] = op.attrs["value"] if op.kind == "const" else op.attrs["param"].stored
             elif op.kind in _INLINABLE and op.args and all(a.id in known for a in op.args):
                 expr = em.expr(op, [literal(known[a.id]) for a in op.args], "t", lambda st: "")
-                value = eval(expr, dict(em.bindings))  # noqa: S307 - our own generated expression
+                try:
+                    value = eval(expr, dict(em.bindings))  # noqa: S307 - our own generated expression
+                except DiagnosticEvent:
+                    # it saturates, wraps or divides by zero: left to run, and be counted, at
+                    # every evaluation, as the same op on a signal would be (diagnostics on only)
+                    out.append(op)
+                    continue
                 if op.dst.id not in pinned:
                     known[op.dst.id] = value
                 op = Op(OpKind.CONST, op.dst, (), {"value": value}, op.origin)

@@ -24,6 +24,7 @@ import numpy as np
 from mbd import fixpt
 from mbd.block import seconds_to_fraction
 from mbd.compiler import Program, compile_model
+from mbd.diagnostics import DiagnosticsConfig, FixedPointDiagnostic, Monitor, precision_diagnostics, report
 from mbd.diagram import Diagram, require_no_inputs
 from mbd.errors import SimulationError
 from mbd.plotting import draw_trace, first_non_finite
@@ -83,6 +84,9 @@ class SimResult:
     mode: str
     final_states: dict[str, Any] = field(default_factory=dict)
     name: str = "model"
+    #: the fixed-point diagnostics of the run (:mod:`mbd.diagnostics`): saturations, wraps,
+    #: divisions by zero and parameter precision losses, those whose action is not ``off``
+    diagnostics: list[FixedPointDiagnostic] = field(default_factory=list)
 
     def __getitem__(self, name: str) -> np.ndarray:
         try:
@@ -196,17 +200,24 @@ class Simulator:
     """A diagram compiled once for a mode and solver; :meth:`run` can be called repeatedly."""
 
     def __init__(self, model: Diagram, mode: str = "float", solver: str = "rk4", dt: float | None = None,
-                 externals: dict | None = None, **solver_options: Any):
+                 externals: dict | None = None, diagnostics: "DiagnosticsConfig | str | dict | None" = "warn",
+                 **solver_options: Any):
         require_no_inputs(model)
         if dt is not None:
             _check_seconds("dt", dt)
         self.model = model
         self.mode = mode
+        self.diagnostics_config = DiagnosticsConfig.of(diagnostics)
+        cfg = self.diagnostics_config
         # dt joins the base tick: the RK4 step, or the output step of the scipy solver. Without
         # it the base tick is that of the discrete rates (1 ms if there are none).
-        self.program: Program = compile_model(model, mode, solver_step=dt)
+        self.program: Program = compile_model(model, mode, solver_step=dt, precision_tolerance=cfg.precision_tolerance)
+        self._precision = [d for d in precision_diagnostics(self.program) if cfg.action(d.kind) != "off"]
+        # a precision loss with the action "error" stops the run before it starts
+        report([d for d in self._precision if cfg.action(d.kind) == "error"], cfg)
+        self.monitor: Monitor | None = Monitor(cfg, self.program) if cfg.runtime else None
         self.compiled: CompiledSimulation = compile_simulation(self.program, solver, dt, externals=externals,
-                                                               **solver_options)
+                                                               monitor=self.monitor, **solver_options)
 
     @property
     def source(self) -> str:
@@ -223,12 +234,26 @@ class Simulator:
 
     def run(self, t_end: float) -> SimResult:
         """Simulate from 0 to ``t_end`` seconds. A run whose log would not fit in memory
-        (:func:`check_log_size`) is refused with a SimulationError before it starts."""
+        (:func:`check_log_size`) is refused with a SimulationError before it starts.
+
+        The result's ``diagnostics`` are those of this run (:mod:`mbd.diagnostics`); each whose
+        action is ``warn`` is also issued as a warning of its kind's
+        :class:`~mbd.errors.FixedPointWarning` subclass when the run ends, and one whose action
+        is ``error`` stops the run at its first event (:class:`~mbd.errors.FixedPointDiagnosticError`)."""
+        return self._run(t_end, 2)
+
+    def _run(self, t_end: float, stacklevel: int) -> SimResult:
+        """:meth:`run`; warnings point ``stacklevel`` frames up from here (at the user's call)."""
         n = self.n_ticks(t_end)
         check_log_size(n, len(self.program.signals),
                        f"{self.model.name}: t_end={t_end!r} s ({n:,} ticks of {float(self.program.base_tick):g} s)")
+        if self.monitor is not None:
+            self.monitor.start_run()
         logs, finals = self.compiled.run(n)
-        return result_from_logs(self.program, n, logs, finals, self.mode, self.model.name)
+        result = result_from_logs(self.program, n, logs, finals, self.mode, self.model.name)
+        result.diagnostics = list(self._precision) + (self.monitor.diagnostics() if self.monitor else [])
+        report(result.diagnostics, self.diagnostics_config, stacklevel=stacklevel + 1)
+        return result
 
 
 def result_from_logs(p: Program, n: int, logs: Sequence, finals: Sequence, mode: str, name: str) -> SimResult:
@@ -255,10 +280,18 @@ def result_from_logs(p: Program, n: int, logs: Sequence, finals: Sequence, mode:
 
 
 def simulate(model: Diagram, t_end: float, mode: str = "float", solver: str = "rk4", dt: float | None = None,
-             **solver_options: Any) -> SimResult:
+             diagnostics: "DiagnosticsConfig | str | dict | None" = "warn", **solver_options: Any) -> SimResult:
     """Simulate ``model`` from 0 to ``t_end`` seconds.
 
     ``mode``: ``"float"`` runs every component in double (MIL-float), ``"fixed"`` in its declared
     fixed-point types (MIL-fixed). ``solver``: ``"rk4"`` with step ``dt`` (default: the base tick)
-    or ``"scipy"`` (``solve_ivp``, ``method=``, ``rtol=``, ``atol=``)."""
-    return Simulator(model, mode, solver, dt, **solver_options).run(t_end)
+    or ``"scipy"`` (``solve_ivp``, ``method=``, ``rtol=``, ``atol=``).
+
+    ``diagnostics``: the fixed-point diagnostics (:mod:`mbd.diagnostics`): one action for every
+    kind, ``"warn"`` (the default: in ``SimResult.diagnostics`` and as warnings), ``"record"``
+    (in the result only), ``"error"`` (stop at the first event) or ``"off"`` (not checked: the
+    uninstrumented, fastest code); or a mapping of kind (``saturation``, ``wrap``,
+    ``division_by_zero``, ``precision_loss``) -> action, with ``precision_tolerance`` (the
+    relative error above which a parameter's quantization is reported); or a
+    :class:`~mbd.diagnostics.DiagnosticsConfig`."""
+    return Simulator(model, mode, solver, dt, diagnostics=diagnostics, **solver_options)._run(t_end, 3)

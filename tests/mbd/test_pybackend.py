@@ -649,7 +649,9 @@ def _special_model(folded: bool) -> Diagram:
 def test_ieee_and_boolean_corner_cases_match_the_reference(folded):
     # div by +-0 (inf with the sign of both operands, NaN for 0/0), min/max with NaN, -0.0, inf
     # through every comparison and logical op, float -> fixed conversion of inf and NaN
-    sim = Simulator(_special_model(folded))
+    # diagnostics off: with them on, an op that saturates (inf -> fixed) is left unfolded, to be
+    # counted at every hit (mbd.diagnostics)
+    sim = Simulator(_special_model(folded), diagnostics="off" if folded else "record")
     assert assert_same_run(sim, 0.7) > 0
     if folded:  # the folding computed them all: no operation is left, in the loop or before it
         assert not re.search(r"\b_f(\d+|div0)\(", sim.source), sim.source
