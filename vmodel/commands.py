@@ -81,10 +81,14 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     check_creatable(out)          # before the first simulation, not after it
     for sc in chosen:
         t0 = time.perf_counter()
-        sim = Simulator(build_scenario(module, sc), mode=args.mode, solver=args.solver, dt=sc.dt)
+        sim = Simulator(build_scenario(module, sc), mode=args.mode, solver=args.solver, dt=sc.dt,
+                        diagnostics="record")
         for d in sim.program.diagnostics:
-            print(f"note: {d.path}: {d.message}", file=sys.stderr)
+            if d.loss is None:    # precision losses are printed with the run's diagnostics
+                print(f"note: {d.path}: {d.message}", file=sys.stderr)
         res = _run_scenario(sim, module, sc)
+        for fd in res.diagnostics:      # one line per fixed-point diagnostic (mbd.diagnostics)
+            print(f"warning: {sc.name}: {fd}", file=sys.stderr)
         elapsed = time.perf_counter() - t0
         _warn_non_finite(res, f"{module.__name__}: {sc.name}")
         csv_path = res.to_csv(out / f"{sc.name}.csv")

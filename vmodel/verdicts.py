@@ -14,6 +14,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from mbd.diagnostics import FixedPointDiagnostic
 from sil.compare import ComparisonKind
 # re-exported: the report and the tests take the vocabulary from here as well
 from vmodel.vocabulary import ERROR, FAIL, LEVELS, MODES, PASS, VERDICTS, Level, Mode, Verdict
@@ -118,6 +119,9 @@ class ScenarioRun:
     comparisons: list[ComparisonSummary] = field(default_factory=list)
     overlay: bytes | None = None      # PNG: MIL-float, MIL-fixed and SIL traces on top of each other
     error: str | None = None          # why a mode could not run
+    #: the MIL-fixed run's fixed-point diagnostics (saturations, wraps, divisions by zero,
+    #: parameter precision losses: mbd.diagnostics.FixedPointDiagnostic)
+    diagnostics: list[FixedPointDiagnostic] = field(default_factory=list)
 
 
 @dataclass

@@ -187,12 +187,15 @@ def _run_scenarios(ctx: _Context, rs: RequirementSet, feature: FeatureReport) ->
         programs = {}
         for mode, sim_mode in SIM_MODE.items():
             t0 = time.perf_counter()
-            sim = Simulator(build_scenario(module, sc), mode=sim_mode, dt=sc.dt)
+            # diagnostics recorded, not warned: the report lists those of MIL-fixed per scenario
+            sim = Simulator(build_scenario(module, sc), mode=sim_mode, dt=sc.dt, diagnostics="record")
             programs[mode] = sim.program
             try:
                 runs[mode] = sim.run(sc.t_end)
             except SimulationError as e:      # e.g. a t_end whose log would not fit: bad input
                 raise SimulationError(f"{rs.model}: scenario {name!r}: {e}") from None
+            if sim_mode == "fixed":
+                run.diagnostics = runs[mode].diagnostics
             for signal, (t, kind) in runs[mode].non_finite().items():
                 # not an error (an assessment on it fails), but worth saying where it started
                 ctx.report.notes.append(f"{rs.feature}/{name} {mode.label}: signal {signal!r} is {kind} from "
