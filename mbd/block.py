@@ -22,7 +22,7 @@ from types import MappingProxyType
 from enum import StrEnum
 from typing import TYPE_CHECKING, Any, ClassVar, Union
 
-from mbd.errors import BlockClassError, DiagramError, ParameterError
+from mbd.errors import BlockClassError, DataTypeError, DiagramError, ParameterError
 from mbd.types import DataType, parse_type
 
 if TYPE_CHECKING:
@@ -442,8 +442,12 @@ class Block:
     # ----------------------------------------------------------------- declarations
     def calibration(self, name: str, value: float, dtype: "DataType | str | None" = None,
                     unit: str | None = None, description: str = "") -> None:
-        """Declare a tunable parameter."""
-        self.calibrations[name] = make_calibration(name, value, dtype, unit, description)
+        """Declare a tunable parameter (a bad ``dtype`` is a DataTypeError naming this block,
+        the calibration and the type string)."""
+        try:
+            self.calibrations[name] = make_calibration(name, value, dtype, unit, description)
+        except DataTypeError as e:
+            raise DataTypeError(f"{self.path}: {e}", block_path=self.path, field=name) from None
 
     # ----------------------------------------------------------------- semantics (override)
     def output_types(self, input_types: dict[str, DataType | None]) -> dict[str, DataType | None]:
@@ -482,7 +486,11 @@ def make_calibration(name: str, value: float, dtype: "DataType | str | None" = N
     """A :class:`Calibration` of finite real ``value`` (a ParameterError names ``name`` otherwise)."""
     if not math.isfinite(float(value)):
         raise ParameterError(f"calibration {name!r} must be finite, got {value!r}", field=name)
-    return Calibration(float(value), parse_type(dtype) if dtype is not None else None, unit, description)
+    try:
+        t = parse_type(dtype) if dtype is not None else None
+    except DataTypeError as e:
+        raise DataTypeError(f"calibration {name!r}: dtype: {e}", field=name) from None
+    return Calibration(float(value), t, unit, description)
 
 
 def ports(*specs: "str | Port | tuple[Any, ...]", unit: str | None = None) -> list[Port]:

@@ -119,7 +119,10 @@ class Builder:
         integers (``int8`` ... ``uint32``: fraction length 0 and a word of 8, 16 or 32 bits), as
         Simulink's data type override does: a counter or a mode index keeps its integer
         semantics in MIL-float."""
-        t = parse_type(t)
+        try:
+            t = parse_type(t)
+        except DataTypeError as e:      # a type a block computed or took from its parameters
+            raise DataTypeError(f"{self.origin}: {e}", block_path=self.origin or None) from None
         if self.override_double and is_overridden(t):
             return DOUBLE
         return t

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 
 from mbd.block import Block, Port, PortRef, SampleTime, as_sample_time
 from mbd import fixpt
-from mbd.errors import DiagramError, MbdError, MultipleDriversError, SimulationError
+from mbd.errors import DataTypeError, DiagramError, MbdError, MultipleDriversError, SimulationError
 from mbd.types import DataType, parse_type
 
 if TYPE_CHECKING:
@@ -33,6 +33,18 @@ def _check_name(name: str, where: str) -> str:
     return name
 
 
+def port_type(path: str, what: str, dtype: "DataType | str | None") -> DataType | None:
+    """The data type of a port, or a DataTypeError naming the port's block path, the field
+    (``dtype``) and the type string: ``ctl/speed: inport dtype: data type 'sfix99_En3': word
+    length 99 out of range 1..32``."""
+    if dtype is None:
+        return None
+    try:
+        return parse_type(dtype)
+    except DataTypeError as e:
+        raise DataTypeError(f"{path}: {what} dtype: {e}", block_path=path, field="dtype") from None
+
+
 class Inport(Block):
     """Boundary input of a diagram. Inside a component it is part of the typed interface: a signal
     of another type that drives it is converted to ``dtype`` (round to nearest, saturate), as an
@@ -41,7 +53,7 @@ class Inport(Block):
     def __init__(self, name: str, dtype: "DataType | str | None" = None, unit: str | None = None,
                  rnd: str = "nearest", ovf: str = "saturate"):
         super().__init__(name)
-        self.dtype = parse_type(dtype) if dtype is not None else None
+        self.dtype = port_type(name, "inport", dtype)
         self.unit = unit
         try:
             self.rnd, self.ovf = fixpt.check_rounding(rnd), fixpt.check_overflow(ovf)
@@ -58,7 +70,7 @@ class Outport(Block):
 
     def __init__(self, name: str, dtype: "DataType | str | None" = None, unit: str | None = None):
         super().__init__(name)
-        self.dtype = parse_type(dtype) if dtype is not None else None
+        self.dtype = port_type(name, "outport", dtype)
         self.unit = unit
         self.inputs = [Port("u", self.dtype, unit)]
 
@@ -104,14 +116,14 @@ class Diagram(Block):
     def inport(self, name: str, dtype: "DataType | str | None" = None, unit: str | None = None,
                rnd: str = "nearest", ovf: str = "saturate") -> Inport:
         """Add an input port to this diagram; returns the Inport block to wire inside."""
-        blk = Inport(name, dtype, unit, rnd, ovf)
+        blk = Inport(name, port_type(f"{self.path}/{name}", "inport", dtype), unit, rnd, ovf)
         self.add(blk, name)
         self.inputs.append(Port(name, blk.dtype, unit))
         return blk
 
     def outport(self, name: str, dtype: "DataType | str | None" = None, unit: str | None = None) -> Outport:
         """Add an output port to this diagram; returns the Outport block to wire inside."""
-        blk = Outport(name, dtype, unit)
+        blk = Outport(name, port_type(f"{self.path}/{name}", "outport", dtype), unit)
         self.add(blk, name)
         self.outputs.append(Port(name, blk.dtype, unit))
         return blk

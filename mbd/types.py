@@ -163,7 +163,9 @@ def parse_type(name: "str | DataType") -> DataType:
     """Parse a type name such as ``sfix16_En8``; a :class:`DataType` passes through unchanged.
 
     An unknown name, a word length out of range or a fraction length outside
-    ``MIN_FRACTION_LENGTH..MAX_FRACTION_LENGTH`` raises DataTypeError naming the type."""
+    ``MIN_FRACTION_LENGTH..MAX_FRACTION_LENGTH`` raises DataTypeError naming the type string
+    (``data type 'sfix99_En3': word length 99 out of range 1..32``); the callers that know the
+    place (a port, a block parameter) add its block path and field."""
     if isinstance(name, DataType):
         return name
     if not isinstance(name, str):
@@ -179,4 +181,11 @@ def parse_type(name: "str | DataType") -> DataType:
         )
     sign, word, neg, exp = m.groups()
     frac = 0 if exp is None else (int(exp) if neg else -int(exp))
-    return fixdt(sign == "s", int(word), frac)
+    try:
+        return fixdt(sign == "s", int(word), frac)
+    except DataTypeError as e:
+        # the user's string, not only the number at fault ("word length 99 out of range")
+        message = str(e)
+        if not message.startswith(key):
+            message = f"{key}: {message}"
+        raise DataTypeError(f"data type {name!r}: {message.removeprefix(key + ': ')}") from None
