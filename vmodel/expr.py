@@ -28,8 +28,9 @@ import numpy as np
 
 from mbd.errors import AssessmentError, ExpressionError
 from mbd.fixpt import Comparison
+from mbd.units import DIMENSIONLESS, Unit, UnitError, parse_unit
 
-__all__ = ["Expr", "parse_expression", "always", "eventually", "sample_period", "window_samples",
+__all__ = ["Expr", "parse_expression", "UnitMismatch", "unit_mismatches", "always", "eventually", "sample_period", "window_samples",
            "MAX_LENGTH", "MAX_DEPTH", "UNIFORM_TOLERANCE"]
 
 #: The largest temporal bound accepted [s] (11.6 days): a bound is a window over a simulated
@@ -491,6 +492,10 @@ class Expr:
             sides.append(form[0])
         return sides[0] if all(s == sides[0] for s in sides) else None
 
+    def unit_mismatches(self, units: Mapping[str, str | None]) -> "list[UnitMismatch]":
+        """:func:`unit_mismatches` of this expression."""
+        return unit_mismatches(self, units)
+
     def value(self, env: Mapping[str, Any], t: Any) -> np.ndarray:
         """The value at every sample of ``t``: float64 for a numeric expression, bool for a
         predicate (boolean semantics: ``always`` is "all" over the window, ``eventually`` "any").
@@ -744,3 +749,115 @@ def parse_expression(text: str) -> Expr:
     except RecursionError:
         raise ExpressionError("expression nested too deeply", text) from None
     return Expr(text, root)
+
+
+# ---------------------------------------------------------------------------------------------
+# units
+
+
+@dataclass(frozen=True)
+class UnitMismatch:
+    """Two operands of ``+``, ``-``, a comparison or ``min``/``max`` whose units differ: the
+    subexpression ``where``, each side's text and unit, and the signals each side reads."""
+
+    where: str
+    left: str
+    left_unit: str
+    right: str
+    right_unit: str
+    signals: tuple[str, ...]
+    scale_only: bool = False      # the same dimension in another scale (m/s and km/h)
+
+    @property
+    def message(self) -> str:
+        why = ("the same dimension at another scale, and an expression converts nothing" if self.scale_only
+               else "incompatible units")
+        return f"{self.where!r}: {self.left} is in {self.left_unit}, {self.right} in {self.right_unit}: {why}"
+
+
+# a number literal: it takes the unit of what it is added to or compared with (and scales it)
+_FREE = "number"
+# a signal without a declared unit, or with one that is not parsed: nothing is checked through it
+_UNKNOWN = "unknown"
+_PRED = "predicate"
+
+
+def unit_mismatches(expr: Expr, units: Mapping[str, str | None]) -> list[UnitMismatch]:
+    """The places where ``expr`` adds, subtracts, compares, or takes the min/max of operands in
+    different units, given each signal's unit string (``units``: signal -> unit, None for none).
+
+    Rules (docs/requirements.md, "Units"): a signal has its declared unit (:func:`mbd.units.parse_unit`);
+    a number literal takes the unit of the operand it meets (``v < 1`` bounds ``v`` in its unit;
+    ``2 * v`` is in ``v``'s unit); ``*`` and ``/`` combine the units (``v / v_ref`` is
+    dimensionless, ``1 / t`` is per second); ``abs`` and ``-x`` keep it; ``+``, ``-``,
+    comparisons and ``min``/``max`` need the same unit on every side -- the same dimension and
+    the same scale, since nothing is converted (``m/s`` and ``km/h`` differ). Dimensionless
+    quantities (``1``, ``%``... and ratios) combine with each other and with numbers; an angle
+    (``rad``, ``deg``) is not dimensionless here (``mbd.units``). A signal with no declared
+    unit, or one the unit table does not know, is not checked."""
+    found: list[UnitMismatch] = []
+    _unit(expr.root, units, found)
+    return found
+
+
+def _unit(node: _Node, units: Mapping[str, str | None], found: list[UnitMismatch]) -> Unit | str:
+    if isinstance(node, _Number):
+        return _FREE
+    if isinstance(node, _Boolean):
+        return _PRED
+    if isinstance(node, _Signal):
+        try:
+            u = parse_unit(units.get(node.name))
+        except UnitError:
+            return _UNKNOWN
+        return _UNKNOWN if u is None else u
+    if isinstance(node, _Negate):
+        return _unit(node.operand, units, found)
+    if isinstance(node, _Arith):
+        a, b = _unit(node.left, units, found), _unit(node.right, units, found)
+        if node.op in "+-":
+            return _agree(node, [(node.left, a), (node.right, b)], found)
+        if _UNKNOWN in (a, b):
+            return _UNKNOWN
+        if a == _FREE and b == _FREE:
+            return _FREE
+        ua = a if isinstance(a, Unit) else DIMENSIONLESS
+        ub = b if isinstance(b, Unit) else DIMENSIONLESS
+        if b == _FREE:
+            return ua                      # a number scales a quantity: v * 2, v / 2
+        return ua * ub if node.op == "*" else ua / ub
+    if isinstance(node, _Call):
+        us = [(a, _unit(a, units, found)) for a in node.args]
+        return us[0][1] if node.function == "abs" else _agree(node, us, found)
+    if isinstance(node, _Compare):
+        _agree(node, [(node.left, _unit(node.left, units, found)), (node.right, _unit(node.right, units, found))],
+               found)
+        return _PRED
+    for c in node.children():
+        _unit(c, units, found)
+    return _PRED
+
+
+def _agree(node: _Node, operands: list[tuple[_Node, Unit | str]], found: list[UnitMismatch]) -> Unit | str:
+    """The common unit of operands that must have one; a mismatch is recorded against the first
+    operand with a unit."""
+    first: tuple[_Node, Unit] | None = None
+    unknown = False
+    for n, u in operands:
+        if u == _UNKNOWN:
+            unknown = True
+        if not isinstance(u, Unit):
+            continue
+        if first is None:
+            first = (n, u)
+        elif not first[1].same(u):
+            f, fu = first
+            found.append(UnitMismatch(node.text(), f.text(), _shown(fu), n.text(), _shown(u),
+                                      tuple(sorted(f.names() | n.names())), scale_only=fu.compatible(u)))
+    if first is not None:
+        return first[1]
+    return _UNKNOWN if unknown else _FREE
+
+
+def _shown(u: Unit) -> str:
+    return u.text

@@ -52,8 +52,10 @@ from mbd.compiler import compile_model
 from mbd.diagram import Diagram
 from mbd.errors import MbdError, RequirementError
 from mbd.scenario import build_scenario, call_user_code, load_model_module, loops_of, scenarios_of
+from mbd.units import UnitError, parse_unit
 from vmodel.assessments import REGISTRY, Assessment, ModelFacts, parse_assessment
-from vmodel.assessments.base import MAX_NUMBER, SourceContext, YamlLines, describe
+from vmodel.assessments.base import MAX_NUMBER, Problem, SourceContext, YamlLines, describe
+from vmodel.expr import Expr, parse_expression
 from vmodel.vocabulary import LEVELS, MODES, Level
 
 __all__ = ["LEVELS", "MODES", "ID_PATTERN", "MAX_NUMBER", "MAX_NESTING", "Verification", "Requirement",
@@ -347,15 +349,18 @@ def model_facts(module: ModuleType, ecu_map: Mapping[str, ECU]) -> ModelFacts:
     :class:`~mbd.errors.ModelError` naming the module, the scenario or the ECU."""
     scenarios = scenarios_of(module)
     signals: dict[str, frozenset[str]] = {}
+    units: dict[str, dict[str, str | None]] = {}
     blocks: set[str] = set()
     for name, sc in scenarios.items():
         d = build_scenario(module, sc)
-        signals[name] = frozenset(s.name for s in compile_model(d, "float").signals)
+        logged = compile_model(d, "float").signals
+        signals[name] = frozenset(s.name for s in logged)
+        units[name] = {s.name: s.unit for s in logged}
         blocks |= set(_block_paths(d, ""))
     components = frozenset(call_user_code(e.build, f"ECU {name!r}: building a component").name
                            for name, ecu in ecu_map.items() for e in ecu.components)
     return ModelFacts(module.__name__, scenarios, signals, frozenset(blocks), frozenset(loops_of(module)),
-                      components)
+                      components, units)
 
 
 def check_against_facts(rs: RequirementSet, facts: ModelFacts) -> list[RequirementError]:
@@ -372,9 +377,42 @@ def check_against_facts(rs: RequirementSet, facts: ModelFacts) -> list[Requireme
                 errors.append(RequirementError(f"no block {t!r} in the model {rs.model}{hint}", rs.file,
                                                r.field_lines.get("traces", r.line), r.id, "traces"))
         for v in r.verified_by:
+            problems = list(v.check(facts))
             errors += [RequirementError(p.message, rs.file, v.line_of(p.key), r.id, f"verified_by.{p.key}")
-                       for p in v.check(facts)]
+                       for p in problems]
+            if not problems:     # units are checked on signals that exist
+                errors += [RequirementError(p.message, rs.file, v.line_of(p.key), r.id, f"verified_by.{p.key}")
+                           for p in unit_problems(v, facts)]
     return errors
+
+
+def unit_problems(v: Assessment, facts: ModelFacts) -> list[Problem]:
+    """Where a verification mixes units (docs/requirements.md, "Units"): an expression field
+    (``expr``, ``trigger``, ``response``) that adds, subtracts or compares signals of different
+    units (:func:`vmodel.expr.unit_mismatches`), and a step's ``signal`` and ``reference`` (the
+    step is measured against the reference's final value) in different units. A signal's unit
+    string that the unit table cannot parse (:mod:`mbd.units`) is a problem too, as soon as an
+    expression reads it."""
+    scenario = getattr(v, "scenario", None)
+    units = facts.units.get(scenario, {}) if isinstance(scenario, str) else {}
+    if not units:
+        return []
+    out: list[Problem] = []
+    for attr in getattr(v, "signal_fields", ()):
+        value = getattr(v, attr)
+        names = value.names if isinstance(value, Expr) else {value} if value else set()
+        for n in sorted(names):
+            try:
+                parse_unit(units.get(n))
+            except UnitError as e:
+                out.append(Problem(f"signal {n!r} of scenario {scenario}: {e}", attr))
+        if isinstance(value, Expr):
+            out += [Problem(f"units differ in {m.message}", attr) for m in value.unit_mismatches(units)]
+    sig, ref = getattr(v, "signal", None), getattr(v, "reference", None)
+    if isinstance(sig, str) and isinstance(ref, str) and sig and ref:
+        out += [Problem(f"units differ between the step's signal and its reference, {m.message}", "reference")
+                for m in parse_expression(f"{sig} - {ref}").unit_mismatches(units)]
+    return out
 
 
 def check_against_model(rs: RequirementSet, model_module: ModuleType, ecu_map: Mapping[str, ECU]

@@ -254,6 +254,8 @@ class ModelFacts:
     blocks: frozenset[str]                    # block paths below the root (of the first scenario)
     loops: frozenset[str]                     # LOOPS of the model module
     components: frozenset[str]                # component names of the ECU map
+    #: scenario -> logged signal -> its declared unit (None: none), for the unit checks
+    units: Mapping[str, Mapping[str, str | None]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
