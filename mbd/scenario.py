@@ -10,10 +10,13 @@ from __future__ import annotations
 import importlib
 from dataclasses import dataclass, field
 from types import ModuleType
-from typing import Callable
+from typing import TYPE_CHECKING, Any, Callable
 
 from mbd.diagram import Diagram
 from mbd.errors import MbdError, ModelError
+
+if TYPE_CHECKING:
+    from mbd.simulate import SimResult
 
 
 @dataclass(frozen=True)
@@ -134,3 +137,53 @@ def get_scenario(module: ModuleType, name: str) -> Scenario:
         raise ModelError(f"model {module.__name__!r} has no scenario {name!r}; "
                          f"available: {', '.join(sc) or 'none'}")
     return sc[name]
+
+
+# ===================================================================== loops, through python-control
+def operating_point(result: "SimResult", at: float) -> tuple[float, dict[str, float]]:
+    """The operating point a :class:`Loop` is linearized at: the time of the sample of ``result``
+    nearest to ``at`` seconds (the first of two equally near), and every logged signal's value
+    there, by name. The margin requirements (``vmodel`` ``margin``) use this rule."""
+    k = int(abs(result.time - at).argmin())
+    return float(result.time[k]), {n: float(result.signals[n][k]) for n in result.names}
+
+
+def linearized_loop(module: ModuleType, loop: str, scenario: str | None = None, at: float | None = None) -> Any:
+    """The open loop ``loop`` of a model module's ``LOOPS`` as a python-control LTI system,
+    built at the operating point of a MIL-float run of ``scenario`` (default: the module's first
+    scenario) at ``at`` seconds (default: the scenario's end, where it is settled):
+    ``LOOPS[loop].build(operating_point(run, at)[1])``. An unknown loop or scenario, or a
+    ``build`` that fails, is a ModelError."""
+    from mbd.simulate import Simulator   # (mbd.simulate imports the compiler: only when a loop is asked for)
+
+    loops = loops_of(module)
+    if loop not in loops:
+        raise ModelError(f"model {module.__name__!r} has no loop {loop!r}; LOOPS: {', '.join(loops) or 'none'}")
+    scenarios = scenarios_of(module)
+    sc = get_scenario(module, scenario) if scenario is not None else next(iter(scenarios.values()))
+    when = sc.t_end if at is None else float(at)
+    if not 0 <= when <= sc.t_end:
+        raise ModelError(f"{module.__name__}: {when:g} s is not inside scenario {sc.name!r} ({sc.t_end:g} s)")
+    result = Simulator(build_scenario(module, sc), mode="float", dt=sc.dt, diagnostics="off").run(sc.t_end)
+    _, op = operating_point(result, when)
+    return call_user_code(loops[loop].build, f"{module.__name__}: loop {loop!r}", op)
+
+
+def loop_margins(module: ModuleType, loop: str, scenario: str | None = None, at: float | None = None
+                 ) -> tuple[float, float, float, float, float, float]:
+    """``control.stability_margins`` of :func:`linearized_loop`: python-control's
+    ``(gm, pm, sm, wpc, wgc, wms)`` (gain margin as a factor, phase margin in degrees,
+    stability margin, and their frequencies in rad/s)."""
+    import control   # lazy: python-control costs about half a second to import
+
+    return tuple(float(x) for x in control.stability_margins(linearized_loop(module, loop, scenario, at)))  # type: ignore[return-value]
+
+
+def bode(module: ModuleType, loop: str, scenario: str | None = None, at: float | None = None, **kwargs: Any) -> Any:
+    """``control.bode_plot`` of :func:`linearized_loop` (margins marked: ``display_margins=True``
+    unless ``kwargs`` say otherwise): python-control's result, on the current matplotlib figure
+    and backend (nothing is chosen or closed here)."""
+    import control
+
+    kwargs.setdefault("display_margins", True)
+    return control.bode_plot(linearized_loop(module, loop, scenario, at), **kwargs)

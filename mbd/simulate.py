@@ -137,6 +137,50 @@ class SimResult:
                 out[n] = found
         return out
 
+    def step_info(self, signal: str, t_step: float | None = None, *, until: float | None = None,
+                  setpoint: float | None = None, initial: float | None = None,
+                  settling_threshold: float = 0.02, rise_time_limits: tuple[float, float] = (0.1, 0.9)
+                  ) -> dict[str, float]:
+        """Step-response metrics of the logged ``signal`` through ``control.step_info``
+        (python-control), for a step at ``t_step`` seconds (default: the first sample).
+
+        Exactly: the samples with ``t_step <= t <= until`` (``until`` default: the last sample)
+        are shifted to start from the value before the step, ``y0`` (``initial``, or the signal
+        at the last sample before ``t_step``, or at ``t_step`` when there is none), and in time
+        to start at 0: python-control's ``step_info(y - y0, T=t - t_step,
+        yfinal=setpoint - y0, SettlingTimeThreshold=settling_threshold,
+        RiseTimeLimits=rise_time_limits)``; without ``setpoint`` the final value is the last
+        sample (python-control's rule). So ``RiseTime``, ``SettlingTime`` and ``PeakTime`` are
+        seconds after ``t_step``, ``Overshoot`` and ``Undershoot`` percent of the step
+        ``setpoint - y0``, and ``Peak`` the largest excursion ``|y - y0|``; the levels
+        ``SettlingMin``, ``SettlingMax`` and ``SteadyStateValue`` are shifted back by ``y0``,
+        in the signal's units. A step of size 0 is an error (python-control would ignore the
+        final value)."""
+        # python-control is imported here, not at the top: it costs about half a second, and
+        # most runs never ask for step metrics
+        import control
+
+        y, t = self[signal], self.time
+        t0 = float(t[0]) if t_step is None else float(t_step)
+        t1 = float(t[-1]) if until is None else float(until)
+        sel = (t >= t0 - 1e-12) & (t <= t1 + 1e-12)
+        if np.count_nonzero(sel) < 2:
+            raise SimulationError(f"step_info({signal!r}): fewer than two samples in [{t0:g}, {t1:g}] s")
+        if initial is not None:
+            y0 = float(initial)
+        else:
+            before = np.flatnonzero(t < t0 - 1e-12)
+            y0 = float(y[before[-1]] if before.size else y[sel][0])
+        dy, tt = y[sel] - y0, t[sel] - t0
+        final = None if setpoint is None else float(setpoint) - y0
+        if (final if final is not None else float(dy[-1])) == 0:
+            raise SimulationError(f"step_info({signal!r}): the step from {y0:g} to its final value is 0")
+        info = dict(control.step_info(dy, T=tt, yfinal=final, SettlingTimeThreshold=settling_threshold,
+                                      RiseTimeLimits=rise_time_limits))
+        for k in ("SettlingMin", "SettlingMax", "SteadyStateValue"):
+            info[k] = float(info[k]) + y0
+        return {k: float(v) for k, v in info.items()}
+
     def plot(self, path: "str | os.PathLike", signals: Sequence[str] | None = None, title: str | None = None) -> Path:
         """One subplot per unit (signals sharing a unit share an axis), written to PNG. Samples
         that are infinite or NaN (or beyond ``mbd.plotting.PLOT_MAX``) are not drawn; markers at
