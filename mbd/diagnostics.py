@@ -311,6 +311,7 @@ class _Probe:
 
     def __init__(self, kind: DiagnosticKind, op: "Op", signal: str, error: bool, monitor: "Monitor") -> None:
         self.monitor = monitor
+        assert op.dst is not None        # (only ops that compute a value are instrumented)
         t = op.dst.type
         self.kind, self.path, self.signal, self.type, self.op = kind, op.origin, signal, t.name, str(op.kind)
         self.frac = _frac(t)
@@ -388,6 +389,7 @@ class Monitor:
 
     def _signal(self, op: "Op") -> str:
         v = op.dst
+        assert v is not None
         return self._names.get(v.id) or (f"{v.hint} (internal)" if v.hint else f"%{v.id} (internal)")
 
     def _probe(self, kind: DiagnosticKind, op: "Op") -> _Probe | None:
@@ -405,6 +407,7 @@ class Monitor:
         count its events; ``fn`` itself when none can happen or none is checked. ``kind``,
         ``args``, ``rnd`` and ``ovf`` describe the closure when it is not ``op``'s own (the
         conversion of a ``call``'s double result)."""
+        assert op.dst is not None
         out = op.dst.type
         if out.is_float or out.is_bool:
             # a boolean result is 1 iff the exact value is nonzero: nothing overflows, and the
