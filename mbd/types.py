@@ -185,7 +185,5 @@ def parse_type(name: "str | DataType") -> DataType:
         return fixdt(sign == "s", int(word), frac)
     except DataTypeError as e:
         # the user's string, not only the number at fault ("word length 99 out of range")
-        message = str(e)
-        if not message.startswith(key):
-            message = f"{key}: {message}"
-        raise DataTypeError(f"data type {name!r}: {message.removeprefix(key + ': ')}") from None
+        message = str(e)     # (the fraction-length error names the type already)
+        raise DataTypeError(message if message.startswith(key) else f"data type {name!r}: {message}") from None

@@ -13,13 +13,13 @@ from mbd.types import parse_type
 def test_parse_type_names_the_string():
     with pytest.raises(DataTypeError, match=r"data type 'sfix99_En3': word length 99 out of range 1\.\.32"):
         parse_type("sfix99_En3")
-    with pytest.raises(DataTypeError, match=r"'ufix8_En2000'.*fraction length 2000"):
+    with pytest.raises(DataTypeError, match=r"^ufix8_En2000: fraction length 2000"):
         parse_type("ufix8_En2000")
 
 
 @pytest.mark.parametrize("make, path, field, text", [
     (lambda c: c.inport("speed", "sfix99_En3"), "ctl/speed", "dtype", "inport dtype: data type 'sfix99_En3'"),
-    (lambda c: c.outport("u", "sfix16_En9999"), "ctl/u", "dtype", "outport dtype: data type 'sfix16_En9999'"),
+    (lambda c: c.outport("u", "sfix16_En9999"), "ctl/u", "dtype", "outport dtype: sfix16_En9999: fraction length"),
     (lambda c: c.inport("v", "fix16"), "ctl/v", "dtype", "unknown data type 'fix16'"),
 ])
 def test_ports_name_their_block_path(make, path, field, text):
