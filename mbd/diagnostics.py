@@ -382,7 +382,9 @@ class Monitor:
         self._names: dict[int, str] = {}
         for b in program.blocks:
             for port, v in b.outputs.items():
-                self._names.setdefault(v.id, f"output {port}")
+                # a component inport's one output is the port itself, named as the interface names it
+                own = f"inport {b.path.rsplit('/', 1)[-1]}" if b.role == "boundary-inport" else f"output {port}"
+                self._names.setdefault(v.id, own)
         for sig in program.signals:
             self._names[sig.var.id] = sig.name   # a logged signal's name wins over its port's
         self.folding = False
