@@ -449,7 +449,7 @@ class Monitor:
             d = ps[0].diagnostic()
             if len(ps) > 1:
                 times = [p.first_time for p in ps if p.first_time is not None]
-                worst = max(ps, key=lambda p: p.excess / 2.0 ** -p.frac if p.worst is not None else -1)
+                worst = max(ps, key=lambda p: _real(p.excess, p.frac) if p.worst is not None else -1.0)
                 d = replace(d, count=sum(p.count for p in ps), first_time=min(times) if times else None,
                             worst=worst.diagnostic().worst)
             out.append(d)
