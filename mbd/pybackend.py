@@ -48,6 +48,9 @@ class _Emitter:
         self.bindings: dict[str, Any] = {"_fdiv0": fixpt.ieee_div, "_INF": _INF, "_NAN": math.nan}
         self._fn_names: dict[tuple, str] = {}
         self.monitor = monitor
+        # the ops bound per op, kept alive: their id() is part of the key, and must not be
+        # reused by a later op while this emitter binds (a folded op is dropped from the program)
+        self._ops: list[Op] = []
 
     def bind(self, key: tuple, factory: Callable[[], Any]) -> str:
         name = self._fn_names.get(key)
@@ -64,6 +67,7 @@ class _Emitter:
         if self.monitor is None:
             return self.bind(key, factory)
         monitor = self.monitor
+        self._ops.append(op)
         return self.bind(("diag", id(op), key), lambda: monitor.instrument(op, factory(), **describe))
 
     def expr(self, op: Op, args: list[str], time: str, state: Callable[[State], str]) -> str:
