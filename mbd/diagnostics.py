@@ -40,6 +40,7 @@ fixed point it saturates silently.
 """
 from __future__ import annotations
 
+import bisect
 import math
 import operator
 import sys
@@ -283,6 +284,109 @@ def pre_overflow(kind: str, args: tuple[DataType, ...], out: DataType, rnd: str,
     raise AssertionError(f"no pre-overflow rule for {kind}")
 
 
+def lookup_pre_overflow(op: "Op") -> Callable[..., float | int]:
+    """:func:`pre_overflow` of a ``lookup1d``/``lookup2d`` op: the interpolation of
+    ``mbd.fixpt.interpolator1d``/``interpolator2d`` rounded once to the output's fraction length,
+    before the output's saturation (the fixed-point formula, or the double one then
+    :func:`_exact_from_double`, exactly as those closures compute it)."""
+    at, out, rnd = op.attrs, op.dst.type if op.dst is not None else None, op.attrs["rnd"]
+    assert out is not None
+    two = op.kind == "lookup2d"
+    types = [a.type for a in op.args] + ([at["bpx_type"], at["bpy_type"]] if two else [at["bp_type"]]) + \
+        [at["table_type"]]
+    fo, ftab = _frac(out), _frac(at["table_type"])
+    k = fo - ftab
+
+    def rescale(num: int, den: int) -> int:
+        return fixpt.div_round(num << k, den, rnd) if k >= 0 else fixpt.div_round(num, den << -k, rnd)
+
+    if any(t.is_float for t in types + [out]):
+        q = _exact_from_double(out, rnd)
+        rt = _to_real(at["table_type"])
+        if not two:
+            rx, rb = _to_real(op.args[0].type), _to_real(at["bp_type"])
+            b = [rb(v) for v in at["bp"]]
+            t = [rt(v) for v in at["table"]]
+
+            def pre1f(x: Any) -> float | int:
+                xr = rx(x)
+                if xr != xr:
+                    return 0
+                xr = b[0] if xr < b[0] else b[-1] if xr > b[-1] else xr
+                i = min(bisect.bisect_right(b, xr) - 1, len(b) - 2)
+                return q(t[i] + (xr - b[i]) * (t[i + 1] - t[i]) / (b[i + 1] - b[i]))
+            return pre1f
+        rx, ry = _to_real(op.args[0].type), _to_real(op.args[1].type)
+        bx = [_to_real(at["bpx_type"])(v) for v in at["bpx"]]
+        by = [_to_real(at["bpy_type"])(v) for v in at["bpy"]]
+        tt = [[rt(v) for v in row] for row in at["table"]]
+
+        def pre2f(x: Any, y: Any) -> float | int:
+            xr, yr = rx(x), ry(y)
+            if xr != xr or yr != yr:
+                return 0
+            xr = bx[0] if xr < bx[0] else bx[-1] if xr > bx[-1] else xr
+            yr = by[0] if yr < by[0] else by[-1] if yr > by[-1] else yr
+            i = min(bisect.bisect_right(bx, xr) - 1, len(bx) - 2)
+            j = min(bisect.bisect_right(by, yr) - 1, len(by) - 2)
+            u = (xr - bx[i]) / (bx[i + 1] - bx[i])
+            z0 = tt[i][j] + u * (tt[i + 1][j] - tt[i][j])
+            z1 = tt[i][j + 1] + u * (tt[i + 1][j + 1] - tt[i][j + 1])
+            return q(z0 + (yr - by[j]) * (z1 - z0) / (by[j + 1] - by[j]))
+        return pre2f
+    if not two:
+        fx, fb = _frac(op.args[0].type), _frac(at["bp_type"])
+        f = max(fx, fb)
+        sx, sb = f - fx, f - fb
+        bq = [v << sb for v in at["bp"]]
+        table = list(at["table"])
+
+        def pre1(x: int) -> int:
+            xv = x << sx
+            xv = bq[0] if xv < bq[0] else bq[-1] if xv > bq[-1] else xv
+            i = min(bisect.bisect_right(bq, xv) - 1, len(bq) - 2)
+            d, dt = bq[i + 1] - bq[i], table[i + 1] - table[i]
+            return rescale(table[i] * d + (xv - bq[i]) * dt, d)
+        return pre1
+    fx, fbx = _frac(op.args[0].type), _frac(at["bpx_type"])
+    fy, fby = _frac(op.args[1].type), _frac(at["bpy_type"])
+    gx, gy = max(fx, fbx), max(fy, fby)
+    sx, sbx, sy, sby = gx - fx, gx - fbx, gy - fy, gy - fby
+    bxq = [v << sbx for v in at["bpx"]]
+    byq = [v << sby for v in at["bpy"]]
+    table2 = [list(row) for row in at["table"]]
+
+    def pre2(x: int, y: int) -> int:
+        xv, yv = x << sx, y << sy
+        xv = bxq[0] if xv < bxq[0] else bxq[-1] if xv > bxq[-1] else xv
+        yv = byq[0] if yv < byq[0] else byq[-1] if yv > byq[-1] else yv
+        i = min(bisect.bisect_right(bxq, xv) - 1, len(bxq) - 2)
+        j = min(bisect.bisect_right(byq, yv) - 1, len(byq) - 2)
+        dx, dy = bxq[i + 1] - bxq[i], byq[j + 1] - byq[j]
+        ex, ey = xv - bxq[i], yv - byq[j]
+        r0, r1 = table2[i], table2[i + 1]
+        num = ((dx - ex) * (dy - ey) * r0[j] + ex * (dy - ey) * r1[j]
+               + (dx - ex) * ey * r0[j + 1] + ex * ey * r1[j + 1])
+        return rescale(num, dx * dy)
+    return pre2
+
+
+def _lookup_may_saturate(op: "Op") -> bool:
+    """An interpolation lies between the table values around it (the clamped breakpoints keep it
+    inside the table): if every table value, rounded to the output type (monotonic), is in its
+    range, no fixed-point lookup can saturate."""
+    at = op.attrs
+    out = op.dst.type if op.dst is not None else None
+    tt = at["table_type"]
+    if out is None or any(t.is_float for t in [tt, out] + [a.type for a in op.args]):
+        return True          # double arithmetic may round past a table value: checked
+    values = [v for row in at["table"] for v in row] if op.kind == "lookup2d" else list(at["table"])
+    s = _frac(tt) - _frac(out)
+    lo, hi = out.min_stored, out.max_stored
+    rnd = at["rnd"]
+    return not all(lo <= fixpt.shift_round(v, s, rnd) <= hi for v in values)
+
+
 def _may_overflow(kind: str, args: tuple[DataType, ...], out: DataType, pre: Callable[..., Any]) -> bool:
     """False when no operands in their types' ranges can give a result outside ``out``'s range.
     Every fixed-point rule above is monotonic in each operand (or, for ``mul``, bilinear; for
@@ -423,13 +527,18 @@ class Monitor:
         d0 = self._probe(DiagnosticKind.DIVISION_BY_ZERO, op) if kind == "div" else None
         ov: _Probe | None = None
         pre: Callable[..., Any] | None = None
-        if not out.is_bool:
+        if kind in ("lookup1d", "lookup2d"):
+            # a lookup's output conversion always saturates (R14); the breakpoint types matter
+            # only to the interpolation (lookup_pre_overflow)
+            if not out.is_bool and _lookup_may_saturate(op):
+                pre, ov = lookup_pre_overflow(op), self._probe(DiagnosticKind.SATURATION, op)
+        elif not out.is_bool:
             pre = pre_overflow(kind, args, out, rnd, int(op.attrs.get("n", 0)) if kind == "shift" else 0)
             if _may_overflow(kind, args, out, pre):
                 ov = self._probe(DiagnosticKind.SATURATION if ovf == "saturate" else DiagnosticKind.WRAP, op)
         if ov is None and d0 is None:
             return fn
-        return _wrapper(fn, pre, ov, d0, len(args), saturating=ovf == "saturate")
+        return _wrapper(fn, pre, ov, d0, len(args), saturating=ovf == "saturate" or kind.startswith("lookup"))
 
     def start_run(self) -> None:
         """Every count back to zero (a Simulator runs many times)."""

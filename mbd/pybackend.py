@@ -105,11 +105,11 @@ class _Emitter:
                            lambda: fixpt.comparator(at["op"], a[0].type, a[1].type))
             return f"{fn}({args[0]}, {args[1]})"
         if k == "lookup1d":
-            fn = self.bind(("lut1", id(op)), lambda: fixpt.interpolator1d(
+            fn = self.bind_op(op, ("lut1", id(op)), lambda: fixpt.interpolator1d(
                 a[0].type, at["bp"], at["bp_type"], at["table"], at["table_type"], dt, at["rnd"]))
             return f"{fn}({args[0]})"
         if k == "lookup2d":
-            fn = self.bind(("lut2", id(op)), lambda: fixpt.interpolator2d(
+            fn = self.bind_op(op, ("lut2", id(op)), lambda: fixpt.interpolator2d(
                 a[0].type, a[1].type, at["bpx"], at["bpx_type"], at["bpy"], at["bpy_type"],
                 at["table"], at["table_type"], dt, at["rnd"]))
             return f"{fn}({args[0]}, {args[1]})"

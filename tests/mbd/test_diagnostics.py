@@ -261,3 +261,84 @@ def test_pre_overflow_then_saturate_or_wrap_is_fixpt(rnd):
         dbl = parse_type("double")
         x = pre_overflow("convert", (dbl,), to, rnd)(r)
         assert fixpt.converter(dbl, to, rnd, "saturate")(r) == fixpt.saturate(x, to)
+
+
+# ===================================================================== lookup tables
+def test_lookup_output_saturation_is_counted():
+    # y = 20 u / 2 for u in [0, 2] (table 0 .. 20 in sfix16_En8), into sfix8_En4 (max 127/16 =
+    # 7.9375): floor rounding (the block's default), so a tick saturates when floor(10 u * 16) > 127
+    from mbd.blocks import Lookup1D
+    d = Diagram("m")
+    c = d.add(Component("c", PERIOD), "c")
+    lut = c.add(Lookup1D([0.0, 2.0], [0.0, 20.0], table_type="sfix16_En8", dtype="sfix8_En4"), "lut")
+    c.connect(c.inport("u", "sfix16_En8"), lut)
+    c.connect(lut, c.outport("y", "sfix8_En4"))
+    d.connect(d.add(Ramp(slope=1.0), "r"), c.inp.u, name="u")
+    d.name_signal(c.out.y, "y")
+    d.log("u", "y")
+    res = simulate(d, T_END, mode="fixed", dt=PERIOD, diagnostics="record")
+    # the inport rounds u to nearest in sfix16_En8; the table interpolates that exactly
+    us = [Fraction(nearest(Fraction(float(x)) * 256), 256) for x in res["u"]]
+    exact_y = [10 * min(max(u, Fraction(0)), Fraction(2)) for u in us]
+    over = [y for y in exact_y if math.floor(y * 16) > 127]
+    (s,) = by_kind(res, DiagnosticKind.SATURATION)
+    assert s.block_path == "m/c/lut" and s.op == "lookup1d" and s.count == len(over)
+    assert s.worst == float(Fraction(math.floor(max(over) * 16), 16)) == 20.0
+
+
+def test_lookup_that_fits_is_not_instrumented():
+    from mbd.blocks import Lookup1D
+    d = Diagram("m")
+    c = d.add(Component("c", PERIOD), "c")
+    lut = c.add(Lookup1D([0.0, 2.0], [0.0, 7.0], table_type="sfix16_En8", dtype="sfix8_En4"), "lut")
+    c.connect(c.inport("u", "sfix16_En8"), lut)
+    c.connect(lut, c.outport("y", "sfix8_En4"))
+    d.connect(d.add(Ramp(slope=1.0), "r"), c.inp.u, name="u")
+    sim = Simulator(d, "fixed", dt=PERIOD, diagnostics="record")
+    assert not [p for p in sim.monitor.probes if p.path == "m/c/lut"]
+
+
+@pytest.mark.parametrize("rnd", ["floor", "nearest"])
+def test_lookup_pre_overflow_then_saturate_is_fixpt(rnd):
+    from mbd.builder import Builder
+    from mbd.diagnostics import lookup_pre_overflow
+    rng = random.Random(5)
+    for _ in range(60):
+        tx, tb, tt, to = (parse_type(rng.choice(TYPES[:3])) for _ in range(4))
+        n = rng.randint(2, 5)
+        bp = sorted(rng.sample(range(tb.min_stored, tb.max_stored + 1), n))
+        table = [rng.randint(tt.min_stored, tt.max_stored) for _ in range(n)]
+        b = Builder()
+        b.origin = "lut"
+        x = b.emit_input("x", tx)
+        b.lookup1d(x, [fixpt.real(v, tb) for v in bp], [fixpt.real(v, tt) for v in table], tb, tt, to, rnd)
+        op = b.ops[-1]
+        assert list(op.attrs["bp"]) == bp and list(op.attrs["table"]) == table
+        pre = lookup_pre_overflow(op)
+        f = fixpt.interpolator1d(tx, bp, tb, table, tt, to, rnd)
+        for _ in range(50):
+            a = rng.randint(tx.min_stored, tx.max_stored)
+            assert f(a) == fixpt.saturate(pre(a), to), (tx, tb, tt, to, bp, table, a)
+
+
+def test_lookup2d_pre_overflow_then_saturate_is_fixpt():
+    from mbd.builder import Builder
+    from mbd.diagnostics import lookup_pre_overflow
+    rng = random.Random(7)
+    for _ in range(40):
+        tx, ty, tb, tt, to = (parse_type(rng.choice(TYPES[:3])) for _ in range(5))
+        nx, ny = rng.randint(2, 4), rng.randint(2, 4)
+        bpx = sorted(rng.sample(range(tb.min_stored, tb.max_stored + 1), nx))
+        bpy = sorted(rng.sample(range(tb.min_stored, tb.max_stored + 1), ny))
+        table = [[rng.randint(tt.min_stored, tt.max_stored) for _ in range(ny)] for _ in range(nx)]
+        b = Builder()
+        b.origin = "lut2"
+        x, y = b.emit_input("x", tx), b.emit_input("y", ty)
+        b.lookup2d(x, y, [fixpt.real(v, tb) for v in bpx], [fixpt.real(v, tb) for v in bpy],
+                   [[fixpt.real(v, tt) for v in row] for row in table], tb, tb, tt, to, "nearest")
+        op = b.ops[-1]
+        pre = lookup_pre_overflow(op)
+        f = fixpt.interpolator2d(tx, ty, op.attrs["bpx"], tb, op.attrs["bpy"], tb, op.attrs["table"], tt, to, "nearest")
+        for _ in range(30):
+            a, c = rng.randint(tx.min_stored, tx.max_stored), rng.randint(ty.min_stored, ty.max_stored)
+            assert f(a, c) == fixpt.saturate(pre(a, c), to)
