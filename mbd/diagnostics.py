@@ -2,9 +2,9 @@
 
 Four kinds (:class:`DiagnosticKind`):
 
-* ``saturation``: an op with ``ovf="saturate"`` whose exact result, after rounding to the output
-  type and before the overflow step (``docs/fixed-point.md`` R4-R8), lies outside the output
-  type's range, so that the result was clamped;
+* ``saturation``: an op with ``ovf="saturate"`` (a lookup table's output too, R14) whose exact
+  result, after rounding to the output type and before the overflow step (``docs/fixed-point.md``
+  R4-R8), lies outside the output type's range, so that the result was clamped;
 * ``wrap``: the same with ``ovf="wrap"``: the result was taken modulo ``2**word`` and changed;
 * ``division_by_zero``: a ``div`` op with a fixed-point or boolean operand or result whose
   divisor was 0 (its result follows R8's rule: the extreme of the output type, or 0). A division
