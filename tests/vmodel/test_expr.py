@@ -185,6 +185,10 @@ def test_parsing_and_evaluating_execute_nothing(monkeypatch: pytest.MonkeyPatch)
             raise AssertionError(f"{what} called")
         return f
 
+    # the windowed min/max come from scipy.ndimage, imported on first use; importing scipy runs
+    # exec itself (run alone, this test would see scipy's import, not the expression's code)
+    import scipy.ndimage  # noqa: F401
+
     env = {"x": np.linspace(-1, 1, 10), "y": np.linspace(1, -1, 10)}
     e = parse_expression("always(abs(x - y) * 2 / 3 < max(x, 0.5) or not x >= y, 0, 0.3)")
     for name in ("eval", "exec", "open"):
