@@ -4,8 +4,8 @@
   component's C, found by parsing it (pycparser) after preprocessing it with gcc against a fake
   minimal libc that has the ECU profile's limits; a fixed-point component must have none.
 * :func:`measure_component_memory`: the ROM and RAM a component needs on its ECU, compiled with
-  the target's own compiler (:data:`codegen.profiles.TARGET_TOOLCHAINS`), the host gcc when that
-  is not installed.
+  the target's own compiler (:data:`codegen.profiles.TARGET_TOOLCHAINS`) and nothing else
+  (defined in :mod:`codegen.memory`, re-exported here).
 * :func:`component_lines`: the lines of a component's ``.c`` and ``.h``.
 
 The name of this module shadows the standard library's ``inspect`` only for a script run from
@@ -17,11 +17,15 @@ import re
 import shutil
 import subprocess
 import tempfile
-from dataclasses import dataclass
 from pathlib import Path
 
-from codegen.package import RUNTIME_HEADER, TARGET_HEADER, ObjectSize, measure_size
-from codegen.profiles import HOST_TOOLCHAIN, PROFILES, TARGET_TOOLCHAINS, TargetProfile, Toolchain
+# ROM and RAM live in codegen.memory (codegen's summary line measures with them too); these names
+# stay importable from here
+from codegen.memory import (MemoryUse, ObjectSize, interface_probe, measure_component_memory,  # noqa: F401
+                            measure_size, stack_frames, toolchain_for)
+from codegen.memory import resolve_profile as _profile
+from codegen.package import RUNTIME_HEADER, TARGET_HEADER
+from codegen.profiles import TargetProfile
 from mbd.errors import CodegenError
 from mbd.ir import FLOAT_FUNCTIONS
 
@@ -168,127 +172,6 @@ def find_float_calls(c_file: "str | Path", include_dir: "str | Path", profile: "
         return None
     symbols = [line.split()[-1] for line in out.stdout.splitlines() if line.strip()]
     return sorted(s for s in symbols if _SOFT_FLOAT.match(s))
-
-
-# ===================================================================== ROM and RAM
-@dataclass(frozen=True)
-class MemoryUse:
-    """What a component needs on its ECU (:func:`measure_component_memory`), in bytes.
-
-    ``rom`` is text + data of the component's object (Berkeley ``size``: text includes rodata, so
-    the calibration defaults and lookup tables are in it; initialized data is stored in flash).
-    ``ram`` is data + bss of the object, plus one instance of each struct the caller allocates for
-    it: state, inputs, outputs and calibration (``interface_bytes``, the sum of their ``sizeof``
-    on that compiler), plus its stack (``stack_bytes``, from the compiler's ``-fstack-usage``: the
-    scheduler enters one ``<component>_...`` function at a time, which may call a runtime helper
-    the compiler did not inline, which calls nothing; so the deepest entry frame plus the deepest
-    helper frame; 0 when the compiler does not report frames). ``compiler`` and ``flags`` are what was run;
-    ``object_size`` the raw sizes."""
-
-    rom: int
-    ram: int
-    compiler: str
-    flags: tuple[str, ...]
-    object_size: ObjectSize
-    interface_bytes: int
-    stack_bytes: int = 0
-    #: the frame of each function, bytes (``-fstack-usage``)
-    frames: tuple[tuple[str, int], ...] = ()
-
-
-def _profile(profile: "TargetProfile | str") -> TargetProfile:
-    if isinstance(profile, TargetProfile):
-        return profile
-    try:
-        return PROFILES[profile]
-    except KeyError:
-        raise CodegenError(f"unknown target profile {profile!r}; known: {', '.join(sorted(PROFILES))}") from None
-
-
-def toolchain_for(profile: "TargetProfile | str") -> Toolchain | None:
-    """The toolchain a profile's code is measured with: the target's own when both its compiler
-    and its ``size`` are installed, otherwise :data:`~codegen.profiles.HOST_TOOLCHAIN` when the
-    host's are, otherwise None."""
-    name = profile.name if isinstance(profile, TargetProfile) else profile
-    for tc in (TARGET_TOOLCHAINS.get(name), HOST_TOOLCHAIN):
-        if tc is not None and shutil.which(tc.cc) and shutil.which(tc.size):
-            return tc
-    return None
-
-
-def interface_probe(component: str) -> str:
-    """A C file that defines one object holding exactly the bytes of one state, input, output and
-    calibration struct of ``component``: its ``.bss`` is the RAM the caller allocates for one
-    instance. (One array of the summed ``sizeof``s rather than four objects, so that the section
-    holds no alignment padding between objects: each ``sizeof`` already includes the struct's own
-    tail padding, which is the definition used.)"""
-    types = " + ".join(f"sizeof({component}_{t}_t)" for t in ("state", "in", "out", "cal"))
-    return (f'#include "{component}.h"\n\n'
-            f"/* one instance of each struct the caller of {component} allocates */\n"
-            f"unsigned char mbd_probe_interface[{types}];\n")
-
-
-def measure_component_memory(ecu_dir: "str | Path", component: str,
-                             profile: "TargetProfile | str") -> MemoryUse | None:
-    """ROM and RAM of the generated ``<ecu_dir>/<component>.c`` on the compiler of ``profile``
-    (:data:`codegen.profiles.TARGET_TOOLCHAINS`; the host gcc when that compiler is absent, which
-    ``MemoryUse.compiler`` then says). See :class:`MemoryUse` for what is counted.
-
-    None when no compiler is installed, or when the code does not build on the one used (a
-    16-bit-int profile's code on the host gcc: the ``mbd_target.h`` guards refuse it)."""
-    ecu_dir = Path(ecu_dir)
-    c_file = ecu_dir / f"{component}.c"
-    if not c_file.is_file() or not (ecu_dir / f"{component}.h").is_file():
-        raise CodegenError(f"{ecu_dir}: no generated component {component} ({component}.c and {component}.h)")
-    tc = toolchain_for(_profile(profile))
-    if tc is None:
-        return None
-    obj = measure_size(c_file, ecu_dir, tc.cc, tc.flags, tc.size)
-    if obj is None:
-        return None
-    with tempfile.TemporaryDirectory(prefix="mbd-ram-") as tmp:
-        probe = Path(tmp) / f"{component}_ram_probe.c"
-        probe.write_text(interface_probe(component), encoding="ascii")
-        structs = measure_size(probe, ecu_dir, tc.cc, tc.flags, tc.size)
-    if structs is None:
-        return None
-    interface = structs.data + structs.bss
-    frames = stack_frames(c_file, ecu_dir, tc)
-    # the component's own functions are entered one at a time (by the scheduler); anything else in
-    # the object is a runtime helper the compiler did not inline, which an entry may call: the
-    # deepest entry frame plus the deepest helper frame bounds the stack (helpers call nothing)
-    entries = [n for f, n in frames if f.startswith(f"{component}_")]
-    helpers = [n for f, n in frames if not f.startswith(f"{component}_")]
-    stack = max(entries, default=0) + max(helpers, default=0)
-    return MemoryUse(rom=obj.rom, ram=obj.ram + interface + stack, compiler=tc.cc, flags=tc.flags, object_size=obj,
-                     interface_bytes=interface, stack_bytes=stack, frames=frames)
-
-
-def stack_frames(c_file: "str | Path", include_dir: "str | Path", tc: Toolchain) -> tuple[tuple[str, int], ...]:
-    """The stack frame of each function of ``c_file`` in bytes, as ``tc``'s compiler reports it
-    with ``-fstack-usage`` (gcc's ``.su`` file: ``file:line:col:function  bytes  qualifier``).
-    Empty when the compiler does not support it. A frame the compiler calls ``dynamic`` (its size
-    depends on the arguments: an alloca, a variable-length array, which generated code never has)
-    is a :class:`CodegenError`: its worst case is unknown."""
-    c_file = Path(c_file)
-    with tempfile.TemporaryDirectory(prefix="mbd-stack-") as tmp:
-        obj = Path(tmp) / (c_file.stem + ".o")
-        cmd = [tc.cc, *tc.flags, "-fstack-usage", "-c", str(c_file), "-o", str(obj), "-I", str(include_dir)]
-        if subprocess.run(cmd, capture_output=True, text=True).returncode != 0:
-            return ()
-        su = obj.with_suffix(".su")
-        if not su.is_file():
-            return ()
-        frames = []
-        for line in su.read_text().splitlines():
-            parts = line.split("\t")
-            if len(parts) < 3:
-                continue
-            function = parts[0].rsplit(":", 1)[-1]
-            if "dynamic" in parts[2] and "bounded" not in parts[2]:
-                raise CodegenError(f"{c_file.name}: {function} has a stack frame of unbounded size ({parts[2]})")
-            frames.append((function, int(parts[1])))
-    return tuple(frames)
 
 
 # ===================================================================== size of the source

@@ -30,8 +30,6 @@ import inspect
 import json
 import math
 import re
-import shutil
-import subprocess
 import tempfile
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -49,10 +47,13 @@ from codegen.manifest import (MANIFEST, MANIFEST_VERSION, ComponentManifest, Fie
                               RateEntry, ScheduleGroup)
 from codegen.names import (NameTable, c_comment, is_c_identifier, is_safe_identifier, requirement_ids,
                            requirement_tag)
+# ObjectSize and measure_size moved to codegen.memory and are still importable from here
+from codegen.memory import (MemoryUse, ObjectSize, ecu_toolchain, measure_component_memory,  # noqa: F401
+                            measure_size, memory_text, resolve_profile, toolchain_label, unavailable_text)
 from codegen.profiles import TargetProfile
 from mbd.block import SampleTime, seconds_to_fraction
 from mbd.compiler import component_interface
-from mbd.errors import CodegenError
+from mbd.errors import CodegenError, ToolMissingError
 from mbd.files import staged_folder
 from mbd.ir import Op, Param, State, Var
 from mbd.types import DataType, parse_type
@@ -100,23 +101,6 @@ class GeneratedECU:
         """The ``.c`` file of a component."""
         return self.path / f"{component}.c"
 
-
-@dataclass(frozen=True)
-class ObjectSize:
-    """``size`` of an object file: ROM is text + data (initialized data is stored in flash),
-    RAM is data + bss."""
-
-    text: int
-    data: int
-    bss: int
-
-    @property
-    def rom(self) -> int:
-        return self.text + self.data
-
-    @property
-    def ram(self) -> int:
-        return self.data + self.bss
 
 
 @dataclass(frozen=True)
@@ -937,43 +921,48 @@ def locate_blocks(ecu_dir: "str | Path", component: str, positions: ComponentPos
 
 
 # ===================================================================== sizes
-def measure_size(c_file: "str | Path", include_dir: "str | Path | None" = None, cc: str = "gcc",
-                 flags: tuple[str, ...] = ("-std=c99", "-O2", "-DMBD_HOST_BUILD"),
-                 size: str = "size") -> ObjectSize | None:
-    """Compile ``c_file`` with ``cc -c`` and read its sizes with ``size`` (``arm-none-eabi-size``
-    for a cross compiler's object, Berkeley format: text includes rodata); None if either tool is
-    absent or the file does not build on this compiler (a 16-bit-int profile on a 32-bit host)."""
-    compiler, size = shutil.which(cc), shutil.which(size)
-    if compiler is None or size is None:
-        return None
-    c_file = Path(c_file)
-    with tempfile.TemporaryDirectory(prefix="mbd-size-") as tmp:
-        obj = Path(tmp) / (c_file.stem + ".o")
-        cmd = [compiler, *flags, "-c", str(c_file), "-o", str(obj), "-I", str(include_dir or c_file.parent)]
-        if subprocess.run(cmd, capture_output=True, text=True).returncode != 0:
-            return None
-        out = subprocess.run([size, str(obj)], capture_output=True, text=True)
-    if out.returncode != 0:
-        return None
-    lines = out.stdout.strip().splitlines()
+@dataclass(frozen=True)
+class ECUSizes:
+    """ROM and RAM of a generated ECU on its own compiler (:func:`measure_ecu_sizes`).
+
+    ``components``: per component its :class:`~codegen.memory.MemoryUse` (None: it does not build
+    on that compiler); ``scheduler``: the object sizes of ``<ecu>.c`` (text + data, data + bss: it
+    has no interface structs of its own and only calls the components). ``missing`` is the
+    :class:`~mbd.errors.ToolMissingError` that says why nothing was measured (the ECU's compiler is
+    not installed), else None."""
+
+    components: dict[str, MemoryUse | None]
+    scheduler: ObjectSize | None
+    missing: ToolMissingError | None = None
+
+
+def measure_ecu_sizes(gen: GeneratedECU) -> ECUSizes:
+    """Every component of ``gen`` measured as ``mbd verify`` measures it
+    (:func:`codegen.memory.measure_component_memory`, on the compiler of the ECU's profile), and
+    its scheduler; nothing when that compiler is missing (``ECUSizes.missing``)."""
+    profile = resolve_profile(str(gen.manifest.profile["name"]))
     try:
-        text, data, bss = (int(v) for v in lines[1].split()[:3])
-    except (IndexError, ValueError):
-        return None
-    return ObjectSize(text, data, bss)
+        tc = ecu_toolchain(profile)
+    except ToolMissingError as e:
+        return ECUSizes({c.name: None for c in gen.components}, None, e)
+    components = {c.name: measure_component_memory(gen.path, c.name, profile) for c in gen.components}
+    return ECUSizes(components, measure_size(gen.path / f"{gen.name}.c", gen.path, tc.cc, tc.flags, tc.size))
 
 
-def measure_ecu_sizes(gen: GeneratedECU) -> dict[str, ObjectSize | None]:
-    """Host object sizes of every component, and of the scheduler (under the ECU's name)."""
-    sizes = {c.name: measure_size(gen.component_source(c.name), gen.path) for c in gen.components}
-    sizes[gen.name] = measure_size(gen.path / f"{gen.name}.c", gen.path)
-    return sizes
-
-
-def summary_line(gen: GeneratedECU, sizes: dict[str, ObjectSize | None]) -> str:
-    """``adas: 9 files, 1234 lines -> generated_c/adas; cruise_ctrl ROM 310 B RAM 0 B; ...``"""
+def summary_line(gen: GeneratedECU, sizes: ECUSizes) -> str:
+    """``adas: 8 files, 1234 lines -> generated_c/adas; cruise_ctrl ROM 218 B RAM 40 B
+    (arm-none-eabi-gcc -Os); adas (scheduler) ROM 120 B RAM 4 B (arm-none-eabi-gcc -Os)``, each
+    component as :func:`codegen.memory.memory_text` prints it (as ``mbd verify`` does); ``size: n/a
+    (<tool> not found: <install command>)`` once when the ECU's compiler is missing, ``<name> size:
+    n/a (does not build on <compiler>)`` for a component that does not build on it."""
     parts = [f"{gen.name}: {len(gen.files)} files, {gen.lines} lines -> {gen.path}"]
-    for name, size in sizes.items():
-        label = f"{name} (scheduler)" if name == gen.name else name
-        parts.append(f"{label} size: n/a" if size is None else f"{label} ROM {size.rom} B RAM {size.ram} B")
+    if sizes.missing is not None:
+        return "; ".join([*parts, unavailable_text(sizes.missing)])
+    profile = resolve_profile(str(gen.manifest.profile["name"]))
+    label = toolchain_label(ecu_toolchain(profile).cc, ecu_toolchain(profile).flags)
+    for name, mem in sizes.components.items():
+        parts.append(f"{name} size: n/a (does not build on {label})" if mem is None else memory_text(name, mem))
+    sched = f"{gen.name} (scheduler)"
+    parts.append(f"{sched} size: n/a (does not build on {label})" if sizes.scheduler is None else
+                 f"{sched} ROM {sizes.scheduler.rom} B RAM {sizes.scheduler.ram} B ({label})")
     return "; ".join(parts)

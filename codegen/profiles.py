@@ -111,7 +111,7 @@ PROFILES: dict[str, TargetProfile] = {p.name: p for p in (CORTEX_M4, ECM16, ECM1
 @dataclass(frozen=True)
 class Toolchain:
     """The C compiler of a target, its flags and its ``size`` tool: what ROM and RAM are measured
-    with (``codegen.inspect.measure_component_memory``). Kept apart from :class:`TargetProfile`,
+    with (``codegen.memory.measure_component_memory``). Kept apart from :class:`TargetProfile`,
     which is part of every manifest's hash: a compiler is how the code is measured, not what it is."""
 
     cc: str
@@ -139,7 +139,7 @@ TARGET_TOOLCHAINS: dict[str, Toolchain] = {
     "host_x86_64": Toolchain("gcc", "size", (*_COMMON_FLAGS, "-O2")),
 }
 
-#: what is used when a profile's compiler is not installed (or the profile has none in the table):
-#: the host gcc; ``-DMBD_HOST_BUILD`` lets it build a 32-bit-long profile's code (a 16-bit-int
-#: profile's code still refuses to build on it)
+#: the host gcc with ``-DMBD_HOST_BUILD`` (which lets it build a 32-bit-long profile's code): what
+#: the tests build a profile's code with on the host. Never a stand-in for a missing target
+#: compiler: ROM and RAM are measured on the ECU's own compiler or not at all (``codegen.memory``)
 HOST_TOOLCHAIN = Toolchain("gcc", "size", (*_COMMON_FLAGS, "-O2", "-DMBD_HOST_BUILD"))

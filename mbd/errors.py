@@ -197,3 +197,14 @@ class VerificationError(MbdError):
 class OutputFolderError(MbdError):
     """An output folder (``--out``, a build or scratch folder a command writes) cannot be created,
     written or replaced. The message names the folder as the user gave it."""
+
+
+class ToolMissingError(MbdError):
+    """A system tool a command needs is not installed (the host C compiler for ``mbd verify`` and
+    ``mbd sil``; an ECU's cross compiler for a ROM/RAM measurement). ``tool`` is its command
+    (``gcc``, ``arm-none-eabi-gcc``), ``install`` the command that installs it; the message names
+    both. The command line exits 2 (the environment, not the model, is at fault)."""
+
+    def __init__(self, message: str, *, tool: str, install: str) -> None:
+        super().__init__(message, field=tool)
+        self.tool, self.install = tool, install
