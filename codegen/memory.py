@@ -115,7 +115,7 @@ def toolchain_status(profile: "TargetProfile | str") -> tuple[Toolchain | None, 
     """The profile's own toolchain and, when it cannot be used here, the status of its compiler
     saying why (its ``problem``); ``(None, None)`` for a profile without a toolchain in
     :data:`~codegen.profiles.TARGET_TOOLCHAINS`."""
-    tc = TARGET_TOOLCHAINS.get(resolve_profile(profile).name)
+    tc = TARGET_TOOLCHAINS.get(profile.name if isinstance(profile, TargetProfile) else profile)
     if tc is None:
         return None, None
     if tc.cc in _REGISTERED:
@@ -133,11 +133,11 @@ def ecu_toolchain(profile: "TargetProfile | str") -> Toolchain:
     installed with its ``size`` and C library. A :class:`~mbd.errors.ToolMissingError` naming the
     missing tool and how to install it otherwise, or naming the profile when it has no toolchain:
     never another compiler in its place."""
-    p = resolve_profile(profile)
-    tc, st = toolchain_status(p)
+    name = profile.name if isinstance(profile, TargetProfile) else profile
+    tc, st = toolchain_status(name)
     if tc is None or st is None:
-        raise ToolMissingError(f"no compiler is known for target profile {p.name} (codegen.profiles.TARGET_TOOLCHAINS "
-                               f"lists {', '.join(sorted(TARGET_TOOLCHAINS))})", tool=p.name, install="")
+        raise ToolMissingError(f"no compiler is known for target profile {name} (codegen.profiles.TARGET_TOOLCHAINS "
+                               f"lists {', '.join(sorted(TARGET_TOOLCHAINS))})", tool=name, install="")
     if not st.present:
         raise ToolMissingError(unavailable_reason(st), tool=st.tool.name, install=st.tool.install)
     return tc

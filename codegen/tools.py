@@ -66,7 +66,7 @@ TOOLS: tuple[Tool, ...] = (
     Tool("gcc", ("gcc",), "the host C compiler: SIL builds (cffi), gcov coverage, gcc -E of the no_float "
          "check, the host_x86_64 profile",
          "mbd sil and mbd verify (they exit 2), the no_float requirements (inconclusive), every test marked "
-         "sil (skipped)", needs=("size",)),
+         "sil (skipped)", needs=("size", "nm")),
     Tool("clang", ("clang",), "second host compiler: the generated C is built warning-free with it too",
          "the clang warning-free and clang SIL tests (skipped)"),
     Tool("cppcheck", ("cppcheck",), "static analysis of the generated C",

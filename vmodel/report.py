@@ -46,8 +46,8 @@ import numpy as np
 from mbd.files import staged_folder
 from mbd.plotting import PLOT_MAX, draw_trace
 from vmodel.verdicts import (ComponentMetrics, Evidence, FeatureReport, RequirementRecord, ScenarioRun,
-                             VerifyReport)
-from vmodel.vocabulary import ERROR, FAIL, LEVELS, MODES, PASS, VERDICTS, Mode
+                             VerifyReport, combine)
+from vmodel.vocabulary import ERROR, FAIL, INCONCLUSIVE, LEVELS, MODES, PASS, VERDICTS, Mode
 
 __all__ = ["ReportFiles", "write_report", "render_verdict_table", "overlay_plot", "evidence_plot"]
 
@@ -132,7 +132,7 @@ def _plural(n: int, word: str, plural: str | None = None) -> str:
 
 
 def _verdict_word(verdict: str | None) -> str:
-    """PASS / FAIL / ERROR, and UNTESTED for a requirement without evidence."""
+    """PASS / FAIL / ERROR / INCONCLUSIVE, and UNTESTED for a requirement without evidence."""
     return "UNTESTED" if verdict is None else verdict.upper()
 
 
@@ -247,6 +247,8 @@ class _Counts:
     failed: int
     errors: int
     untested: int
+    #: evidence that needs a missing tool (``Verdict.INCONCLUSIVE``): not a pass
+    inconclusive: int
     comparisons: int
     comparisons_differ: int
     scenario_errors: int
@@ -258,17 +260,20 @@ class _Counts:
         verdicts = [e.verdict for e in report.evidence]
         comparisons = [c for f in report.features for s in f.scenarios for c in s.comparisons]
         # an unknown verdict string is not a pass: count it as an error, as the badges show it
-        errors = sum(v not in (PASS, FAIL) for v in verdicts)
+        errors = sum(v not in (PASS, FAIL, INCONCLUSIVE) for v in verdicts)
         return cls(checks=len(verdicts), passed=verdicts.count(PASS), failed=verdicts.count(FAIL),
                    errors=errors, untested=sum(len(f.untested) for f in report.features),
+                   inconclusive=verdicts.count(INCONCLUSIVE),
                    comparisons=len(comparisons), comparisons_differ=sum(not c.ok for c in comparisons),
                    scenario_errors=sum(bool(s.error) for f in report.features for s in f.scenarios),
                    ecus=len(report.codegen), ecus_stale=sum(bool(d) for d in report.codegen.values()))
 
     @property
     def totals_line(self) -> str:
+        missing = (f", {self.inconclusive} inconclusive (a tool is missing: run mbd doctor)"
+                   if self.inconclusive else "")
         return (f"{_plural(self.checks, 'check')}: {self.passed} pass, {self.failed} fail, "
-                f"{self.errors} error; {_plural(self.untested, 'untested requirement')}")
+                f"{self.errors} error{missing}; {_plural(self.untested, 'untested requirement')}")
 
 
 class _ImageNamer:
@@ -306,11 +311,9 @@ def _ordered_modes(evidence: Sequence[Evidence]) -> list[str]:
 
 
 def _combine(verdicts: Sequence[str | None]) -> str | None:
-    """The verdict of a group, as RequirementRecord.verdict combines its evidence."""
-    tested = {v for v in verdicts if v is not None}
-    if not tested:
-        return None
-    return ERROR if ERROR in tested else FAIL if FAIL in tested else PASS
+    """The verdict of a group, as RequirementRecord.verdict combines its evidence
+    (:func:`vmodel.verdicts.combine`: error > fail > inconclusive > pass)."""
+    return combine(verdicts)
 
 
 def _v_tree(requirements: list[RequirementRecord], others: Mapping[str, str]) -> list[tuple[RequirementRecord, int, list[str]]]:
@@ -561,6 +564,8 @@ def _render_junit(report: VerifyReport) -> bytes:
                     suite.case(name, feature.name, text=text)
                 elif ev.verdict == FAIL:
                     suite.case(name, feature.name, failure=ev.detail, text=text)
+                elif ev.verdict == INCONCLUSIVE:   # not run for want of a tool: skipped, saying which
+                    suite.case(name, feature.name, skipped=ev.detail, text=text)
                 else:
                     suite.case(name, feature.name, error=ev.detail or f"verdict {ev.verdict!r}", text=text)
             if req.untested:

@@ -6,21 +6,37 @@ generated C functions at file:line), and one :class:`Evidence` per mode it is ve
 scenario the back-to-back comparisons and the MIL vs SIL overlay plot; per generated component its
 code metrics.
 
-Verdicts are :class:`~vmodel.vocabulary.Verdict`: ``"pass"``, ``"fail"`` or ``"error"`` (the
-check could not be evaluated, e.g. a SIL build failed: it counts as a failure for the exit code).
+Verdicts are :class:`~vmodel.vocabulary.Verdict`: ``"pass"``, ``"fail"``, ``"error"`` (the
+check could not be evaluated, e.g. a SIL build failed: it counts as a failure for the exit code) or
+``"inconclusive"`` (the evidence needs a tool that is missing, named in its detail: not a pass, so
+the exit code is 1 too). A group's verdict is :func:`combine`: error > fail > inconclusive > pass.
 A requirement with no evidence is *untested*.
 """
 from __future__ import annotations
 
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from sil.compare import ComparisonKind
 # re-exported: the report and the tests take the vocabulary from here as well
-from vmodel.vocabulary import ERROR, FAIL, LEVELS, MODES, PASS, VERDICTS, Level, Mode, Verdict
+from vmodel.vocabulary import (ERROR, FAIL, INCONCLUSIVE, LEVELS, MODES, PASS, PRECEDENCE, VERDICTS, Level, Mode,
+                               Verdict)
 
-__all__ = ["PASS", "FAIL", "ERROR", "VERDICTS", "LEVELS", "MODES", "Verdict", "Level", "Mode", "Evidence",
+__all__ = ["PASS", "FAIL", "ERROR", "INCONCLUSIVE", "VERDICTS", "combine", "LEVELS", "MODES", "Verdict", "Level", "Mode", "Evidence",
            "CodeLocation", "RequirementRecord", "ComparisonSummary", "ScenarioRun", "ComponentMetrics",
            "FeatureReport", "VerifyReport"]
+
+
+def combine(verdicts: "Iterable[str | None]") -> Verdict | None:
+    """The verdict of a group: the first of :data:`~vmodel.vocabulary.PRECEDENCE` (error, fail,
+    inconclusive, pass) among ``verdicts``; None (untested) when none is given. A string that is
+    no verdict counts as an error (nothing unknown passes)."""
+    tested = {v for v in verdicts if v is not None}
+    if not tested:
+        return None
+    if tested - set(VERDICTS):
+        return ERROR
+    return next(v for v in PRECEDENCE if v in tested)
 
 
 @dataclass
@@ -85,11 +101,9 @@ class RequirementRecord:
 
     @property
     def verdict(self) -> str | None:
-        """ERROR if any evidence is an error, else FAIL if any fails, else PASS; None if untested."""
-        if not self.evidence:
-            return None
-        verdicts = {e.verdict for e in self.evidence}
-        return ERROR if ERROR in verdicts else FAIL if FAIL in verdicts else PASS
+        """ERROR if any evidence is an error, else FAIL if any fails, else INCONCLUSIVE if any is,
+        else PASS (:func:`combine`); None if untested."""
+        return combine(e.verdict for e in self.evidence)
 
 
 @dataclass
@@ -174,9 +188,15 @@ class VerifyReport:
         return [r for f in self.features for r in f.untested]
 
     @property
+    def inconclusive(self) -> list[Evidence]:
+        """The evidence that needs a missing tool (its detail names it)."""
+        return [e for e in self.evidence if e.verdict == INCONCLUSIVE]
+
+    @property
     def ok(self) -> bool:
-        """Everything passed: every piece of evidence, every comparison, generated code current,
-        and no requirement left untested (a requirement nothing checked has not passed)."""
+        """Everything passed: every piece of evidence (an inconclusive one has not: the V is not
+        complete), every comparison, generated code current, and no requirement left untested (a
+        requirement nothing checked has not passed)."""
         return (all(e.passed for e in self.evidence) and not self.untested
                 and all(c.ok for f in self.features for s in f.scenarios for c in s.comparisons)
                 and not any(s.error for f in self.features for s in f.scenarios)

@@ -16,21 +16,31 @@ from enum import StrEnum
 
 from mbd.ir import CompileMode
 
-__all__ = ["Verdict", "PASS", "FAIL", "ERROR", "VERDICTS", "Level", "LEVELS", "Mode", "MODES",
+__all__ = ["Verdict", "PASS", "FAIL", "ERROR", "INCONCLUSIVE", "VERDICTS", "PRECEDENCE", "Level", "LEVELS", "Mode", "MODES",
            "RUN_MODES", "SIM_MODE"]
 
 
 class Verdict(StrEnum):
     """The verdict of one piece of evidence. ``ERROR``: the check could not be evaluated (a SIL
-    build failed, a loop function raised); it counts as a failure for the exit code."""
+    build failed, a loop function raised); it counts as a failure for the exit code.
+    ``INCONCLUSIVE``: the evidence needs a tool that is not installed (the ECU's cross compiler for
+    a ROM/RAM budget), which the detail names with its install command; neither a pass nor a
+    failure of the requirement, but the V is not complete, so it is not a pass for the exit code
+    either (``mbd verify`` exits 1)."""
 
     PASS = "pass"
     FAIL = "fail"
     ERROR = "error"
+    INCONCLUSIVE = "inconclusive"
 
 
-PASS, FAIL, ERROR = Verdict.PASS, Verdict.FAIL, Verdict.ERROR
+PASS, FAIL, ERROR, INCONCLUSIVE = Verdict.PASS, Verdict.FAIL, Verdict.ERROR, Verdict.INCONCLUSIVE
 VERDICTS: tuple[Verdict, ...] = tuple(Verdict)
+#: how the verdicts of a group (a requirement's evidence, a parent's children) combine: the first
+#: of these present wins. An error hides what it could not evaluate, so it comes first; a failure
+#: shown by some evidence is a failure whatever else could not be shown; an inconclusive piece
+#: keeps the rest from being a pass.
+PRECEDENCE: tuple[Verdict, ...] = (Verdict.ERROR, Verdict.FAIL, Verdict.INCONCLUSIVE, Verdict.PASS)
 
 
 class Level(StrEnum):

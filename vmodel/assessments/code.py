@@ -1,15 +1,26 @@
-"""``no_float``, ``rom`` and ``ram``: properties of a component's generated C."""
+"""``no_float``, ``rom`` and ``ram``: properties of a component's generated C.
+
+Each is measured with the tools its definition names, and with nothing else: ROM and RAM on the
+compiler of the ECU's target profile (``codegen.memory``), the float check with ``gcc -E`` on the
+source and that compiler's ``nm`` on the object. When one of them is not installed the evidence is
+*inconclusive* (``Verdict.INCONCLUSIVE``), naming the tool and the command that installs it: not a
+pass on the part that could be checked, and not a failure of the code.
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Iterator
 
-from mbd.errors import MbdError
+from codegen.manifest import Manifest
+from codegen.memory import ecu_toolchain, toolchain_label
+from codegen.tools import status
+from mbd.errors import MbdError, ToolMissingError
 from vmodel.assessments.base import (Assessment, EvaluationContext, ModelFacts, Problem, number, register, spec,
                                      text)
 from vmodel.assessments.measures import assess_bound
 from vmodel.verdicts import Evidence
-from vmodel.vocabulary import FAIL, PASS, Mode
+from vmodel.vocabulary import FAIL, INCONCLUSIVE, PASS, Mode
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -32,22 +43,56 @@ class _CodeProperty(Assessment):
         if ecu_dir is None:
             return []  # its ECU is not selected
         try:
+            self.require_tools(Path(ecu_dir))
+        except ToolMissingError as e:
+            return [self.inconclusive_evidence(rid, e)]
+        except MbdError as e:
+            return [self.error_evidence(rid, Mode.CODE, str(e))]
+        try:
             return self.measured(rid, ctx, ecu_dir)
         except MbdError as e:
             return [self.error_evidence(rid, Mode.CODE, str(e))]
+
+    def require_tools(self, ecu_dir: Path) -> None:
+        """Raise :class:`ToolMissingError` when a tool the measurement needs is not installed."""
+        ecu_toolchain(_profile_name(ecu_dir))
+
+    def what(self) -> str:
+        """What is measured, for the inconclusive detail."""
+        raise NotImplementedError
+
+    def inconclusive_evidence(self, rid: str, missing: ToolMissingError) -> Evidence:
+        return Evidence(rid, Mode.CODE, INCONCLUSIVE, self.kind,
+                        f"inconclusive: {self.what()} cannot be measured: {missing}")
 
     def measured(self, rid: str, ctx: EvaluationContext, ecu_dir) -> list[Evidence]:
         raise NotImplementedError
 
 
+def _profile_name(ecu_dir: Path) -> str:
+    """The target profile the ECU's code was generated for, as its manifest records it."""
+    return str(Manifest.read(ecu_dir).profile["name"])
+
+
 @register("no_float")
 @dataclass(frozen=True, kw_only=True)
 class NoFloat(_CodeProperty):
-    """No float or double type or constant in the component's preprocessed C, and no call of the
-    soft-float runtime in its object on the ECU's compiler. Measured: the uses found."""
+    """No float or double type or constant in the component's preprocessed C (``gcc -E``), and
+    no call of the soft-float runtime in its object on the ECU's compiler (its ``nm``). Measured:
+    the uses found. Inconclusive without gcc or without the ECU's compiler."""
 
     def summary(self) -> str:
         return f"no floating point in the C of {self.component}"
+
+    def what(self) -> str:
+        return f"floating point in the C of {self.component}"
+
+    def require_tools(self, ecu_dir: Path) -> None:
+        gcc = status("gcc")
+        if not gcc.present:
+            raise ToolMissingError(f"gcc (preprocessing the source) {gcc.problem}: {gcc.tool.install}",
+                                   tool="gcc", install=gcc.tool.install)
+        super().require_tools(ecu_dir)
 
     def measured(self, rid: str, ctx: EvaluationContext, ecu_dir) -> list[Evidence]:
         found = ctx.floating_point(self.component)
@@ -60,29 +105,37 @@ class NoFloat(_CodeProperty):
 
 @dataclass(frozen=True, kw_only=True)
 class _MemoryBudget(_CodeProperty):
-    """The component's memory on its ECU's compiler, at most ``max`` bytes."""
+    """The component's memory on its ECU's compiler, at most ``max`` bytes. The detail reads as
+    ``mbd codegen`` prints it: ``cruise_ctrl ROM 218 B <= 4096 B (arm-none-eabi-gcc -Os)``."""
 
     maximum: float = spec(number(positive=True), required=True, key="max")
 
     def summary(self) -> str:
         return f"{self.kind.upper()} of {self.component} <= {self.maximum:g} B"
 
+    def what(self) -> str:
+        return f"{self.component} {self.kind.upper()} (on the ECU's compiler)"
+
     def measured(self, rid: str, ctx: EvaluationContext, ecu_dir) -> list[Evidence]:
         mem = ctx.memory(self.component)
         if mem is None:
-            return [self.error_evidence(rid, Mode.CODE, f"{self.component}: no compiler to measure its size")]
+            # the compiler is there (require_tools): the code does not build on it
+            return [self.error_evidence(rid, Mode.CODE, f"{self.component} does not build on its ECU's compiler "
+                                        f"({ecu_toolchain(_profile_name(Path(ecu_dir))).cc}): no size to measure")]
         o = assess_bound(float(getattr(mem, self.kind)), maximum=self.maximum, unit="B",
-                         what=f"{self.kind.upper()} of {self.component} ({mem.compiler})")
-        return [self.evidence_from(rid, Mode.CODE, o, None)]
+                         what=f"{self.component} {self.kind.upper()}")
+        ev = self.evidence_from(rid, Mode.CODE, o, None)
+        ev.detail = f"{ev.detail} ({toolchain_label(mem.compiler, mem.flags)})"
+        return [ev]
 
 
 @register("rom")
 @dataclass(frozen=True, kw_only=True)
 class Rom(_MemoryBudget):
-    """text + rodata + data of the component's object (``codegen.inspect``)."""
+    """text + rodata + data of the component's object (``codegen.memory``)."""
 
 
 @register("ram")
 @dataclass(frozen=True, kw_only=True)
 class Ram(_MemoryBudget):
-    """State, inputs, outputs, calibrations, statics and the deepest stack frame (``codegen.inspect``)."""
+    """State, inputs, outputs, calibrations, statics and the deepest stack frame (``codegen.memory``)."""
