@@ -1,4 +1,14 @@
-"""What every test shares: the check that a test which runs a C compiler is marked ``sil``.
+"""What every test shares: the check that a test which runs a C compiler is marked ``sil``, and
+the skip of a test whose system tools are missing.
+
+Missing tools (README "Prerequisites", ``mbd doctor``): a ``sil`` test needs the host C compiler
+(the one ``sil.build`` runs: ``$CC``, else Python's build compiler) and ``gcc``; a test marked
+``@pytest.mark.tools("clang", ...)`` needs those tools of ``codegen.tools.TOOLS`` too. When one is
+missing the test is skipped at collection, before any fixture is built, with the reason naming the
+tool and the command that installs it (``needs arm-none-eabi-gcc (not found): sudo apt-get
+install -y gcc-arm-none-eabi libnewlib-arm-none-eabi``), so that a machine without gcc gets a
+suite of skips rather than failures and errors. A test that picks its tool at run time calls
+``support.tools.require(name)``, which skips with the same reason.
 
 The tiers (README, "Tests"): ``pytest`` runs everything but ``slow`` (the gate CI runs);
 ``pytest -m "not sil and not slow"`` is the fast tier, with no C compiler; ``pytest -m slow`` the
@@ -27,6 +37,8 @@ import tempfile
 from pathlib import Path
 
 import pytest
+
+from codegen.tools import ToolStatus, host_compiler, status
 
 #: the C compilers the toolchain and the tests run by name
 _NAMED = ("gcc", "cc", "clang", "avr-gcc", "arm-none-eabi-gcc")
@@ -67,7 +79,15 @@ def _install_shims(folder: Path) -> dict[str, str]:
     return found
 
 
+#: the registry tools every ``sil`` test needs besides the host compiler (they run ``gcc`` by name)
+SIL_TOOLS = ("gcc",)
+_tools = pytest.StashKey[dict]()
+
+
 def pytest_configure(config: pytest.Config) -> None:
+    config.addinivalue_line("markers", "tools(*names): needs these system tools (codegen.tools.TOOLS names: clang, "
+                            "cppcheck, arm-none-eabi-gcc, avr-gcc, valgrind, gcovr); skipped naming the missing one")
+    config.stash[_tools] = {}
     folder = Path(tempfile.mkdtemp(prefix="mbd-compiler-shims-"))
     config.stash[_state] = {"folder": folder, "log": folder / "invocations.log",
                             "compilers": _install_shims(folder / "bin")}
@@ -77,6 +97,36 @@ def pytest_unconfigure(config: pytest.Config) -> None:
     state = config.stash.get(_state, None)
     if state is not None:
         shutil.rmtree(state["folder"], ignore_errors=True)
+
+
+def _status(config: pytest.Config, name: str) -> ToolStatus:
+    """The tool's status, found once per session (on the real PATH: collection is before any shim)."""
+    found = config.stash[_tools]
+    if name not in found:
+        found[name] = host_compiler() if name == "host C compiler" else status(name)
+    return found[name]
+
+
+def missing_tools_reason(config: pytest.Config, item: pytest.Item) -> str | None:
+    """Why ``item`` cannot run here (its missing tools, each with its install command), or None."""
+    needed = []
+    if item.get_closest_marker("sil") is not None:
+        needed += ["host C compiler", *SIL_TOOLS]
+    for mark in item.iter_markers("tools"):
+        needed += list(mark.args)
+    reasons: dict[str, str] = {}            # by tool: the host compiler is gcc's, said once
+    for name in dict.fromkeys(needed):
+        st = _status(config, name)
+        if not st.present and st.tool.name not in reasons:
+            reasons[st.tool.name] = st.reason
+    return "; ".join(reasons.values()) or None
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    for item in items:
+        reason = missing_tools_reason(config, item)
+        if reason is not None:
+            item.add_marker(pytest.mark.skip(reason=reason))
 
 
 def _guarded(item: pytest.Item) -> bool:

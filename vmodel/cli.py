@@ -88,7 +88,9 @@ def build_parser() -> argparse.ArgumentParser:
                          "(requirements/<feature>.yaml) and ECU of the ECU map: MIL-float and MIL-fixed runs of "
                          "every scenario, 'codegen --check', SIL builds and runs, back-to-back comparisons and "
                          "every requirement's assessments. Prints the verdict table and writes index.html, "
-                         "report.md and junit.xml. Exit 0: everything passes; 1: something fails; 2: bad input.")
+                         "report.md and junit.xml. Exit 0: everything passes; 1: something fails, errs or is "
+                         "inconclusive (its evidence needs a missing tool, which it names: see mbd doctor); "
+                         "2: bad input, or no host C compiler (said once, before any work).")
     ver.add_argument("--feature", action="append", help="only this feature (repeatable; default: all)")
     ver.add_argument("--ecu", action="append", help="only this ECU (repeatable; default: all)")
     ver.add_argument("--requirements", help="requirement folder (default: [tool.mbd] requirements, requirements)")
@@ -97,7 +99,12 @@ def build_parser() -> argparse.ArgumentParser:
     ver.add_argument("--no-coverage", action="store_true", help="skip the coverage build and runs")
     ver.add_argument("--quiet", action="store_true", help="no progress lines")
     ver.set_defaults(run="verify")
-    for command in (sim, sil, gen, ver):
+    doc = sub.add_parser("doctor", help="which system tools are installed, what each missing one disables, and "
+                         "the command that installs them", description="Check the system tools (gcc, clang, cppcheck, "
+                         "arm-none-eabi-gcc with newlib, avr-gcc with avr-libc, valgrind, gcovr) and the compiler "
+                         "of each ECU. Exit 0: everything is present; 1: something is missing (vmodel/doctor.py).")
+    doc.set_defaults(run="doctor")
+    for command in (sim, sil, gen, ver, doc):
         _project_options(command, argparse.SUPPRESS)
     return p
 

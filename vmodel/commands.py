@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from codegen.package import MANIFEST, check_ecu, generate_ecu, measure_ecu_sizes, summary_line
+from codegen.tools import require_host_compiler
 from mbd.errors import CodegenError, ModelError, SimulationError
 from mbd.files import check_creatable, check_replaceable, recover
 from mbd.scenario import build_scenario, get_scenario, load_model_module, scenarios_of
@@ -24,6 +25,7 @@ from sil.build import build_component, coverage_report, run_in_sanitized_subproc
 from sil.compare import compare_bitexact, compare_tolerance, reader_tolerances
 from vmodel.cli import EXIT_FAIL, EXIT_OK
 from vmodel.config import Config, add_project_to_path, load_config, load_ecu_map
+from vmodel.doctor import cmd_doctor
 from vmodel.report import REPORT_MARKER, render_verdict_table, write_report
 from vmodel.requirements import load_traces
 from vmodel.verify import Options, progress_to_stderr, verify
@@ -173,6 +175,7 @@ def _check_outputs(out: Path | None, cache: Path, *, coverage: bool = False, scr
 
 
 def _cmd_sil(args: argparse.Namespace) -> int:
+    require_host_compiler("mbd sil")       # one message and exit 2, before any work
     config: Config = args.config
     module_name = _model_module(args)
     module = load_model_module(module_name)
@@ -279,7 +282,7 @@ def _config(args: argparse.Namespace) -> Config:
 
 
 #: the command of each subcommand name (``set_defaults(run=...)`` of :func:`vmodel.cli.build_parser`)
-COMMANDS = {"sim": _cmd_sim, "sil": _cmd_sil, "codegen": _cmd_codegen, "verify": _cmd_verify}
+COMMANDS = {"sim": _cmd_sim, "sil": _cmd_sil, "codegen": _cmd_codegen, "verify": _cmd_verify, "doctor": cmd_doctor}
 
 
 def run(args: argparse.Namespace) -> int:

@@ -247,13 +247,15 @@ class _Counts:
     failed: int
     errors: int
     untested: int
-    #: evidence that needs a missing tool (``Verdict.INCONCLUSIVE``): not a pass
-    inconclusive: int
     comparisons: int
     comparisons_differ: int
     scenario_errors: int
     ecus: int
     ecus_stale: int
+    #: evidence that needs a missing tool (``Verdict.INCONCLUSIVE``): not a pass
+    inconclusive: int = 0
+    #: the missing tools the inconclusive evidence names, each with its install command
+    missing: tuple[str, ...] = ()
 
     @classmethod
     def of(cls, report: VerifyReport) -> "_Counts":
@@ -264,14 +266,15 @@ class _Counts:
         return cls(checks=len(verdicts), passed=verdicts.count(PASS), failed=verdicts.count(FAIL),
                    errors=errors, untested=sum(len(f.untested) for f in report.features),
                    inconclusive=verdicts.count(INCONCLUSIVE),
+                   missing=tuple(dict.fromkeys(e.missing for e in report.evidence if e.missing)),
                    comparisons=len(comparisons), comparisons_differ=sum(not c.ok for c in comparisons),
                    scenario_errors=sum(bool(s.error) for f in report.features for s in f.scenarios),
                    ecus=len(report.codegen), ecus_stale=sum(bool(d) for d in report.codegen.values()))
 
     @property
     def totals_line(self) -> str:
-        missing = (f", {self.inconclusive} inconclusive (a tool is missing: run mbd doctor)"
-                   if self.inconclusive else "")
+        missing = (f", {self.inconclusive} inconclusive (missing: {'; '.join(self.missing) or 'a tool'}; "
+                   "see mbd doctor)" if self.inconclusive else "")
         return (f"{_plural(self.checks, 'check')}: {self.passed} pass, {self.failed} fail, "
                 f"{self.errors} error{missing}; {_plural(self.untested, 'untested requirement')}")
 

@@ -62,6 +62,9 @@ class Evidence:
     #: the unit of ``measured`` when it differs from the margin's (a trigger-response measures
     #: its response delay in s; its margin is in the response signal's unit)
     measured_unit: str | None = None
+    #: for an inconclusive verdict, the missing tool and how to install it
+    #: ("arm-none-eabi-gcc not found: sudo apt-get install -y gcc-arm-none-eabi ...")
+    missing: str | None = None
 
     @property
     def measured_with_unit(self) -> str:

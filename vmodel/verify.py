@@ -38,6 +38,7 @@ import numpy as np
 from codegen.ecu import ECU
 from codegen.inspect import component_lines, find_float_calls, find_floating_point, measure_component_memory
 from codegen.package import ComponentPositions, FunctionSpan, compare_ecu, locate_blocks, locate_functions
+from codegen.tools import require_host_compiler
 from mbd.errors import MbdError, SimulationError, VerificationError
 from mbd.files import recover
 from mbd.scenario import build_scenario, call_user_code, load_model_module, scenarios_of
@@ -483,9 +484,12 @@ def _coverage(ctx: _Context, sets: list[RequirementSet]) -> None:
 # ===================================================================== the job
 def verify(opts: Options | None = None) -> VerifyReport:
     """Run the V (see the module docstring) and return what it found. Raises ``MbdError`` on bad
-    input (unknown feature or ECU, malformed requirement file); failing requirements are not
-    errors: they are in the report."""
+    input (unknown feature or ECU, malformed requirement file), and ``ToolMissingError`` before
+    anything runs when the host C compiler is missing (``codegen.tools.require_host_compiler``);
+    failing requirements are not errors: they are in the report."""
     opts = opts or Options()
+    # preflight: without the host C compiler every SIL build would fail; say it once, before any work
+    require_host_compiler("mbd verify")
     report = VerifyReport(started=_dt.datetime.now().astimezone().isoformat(timespec="seconds"),
                           tool_version=_tool_version())
     t_start = time.perf_counter()

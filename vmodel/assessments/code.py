@@ -58,12 +58,13 @@ class _CodeProperty(Assessment):
         ecu_toolchain(_profile_name(ecu_dir))
 
     def what(self) -> str:
-        """What is measured, for the inconclusive detail."""
+        """What needs the tool, for the inconclusive detail ("cruise_ctrl ROM is measured on the
+        ECU's compiler")."""
         raise NotImplementedError
 
     def inconclusive_evidence(self, rid: str, missing: ToolMissingError) -> Evidence:
-        return Evidence(rid, Mode.CODE, INCONCLUSIVE, self.kind,
-                        f"inconclusive: {self.what()} cannot be measured: {missing}")
+        return Evidence(rid, Mode.CODE, INCONCLUSIVE, self.kind, f"inconclusive: {self.what()}: {missing}",
+                        missing=str(missing))
 
     def measured(self, rid: str, ctx: EvaluationContext, ecu_dir) -> list[Evidence]:
         raise NotImplementedError
@@ -85,7 +86,8 @@ class NoFloat(_CodeProperty):
         return f"no floating point in the C of {self.component}"
 
     def what(self) -> str:
-        return f"floating point in the C of {self.component}"
+        return (f"the floating-point check of {self.component} reads its source with gcc and its object on the "
+                "ECU's compiler")
 
     def require_tools(self, ecu_dir: Path) -> None:
         gcc = status("gcc")
@@ -114,7 +116,7 @@ class _MemoryBudget(_CodeProperty):
         return f"{self.kind.upper()} of {self.component} <= {self.maximum:g} B"
 
     def what(self) -> str:
-        return f"{self.component} {self.kind.upper()} (on the ECU's compiler)"
+        return f"{self.component} {self.kind.upper()} is measured on the ECU's compiler"
 
     def measured(self, rid: str, ctx: EvaluationContext, ecu_dir) -> list[Evidence]:
         mem = ctx.memory(self.component)
