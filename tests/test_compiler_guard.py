@@ -58,7 +58,7 @@ def shutil_which_gcc():
 
 
 @pytest.mark.sil  # the inner suite really compiles (its shims run the real gcc, through ours)
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed")
+@pytest.mark.tools("gcc")
 def test_a_test_that_compiles_without_the_sil_marker_fails(pytester: pytest.Pytester,
                                                           monkeypatch: pytest.MonkeyPatch) -> None:
     pytester.makeconftest(CONFTEST.read_text())

@@ -10,7 +10,6 @@
 from __future__ import annotations
 
 import re
-import shutil
 import subprocess
 from pathlib import Path
 
@@ -31,6 +30,7 @@ from codegen.ecu import ECU
 from models.ecus import ECUS
 
 from support.cbuild import load_extension
+from support.tools import require
 
 ROOT = Path(__file__).resolve().parents[2]
 GENERATED = ROOT / "generated_c"
@@ -191,7 +191,7 @@ def test_generated_component_is_bit_exact_with_mil_fixed_under_ubsan(generated, 
     assert compared >= STEPS
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed to preprocess")
+@pytest.mark.tools("gcc")
 @pytest.mark.sil
 def test_fixed_point_components_contain_no_floating_point(generated, tmp_path):
     checked = 0
@@ -209,7 +209,7 @@ def test_fixed_point_components_contain_no_floating_point(generated, tmp_path):
     assert find_floating_point(probe, tmp_path, HOST_X86_64) == ["probe.c:1: type double", "probe.c:1: literal 1.5"]
 
 
-@pytest.mark.skipif(shutil.which("cppcheck") is None, reason="cppcheck is not installed")
+@pytest.mark.tools("cppcheck")
 @pytest.mark.parametrize("which", ["committed adas", "generated"])
 def test_cppcheck_reports_nothing_on_the_generated_code(generated, which):
     folders = [(GENERATED / "adas", ECUS["adas"].profile)] if which == "committed adas" else \
@@ -237,8 +237,7 @@ STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Wsign-c
 @pytest.mark.sil
 def test_the_real_printer_output_builds_warning_free(tmp_path, compiler, flags, profile_name):
     """The cruise controller and the kitchen sink, printed for the compiler's own profile."""
-    if shutil.which(compiler) is None:
-        pytest.skip(f"{compiler} is not installed")
+    require(compiler)
     from codegen.profiles import PROFILES
     profile = PROFILES[profile_name]
     ecu = ECU("strict", profile, [ECUS["adas"].components[0].source, kitchen_sink])
@@ -251,7 +250,7 @@ def test_the_real_printer_output_builds_warning_free(tmp_path, compiler, flags, 
         assert r.returncode == 0, f"{compiler} {c_file.name}:\n{r.stderr}"
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed to preprocess")
+@pytest.mark.tools("gcc")
 @pytest.mark.sil
 def test_no_arithmetic_depends_on_the_width_of_int(generated, tmp_path):
     """On ECM16, int is 16 bits: an addition of two int16_t would be computed in int and could

@@ -8,22 +8,25 @@ from pathlib import Path
 import pytest
 
 import codegen.inspect as inspect_mod
+import codegen.memory as memory_mod
+import codegen.tools as tools_mod
 from codegen.inspect import (MemoryUse, component_lines, find_floating_point, interface_probe,
                              measure_component_memory, toolchain_for)
 from codegen.package import generate_ecu
 from codegen.profiles import CORTEX_M4, ECM16, HOST_TOOLCHAIN, HOST_X86_64, PROFILES, TARGET_TOOLCHAINS
 from mbd.blocks import Gain, UnitDelay
 from mbd.diagram import Component
-from mbd.errors import CodegenError
+from codegen.memory import ecu_toolchain
+from mbd.errors import CodegenError, ToolMissingError
 from codegen.ecu import ECU
 from models.ecus import ECUS
 
 # a sibling test module: pytest's default (prepend) import mode puts this folder on sys.path
 from test_generated import kitchen_sink
+from support.tools import require
 
 REPO = Path(__file__).resolve().parents[2]
-needs_gcc = pytest.mark.skipif(shutil.which("gcc") is None or shutil.which("size") is None,
-                               reason="gcc and size are needed")
+needs_gcc = pytest.mark.tools("gcc")     # with its size and nm (codegen.tools)
 CRUISE = ECUS["adas"].components[0]
 
 #: the toolchains as docs/codegen.md states them, written out independently of the table
@@ -51,10 +54,9 @@ def _generate(tmp_path: Path, profile, *components, name: str = "probe_ecu"):
     return generate_ecu(ECU(name, profile.with_base_rate(0.01), components or (CRUISE,)), tmp_path)
 
 
-def _need(*tools: str) -> None:
-    for t in tools:
-        if shutil.which(t) is None:
-            pytest.skip(f"{t} is not installed")
+def _need(cc: str, size_tool: str) -> None:
+    """Skip without the compiler (the registry's check includes its ``size_tool``)."""
+    require(cc)
 
 
 def _berkeley(size_tool: str, obj: Path) -> tuple[int, int, int]:
@@ -190,26 +192,38 @@ def test_a_helper_that_was_not_inlined_adds_its_frame_to_the_stack(tmp_path):
 
 @needs_gcc
 @pytest.mark.sil
-def test_without_the_cross_compiler_the_host_gcc_measures(tmp_path, monkeypatch):
+def test_without_the_cross_compiler_nothing_else_measures(tmp_path, monkeypatch):
+    """No fallback: the host gcc's x86-64 -O2 sizes say nothing about the ECU's flash, so without
+    arm-none-eabi-gcc there is no measurement, and the error names the tool and its packages."""
     gen = _generate(tmp_path / "gen", CORTEX_M4)
     real = shutil.which
-    monkeypatch.setattr(inspect_mod.shutil, "which",
+    monkeypatch.setattr(memory_mod.shutil, "which",
                         lambda name: None if name.startswith(("arm-none-eabi", "avr-")) else real(name))
-    assert toolchain_for(CORTEX_M4) == HOST_TOOLCHAIN
-    mem = measure_component_memory(gen.path, "cruise_ctrl", CORTEX_M4)
-    assert mem is not None and mem.compiler == "gcc" and mem.flags == HOST_TOOLCHAIN.flags
-    obj = tmp_path / "c.o"
-    _compile("gcc", list(HOST_TOOLCHAIN.flags), gen.path / "cruise_ctrl.c", gen.path, obj)
-    text, data, _ = _berkeley("size", obj)
-    assert mem.rom == text + data
-    # a 16-bit-int profile's code does not build on the host: no measurement rather than a wrong one
-    ecm = _generate(tmp_path / "ecm", ECM16)
-    assert measure_component_memory(ecm.path, "cruise_ctrl", ECM16) is None
+    monkeypatch.setattr(tools_mod.shutil, "which",
+                        lambda name: None if name.startswith(("arm-none-eabi", "avr-")) else real(name))
+    assert toolchain_for(CORTEX_M4) is None
+    assert measure_component_memory(gen.path, "cruise_ctrl", CORTEX_M4) is None
+    with pytest.raises(ToolMissingError) as e:
+        ecu_toolchain(CORTEX_M4)
+    assert e.value.tool == "arm-none-eabi-gcc"
+    assert str(e.value) == ("arm-none-eabi-gcc not found: sudo apt-get install -y gcc-arm-none-eabi "
+                            "libnewlib-arm-none-eabi")
+    with pytest.raises(ToolMissingError, match="avr-gcc not found: sudo apt-get install -y gcc-avr avr-libc"):
+        ecu_toolchain(ECM16)
+    # the host profile still measures on its own compiler, the host gcc
+    assert ecu_toolchain(HOST_X86_64) == TARGET_TOOLCHAINS["host_x86_64"]
+
+
+def test_a_profile_without_a_known_compiler_is_not_measured(tmp_path):
+    from codegen.profiles import AVR8_NARROW
+    with pytest.raises(ToolMissingError, match="no compiler is known for target profile avr8_narrow"):
+        ecu_toolchain(AVR8_NARROW)
 
 
 def test_no_compiler_means_no_measurement(tmp_path, monkeypatch):
     gen = _generate(tmp_path / "gen", CORTEX_M4)
-    monkeypatch.setattr(inspect_mod.shutil, "which", lambda name: None)
+    monkeypatch.setattr(memory_mod.shutil, "which", lambda name: None)
+    monkeypatch.setattr(tools_mod.shutil, "which", lambda name: None)
     assert toolchain_for("cortex_m4") is None
     assert measure_component_memory(gen.path, "cruise_ctrl", "cortex_m4") is None
     with pytest.raises(CodegenError, match="no generated component"):
@@ -237,7 +251,7 @@ def test_component_lines_match_the_manifest(tmp_path):
 
 
 # ===================================================================== floating point
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed to preprocess")
+@pytest.mark.tools("gcc")
 @pytest.mark.sil
 def test_float_check_finds_the_doubles_of_a_double_component_and_none_in_the_fixed_point_ones(tmp_path):
     gen = _generate(tmp_path, HOST_X86_64, CRUISE, kitchen_sink, double_component)
@@ -269,9 +283,8 @@ def test_float_check_finds_the_doubles_of_a_double_component_and_none_in_the_fix
 def test_the_object_check_sees_the_soft_float_calls_of_the_target(tmp_path, profile, expected):
     from codegen.inspect import find_float_calls, toolchain_for
 
-    tc = toolchain_for(profile)
-    if tc is None or tc.cc == HOST_TOOLCHAIN.cc:
-        pytest.skip(f"no cross compiler for {profile.name}")
+    require(TARGET_TOOLCHAINS[profile.name].cc)
+    assert toolchain_for(profile) == TARGET_TOOLCHAINS[profile.name]
     src = tmp_path / "f.c"
     src.write_text("double f(double x, int i) { return x * 2.5 + (double)i; }\nint g(float y) { return (int)y; }\n")
     assert set(find_float_calls(src, tmp_path, profile)) == expected

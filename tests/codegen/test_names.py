@@ -113,7 +113,7 @@ def _compile(tmp_path, source: str, name: str = "t.c") -> subprocess.CompletedPr
                           capture_output=True, text=True)
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
+@pytest.mark.tools("gcc")
 @pytest.mark.sil
 def test_sanitized_names_compile_everywhere_a_name_goes(tmp_path):
     members, table = [], NameTable()
@@ -145,7 +145,7 @@ int hostile_sum(hostile_t v)
     assert r.returncode == 0, r.stderr
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
+@pytest.mark.tools("gcc")
 @pytest.mark.sil
 def test_cleaned_comments_cannot_inject_code(tmp_path):
     # every line: a cleaned comment between two declarations; -std=c99 makes gcc honour trigraphs,
@@ -165,7 +165,7 @@ def test_cleaned_comments_cannot_inject_code(tmp_path):
         assert all(f"after_{i}" in syms for i in range(len(COMMENTS)))
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
+@pytest.mark.tools("gcc")
 @pytest.mark.sil
 def test_the_raw_texts_would_break_the_code(tmp_path):
     # the reference for the test above: without cleaning, the same texts do break the C

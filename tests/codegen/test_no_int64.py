@@ -35,6 +35,7 @@ from mbd.compiler import component_interface
 from mbd.errors import CodegenError
 from mbd.types import fixdt
 from models.cruise_control import cruise_controller
+from support.tools import require
 
 RUNTIME = Path(__file__).resolve().parents[2] / "codegen" / "runtime"
 MODES = fx.ROUNDING_MODES
@@ -117,9 +118,8 @@ def _unwords(line: str) -> int:
 @pytest.fixture(scope="module", params=[1, 0], ids=["arith_shift", "logical_shift"])
 def driver(request, tmp_path_factory):
     """The driver program, built with UBSan (aborting on the first report) and -fno-wrapv."""
+    require("gcc")
     cc = shutil.which("gcc")
-    if cc is None:
-        pytest.skip("gcc is not installed")
     d = tmp_path_factory.mktemp(f"wide{request.param}")
     src = d / "driver.c"
     src.write_text(DRIVER % {"arith": request.param, "modes": _MODE_LINES})
@@ -263,9 +263,8 @@ def test_saturation_and_wrap_match_python(driver):
 def test_no_64_bit_type_in_the_preprocessed_runtime():
     """With MBD_HAS_INT64 0 nothing of mbd_fixpt.h that is compiled names a 64-bit type (the
     header's <stdint.h> is left out: its own typedefs are the C library's)."""
+    require("gcc")
     cc = shutil.which("gcc")
-    if cc is None:
-        pytest.skip("gcc is not installed")
     text = (RUNTIME / "mbd_fixpt.h").read_text().replace("#include <stdint.h>", "")
     out = subprocess.run([cc, "-E", "-P", "-std=c99", "-DMBD_HAS_INT64=0", "-DMBD_ARITHMETIC_SHIFT=1", "-"],
                          input=text, capture_output=True, text=True, check=True).stdout
@@ -280,9 +279,8 @@ def test_no_64_bit_type_in_the_preprocessed_runtime():
 @pytest.mark.sil  # compiles the runtime header
 def test_float_needs_int64():
     """MBD_USE_FLOAT with MBD_HAS_INT64 0 stops the build: the double helpers compute in int64_t."""
+    require("gcc")
     cc = shutil.which("gcc")
-    if cc is None:
-        pytest.skip("gcc is not installed")
     p = subprocess.run([cc, "-fsyntax-only", "-std=c99", "-DMBD_HAS_INT64=0", "-DMBD_USE_FLOAT=1",
                         "-DMBD_ARITHMETIC_SHIFT=1", "-I", str(RUNTIME), "-x", "c", "-"],
                        input='#include "mbd_fixpt.h"\n', capture_output=True, text=True)
@@ -446,8 +444,7 @@ def test_floating_point_is_refused_naming_the_block():
 
 @pytest.mark.sil
 def test_builds_with_avr_gcc(tmp_path):
-    if shutil.which("avr-gcc") is None:
-        pytest.skip("avr-gcc is not installed")
+    require("avr-gcc")
     folder = _generate(tmp_path, AVR8_NARROW, _wide_specs())
     sources = sorted(p for p in folder.iterdir() if p.suffix == ".c")
     assert len(sources) >= 3

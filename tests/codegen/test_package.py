@@ -12,7 +12,6 @@ import importlib
 import json
 import os
 import re
-import shutil
 import subprocess
 import sys
 import types
@@ -22,12 +21,13 @@ from pathlib import Path
 import pytest
 
 import codegen.package as package
+import codegen.tools
 import mbd.files
 import models.ecus
 from codegen.cast import CAssign, CBinary, CCall, CComment, CExprStmt, CIf, CLiteral, CMember, CText
 from codegen.ccode import CField, ComponentCode, CRate
 from codegen.names import NameTable, c_comment, c_identifier
-from codegen.package import ObjectSize, check_ecu, generate_ecu, summary_line
+from codegen.package import check_ecu, generate_ecu, summary_line
 from codegen.profiles import CORTEX_M4, ECM16, ECM16_LOGICAL_SHIFT, HOST_X86_64, TargetProfile
 from mbd.blocks import Gain, UnitDelay
 from vmodel.cli import main
@@ -35,12 +35,12 @@ from mbd.diagram import Component
 from mbd.errors import CodegenError
 from codegen.ecu import ECU, ECUComponent
 from models.ecus import ECUS
+from support.tools import require
 
 REPO = Path(__file__).resolve().parents[2]
 STRICT = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Wsign-conversion", "-Wshadow",
           "-Wcast-qual", "-Wundef", "-Werror"]
-HAVE_GCC = shutil.which("gcc") is not None
-needs_gcc = pytest.mark.skipif(not HAVE_GCC, reason="gcc not installed")
+needs_gcc = pytest.mark.tools("gcc")
 
 
 # ===================================================================== a stand-in printer
@@ -371,11 +371,9 @@ def test_cli_generates_every_ecu_with_a_summary_line(tmp_path, cli_ecus, capsys)
     n = len(list((tmp_path / "sched").iterdir()))
     lines = sum(p.read_bytes().count(b"\n") for p in (tmp_path / "sched").iterdir())
     assert out[0].startswith(f"sched: {n} files, {lines} lines -> {tmp_path / 'sched'}")
-    if HAVE_GCC and shutil.which("size"):
-        assert re.search(r"; fast ROM \d+ B RAM \d+ B; slow ROM \d+ B RAM \d+ B; sched \(scheduler\) ROM \d+ B "
-                         r"RAM \d+ B$", out[0]), out[0]
-    else:
-        assert "size: n/a" in out[0]
+    # host_x86_64 ECUs: measured on their own compiler, the host gcc at -O2, and labelled so
+    assert re.search(r"; fast ROM \d+ B RAM \d+ B \(gcc -O2\); slow ROM \d+ B RAM \d+ B \(gcc -O2\); "
+                     r"sched \(scheduler\) ROM \d+ B RAM \d+ B \(gcc -O2\)$", out[0]), out[0]
 
 
 @pytest.mark.sil
@@ -404,11 +402,11 @@ def test_cli_unknown_ecu_exits_2(tmp_path, cli_ecus, capsys):
 
 def test_summary_says_na_without_tools(tmp_path, monkeypatch):
     gen = generate_ecu(two_component_ecu(), tmp_path, stand_in_printer)
-    monkeypatch.setattr(package.shutil, "which", lambda name: None)
+    monkeypatch.setattr(codegen.tools.shutil, "which", lambda name: None)
     sizes = package.measure_ecu_sizes(gen)
-    assert sizes == {"fast": None, "slow": None, "sched": None}
-    assert summary_line(gen, sizes).endswith("; fast size: n/a; slow size: n/a; sched (scheduler) size: n/a")
-    assert summary_line(gen, {"fast": ObjectSize(100, 8, 4)}).endswith("; fast ROM 108 B RAM 12 B")
+    assert sizes.components == {"fast": None, "slow": None} and sizes.scheduler is None
+    assert summary_line(gen, sizes).endswith("; size: n/a (gcc not found: sudo apt-get install -y gcc)")
+    assert sizes.missing is not None and sizes.missing.tool == "gcc"
 
 
 # ===================================================================== mbd_target.h guards
@@ -452,7 +450,7 @@ def test_host_build_still_rejects_a_different_int(tmp_path):
     assert r.returncode != 0 and "16-bit int" in r.stderr
 
 
-@pytest.mark.skipif(shutil.which("avr-gcc") is None, reason="avr-gcc not installed")
+@pytest.mark.tools("avr-gcc")
 @pytest.mark.sil
 def test_target_header_on_a_16_bit_compiler(tmp_path):
     avr = ("-mmcu=atmega2560",)
@@ -485,8 +483,7 @@ def test_profiles_refuse_other_division_and_bad_sizes():
 @pytest.mark.parametrize("cc", ["gcc", "clang"])
 @pytest.mark.sil
 def test_generated_ecu_compiles_warning_free(tmp_path, cc):
-    if shutil.which(cc) is None:
-        pytest.skip(f"{cc} not installed")
+    require(cc)
     gen = generate_ecu(two_component_ecu(), tmp_path, stand_in_printer)
     for c in sorted(gen.path.glob("*.c")):
         r = _compile([c], tmp_path / (c.stem + ".o"), cc)
@@ -504,8 +501,7 @@ def test_generated_ecu_compiles_warning_free(tmp_path, cc):
 ])
 @pytest.mark.sil
 def test_generated_ecu_compiles_for_the_targets(tmp_path, cc, profile, flags):
-    if shutil.which(cc) is None:
-        pytest.skip(f"{cc} not installed")
+    require(cc)
     gen = generate_ecu(two_component_ecu(profile=profile), tmp_path, stand_in_printer)
     for c in sorted(gen.path.glob("*.c")):
         r = _compile([c], tmp_path / (c.stem + ".o"), cc, ("-O2", *flags))

@@ -46,6 +46,7 @@ import pytest
 
 from mbd import fixpt as fx
 from mbd.types import fixdt
+from support.tools import require
 
 RUNTIME_DIR = Path(__file__).resolve().parents[2] / "codegen" / "runtime"
 HEADER = RUNTIME_DIR / "mbd_fixpt.h"
@@ -775,8 +776,7 @@ COMPILERS = {
 @pytest.mark.parametrize("cc", list(COMPILERS))
 @pytest.mark.sil
 def test_compiles_warning_free(cc, arith, c_dir):
-    if shutil.which(cc) is None:
-        pytest.skip(f"{cc} is not installed")
+    require(cc)
     flags, use_float = COMPILERS[cc]
     d = c_dir(arith, use_float)
     for opt in ("-O0", "-O2", "-Os"):
@@ -794,8 +794,7 @@ def test_compiles_warning_free(cc, arith, c_dir):
 @pytest.mark.sil
 def test_avr_refuses_double_helpers(c_dir):
     """avr-gcc 5.4's double is 32 bits: MBD_USE_FLOAT=1 must fail to compile, not miscompute."""
-    if shutil.which("avr-gcc") is None:
-        pytest.skip("avr-gcc is not installed")
+    require("avr-gcc")
     res = _compile("avr-gcc", c_dir(1, 1), ["-mmcu=atmega2560"])
     assert res.returncode != 0 and "mbd_fixpt_double_must_be_64_bits" in res.stderr
 
@@ -814,8 +813,7 @@ def test_missing_target_profile_is_an_error(tmp_path):
 
 @pytest.mark.parametrize("arith,use_float", [(1, 1), (0, 1), (0, 0)])
 def test_cppcheck_clean(arith, use_float, c_dir):
-    if shutil.which("cppcheck") is None:
-        pytest.skip("cppcheck is not installed")
+    require("cppcheck")
     d = c_dir(arith, use_float)
     for target in (d / "use_all.c", HEADER):
         cmd = ["cppcheck", *CPPCHECK_FLAGS, f"-I{d}", f"-I{RUNTIME_DIR}",

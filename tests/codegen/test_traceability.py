@@ -142,7 +142,7 @@ def test_traced_generation_is_deterministic_and_checkable(tmp_path, traced):
     assert len(stale) == 3 and stale[2].startswith("differs: adas/manifest.json")
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc not installed")
+@pytest.mark.tools("gcc")
 @pytest.mark.sil
 def test_traced_code_still_builds_warning_free(traced, tmp_path):
     strict = ["-std=c99", "-pedantic", "-Wall", "-Wextra", "-Wconversion", "-Werror", "-DMBD_HOST_BUILD"]
@@ -321,7 +321,7 @@ def test_locate_blocks_reports_the_requirement_ids(traced):
         assert loc.block in line and all(i in line for i in loc.requirements), (loc, line)
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed to preprocess")
+@pytest.mark.tools("gcc")
 @pytest.mark.sil
 def test_locate_blocks_on_a_multirate_component_with_lookup_tables(tmp_path):
     """The kitchen sink: two rates, held values, static lookup-table functions whose comments name

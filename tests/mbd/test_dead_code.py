@@ -163,7 +163,7 @@ def test_components_with_dead_code_build_warning_free(tmp_path, compiler):
     assert "dead" not in src.replace("deadcode", "")             # no code for the dead gain
 
 
-@pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed")
+@pytest.mark.tools("gcc")
 @pytest.mark.sil
 def test_random_components_build_warning_free(tmp_path):
     # the fuzzer's components (before the fix, 18 of 63 left an unused const local)

@@ -34,7 +34,7 @@ COMP = "cruise_ctrl"
 #: what a sanitized child needs on its path to import support.sil_helpers
 HELPERS_DIR = Path(__file__).resolve().parents[1]
 
-needs_gcc = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")
+needs_gcc = pytest.mark.tools("gcc")
 pytestmark = needs_gcc
 
 

@@ -28,7 +28,7 @@ import pytest
 from mbd.types import parse_type
 from difftest import fuzz
 
-pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is needed to build the generated C")
+pytestmark = pytest.mark.tools("gcc")     # builds the generated C
 
 SEED = 20261213
 DIAGRAMS = 200          # the campaign with its coverage checks (-m slow)

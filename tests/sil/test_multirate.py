@@ -36,7 +36,7 @@ from sil.compare import compare_bitexact
 
 import support.sil_helpers as _helpers
 
-pytestmark = [pytest.mark.sil, pytest.mark.skipif(shutil.which("gcc") is None, reason="gcc is not installed")]
+pytestmark = [pytest.mark.sil, pytest.mark.tools("gcc")]
 
 BASE = 0.01
 SPEED = "sfix16_En8"
