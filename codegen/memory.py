@@ -25,7 +25,8 @@ from codegen.tools import TOOLS, Tool, ToolStatus, status, tool
 from mbd.errors import CodegenError, ToolMissingError
 
 __all__ = ["ObjectSize", "MemoryUse", "measure_size", "measure_component_memory", "ecu_toolchain", "toolchain_for",
-           "toolchain_status", "resolve_profile", "unavailable_reason", "toolchain_label", "interface_probe", "stack_frames", "memory_text", "unavailable_text"]
+           "toolchain_status", "resolve_profile", "unavailable_reason", "toolchain_label", "interface_probe",
+           "stack_frames", "memory_text", "unavailable_text"]
 
 
 # ===================================================================== an object's sections
@@ -45,7 +46,6 @@ class ObjectSize:
     @property
     def ram(self) -> int:
         return self.data + self.bss
-
 
 
 def measure_size(c_file: "str | Path", include_dir: "str | Path | None" = None, cc: str = "gcc",

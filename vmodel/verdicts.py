@@ -22,8 +22,8 @@ from sil.compare import ComparisonKind
 from vmodel.vocabulary import (ERROR, FAIL, INCONCLUSIVE, LEVELS, MODES, PASS, PRECEDENCE, VERDICTS, Level, Mode,
                                Verdict)
 
-__all__ = ["PASS", "FAIL", "ERROR", "INCONCLUSIVE", "VERDICTS", "combine", "LEVELS", "MODES", "Verdict", "Level", "Mode", "Evidence",
-           "CodeLocation", "RequirementRecord", "ComparisonSummary", "ScenarioRun", "ComponentMetrics",
+__all__ = ["PASS", "FAIL", "ERROR", "INCONCLUSIVE", "VERDICTS", "combine", "LEVELS", "MODES", "Verdict", "Level",
+           "Mode", "Evidence", "CodeLocation", "RequirementRecord", "ComparisonSummary", "ScenarioRun", "ComponentMetrics",
            "FeatureReport", "VerifyReport"]
 
 

@@ -16,8 +16,8 @@ from enum import StrEnum
 
 from mbd.ir import CompileMode
 
-__all__ = ["Verdict", "PASS", "FAIL", "ERROR", "INCONCLUSIVE", "VERDICTS", "PRECEDENCE", "Level", "LEVELS", "Mode", "MODES",
-           "RUN_MODES", "SIM_MODE"]
+__all__ = ["Verdict", "PASS", "FAIL", "ERROR", "INCONCLUSIVE", "VERDICTS", "PRECEDENCE", "Level", "LEVELS", "Mode",
+           "MODES", "RUN_MODES", "SIM_MODE"]
 
 
 class Verdict(StrEnum):
