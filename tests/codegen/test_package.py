@@ -163,8 +163,10 @@ import test_package as t
 from codegen.package import generate_ecu
 generate_ecu(t.two_component_ecu(), sys.argv[1], t.stand_in_printer)
 """
-    # the child imports this module and the packages: this folder and the repository on its path
-    path = os.pathsep.join([str(Path(__file__).parent), str(REPO), os.environ.get("PYTHONPATH", "")])
+    # the child imports this module and the packages: this folder, tests/ (its support helpers) and
+    # the repository on its path
+    path = os.pathsep.join([str(Path(__file__).parent), str(Path(__file__).parents[1]), str(REPO),
+                            os.environ.get("PYTHONPATH", "")])
     trees = []
     for seed in ("1", "2"):
         env = dict(os.environ, PYTHONHASHSEED=seed, PYTHONPATH=path)
