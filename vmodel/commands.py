@@ -175,7 +175,6 @@ def _check_outputs(out: Path | None, cache: Path, *, coverage: bool = False, scr
 
 
 def _cmd_sil(args: argparse.Namespace) -> int:
-    require_host_compiler("mbd sil")       # one message and exit 2, before any work
     config: Config = args.config
     module_name = _model_module(args)
     module = load_model_module(module_name)
@@ -184,6 +183,7 @@ def _cmd_sil(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out is not None else _shown(config.sil_out)
     cache = config.build_cache
     _check_outputs(out, cache, coverage=args.build == "coverage", scratch=args.build == "sanitize")
+    require_host_compiler("mbd sil")       # after the input checks, before the first run: one message, exit 2
     variant = args.build
     impl = "sil-accelerated" if args.accelerated else "sil"
     failed = False

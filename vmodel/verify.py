@@ -484,12 +484,10 @@ def _coverage(ctx: _Context, sets: list[RequirementSet]) -> None:
 # ===================================================================== the job
 def verify(opts: Options | None = None) -> VerifyReport:
     """Run the V (see the module docstring) and return what it found. Raises ``MbdError`` on bad
-    input (unknown feature or ECU, malformed requirement file), and ``ToolMissingError`` before
-    anything runs when the host C compiler is missing (``codegen.tools.require_host_compiler``);
+    input (unknown feature or ECU, malformed requirement file), and then, before anything runs,
+    ``ToolMissingError`` when the host C compiler is missing (``codegen.tools.require_host_compiler``);
     failing requirements are not errors: they are in the report."""
     opts = opts or Options()
-    # preflight: without the host C compiler every SIL build would fail; say it once, before any work
-    require_host_compiler("mbd verify")
     report = VerifyReport(started=_dt.datetime.now().astimezone().isoformat(timespec="seconds"),
                           tool_version=_tool_version())
     t_start = time.perf_counter()
@@ -500,6 +498,9 @@ def verify(opts: Options | None = None) -> VerifyReport:
     # the traces of every feature in the folder, not only the selected ones: the generated C is one
     # artefact, and its comments must not depend on what this run verifies
     traces = load_traces(opts.requirements_dir)     # also: IDs unique across every file
+    # preflight, once the input is known good and before the first generation, simulation or build:
+    # without the host C compiler every SIL build would fail; say it once
+    require_host_compiler("mbd verify")
     ctx.timed("load", time.perf_counter() - t0)
     ctx.say(f"{sum(len(rs.requirements) for rs in sets)} requirements of {len(sets)} feature(s) loaded and "
             f"checked against their models")

@@ -121,7 +121,9 @@ def test_rom_and_ram_without_the_ecus_compiler_are_inconclusive_naming_it(adas, 
 
 
 def test_no_float_needs_the_ecus_compiler_and_gcc(adas, monkeypatch):
-    _hide(monkeypatch, "arm-none-eabi")
+    # every other tool is there, as far as the registry sees (nothing is run: the check stops first)
+    fake = lambda name, *a, **k: None if name.startswith("arm-none-eabi") else f"/usr/bin/{name}"  # noqa: E731
+    monkeypatch.setattr(tools_mod.shutil, "which", fake)
     ctx = _Ctx(adas)
     (ev,) = NoFloat(component="cruise_ctrl").evaluate("CC-SW-006", ctx)
     assert ev.verdict == INCONCLUSIVE and ev.detail.endswith(ARM) and ctx.asked == []
