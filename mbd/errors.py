@@ -212,6 +212,17 @@ class FixedPointDiagnosticError(SimulationError):
         self.diagnostic = diagnostic
 
 
+class ToolMissingError(MbdError):
+    """A system tool a command needs is not installed (the host C compiler for ``mbd verify`` and
+    ``mbd sil``; an ECU's cross compiler for a ROM/RAM measurement). ``tool`` is its command
+    (``gcc``, ``arm-none-eabi-gcc``), ``install`` the command that installs it; the message names
+    both. The command line exits 2 (the environment, not the model, is at fault)."""
+
+    def __init__(self, message: str, *, tool: str, install: str) -> None:
+        super().__init__(message, field=tool)
+        self.tool, self.install = tool, install
+
+
 # ===================================================================== warnings
 class FixedPointWarning(UserWarning):
     """A fixed-point diagnostic of a run whose action is ``warn`` (:mod:`mbd.diagnostics`).

@@ -38,6 +38,7 @@ import numpy as np
 from codegen.ecu import ECU
 from codegen.inspect import component_lines, find_float_calls, find_floating_point, measure_component_memory
 from codegen.package import ComponentPositions, FunctionSpan, compare_ecu, locate_blocks, locate_functions
+from codegen.tools import require_host_compiler
 from mbd.errors import MbdError, SimulationError, VerificationError
 from mbd.files import recover
 from mbd.scenario import build_scenario, call_user_code, load_model_module, scenarios_of
@@ -486,8 +487,9 @@ def _coverage(ctx: _Context, sets: list[RequirementSet]) -> None:
 # ===================================================================== the job
 def verify(opts: Options | None = None) -> VerifyReport:
     """Run the V (see the module docstring) and return what it found. Raises ``MbdError`` on bad
-    input (unknown feature or ECU, malformed requirement file); failing requirements are not
-    errors: they are in the report."""
+    input (unknown feature or ECU, malformed requirement file), and then, before anything runs,
+    ``ToolMissingError`` when the host C compiler is missing (``codegen.tools.require_host_compiler``);
+    failing requirements are not errors: they are in the report."""
     opts = opts or Options()
     report = VerifyReport(started=_dt.datetime.now().astimezone().isoformat(timespec="seconds"),
                           tool_version=_tool_version())
@@ -499,6 +501,9 @@ def verify(opts: Options | None = None) -> VerifyReport:
     # the traces of every feature in the folder, not only the selected ones: the generated C is one
     # artefact, and its comments must not depend on what this run verifies
     traces = load_traces(opts.requirements_dir)     # also: IDs unique across every file
+    # preflight, once the input is known good and before the first generation, simulation or build:
+    # without the host C compiler every SIL build would fail; say it once
+    require_host_compiler("mbd verify")
     ctx.timed("load", time.perf_counter() - t0)
     ctx.say(f"{sum(len(rs.requirements) for rs in sets)} requirements of {len(sets)} feature(s) loaded and "
             f"checked against their models")
