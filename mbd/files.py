@@ -29,6 +29,16 @@ swap, so two writers of one parent take turns, and a reader's :func:`recover` (`
 --check``) leaves a swap in progress alone instead of taking its staging folder for a leftover
 (where ``fcntl`` does not exist, as on Windows, there is no lock, and concurrent runs are not
 supported).
+
+Files and folders written this way get the permissions any ordinary ``open``/``mkdir`` would give
+them (``0o666 & ~umask`` for a file, ``0o777 & ~umask`` for a folder: :func:`file_mode`,
+:func:`folder_mode`), not the private ``0o600``/``0o700`` of ``tempfile``'s staging: a report or a
+CSV that a colleague or a CI artifact upload cannot read is not a result. Single files are
+written by :func:`atomic_write` (a temporary file in the same folder, renamed over the target).
+
+Folders that commands write *into* file by file (``mbd sim``'s and ``mbd sil``'s output folders)
+carry a marker file too (:func:`check_output_folder`, :func:`claim_output_folder`): a non-empty
+folder without it is refused before any work, so ``--out ~`` never overwrites a user's files.
 """
 from __future__ import annotations
 
@@ -36,9 +46,10 @@ import os
 import re
 import shutil
 import tempfile
+import threading
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
 from mbd.errors import MbdError, OutputFolderError
 
@@ -46,6 +57,89 @@ try:
     import fcntl
 except ImportError:      # Windows: no flock; _parent_lock then locks nothing
     fcntl = None  # type: ignore[assignment]
+
+
+_UMASK_LOCK = threading.Lock()
+
+
+def current_umask() -> int:
+    """The process's umask, read without changing it where the system allows (Linux: the
+    ``Umask:`` line of ``/proc/self/status``); elsewhere by setting and restoring it, under a lock
+    (a thread creating a file in between would get the wrong mode otherwise only from another
+    caller of this function)."""
+    try:
+        with open("/proc/self/status", encoding="ascii", errors="replace") as f:
+            for line in f:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    with _UMASK_LOCK:
+        mask = os.umask(0o022)
+        os.umask(mask)
+    return mask
+
+
+def file_mode() -> int:
+    """The mode ``open(path, "w")`` gives a new file: ``0o666 & ~umask``."""
+    return 0o666 & ~current_umask()
+
+
+def folder_mode() -> int:
+    """The mode ``mkdir`` gives a new folder: ``0o777 & ~umask``."""
+    return 0o777 & ~current_umask()
+
+
+def _renamed(e: OSError, tmp: Path, target: Path) -> OSError:
+    """``e`` with a file name inside the staging ``tmp`` replaced by the same name inside
+    ``target``: an error names the user's path, never the staging file or folder."""
+    def mapped(name: object) -> object:
+        if isinstance(name, (str, os.PathLike)):
+            text = os.fspath(name)
+            if isinstance(text, str) and (text == str(tmp) or text.startswith(str(tmp) + os.sep)):
+                return str(target) + text[len(str(tmp)):]
+        return name
+    if e.errno is None or (mapped(e.filename) == e.filename and mapped(e.filename2) == e.filename2):
+        return e
+    return type(e)(e.errno, e.strerror, mapped(e.filename), None, mapped(e.filename2))
+
+
+def atomic_write(path: "str | os.PathLike[str]", write: Callable[[Path], object]) -> Path:
+    """Write the file ``path`` whole or not at all: ``write(tmp)`` writes a temporary file in the
+    same folder (created first, like ``mkdir -p``), which then gets the ordinary mode
+    (:func:`file_mode`) and is renamed over ``path``. If anything fails, ``Ctrl-C`` included,
+    the temporary file is removed and ``path`` is as it was; an ``OSError`` names ``path``,
+    not the temporary file. Returns ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    tmp = Path(name)
+    try:
+        try:
+            os.fchmod(fd, file_mode())   # mkstemp makes it 0600: the result is an ordinary file
+        except (AttributeError, OSError):  # no fchmod (Windows): the mode is the system's default
+            pass
+        os.close(fd)
+        fd = -1
+        write(tmp)
+        os.replace(tmp, path)
+    except OSError as e:
+        _discard(fd, tmp)
+        raise _renamed(e, tmp, path) from None
+    except BaseException:
+        _discard(fd, tmp)
+        raise
+    return path
+
+
+def _discard(fd: int, tmp: Path) -> None:
+    """Close and remove a temporary file; failing to is not worth hiding the error that led here."""
+    try:
+        if fd >= 0:
+            os.close(fd)
+        os.unlink(tmp)
+    except OSError:
+        pass
 
 
 def _leftovers(target: Path) -> tuple[list[Path], list[Path]]:
@@ -164,6 +258,31 @@ def check_replaceable(target: Path, error: type[MbdError] = OutputFolderError, m
         raise error(f"cannot create the output folder {target}: {found[0]} {found[1]}", file=str(target))
 
 
+def check_output_folder(folder: Path, marker: str, error: type[MbdError] = OutputFolderError,
+                        what: str = "output folder") -> None:
+    """Raise ``error`` naming ``folder`` unless a command may write its files into it: it can be
+    created (:func:`check_creatable`: not a file, not under a file, not read-only), and it is
+    missing, empty, or holds ``marker`` (a folder this command wrote before, see
+    :func:`claim_output_folder`). Unlike :func:`staged_folder` the folder is not replaced whole:
+    files are written into it one by one (each atomically) and others are left alone."""
+    folder = Path(folder)
+    check_creatable(folder, error, what)
+    if folder.is_dir() and not (folder / marker).exists() and any(folder.iterdir()):
+        raise error(f"{what} {folder} is a folder this tool did not write (it has no {marker}); refusing to "
+                    "write into it: choose another output folder or empty this one", file=str(folder))
+
+
+def claim_output_folder(folder: Path, marker: str, text: str) -> Path:
+    """Create ``folder`` (like ``mkdir -p``) and its ``marker`` file (``text``, written
+    atomically) if it has none, so that :func:`check_output_folder` accepts it next time.
+    Returns ``folder``."""
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    if not (folder / marker).exists():
+        atomic_write(folder / marker, lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    return folder
+
+
 @contextmanager
 def staged_folder(target: Path, error: type[MbdError] = OutputFolderError, marker: str | None = None) -> Iterator[Path]:
     """A fresh folder next to ``target`` to write into; on a clean exit it replaces ``target`` by
@@ -198,12 +317,15 @@ def _swap(target: Path, parent: Path, error: type[MbdError]) -> Iterator[Path]:
     old = parent / f".{target.name}.old-{tmp.name.rsplit('-', 1)[-1]}"
     moved_old = False
     try:
-        yield tmp
-        os.chmod(tmp, 0o755)  # mkdtemp makes it private; the output is an ordinary folder
-        if target.exists():
-            os.rename(target, old)
-            moved_old = True
-        os.rename(tmp, target)
+        try:
+            yield tmp
+            os.chmod(tmp, folder_mode())  # mkdtemp makes it 0700; the output is an ordinary folder
+            if target.exists():
+                os.rename(target, old)
+                moved_old = True
+            os.rename(tmp, target)
+        except OSError as e:   # named by the user's path, never by the staging folder's
+            raise _renamed(e, tmp, target) from None
     except BaseException:
         if moved_old and not target.exists():
             os.rename(old, target)

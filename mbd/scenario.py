@@ -8,9 +8,15 @@ run with the controller component in any mode. It may define ``LOOPS``, a dict o
 from __future__ import annotations
 
 import importlib
+import importlib.util
+import keyword
+import os
+import re
+import sys
 from dataclasses import dataclass, field
+from pathlib import Path
 from types import ModuleType
-from typing import Callable
+from typing import Callable, Sequence
 
 from mbd.diagram import Diagram
 from mbd.errors import MbdError, ModelError
@@ -86,10 +92,98 @@ def import_user_module(name: str, what: str = "model module", missing_ok: bool =
         raise ModelError(f"{what} {name!r} failed to import: {raised(e)}") from None
 
 
+def looks_like_file(name: str) -> bool:
+    """Whether a model module named on the command line is a file path (``models/cruise_control.py``,
+    ``./m.py``) rather than a dotted module name (``models.cruise_control``)."""
+    return name.endswith(".py") or "/" in name or os.sep in name or bool(os.altsep and os.altsep in name)
+
+
+def module_name_of_file(path: Path, search_path: Sequence[str]) -> str | None:
+    """The dotted name that ``import`` would give the ``.py`` file ``path`` from the first folder of
+    ``search_path`` (``sys.path``; ``""`` is the working directory) it lies under with every
+    part a valid identifier (``<folder>/models/cruise_control.py`` -> ``models.cruise_control``;
+    a package's ``__init__.py`` -> the package); None when it lies under none."""
+    path = Path(path).resolve()
+    for entry in search_path:
+        try:
+            rel = path.relative_to(Path(entry or ".").resolve())
+        except (ValueError, OSError):
+            continue
+        parts = list(rel.with_suffix("").parts)
+        if parts and parts[-1] == "__init__":
+            parts.pop()
+        if parts and all(p.isidentifier() and not keyword.iskeyword(p) for p in parts):
+            return ".".join(parts)
+    return None
+
+
 def load_model_module(name: str) -> ModuleType:
-    """Import a model module by dotted name, with a clear error (:func:`import_user_module`)."""
-    module = import_user_module(name, "model module")
-    assert module is not None   # (missing_ok is False)
+    """Import a model module, with a clear error (:func:`import_user_module`), by dotted name
+    (``models.cruise_control``) or by its file (``models/cruise_control.py``).
+
+    A file is imported as the module it is: under a folder of ``sys.path`` (the command line puts
+    the project folder there) by its dotted name from that folder (:func:`module_name_of_file`),
+    so that ``models/cruise_control.py`` *is* ``models.cruise_control``, one module object with
+    one name (baselines and messages use it); if that name is taken by another file (a
+    package of the same name earlier on the path) the error says so. A file under no folder of
+    the path is loaded from the file itself as the module named by its stem (``m.py`` -> ``m``)."""
+    if not looks_like_file(name):
+        module = import_user_module(name, "model module")
+        assert module is not None   # (missing_ok is False)
+        return module
+    path = Path(name).expanduser()
+    if not path.is_file():
+        dotted = name[:-3].replace("/", ".").replace(os.sep, ".") if name.endswith(".py") else None
+        hint = f" (for a module on the Python path give its dotted name, e.g. {dotted})" \
+            if dotted and all(p.isidentifier() for p in dotted.split(".")) else ""
+        raise ModelError(f"no model file {name}: {'not a file' if path.exists() else 'no such file'}{hint}",
+                         file=name)
+    if path.suffix != ".py":
+        raise ModelError(f"model file {name}: not a Python file (.py)", file=name)
+    dotted = module_name_of_file(path, sys.path)
+    if dotted is None:
+        return _load_file(path, name)
+    module = import_user_module(dotted, "model module")
+    assert module is not None
+    found = getattr(module, "__file__", None)
+    if found is None or Path(found).resolve() != path.resolve():
+        raise ModelError(f"model file {name} imports as {dotted!r}, but that name is "
+                         f"{found or 'a namespace package'}: rename the file, or give the dotted name of the "
+                         "module you mean", file=name)
+    return module
+
+
+def _load_file(path: Path, shown: str) -> ModuleType:
+    """Execute the model file ``path`` (on no folder of ``sys.path``) as the module named by its
+    stem, registered in ``sys.modules`` (dataclasses and pickling look modules up there)."""
+    stem = path.stem
+    if not stem.isidentifier() or keyword.iskeyword(stem):
+        raise ModelError(f"model file {shown}: {stem!r} is not a valid module name (rename the file, e.g. "
+                         f"{re.sub(r'[^0-9A-Za-z_]', '_', stem)}.py)", file=shown)
+    existing = sys.modules.get(stem)
+    if existing is not None:
+        found = getattr(existing, "__file__", None)
+        if found is not None and Path(found).resolve() == path.resolve():
+            return existing
+        raise ModelError(f"model file {shown}: the module name {stem!r} is taken by "
+                         f"{found or 'a built-in module'}; rename the file", file=shown)
+    spec = importlib.util.spec_from_file_location(stem, path)
+    if spec is None or spec.loader is None:
+        raise ModelError(f"model file {shown}: cannot be loaded as a Python module", file=shown)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[stem] = module
+    try:
+        spec.loader.exec_module(module)
+    except SyntaxError as e:
+        del sys.modules[stem]
+        raise ModelError(f"{e.filename}:{e.lineno}: syntax error in model file {shown}: {e.msg}",
+                         file=e.filename) from None
+    except (MbdError, KeyboardInterrupt):
+        del sys.modules[stem]
+        raise
+    except BaseException as e:  # the file's own error (or exit), reported as such
+        del sys.modules[stem]
+        raise ModelError(f"model file {shown} failed to import: {raised(e)}", file=shown) from None
     return module
 
 

@@ -14,7 +14,6 @@ from __future__ import annotations
 import csv
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Sequence
@@ -26,6 +25,7 @@ from mbd.block import seconds_to_fraction
 from mbd.compiler import Program, compile_model
 from mbd.diagram import Diagram, require_no_inputs
 from mbd.errors import SimulationError
+from mbd.files import atomic_write
 from mbd.plotting import draw_trace, first_non_finite
 from mbd.pybackend import CompiledSimulation, compile_simulation
 from mbd.types import DataType
@@ -167,17 +167,10 @@ class SimResult:
 
 
 def _atomic_write(path: Path, write) -> None:
-    """Write through a temporary file in the same folder, then rename: never half-written."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Write through a temporary file in the same folder, then rename: never half-written, with
+    the ordinary permissions (``0o666 & ~umask``), and an error naming ``path``
+    (:func:`mbd.files.atomic_write`, the one implementation of every atomic file write)."""
+    atomic_write(path, write)
 
 
 def _check_seconds(what: str, value: Any, allow_zero: bool = False) -> None:

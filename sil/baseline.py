@@ -15,13 +15,12 @@ through :func:`save_baseline`; review the change of the traces before committing
 """
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from mbd.errors import SilError
+from mbd.files import atomic_write
 from mbd.simulate import SimResult
 from mbd.types import parse_type
 from sil.compare import BASELINE_ULPS, Comparison, compare_baseline
@@ -49,15 +48,10 @@ def save_baseline(result: SimResult, module: str, scenario: str, root: Path | No
     for name in result.names:
         arrays[f"stored/{name}"] = result.stored[name]
         arrays[f"real/{name}"] = result.signals[name]
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
+    def write(tmp: Path) -> None:
         with open(tmp, "wb") as f:
             np.savez_compressed(f, **arrays, types=np.array([f"{n}={result.types[n].name}" for n in result.names]))
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    atomic_write(path, write)   # the ordinary permissions, never half-written
     return path
 
 

@@ -56,6 +56,7 @@ from codegen.package import model_hash, placement_prefix, relative_path
 from mbd.compiler import ComponentInterface, component_interface
 from mbd.diagram import Component
 from mbd.errors import SanitizerError, SilError
+from mbd.files import folder_mode
 
 __all__ = [
     "SilError", "SanitizerError", "BuildVariant", "VARIANTS", "BuiltComponent", "BuiltUnit", "CoverageSummary",
@@ -485,7 +486,7 @@ def _build(req: _Request, cache_dir: Path | None) -> tuple[Path, dict, bool]:
                 **req.extra,
             }
             (tmp / BUILD_INFO).write_text(json.dumps(info, indent=2, sort_keys=True) + "\n")
-            os.chmod(tmp, 0o755)
+            os.chmod(tmp, folder_mode())   # mkdtemp makes it 0700: the ordinary mode (a shared cache)
             won = _rename_into_place(tmp, entry)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)

@@ -7,7 +7,10 @@ is a string literal. The rule:
 
 * the library is ``mbd < codegen < sil < vmodel``: a package imports only the packages below it;
 * ``models`` (project data) imports only ``mbd`` and ``codegen``;
-* no library package imports ``models``.
+* no library package imports ``models``;
+* an **entry point** (:data:`ENTRY_POINTS`: ``mbd/__main__.py``, what ``python -m mbd`` runs) is
+  not library code but a launcher: it may import exactly the modules listed for it (the command
+  line, ``vmodel.cli``) besides what its package may import, and no module imports an entry point.
 
 The graph is read from the source (``ast``), never by importing it, so an import that only a
 rarely called function makes is seen as well as one at the top of the file.
@@ -29,6 +32,9 @@ ALLOWED: dict[str, frozenset[str]] = {
     "models": frozenset({"mbd", "codegen"}),
 }
 PACKAGES = tuple(ALLOWED)
+#: the entry points (``python -m <package>``): module -> the modules it may import beyond its
+#: package's layer (docs/layers.md, "Entry points")
+ENTRY_POINTS: dict[str, frozenset[str]] = {"mbd.__main__": frozenset({"vmodel.cli"})}
 
 
 @dataclass(frozen=True)
@@ -122,8 +128,13 @@ def import_graph(root: Path, packages: tuple[str, ...] = PACKAGES) -> list[Edge]
 
 def violations(edges: list[Edge]) -> list[Edge]:
     """The imports that break the layering rule (see the module docstring)."""
-    return [e for e in edges if e.target_package != e.source_package
-            and e.target_package not in ALLOWED.get(e.source_package, frozenset())]
+    def allowed(e: Edge) -> bool:
+        if e.target in ENTRY_POINTS or any(e.target.startswith(m + ".") for m in ENTRY_POINTS):
+            return False       # an entry point is run, never imported
+        return (e.target_package == e.source_package
+                or e.target_package in ALLOWED.get(e.source_package, frozenset())
+                or e.target in ENTRY_POINTS.get(e.module, frozenset()))
+    return [e for e in edges if not allowed(e)]
 
 
 def test_the_import_graph_follows_the_layers():
@@ -178,11 +189,34 @@ def test_a_violating_module_is_reported(tmp_path, rel, text, expected):
     assert [(e.module, e.target, e.function_level) for e in bad] == [expected]
 
 
+def test_the_entry_point_is_seen_and_allowed_only_its_command_line():
+    """``mbd/__main__.py`` imports ``vmodel.cli`` (the one allowed upward edge, docs/layers.md)."""
+    edges = import_graph(ROOT)
+    assert [(e.module, e.target) for e in edges if e.module in ENTRY_POINTS] == [("mbd.__main__", "vmodel.cli")]
+
+
+@pytest.mark.parametrize("rel, text, expected", [
+    # the entry point reaching past the command line into the library above its package
+    ("mbd/__main__.py", "from vmodel.cli import main\nfrom vmodel.verify import verify\n",
+     [("mbd.__main__", "vmodel.verify", False)]),
+    # a library module importing the entry point (of its own package: still refused)
+    ("mbd/uses_main.py", "from mbd.__main__ import _main\n", [("mbd.uses_main", "mbd.__main__", False)]),
+    # the entry point of another package than the one allowed one
+    ("codegen/__main__.py", "def f():\n    import vmodel.cli\n", [("codegen.__main__", "vmodel.cli", True)]),
+])
+def test_an_entry_point_may_import_only_its_command_line(tmp_path, rel, text, expected):
+    for pkg in PACKAGES:
+        _write(tmp_path, f"{pkg}/__init__.py", "")
+    _write(tmp_path, rel, text)
+    assert [(e.module, e.target, e.function_level) for e in violations(import_graph(tmp_path))] == expected
+
+
 def test_allowed_imports_are_not_reported(tmp_path):
     for pkg in PACKAGES:
         _write(tmp_path, f"{pkg}/__init__.py", "")
     _write(tmp_path, "vmodel/ok.py", "import sil.build\nfrom codegen import package\nfrom mbd.errors import MbdError\n")
     _write(tmp_path, "models/ok.py", "from codegen.ecu import ECU\nimport mbd.blocks\nfrom . import other\n")
     _write(tmp_path, "sil/ok.py", "def f():\n    from codegen.cprint import print_component\n")
+    _write(tmp_path, "mbd/__main__.py", "def _main():\n    from vmodel.cli import main\n    return main()\n")
     edges = import_graph(tmp_path)
-    assert len(edges) == 7 and violations(edges) == []
+    assert len(edges) == 8 and violations(edges) == []

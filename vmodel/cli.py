@@ -5,15 +5,29 @@ This module is the parser only; the commands are :mod:`vmodel.commands`. They re
 configuration (``[tool.mbd]`` of ``pyproject.toml``, :mod:`vmodel.config`), apply the command-line
 overrides (``--ecus``, ``--generated``, ...), put the project folder on ``sys.path`` (the only code
 that does: the model modules and the ECU map are imported from there) and pass the ECU map and
-every folder on to the library as arguments."""
+every folder on to the library as arguments.
+
+Every command takes ``-q/--quiet`` (no progress lines and no notes: errors, warnings and the final
+verdict line remain), ``-v/--verbose`` (per-stage timings and other detail) and ``--color``,
+before or after the command name. Ctrl-C ends any command with one line, ``mbd: interrupted``,
+and exit status 130 (128 + SIGINT, what a shell reports for a process the signal ended); every
+file and folder is written atomically (:mod:`mbd.files`), so an interrupted run leaves the
+previous output or the new one, never a part."""
 from __future__ import annotations
 
 import argparse
+import os
+import platform
 import sys
+import time
+from importlib import metadata
 
 from mbd.errors import MbdError
+from vmodel.console import COLOR_CHOICES
 
 EXIT_OK, EXIT_FAIL, EXIT_USAGE = 0, 1, 2
+#: the exit status of a run ended by Ctrl-C: 128 + SIGINT, as a shell reports it
+EXIT_INTERRUPTED = 130
 
 
 class _Parser(argparse.ArgumentParser):
@@ -31,23 +45,50 @@ def _project_options(parser: argparse.ArgumentParser, default: object) -> None:
                        help="the project's folder or its pyproject.toml (default: the nearest pyproject.toml "
                        "in the working directory or above it)")
     group.add_argument("--ecus", metavar="MODULE", default=default,
-                       help="dotted module of the ECU map, defining ECUS (default: [tool.mbd] ecus, models.ecus)")
+                       help="the ECU map module, defining ECUS, by dotted name or file inside the project (default: "
+                       "[tool.mbd] ecus, models.ecus)")
     group.add_argument("--baselines", metavar="DIR", default=default,
                        help="SIL baseline folder (default: [tool.mbd] baselines, sil/baselines)")
     group.add_argument("--build-cache", metavar="DIR", default=default,
                        help="SIL build cache (default: $MBD_SIL_CACHE, else [tool.mbd] build_cache, build/sil-cache)")
 
 
+def _output_options(parser: argparse.ArgumentParser, default: object) -> None:
+    """``-q``, ``-v`` and ``--color``, before or after the command (``default`` as for
+    :func:`_project_options`)."""
+    group = parser.add_argument_group("output")
+    group.add_argument("-q", "--quiet", action="store_true", default=default,
+                       help="no progress lines and no notes (errors, warnings and the final verdict line remain)")
+    group.add_argument("-v", "--verbose", action="store_true", default=default,
+                       help="more detail: per-stage timings, the compiler commands")
+    group.add_argument("--color", choices=COLOR_CHOICES, default=default,
+                       help="colour the verdicts: auto (default: on a terminal, unless NO_COLOR is set; "
+                       "FORCE_COLOR forces it), always or never")
+
+
+def version() -> str:
+    """``mbd <version> (Python <version>)``: the installed distribution's version."""
+    try:
+        v = metadata.version("mbd")
+    except metadata.PackageNotFoundError:   # run from a checkout that was never installed
+        v = "(not installed)"
+    return f"mbd {v} (Python {platform.python_version()})"
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="mbd", description="Model-based design for automotive control: simulate block "
                 "diagrams in floating and bit-true fixed point. Folders and the ECU map come from the "
                 "[tool.mbd] table of the project's pyproject.toml; the options below override it.")
+    p.add_argument("--version", action="version", version=version(),
+                   help="print the version of mbd and of Python, and exit")
     _project_options(p, None)
+    _output_options(p, False)
+    p.set_defaults(color="auto")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sim = sub.add_parser("sim", help="simulate a model module's scenarios (MIL) and write CSV and PNG",
                          description="Simulate scenarios of a model module, e.g. "
                          "'mbd sim models.cruise_control --scenario hill_4deg'.")
-    sim.add_argument("module", nargs="?", help="dotted model module, e.g. models.cruise_control (default: "
+    sim.add_argument("module", nargs="?", help="model module, by dotted name (models.cruise_control) or file (models/cruise_control.py) (default: "
                      "the one module of [tool.mbd] models)")
     sim.add_argument("--scenario", help="scenario name (default: all)")
     sim.add_argument("--mode", choices=("float", "fixed"), default="float",
@@ -60,7 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
     sil = sub.add_parser("sil", help="software-in-the-loop: the generated C against the same plant, "
                          "back-to-back with MIL", description="Run scenarios with each component as its "
                          "generated C and compare bit for bit with MIL-fixed and within tolerance with MIL-float.")
-    sil.add_argument("module", nargs="?", help="dotted model module, e.g. models.cruise_control (default: "
+    sil.add_argument("module", nargs="?", help="model module, by dotted name (models.cruise_control) or file (models/cruise_control.py) (default: "
                      "the one module of [tool.mbd] models)")
     sil.add_argument("--scenario", help="scenario name (default: all)")
     sil.add_argument("--build", choices=("default", "sanitize", "coverage"), default="default",
@@ -95,20 +136,54 @@ def build_parser() -> argparse.ArgumentParser:
     ver.add_argument("--generated", help="generated C folder (default: [tool.mbd] generated, generated_c)")
     ver.add_argument("--out", help="report folder (default: report/ of [tool.mbd] output, build/report)")
     ver.add_argument("--no-coverage", action="store_true", help="skip the coverage build and runs")
-    ver.add_argument("--quiet", action="store_true", help="no progress lines")
     ver.set_defaults(run="verify")
-    for command in (sim, sil, gen, ver):
+    for command in sub.choices.values():    # every command, including ones added above this line
         _project_options(command, argparse.SUPPRESS)
+        _output_options(command, argparse.SUPPRESS)
     return p
 
 
 
 def main(argv: list[str] | None = None) -> int:
+    started = time.perf_counter()
+    try:
+        return _main(argv, started)
+    except KeyboardInterrupt:
+        # one line, not a traceback: whatever was being written is discarded by the atomic writers
+        # (mbd.files) on the way here, and the previous output is in place
+        _say_interrupted()
+        return EXIT_INTERRUPTED
+    except BrokenPipeError:
+        # `mbd sim --list | head`: the reader has gone; say nothing more, on a stdout that is
+        # closed so that Python's own flush at exit does not fail again
+        try:
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, sys.stdout.fileno())
+        except (OSError, ValueError):
+            pass
+        return EXIT_FAIL
+
+
+def _say_interrupted() -> None:
+    try:
+        sys.stdout.flush()
+    except (OSError, ValueError):
+        pass
+    try:
+        print("\nmbd: interrupted", file=sys.stderr, flush=True)
+    except (OSError, ValueError):
+        pass
+
+
+def _main(argv: list[str] | None, started: float) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "run", None):
         parser.print_help()
         return EXIT_USAGE
+    if args.quiet and args.verbose:
+        parser.error("-q/--quiet and -v/--verbose cannot be combined")
+    args.started = started     # the final line's time is the whole command's wall time
     try:
         # imported here, once the command line has parsed: the commands import the whole toolchain
         # (numpy, jinja2, cffi, the compiler and both backends, about 0.6 s), which `mbd --help`
@@ -120,6 +195,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"mbd: error: {e}", file=sys.stderr)
         return EXIT_USAGE
     except OSError as e:  # an output folder that cannot be written, a full disk
+        if isinstance(e, BrokenPipeError):
+            raise
         print(f"mbd: error: {e.filename or ''}: {e.strerror or e}", file=sys.stderr)
         return EXIT_USAGE
 

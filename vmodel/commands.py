@@ -9,21 +9,24 @@ import shutil
 import sys
 import tempfile
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
 
 from codegen.package import MANIFEST, check_ecu, generate_ecu, measure_ecu_sizes, summary_line
 from mbd.errors import CodegenError, ModelError, SimulationError
-from mbd.files import check_creatable, check_replaceable, recover
-from mbd.scenario import build_scenario, get_scenario, load_model_module, scenarios_of
+from mbd.files import check_creatable, check_output_folder, check_replaceable, claim_output_folder, recover
+from mbd.scenario import (build_scenario, get_scenario, load_model_module, looks_like_file, module_name_of_file,
+                          scenarios_of)
 from mbd.simulate import SimResult, Simulator
 from sil import harness
 from sil.baseline import check_baseline, save_baseline
 from sil.build import build_component, coverage_report, run_in_sanitized_subprocess
 from sil.compare import compare_bitexact, compare_tolerance, reader_tolerances
 from vmodel.cli import EXIT_FAIL, EXIT_OK
-from vmodel.config import Config, add_project_to_path, load_config, load_ecu_map
+from vmodel.console import paint, use_color
+from vmodel.config import PYPROJECT, Config, add_project_to_path, load_config, load_ecu_map
 from vmodel.report import REPORT_MARKER, render_verdict_table, write_report
 from vmodel.requirements import load_traces
 from vmodel.verify import Options, progress_to_stderr, verify
@@ -54,6 +57,34 @@ def _shown(path: Path) -> Path:
         return path
 
 
+#: the marker files of the folders ``mbd sim`` and ``mbd sil`` write their files into
+#: (:func:`mbd.files.check_output_folder`): a non-empty folder without its marker is not theirs
+SIM_MARKER, SIL_MARKER = ".mbd-sim", ".mbd-sil"
+
+
+def _note(args: argparse.Namespace, line: str) -> None:
+    """A note or a progress line, on stderr; ``-q`` silences it."""
+    if not args.quiet:
+        print(line, file=sys.stderr, flush=True)
+
+
+def _detail(args: argparse.Namespace, line: str) -> None:
+    """A detail (a stage's time, a compiler command), on stderr; only with ``-v``."""
+    if args.verbose:
+        print(line, file=sys.stderr, flush=True)
+
+
+def _elapsed(args: argparse.Namespace) -> float:
+    """The whole command's wall time so far, from the start of :func:`vmodel.cli.main`."""
+    return time.perf_counter() - getattr(args, "started", time.perf_counter())
+
+
+def _folder_shown(path: Path) -> str:
+    """A folder for the final line, ending in the separator (``build/sim/``)."""
+    text = str(path)
+    return text if text.endswith(("/", "\\")) else text + "/"
+
+
 def _model_module(args: argparse.Namespace) -> str:
     """The model module named on the command line, else the one of ``[tool.mbd] models``."""
     if args.module:
@@ -78,36 +109,76 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     names = [args.scenario] if args.scenario else list(available)
     chosen = [get_scenario(module, n) for n in names]
     out = Path(args.out) if args.out is not None else _shown(args.config.sim_out)
-    check_creatable(out)          # before the first simulation, not after it
+    check_output_folder(out, SIM_MARKER)          # before the first simulation, not after it
+    flagged = 0
     for sc in chosen:
+        # the time printed is this scenario's wall time: building and compiling the diagram, the
+        # run, and writing its CSV and PNG (and NPZ)
         t0 = time.perf_counter()
         sim = Simulator(build_scenario(module, sc), mode=args.mode, solver=args.solver, dt=sc.dt)
+        t_built = time.perf_counter()
         for d in sim.program.diagnostics:
-            print(f"note: {d.path}: {d.message}", file=sys.stderr)
+            _note(args, f"note: {d.path}: {d.message}")
         res = _run_scenario(sim, module, sc)
-        elapsed = time.perf_counter() - t0
+        t_run = time.perf_counter()
         _warn_non_finite(res, f"{module.__name__}: {sc.name}")
+        flagged += bool(res.non_finite())
+        claim_output_folder(out, SIM_MARKER, "written by mbd sim: <scenario>.csv, .png (and .npz), one file "
+                            "each, replaced by the next run of that scenario\n")
         csv_path = res.to_csv(out / f"{sc.name}.csv")
+        t_csv = time.perf_counter()
         png_path = res.plot(out / f"{sc.name}.png", sc.plot, title=f"{module.__name__}: {sc.name} ({args.mode})")
+        t_png = time.perf_counter()
+        written = [csv_path, png_path]
         if args.npz:
-            res.to_npz(out / f"{sc.name}.npz")
-        print(f"{sc.name}: {len(res.time)} samples, {len(res.signals)} signals, {elapsed:.2f} s "
-              f"-> {csv_path}, {png_path}")
+            written.append(res.to_npz(out / f"{sc.name}.npz"))
+        elapsed = time.perf_counter() - t0
+        _note(args, f"{sc.name}: {len(res.time)} samples, {len(res.signals)} signals, {elapsed:.2f} s "
+              f"-> {', '.join(map(str, written))}")
+        _detail(args, f"  {sc.name}: build and compile {t_built - t0:.3f} s, run {t_run - t_built:.3f} s, "
+                f"CSV {t_csv - t_run:.3f} s, PNG {t_png - t_csv:.3f} s"
+                + (f", NPZ {time.perf_counter() - t_png:.3f} s" if args.npz else ""))
+    n = len(chosen)
+    what = f"{n} scenario{'s' if n != 1 else ''}"
+    state = " " + paint("OK", args.color) if not flagged else \
+        ", " + paint(f"{flagged} with non-finite signals", args.color, "WARNING")
+    print(f"mbd sim: {what}{state} (MIL-{args.mode}) in {_elapsed(args):.1f} s -> {_folder_shown(out)}")
     return EXIT_OK
+
+
+def _has_tool_mbd(config: Config) -> bool:
+    """Whether the configuration came from a ``pyproject.toml`` with a ``[tool.mbd]`` table (a
+    project of this tool), not from another project's file or from the defaults alone."""
+    if config.file is None:
+        return False
+    try:
+        data = tomllib.loads(config.file.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):   # load_config has read it once
+        return False
+    tool = data.get("tool", {})
+    return isinstance(tool, dict) and "mbd" in tool
 
 
 def _cmd_codegen(args: argparse.Namespace) -> int:
     config: Config = args.config
+    out = Path(args.out) if args.out is not None else _shown(config.generated)
+    if args.check and not out.is_dir() and not _has_tool_mbd(config):
+        # outside a project there is nothing to compare with: say so, instead of calling the
+        # code "stale" and suggesting to generate it here
+        where = (f"{config.file} has no [tool.mbd] table" if config.file is not None else
+                 f"no {PYPROJECT} in {config.root} or a folder above it")
+        raise ModelError(f"codegen --check: not in an mbd project ({where}), and there is no generated code "
+                         f"folder {out} to check: run it in the project's folder, or name the project with "
+                         "--project PATH (or the generated code with --out DIR)")
     ECUS = load_ecu_map(config.ecus)
     if args.ecu is not None and args.ecu not in ECUS:
         raise ModelError(f"unknown ECU {args.ecu!r}; the ECUs are: {', '.join(sorted(ECUS))}")
     names = [args.ecu] if args.ecu is not None else list(ECUS)
-    out = Path(args.out) if args.out is not None else _shown(config.generated)
     for name in names:
         # a swap an earlier run was killed in: put the folder back before reading or replacing it
         note = recover(out / name)
         if note:
-            print(f"note: {note}", file=sys.stderr)
+            _note(args, f"note: {note}")
         if not args.check:     # every ECU's folder, before the first one is generated
             check_replaceable(out / name, CodegenError, marker=MANIFEST)
     traces = load_traces(args.requirements if args.requirements is not None else _shown(config.requirements))
@@ -120,17 +191,20 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
                 print(f"{name}: stale, {len(diffs)} difference{'s' if len(diffs) != 1 else ''} in {out / name}")
                 for d in diffs:
                     print(f"  {d}")
-            else:
+            elif not args.quiet:
                 print(f"{name}: up to date ({out / name})")
         if stale:
             print(f"mbd: generated code is stale for {', '.join(stale)}: run 'mbd codegen'", file=sys.stderr)
             return EXIT_FAIL
         return EXIT_OK
     for name in names:
+        t0 = time.perf_counter()
         gen = generate_ecu(ECUS[name], out, traces=traces)
+        t_gen = time.perf_counter()
         for d in gen.diagnostics:
-            print(f"note: {d.path}: {d.message}", file=sys.stderr)
+            _note(args, f"note: {d.path}: {d.message}")
         print(summary_line(gen, measure_ecu_sizes(gen)))
+        _detail(args, f"  {name}: generated in {t_gen - t0:.3f} s, sizes measured in {time.perf_counter() - t_gen:.3f} s")
     return EXIT_OK
 
 
@@ -158,13 +232,16 @@ def _sanitized_sil(config: Config, module: str, scenario: str, t_end: float, dt,
 
 
 def _check_outputs(out: Path | None, cache: Path, *, coverage: bool = False, scratch: bool = False,
-                   replaceable_marker: str | None = None) -> None:
+                   replaceable_marker: str | None = None, marker: str | None = None) -> None:
     """Every folder a command will write, checked before it starts: ``out`` (replaced whole when
-    ``replaceable_marker`` is given, else written into), the SIL build cache ``cache``, and the
-    system's scratch folder when coverage reports or sanitized runs are made there."""
+    ``replaceable_marker`` is given; written into file by file, and only if it is empty or has
+    ``marker``, when that is given), the SIL build cache ``cache``, and the system's scratch folder
+    when coverage reports or sanitized runs are made there."""
     if out is not None:
         if replaceable_marker is not None:
             check_replaceable(out, marker=replaceable_marker)
+        elif marker is not None:
+            check_output_folder(out, marker)
         else:
             check_creatable(out)
     check_creatable(cache, what="SIL build cache (build/sil-cache, or $MBD_SIL_CACHE)")
@@ -174,29 +251,42 @@ def _check_outputs(out: Path | None, cache: Path, *, coverage: bool = False, scr
 
 def _cmd_sil(args: argparse.Namespace) -> int:
     config: Config = args.config
-    module_name = _model_module(args)
-    module = load_model_module(module_name)
+    module_ref = _model_module(args)
+    module = load_model_module(module_ref)
+    # baselines are keyed by the module's name (models/cruise_control.py is models.cruise_control);
+    # the sanitized child loads the module as it was named here, a file by its absolute path
+    module_name = module.__name__
+    child_ref = str(Path(module_ref).absolute()) if looks_like_file(module_ref) else module_ref
     ecus = load_ecu_map(config.ecus)   # before the first run: a broken ECU map is bad input
     names = [args.scenario] if args.scenario else list(scenarios_of(module))
+    chosen = [get_scenario(module, n) for n in names]     # every name, before the first run
     out = Path(args.out) if args.out is not None else _shown(config.sil_out)
     cache = config.build_cache
-    _check_outputs(out, cache, coverage=args.build == "coverage", scratch=args.build == "sanitize")
+    _check_outputs(out, cache, coverage=args.build == "coverage", scratch=args.build == "sanitize",
+                   marker=SIL_MARKER)
+    if args.update_baseline:
+        check_creatable(config.baselines, what="baseline folder")
     variant = args.build
     impl = "sil-accelerated" if args.accelerated else "sil"
-    failed = False
+    not_exact: list[str] = []
+    not_within: list[str] = []
+    not_baseline: list[str] = []
     built_for_coverage = []
-    for name in names:
-        sc = get_scenario(module, name)
+    for sc in chosen:
+        name = sc.name
+        # the time printed is this scenario's wall time: both MIL runs, the build (or the cache
+        # look-up) and SIL run, the comparisons and writing its files
         t0 = time.perf_counter()
         fixed_sim = Simulator(build_scenario(module, sc), mode="fixed", dt=sc.dt)
         mil_fixed = _run_scenario(fixed_sim, module, sc)
         mil_float = _run_scenario(Simulator(build_scenario(module, sc), mode="float", dt=sc.dt), module, sc)
+        t_mil = time.perf_counter()
         model = build_scenario(module, sc)
         if variant == "sanitize":
             # build in this process (the child only loads from the cache), run under the sanitizers
             for where in harness.find_placements(model, ecus, config.generated).values():
-                build_component(where.ecu_dir, where.name, "sanitize", cache)
-            t, real, stored = _sanitized_sil(config, module_name, name, sc.t_end, sc.dt, args.accelerated)
+                _built_detail(args, build_component(where.ecu_dir, where.name, "sanitize", cache))
+            t, real, stored = _sanitized_sil(config, child_ref, name, sc.t_end, sc.dt, args.accelerated)
             sil = SimResult(t, real, stored, dict(mil_fixed.units), dict(mil_fixed.types), impl, {}, model.name)
         else:
             sil = harness.run(model, sc.t_end, impl, dt=sc.dt, variant=variant, generated=config.generated,
@@ -204,22 +294,40 @@ def _cmd_sil(args: argparse.Namespace) -> int:
             if variant == "coverage":
                 built_for_coverage = [build_component(w.ecu_dir, w.name, "coverage", cache)
                                       for w in harness.find_placements(model, ecus, config.generated).values()]
+                for b in built_for_coverage:
+                    _built_detail(args, b)
+        t_sil = time.perf_counter()
         exact = compare_bitexact(mil_fixed, sil, names=("MIL-fixed", impl.upper()))
         tol = compare_tolerance(mil_float, sil, reader_tolerances(fixed_sim.program, sil),
                                 names=("MIL-float", impl.upper()))
-        print(f"== {name} ({sc.t_end:g} s, {variant} build, {time.perf_counter() - t0:.2f} s)")
-        print(exact.table())
-        print(tol.table())
-        failed |= not (exact.ok and tol.ok)
+        if not exact.ok:
+            not_exact.append(name)
+        if not tol.ok:
+            not_within.append(name)
         _warn_non_finite(sil, f"{module.__name__}: {name} ({impl})")
+        claim_output_folder(out, SIL_MARKER, "written by mbd sil: <scenario>.csv and .png of the SIL runs, one file "
+                            "each, replaced by the next run of that scenario\n")
         sil.to_csv(out / f"{name}.csv")
         sil.plot(out / f"{name}.png", sc.plot, title=f"{module.__name__}: {name} ({impl})")
+        t_files = time.perf_counter()
+        baseline_table = None
         if args.update_baseline:
-            print(f"baseline written: {save_baseline(sil, module_name, name, config.baselines)}")
+            _note(args, f"baseline written: {save_baseline(sil, module_name, name, config.baselines)}")
         elif args.check_baseline:
             cmp = check_baseline(sil, module_name, name, config.baselines)
-            print(cmp.table())
-            failed |= not cmp.ok
+            baseline_table = cmp.table()
+            if not cmp.ok:
+                not_baseline.append(name)
+        ok = exact.ok and tol.ok and name not in not_baseline
+        if ok and args.quiet:     # -q: a scenario's tables only when it fails
+            continue
+        print(f"== {name} ({sc.t_end:g} s, {variant} build, {time.perf_counter() - t0:.2f} s)")
+        _detail(args, f"  {name}: MIL-fixed and MIL-float {t_mil - t0:.3f} s, {impl} build and run "
+                f"{t_sil - t_mil:.3f} s, CSV and PNG {t_files - t_sil:.3f} s")
+        print(exact.table())
+        print(tol.table())
+        if baseline_table is not None:
+            print(baseline_table)
     if built_for_coverage:
         cov_dir = (out / "coverage").resolve()
         cov_dir.mkdir(parents=True, exist_ok=True)
@@ -227,7 +335,38 @@ def _cmd_sil(args: argparse.Namespace) -> int:
             cov = coverage_report(b, cov_dir)
             print(f"coverage of {b.component}: statements {cov.statements_pct:.1f} %, "
                   f"branches {cov.branches_pct:.1f} % -> {cov_dir}")
+    failed = bool(not_exact or not_within or not_baseline)
+    n = len(chosen)
+    how = ", ".join(([] if variant == "default" else [f"{variant} build"]) + (["accelerated"] if args.accelerated else []))
+    parts = [f"{n} scenario{'s' if n != 1 else ''}" + (f" ({how})" if how else "")]
+    parts.append(f"{_count_of(not_exact, n)} not bit-exact with MIL-fixed" if not_exact else "bit-exact with MIL-fixed")
+    parts.append(f"{_count_of(not_within, n)} beyond the tolerance of MIL-float" if not_within else
+                 "within tolerance of MIL-float")
+    if args.check_baseline:
+        parts.append(f"{_count_of(not_baseline, n)} differ from the baseline" if not_baseline else "baselines match")
+    verdict = paint("FAIL" if failed else "PASS", args.color)
+    print(f"mbd sil: {', '.join(parts)}: {verdict} in {_elapsed(args):.1f} s -> {_folder_shown(out)}")
     return EXIT_FAIL if failed else EXIT_OK
+
+
+def _count_of(names: list[str], n: int) -> str:
+    """``2 (hill_4deg, hill_6deg)`` for a final line; ``all`` when every scenario is named."""
+    return ("all" if len(names) == n and n > 1 else str(len(names))) + f" ({', '.join(names)})"
+
+
+def _built_detail(args: argparse.Namespace, built) -> None:
+    """With ``-v``: where a SIL build is, whether it came from the cache, and the compiler
+    commands it was built with (recorded in its build info: the cache keeps them)."""
+    if not args.verbose:
+        return
+    info = built.info
+    how = "from the cache" if built.from_cache else f"built in {info.get('build_seconds', 0):.2f} s"
+    _detail(args, f"  build {built.name} ({built.variant.name}): {how}: {built.path}")
+    compiler = info.get("compiler", {}).get("path")
+    for line in str(info.get("compiler_output", "")).splitlines():
+        words = line.split()
+        if words and (words[0] == compiler or Path(words[0]).name in ("cc", "gcc", "clang", "x86_64-linux-gnu-gcc")):
+            _detail(args, f"    {line}")
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
@@ -253,13 +392,16 @@ def _cmd_verify(args: argparse.Namespace) -> int:
                 shutil.rmtree(Path(m.coverage_dir).parent, ignore_errors=True)
     report.timings["report"] = time.perf_counter() - t0
     for note in report.notes:
-        print(f"note: {note}", file=sys.stderr)
-    print(render_verdict_table(report))
+        _note(args, f"note: {note}")
+    print(render_verdict_table(report, color=args.color))
     print(f"report: {files.index_html}, {files.report_md}; JUnit XML: {files.junit_xml}")
     stale = [e for e, d in report.codegen.items() if d]
     if stale:
         print(f"generated code is stale for {', '.join(stale)}: run 'mbd codegen'")
-    print(f"mbd verify: {'PASS' if report.ok else 'FAIL'} in {report.timings.get('total', 0.0):.1f} s")
+    if args.verbose:
+        _detail(args, "stages: " + ", ".join(f"{stage} {seconds:.2f} s" for stage, seconds in report.timings.items()))
+    verdict = paint("PASS" if report.ok else "FAIL", args.color)
+    print(f"mbd verify: {verdict} in {report.timings.get('total', 0.0):.1f} s")
     return EXIT_OK if report.ok else EXIT_FAIL
 
 
@@ -274,7 +416,26 @@ def _config(args: argparse.Namespace) -> Config:
         if not start.is_dir():
             raise ModelError(f"--project {args.project}: no such folder")
     config = load_config(start)
-    return config.with_overrides(ecus=args.ecus, baselines=args.baselines, build_cache=args.build_cache)
+    return config.with_overrides(ecus=_ecu_map_name(args.ecus, config), baselines=args.baselines,
+                                 build_cache=args.build_cache)
+
+
+def _ecu_map_name(ecus: str | None, config: Config) -> str | None:
+    """``--ecus`` as a dotted module name: a file (``--ecus models/ecus.py``) is named as it
+    imports from the project folder or a folder on the Python path (``models.ecus``); a file
+    under none of them cannot be the ECU map (its modules import the project's by name)."""
+    if ecus is None or not looks_like_file(ecus):
+        return ecus
+    path = Path(ecus).expanduser()
+    if not path.is_file():
+        raise ModelError(f"--ecus {ecus}: no such file (give the ECU map's dotted module name, e.g. models.ecus, "
+                         "or the path of its .py file)", file=ecus)
+    name = module_name_of_file(path, [str(config.root), *sys.path])
+    if name is None:
+        raise ModelError(f"--ecus {ecus}: the file is not inside the project folder {config.root} or a folder on "
+                         "the Python path; give the ECU map's dotted module name (e.g. models.ecus) and put the "
+                         "folder it imports from on PYTHONPATH, or name the project with --project", file=ecus)
+    return name
 
 
 
@@ -286,4 +447,10 @@ def run(args: argparse.Namespace) -> int:
     """Run the parsed command line ``args``: its configuration, then its command."""
     args.config = _config(args)
     add_project_to_path(args.config, sys.path)
+    # the options of every command (vmodel.cli._output_options); a caller that builds its own
+    # namespace may leave them out
+    for flag in ("quiet", "verbose"):
+        setattr(args, flag, bool(getattr(args, flag, False)))
+    color = getattr(args, "color", "auto")
+    args.color = color if isinstance(color, bool) else use_color(color, sys.stdout)
     return COMMANDS[args.run](args)

@@ -45,6 +45,7 @@ import numpy as np
 
 from mbd.files import staged_folder
 from mbd.plotting import PLOT_MAX, draw_trace
+from vmodel.console import pad_painted, paint
 from vmodel.verdicts import (ComponentMetrics, Evidence, FeatureReport, RequirementRecord, ScenarioRun,
                              VerifyReport)
 from vmodel.vocabulary import ERROR, FAIL, LEVELS, MODES, PASS, VERDICTS, Mode
@@ -638,30 +639,41 @@ def write_report(report: VerifyReport, out_dir: Path | str, root: Path | None = 
 # the terminal
 
 
-def render_verdict_table(report: VerifyReport) -> str:
+def render_verdict_table(report: VerifyReport, color: bool = False) -> str:
     """The verdict table ``mbd verify`` prints: one row per evidence and per untested
     requirement, grouped by feature, then the totals, what else failed (comparisons, scenarios
-    that could not run, stale generated code) and the overall verdict. ASCII only, so it survives
-    any terminal and CI log."""
+    that could not run, stale generated code), the requirements that did not pass (each check
+    with its mode, scenario, measured value, margin and detail: what to look at first, without
+    scrolling back through the table) and the overall verdict. ASCII only, so it survives any
+    terminal and CI log; with ``color`` the verdict words are painted with ANSI escapes
+    (:mod:`vmodel.console`), the columns aligned on their plain text."""
     header = ("Requirement", "Mode", "Check", "Verdict", "Measured", "Margin", "Scenario")
+    verdict_col = header.index("Verdict")
     body: list[tuple[str, ...] | str] = []
+    not_passed: list[tuple[str, ...]] = []
     for feature in report.features:
         body.append(f"[{feature.name}] {feature.title}".rstrip())
         for req in feature.requirements:
             for ev in req.evidence:
-                body.append((req.id, ev.mode, ev.kind, _verdict_word(ev.verdict),
-                             _fmt(ev.measured, ev.measured_with_unit, ascii=True),
-                             _fmt(ev.margin, ev.unit, signed=True, ascii=True), ev.scenario or "-"))
+                row = (req.id, ev.mode, ev.kind, _verdict_word(ev.verdict),
+                       _fmt(ev.measured, ev.measured_with_unit, ascii=True),
+                       _fmt(ev.margin, ev.unit, signed=True, ascii=True), ev.scenario or "-")
+                body.append(row)
+                if ev.verdict != PASS:
+                    not_passed.append((row[verdict_col], req.id, ev.mode, ev.scenario or "-", ev.kind,
+                                       f"measured {row[4]}", f"margin {row[5]}", _ascii(ev.detail)))
             if req.untested:
                 body.append((req.id, "-", "-", _verdict_word(None), "-", "-", "-"))
+                not_passed.append((_verdict_word(None), req.id, "-", "-", "-", "-", "-", "no evidence: nothing verifies it"))
     rows = [r for r in body if isinstance(r, tuple)]
     widths = [max(len(str(r[i])) for r in [header, *rows]) for i in range(len(header))]
 
-    def line(cells: Sequence[str]) -> str:
-        return "  ".join(str(c).ljust(w) for c, w in zip(cells, widths)).rstrip()
+    def line(cells: Sequence[str], widths: Sequence[int], painted: int | None = None) -> str:
+        return "  ".join(pad_painted(str(c), w, color) if i == painted else str(c).ljust(w)
+                         for i, (c, w) in enumerate(zip(cells, widths))).rstrip()
 
-    lines = [line(header), line(["-" * w for w in widths])]
-    lines += [r if isinstance(r, str) else line(r) for r in body]
+    lines = [line(header, widths), line(["-" * w for w in widths], widths)]
+    lines += [r if isinstance(r, str) else line(r, widths, verdict_col) for r in body]
     counts = _Counts.of(report)
     lines.append("")
     lines.append(counts.totals_line)
@@ -671,14 +683,31 @@ def render_verdict_table(report: VerifyReport) -> str:
         for s in feature.scenarios:
             for c in s.comparisons:
                 if not c.ok:
-                    lines.append(f"  DIFFERS  {feature.name}/{s.name}: {c.candidate} vs {c.reference} ({c.label})")
+                    lines.append(f"  {pad_painted('DIFFERS', 7, color)}  {feature.name}/{s.name}: "
+                                 f"{c.candidate} vs {c.reference} ({c.label})")
             if s.error:
-                lines.append(f"  ERROR    {feature.name}/{s.name}: {s.error}")
+                lines.append(f"  {pad_painted('ERROR', 7, color)}  {feature.name}/{s.name}: {s.error}")
     for ecu, differences in sorted(report.codegen.items()):
         if differences:
-            lines.append(f"  STALE    {ecu}: {_plural(len(differences), 'difference')} (run mbd codegen)")
-    lines.append(f"verdict: {_verdict_word(PASS if report.ok else FAIL)}")
+            lines.append(f"  {pad_painted('STALE', 7, color)}  {ecu}: {_plural(len(differences), 'difference')} "
+                         "(run mbd codegen)")
+    if not_passed:
+        ids = dict.fromkeys(r[1] for r in not_passed)
+        lines.append(f"not passed: {_plural(len(ids), 'requirement')} ({_plural(len(not_passed), 'check')}):")
+        fail_widths = [max(len(r[i]) for r in not_passed) for i in range(len(not_passed[0]))]
+        lines += ["  " + line(r, fail_widths, 0) for r in not_passed]
+    lines.append(f"verdict: {paint(_verdict_word(PASS if report.ok else FAIL), color)}")
     return "\n".join(lines)
+
+
+def _ascii(text: str) -> str:
+    """``text`` for the ASCII table: the few non-ASCII signs the details use spelled out, and
+    anything else escaped, so the table survives any terminal and CI log."""
+    for sign, spelled in (("\u2264", "<="), ("\u2265", ">="), ("\u2260", "!="), ("\u2212", "-"), ("\u00b1", "+/-"),
+                          ("\u00b0", " deg"), ("\u2192", "->"), ("\u2026", "..."), ("\u221e", "inf"),
+                          ("\u00d7", "x"), ("\u00b7", "*"), ("\u00b5", "u"), ("\u03bc", "u")):
+        text = text.replace(sign, spelled)
+    return text.encode("ascii", "backslashreplace").decode("ascii")
 
 
 # --------------------------------------------------------------------------------------------

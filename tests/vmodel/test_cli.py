@@ -64,7 +64,7 @@ def test_sim_writes_csv_with_time_column_and_png(model_module, tmp_path, capsys)
     (["sim", "{m}", "--scenario", "broken"], "broken/g: input 'u' is not connected"),
 ])
 def test_bad_input_exits_2_with_one_clear_message(model_module, capsys, tmp_path, argv, message):
-    argv = [a.format(m=model_module) for a in argv] + ["--out", str(tmp_path)]
+    argv = [a.format(m=model_module) for a in argv] + ["--out", str(tmp_path / "o")]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
