@@ -143,8 +143,11 @@ def load_model_module(name: str) -> ModuleType:
     dotted = module_name_of_file(path, sys.path)
     if dotted is None:
         return _load_file(path, name)
-    module = import_user_module(dotted, "model module")
-    assert module is not None
+    module = import_user_module(dotted, "model module", missing_ok=True)
+    if module is None:     # a module of the first part's name comes first on the path
+        raise ModelError(f"model file {name} would import as {dotted!r}, but that name does not find it (another "
+                         f"module {dotted.split('.')[0]!r} comes first on the Python path): rename the folder, or "
+                         "give the dotted name from a folder on the path", file=name)
     found = getattr(module, "__file__", None)
     if found is None or Path(found).resolve() != path.resolve():
         raise ModelError(f"model file {name} imports as {dotted!r}, but that name is "

@@ -170,7 +170,8 @@ def _say_interrupted() -> None:
     except (OSError, ValueError):
         pass
     try:
-        print("\nmbd: interrupted", file=sys.stderr, flush=True)
+        # on a terminal a progress bar may hold the line: start a new one
+        print(("\n" if sys.stderr.isatty() else "") + "mbd: interrupted", file=sys.stderr, flush=True)
     except (OSError, ValueError):
         pass
 

@@ -133,8 +133,9 @@ def _cmd_sim(args: argparse.Namespace) -> int:
         if args.npz:
             written.append(res.to_npz(out / f"{sc.name}.npz"))
         elapsed = time.perf_counter() - t0
-        _note(args, f"{sc.name}: {len(res.time)} samples, {len(res.signals)} signals, {elapsed:.2f} s "
-              f"-> {', '.join(map(str, written))}")
+        if not args.quiet:
+            print(f"{sc.name}: {len(res.time)} samples, {len(res.signals)} signals, {elapsed:.2f} s "
+                  f"-> {', '.join(map(str, written))}", flush=True)
         _detail(args, f"  {sc.name}: build and compile {t_built - t0:.3f} s, run {t_run - t_built:.3f} s, "
                 f"CSV {t_csv - t_run:.3f} s, PNG {t_png - t_csv:.3f} s"
                 + (f", NPZ {time.perf_counter() - t_png:.3f} s" if args.npz else ""))
@@ -196,6 +197,8 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
         if stale:
             print(f"mbd: generated code is stale for {', '.join(stale)}: run 'mbd codegen'", file=sys.stderr)
             return EXIT_FAIL
+        print(f"mbd codegen --check: {len(names)} ECU{'s' if len(names) != 1 else ''} "
+              f"{paint('up to date', args.color, 'OK')} in {_elapsed(args):.1f} s ({_folder_shown(out)})")
         return EXIT_OK
     for name in names:
         t0 = time.perf_counter()
@@ -205,6 +208,8 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
             _note(args, f"note: {d.path}: {d.message}")
         print(summary_line(gen, measure_ecu_sizes(gen)))
         _detail(args, f"  {name}: generated in {t_gen - t0:.3f} s, sizes measured in {time.perf_counter() - t_gen:.3f} s")
+    print(f"mbd codegen: {len(names)} ECU{'s' if len(names) != 1 else ''} generated in {_elapsed(args):.1f} s "
+          f"-> {_folder_shown(out)}")
     return EXIT_OK
 
 

@@ -289,3 +289,24 @@ def test_draw_trace_leaves_gaps_and_labels_the_edge_markers():
     assert labels == ["y: +inf or > 1e+300 (not drawn; from t = 1 s)", "y: -inf or < -1e+300 (not drawn; from t = 4 s)",
                       "y: NaN (not drawn; from t = 3 s)"]
     assert ax.get_ylim()[0] < 0.0 and ax.get_ylim()[1] > 1.0 and np.isfinite(ax.get_ylim()).all()
+
+
+@pytest.mark.parametrize("mask", [0o022, 0o027])
+def test_written_files_get_the_ordinary_permissions(tmp_path, mask):
+    """to_csv, to_npz and plot wrote through mkstemp and left their files 0600: a colleague, a web
+    server or a CI artifact upload could not read them. They get what open() would give."""
+    import os
+    import stat
+
+    res = simulate(_decay(), 0.5, dt=0.1)
+    old = os.umask(mask)
+    try:
+        (tmp_path / "reference").write_text("")        # what an ordinary open() makes under this umask
+        written = [res.to_csv(tmp_path / "out" / "r.csv"), res.to_npz(tmp_path / "out" / "r.npz"),
+                   res.plot(tmp_path / "out" / "r.png")]
+    finally:
+        os.umask(old)
+    expected = stat.S_IMODE((tmp_path / "reference").stat().st_mode)
+    assert expected == 0o666 & ~mask
+    assert {p.name: stat.S_IMODE(p.stat().st_mode) for p in written} == {p.name: expected for p in written}
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["r.csv", "r.npz", "r.png"]

@@ -148,3 +148,19 @@ def test_a_committed_baseline_is_checked_on_its_stored_integers(path):
         d = cmp.first_divergence
         assert (d.signal, d.time, d.reference_stored, d.value_stored) == (n, stored.time[k], ref_stored,
                                                                            ref_stored + 1)
+
+
+def test_a_baseline_file_gets_the_ordinary_permissions(run, tmp_path):
+    """save_baseline wrote through mkstemp and left the file 0600 (unreadable to the rest of a team
+    sharing the checkout)."""
+    import os
+    import stat
+
+    old = os.umask(0o027)
+    try:
+        path = save_baseline(run, MODULE, SCENARIO, tmp_path)
+        (tmp_path / "reference").write_text("")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(path.stat().st_mode) == stat.S_IMODE((tmp_path / "reference").stat().st_mode) == 0o640
+    assert sorted(p.name for p in path.parent.iterdir()) == [path.name]

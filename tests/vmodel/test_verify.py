@@ -1,6 +1,7 @@
 """``mbd verify``: the whole V from the command line, its exit codes and what it writes."""
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 import sys
@@ -50,13 +51,25 @@ def test_a_malformed_requirement_file_exits_2_naming_file_line_id_and_field(tmp_
 
 
 @pytest.mark.sil
-def test_a_failing_requirement_exits_1_and_is_reported(tmp_path):
+def test_a_failing_requirement_exits_1_and_is_reported(tmp_path, capsys):
     """A bound the design cannot meet (the 4 degree hill costs 0.73 m/s): the run completes, the
     verdict table, the report and the JUnit XML show the failure, and the exit status is 1."""
     folder = copy_requirements(tmp_path, lambda t: t.replace("expr: abs(v - v_ref) < 1.0", "expr: abs(v - v_ref) < 0.2", 1))
     out = tmp_path / "report"
     code = main(["verify", "--quiet", "--no-coverage", "--requirements", str(folder), "--out", str(out)])
     assert code == 1
+    # the terminal ends with what did not pass: each check with its mode, scenario, measured value
+    # and margin, the margin being the bound minus the measured worst error
+    lines = capsys.readouterr().out.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("not passed:"))
+    assert lines[start] == "not passed: 1 requirement (3 checks):"
+    listed = lines[start + 1:start + 4]
+    assert [row.split()[:5] for row in listed] == [["FAIL", "CC-SYS-001", m, "hill_4deg", "always"]
+                                                   for m in ("mil-float", "mil-fixed", "sil")]
+    for row in listed:
+        measured, margin = (float(x) for x in re.search(r"measured ([-\d.]+) m/s\s+margin ([-+\d.]+) m/s", row).groups())
+        assert 0.6 < measured < 0.9 and margin == pytest.approx(0.2 - measured, abs=2e-3), row
+    assert lines[-1].startswith("mbd verify: FAIL in ")
     junit = ET.parse(out / "junit.xml").getroot()
     failed = {c.get("name") for c in junit.iter("testcase") if c.find("failure") is not None}
     assert failed == {f"CC-SYS-001 [{m}] always hill_4deg" for m in ("mil-float", "mil-fixed", "sil")}
