@@ -294,13 +294,14 @@ def _cmd_sil(args: argparse.Namespace) -> int:
             t, real, stored = _sanitized_sil(config, child_ref, name, sc.t_end, sc.dt, args.accelerated)
             sil = SimResult(t, real, stored, dict(mil_fixed.units), dict(mil_fixed.types), impl, {}, model.name)
         else:
+            if args.verbose:   # the same builds the harness takes (from the cache, once built here)
+                for where in harness.find_placements(model, ecus, config.generated).values():
+                    _built_detail(args, build_component(where.ecu_dir, where.name, variant, cache))
             sil = harness.run(model, sc.t_end, impl, dt=sc.dt, variant=variant, generated=config.generated,
                               cache_dir=cache, ecus=ecus)
             if variant == "coverage":
                 built_for_coverage = [build_component(w.ecu_dir, w.name, "coverage", cache)
                                       for w in harness.find_placements(model, ecus, config.generated).values()]
-                for b in built_for_coverage:
-                    _built_detail(args, b)
         t_sil = time.perf_counter()
         exact = compare_bitexact(mil_fixed, sil, names=("MIL-fixed", impl.upper()))
         tol = compare_tolerance(mil_float, sil, reader_tolerances(fixed_sim.program, sil),
@@ -406,7 +407,8 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     if args.verbose:
         _detail(args, "stages: " + ", ".join(f"{stage} {seconds:.2f} s" for stage, seconds in report.timings.items()))
     verdict = paint("PASS" if report.ok else "FAIL", args.color)
-    print(f"mbd verify: {verdict} in {report.timings.get('total', 0.0):.1f} s")
+    # the whole command's wall time (the run's own total leaves out loading the toolchain and the report)
+    print(f"mbd verify: {verdict} in {_elapsed(args):.1f} s")
     return EXIT_OK if report.ok else EXIT_FAIL
 
 
