@@ -206,7 +206,9 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
         t_gen = time.perf_counter()
         for d in gen.diagnostics:
             _note(args, f"note: {d.path}: {d.message}")
-        print(summary_line(gen, measure_ecu_sizes(gen)))
+        line = summary_line(gen, measure_ecu_sizes(gen))
+        if not args.quiet:      # -q: the final line only
+            print(line)
         _detail(args, f"  {name}: generated in {t_gen - t0:.3f} s, sizes measured in {time.perf_counter() - t_gen:.3f} s")
     print(f"mbd codegen: {len(names)} ECU{'s' if len(names) != 1 else ''} generated in {_elapsed(args):.1f} s "
           f"-> {_folder_shown(out)}")
@@ -350,6 +352,8 @@ def _cmd_sil(args: argparse.Namespace) -> int:
                  "within tolerance of MIL-float")
     if args.check_baseline:
         parts.append(f"{_count_of(not_baseline, n)} differ from the baseline" if not_baseline else "baselines match")
+    elif args.update_baseline:
+        parts.append(f"baselines written to {_folder_shown(_shown(config.baselines / module_name))}")
     verdict = paint("FAIL" if failed else "PASS", args.color)
     print(f"mbd sil: {', '.join(parts)}: {verdict} in {_elapsed(args):.1f} s -> {_folder_shown(out)}")
     return EXIT_FAIL if failed else EXIT_OK
