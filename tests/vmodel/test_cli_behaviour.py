@@ -302,8 +302,10 @@ def test_ctrl_c_during_verify_exits_130_and_leaves_no_report_part(tmp_path):
 
 
 # ------------------------------------------------------------------------------ model files by path
-def test_a_model_file_inside_the_project_is_the_module_it_is(capsys):
+def test_a_model_file_inside_the_project_is_the_module_it_is(monkeypatch):
     import models.cruise_control as by_name
+
+    monkeypatch.chdir(ROOT)       # the relative path is relative to the working directory
 
     assert load_model_module("models/cruise_control.py") is by_name
     assert load_model_module(str(ROOT / "models" / "cruise_control.py")) is by_name
