@@ -75,12 +75,23 @@ def version() -> str:
     return f"mbd {v} (Python {platform.python_version()})"
 
 
+class _Version(argparse.Action):
+    """``--version``, read from the distribution's metadata only when asked (reading it costs
+    every other command line a few milliseconds)."""
+
+    def __init__(self, option_strings: list[str], dest: str, help: str | None = None) -> None:
+        super().__init__(option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:
+        print(version())
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="mbd", description="Model-based design for automotive control: simulate block "
                 "diagrams in floating and bit-true fixed point. Folders and the ECU map come from the "
                 "[tool.mbd] table of the project's pyproject.toml; the options below override it.")
-    p.add_argument("--version", action="version", version=version(),
-                   help="print the version of mbd and of Python, and exit")
+    p.add_argument("--version", action=_Version, help="print the version of mbd and of Python, and exit")
     _project_options(p, None)
     _output_options(p, False)
     p.set_defaults(color="auto")
@@ -88,8 +99,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim = sub.add_parser("sim", help="simulate a model module's scenarios (MIL) and write CSV and PNG",
                          description="Simulate scenarios of a model module, e.g. "
                          "'mbd sim models.cruise_control --scenario hill_4deg'.")
-    sim.add_argument("module", nargs="?", help="model module, by dotted name (models.cruise_control) or file (models/cruise_control.py) (default: "
-                     "the one module of [tool.mbd] models)")
+    sim.add_argument("module", nargs="?", help="model module, by dotted name (models.cruise_control) or file "
+                     "(models/cruise_control.py) (default: the one module of [tool.mbd] models)")
     sim.add_argument("--scenario", help="scenario name (default: all)")
     sim.add_argument("--mode", choices=("float", "fixed"), default="float",
                      help="components in double (MIL-float) or in their fixed-point types (MIL-fixed)")
@@ -101,8 +112,8 @@ def build_parser() -> argparse.ArgumentParser:
     sil = sub.add_parser("sil", help="software-in-the-loop: the generated C against the same plant, "
                          "back-to-back with MIL", description="Run scenarios with each component as its "
                          "generated C and compare bit for bit with MIL-fixed and within tolerance with MIL-float.")
-    sil.add_argument("module", nargs="?", help="model module, by dotted name (models.cruise_control) or file (models/cruise_control.py) (default: "
-                     "the one module of [tool.mbd] models)")
+    sil.add_argument("module", nargs="?", help="model module, by dotted name (models.cruise_control) or file "
+                     "(models/cruise_control.py) (default: the one module of [tool.mbd] models)")
     sil.add_argument("--scenario", help="scenario name (default: all)")
     sil.add_argument("--build", choices=("default", "sanitize", "coverage"), default="default",
                      help="build variant of the generated C")
