@@ -171,6 +171,8 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
         raise ModelError(f"codegen --check: not in an mbd project ({where}), and there is no generated code "
                          f"folder {out} to check: run it in the project's folder, or name the project with "
                          "--project PATH (or the generated code with --out DIR)")
+    if args.check:   # the fresh generation is made in the system's scratch folder
+        check_creatable(Path(tempfile.gettempdir()), what="scratch folder (TMPDIR)")
     ECUS = load_ecu_map(config.ecus)
     if args.ecu is not None and args.ecu not in ECUS:
         raise ModelError(f"unknown ECU {args.ecu!r}; the ECUs are: {', '.join(sorted(ECUS))}")
