@@ -542,3 +542,16 @@ def test_sil_ends_with_one_verdict_line_naming_the_folder(tmp_path, capsys):
                      rf"([\d.]+) s -> {re.escape(str(out))}/", captured.out.strip())
     assert m, captured.out
     assert float(m.group(1)) <= wall + 0.05
+
+
+def test_a_closed_pipe_ends_the_command_quietly(tmp_path):
+    """``mbd sim ... --list | head -1``: the reader goes away; no BrokenPipeError traceback."""
+    (tmp_path / "cli_decay_model.py").write_text(MODEL)
+    read, write = os.pipe()
+    os.close(read)                  # the reader is gone before anything is written
+    try:
+        r = subprocess.run([sys.executable, "-m", "vmodel.cli", "sim", "cli_decay_model", "--list"], stdout=write,
+                           stderr=subprocess.PIPE, text=True, cwd=tmp_path, env=env_with(tmp_path))
+    finally:
+        os.close(write)
+    assert r.returncode == 1 and r.stderr == ""
