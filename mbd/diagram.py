@@ -13,6 +13,7 @@ Nothing is checked per step: :func:`mbd.compiler.compile_model` validates the wh
 """
 from __future__ import annotations
 
+import sys
 from typing import TYPE_CHECKING, Any
 
 from mbd.block import Block, Port, PortRef, SampleTime, as_sample_time
@@ -69,6 +70,15 @@ class Outport(Block):
         return {}
 
 
+def _caller_outside() -> tuple[str, int]:
+    """(file, line) of the innermost frame on the stack that is not in this module."""
+    here = _caller_outside.__code__.co_filename
+    frame = sys._getframe(1)
+    while frame.f_back is not None and frame.f_code.co_filename == here:
+        frame = frame.f_back
+    return frame.f_code.co_filename, frame.f_lineno
+
+
 class Diagram(Block):
     """A block diagram; used inside another diagram it is a (virtual) subsystem."""
 
@@ -81,6 +91,8 @@ class Diagram(Block):
         self.connections: list[tuple[PortRef, PortRef]] = []
         self.signal_names: dict[tuple[int, str], str] = {}
         self.logged: list[tuple[PortRef | str, str | None, str | None]] = []
+        #: child name -> (file, line) of the code that added it (:meth:`source_of`)
+        self.sources: dict[str, tuple[str, int]] = {}
 
     # ----------------------------------------------------------------- building
     def add(self, block: Block, name: str | None = None) -> Any:
@@ -99,7 +111,13 @@ class Diagram(Block):
             block.parent = None
             raise
         self.children[base] = block
+        self.sources[base] = _caller_outside()
         return block
+
+    def source_of(self, name: str) -> tuple[str, int] | None:
+        """(file, line) of the ``add`` call that added the child ``name``: the first caller
+        outside this module (``inport`` adds its block, the user's code called ``inport``)."""
+        return self.sources.get(name)
 
     def inport(self, name: str, dtype: "DataType | str | None" = None, unit: str | None = None,
                rnd: str = "nearest", ovf: str = "saturate") -> Inport:

@@ -4,17 +4,24 @@ draw the evidence.
 
 :func:`write_report` renders a :class:`~vmodel.verdicts.VerifyReport` into ``out_dir``::
 
-    out_dir/index.html   one file: inline CSS, plots as data URIs, no scripts, no external resources
+    out_dir/index.html   one page: inline CSS, plots as inline SVG, no scripts, no external resources
     out_dir/report.md    GitHub-flavoured Markdown with the same sections
-    out_dir/img/*.png    the plots that report.md links to
+    out_dir/img/*.svg    the plots, which report.md links to
+    out_dir/src/...html  every project file the report cites (requirement YAML, generated C, the
+                         model's source), highlighted, with an anchor per line (#L<n>)
+    out_dir/coverage/    gcovr's annotated sources per component
     out_dir/junit.xml    one testsuite per feature, for CI dashboards
 
-The sections, in order: the header (overall verdict, date, tool version, timings); per feature the
-summary verdict table (requirement x mode), the V-model overview (the requirements as a tree along
-their ``parent`` links, with the verification of each on the mirrored side), the traceability
-matrix (requirement -> blocks -> generated C -> evidence) and the back-to-back comparisons of its
-scenarios; then the code metrics per component, the untested requirements and the status of the
-generated code per ECU.
+The sections, in order: the header (overall verdict, date, tool version, timings) and the
+requirements that did not pass; per feature the summary verdict table (requirement x mode), the
+V-model overview (the requirements as a tree along their ``parent`` links, with the verification
+of each on the mirrored side), the traceability matrix (requirement -> blocks, linked to where
+the model adds them -> generated C at its line, and that line's coverage -> evidence), the
+evidence in detail (each check with its plot at full width, :mod:`vmodel.plots`) and the
+back-to-back comparisons of its scenarios; then the code metrics per component, the untested
+requirements and the status of the generated code per ECU. Wherever requirements are listed,
+those that failed, errored or were inconclusive come first (:data:`VERDICT_ORDER`); the V-model
+overview keeps the order of its tree.
 
 Requirement texts, block paths and comparison tables come from user files, so the HTML is
 rendered with autoescaping on and the Markdown escapes what Markdown would interpret.
@@ -26,12 +33,9 @@ previous report where it was.
 """
 from __future__ import annotations
 
-import base64
 import importlib.resources
-import io
 import itertools
 import math
-import os
 import re
 import shutil
 import xml.etree.ElementTree as ET
@@ -42,14 +46,16 @@ from urllib.parse import quote
 
 import jinja2
 import numpy as np
+from markupsafe import Markup
 
 from mbd.files import staged_folder
-from mbd.plotting import PLOT_MAX, draw_trace
+from vmodel.plots import PlotSpec, render_all
+from vmodel.sources import SourcePages, write_source_pages
 from vmodel.verdicts import (ComponentMetrics, Evidence, FeatureReport, RequirementRecord, ScenarioRun,
                              VerifyReport)
 from vmodel.vocabulary import ERROR, FAIL, LEVELS, MODES, PASS, VERDICTS, Mode
 
-__all__ = ["ReportFiles", "write_report", "render_verdict_table", "overlay_plot", "evidence_plot"]
+__all__ = ["ReportFiles", "write_report", "render_verdict_table", "verdict_rank", "VERDICT_ORDER"]
 
 #: the report templates, package data of vmodel (importlib.resources: wherever it is installed)
 TEMPLATES = importlib.resources.files("vmodel") / "templates"
@@ -57,11 +63,11 @@ HTML_NAME, MARKDOWN_NAME, JUNIT_NAME, IMAGES_NAME = "index.html", "report.md", "
 
 #: Modes without a simulation run (equivalence and code-property checks) come after the runs.
 _MODE_ORDER = MODES + (Mode.MODEL, Mode.CODE)
-_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
-#: Plot geometry: 900 x 350 px for one axis; each further signal of an overlay adds this much.
-_PLOT_DPI = 100
-_PLOT_WIDTH_IN, _PLOT_HEIGHT_IN, _EXTRA_AXIS_HEIGHT_IN = 9.0, 3.5, 2.0
 _SIGNIFICANT_DIGITS = 4
+#: The order in which requirements are listed: what needs a reviewer's attention first. Verdicts
+#: are compared as strings ("inconclusive": a check whose evidence needs a tool that is missing);
+#: None is untested; a verdict string not listed comes right after "error".
+VERDICT_ORDER: tuple[str | None, ...] = ("fail", "error", "inconclusive", None, "pass")
 
 
 @dataclass(frozen=True)
@@ -150,28 +156,44 @@ def _slug(text: str, limit: int = 48) -> str:
 # the view: the report arranged the way the templates walk it, shared by HTML and Markdown
 
 
-@dataclass(frozen=True)
-class _Image:
-    """A PNG: embedded in the HTML, written to ``img/`` for the Markdown."""
+def verdict_rank(verdict: str | None) -> int:
+    """The place of ``verdict`` in :data:`VERDICT_ORDER` (an unknown string: as an error)."""
+    if verdict in VERDICT_ORDER:
+        return VERDICT_ORDER.index(verdict)
+    return VERDICT_ORDER.index("error")
 
-    data: bytes
-    file: str                         # relative to out_dir, e.g. "img/003-CC-SYS-001-sil.png"
+
+@dataclass
+class _Image:
+    """A plot: its spec, drawn once as SVG (:func:`vmodel.plots.render_all`), inlined into the
+    HTML and written to ``img/`` for the Markdown."""
+
+    spec: PlotSpec
+    file: str                         # relative to out_dir, e.g. "img/003-CC-SYS-001-sil.svg"
     alt: str
+    svg: str = ""
 
     @property
-    def data_uri(self) -> str:
-        return "data:image/png;base64," + base64.b64encode(self.data).decode("ascii")
+    def data(self) -> bytes:
+        return self.svg.encode("utf-8")
+
+    @property
+    def inline(self) -> Markup:
+        """The SVG element, for the page (it is made by matplotlib from escaped text: safe)."""
+        return Markup(self.svg)
 
 
 @dataclass(frozen=True)
 class _Link:
-    """A file of the project, as text and, when the project root is known, as relative links:
-    plain for the HTML (browsers ignore line fragments on local files), ``#L<line>`` for the
-    Markdown (GitHub scrolls to the line)."""
+    """A file of the project, as text and, when the project root is known, as a link to its copy
+    in the report (``src/<file>.html#L<line>``, :mod:`vmodel.sources`): the same for the HTML
+    and the Markdown, and unbroken when the report folder is archived. ``coverage`` is the line
+    in gcovr's annotated page of the file, when there is one."""
 
     text: str
     href: str | None = None
     md_href: str | None = None
+    coverage: str | None = None
 
 
 @dataclass
@@ -188,6 +210,20 @@ class _RequirementView:
     source: _Link | None
     code: list[tuple[str, _Link]]     # (function, file:line)
     evidence: list[_EvidenceView]
+    blocks: list[tuple[str, _Link | None]] = field(default_factory=list)   # traced block -> its definition
+
+    @property
+    def detail_anchor(self) -> str:
+        return self.anchor + "-detail"
+
+    @property
+    def rank(self) -> int:
+        return verdict_rank(self.verdict)
+
+    @property
+    def evidence_first(self) -> list[_EvidenceView]:
+        """The evidence, what needs attention first (stable: in the order it was made)."""
+        return sorted(self.evidence, key=lambda e: verdict_rank(e.ev.verdict))
 
     @property
     def verdict(self) -> str | None:
@@ -223,7 +259,7 @@ class _FeatureView:
     feature: FeatureReport
     anchor: str
     modes: list[str]
-    requirements: list[_RequirementView]          # in V order: the outline's order
+    requirements: list[_RequirementView]          # failing first, then in V order (the outline's)
     tree: list[_TreeRow]
     summary: list[tuple[_RequirementView, list[list[_EvidenceView]]]]  # cells aligned with modes
     scenarios: list[_ScenarioView]
@@ -272,32 +308,67 @@ class _Counts:
 
 
 class _ImageNamer:
-    """Numbers the images in report order, so file names are unique and stable between runs."""
+    """Numbers the images in report order, so file names are unique and stable between runs,
+    and keeps them for drawing all at once (:func:`_draw_images`)."""
 
     def __init__(self) -> None:
-        self.count = 0
+        self.images: list[_Image] = []
 
-    def __call__(self, data: bytes, name: str, alt: str) -> _Image:
-        self.count += 1
-        return _Image(data, f"{IMAGES_NAME}/{self.count:03d}-{_slug(name)}.png", alt)
-
-
-def _file_link(location: str, line: int | None, out_dir: Path, root: Path | None) -> _Link:
-    text = f"{location}:{line}" if line is not None else location
-    if root is None:
-        return _Link(text)
-    rel = quote(Path(os.path.relpath(root / location, out_dir)).as_posix())
-    return _Link(text, rel, rel + (f"#L{line}" if line is not None else ""))
+    def __call__(self, spec: PlotSpec, name: str, alt: str) -> _Image:
+        image = _Image(spec, f"{IMAGES_NAME}/{len(self.images) + 1:03d}-{_slug(name)}.svg", alt)
+        self.images.append(image)
+        return image
 
 
-def _source_link(source: str, out_dir: Path, root: Path | None) -> _Link | None:
-    """``requirements/x.yaml:12`` as a link to the file."""
-    if not source:
-        return None
-    match = re.fullmatch(r"(.*?):(\d+)", source)
-    if match:
-        return _file_link(match.group(1), int(match.group(2)), out_dir, root)
-    return _file_link(source, None, out_dir, root)
+def _draw_images(images: Sequence[_Image]) -> None:
+    """Draw every plot of the report (in parallel when there are many); each SVG's ids are
+    salted with its file name, unique in the page."""
+    for image, svg in zip(images, render_all([(i.spec, i.file) for i in images])):
+        image.svg = svg
+
+
+class _Linker:
+    """Links to project files: to their copies in the report when the project root is known
+    (:class:`vmodel.sources.SourcePages`), else none; and to the line in gcovr's annotated page
+    of a C file that has one (``coverage/<component>/coverage.<name>.<hash>.html#L<n>``)."""
+
+    def __init__(self, root: Path | None, coverage: Mapping[str, Path] | None = None):
+        self.pages = SourcePages(root) if root is not None else None
+        #: C file (project-relative) -> (report-relative page of gcovr, the folder it is copied from)
+        self.coverage: dict[str, str] = {}
+        for c_file, page in (coverage or {}).items():
+            self.coverage[c_file] = page.as_posix()
+
+    def file(self, location: str, line: int | None) -> _Link:
+        text = f"{location}:{line}" if line is not None else location
+        page = self.pages.cite(location, line) if self.pages is not None else None
+        if page is None:
+            return _Link(text)
+        href = quote(page) + (f"#L{line}" if line is not None else "")
+        cov = self.coverage.get(location)
+        return _Link(text, href, href, quote(cov) + (f"#L{line}" if line is not None else "") if cov else None)
+
+    def source(self, source: str) -> _Link | None:
+        """``requirements/x.yaml:12`` as a link to that line of the file."""
+        if not source:
+            return None
+        match = re.fullmatch(r"(.*?):(\d+)", source)
+        if match:
+            return self.file(match.group(1), int(match.group(2)))
+        return self.file(source, None)
+
+
+def _coverage_pages(report: VerifyReport) -> dict[str, Path]:
+    """Per component C file (project-relative), its page in gcovr's html-details output as the
+    report will hold it: ``coverage/<component>/coverage.<file name>.<hash>.html``."""
+    pages = {}
+    for c in report.components:
+        if c.coverage_dir and Path(c.coverage_dir).is_dir():
+            name = Path(c.c_file).name
+            found = sorted(Path(c.coverage_dir).glob(f"coverage.{name}.*.html"))
+            if found:
+                pages[c.c_file] = Path("coverage") / c.component / found[0].name
+    return pages
 
 
 def _ordered_modes(evidence: Sequence[Evidence]) -> list[str]:
@@ -362,8 +433,8 @@ def _v_tree(requirements: list[RequirementRecord], others: Mapping[str, str]) ->
     return order
 
 
-def _feature_view(index: int, feature: FeatureReport, others: Mapping[str, str], out_dir: Path,
-                  root: Path | None, name_image: _ImageNamer, evidence_counter: Iterator[int]) -> _FeatureView:
+def _feature_view(index: int, feature: FeatureReport, others: Mapping[str, str], links: _Linker,
+                  name_image: _ImageNamer, evidence_counter: Iterator[int]) -> _FeatureView:
     anchor = f"f{index}-{_slug(feature.name)}"
     images: list[_Image] = []
     tree = _v_tree(feature.requirements, others)
@@ -372,14 +443,16 @@ def _feature_view(index: int, feature: FeatureReport, others: Mapping[str, str],
         evidence = []
         for ev in req.evidence:
             image = None
-            if ev.plot:
+            if ev.plot is not None:
                 image = name_image(ev.plot, f"{req.id}-{ev.mode}-{ev.scenario or ''}",
                                    f"{req.id} [{ev.mode}] {ev.scenario or ''}: {ev.detail}")
                 images.append(image)
             evidence.append(_EvidenceView(ev, f"ev{next(evidence_counter)}", image))
-        code = [(loc.function, _file_link(loc.file, loc.line, out_dir, root)) for loc in req.code]
+        code = [(loc.function, links.file(loc.file, loc.line)) for loc in req.code]
+        blocks = [(b, links.source(feature.block_sources[b]) if b in feature.block_sources else None)
+                  for b in req.traces]
         views[id(req)] = _RequirementView(req, f"{anchor}-r-{_slug(req.id)}-{len(views)}",
-                                         _source_link(req.source, out_dir, root), code, evidence)
+                                         links.source(req.source), code, evidence, blocks)
     rows = []
     for position, (req, depth, notes) in enumerate(tree):
         # the descendants are the following rows that are deeper, up to the next row at this depth
@@ -389,13 +462,14 @@ def _feature_view(index: int, feature: FeatureReport, others: Mapping[str, str],
                 break
             below.append(later.verdict)
         rows.append(_TreeRow(views[id(req)], depth, notes, _combine(below)))
-    ordered = [views[id(req)] for req, _, _ in tree]
+    # failing and inconclusive first (stable: in V order within a verdict); the outline keeps its tree
+    ordered = sorted((views[id(req)] for req, _, _ in tree), key=lambda rv: rv.rank)
     modes = _ordered_modes([e for r in feature.requirements for e in r.evidence])
     summary = [(rv, [[e for e in rv.evidence if e.ev.mode == m] for m in modes]) for rv in ordered]
     scenarios = []
     for s in feature.scenarios:
         overlay = None
-        if s.overlay:
+        if s.overlay is not None:
             overlay = name_image(s.overlay, f"b2b-{feature.name}-{s.name}",
                                  f"{s.name}: {', '.join(s.modes)} overlaid")
             images.append(overlay)
@@ -403,18 +477,23 @@ def _feature_view(index: int, feature: FeatureReport, others: Mapping[str, str],
     return _FeatureView(feature, anchor, modes, ordered, rows, summary, scenarios, images)
 
 
-def _component_view(c: ComponentMetrics, out_dir: Path, root: Path | None) -> tuple[ComponentMetrics, _Link]:
-    return c, _file_link(c.c_file, None, out_dir, root)
+def _component_view(c: ComponentMetrics, links: _Linker) -> tuple[ComponentMetrics, _Link]:
+    return c, links.file(c.c_file, None)
 
 
-def _build_view(report: VerifyReport, out_dir: Path, root: Path | None) -> dict:
-    """Everything the templates need, computed once so HTML and Markdown cannot disagree."""
+def _build_view(report: VerifyReport, out_dir: Path, root: Path | None, draw: bool = True) -> dict:
+    """Everything the templates need, computed once so HTML and Markdown cannot disagree; with
+    ``draw``, the plots drawn. ``view["sources"]`` holds the project files the report cites."""
     name_image = _ImageNamer()
     evidence_counter = itertools.count(1)
+    links = _Linker(root, _coverage_pages(report))
     features = []
     for i, feature in enumerate(report.features, 1):
         others = {r.id: f.name for f in report.features if f is not feature for r in f.requirements}
-        features.append(_feature_view(i, feature, others, out_dir, root, name_image, evidence_counter))
+        features.append(_feature_view(i, feature, others, links, name_image, evidence_counter))
+    components = [_component_view(c, links) for c in report.components]
+    if draw:
+        _draw_images(name_image.images)
     timings = [(k, v) for k, v in report.timings.items() if k != "total"]
     if "total" in report.timings:
         timings.append(("total", report.timings["total"]))
@@ -424,10 +503,14 @@ def _build_view(report: VerifyReport, out_dir: Path, root: Path | None) -> dict:
         "counts": _Counts.of(report),
         "timings": timings,
         "features": features,
-        "components": [_component_view(c, out_dir, root) for c in report.components],
+        "components": components,
         "codegen": sorted(report.codegen.items()),
         "images": [img for f in features for img in f.images],
         "untested": [(fv, rv) for fv in features for rv in fv.untested],
+        "sources": links.pages,
+        # what did not pass (untested requirements have a section of their own), for the top
+        "attention": [(fv, rv) for fv in features for rv in fv.requirements
+                      if rv.rank < verdict_rank(None)],
     }
 
 
@@ -614,8 +697,10 @@ def write_report(report: VerifyReport, out_dir: Path | str, root: Path | None = 
     replacing what was there as a whole.
 
     ``root`` is the project root that the file names in the report (``CodeLocation.file``,
-    ``RequirementRecord.source``, ``ComponentMetrics.c_file``) are relative to; when given, they
-    become relative links from the report to the files. Without it they are plain text."""
+    ``RequirementRecord.source``, ``ComponentMetrics.c_file``, ``FeatureReport.block_sources``)
+    are relative to; when given, each cited file is copied into the report as a highlighted page
+    with line anchors (``src/<file>.html``, :mod:`vmodel.sources`) and the report links to the
+    cited line of it. Without it they are plain text."""
     target = Path(out_dir).absolute()
     root = Path(root).absolute() if root is not None else None
     view = _build_view(report, target, root)
@@ -630,6 +715,8 @@ def write_report(report: VerifyReport, out_dir: Path | str, root: Path | None = 
         for c in report.components:
             if c.coverage_dir and Path(c.coverage_dir).is_dir():
                 shutil.copytree(c.coverage_dir, tmp / "coverage" / c.component)
+        if view["sources"] is not None:
+            write_source_pages(view["sources"], tmp)
     return ReportFiles(target, target / HTML_NAME, target / MARKDOWN_NAME, target / JUNIT_NAME,
                        target / IMAGES_NAME)
 
@@ -679,148 +766,3 @@ def render_verdict_table(report: VerifyReport) -> str:
             lines.append(f"  STALE    {ecu}: {_plural(len(differences), 'difference')} (run mbd codegen)")
     lines.append(f"verdict: {_verdict_word(PASS if report.ok else FAIL)}")
     return "\n".join(lines)
-
-
-# --------------------------------------------------------------------------------------------
-# plots
-
-
-def _new_figure(height_in: float):
-    """A figure on the Agg canvas, without pyplot: nothing global is switched (a caller's
-    interactive backend stays as it is), and the figure is not kept in pyplot's registry, so it
-    is freed with its last reference instead of needing a close."""
-    # imported here, not at the top: matplotlib costs a noticeable part of a second to import, and
-    # only a run that draws plots needs it (``mbd --help`` does not)
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    # fixed margins, in inches (room for the title, tick labels and an axis label), rather than
-    # matplotlib's constrained layout, which draws every figure twice: half the plotting time
-    fig = Figure(figsize=(_PLOT_WIDTH_IN, height_in), dpi=_PLOT_DPI)
-    fig.subplots_adjust(left=1.0 / _PLOT_WIDTH_IN, right=1 - 0.15 / _PLOT_WIDTH_IN, top=1 - 0.45 / height_in,
-                        bottom=0.5 / height_in, hspace=0.35 * _PLOT_HEIGHT_IN / height_in + 0.1)
-    FigureCanvasAgg(fig)
-    return fig
-
-
-#: at most this many points per drawn trace: a plot is 900 px wide, and drawing (and placing the
-#: legend "best" around) 100,000 samples costs seconds per figure
-_MAX_PLOT_POINTS = 4000
-
-
-def _envelope(t: np.ndarray, y: np.ndarray, max_points: int = _MAX_PLOT_POINTS) -> tuple[np.ndarray, np.ndarray]:
-    """``(t, y)`` thinned to at most ``max_points`` samples for drawing, keeping each bucket's
-    minimum and maximum (in time order), so no peak, spike or saturation disappears from the
-    plot; the first and last samples are always kept."""
-    n = len(y)
-    if n <= max_points:
-        return t, y
-    buckets = max_points // 2
-    size = -(-n // buckets)
-    pad = buckets * size - n
-    ys = np.concatenate([y, np.full(pad, y[-1])]).reshape(buckets, size)
-    base = np.arange(buckets) * size
-    # NaN-aware: a NaN sample is neither the minimum nor the maximum of its bucket unless all are
-    lo = base + np.nanargmin(np.where(np.isnan(ys).all(axis=1, keepdims=True), 0.0, ys), axis=1)
-    hi = base + np.nanargmax(np.where(np.isnan(ys).all(axis=1, keepdims=True), 0.0, ys), axis=1)
-    keep = np.unique(np.concatenate([[0, n - 1], np.minimum(lo, n - 1), np.minimum(hi, n - 1)]))
-    return t[keep], y[keep]
-
-
-def _png(fig) -> bytes:
-    buffer = io.BytesIO()
-    # no "Software" entry: the PNG then depends on the data, not on the matplotlib version
-    fig.savefig(buffer, format="png", dpi=_PLOT_DPI, metadata={"Software": None})
-    return buffer.getvalue()
-
-
-#: The runs of an overlay, first to last: the first drawn wide and pale underneath, the later ones
-#: thinner and broken on top, so where the runs agree every one of them remains visible.
-_RUN_STYLES = (
-    {"linestyle": "-", "linewidth": 3.4, "alpha": 0.45},
-    {"linestyle": "-", "linewidth": 1.6, "alpha": 0.95},
-    {"linestyle": (0, (5, 3)), "linewidth": 1.6, "alpha": 1.0},
-    {"linestyle": (0, (1, 2)), "linewidth": 1.8, "alpha": 1.0},
-    {"linestyle": (0, (6, 2, 1, 2)), "linewidth": 1.4, "alpha": 1.0},
-)
-
-
-def overlay_plot(t_series: Mapping[str, tuple[np.ndarray, Mapping[str, np.ndarray]]], signals: Sequence[str],
-                 title: str, units: Mapping[str, str] | None = None,
-                 styles: Mapping[str, Mapping] | None = None) -> bytes:
-    """One axis per signal, the runs (``{"MIL-float": (t, {"v": ...}), "SIL": ...}``) overlaid;
-    PNG bytes, 900 px wide, 350 px high for one signal plus 200 px per further one.
-
-    The runs are drawn in the mapping's order, each later one on top, thinner and dashed: put the
-    reference first and SIL last. ``styles`` gives a run its own matplotlib line style (a
-    tolerance band drawn thin and grey, say). Each axis whose runs differ from the axis above it
-    gets its own legend."""
-    if not signals:
-        raise ValueError("overlay_plot needs at least one signal")
-    units = units or {}
-    fig = _new_figure(_PLOT_HEIGHT_IN + _EXTRA_AXIS_HEIGHT_IN * (len(signals) - 1))
-    axes = fig.subplots(len(signals), 1, sharex=True, squeeze=False)[:, 0]
-    fig.suptitle(title)
-    legend_above: tuple[str, ...] = ()
-    for ax, signal in zip(axes, signals):
-        drawn = False
-        for k, (run, (t, traces)) in enumerate(t_series.items()):
-            if signal not in traces:
-                continue
-            style = {"label": run, **((styles or {}).get(run) or {"color": f"C{k}", **_RUN_STYLES[k % len(_RUN_STYLES)]})}
-            # infinities and NaN (a diverged run) are marked at the axis edge, not drawn
-            draw_trace(ax, np.asarray(t, dtype=float), np.asarray(traces[signal], dtype=float), thin=_envelope,
-                       zorder=2 + k, **style)
-            drawn = True
-        if not drawn:
-            ax.text(0.5, 0.5, f"{signal}: not recorded", transform=ax.transAxes, ha="center", va="center")
-        unit = units.get(signal, "")
-        ax.set_ylabel(f"{signal} [{unit}]" if unit else signal)
-        ax.grid(True, alpha=0.3)
-        labels = tuple(ax.get_legend_handles_labels()[1])
-        if drawn and labels != legend_above:
-            ax.legend(loc="best", fontsize="small")
-            legend_above = labels
-    axes[-1].set_xlabel("t [s]")
-    return _png(fig)
-
-
-def evidence_plot(t: np.ndarray, traces: Mapping[str, np.ndarray], title: str, *,
-                  window: tuple[float, float] | None = None, worst_time: float | None = None,
-                  bounds: Sequence[float] = (), unit: str = "", passed: bool = True,
-                  spans: Sequence[tuple[float, float, str]] = ()) -> bytes:
-    """The signals an assessment read, over time: its window shaded, its bounds as horizontal
-    lines, its worst point marked, green when the check passed and red when it failed; ``spans``
-    are further labelled intervals to shade. PNG bytes, 900 x 350 px."""
-    t = np.asarray(t, dtype=float)
-    fig = _new_figure(_PLOT_HEIGHT_IN)
-    ax = fig.subplots()
-    ax.set_title(title)
-    colour = "tab:green" if passed else "tab:red"
-    if window is not None:
-        ax.axvspan(window[0], window[1], color="tab:blue", alpha=0.08, label="window")
-    for k, (t0, t1, label) in enumerate(spans):  # e.g. a trigger's response deadline
-        ax.axvspan(t0, t1, color=f"C{k + 4}", alpha=0.12, label=label)
-    first = None
-    for k, (name, values) in enumerate(traces.items()):
-        values = np.asarray(values, dtype=float)
-        draw_trace(ax, t, values, thin=_envelope, color=f"C{k}", linewidth=1.5, label=name)
-        first = values if first is None else first
-    for k, bound in enumerate(b for b in bounds if math.isfinite(b)):
-        ax.axhline(bound, color="0.35", linestyle="--", linewidth=1.0,
-                   label="bound" if k == 0 else None)
-    if worst_time is not None and math.isfinite(worst_time):
-        ax.axvline(worst_time, color=colour, linestyle=":", linewidth=1.0)
-        worst_value = float(np.interp(worst_time, t, first)) if first is not None and len(t) else math.nan
-        if abs(worst_value) <= PLOT_MAX:   # (not for an infinite one: the edge marker shows it)
-            # the worst point is on the first trace, the one the assessment's expression leads with
-            ax.plot([worst_time], [worst_value], marker="o", markersize=8,
-                    color=colour, linestyle="none", zorder=5,
-                    label=f"worst, t = {_fmt(worst_time, 's', ascii=True)}")
-    ax.set_xlabel("t [s]")
-    if unit:
-        ax.set_ylabel(f"[{unit}]")
-    ax.grid(True, alpha=0.3)
-    if ax.get_legend_handles_labels()[0]:
-        ax.legend(loc="best", fontsize="small")
-    return _png(fig)

@@ -13,10 +13,14 @@ A requirement with no evidence is *untested*.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 from sil.compare import ComparisonKind
 # re-exported: the report and the tests take the vocabulary from here as well
 from vmodel.vocabulary import ERROR, FAIL, LEVELS, MODES, PASS, VERDICTS, Level, Mode, Verdict
+
+if TYPE_CHECKING:
+    from vmodel.plots import PlotSpec
 
 __all__ = ["PASS", "FAIL", "ERROR", "VERDICTS", "LEVELS", "MODES", "Verdict", "Level", "Mode", "Evidence",
            "CodeLocation", "RequirementRecord", "ComparisonSummary", "ScenarioRun", "ComponentMetrics",
@@ -29,8 +33,8 @@ class Evidence:
 
     ``margin`` is the robustness: how far from violation, in ``unit`` (positive: satisfied with
     that much room; negative: violated by that much). ``worst_time`` is the time of the worst
-    point in the scenario [s], when the check is over a trace. ``plot`` is a PNG (bytes) of the
-    evidence, or None."""
+    point in the scenario [s], when the check is over a trace. ``plot`` is what the evidence plot
+    shows (a :data:`vmodel.plots.PlotSpec`, drawn when the report is written), or None."""
 
     req_id: str
     mode: str                         # a Mode: a run mode, or "model" / "code" / "children"
@@ -42,7 +46,7 @@ class Evidence:
     unit: str = ""
     margin: float | None = None
     worst_time: float | None = None
-    plot: bytes | None = None
+    plot: "PlotSpec | None" = None
     #: the unit of ``measured`` when it differs from the margin's (a trigger-response measures
     #: its response delay in s; its margin is in the response signal's unit)
     measured_unit: str | None = None
@@ -116,7 +120,7 @@ class ScenarioRun:
     t_end: float
     modes: tuple[str, ...]            # the modes that ran
     comparisons: list[ComparisonSummary] = field(default_factory=list)
-    overlay: bytes | None = None      # PNG: MIL-float, MIL-fixed and SIL traces on top of each other
+    overlay: "PlotSpec | None" = None  # MIL-float, MIL-fixed and SIL traces on top of each other
     error: str | None = None          # why a mode could not run
 
 
@@ -146,6 +150,9 @@ class FeatureReport:
     title: str
     requirements: list[RequirementRecord] = field(default_factory=list)
     scenarios: list[ScenarioRun] = field(default_factory=list)
+    #: traced block path -> where the model adds it, "models/cruise_control.py:127"
+    #: (``mbd.diagram.Diagram.source_of``), for the links of the traceability matrix
+    block_sources: dict[str, str] = field(default_factory=dict)
 
     @property
     def untested(self) -> list[RequirementRecord]:

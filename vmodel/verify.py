@@ -47,8 +47,9 @@ from sil.build import build_component, coverage_report, reset_coverage
 from sil.compare import compare_bitexact, compare_tolerance, reader_tolerances
 from vmodel.assessments import BackToBack
 from vmodel.config import DEFAULT_ECUS, load_ecu_map
-from vmodel.report import overlay_plot
+from vmodel.plots import LineStyle, OverlayPlot
 from vmodel.requirements import RequirementSet, component_instances_of, discover, load_feature, load_traces
+from vmodel.sources import block_sources
 from vmodel.verdicts import (CodeLocation, ComparisonSummary, ComponentMetrics,
                              FeatureReport, RequirementRecord, ScenarioRun, VerifyReport)
 from vmodel.vocabulary import SIM_MODE, Mode
@@ -227,7 +228,7 @@ def _run_scenarios(ctx: _Context, rs: RequirementSet, feature: FeatureReport) ->
             run.overlay = _overlay(runs, tolerances, list(sc.plot) if sc.plot else None, f"{rs.feature}: {name}")
 
 
-def _overlay(runs: dict, tolerances: dict | None, signals: list[str] | None, title: str) -> bytes:
+def _overlay(runs: dict, tolerances: dict | None, signals: list[str] | None, title: str) -> OverlayPlot:
     """The runs on top of each other, and below them, for every signal where SIL and MIL-float
     differ, that difference as a fraction of its tolerance (identical traces hide each other;
     within +-1 is within tolerance, whatever the signal's scale)."""
@@ -252,10 +253,11 @@ def _overlay(runs: dict, tolerances: dict | None, signals: list[str] | None, tit
         series["(SIL - MIL-float) / tolerance"] = (sil.time, ratios)
         series["tolerance"] = (sil.time, plus)
         series["-tolerance"] = (sil.time, minus)
-    band = {"color": "0.45", "linestyle": "--", "linewidth": 1.0}
-    return overlay_plot(series, shown, title, units=units,
-                        styles={"(SIL - MIL-float) / tolerance": {"color": "tab:red", "linewidth": 1.0},
-                                "tolerance": band, "-tolerance": {**band, "label": "_nolegend_"}})
+    band = LineStyle("#737373", 1.0, "5 4")
+    # a spec, drawn when the report is written (vmodel.plots.render_all)
+    return OverlayPlot(title, series, shown, units=units,
+                       styles={"(SIL - MIL-float) / tolerance": LineStyle("#d62728", 1.0),
+                               "tolerance": band, "-tolerance": LineStyle("#737373", 1.0, "5 4", legend=False)})
 
 
 # ===================================================================== 5. assessments
@@ -507,6 +509,9 @@ def verify(opts: Options | None = None) -> VerifyReport:
                                 for r in rs.requirements]
         report.features.append(feature)
         _run_scenarios(ctx, rs, feature)
+        # where the model defines each traced block, for the report's links (vmodel.sources)
+        feature.block_sources = block_sources(load_model_module(rs.model), [t for r in rs.requirements
+                                                                             for t in r.traces], _relative)
         _trace_code(ctx, rs, feature)
         _assess(ctx, rs, feature)
     _metrics(ctx)

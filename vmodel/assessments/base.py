@@ -41,14 +41,14 @@ from mbd.errors import ExpressionError, MbdError, RequirementError
 from sil.compare import Comparison
 from vmodel.assessments.measures import Outcome
 from vmodel.expr import Expr, parse_expression
-from vmodel.report import evidence_plot
+from vmodel.plots import Bound, Marker, Series, Span, TracePlot
 from vmodel.verdicts import Evidence, RequirementRecord
 from vmodel.vocabulary import ERROR, FAIL, PASS, RUN_MODES, Mode
 
 __all__ = ["Assessment", "TraceAssessment", "register", "REGISTRY", "kinds", "parse_assessment", "spec",
            "text", "number", "condition", "window", "run_modes", "scenario_names", "fractions", "choice",
            "FieldInput", "Problem", "ModelFacts", "EvaluationContext", "BackToBack", "SourceContext",
-           "YamlLines", "MAX_NUMBER"]
+           "YamlLines", "MAX_NUMBER", "condition_plot"]
 
 #: the largest magnitude of a number in a requirement (a bound, a time): beyond it a number is a typo
 MAX_NUMBER = 1e12
@@ -522,30 +522,126 @@ class TraceAssessment(Assessment):
         return out
 
     # ---------------------------------------------------------------- the plot
+    #: the deciding sample of the plotted condition: the least robust one ("min", an ``always``,
+    #: a trigger-response) or the most robust one ("max", an ``eventually``)
+    plot_decides: ClassVar[str] = "min"
+    #: what the marked point is, when not the deciding sample of the plotted condition itself
+    plot_marker_words: ClassVar[str | None] = None
+    #: whether the plot shows the condition's robustness over time on a secondary axis (the margin
+    #: of a check that decides on it sample by sample)
+    plot_margin: ClassVar[bool] = True
+
     def plotted_condition(self) -> Expr:
-        """The condition whose robustness the evidence plot shows."""
+        """The condition whose bounded quantity and robustness the evidence plot shows."""
         raise NotImplementedError
 
-    def plot_spans(self, t: np.ndarray, env: Mapping[str, np.ndarray], outcome: Outcome
-                   ) -> list[tuple[float, float, str]]:
+    def plot_spans(self, t: np.ndarray, env: Mapping[str, np.ndarray], outcome: Outcome) -> list[Span]:
         """Labelled intervals to shade on the plot (none by default)."""
         return []
 
-    def plot(self, rid: str, mode: str, t: np.ndarray, env: Mapping[str, np.ndarray], units: Mapping[str, str],
-             outcome: Outcome) -> bytes:
-        """The robustness of :meth:`plotted_condition` over time: 0 is the boundary of violation."""
-        cond = self.plotted_condition()
-        traces = {f"margin of {cond}": cond.robustness(env, t)}
-        unit = next((units.get(n) or "" for n in sorted(cond.names) if units.get(n)), "")
-        return self.draw(rid, mode, t, traces, outcome, bounds=[0.0], unit=unit,
-                         spans=self.plot_spans(t, env, outcome))
-
-    def draw(self, rid: str, mode: str, t: np.ndarray, traces: Mapping[str, np.ndarray], outcome: Outcome, *,
-             bounds: Sequence[float], unit: str, spans: Sequence[tuple[float, float, str]] = ()) -> bytes:
+    def plot_title(self, rid: str, mode: str) -> str:
         where = f" {self.scenario}" if self.scenario else ""
-        return evidence_plot(t, traces, f"{rid} [{Mode(mode).label}]{where}: {self.kind}",
-                             window=getattr(self, "window", None), worst_time=outcome.worst_time, bounds=bounds,
-                             unit=unit, spans=spans, passed=outcome.passed and not getattr(outcome, "vacuous", False))
+        return f"{rid} [{Mode(mode).label}]{where}: {self.kind}"
+
+    def plot(self, rid: str, mode: str, t: np.ndarray, env: Mapping[str, np.ndarray], units: Mapping[str, str],
+             outcome: Outcome) -> TracePlot:
+        """The plotted condition's quantity against its bounds, its deciding point marked, its
+        robustness on the secondary axis (:func:`condition_plot`)."""
+        return condition_plot(self.plot_title(rid, mode), self.plotted_condition(), t, env, units, outcome,
+                              window=getattr(self, "window", None), decides=self.plot_decides,
+                              shade_violations=self.plot_decides == "min" and self.kind == "always",
+                              spans=self.plot_spans(t, env, outcome), marker_words=self.plot_marker_words,
+                              margin=self.plot_margin)
+
+
+def _bounded_form(cond: Expr) -> tuple[Expr, list[tuple[str, float]]] | None:
+    """The quantity a condition bounds and its bounds ``[("max", 1.0)]``: one comparison with a
+    number (``abs(v - v_ref) < 1``), or a range of one quantity (``0 <= u <= 1``); None for any
+    other condition (its robustness is then what the plot shows)."""
+    form = cond.bounded_quantity()
+    if form is not None:
+        return form[0], [(form[1], form[2])]
+    quantity = cond.ranged_quantity()
+    if quantity is None:
+        return None
+    sides = []
+    for operand in getattr(cond.root, "operands", ()):
+        one = Expr(operand.text(), operand).bounded_quantity()
+        if one is not None:
+            sides.append((one[1], one[2]))
+    return quantity, sides
+
+
+def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """The maximal runs of True in ``mask`` as (first, last) index pairs."""
+    edges = np.diff(np.concatenate(([0], mask.astype(np.int8), [0])))
+    return list(zip(np.flatnonzero(edges == 1).tolist(), (np.flatnonzero(edges == -1) - 1).tolist()))
+
+
+#: at most this many violation intervals are shaded (the first ones); the rest are merged into one
+_MAX_SHADED = 200
+
+
+def condition_plot(title: str, cond: Expr, t: np.ndarray, env: Mapping[str, np.ndarray], units: Mapping[str, str],
+                   outcome: Outcome, *, window: tuple[float, float] | None = None, decides: str = "min",
+                   shade_violations: bool = False, spans: Sequence[Span] = (),
+                   marker_words: str | None = None, margin: bool = True) -> TracePlot:
+    """The evidence plot of a condition over a trace (:class:`vmodel.plots.TracePlot`).
+
+    The first series is the quantity that ``cond`` bounds, with the bounds as lines (for a
+    condition that bounds no single quantity, its robustness against 0). The marker is at the
+    deciding sample: the least robust one in the window (``decides="min"``; "tightest" when the
+    check passed, "violation" when not) or the most robust (``"max"``, "best"), at the time the
+    outcome reports when it has one. The margin series (with ``margin``) is the robustness at every sample, in the
+    unit of the quantity, and the marker's label gives the outcome's margin (``marker_words``
+    names the point instead of "tightest" and the like); with ``shade_violations`` every run of samples in the window where
+    ``cond`` is false is shaded."""
+    t = np.asarray(t, dtype=np.float64)
+    rob = np.asarray(cond.robustness(env, t), dtype=np.float64)
+    unit = unit_of(cond, units)
+    form = _bounded_form(cond)
+    series: list[Series]
+    bounds: list[Bound]
+    margin_series: Series | None = Series(f"margin of {cond}", t, rob, role="margin") if margin else None
+    if form is not None:
+        quantity, sides = form
+        y = np.broadcast_to(np.asarray(quantity.value(env, t), dtype=np.float64), t.shape)
+        series = [Series(str(quantity), t, y)]
+        bounds = [Bound(b, f"bound: {quantity} {'<' if side == 'max' else '>'} {b:g}") for side, b in sides]
+    else:
+        y = rob
+        series = [Series(f"robustness of {cond}", t, rob)]
+        bounds = [Bound(0.0, "boundary of violation (robustness 0)")]
+        margin_series = None                    # the first series is the margin already
+    mask = np.ones(t.shape, dtype=bool)
+    if window is not None:
+        mask = (t >= window[0] - 1e-9) & (t <= window[1] + 1e-9)
+    marker = None
+    if outcome.worst_time is not None and math.isfinite(outcome.worst_time) and t.size:
+        k = int(np.argmin(np.abs(t - outcome.worst_time)))
+    elif mask.any():
+        idx = np.flatnonzero(mask)
+        k = int(idx[np.argmin(rob[mask]) if decides == "min" else np.argmax(rob[mask])])
+    else:
+        k = -1
+    if k >= 0:
+        kind = "best" if decides == "max" else ("tightest" if outcome.passed else "violation")
+        words = marker_words or {"best": "most robust", "tightest": "tightest",
+                                 "violation": "worst violation"}[kind]
+        margin_text = f"{outcome.margin:.4g}{' ' + unit if unit else ''}"
+        marker = Marker(float(t[k]), float(y[k]), f"{words}: t = {t[k]:.4g} s, margin {margin_text}", kind)
+    shaded: list[Span] = []
+    if window is not None:
+        shaded.append(Span(window[0], window[1], f"window [{window[0]:g}, {window[1]:g}] s", "window"))
+    if shade_violations:
+        bad = mask & ~np.asarray(np.broadcast_to(cond.value(env, t), t.shape), dtype=bool)
+        runs = _runs(bad)
+        if len(runs) > _MAX_SHADED:
+            runs = runs[:_MAX_SHADED - 1] + [(runs[_MAX_SHADED - 1][0], runs[-1][1])]
+        for n, (a, b) in enumerate(runs):
+            shaded.append(Span(float(t[a]), float(t[b]), "violated" if n == 0 else "_nolegend_", "violation"))
+    return TracePlot(title, series, passed=outcome.passed and not outcome.vacuous, unit=unit, bounds=bounds,
+                     marker=marker, spans=shaded + list(spans), margin=margin_series, margin_unit=unit)
 
 
 def unit_of(expr: Expr, units: Mapping[str, str]) -> str:

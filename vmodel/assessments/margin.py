@@ -1,8 +1,9 @@
 """``margin``: a frequency-domain margin of a loop of the model, linearized at an operating point."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
-from typing import Callable, Iterator
+from typing import Any, Callable, Iterator
 
 import numpy as np
 
@@ -10,7 +11,8 @@ from mbd.errors import MbdError, RequirementError
 from mbd.scenario import loops_of, raised
 from vmodel.assessments.base import (Assessment, EvaluationContext, ModelFacts, Problem, bound_text, choice,
                                      number, register, spec, text, unknown_scenario)
-from vmodel.assessments.measures import MARGIN_METRICS, assess_margin
+from vmodel.assessments.measures import MARGIN_METRICS, assess_margin, loop_margins
+from vmodel.plots import LoopPlot
 from vmodel.verdicts import Evidence
 from vmodel.vocabulary import Mode
 
@@ -68,4 +70,25 @@ class Margin(Assessment):
         ev = self.evidence_from(rid, Mode.MODEL, o, f"{self.scenario} at {self.at:g} s")
         point = ", ".join(f"{n} = {x:.4g}" for n, x in op.items())
         ev.detail = f"{ev.detail} (linearized at t = {result.time[k]:g} s of MIL-float: {point})"
+        if ctx.plots and self.metric in ("gain_margin", "phase_margin", "bandwidth"):
+            ev.plot = self.loop_plot(rid, loop, o.passed, f"{self.scenario} at {result.time[k]:g} s")
         return [ev]
+
+    def loop_plot(self, rid: str, loop: Any, passed: bool, where: str) -> LoopPlot:
+        """The Bode and Nyquist plot of ``loop`` (:class:`vmodel.plots.LoopPlot`): its frequency
+        response from python-control (``control.frequency_response``) on a grid from two decades
+        below the lowest crossover to the Nyquist frequency of a discrete loop (two decades above
+        the highest crossover of a continuous one), and its margins (:func:`loop_margins`)."""
+        import control  # lazy: see vmodel.assessments.measures
+
+        lm = loop_margins(loop)
+        crossings = [w for w in (lm.gain_crossover, lm.phase_crossover) if math.isfinite(w) and w > 0]
+        low = min(crossings, default=1.0) / 100.0
+        dt = float(loop.dt) if loop.isdtime() and loop.dt not in (True, None) else None
+        high = math.pi / dt if dt else max(crossings, default=1.0) * 100.0
+        omega = np.logspace(math.log10(min(low, high / 1e3)), math.log10(high), 800)
+        response = np.asarray(control.frequency_response(loop, omega).complex, dtype=complex).reshape(-1)
+        bound = self.minimum if self.minimum is not None else self.maximum
+        return LoopPlot(f"{rid} [model] {where}: loop {self.loop}, {self.metric.replace('_', ' ')}", omega, response,
+                        lm.gain_margin_db, lm.phase_margin_deg, lm.gain_crossover, lm.phase_crossover,
+                        self.metric, passed, limit=bound, dt=dt)

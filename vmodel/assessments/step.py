@@ -1,6 +1,7 @@
 """``step``: one step-response metric of a signal against bounds."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Callable, Iterator, Mapping
 
@@ -10,6 +11,7 @@ from mbd.errors import RequirementError
 from vmodel.assessments.base import (ModelFacts, Problem, TraceAssessment, bound_text, choice, fractions, number,
                                      register, spec, text)
 from vmodel.assessments.measures import STEP_METRICS, Outcome, assess_step
+from vmodel.plots import Bound, Deadline, Marker, Series, TracePlot
 
 
 @register("step")
@@ -59,17 +61,48 @@ class Step(TraceAssessment):
                            rise_limits=self.rise, **({"y_final": reference} if reference is not None else {}))
 
     def plot(self, rid: str, mode: str, t: np.ndarray, env: Mapping[str, np.ndarray], units: Mapping[str, str],
-             outcome: Outcome) -> bytes:
-        """The signal and its reference; the settling band, or the overshoot limit."""
-        traces = {n: env[n] for n in (self.signal, self.reference) if n}
-        y = env[self.signal]
+             outcome: Outcome) -> TracePlot:
+        """The signal and its reference, with what the metric is measured against: the settling
+        band and the settling deadline (``at + max``), the overshoot or undershoot limit, the
+        rise deadline, the steady-state band; the metric's point marked (the peak, the settling
+        instant, the end of the rise)."""
+        t = np.asarray(t, dtype=np.float64)
+        y = np.asarray(env[self.signal], dtype=np.float64)
+        unit = units.get(self.signal) or ""
+        series = [Series(self.signal, t, y)]
+        if self.reference:
+            series.append(Series(self.reference, t, np.asarray(env[self.reference], dtype=np.float64), "reference"))
         before = t <= self.at
         y0 = float(y[before][-1]) if before.any() else float(y[0])
         target = float(env[self.reference][-1]) if self.reference else float(y[-1])
         step = abs(target - y0)
-        bounds: list[float] = []
+        up = 1.0 if target >= y0 else -1.0
+        bounds: list[Bound] = []
+        deadlines: list[Deadline] = []
+        band = None
+        what = STEP_METRICS[self.metric][0]
         if self.metric == "settling_time":
-            bounds = [target - self.band * step, target + self.band * step]
+            band = (target - self.band * step, target + self.band * step, f"settling band ±{self.band:.0%} of the step")
+        elif self.metric == "steady_state_error" and self.maximum is not None:
+            band = (target - self.maximum, target + self.maximum, f"|steady-state error| ≤ {self.maximum:g}")
         elif self.metric == "overshoot" and self.maximum is not None:
-            bounds = [target + np.sign(target - y0) * self.maximum / 100.0 * step]
-        return self.draw(rid, mode, t, traces, outcome, bounds=bounds, unit=units.get(self.signal) or "")
+            bounds.append(Bound(target + up * self.maximum / 100.0 * step, f"overshoot limit {self.maximum:g} %"))
+        elif self.metric == "undershoot" and self.maximum is not None:
+            bounds.append(Bound(y0 - up * self.maximum / 100.0 * step, f"undershoot limit {self.maximum:g} %"))
+        elif self.metric == "peak":
+            bounds += [Bound(b, f"peak {side} {b:g}") for side, b in (("≥", self.minimum), ("≤", self.maximum))
+                       if b is not None]
+        if self.metric in ("settling_time", "rise_time", "peak_time"):
+            for side, limit in (("at least", self.minimum), ("at most", self.maximum)):
+                if limit is not None:
+                    deadlines.append(Deadline(self.at + limit, f"{what} {side} {limit:g} s (t = {self.at + limit:g} s)"))
+        deadlines.append(Deadline(self.at, f"step at {self.at:g} s"))
+        marker = None
+        if outcome.worst_time is not None and math.isfinite(outcome.worst_time):
+            k = int(np.argmin(np.abs(t - outcome.worst_time)))
+            measured = "" if outcome.measured is None else f" {outcome.measured:.4g}" + \
+                (f" {outcome.unit}" if outcome.unit else "")
+            marker = Marker(float(t[k]), float(y[k]), f"{what}{measured} (t = {t[k]:.4g} s)",
+                            "measured" if outcome.passed else "violation")
+        return TracePlot(self.plot_title(rid, mode), series, passed=outcome.passed, unit=unit, bounds=bounds,
+                         band=band, marker=marker, deadlines=deadlines)

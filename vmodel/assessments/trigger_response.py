@@ -2,13 +2,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Mapping
+from typing import ClassVar, Mapping
 
 import numpy as np
 
 from vmodel.assessments.base import TraceAssessment, condition, number, register, spec, unit_of, window
 from vmodel.assessments.measures import Outcome, assess_trigger_response, trigger_response_events
 from vmodel.expr import Expr
+from vmodel.plots import Span
 from vmodel.verdicts import Evidence
 
 
@@ -39,20 +40,26 @@ class TriggerResponse(TraceAssessment):
     def adjust(self, ev: Evidence) -> None:
         ev.measured_unit = "s"                    # the longest response delay
 
+    #: the marked point is the trigger whose response came latest (the outcome's worst time)
+    plot_marker_words: ClassVar[str | None] = "worst trigger"
+    #: (the response's robustness over the whole trace is not what decides: its value after each
+    #: trigger is, and the spans show that)
+    plot_margin: ClassVar[bool] = False
+
     def plotted_condition(self) -> Expr:
         # (the trigger's own robustness is in its own units; the worst point marks its event)
         return self.response
 
-    def plot_spans(self, t: np.ndarray, env: Mapping[str, np.ndarray], outcome: Outcome
-                   ) -> list[tuple[float, float, str]]:
+    def plot_spans(self, t: np.ndarray, env: Mapping[str, np.ndarray], outcome: Outcome) -> list[Span]:
         """The worst trigger's response deadline, and when it was answered and held."""
         if outcome.worst_time is None:
             return []
         t0 = outcome.worst_time
-        spans = [(t0, t0 + self.within, f"response due (worst trigger at {t0:g} s, {self.within:g} s)")]
+        spans = [Span(t0, t0 + self.within, f"response due (worst trigger at {t0:g} s, within {self.within:g} s)",
+                      "deadline")]
         events = trigger_response_events(t, self.trigger, self.response, env, self.within, self.hold, self.window)
         k = int(np.argmin(np.abs(events.times - t0)))
         if np.isfinite(events.delays[k]):
             start = t0 + float(events.delays[k])
-            spans.append((start, start + self.hold, f"answered at {start:g} s, held {self.hold:g} s"))
+            spans.append(Span(start, start + self.hold, f"answered at {start:g} s, held {self.hold:g} s", "hold"))
         return spans

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Mapping
+from typing import ClassVar, Mapping
 
 import numpy as np
 
@@ -38,6 +38,8 @@ class Always(_WindowAssessment):
 @dataclass(frozen=True, kw_only=True)
 class Eventually(_WindowAssessment):
     """``expr`` holds at some sample of the window (:func:`~vmodel.assessments.assess_eventually`)."""
+
+    plot_decides: ClassVar[str] = "max"      # the plot marks the best sample, the one that decides
 
     def outcome(self, t: np.ndarray, env: Mapping[str, np.ndarray], units: Mapping[str, str]) -> Outcome:
         return assess_eventually(t, self.expr, env, self.window, unit=unit_of(self.expr, units))
