@@ -119,6 +119,9 @@ class TracePlot:
     #: the robustness of the condition over time (secondary axis, right), in ``margin_unit``
     margin: Series | None = None
     margin_unit: str = ""
+    #: a close-up drawn beside the plot, ``(t0, t1, y0, y1)``: where a small excess decides the
+    #: check (a 0.05 % overshoot of a 5 m/s step is invisible at the scale of the step)
+    zoom: tuple[float, float, float, float] | None = None
 
 
 @dataclass(eq=False)
@@ -257,8 +260,10 @@ def _tick_text(x: float, ticks: Sequence[float]) -> str:
     step = min((abs(b - a) for a, b in zip(ticks, ticks[1:])), default=abs(x) or 1.0)
     if step >= 1e5 or (abs(x) < 1e-3 and x != 0) or abs(x) >= 1e6:
         return f"{x:.3g}"
-    decimals = max(0, -math.floor(math.log10(step) + 1e-9)) + (1 if f"{step:.3g}".rstrip("0").endswith("25") or
-                                                                 f"{step:.3g}".endswith("2.5") else 0)
+    exponent = math.floor(math.log10(step) + 1e-9)
+    decimals = max(0, -exponent)
+    if exponent < 1 and abs(step / 10.0 ** exponent - 2.5) < 1e-6:
+        decimals += 1                            # 0.25, 2.5: one digit more than the power of ten
     return f"{x:.{decimals}f}"
 
 
@@ -522,7 +527,9 @@ _SPAN_STYLE = {"window": (_BLUE, 0.07), "violation": (_RED, 0.20), "deadline": (
 
 def _draw_trace_plot(p: TracePlot, salt: str) -> str:
     right = 86.0 if p.margin is not None else _RIGHT
-    plot_w = _WIDTH - _LEFT - right
+    full_w = _WIDTH - _LEFT - right
+    zoom_w = 0.0 if p.zoom is None else round(full_w * 0.36)
+    plot_w = full_w - (zoom_w + 74 if zoom_w else 0)
     plot_h = _HEIGHT_IN * _DPI - _TOP - 44
     styles = []
     for k, s in enumerate(p.series):
@@ -544,16 +551,7 @@ def _draw_trace_plot(p: TracePlot, salt: str) -> str:
     svg = _Svg(_WIDTH, 0, salt)
     ax = _Axes(svg, _LEFT, _TOP, plot_w, plot_h, xlim, ylim)
     svg.text(_LEFT, 20, p.title, size=14, weight="600")
-    shaded_kinds = set()
-    for sp in p.spans:
-        colour, alpha = _SPAN_STYLE.get(sp.kind, ("#8c959f", 0.1))
-        ax.vspan(sp.t0, sp.t1, colour, alpha)
-        if not sp.label.startswith("_") and (sp.kind, sp.label) not in shaded_kinds:
-            shaded_kinds.add((sp.kind, sp.label))
-            context.append((sp.label, "patch", colour, None))
-    if p.band is not None:
-        ax.hspan(p.band[0], p.band[1], _GREEN, 0.12)
-        limits.append((p.band[2], "patch", _GREEN, None))
+    _shade(ax, p, context, limits)
     ax.frame(xlabel="t [s]", ylabel=_ylabel(p))
     mlim = (0.0, 1.0)
     if p.margin is not None:
@@ -564,34 +562,65 @@ def _draw_trace_plot(p: TracePlot, salt: str) -> str:
         if ax.y <= y0 <= ax.y + ax.h:
             svg.line(ax.x, y0, ax.x + ax.w, y0, LineStyle(_PURPLE, 0.9, "2 3", 0.8))
         ax.right_axis(mlim, f"margin [{p.margin_unit}]" if p.margin_unit else "margin", _PURPLE)
-    for s, style in zip(p.series, styles):
-        _trace(ax, s.t, s.y, s.label, style, lines)
-    for b in finite_bounds:
-        style = LineStyle(_RED, 1.4, "7 4")
-        ax.hline(b.value, style)
-        limits.append((b.label, "line", _RED, style))
-    for d in p.deadlines:
-        style = LineStyle(_RED if "step at" not in d.label else _GREY, 1.4, "8 3 2 3")
-        ax.vline(d.t, style)
-        limits.append((d.label, "line", style.color, style))
-    if p.marker is not None and math.isfinite(p.marker.t) and math.isfinite(p.marker.y) \
-            and abs(p.marker.y) <= PLOT_MAX:
-        m = p.marker
-        colour = _RED if m.kind == "violation" else _colour(p.passed)
-        x, y = float(ax.px(m.t)), float(ax.py(m.y))
-        svg.line(x, ax.y, x, ax.y + ax.h, LineStyle(colour, 1.0, "2 3", 0.9))
-        svg.circle(x, y, 7, colour, width=2.4)
-        if p.margin is not None:
-            # the same instant on the margin curve: the margin the evidence reports
-            k = int(np.argmin(np.abs(np.asarray(p.margin.t, dtype=np.float64) - m.t)))
-            value = float(np.asarray(p.margin.y, dtype=np.float64)[k])
-            if math.isfinite(value):
-                svg.circle(x, float(np.clip(ax.py(value, mlim), ax.y, ax.y + ax.h)), 4, _PURPLE, fill=_PURPLE)
-        limits.append((m.label, "circle", colour, None))
+    _content(ax, p, styles, lines, limits)
+    if p.marker is not None and p.margin is not None and math.isfinite(p.marker.t):
+        # the same instant on the margin curve: the margin the evidence reports
+        k = int(np.argmin(np.abs(np.asarray(p.margin.t, dtype=np.float64) - p.marker.t)))
+        value = float(np.asarray(p.margin.y, dtype=np.float64)[k])
+        if math.isfinite(value):
+            svg.circle(float(ax.px(p.marker.t)), float(np.clip(ax.py(value, mlim), ax.y, ax.y + ax.h)), 4, _PURPLE,
+                       fill=_PURPLE)
+    if p.zoom is not None:
+        t0, t1, y0, y1 = p.zoom
+        zx = ax.x + ax.w + 74
+        zoom = _Axes(svg, zx, _TOP, zoom_w, plot_h, (t0, t1), (y0, y1))
+        _shade(zoom, p, [], [])
+        zoom.frame(xlabel="t [s]")
+        _content(zoom, p, styles, [], [])
+        svg.rect(zx, _TOP, zoom_w, plot_h, "none", stroke="#57606a")
+        svg.text(zx + 6, _TOP + 16, "close-up", size=11, color="#57606a", weight="600")
     legend = lines + limits + context
     used = _legend(svg, _LEFT, _TOP + plot_h + 42, _WIDTH - _LEFT - _RIGHT, legend)
     svg.height = _TOP + plot_h + 48 + used
     return svg.document()
+
+
+def _shade(ax: _Axes, p: TracePlot, context: list[_Entry], limits: list[_Entry]) -> None:
+    """The spans and the band of a trace plot (under everything else)."""
+    seen = set()
+    for sp in p.spans:
+        colour, alpha = _SPAN_STYLE.get(sp.kind, ("#8c959f", 0.1))
+        ax.vspan(sp.t0, sp.t1, colour, alpha)
+        if not sp.label.startswith("_") and (sp.kind, sp.label) not in seen:
+            seen.add((sp.kind, sp.label))
+            context.append((sp.label, "patch", colour, None))
+    if p.band is not None:
+        ax.hspan(p.band[0], p.band[1], _GREEN, 0.12)
+        limits.append((p.band[2], "patch", _GREEN, None))
+
+
+def _content(ax: _Axes, p: TracePlot, styles: Sequence[LineStyle], lines: list[_Entry], limits: list[_Entry]) -> None:
+    """The series, bounds, deadlines and marker of a trace plot on ``ax``."""
+    for s, style in zip(p.series, styles):
+        _trace(ax, s.t, s.y, s.label, style, lines)
+    for b in p.bounds:
+        if math.isfinite(b.value):
+            style = LineStyle(_RED, 1.4, "7 4")
+            ax.hline(b.value, style)
+            limits.append((b.label, "line", _RED, style))
+    for d in p.deadlines:
+        style = LineStyle(_RED if "step at" not in d.label else _GREY, 1.4, "8 3 2 3")
+        ax.vline(d.t, style)
+        limits.append((d.label, "line", style.color, style))
+    m = p.marker
+    if m is not None and math.isfinite(m.t) and math.isfinite(m.y) and abs(m.y) <= PLOT_MAX:
+        colour = _RED if m.kind == "violation" else _colour(p.passed)
+        x, y = float(ax.px(m.t)), float(ax.py(m.y))
+        if ax.x - 1 <= x <= ax.x + ax.w + 1:
+            ax.svg.line(x, ax.y, x, ax.y + ax.h, LineStyle(colour, 1.0, "2 3", 0.9))
+            if ax.y - 1 <= y <= ax.y + ax.h + 1:
+                ax.svg.circle(x, y, 7, colour, width=2.4)
+        limits.append((m.label, "circle", colour, None))
 
 
 def _ylabel(p: TracePlot) -> str:

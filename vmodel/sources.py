@@ -98,6 +98,7 @@ table.src {{ border-collapse: collapse; width: 100%; }}
 table.src td {{ padding: 0 12px; vertical-align: top; white-space: pre; }}
 td.n {{ text-align: right; color: #8c959f; user-select: none; width: 1%; border-right: 1px solid #d0d7de; }}
 td.n a {{ color: inherit; text-decoration: none; }}
+tr {{ scroll-margin-top: 48px; }}     /* a #L<n> target is not hidden under the sticky header */
 tr.cited td {{ background: #fff8c5; }}
 tr:target td {{ background: #ffd33d; }}
 tr:target td.n {{ color: #1f2328; font-weight: 700; }}

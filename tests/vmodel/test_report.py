@@ -2,40 +2,55 @@
 and the terminal table, checked against counts computed from the report data itself."""
 from __future__ import annotations
 
-import io
 import re
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
-import matplotlib.image
 import numpy as np
 import pytest
 
 import mbd.files
 from vmodel import report as report_mod
 from mbd.errors import MbdError
-from vmodel.report import (ReportFiles, _fmt, evidence_plot, overlay_plot, render_verdict_table,
-                        write_report)
+from vmodel.plots import (Bound, Marker, OverlayPlot, PlotSpec, Series, Span, TracePlot, envelope,
+                          render_svg, MAX_PLOT_POINTS)
+from vmodel.report import ReportFiles, _fmt, render_verdict_table, write_report
 from vmodel.verdicts import (ERROR, FAIL, PASS, CodeLocation, ComparisonSummary, ComponentMetrics,
                           Evidence, FeatureReport, RequirementRecord, ScenarioRun, VerifyReport)
 
-PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 SCRIPT = "<script>alert('x')</script>"
+SVG = "{http://www.w3.org/2000/svg}"
 
 
 @pytest.fixture(scope="module")
-def plots() -> dict[str, bytes]:
+def plots() -> dict[str, PlotSpec]:
     t = np.linspace(0.0, 10.0, 201)
     v = 1.0 - np.exp(-t)
-    overlay = overlay_plot({"MIL-float": (t, {"v": v, "u": 0.5 * v}),
-                            "MIL-fixed": (t, {"v": v, "u": 0.5 * v}),
-                            "SIL": (t, {"v": v, "u": 0.5 * v})},
-                           ["v", "u"], "hill_4deg", units={"v": "m/s"})
-    passed = evidence_plot(t, {"v": v}, "CC-SYS-001 [sil]", window=(2.0, 8.0), worst_time=2.0,
-                           bounds=(0.0, 1.2), unit="m/s", passed=True)
-    failed = evidence_plot(t, {"v": v, "v_ref": np.ones_like(t)}, "CC-SW-001 [mil-fixed]",
-                           window=(0.0, 5.0), worst_time=0.0, bounds=(0.5, float("inf")),
-                           unit="m/s", passed=False)
+    overlay = OverlayPlot("hill_4deg", {"MIL-float": (t, {"v": v, "u": 0.5 * v}),
+                                        "MIL-fixed": (t, {"v": v, "u": 0.5 * v}),
+                                        "SIL": (t, {"v": v, "u": 0.5 * v})},
+                          ["v", "u"], units={"v": "m/s"})
+    passed = TracePlot("CC-SYS-001 [sil]", [Series("v", t, v)], passed=True, unit="m/s",
+                       bounds=[Bound(1.2, "bound: v < 1.2")], marker=Marker(2.0, float(v[40]), "tightest", "tightest"),
+                       spans=[Span(2.0, 8.0, "window [2, 8] s", "window")], margin=Series("margin", t, 1.2 - v, "margin"))
+    failed = TracePlot("CC-SW-001 [mil-fixed]", [Series("v", t, v), Series("v_ref", t, np.ones_like(t), "reference")],
+                       passed=False, unit="m/s", bounds=[Bound(0.5, "bound: v < 0.5")],
+                       marker=Marker(5.0, float(v[100]), "worst violation", "violation"))
     return {"overlay": overlay, "passed": passed, "failed": failed}
+
+
+#: the project files the hand-built report cites, by name: number of lines
+PROJECT_FILES = {"generated_c/adas/cruise_ctrl.c": 80, "generated_c/chassis/lane_ctrl.c": 40,
+                 "requirements/cruise_control.yaml": 40, "requirements/lane_keep.yaml": 12,
+                 "models/cruise_control.py": 130}
+
+
+def make_project(root: Path) -> Path:
+    for name, lines in PROJECT_FILES.items():
+        (root / name).parent.mkdir(parents=True, exist_ok=True)
+        (root / name).write_text("".join(f"/* line {n} <&> */\n" if name.endswith(".c") else f"# line {n}\n"
+                                         for n in range(1, lines + 1)))
+    return root
 
 
 def _loc(function: str, line: int) -> CodeLocation:
@@ -46,7 +61,8 @@ def make_report(plots: dict[str, bytes]) -> VerifyReport:
     """Two features; requirements on three levels with parents; pass, fail, error and untested;
     comparisons that match and differ; a scenario that could not run; a stale ECU."""
     cruise = FeatureReport("cruise_control", "models.cruise_control", "requirements/cruise_control.yaml",
-                           "Cruise control")
+                           "Cruise control", block_sources={"cruise_ctrl": "models/cruise_control.py:127",
+                                                            "cruise_ctrl/pi": "models/cruise_control.py:110"})
     cruise.requirements = [
         RequirementRecord("CC-SYS-001", "The vehicle holds the set speed within 1 m/s on a 4 degree hill.",
                           "system", None, "comfort", ("cruise_ctrl",), "hill_4deg: always[2, 8] abs(v - v_ref) < 1",
@@ -113,7 +129,7 @@ def report(plots) -> VerifyReport:
 
 @pytest.fixture
 def files(report, tmp_path) -> ReportFiles:
-    return write_report(report, tmp_path / "report", root=tmp_path)
+    return write_report(report, tmp_path / "report", root=make_project(tmp_path))
 
 
 def _section(html: str, section_id: str) -> str:
@@ -149,21 +165,27 @@ def test_files_exist(files, tmp_path):
         assert path.is_file() and path.parent == files.out_dir
     assert files.images.is_dir()
     # two evidence plots and the overlay; the SIL pass of CC-SW-001 has no plot
-    assert len(list(files.images.glob("*.png"))) == 4
+    assert len(list(files.images.glob("*.svg"))) == 4
     assert sorted(p.name for p in files.out_dir.iterdir()) == [".mbd-report", "img", "index.html", "junit.xml",
-                                                              "report.md"]
+                                                              "report.md", "src"]
+    # every cited project file has its page
+    pages = sorted(p.relative_to(files.out_dir / "src").as_posix() for p in (files.out_dir / "src").rglob("*.html"))
+    assert pages == sorted(f"{name}.html" for name in PROJECT_FILES)
 
 
 def test_html_is_self_contained(files):
     html = files.index_html.read_text(encoding="utf-8")
     assert 'src="http' not in html and "src='http" not in html
     assert not re.search(r'(src|href)="(https?:)?//', html)
-    assert "<link" not in html and "@import" not in html and "url(" not in html
+    assert "<link" not in html and "@import" not in html
+    assert not re.search(r"url\((?!#)", html)  # only the plots' own clip paths, in the page
     assert "<script" not in html.lower()  # no scripts at all, and the user's one is escaped
-    images = re.findall(r'<img src="([^"]+)"', html)
-    assert images and all(src.startswith("data:image/png;base64,") for src in images)
-    # each plot once: thumbnails enlarge in place instead of being embedded twice
-    assert len(images) == 4
+    assert "<img" not in html
+    # each plot once, inline, as an SVG document that parses
+    svgs = re.findall(r"<svg .*?</svg>", html, re.S)
+    assert len(svgs) == 4
+    for svg in svgs:
+        assert ET.fromstring(svg).tag == f"{SVG}svg"
 
 
 def test_user_text_is_escaped(files):
@@ -202,15 +224,23 @@ def test_traceability_matrix_has_every_requirement_with_its_code(files, report):
             for loc in req.code:
                 assert f"{loc.file}:{loc.line}" in matrix
                 assert f"{loc.function}()" in matrix
-                # with a root, file:line links to the file relative to the report
-                assert f'href="../{loc.file}"' in matrix
-                assert f"](../{loc.file}#L{loc.line})" in md
+                # with a root, file:line links to the line of the report's copy of the file
+                assert f'href="src/{loc.file}.html#L{loc.line}"' in matrix
+                assert f"](src/{loc.file}.html#L{loc.line})" in md
             for block in req.traces:
                 assert f"<code>{block}</code>" in matrix
+                if block in feature.block_sources:
+                    file, line = feature.block_sources[block].split(":")
+                    assert f'<a href="src/{file}.html#L{line}" title="defined at {file}:{line}"><code>{block}</code>' \
+                        in matrix
             for ev in req.evidence:
-                assert ev.detail.split("\x1b")[0].replace("<", "&lt;").replace(">", "&gt;") in matrix
-    # the evidence plot thumbnails are in the matrix
-    assert matrices[0].count("data:image/png;base64,") == 3
+                assert f"{ev.mode}" in matrix
+    # the details and plots are in the detail section, not the matrix
+    assert "<svg" not in matrices[0]
+    details = "".join(re.findall(r'<section id="[^"]*-detail">(.*?)</section>\s*</section>', html, re.S))
+    for req in report.evidence:
+        assert req.detail.split("\x1b")[0].replace("<", "&lt;").replace(">", "&gt;") in details
+    assert details.count("<svg") == 3
 
 
 def test_v_model_follows_parent_links(files, report):
@@ -454,57 +484,64 @@ def test_fmt(value, unit, kwargs, expected):
     assert _fmt(value, unit, **kwargs) == expected
 
 
-def _colour_pixels(png: bytes, rgb: tuple[int, int, int], tol: int = 12) -> int:
-    image = (matplotlib.image.imread(io.BytesIO(png))[..., :3] * 255).round()
-    return int(np.all(np.abs(image - np.array(rgb)) <= tol, axis=-1).sum())
+def _paths(svg: str) -> list[ET.Element]:
+    """The drawn lines of an SVG plot (polylines are paths with a stroke and no fill)."""
+    return [e for e in ET.fromstring(svg).iter(f"{SVG}path") if e.get("fill") == "none"]
 
 
-def test_plots_are_png_of_the_documented_size(plots):
-    for name, png in plots.items():
-        assert png.startswith(PNG_SIGNATURE), name
-    assert matplotlib.image.imread(io.BytesIO(plots["passed"])).shape[:2] == (350, 900)
-    # the overlay has two signals: one axis each, 200 px more than a single one
-    assert matplotlib.image.imread(io.BytesIO(plots["overlay"])).shape[:2] == (550, 900)
+def test_plots_are_svg_documents_960_px_wide(plots):
+    for name, spec in plots.items():
+        root = ET.fromstring(render_svg(spec, name))
+        assert root.tag == f"{SVG}svg" and root.get("width") == "960", name
+    # the overlay has two signals: one axis each, so it is taller than a single-axis plot
+    heights = {name: float(ET.fromstring(render_svg(spec)).get("height")) for name, spec in plots.items()}
+    assert heights["overlay"] > heights["passed"]
 
 
 def test_evidence_plot_marks_the_worst_point_by_verdict(plots):
-    green, red = (44, 160, 44), (214, 39, 40)  # matplotlib's tab:green and tab:red
-    assert _colour_pixels(plots["passed"], green) > 20 and _colour_pixels(plots["passed"], red) == 0
-    assert _colour_pixels(plots["failed"], red) > 20 and _colour_pixels(plots["failed"], green) == 0
+    green, red = "#2ca02c", "#d62728"          # matplotlib's tab:green and tab:red
+    marks = lambda svg: [c.get("stroke") for c in ET.fromstring(svg).iter(f"{SVG}circle")  # noqa: E731
+                         if c.get("fill") == "none" and c.get("r") == "7"]
+    assert marks(render_svg(plots["passed"])) == [green]
+    assert marks(render_svg(plots["failed"])) == [red]
 
 
 def test_overlay_keeps_identical_runs_visible():
-    """Three identical runs: the pale wide first one shows around the later ones, and the dashed
-    last one lets the middle one through its gaps: all three colours are on the image."""
+    """Three identical runs: the pale wide first one under the later ones, the last one dashed,
+    so where they agree every one of them remains visible."""
     t = np.linspace(0, 1, 50)
     runs = {name: (t, {"y": t.copy()}) for name in ("MIL-float", "MIL-fixed", "SIL")}
-    png = overlay_plot(runs, ["y"], "identical")
-    blue, orange, green = (31, 119, 180), (255, 127, 14), (44, 160, 44)  # C0, C1, C2
-    assert _colour_pixels(png, orange, tol=20) > 10 and _colour_pixels(png, green, tol=20) > 10
-    # C0 is drawn half transparent on white: its pixels are a lighter blue
-    light_blue = tuple(round(255 - 0.45 * (255 - c)) for c in blue)
-    assert _colour_pixels(png, light_blue, tol=20) > 10
+    lines = [p for p in _paths(render_svg(OverlayPlot("identical", runs, ["y"])))
+             if p.get("stroke") in ("#1f77b4", "#ff7f0e", "#2ca02c") and p.get("d", "").count(",") > 40]
+    assert [p.get("stroke") for p in lines] == ["#1f77b4", "#ff7f0e", "#2ca02c"]   # drawn in run order
+    widths = [float(p.get("stroke-width")) for p in lines]
+    assert widths[0] > widths[1] and float(lines[0].get("stroke-opacity")) < 1
+    assert lines[2].get("stroke-dasharray")
 
 
 def test_overlay_needs_a_signal():
     with pytest.raises(ValueError):
-        overlay_plot({}, [], "nothing")
+        render_svg(OverlayPlot("nothing", {}, []))
 
 
 def test_the_plot_envelope_keeps_every_extreme():
     """Long traces are thinned for drawing; each bucket keeps its minimum and maximum, so a
     one-sample spike and the global extremes survive, and short traces are drawn as they are."""
-    from vmodel.report import _MAX_PLOT_POINTS, _envelope
-
     t = np.arange(100_001) * 1e-3
     y = np.sin(t)
     y[31_337], y[77_777] = 5.0, -7.0
-    tt, yy = _envelope(t, y)
-    assert len(yy) <= _MAX_PLOT_POINTS + 2 and np.all(np.diff(tt) > 0)
+    tt, yy = envelope(t, y)
+    assert len(yy) <= MAX_PLOT_POINTS + 2 and np.all(np.diff(tt) > 0)
     assert yy.max() == 5.0 and yy.min() == -7.0 and tt[np.argmax(yy)] == t[31_337]
     assert tt[0] == t[0] and tt[-1] == t[-1]
+    # every peak and trough of the sine (a local extreme of 1000 samples either side) is kept
+    for k in range(1, 32):
+        at = int(round((k - 0.5) * np.pi * 1000))
+        if abs(at - 31_337) > 2000 and abs(at - 77_777) > 2000:
+            window = y[at - 1000:at + 1000]
+            assert (window.max() if y[at] > 0 else window.min()) in yy
     short = np.arange(10.0)
-    assert _envelope(short, short)[1] is short
+    assert envelope(short, short)[1] is short
 
 
 def test_a_folder_the_report_did_not_write_is_never_replaced(report, tmp_path):
@@ -555,10 +592,18 @@ def test_v_tree_of_a_chain_longer_than_the_recursion_limit():
 ], ids=["inf", "nan-and-minus-inf", "all-inf", "overflowing-range"])
 def test_report_plots_of_non_finite_data_are_drawn(y):
     t = np.arange(6) * 0.5
-    png = overlay_plot({"MIL-float": (t, {"v": y}), "SIL": (t, {"v": y})}, ["v"], "overlay", units={"v": "m/s"})
-    assert matplotlib.image.imread(io.BytesIO(png), format="png").shape[:2] == (350, 900)
-    png = evidence_plot(t, {"margin": y}, "evidence", window=(0.0, 2.0), worst_time=1.0, bounds=[0.0])
-    assert matplotlib.image.imread(io.BytesIO(png), format="png").shape[:2] == (350, 900)
+    for spec in (OverlayPlot("overlay", {"MIL-float": (t, {"v": y}), "SIL": (t, {"v": y})}, ["v"], units={"v": "m/s"}),
+                 TracePlot("evidence", [Series("margin", t, y)], passed=False, bounds=[Bound(0.0, "0")],
+                           marker=Marker(1.0, float(y[2]), "worst", "violation"),
+                           spans=[Span(0.0, 2.0, "window", "window")], margin=Series("m", t, y, "margin"))):
+        svg = render_svg(spec)
+        root = ET.fromstring(svg)
+        assert root.get("width") == "960"
+        coordinates = [float(x) for p in root.iter(f"{SVG}path") for x in re.findall(r"-?[\d.]+(?:e-?\d+)?",
+                                                                                     p.get("d", ""))]
+        assert all(np.isfinite(coordinates)) and max(map(abs, coordinates), default=0) < 1e5
+        if not np.isfinite(y).all():
+            assert any("not drawn" in text for text in (e.text or "" for e in root.iter(f"{SVG}text")))
 
 
 _KILLED_SWAP = """

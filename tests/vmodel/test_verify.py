@@ -1,6 +1,7 @@
 """``mbd verify``: the whole V from the command line, its exit codes and what it writes."""
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 import sys
@@ -10,6 +11,8 @@ from pathlib import Path
 import pytest
 
 from vmodel.cli import main
+from vmodel.report import write_report
+from vmodel.verify import Options, verify
 
 ROOT = Path(__file__).resolve().parents[2]
 REQUIREMENTS = ROOT / "requirements"
@@ -110,7 +113,7 @@ def test_the_shipped_feature_passes_and_writes_the_report(shipped_verify):
     for name in ("index.html", "report.md", "junit.xml"):
         assert (out / name).is_file()
     html = (out / "index.html").read_text()
-    assert "data:image/png;base64," in html and 'src="http' not in html
+    assert "<svg " in html and 'src="http' not in html
     # the traceability matrix reaches the generated C at file:line
     assert "generated_c/adas/cruise_ctrl.c" in html and "cruise_ctrl_step_10ms" in html
     junit = ET.parse(out / "junit.xml").getroot()
@@ -241,3 +244,117 @@ def test_children_first_orders_a_chain_longer_than_the_recursion_limit():
     tree = [SimpleNamespace(id=i, parent=p) for i, p in
             [("a", None), ("b", "a"), ("c", "a"), ("d", "c"), ("e", None), ("f", "elsewhere")]]
     assert [r.id for r in _children_first(tree)] == ["b", "d", "e", "f", "c", "a"]
+
+
+# ------------------------------------------------------------------------ the report a reviewer reads
+def _hrefs(page: Path) -> list[str]:
+    import html
+
+    return [html.unescape(h) for h in re.findall(r'href="([^"]*)"', page.read_text(encoding="utf-8"))]
+
+
+@pytest.mark.sil
+def test_every_link_of_the_report_resolves_inside_its_folder(shipped_verify):
+    """An archived report folder has no broken link: every href of index.html that is not a web
+    address or a fragment of the page itself is a file inside the folder, and every #L<n> is an
+    anchor of that file (the copies of the C and YAML, the model's source, gcovr's pages)."""
+    from urllib.parse import unquote, urlsplit
+
+    out = shipped_verify.report_dir.resolve()
+    index = out / "index.html"
+    page_ids = set(re.findall(r'id="([^"]+)"', index.read_text(encoding="utf-8")))
+    checked_lines = 0
+    for href in _hrefs(index):
+        parts = urlsplit(href)
+        if parts.scheme in ("http", "https", "mailto"):
+            continue
+        if not parts.path:
+            assert parts.fragment in page_ids, href
+            continue
+        target = (out / unquote(parts.path)).resolve()
+        assert target.is_relative_to(out) and target.is_file(), href
+        if parts.fragment:
+            assert f'id="{parts.fragment}"' in target.read_text(encoding="utf-8"), href
+            checked_lines += parts.fragment.startswith("L")
+    assert checked_lines > 20
+    # the pages' own links back to the report resolve as well
+    for page in (out / "src").rglob("*.html"):
+        for href in _hrefs(page):
+            if not href.startswith("#"):
+                assert (page.parent / href).resolve().is_file(), (page, href)
+
+
+@pytest.mark.sil
+def test_the_links_reach_the_cited_lines(shipped_verify):
+    """The line a link points at is the line cited: a requirement's YAML line holds its id, a
+    code location's line of the C copy is the line of the committed C, and a traced block's
+    line in the model's source adds it under its name."""
+    import html as html_mod
+
+    out = shipped_verify.report_dir
+    (feature,) = [f for f in shipped_verify.report.features if f.name == "cruise_control"]
+
+    def line_of(page: str, n: int) -> str:
+        text = (out / page).read_text(encoding="utf-8")
+        row = re.search(rf'<tr id="L{n}"[^>]*>.*?</tr>', text).group(0)
+        return html_mod.unescape(re.sub(r"<[^>]+>", "", row))[len(str(n)):]
+
+    for rec in feature.requirements:
+        file, n = rec.source.rsplit(":", 1)
+        assert f"id: {rec.id}" in line_of(f"src/{file}.html", int(n))
+        for loc in rec.code:
+            committed = (ROOT / loc.file).read_text().splitlines()[loc.line - 1]
+            assert line_of(f"src/{loc.file}.html", loc.line) == committed
+    assert set(feature.block_sources) == {b for r in feature.requirements for b in r.traces}
+    for block, where in feature.block_sources.items():
+        file, n = where.rsplit(":", 1)
+        # the add(...) call starts at the line, and names the block (a call may span lines)
+        statement = "".join(line_of(f"src/{file}.html", int(n) + k) for k in range(6))
+        assert ".add(" in line_of(f"src/{file}.html", int(n)) and f'"{block.rsplit("/", 1)[-1]}")' in statement
+
+
+@pytest.mark.sil
+def test_the_plots_are_inline_svg_and_margins_have_bode_and_nyquist(shipped_verify):
+    from vmodel.plots import LoopPlot, TracePlot
+
+    html = (shipped_verify.report_dir / "index.html").read_text(encoding="utf-8")
+    svgs = re.findall(r"<svg .*?</svg>", html, re.S)
+    report = shipped_verify.report
+    plotted = [e for e in report.evidence if e.plot is not None]
+    overlays = [s for f in report.features for s in f.scenarios if s.overlay is not None]
+    assert len(svgs) == len(plotted) + len(overlays) and len(plotted) >= 40
+    for svg in svgs:
+        assert ET.fromstring(svg).get("width") == "960"
+    margins = [e for e in report.evidence if e.kind == "margin"]
+    assert margins and all(isinstance(e.plot, LoopPlot) for e in margins)
+    assert all(isinstance(e.plot, TracePlot) for e in report.evidence if e.kind in ("always", "step"))
+    bode = [s for s in svgs if ">Bode<" in s and ">Nyquist<" in s]
+    assert len(bode) == len(margins)
+    assert all(re.search(r">(GM|PM) [\d.]+ (dB|deg)<", s) for s in bode)
+
+
+@pytest.mark.sil
+def test_failing_requirements_come_first(tmp_path, monkeypatch):
+    """A bound tightened until a late requirement fails: it is listed first in the summary, in the
+    detail and at the top of the page."""
+    text = (ROOT / "requirements" / "cruise_control.yaml").read_text()
+    tight = text.replace("      metric: overshoot\n      max: 2\n", "      metric: overshoot\n      max: 0.01\n")
+    assert tight != text
+    req_dir = tmp_path / "requirements"
+    req_dir.mkdir()
+    (req_dir / "cruise_control.yaml").write_text(tight)
+    out = tmp_path / "report"
+    monkeypatch.chdir(ROOT)
+    report = verify(Options(features=("cruise_control",), requirements_dir=req_dir, report_dir=out,
+                            coverage=False))
+    write_report(report, out, root=ROOT)
+    html = (out / "index.html").read_text()
+    (feature,) = report.features
+    failing = [r.id for r in feature.requirements if r.verdict == "fail"]
+    assert failing == ["CC-SYS-004"] and feature.requirements[0].id != "CC-SYS-004"
+    summary = html.split("Summary verdicts", 1)[1].split("V-model overview", 1)[0]
+    assert re.findall(r"<strong>([A-Z]+-[A-Z]+-\d+)</strong>", summary)[0] == "CC-SYS-004"
+    detail = html.split("Evidence in detail", 1)[1]
+    assert re.findall(r'<section class="detail (\w+)"', detail)[0] == "fail"
+    attention = html.split('id="attention"', 1)[1].split("</section>", 1)[0]
+    assert "CC-SYS-004" in attention and "CC-SYS-001" not in attention

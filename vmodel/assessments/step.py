@@ -105,4 +105,28 @@ class Step(TraceAssessment):
             marker = Marker(float(t[k]), float(y[k]), f"{what}{measured} (t = {t[k]:.4g} s)",
                             "measured" if outcome.passed else "violation")
         return TracePlot(self.plot_title(rid, mode), series, passed=outcome.passed, unit=unit, bounds=bounds,
-                         band=band, marker=marker, deadlines=deadlines)
+                         band=band, marker=marker, deadlines=deadlines,
+                         zoom=self._zoom(t, y, target, bounds, band, marker, deadlines))
+
+    def _zoom(self, t: np.ndarray, y: np.ndarray, target: float, bounds: list[Bound],
+              band: tuple[float, float, str] | None, marker: Marker | None,
+              deadlines: list[Deadline]) -> tuple[float, float, float, float] | None:
+        """A close-up around the final value after the step, when what decides (the overshoot
+        limit, the band) is too close to it to be seen at the scale of the step: within 3 % of
+        the plot's height. It spans from the step to three times as long as the latest of the
+        marked point and the deadlines took (or to the end of the trace)."""
+        after = t >= self.at
+        if not after.any() or not np.isfinite(y[after]).all():
+            return None
+        near = [b.value for b in bounds] + (list(band[:2]) if band else [])
+        if not near:
+            return None
+        full = float(np.ptp(np.concatenate([y[np.isfinite(y)], near]))) or 1.0
+        spread = max(abs(v - target) for v in near + [float(np.max(y[after])), float(np.min(y[after]))]
+                     if abs(v - target) < 0.2 * full)
+        if not spread or spread > 0.03 * full:
+            return None
+        times = [d.t for d in deadlines if d.t > self.at] + ([marker.t] if marker is not None else [])
+        t1 = min(float(t[-1]), self.at + 3.0 * (max(times) - self.at)) if times and max(times) > self.at \
+            else float(t[-1])
+        return float(self.at), t1, target - 2.2 * spread, target + 2.2 * spread
