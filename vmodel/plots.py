@@ -365,12 +365,12 @@ class _Axes:
         self.cid = svg.clip(x, y, w, h)
 
     def px(self, v: np.ndarray | float) -> np.ndarray:
-        v = np.asarray(v, dtype=np.float64)
+        a = np.asarray(v, dtype=np.float64)
         lo, hi = self.xlim
         if self.xlog:
             with np.errstate(divide="ignore", invalid="ignore"):
-                v, lo, hi = np.log10(v), math.log10(lo), math.log10(hi)
-        return self.x + (v - lo) / (hi - lo) * self.w
+                a, lo, hi = np.log10(a), math.log10(lo), math.log10(hi)
+        return np.asarray(self.x + (a - lo) / (hi - lo) * self.w)
 
     def py(self, v: np.ndarray | float, ylim: tuple[float, float] | None = None) -> np.ndarray:
         lo, hi = ylim or self.ylim
@@ -417,13 +417,22 @@ class _Axes:
         px, py = self.px(x), self.py(y, ylim)
         ok = np.isfinite(px) & np.isfinite(py)
         # far outside the area: clamp (the clip path cuts it), so no coordinate overflows a renderer
-        py = np.clip(py, self.y - 10 * self.h, self.y + 11 * self.h)
+        py = np.clip(np.where(ok, py, 0.0), self.y - 10 * self.h, self.y + 11 * self.h)
+        # in tenths of a pixel, as integers: formatting thousands of floats is most of a plot's
+        # time, and a tenth of a pixel is finer than any screen; the path is scaled back by 0.1
+        xy = np.empty(2 * px.size, dtype=np.int64)
+        xy[0::2] = np.round(np.where(ok, px, 0.0) * 10)
+        xy[1::2] = np.round(py * 10)
+        numbers = xy.tolist()
         d = []
         for a, b in _runs_of(ok):
-            pts = " ".join(f"{u:.1f},{v:.1f}" for u, v in zip(px[a:b + 1], py[a:b + 1]))
-            d.append(f"M{pts}" if b > a else f"M{pts} l0.01,0")
+            pts = " ".join(map(str, numbers[2 * a:2 * b + 2]))
+            d.append(f"M{pts}" if b > a else f"M{pts} l1 0")
         if d:
-            self.svg.add(f'<path d="{" ".join(d)}"{_stroke(style)} stroke-linejoin="round"{_clip(self.cid)}/>')
+            scaled = LineStyle(style.color, style.width * 10,
+                               " ".join(f"{float(v) * 10:g}" for v in style.dash.split()), style.opacity)
+            self.svg.add(f'<g{_clip(self.cid)}><path transform="scale(0.1)" d="{" ".join(d)}"{_stroke(scaled)} '
+                         f'stroke-linejoin="round"/></g>')
 
     def hline(self, v: float, style: LineStyle) -> None:
         y = float(self.py(v))
@@ -567,7 +576,7 @@ def _draw_trace_plot(p: TracePlot, salt: str) -> str:
         # the same instant on the margin curve: the margin the evidence reports
         k = int(np.argmin(np.abs(np.asarray(p.margin.t, dtype=np.float64) - p.marker.t)))
         value = float(np.asarray(p.margin.y, dtype=np.float64)[k])
-        if math.isfinite(value):
+        if math.isfinite(value) and abs(value) <= PLOT_MAX:
             svg.circle(float(ax.px(p.marker.t)), float(np.clip(ax.py(value, mlim), ax.y, ax.y + ax.h)), 4, _PURPLE,
                        fill=_PURPLE)
     if p.zoom is not None:

@@ -124,14 +124,26 @@ def _highlighted_lines(text: str, filename: str) -> list[str]:
     from pygments.lexers import get_lexer_for_filename
     from pygments.util import ClassNotFound
 
+    suffix = Path(filename).suffix
     try:
-        lexer = get_lexer_for_filename(filename, stripnl=False, ensurenl=False)
+        # the lexers of the files a report cites, by name: finding one by file name first loads
+        # Pygments' table of every lexer it has (most of a second)
+        if suffix in (".c", ".h"):
+            from pygments.lexers.c_cpp import CLexer as lexer_class
+        elif suffix == ".py":
+            from pygments.lexers.python import PythonLexer as lexer_class
+        elif suffix in (".yaml", ".yml"):
+            from pygments.lexers.data import YamlLexer as lexer_class
+        else:
+            lexer_class = type(get_lexer_for_filename(filename))
+        lexer = lexer_class(stripnl=False, ensurenl=False)
     except ClassNotFound:
         return [html.escape(line) for line in text.split("\n")]
     # nowrap: bare <span>s, no <pre>; a token spanning lines (a block comment) is closed and
     # reopened at each line break below, so every line is valid HTML on its own
     body = highlight(text, lexer, HtmlFormatter(nowrap=True))
-    lines, open_spans = [], []
+    lines: list[str] = []
+    open_spans: list[str] = []
     for raw in body.split("\n"):
         line = "".join(open_spans) + raw
         for tag in _tags(raw):

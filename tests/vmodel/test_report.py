@@ -512,7 +512,7 @@ def test_overlay_keeps_identical_runs_visible():
     t = np.linspace(0, 1, 50)
     runs = {name: (t, {"y": t.copy()}) for name in ("MIL-float", "MIL-fixed", "SIL")}
     lines = [p for p in _paths(render_svg(OverlayPlot("identical", runs, ["y"])))
-             if p.get("stroke") in ("#1f77b4", "#ff7f0e", "#2ca02c") and p.get("d", "").count(",") > 40]
+             if p.get("stroke") in ("#1f77b4", "#ff7f0e", "#2ca02c") and p.get("d", "").count(" ") > 40]
     assert [p.get("stroke") for p in lines] == ["#1f77b4", "#ff7f0e", "#2ca02c"]   # drawn in run order
     widths = [float(p.get("stroke-width")) for p in lines]
     assert widths[0] > widths[1] and float(lines[0].get("stroke-opacity")) < 1
