@@ -697,11 +697,14 @@ def _draw_loop(p: LoopPlot, salt: str) -> str:
     pm_width = 2.6 if p.metric == "phase_margin" else 1.6
     has_gm = math.isfinite(p.phase_crossover) and math.isfinite(p.gain_margin_db)
     has_pm = math.isfinite(p.gain_crossover) and math.isfinite(p.phase_margin_deg)
-    am = _Axes(svg, _LEFT, _TOP + 10, bode_w, h, xlim, _limits([mag, 0.0]), xlog=True)
+    # the required margin's line is within the axes: -GM on the magnitude, -180 + PM on the phase
+    need_mag = [-p.limit] if p.limit is not None and p.metric == "gain_margin" else []
+    need_ph = [-180.0 + p.limit] if p.limit is not None and p.metric == "phase_margin" else []
+    am = _Axes(svg, _LEFT, _TOP + 10, bode_w, h, xlim, _limits([mag, 0.0, *need_mag]), xlog=True)
     am.frame(ylabel="|L| [dB]", xticks=False)
     am.polyline(w, mag, LineStyle(_CYCLE[0], 1.7))
     am.hline(0.0, LineStyle(_GREY, 1.0, "5 4"))
-    ap = _Axes(svg, _LEFT, _TOP + 10 + h + 16, bode_w, h, xlim, _limits([ph, -180.0]), xlog=True)
+    ap = _Axes(svg, _LEFT, _TOP + 10 + h + 16, bode_w, h, xlim, _limits([ph, -180.0, *need_ph]), xlog=True)
     ap.frame(xlabel="ω [rad/s]", ylabel="phase [deg]")
     ap.polyline(w, ph, LineStyle(_CYCLE[0], 1.7))
     ap.hline(-180.0, LineStyle(_GREY, 1.0, "5 4"))
