@@ -266,3 +266,20 @@ def test_components_are_found_by_path_below_the_diagram():
     assert list(found) == ["chassis/abs_ctrl", "cc"]       # insertion order: chassis came first
     assert [c.name for c in found.values()] == ["abs_ctrl", "cc"] and found["cc"].path == "car/cc"
     assert sub.components() == {"abs_ctrl": found["chassis/abs_ctrl"]}
+
+
+def test_each_block_remembers_the_line_of_code_that_added_it():
+    """``Diagram.add`` records its caller (the user's line, not a line of mbd): the report links a
+    traced block to it. A port added through ``inport`` is recorded at the ``inport`` call."""
+    import inspect
+
+    here = inspect.currentframe()
+    assert here is not None
+    c = Component("c", period=0.01)
+    line_inport = here.f_lineno + 1
+    c.inport("x", "sfix16_En8")
+    line_gain = here.f_lineno + 1
+    c.add(Gain(2.0), "g")
+    assert c.source_of("x") == (__file__, line_inport)
+    assert c.source_of("g") == (__file__, line_gain)
+    assert c.source_of("nothing") is None

@@ -710,3 +710,53 @@ def test_a_report_folder_that_cannot_be_created_is_named_as_given(report, tmp_pa
     with pytest.raises(MbdError) as info:
         write_report(report, target)
     assert str(info.value) == f"cannot create the output folder {target}: {tmp_path / 'file'} is not a folder"
+
+
+# ------------------------------------------------------------------------ what needs attention first
+def test_failing_and_inconclusive_requirements_come_first(files, report):
+    """fail, error, inconclusive, untested, pass (verdicts compared as strings: "inconclusive" is
+    a check whose evidence needs a missing tool); within a verdict, in V-model order."""
+    assert [report_mod.verdict_rank(v) for v in ("fail", "error", "inconclusive", None, "pass")] == [0, 1, 2, 3, 4]
+    assert report_mod.verdict_rank("something new") == report_mod.verdict_rank("error")
+    html = files.index_html.read_text(encoding="utf-8")
+    anchor = re.search(r'<section class="feature" id="([^"]+)">', html).group(1)
+    summary = _section(html, f"{anchor}-summary")
+    # CC-SW-001 fails, CC-UNIT-001 errs, CC-UNIT-002 is untested, CC-SYS-001 passes
+    assert re.findall(r"<strong>([A-Z]+-[A-Z]+-\d+)</strong>", summary) == \
+        ["CC-SW-001", "CC-UNIT-001", "CC-UNIT-002", "CC-SYS-001"]
+    # the V-model outline keeps its tree
+    v = _section(html, f"{anchor}-v")
+    assert re.findall(r"<strong>([A-Z]+-[A-Z]+-\d+)</strong>", v) == ["CC-SYS-001", "CC-SW-001", "CC-UNIT-001",
+                                                                       "CC-UNIT-002"]
+    # within a requirement, its failing check before its passing one, and opened
+    detail = html.split('Evidence in detail', 1)[1]
+    sw = detail[detail.index("CC-SW-001"):]
+    assert sw.index("badge fail") < sw.index("badge pass") and '" open>' in sw.split("</section>")[0]
+    attention = html.split('id="attention"', 1)[1].split("</section>", 1)[0]
+    assert "CC-SW-001" in attention and "CC-UNIT-001" in attention and "CC-SYS-001" not in attention
+    md = files.report_md.read_text(encoding="utf-8")
+    rows = [line.split("**")[1].replace("\\", "") for line in md.split("### Summary verdicts", 1)[1]
+            .split("###", 1)[0].splitlines() if line.startswith("| **")]
+    assert rows == ["CC-SW-001", "CC-UNIT-001", "CC-UNIT-002", "CC-SYS-001"]
+
+
+def test_an_inconclusive_requirement_comes_before_untested_and_passed(report, tmp_path):
+    import dataclasses
+
+    class Inconclusive(RequirementRecord):
+        """A record whose evidence combines to "inconclusive" (as the prerequisites check makes it)."""
+
+        @property
+        def verdict(self) -> str | None:
+            return "inconclusive" if any(e.verdict == "inconclusive" for e in self.evidence) else super().verdict
+
+    (cruise, _) = report.features
+    rom = Inconclusive("CC-SW-009", "ROM within budget on the ECU's compiler.", "software", "CC-SYS-001", "", (),
+                       "rom", evidence=[Evidence("CC-SW-009", "code", "inconclusive", "rom",
+                                                 "needs arm-none-eabi-gcc, which is not installed")])
+    cruise.requirements.insert(0, rom)
+    files = write_report(dataclasses.replace(report), tmp_path / "out")
+    html = files.index_html.read_text(encoding="utf-8")
+    anchor = re.search(r'<section class="feature" id="([^"]+)">', html).group(1)
+    order = re.findall(r"<strong>([A-Z]+-[A-Z]+-\d+)</strong>", _section(html, f"{anchor}-summary"))
+    assert order == ["CC-SW-001", "CC-UNIT-001", "CC-SW-009", "CC-UNIT-002", "CC-SYS-001"]
