@@ -3,12 +3,11 @@
 An assessment does not draw: it says what its evidence plot shows, as a *plot spec* (a
 :class:`TracePlot` for a check on a trace, a :class:`LoopPlot` for a frequency margin; the
 verify orchestrator makes an :class:`OverlayPlot` per scenario). The report draws every spec
-once, when it is written (:func:`render_all`, in parallel processes when there are many), as an
-SVG document: vector graphics, inlined into the HTML page, sharp at any width, with its text
+once, when it is written (:func:`render_all`), as an SVG document: vector graphics, inlined into the HTML page, sharp at any width, with its text
 searchable. A spec is plain data, so a test reads the bound line or the marked tightest point of
 a plot from it, without looking at pixels.
 
-What a trace plot shows (``docs/assessments.md``, "The report"):
+What a trace plot shows (``docs/requirements.md``, "The report"):
 
 * the quantity a condition bounds (``abs(v - v_ref)`` of ``abs(v - v_ref) < 1``), or the signals a
   step metric is measured on, against the bounds as horizontal lines;
