@@ -94,7 +94,24 @@ def build_parser() -> argparse.ArgumentParser:
     ver.add_argument("--requirements", help="requirement folder (default: [tool.mbd] requirements, requirements)")
     ver.add_argument("--generated", help="generated C folder (default: [tool.mbd] generated, generated_c)")
     ver.add_argument("--out", help="report folder (default: report/ of [tool.mbd] output, build/report)")
-    ver.add_argument("--no-coverage", action="store_true", help="skip the coverage build and runs")
+    sel = ver.add_argument_group("selection (a partial run: only what the selected checks need; the report says "
+                                 "it is a selection)")
+    sel.add_argument("--requirement", action="append", metavar="ID",
+                     help="only this requirement (repeatable; a shell-style glob: 'CC-SYS-*'); a requirement "
+                     "verified by its children brings them")
+    sel.add_argument("--scenario", action="append", metavar="NAME",
+                     help="only the checks on this scenario (repeatable)")
+    sel.add_argument("--mode", action="append", choices=("mil-float", "mil-fixed", "sil"),
+                     help="only the checks in this mode (repeatable; margins count as mil-float, code "
+                     "properties as sil)")
+    cov = ver.add_mutually_exclusive_group()
+    cov.add_argument("--no-coverage", action="store_true", help="skip the coverage build and runs")
+    cov.add_argument("--coverage", action="store_true",
+                     help="coverage on a selection too (default: only on the full V)")
+    ver.add_argument("--no-cache", action="store_true",
+                     help="run every MIL and SIL run again instead of reusing the run cache")
+    ver.add_argument("--run-cache", metavar="DIR",
+                     help="the run cache folder (default: runs/ of the SIL build cache, build/sil-cache/runs)")
     ver.add_argument("--quiet", action="store_true", help="no progress lines")
     ver.set_defaults(run="verify")
     for command in (sim, sil, gen, ver):

@@ -26,7 +26,9 @@ from vmodel.cli import EXIT_FAIL, EXIT_OK
 from vmodel.config import Config, add_project_to_path, load_config, load_ecu_map
 from vmodel.report import REPORT_MARKER, render_verdict_table, write_report
 from vmodel.requirements import load_traces
-from vmodel.verify import Options, progress_to_stderr, verify
+from vmodel.progress import Progress
+from vmodel.selection import Selection
+from vmodel.verify import Options, verify
 
 
 def _run_scenario(sim, module, sc):
@@ -235,23 +237,34 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out is not None else _shown(config.report_out)
     requirements = Path(args.requirements) if args.requirements is not None else _shown(config.requirements)
     generated = Path(args.generated) if args.generated is not None else _shown(config.generated)
+    selection = Selection(tuple(args.requirement or ()), tuple(args.scenario or ()), tuple(args.mode or ()))
+    # coverage: asked for, refused, or (neither) on the full V only
+    coverage = True if args.coverage else False if args.no_coverage else None
     # before the run, not after it: minutes of work must not end in "cannot write there"
-    _check_outputs(out, config.build_cache, coverage=not args.no_coverage, replaceable_marker=REPORT_MARKER)
+    _check_outputs(out, config.build_cache, coverage=coverage is not False, replaceable_marker=REPORT_MARKER)
 
+    progress = Progress(enabled=not getattr(args, "quiet", False), verbose=getattr(args, "verbose", False))
     opts = Options(features=tuple(dict.fromkeys(args.feature or ())), ecus=tuple(dict.fromkeys(args.ecu or ())),
                    requirements_dir=requirements, generated_dir=generated,
-                   report_dir=out, coverage=not args.no_coverage,
-                   progress=None if args.quiet else progress_to_stderr,
-                   ecu_map=load_ecu_map(config.ecus), cache_dir=config.build_cache)
-    report = verify(opts)
-    t0 = time.perf_counter()
+                   report_dir=out, coverage=coverage, progress=progress,
+                   ecu_map=load_ecu_map(config.ecus), cache_dir=config.build_cache, selection=selection,
+                   use_run_cache=not args.no_cache,
+                   run_cache_dir=Path(args.run_cache) if args.run_cache is not None else None)
     try:
-        files = write_report(report, out, root=Path.cwd())
+        report = verify(opts)
+        progress.add(1)
+        progress.start("writing the report")
+        t0 = time.perf_counter()
+        try:
+            files = write_report(report, out, root=Path.cwd())
+        finally:
+            for m in report.components:       # the coverage scratch folders, copied into the report
+                if m.coverage_dir:
+                    shutil.rmtree(Path(m.coverage_dir).parent, ignore_errors=True)
+        report.timings["report"] = time.perf_counter() - t0
+        progress.done(f"report written to {out}")
     finally:
-        for m in report.components:       # the coverage scratch folders, copied into the report
-            if m.coverage_dir:
-                shutil.rmtree(Path(m.coverage_dir).parent, ignore_errors=True)
-    report.timings["report"] = time.perf_counter() - t0
+        progress.close()
     for note in report.notes:
         print(f"note: {note}", file=sys.stderr)
     print(render_verdict_table(report))
@@ -259,7 +272,10 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     stale = [e for e, d in report.codegen.items() if d]
     if stale:
         print(f"generated code is stale for {', '.join(stale)}: run 'mbd codegen'")
-    print(f"mbd verify: {'PASS' if report.ok else 'FAIL'} in {report.timings.get('total', 0.0):.1f} s")
+    if report.run_cache:
+        print(report.run_cache)
+    print(f"mbd verify: {'PASS' if report.ok else 'FAIL'}{' (a selection)' if report.selection else ''} in "
+          f"{report.timings.get('total', 0.0):.1f} s")
     return EXIT_OK if report.ok else EXIT_FAIL
 
 

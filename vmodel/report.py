@@ -547,7 +547,7 @@ def _render_junit(report: VerifyReport) -> bytes:
     """JUnit XML: per feature a <testsuite> with a testcase per evidence (``<ID> [<mode>] <kind> <scenario>``), a
     skipped testcase per untested requirement, a testcase per back-to-back comparison and one per
     scenario that could not run; a "codegen" suite with one testcase per ECU."""
-    root = ET.Element("testsuites", name="mbd verify")
+    root = ET.Element("testsuites", name="mbd verify" + (f" (selection: {report.selection})" if report.selection else ""))
     suites: list[_Suite] = []
     for feature in report.features:
         suite = _Suite(root, feature.name, report.started)
@@ -660,7 +660,8 @@ def render_verdict_table(report: VerifyReport) -> str:
     def line(cells: Sequence[str]) -> str:
         return "  ".join(str(c).ljust(w) for c, w in zip(cells, widths)).rstrip()
 
-    lines = [line(header), line(["-" * w for w in widths])]
+    lines = [f"selection: {report.selection}"] if report.selection else []
+    lines += [line(header), line(["-" * w for w in widths])]
     lines += [r if isinstance(r, str) else line(r) for r in body]
     counts = _Counts.of(report)
     lines.append("")
@@ -677,7 +678,8 @@ def render_verdict_table(report: VerifyReport) -> str:
     for ecu, differences in sorted(report.codegen.items()):
         if differences:
             lines.append(f"  STALE    {ecu}: {_plural(len(differences), 'difference')} (run mbd codegen)")
-    lines.append(f"verdict: {_verdict_word(PASS if report.ok else FAIL)}")
+    lines.append(f"verdict: {_verdict_word(PASS if report.ok else FAIL)}"
+                 + (" (of a selection, not the full V)" if report.selection else ""))
     return "\n".join(lines)
 
 

@@ -164,6 +164,11 @@ class VerifyReport:
     tool_version: str = ""
     #: what went wrong outside the checks (a coverage build that failed): shown, not a verdict
     notes: list[str] = field(default_factory=list)
+    #: a partial run (``mbd verify --requirement/--scenario/--mode``): the filter and what it
+    #: covers; empty for the full V
+    selection: str = ""
+    #: how many MIL and SIL runs came from the run cache (``vmodel.runcache``); empty without it
+    run_cache: str = ""
 
     @property
     def evidence(self) -> list[Evidence]:

@@ -19,11 +19,21 @@ selected features (``<requirements>/<feature>.yaml``) and ECUs, in this order:
    coverage of a coverage build run through every scenario.
 
 The result is a :class:`vmodel.verdicts.VerifyReport`; :func:`vmodel.report.write_report` renders it.
+
+**A selection** (:attr:`Options.selection`: ``--requirement``, ``--scenario``, ``--mode``) runs
+only what its checks need (:mod:`vmodel.selection` gives the rules): the codegen check only when
+a SIL run or a code property is selected, only the scenarios and modes the selected checks read,
+coverage only when asked (:attr:`Options.coverage`), plots only of what is evaluated. The report
+covers the selection and says so (:attr:`VerifyReport.selection`).
+
+**Runs are cached** (:mod:`vmodel.runcache`): a MIL run whose model hash (the compiled program,
+the run's settings and the library) is unchanged, and a SIL run whose model hash and generated
+code hash are unchanged, are read back instead of run again (:attr:`Options.run_cache_dir`;
+``use_run_cache=False`` runs everything).
 """
 from __future__ import annotations
 
 import datetime as _dt
-import sys
 import tempfile
 import time
 from collections.abc import Mapping
@@ -39,16 +49,21 @@ from codegen.ecu import ECU
 from codegen.inspect import component_lines, find_float_calls, find_floating_point, measure_component_memory
 from codegen.package import ComponentPositions, FunctionSpan, compare_ecu, locate_blocks, locate_functions
 from mbd.errors import MbdError, SimulationError, VerificationError
+from mbd.compiler import compile_model
 from mbd.files import recover
 from mbd.scenario import build_scenario, call_user_code, load_model_module, scenarios_of
 from mbd.simulate import Simulator
 from sil import harness
-from sil.build import build_component, coverage_report, reset_coverage
+from sil.build import build_component, coverage_report, default_cache_dir, reset_coverage
 from sil.compare import compare_bitexact, compare_tolerance, reader_tolerances
 from vmodel.assessments import BackToBack
 from vmodel.config import DEFAULT_ECUS, load_ecu_map
+from vmodel.progress import Progress
 from vmodel.report import overlay_plot
-from vmodel.requirements import RequirementSet, component_instances_of, discover, load_feature, load_traces
+from vmodel.requirements import (RequirementSet, component_instances, component_instances_of, discover, load_feature,
+                                 load_traces)
+from vmodel.runcache import RunCache, default_run_cache_dir
+from vmodel.selection import FeaturePlan, Selection, check_selection, matched_ids, plan_feature
 from vmodel.verdicts import (CodeLocation, ComparisonSummary, ComponentMetrics,
                              FeatureReport, RequirementRecord, ScenarioRun, VerifyReport)
 from vmodel.vocabulary import SIM_MODE, Mode
@@ -63,15 +78,23 @@ class Options:
     requirements_dir: Path = Path("requirements")
     generated_dir: Path = Path("generated_c")
     report_dir: Path | None = Path("build/report")
-    coverage: bool = True
+    #: the coverage build and runs: True, False, or None: on the full V only (not on a selection)
+    coverage: bool | None = None
     plots: bool = True
-    #: receives one line per finished step (the command line prints them to stderr)
-    progress: Callable[[str], None] | None = None
+    #: the progress of the run: a :class:`vmodel.progress.Progress` (the command line's: a bar on
+    #: a terminal, else lines on stderr), or a function that receives one line per finished step
+    progress: "Progress | Callable[[str], None] | None" = None
     #: the ECU map (ECU name -> ``codegen.ecu.ECU``), or the dotted name of the module defining it
     #: as ``ECUS`` (imported from ``sys.path``; the command line passes ``[tool.mbd] ecus``)
     ecu_map: "Mapping[str, ECU] | str" = DEFAULT_ECUS
     #: the SIL build cache (None: ``sil.build.default_cache_dir()``)
     cache_dir: Path | None = None
+    #: what to verify (the default: everything, the full V)
+    selection: Selection = field(default_factory=Selection)
+    #: reuse MIL and SIL runs whose model and generated code are unchanged (vmodel.runcache)
+    use_run_cache: bool = True
+    #: the run cache's folder (None: ``runs/`` of the SIL build cache)
+    run_cache_dir: Path | None = None
 
 
 @dataclass
@@ -100,11 +123,16 @@ class _Context:
     placed: dict[tuple[str, str], list[_Placed]] = field(default_factory=dict)
     memory: dict[str, object] = field(default_factory=dict)
     floats: dict[str, list[str]] = field(default_factory=dict)
-    started: float = field(default_factory=time.perf_counter)
+    progress: Progress = field(default_factory=lambda: Progress(enabled=False))
+    runs_cache: RunCache = field(default_factory=lambda: RunCache(None))
 
-    def say(self, text: str) -> None:
-        if self.opts.progress is not None:
-            self.opts.progress(f"[{time.perf_counter() - self.started:6.1f} s] {text}")
+    def say(self, text: str, steps: float = 1, *, important: bool = False) -> None:
+        """A step is done: ``text`` says what it found."""
+        self.progress.done(text, steps, important=important)
+
+    def stage(self, text: str) -> None:
+        """A step starts (what the bar shows, and what a quiet spell is reported as)."""
+        self.progress.start(text)
 
     def timed(self, stage: str, seconds: float) -> None:
         self.report.timings[stage] = self.report.timings.get(stage, 0.0) + seconds
@@ -154,6 +182,7 @@ def _select_ecus(opts: Options, ECUS: Mapping[str, ECU]) -> dict:
 # ===================================================================== 2. codegen --check
 def _codegen_check(ctx: _Context, traces: dict[str, tuple[str, ...]]) -> None:
     for name, ecu in ctx.ecus.items():
+        ctx.stage(f"codegen --check {name}")
         t0 = time.perf_counter()
         # a swap of the folder that a kill cut short is put right first (mbd.files.recover)
         note = recover(Path(ctx.opts.generated_dir) / name)
@@ -162,7 +191,8 @@ def _codegen_check(ctx: _Context, traces: dict[str, tuple[str, ...]]) -> None:
         diffs, positions = compare_ecu(ecu, ctx.opts.generated_dir, traces=traces)
         ctx.report.codegen[name] = diffs
         ctx.timed("codegen --check", time.perf_counter() - t0)
-        ctx.say(f"codegen --check {name}: " + ("up to date" if not diffs else f"STALE ({len(diffs)} differences)"))
+        ctx.say(f"codegen --check {name}: " + ("up to date" if not diffs else f"STALE ({len(diffs)} differences)"),
+                important=bool(diffs))
         for entry in ecu.components:
             comp = call_user_code(entry.build, f"ECU {name!r}: building a component")
             ctx.components[comp.name] = (name, Path(ctx.opts.generated_dir) / name)
@@ -178,53 +208,92 @@ def _placements(ctx: _Context, model) -> list[_Placed]:
 
 
 
-def _run_scenarios(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> None:
+def _run_scenarios(ctx: _Context, rs: RequirementSet, feature: FeatureReport, plan: FeaturePlan) -> None:
+    """Run every scenario of the plan in its modes (MIL from the run cache when it has the run),
+    then compare MIL against SIL where all three ran."""
     module = load_model_module(rs.model)
     for name, sc in scenarios_of(module).items():
+        wanted = plan.runs.get(name, ())
+        if not wanted:
+            continue
         runs: dict[str, object] = {}
         run = ScenarioRun(name, sc.description, sc.t_end, ())
         feature.scenarios.append(run)
         programs = {}
         for mode, sim_mode in SIM_MODE.items():
+            if mode not in wanted:
+                continue
+            ctx.stage(f"{rs.feature}/{name}: {mode.label}")
             t0 = time.perf_counter()
             sim = Simulator(build_scenario(module, sc), mode=sim_mode, dt=sc.dt)
             programs[mode] = sim.program
-            try:
-                runs[mode] = sim.run(sc.t_end)
-            except SimulationError as e:      # e.g. a t_end whose log would not fit: bad input
-                raise SimulationError(f"{rs.model}: scenario {name!r}: {e}") from None
+            key = ctx.runs_cache.mil_key(sim.program, mode=sim_mode, t_end=sc.t_end, dt=sc.dt)
+            cached = ctx.runs_cache.get(key, f"{rs.feature}/{name} {mode}")
+            if cached is not None:
+                runs[mode] = cached
+            else:
+                try:
+                    runs[mode] = sim.run(sc.t_end)
+                except SimulationError as e:      # e.g. a t_end whose log would not fit: bad input
+                    raise SimulationError(f"{rs.model}: scenario {name!r}: {e}") from None
+                ctx.runs_cache.put(key, runs[mode])
             for signal, (t, kind) in runs[mode].non_finite().items():
                 # not an error (an assessment on it fails), but worth saying where it started
                 ctx.report.notes.append(f"{rs.feature}/{name} {mode.label}: signal {signal!r} is {kind} from "
                                         f"t = {t:g} s on")
             ctx.timed("MIL", time.perf_counter() - t0)
-            ctx.say(f"{rs.feature}/{name}: {mode.label} {sc.t_end:g} s simulated")
+            ctx.say(f"{rs.feature}/{name}: {mode.label} {sc.t_end:g} s " + ("(cached)" if cached else "simulated"))
         model = build_scenario(module, sc)
         placed = ctx.placed[(rs.feature, name)] = _placements(ctx, model)
         ctx.component_free[(rs.feature, name)] = not model.components()
-        if placed:
+        if Mode.SIL in wanted and placed:
+            ctx.stage(f"{rs.feature}/{name}: SIL")
             t0 = time.perf_counter()
             try:
-                runs[Mode.SIL] = harness.run(model, sc.t_end, "sil", dt=sc.dt, generated=Path(ctx.opts.generated_dir),
-                                             cache_dir=ctx.opts.cache_dir, ecus=ctx.ecu_map)
+                runs[Mode.SIL], cached = _sil_run(ctx, model, sc, programs.get(Mode.MIL_FIXED), f"{rs.feature}/{name}")
             except MbdError as e:
                 run.error = f"SIL: {e}"
-                ctx.say(f"{rs.feature}/{name}: SIL FAILED: {e}")
+                ctx.say(f"{rs.feature}/{name}: SIL FAILED: {e}", important=True)
             else:
-                ctx.say(f"{rs.feature}/{name}: SIL (C of {', '.join(p.component for p in placed)}) run")
+                ctx.say(f"{rs.feature}/{name}: SIL (C of {', '.join(p.component for p in placed)}) "
+                        + ("(cached)" if cached else "run"))
             ctx.timed("SIL", time.perf_counter() - t0)
+        elif Mode.SIL in wanted:
+            ctx.say(f"{rs.feature}/{name}: no SIL (no component on a selected ECU)")
         run.modes = tuple(runs)
         ctx.runs[(rs.feature, name)] = runs
         tolerances = None
-        if Mode.SIL in runs:
+        if Mode.SIL in runs and Mode.MIL_FIXED in runs and Mode.MIL_FLOAT in runs:
             exact = compare_bitexact(runs[Mode.MIL_FIXED], runs[Mode.SIL], names=("MIL-fixed", "SIL"))
             tolerances = reader_tolerances(programs[Mode.MIL_FIXED], runs[Mode.SIL])
             tol = compare_tolerance(runs[Mode.MIL_FLOAT], runs[Mode.SIL], tolerances, names=("MIL-float", "SIL"))
             ctx.comparisons[(rs.feature, name)] = BackToBack(exact, tol, tolerances)
             for c in (exact, tol):
                 run.comparisons.append(ComparisonSummary(c.kind, c.reference, c.candidate, c.ok, c.table()))
-        if ctx.opts.plots:
+        if ctx.opts.plots and runs:
+            ctx.stage(f"{rs.feature}/{name}: overlay plot")
             run.overlay = _overlay(runs, tolerances, list(sc.plot) if sc.plot else None, f"{rs.feature}: {name}")
+
+
+def _sil_run(ctx: _Context, model, sc, fixed_program, label: str) -> tuple[object, bool]:
+    """The scenario's SIL run, from the run cache when neither its model (the program compiled
+    in fixed point, which the harness compiles around the C) nor the generated C of its
+    components changed; else run (the generated C built from the build cache) and stored.
+    Returns (the result, whether it came from the cache)."""
+    generated = Path(ctx.opts.generated_dir)
+    cache = ctx.runs_cache
+    key = None
+    if cache.enabled:
+        placements = harness.find_placements(model, ctx.ecu_map, generated)
+        program = fixed_program if fixed_program is not None else compile_model(model, "fixed", solver_step=sc.dt)
+        key = cache.sil_key(program, t_end=sc.t_end, dt=sc.dt, ecu_dirs=[w.ecu_dir for w in placements.values()])
+        found = cache.get(key, f"{label} sil")
+        if found is not None:
+            return found, True
+    result = harness.run(model, sc.t_end, "sil", dt=sc.dt, generated=generated, cache_dir=ctx.opts.cache_dir,
+                         ecus=ctx.ecu_map)
+    cache.put(key, result)
+    return result, False
 
 
 def _overlay(runs: dict, tolerances: dict | None, signals: list[str] | None, title: str) -> bytes:
@@ -363,24 +432,29 @@ def _children_first(requirements: list) -> list:
     return sorted(requirements, key=lambda r: height[r.id])
 
 
-def _assess(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> None:
-    """Every verification of every requirement, each evaluated by its kind
-    (:meth:`vmodel.assessments.Assessment.evaluate`)."""
+def _assess(ctx: _Context, rs: RequirementSet, feature: FeatureReport, plan: FeaturePlan) -> None:
+    """Every verification of every requirement of the plan (restricted to the selection), each
+    evaluated by its kind (:meth:`vmodel.assessments.Assessment.evaluate`)."""
     t0 = time.perf_counter()
     on = _FeatureRun(ctx, rs.feature, load_model_module(rs.model), feature)
-    for r in _children_first(rs.requirements):
+    for r in _children_first(plan.requirements):
+        ctx.stage(f"{r.id}: evaluating {len(r.verified_by)} verification(s)")
         rec = next(x for x in feature.requirements if x.id == r.id)
         for v in r.verified_by:
             rec.evidence += v.evaluate(r.id, on)
         verdict = rec.verdict
-        ctx.say(f"{r.id}: {verdict.upper() if verdict else 'UNTESTED'} ({len(rec.evidence)} checks)")
+        ctx.say(f"{r.id}: {verdict.upper() if verdict else 'UNTESTED'} ({len(rec.evidence)} checks)",
+                important=verdict != "pass")
     ctx.timed("assessments", time.perf_counter() - t0)
 
 
 # ===================================================================== traceability, metrics
 def _trace_code(ctx: _Context, rs: RequirementSet, feature: FeatureReport) -> None:
-    instances = {p.instance: p.component for (feature_name, _), placed in ctx.placed.items()
-                 if feature_name == rs.feature for p in placed}
+    if not ctx.components:
+        return       # a selection that reads no generated code: no codegen check, no code to point at
+    # every scenario's components, whether this run ran the scenario or not
+    instances = {inst: comp for inst, comp in component_instances(load_model_module(rs.model)).items()
+                 if comp in ctx.components}
     located: dict[str, list] = {}
     positions: dict[str, object] = {}   # per component: the printer's positions, printed once
     for rec in feature.requirements:
@@ -442,6 +516,7 @@ def _coverage(ctx: _Context, sets: list[RequirementSet]) -> None:
     t0 = time.perf_counter()
     builds = {}
     for comp, (ecu, ecu_dir) in ctx.components.items():
+        ctx.stage(f"coverage build of {comp}")
         try:
             builds[comp] = build_component(ecu_dir, comp, "coverage", ctx.opts.cache_dir)
             reset_coverage(builds[comp])
@@ -454,11 +529,13 @@ def _coverage(ctx: _Context, sets: list[RequirementSet]) -> None:
         for sc in scenarios_of(module).values():
             placed = {p.component for p in ctx.placed.get((rs.feature, sc.name), [])} & set(builds)
             if placed:
+                ctx.stage(f"coverage run of {rs.feature}/{sc.name}")
                 try:
                     harness.run(build_scenario(module, sc), sc.t_end, "sil", dt=sc.dt, variant="coverage",
                                 generated=Path(ctx.opts.generated_dir), cache_dir=ctx.opts.cache_dir,
                                 ecus=ctx.ecu_map)
                     ran |= placed
+                    ctx.say(f"coverage run of {rs.feature}/{sc.name}")
                 except MbdError as e:
                     ctx.say(f"coverage run of {sc.name} failed: {e}")
                     ctx.report.notes.append(f"coverage run of {sc.name} failed: {e}")
@@ -467,6 +544,7 @@ def _coverage(ctx: _Context, sets: list[RequirementSet]) -> None:
     out = Path(tempfile.mkdtemp(prefix="mbd-coverage-"))
     for m in ctx.report.components:
         if m.component in builds and m.component in ran:
+            ctx.stage(f"coverage report of {m.component} (gcovr)")
             try:
                 cov = coverage_report(builds[m.component], out / m.component)
             except MbdError as e:
@@ -483,37 +561,103 @@ def _coverage(ctx: _Context, sets: list[RequirementSet]) -> None:
 # ===================================================================== the job
 def verify(opts: Options | None = None) -> VerifyReport:
     """Run the V (see the module docstring) and return what it found. Raises ``MbdError`` on bad
-    input (unknown feature or ECU, malformed requirement file); failing requirements are not
-    errors: they are in the report."""
+    input (unknown feature or ECU, malformed requirement file, a selection that names what does
+    not exist or leaves no check); failing requirements are not errors: they are in the report."""
     opts = opts or Options()
     report = VerifyReport(started=_dt.datetime.now().astimezone().isoformat(timespec="seconds"),
                           tool_version=_tool_version())
     t_start = time.perf_counter()
     t0 = time.perf_counter()
+    progress = _progress_of(opts.progress)
     ecu_map = _ecu_map(opts)
+    progress.start("loading the requirements and checking them against their models")
     sets = _select_features(opts, ecu_map)
-    ctx = _Context(opts, report, _select_ecus(opts, ecu_map), ecu_map)
+    ctx = _Context(opts, report, _select_ecus(opts, ecu_map), ecu_map, progress=progress,
+                   runs_cache=_run_cache(opts))
     # the traces of every feature in the folder, not only the selected ones: the generated C is one
     # artefact, and its comments must not depend on what this run verifies
     traces = load_traces(opts.requirements_dir)     # also: IDs unique across every file
+    plans = _plan(opts.selection, sets)
+    coverage = opts.selection.full if opts.coverage is None else opts.coverage
+    code = any(p.code for p in plans) or (coverage and any(p.runs for p in plans))
+    report.selection = _describe_selection(opts.selection, plans)
     ctx.timed("load", time.perf_counter() - t0)
+    progress.add(1 + (len(ctx.ecus) if code else 0) + sum(len(ms) for p in plans for ms in p.runs.values())
+                 + sum(len(p.requirements) for p in plans))
     ctx.say(f"{sum(len(rs.requirements) for rs in sets)} requirements of {len(sets)} feature(s) loaded and "
-            f"checked against their models")
-    _codegen_check(ctx, traces)
-    for rs in sets:
+            f"checked against their models" + (f"; selected: {report.selection}" if report.selection else ""))
+    if code:
+        _codegen_check(ctx, traces)
+    for rs, plan in zip(sets, plans):
+        if not plan.requirements:
+            continue
         feature = FeatureReport(rs.feature, rs.model, rs.file, rs.title)
         feature.requirements = [RequirementRecord(r.id, r.text, r.level, r.parent, r.rationale, r.traces,
                                                   "; ".join(v.summary() for v in r.verified_by), r.source)
-                                for r in rs.requirements]
+                                for r in plan.requirements]
         report.features.append(feature)
-        _run_scenarios(ctx, rs, feature)
+        _run_scenarios(ctx, rs, feature, plan)
         _trace_code(ctx, rs, feature)
-        _assess(ctx, rs, feature)
-    _metrics(ctx)
-    if opts.coverage:
+        _assess(ctx, rs, feature, plan)
+    if ctx.components:
+        ctx.stage("code metrics (lines, ROM/RAM on the ECU's compiler)")
+        _metrics(ctx)
+    if coverage:
+        progress.add(sum(1 for placed in ctx.placed.values() if placed) + 2 * len(ctx.components))
         _coverage(ctx, sets)
+    cache = ctx.runs_cache
+    if cache.enabled and cache.log:
+        report.run_cache = f"{cache.hits} of {len(cache.log)} runs from the run cache ({_relative(cache.folder)})"
+        for bad in cache.corrupt:
+            report.notes.append(f"run cache: an unreadable entry was discarded and the run made again ({bad})")
     report.timings["total"] = time.perf_counter() - t_start
     return report
+
+
+def _progress_of(p: "Progress | Callable[[str], None] | None") -> Progress:
+    if isinstance(p, Progress):
+        return p
+    if p is None:
+        return Progress(enabled=False)
+    return Progress(sink=p)
+
+
+def _run_cache(opts: Options) -> RunCache:
+    if not opts.use_run_cache:
+        return RunCache(None)
+    if opts.run_cache_dir is not None:
+        return RunCache(Path(opts.run_cache_dir))
+    return RunCache(default_run_cache_dir(opts.cache_dir if opts.cache_dir is not None else default_cache_dir()))
+
+
+def _plan(selection: Selection, sets: list[RequirementSet]) -> list[FeaturePlan]:
+    """Each feature's plan (:func:`vmodel.selection.plan_feature`); bad input when the selection
+    names a requirement or scenario that does not exist, or leaves no check at all."""
+    names = {rs.feature: list(scenarios_of(load_model_module(rs.model))) for rs in sets}
+    every = list(dict.fromkeys(n for ns in names.values() for n in ns))
+    check_selection(selection, sets, every)
+    ids = matched_ids(sets, selection.requirements) if selection.requirements else None
+    plans = [plan_feature(rs, selection, names[rs.feature], ids) for rs in sets]
+    if not selection.full and not any(p.requirements for p in plans):
+        raise VerificationError(f"{selection.describe()}: the selection leaves no check (the requirements "
+                                "selected have no verification on these scenarios and modes); without "
+                                "--scenario and --mode every check of a requirement is run")
+    return plans
+
+
+def _describe_selection(selection: Selection, plans: list[FeaturePlan]) -> str:
+    """What the report says about a partial run (empty: the full V)."""
+    if selection.full:
+        return ""
+    chosen = sum(len(p.requirements) for p in plans)
+    total = sum(p.total for p in plans)
+    refining = sorted(rid for p in plans for rid in p.refining)
+    text = f"{selection.describe()}: {chosen} of {total} requirements"
+    if refining:
+        text += f" (with {', '.join(refining)}, which refine a requirement verified by its children)"
+    if selection.narrows_checks:
+        text += ", only their checks on the selected scenarios and modes"
+    return text + "; not the full V"
 
 
 def _tool_version() -> str:
@@ -522,6 +666,3 @@ def _tool_version() -> str:
     except metadata.PackageNotFoundError:
         return "mbd (not installed)"
 
-
-def progress_to_stderr(line: str) -> None:
-    print(line, file=sys.stderr, flush=True)
