@@ -21,6 +21,7 @@ without dependencies (about 60 ms to import, only on a terminal).
 """
 from __future__ import annotations
 
+import io
 import os
 import sys
 import threading
@@ -44,6 +45,24 @@ def is_terminal(stream: Any) -> bool:
     return tty and os.environ.get("TERM", "") != "dumb"
 
 
+def _size(stream: Any) -> tuple[int, int]:
+    """The terminal's (columns, rows); a terminal that reports none (a pseudo-terminal of size
+    0 x 0, where tqdm would draw nothing) is taken as ``$COLUMNS`` x ``$LINES``, else 80 x 24."""
+    try:
+        size = os.get_terminal_size(stream.fileno())
+        columns, rows = size.columns, size.lines
+    except (AttributeError, ValueError, OSError, io.UnsupportedOperation):
+        columns = rows = 0
+
+    def env(name: str, default: int) -> int:
+        try:
+            value = int(os.environ.get(name, ""))
+        except ValueError:
+            return default
+        return value if value > 0 else default
+    return (columns if columns > 0 else env("COLUMNS", 80)), (rows if rows > 0 else env("LINES", 24))
+
+
 def _eta(seconds: float) -> str:
     if seconds < 60:
         return f"{seconds:.0f} s"
@@ -57,7 +76,7 @@ class Progress:
     (None: a bar exactly when the stream is a terminal). ``quiet_after``: seconds of silence
     after which the plain form says what is still running."""
 
-    def __init__(self, total: float = 0, *, stream: TextIO | None = None, sink: Callable[[str], None] | None = None,
+    def __init__(self, total: int = 0, *, stream: TextIO | None = None, sink: Callable[[str], None] | None = None,
                  enabled: bool = True, tty: bool | None = None, verbose: bool = False,
                  quiet_after: float = QUIET_AFTER, unit: str = "steps") -> None:
         self.stream = stream if stream is not None else sys.stderr
@@ -66,8 +85,8 @@ class Progress:
         self.verbose = verbose
         self.quiet_after = quiet_after
         self.unit = unit
-        self.total = float(total)
-        self.count = 0.0
+        self.total = int(total)
+        self.count = 0
         self.stage = ""
         self.started = time.perf_counter()
         self._last_output = self.started
@@ -82,9 +101,10 @@ class Progress:
         if self.tty:
             from tqdm import tqdm          # only a terminal draws a bar
 
-            self._bar = tqdm(total=self.total or None, file=self.stream, leave=False, dynamic_ncols=True,
-                             mininterval=0, unit=f" {unit}", bar_format="{desc} |{bar}| {n:.0f}/{total:.0f} "
-                             "[{elapsed}<{remaining}]")
+            columns, rows = _size(self.stream)
+            self._bar = tqdm(total=int(self.total) or None, file=self.stream, leave=False, ncols=columns,
+                             nrows=rows, mininterval=0, unit=f" {unit}",
+                             bar_format="{desc} |{bar}| {n_fmt}/{total_fmt} [{elapsed}<{remaining}]")
         self._thread = threading.Thread(target=self._heartbeat, name="mbd-progress", daemon=True)
         self._thread.start()
 
@@ -93,12 +113,12 @@ class Progress:
     def elapsed(self) -> float:
         return time.perf_counter() - self.started
 
-    def add(self, steps: float) -> None:
+    def add(self, steps: int) -> None:
         """``steps`` more steps to do."""
         with self._lock:
             self.total += steps
             if self._bar is not None:
-                self._bar.total = self.total
+                self._bar.total = int(self.total)
                 self._bar.refresh()
 
     def start(self, stage: str) -> None:
@@ -108,14 +128,14 @@ class Progress:
             if self._bar is not None:
                 self._bar.set_description_str(stage, refresh=True)
 
-    def done(self, line: str, steps: float = 1, *, important: bool = False) -> None:
+    def done(self, line: str, steps: int = 1, *, important: bool = False) -> None:
         """A step is done and ``line`` says what it found; ``steps``: how many it counts for."""
         with self._lock:
             self.count += steps
             if not self.enabled:
                 return
             if self._bar is not None:
-                self._bar.update(steps)
+                self._bar.update(int(steps))
                 if important or self.verbose:
                     self._bar.write(self._stamped(line), file=self.stream)
             else:

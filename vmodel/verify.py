@@ -126,7 +126,7 @@ class _Context:
     progress: Progress = field(default_factory=lambda: Progress(enabled=False))
     runs_cache: RunCache = field(default_factory=lambda: RunCache(None))
 
-    def say(self, text: str, steps: float = 1, *, important: bool = False) -> None:
+    def say(self, text: str, steps: int = 1, *, important: bool = False) -> None:
         """A step is done: ``text`` says what it found."""
         self.progress.done(text, steps, important=important)
 
