@@ -21,6 +21,10 @@ to a minimal diagram and prints it; ``--save`` keeps it under ``tests/sil/regres
 strict-xfail replay; ``--no-interface-check`` (a diagnostic, never a result) builds without
 sil.build's interface check to look behind its refusals; ``--failures FILE`` writes the failures (spec, seed, status, message) as JSON.
 
+Progress goes to stderr (``vmodel.progress``): on a terminal a bar with the diagrams checked and an
+ETA, otherwise a line per failure and per batch of results, and a line when nothing was said for 5 s;
+``--quiet`` silences it.
+
 Usage: ``python benchmarks/differential.py -n 200 [--seed S] [--jobs J] [--avoid-known] [--shrink --save]``.
 """
 from __future__ import annotations
@@ -36,6 +40,8 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
 from difftest import fuzz  # noqa: E402
+
+from vmodel.progress import Progress  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -58,6 +64,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--save", action="store_true", help="with --shrink: save the shrunk failures as regressions")
     ap.add_argument("--failures", metavar="FILE", help="write the failures as JSON")
     ap.add_argument("--keep", metavar="DIR", help="keep the generated C and build folders in DIR")
+    ap.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     args = ap.parse_args(argv)
     if args.avoid_known:
         fuzz.AVOID |= fuzz.KNOWN_DEFECTS
@@ -67,9 +74,25 @@ def main(argv: list[str] | None = None) -> int:
         fuzz.INTERFACE_CHECK = False
 
     t0 = time.perf_counter()
-    summary = fuzz.run_campaign(args.n, seed=args.seed, steps=args.steps, max_blocks=args.max_blocks,
-                                batch_size=args.batch, processes=args.jobs, workdir=args.keep,
-                                keep=args.keep is not None, loops=args.loops)
+    loops = args.loops if "closed_loops" in fuzz.FEATURES else 0
+    with Progress(args.n + loops, enabled=not args.quiet, unit="results") as progress:
+        progress.start(f"checking {args.n} random diagrams on {args.jobs} worker process(es)")
+        tally = {"done": 0, "failed": 0}
+
+        def on_result(res) -> None:
+            tally["done"] += 1
+            if not res.ok:
+                tally["failed"] += 1
+                progress.done(f"{res.name}: {res.status.upper()}", important=True)
+            else:
+                progress.advance()
+            if tally["done"] % args.batch == 0 or tally["done"] == args.n + loops:
+                progress.done(f"{tally['done']} of {args.n + loops} checked, {tally['failed']} failed", steps=0)
+            if tally["done"] == args.n and loops:
+                progress.start(f"checking {loops} closed loops with plant-side lookups")
+        summary = fuzz.run_campaign(args.n, seed=args.seed, steps=args.steps, max_blocks=args.max_blocks,
+                                    batch_size=args.batch, processes=args.jobs, workdir=args.keep,
+                                    keep=args.keep is not None, loops=args.loops, on_result=on_result)
     wall = time.perf_counter() - t0
     print(f"avoid: {', '.join(sorted(fuzz.AVOID)) or 'nothing'}; features: {', '.join(sorted(fuzz.FEATURES))}")
     print(f"wall {wall:.1f} s on {args.jobs} workers: {summary.diagrams / wall:.1f} diagrams/s, "

@@ -24,9 +24,9 @@ from sil.build import build_component, coverage_report, run_in_sanitized_subproc
 from sil.compare import compare_bitexact, compare_tolerance, reader_tolerances
 from vmodel.cli import EXIT_FAIL, EXIT_OK
 from vmodel.config import Config, add_project_to_path, load_config, load_ecu_map
+from vmodel.progress import Progress
 from vmodel.report import REPORT_MARKER, render_verdict_table, write_report
 from vmodel.requirements import load_traces
-from vmodel.progress import Progress
 from vmodel.selection import Selection
 from vmodel.verify import Options, verify
 
@@ -175,6 +175,15 @@ def _check_outputs(out: Path | None, cache: Path, *, coverage: bool = False, scr
 
 
 def _cmd_sil(args: argparse.Namespace) -> int:
+    progress = Progress(enabled=not getattr(args, "quiet", False), verbose=getattr(args, "verbose", False))
+    try:
+        return _sil(args, progress)
+    finally:
+        progress.close()
+
+
+def _sil(args: argparse.Namespace, progress: Progress) -> int:
+    """``mbd sil``, reporting each stage of each scenario on ``progress``."""
     config: Config = args.config
     module_name = _model_module(args)
     module = load_model_module(module_name)
@@ -187,17 +196,27 @@ def _cmd_sil(args: argparse.Namespace) -> int:
     impl = "sil-accelerated" if args.accelerated else "sil"
     failed = False
     built_for_coverage = []
+    # per scenario: MIL-fixed, MIL-float, (the sanitize build,) the SIL run, the files
+    progress.add(len(names) * (5 if variant == "sanitize" else 4))
     for name in names:
         sc = get_scenario(module, name)
         t0 = time.perf_counter()
+        progress.start(f"{name}: MIL-fixed")
         fixed_sim = Simulator(build_scenario(module, sc), mode="fixed", dt=sc.dt)
         mil_fixed = _run_scenario(fixed_sim, module, sc)
+        progress.done(f"{name}: MIL-fixed {sc.t_end:g} s simulated")
+        progress.start(f"{name}: MIL-float")
         mil_float = _run_scenario(Simulator(build_scenario(module, sc), mode="float", dt=sc.dt), module, sc)
+        progress.done(f"{name}: MIL-float {sc.t_end:g} s simulated")
         model = build_scenario(module, sc)
+        progress.start(f"{name}: {impl.upper()} ({variant} build)")
         if variant == "sanitize":
             # build in this process (the child only loads from the cache), run under the sanitizers
+            progress.start(f"{name}: building the C with ASan and UBSan")
             for where in harness.find_placements(model, ecus, config.generated).values():
                 build_component(where.ecu_dir, where.name, "sanitize", cache)
+            progress.done(f"{name}: sanitize build ready")
+            progress.start(f"{name}: {impl.upper()} under ASan and UBSan (a child process)")
             t, real, stored = _sanitized_sil(config, module_name, name, sc.t_end, sc.dt, args.accelerated)
             sil = SimResult(t, real, stored, dict(mil_fixed.units), dict(mil_fixed.types), impl, {}, model.name)
         else:
@@ -206,6 +225,8 @@ def _cmd_sil(args: argparse.Namespace) -> int:
             if variant == "coverage":
                 built_for_coverage = [build_component(w.ecu_dir, w.name, "coverage", cache)
                                       for w in harness.find_placements(model, ecus, config.generated).values()]
+        progress.done(f"{name}: {impl.upper()} {sc.t_end:g} s run ({variant} build)")
+        progress.start(f"{name}: comparing, writing {name}.csv and {name}.png")
         exact = compare_bitexact(mil_fixed, sil, names=("MIL-fixed", impl.upper()))
         tol = compare_tolerance(mil_float, sil, reader_tolerances(fixed_sim.program, sil),
                                 names=("MIL-float", impl.upper()))
@@ -222,7 +243,10 @@ def _cmd_sil(args: argparse.Namespace) -> int:
             cmp = check_baseline(sil, module_name, name, config.baselines)
             print(cmp.table())
             failed |= not cmp.ok
+        progress.done(f"{name}: {'OK' if not failed else 'FAILED'}; {name}.csv and {name}.png written to {out}",
+                      important=failed)
     if built_for_coverage:
+        progress.start("coverage report (gcovr)")
         cov_dir = (out / "coverage").resolve()
         cov_dir.mkdir(parents=True, exist_ok=True)
         for b in built_for_coverage:

@@ -141,6 +141,14 @@ class Progress:
             else:
                 self._emit(self._stamped(line))
 
+    def advance(self, steps: int = 1) -> None:
+        """``steps`` are done with nothing to say (the bar moves; the plain form prints nothing,
+        and reports the count when it has been quiet)."""
+        with self._lock:
+            self.count += steps
+            if self._bar is not None:
+                self._bar.update(int(steps))
+
     def note(self, line: str) -> None:
         """A line that is always shown (above the bar on a terminal), without counting a step."""
         with self._lock:

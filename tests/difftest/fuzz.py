@@ -1713,14 +1713,22 @@ def _context():
 
 
 def run_jobs(jobs: Iterable[_Job], processes: int = 2, timeout: float = 900.0,
-             on_items: Callable[[_Job, list[_Item], dict], None] | None = None) -> list[Result]:
+             on_items: Callable[[_Job, list[_Item], dict], None] | None = None,
+             on_result: Callable[[Result], None] | None = None) -> list[Result]:
     """Run jobs on up to ``processes`` worker processes; a worker that dies (a UBSan report ends
-    it) is replaced by one that resumes its batch after the component it was running."""
+    it) is replaced by one that resumes its batch after the component it was running.
+    ``on_result`` is called with each result as it is known (for a progress display)."""
     ctx = _context()
     queue = list(jobs)
     queue.reverse()
     running: list[_Running] = []
     results: list[Result] = []
+
+    def found(res: Result) -> None:
+        """A result that no worker message announced (a build error, a worker that died)."""
+        results.append(res)
+        if on_result is not None:
+            on_result(res)
 
     def start(job: _Job) -> None:
         Path(job.workdir).mkdir(parents=True, exist_ok=True)
@@ -1746,23 +1754,23 @@ def run_jobs(jobs: Iterable[_Job], processes: int = 2, timeout: float = 900.0,
                                                      workdir=str(Path(run.job.workdir) / f"i{k}")))
             else:
                 it = items[0]
-                results.append(Result(it.name, "build_error", message=run.build_error + "\n" + log[-4000:],
-                                      spec=it.spec, seed=it.seed))
+                found(Result(it.name, "build_error", message=run.build_error + "\n" + log[-4000:],
+                             spec=it.spec, seed=it.seed))
             return
         done = sorted(run.results)
         results.extend(run.results[i] for i in done)
         if items and len(done) == len(items):
             return
         if not items:  # died before it had its items
-            results.append(Result(run.job.batch, "error", message=(run.fatal or "") + log[-4000:]))
+            found(Result(run.job.batch, "error", message=(run.fatal or "") + log[-4000:]))
             return
         bad = run.started if run.started is not None and run.started not in run.results else \
             (max(done) + 1 if done else 0)
         it = items[bad]
         status = "sanitizer" if "runtime error" in log else ("timeout" if run.fatal == "timeout" else "error")
         report = log[max(0, log.find("runtime error") - 300):] if status == "sanitizer" else log[-4000:]
-        results.append(Result(it.name, status, message=(run.fatal or "") + report[-6000:], spec=it.spec,
-                              seed=it.seed, blocks=len(it.spec["blocks"]) if it.spec else 0))
+        found(Result(it.name, status, message=(run.fatal or "") + report[-6000:], spec=it.spec,
+                     seed=it.seed, blocks=len(it.spec["blocks"]) if it.spec else 0))
         rest = items[bad + 1:]
         if rest:
             queue.append(dataclasses.replace(run.job, batch=f"{run.job.batch}r{bad + 1}", items=rest, draw=None,
@@ -1793,6 +1801,8 @@ def run_jobs(jobs: Iterable[_Job], processes: int = 2, timeout: float = 900.0,
                     res = Result(**d)
                     res.spec = run.items[msg[1]].spec
                     run.results[msg[1]] = res
+                    if on_result is not None:
+                        on_result(res)
                 elif kind == "build_error":
                     run.build_error = msg[1]
                 elif kind == "fatal":
@@ -2033,14 +2043,16 @@ def _variants(compilers: Sequence[str]) -> list[tuple[str, bool]]:
 def run_campaign(n: int, seed: int = 0, steps: int = 300, *, max_blocks: int = 12, batch_size: int = 20,
                  processes: int = 2, workdir: "str | Path | None" = None, keep: bool = False,
                  profiles: Sequence[str] = ("host", "host", "host_logical_shift"),
-                 compilers: Sequence[str] | None = None, loops: int = 0) -> Summary:
+                 compilers: Sequence[str] | None = None, loops: int = 0,
+                 on_result: Callable[[Any], None] | None = None) -> Summary:
     """``n`` random diagrams from ``seed``, each checked over ``steps`` base ticks; batches of
     ``batch_size`` are drawn, generated as one ECU folder (codegen.package, manifest included),
     built by ``sil.build.build_components`` (interface checks) and run by ``processes`` workers.
     The batches cycle through ``profiles`` (the plain host, and the host without arithmetic right
     shifts) and through the compilers (default: gcc, and clang if it is installed, each with its
     own UBSan), with and without the strict -Werror compile (:func:`_variants`). ``loops``: that
-    many closed loops with plant-side lookups (:func:`check_loops`) too."""
+    many closed loops with plant-side lookups (:func:`check_loops`) too. ``on_result`` is called
+    with each diagram's and loop's result as it is known (a progress display)."""
     t0 = time.monotonic()
     if compilers is None:
         compilers = ("gcc", "clang") if shutil.which("clang") else ("gcc",)
@@ -2070,9 +2082,9 @@ def run_campaign(n: int, seed: int = 0, steps: int = 300, *, max_blocks: int = 1
                          cc, draw=(f"{seed}:{j}", count, max_blocks, first), strict=strict,
                          interface_check=INTERFACE_CHECK))
     try:
-        results = run_jobs(jobs, processes, on_items=on_items)
-        loop_results = check_loops(loops, seed, workdir=base / "loops") if loops and "closed_loops" in FEATURES \
-            else []
+        results = run_jobs(jobs, processes, on_items=on_items, on_result=on_result)
+        loop_results = check_loops(loops, seed, workdir=base / "loops", on_result=on_result) \
+            if loops and "closed_loops" in FEATURES else []
     finally:
         if not keep:
             shutil.rmtree(base, ignore_errors=True)
@@ -2632,7 +2644,8 @@ def check_loop(rec: dict, workdir: "str | Path") -> LoopResult:
     return res
 
 
-def check_loops(n: int, seed: int = 0, workdir: "str | Path | None" = None) -> list[LoopResult]:
+def check_loops(n: int, seed: int = 0, workdir: "str | Path | None" = None,
+                on_result: Callable[[LoopResult], None] | None = None) -> list[LoopResult]:
     """``n`` closed loops from ``seed`` (:func:`loop_recipe`), checked in this process: recipes
     are drawn until ``n`` are representable (a rejected recipe, e.g. a breakpoint its type cannot
     hold, is drawn again, at most ``20 n`` draws)."""
@@ -2646,4 +2659,6 @@ def check_loops(n: int, seed: int = 0, workdir: "str | Path | None" = None) -> l
         res = check_loop(rec, base / rec["name"])
         if res.status != "rejected":
             out.append(res)
+            if on_result is not None:
+                on_result(res)
     return out
