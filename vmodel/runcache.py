@@ -45,6 +45,11 @@ which is exactly what the fresh run returned.
 **Size.** After a write, entries beyond :data:`MAX_BYTES` in total are deleted, least recently
 used first (a hit touches its entry).
 
+**Coverage.** The coverage of a component (``mbd verify``'s coverage build run through its
+scenarios, read by gcovr) is kept too, as a folder ``coverage-<key>/`` with its figures and
+gcovr's pages: its key (:meth:`RunCache.coverage_key`) is made of the SIL keys, in the coverage
+build variant, of every run that feeds it, the component and gcovr's version.
+
 Every lookup is counted (:attr:`RunCache.hits`, :attr:`RunCache.misses`) and recorded
 (:attr:`RunCache.log`), so a test asserts a hit by the record, never by timing.
 """
@@ -55,11 +60,12 @@ import hashlib
 import json
 import os
 import platform
+import shutil
 import sys
 import tempfile
 import zipfile
 from dataclasses import dataclass, field
-from importlib import import_module
+from importlib import import_module, metadata
 from pathlib import Path
 from typing import Any, Iterable
 
@@ -272,6 +278,65 @@ class RunCache:
         except OSError:
             return
         self._prune()
+
+    # ---------------------------------------------------------------- coverage
+    def coverage_key(self, component: str, run_keys: Iterable[str | None]) -> str | None:
+        """The key of a component's coverage made of the runs ``run_keys`` (SIL keys in the
+        coverage variant, in the order they run; None if any run cannot be cached)."""
+        keys = list(run_keys)
+        if self.folder is None or not keys or any(k is None for k in keys):
+            return None
+        try:
+            gcovr = metadata.version("gcovr")
+        except metadata.PackageNotFoundError:
+            gcovr = "unknown"
+        return _digest({"format": FORMAT, "kind": "coverage", "component": component, "runs": keys,
+                        "gcovr": gcovr})
+
+    def get_coverage(self, key: str | None, label: str, into: Path) -> dict | None:
+        """The figures stored under ``key`` (a dict), with gcovr's pages copied into ``into``;
+        None (a miss) when there is no whole entry."""
+        found = None
+        if key is not None and self.folder is not None:
+            entry = self.folder / f"coverage-{key}"
+            try:
+                meta = json.loads((entry / "figures.json").read_text())
+                if meta.get("format") != FORMAT or meta.get("key") != key:
+                    raise ValueError("the entry is not the one its name says")
+                shutil.copytree(entry / "pages", into)
+                found = meta["figures"]
+                os.utime(entry)
+            except FileNotFoundError:
+                pass
+            except (OSError, ValueError, KeyError, TypeError) as e:
+                self.corrupt.append(f"{entry.name}: {type(e).__name__}: {e}")
+                shutil.rmtree(entry, ignore_errors=True)
+                shutil.rmtree(into, ignore_errors=True)
+                found = None
+        self.log.append(Lookup(label, key, found is not None))
+        if found is None:
+            self.misses += 1
+        else:
+            self.hits += 1
+        return found
+
+    def put_coverage(self, key: str | None, figures: dict, pages: Path) -> None:
+        """Store a component's coverage ``figures`` and gcovr's ``pages`` (a folder) under ``key``;
+        the entry appears whole or not at all (a folder renamed into place)."""
+        if key is None or self.folder is None:
+            return
+        entry = self.folder / f"coverage-{key}"
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            tmp = Path(tempfile.mkdtemp(dir=self.folder, prefix=".tmp-coverage-"))
+            try:
+                shutil.copytree(pages, tmp / "pages")
+                (tmp / "figures.json").write_text(json.dumps({"format": FORMAT, "key": key, "figures": figures}))
+                os.rename(tmp, entry)
+            except OSError:
+                shutil.rmtree(tmp, ignore_errors=True)      # e.g. another process put it first
+        except OSError:
+            return
 
     def _prune(self) -> None:
         assert self.folder is not None

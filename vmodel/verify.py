@@ -34,6 +34,7 @@ code hash are unchanged, are read back instead of run again (:attr:`Options.run_
 from __future__ import annotations
 
 import datetime as _dt
+import shutil
 import tempfile
 import time
 from collections.abc import Mapping
@@ -512,50 +513,117 @@ def _metrics(ctx: _Context) -> None:
 
 
 def _coverage(ctx: _Context, sets: list[RequirementSet]) -> None:
-    """Run every scenario once more with the components built for coverage; gcovr reads it."""
+    """Run every scenario once more with the components built for coverage; gcovr reads it. When
+    the run cache has every component's coverage for these very runs (the same SIL keys, in the
+    coverage variant), its figures and pages are taken from there instead."""
     t0 = time.perf_counter()
+    # a scratch folder, copied into the report (coverage/<component>/) by vmodel.report.write_report
+    out = Path(tempfile.mkdtemp(prefix="mbd-coverage-"))
+    feeding = []            # (module, scenario, the components on selected ECUs it runs): what was run here
+    for rs in sets:
+        module = load_model_module(rs.model)
+        for sc in scenarios_of(module).values():
+            placed = {p.component for p in ctx.placed.get((rs.feature, sc.name), [])}
+            if placed:
+                feeding.append((rs, module, sc, placed))
+    if _coverage_from_cache(ctx, feeding, out):
+        ctx.timed("coverage", time.perf_counter() - t0)
+        return
+    ctx.progress.add(len(ctx.components) + len(feeding) + len(ctx.report.components))
     builds = {}
+    failed = False
     for comp, (ecu, ecu_dir) in ctx.components.items():
         ctx.stage(f"coverage build of {comp}")
         try:
             builds[comp] = build_component(ecu_dir, comp, "coverage", ctx.opts.cache_dir)
             reset_coverage(builds[comp])
+            ctx.say(f"coverage build of {comp} ready")
         except MbdError as e:
-            ctx.say(f"coverage build of {comp} failed: {e}")
+            failed = True
+            ctx.say(f"coverage build of {comp} failed: {e}", important=True)
             ctx.report.notes.append(f"coverage build of {comp} failed: {e}")
     ran = set()
-    for rs in sets:
-        module = load_model_module(rs.model)
-        for sc in scenarios_of(module).values():
-            placed = {p.component for p in ctx.placed.get((rs.feature, sc.name), [])} & set(builds)
-            if placed:
-                ctx.stage(f"coverage run of {rs.feature}/{sc.name}")
-                try:
-                    harness.run(build_scenario(module, sc), sc.t_end, "sil", dt=sc.dt, variant="coverage",
-                                generated=Path(ctx.opts.generated_dir), cache_dir=ctx.opts.cache_dir,
-                                ecus=ctx.ecu_map)
-                    ran |= placed
-                    ctx.say(f"coverage run of {rs.feature}/{sc.name}")
-                except MbdError as e:
-                    ctx.say(f"coverage run of {sc.name} failed: {e}")
-                    ctx.report.notes.append(f"coverage run of {sc.name} failed: {e}")
-
-    # a scratch folder, copied into the report (coverage/<component>/) by vmodel.report.write_report
-    out = Path(tempfile.mkdtemp(prefix="mbd-coverage-"))
+    for rs, module, sc, placed in feeding:
+        ctx.stage(f"coverage run of {rs.feature}/{sc.name}")
+        if not placed & set(builds):
+            ctx.say(f"coverage run of {rs.feature}/{sc.name}: no coverage build")
+            continue
+        try:
+            harness.run(build_scenario(module, sc), sc.t_end, "sil", dt=sc.dt, variant="coverage",
+                        generated=Path(ctx.opts.generated_dir), cache_dir=ctx.opts.cache_dir,
+                        ecus=ctx.ecu_map)
+            ran |= placed & set(builds)
+            ctx.say(f"coverage run of {rs.feature}/{sc.name}")
+        except MbdError as e:
+            failed = True
+            ctx.say(f"coverage run of {sc.name} failed: {e}", important=True)
+            ctx.report.notes.append(f"coverage run of {sc.name} failed: {e}")
+    keys = _coverage_keys(ctx, feeding)
     for m in ctx.report.components:
-        if m.component in builds and m.component in ran:
-            ctx.stage(f"coverage report of {m.component} (gcovr)")
-            try:
-                cov = coverage_report(builds[m.component], out / m.component)
-            except MbdError as e:
-                ctx.say(f"coverage report of {m.component} failed: {e}")
-                ctx.report.notes.append(f"coverage report of {m.component} failed: {e}")
-                continue
-            m.statements_pct, m.branches_pct = cov.statements_pct, cov.branches_pct
-            m.coverage_dir = str(out / m.component)
-            ctx.say(f"coverage of {m.component}: statements {cov.statements_pct:.1f} %, "
-                    f"branches {cov.branches_pct:.1f} %")
+        if not (m.component in builds and m.component in ran):
+            ctx.progress.advance()
+            continue
+        ctx.stage(f"coverage report of {m.component} (gcovr)")
+        try:
+            cov = coverage_report(builds[m.component], out / m.component)
+        except MbdError as e:
+            ctx.say(f"coverage report of {m.component} failed: {e}", important=True)
+            ctx.report.notes.append(f"coverage report of {m.component} failed: {e}")
+            continue
+        m.statements_pct, m.branches_pct = cov.statements_pct, cov.branches_pct
+        m.coverage_dir = str(out / m.component)
+        if not failed:           # only the coverage of every run that should feed it is kept
+            ctx.runs_cache.put_coverage(keys.get(m.component), {"statements": cov.statements_pct,
+                                                                "branches": cov.branches_pct}, out / m.component)
+        ctx.say(f"coverage of {m.component}: statements {cov.statements_pct:.1f} %, "
+                f"branches {cov.branches_pct:.1f} %")
     ctx.timed("coverage", time.perf_counter() - t0)
+
+
+def _coverage_keys(ctx: _Context, feeding: list) -> dict[str, str | None]:
+    """Per component, the run cache's key of its coverage: the SIL keys (coverage variant) of the
+    scenarios run here that run it."""
+    cache = ctx.runs_cache
+    if not cache.enabled:
+        return {}
+    generated = Path(ctx.opts.generated_dir)
+    run_keys: dict[str, list[str | None]] = {comp: [] for comp in ctx.components}
+    for _, module, sc, placed in feeding:
+        model = build_scenario(module, sc)
+        try:
+            placements = harness.find_placements(model, ctx.ecu_map, generated)
+        except MbdError:
+            return {}
+        key = cache.sil_key(compile_model(model, "fixed", solver_step=sc.dt), t_end=sc.t_end, dt=sc.dt,
+                            ecu_dirs=[w.ecu_dir for w in placements.values()], variant="coverage")
+        for comp in placed:
+            run_keys.setdefault(comp, []).append(key)
+    return {comp: cache.coverage_key(comp, keys) for comp, keys in run_keys.items()}
+
+
+def _coverage_from_cache(ctx: _Context, feeding: list, out: Path) -> bool:
+    """Fill every component's coverage from the run cache; False (nothing filled) unless every
+    component with code metrics has its entry there."""
+    keys = _coverage_keys(ctx, feeding)
+    wanted = [m for m in ctx.report.components if keys.get(m.component) is not None]
+    if not keys or not wanted or len(wanted) != len(ctx.report.components):
+        return False
+    found = {}
+    for m in wanted:
+        figures = ctx.runs_cache.get_coverage(keys[m.component], f"coverage of {m.component}", out / m.component)
+        if figures is None:
+            for done in found:
+                shutil.rmtree(out / done, ignore_errors=True)
+            return False
+        found[m.component] = figures
+    ctx.progress.add(len(wanted))
+    for m in wanted:
+        figures = found[m.component]
+        m.statements_pct, m.branches_pct = figures["statements"], figures["branches"]
+        m.coverage_dir = str(out / m.component)
+        ctx.say(f"coverage of {m.component}: statements {m.statements_pct:.1f} %, "
+                f"branches {m.branches_pct:.1f} % (cached: the same code and runs)")
+    return True
 
 
 # ===================================================================== the job
@@ -603,7 +671,6 @@ def verify(opts: Options | None = None) -> VerifyReport:
         ctx.stage("code metrics (lines, ROM/RAM on the ECU's compiler)")
         _metrics(ctx)
     if coverage:
-        progress.add(sum(1 for placed in ctx.placed.values() if placed) + 2 * len(ctx.components))
         _coverage(ctx, sets)
     cache = ctx.runs_cache
     if cache.enabled and cache.log:

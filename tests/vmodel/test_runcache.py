@@ -231,3 +231,41 @@ def test_edited_generated_c_misses_the_sil_run_and_hits_the_mil_runs(tmp_path, m
     c_file = generated / "adas" / "cruise_ctrl.c"
     c_file.write_text(c_file.read_text() + "\n/* an edit */\n")
     assert run() == [("mil-float", True), ("mil-fixed", True), ("sil", False)]
+
+
+def test_coverage_entries_are_whole_or_missing(tmp_path):
+    cache = RunCache(tmp_path / "runs")
+    pages = tmp_path / "pages"
+    pages.mkdir()
+    (pages / "coverage.html").write_text("<html>annotated</html>")
+    k = cache.coverage_key("cruise_ctrl", ["a" * 64, "b" * 64])
+    assert k is not None and k != cache.coverage_key("cruise_ctrl", ["a" * 64, "c" * 64])
+    assert cache.coverage_key("cruise_ctrl", ["a" * 64, None]) is None       # a run that is not cacheable
+    assert cache.get_coverage(k, "cov", tmp_path / "out0") is None and cache.misses == 1
+    cache.put_coverage(k, {"statements": 100.0, "branches": 50.0}, pages)
+    assert cache.get_coverage(k, "cov", tmp_path / "out1") == {"statements": 100.0, "branches": 50.0}
+    assert (tmp_path / "out1" / "coverage.html").read_text() == "<html>annotated</html>"
+    (tmp_path / "runs" / f"coverage-{k}" / "figures.json").write_text("{not json")
+    assert cache.get_coverage(k, "cov", tmp_path / "out2") is None
+    assert not (tmp_path / "runs" / f"coverage-{k}").exists() and not (tmp_path / "out2").exists()
+    assert [lk.hit for lk in cache.log] == [False, True, False]
+
+
+@pytest.mark.sil
+def test_coverage_of_an_unchanged_selection_comes_from_the_cache_with_the_same_figures(tmp_path, monkeypatch):
+    monkeypatch.chdir(ROOT)
+
+    def run():
+        report = verify(Options(requirements_dir=ROOT / "requirements", generated_dir=ROOT / "generated_c",
+                                report_dir=None, plots=False, ecu_map="models.ecus", coverage=True,
+                                selection=Selection(requirements=("CC-SYS-001",)), run_cache_dir=tmp_path / "runs",
+                                cache_dir=tmp_path / "sil-cache"))
+        (m,) = report.components
+        pages = sorted(p.name for p in Path(m.coverage_dir).iterdir())
+        shutil.rmtree(Path(m.coverage_dir).parent)
+        return report.run_cache, (m.statements_pct, m.branches_pct), pages
+
+    first, second = run(), run()
+    assert first[0].startswith("0 of 4 runs") and second[0].startswith("4 of 4 runs")
+    assert first[1] == second[1] and first[1][0] is not None
+    assert first[2] == second[2] and "coverage.html" in first[2]
