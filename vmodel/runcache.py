@@ -267,7 +267,7 @@ class RunCache:
             fd, tmp = tempfile.mkstemp(dir=self.folder, prefix=".tmp-", suffix=".npz")
             try:
                 with os.fdopen(fd, "wb") as f:
-                    np.savez(f, **arrays)
+                    np.savez(f, **arrays)  # type: ignore[arg-type]  # (no key is "allow_pickle")
                 os.replace(tmp, self._path(key))
             except BaseException:
                 try:

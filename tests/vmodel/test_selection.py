@@ -204,6 +204,6 @@ def test_a_mil_only_selection_runs_no_code_check_and_says_it_is_a_selection(tmp_
     rows = [line.split()[0] for line in table.splitlines() if line.startswith("CC-")]
     assert rows == ["CC-SW-002"] * 3
     assert "(a selection)" in table.splitlines()[-1]
-    assert "A selection, not the full V" in (out / "index.html").read_text()
-    assert "not the full V" in (out / "report.md").read_text()
+    for page in ("index.html", "report.md"):
+        assert "mbd verify --requirement CC-SW-002: 1 of 16 requirements; not the full V" in (out / page).read_text()
     assert "selection: --requirement CC-SW-002" in (out / "junit.xml").read_text()
