@@ -632,11 +632,19 @@ def verify(opts: Options | None = None) -> VerifyReport:
     input (unknown feature or ECU, malformed requirement file, a selection that names what does
     not exist or leaves no check); failing requirements are not errors: they are in the report."""
     opts = opts or Options()
+    progress = _progress_of(opts.progress)
+    try:
+        return _verify(opts, progress)
+    finally:
+        if progress is not opts.progress:      # made here (from a function, or none): ended here
+            progress.close()
+
+
+def _verify(opts: Options, progress: Progress) -> VerifyReport:
     report = VerifyReport(started=_dt.datetime.now().astimezone().isoformat(timespec="seconds"),
                           tool_version=_tool_version())
     t_start = time.perf_counter()
     t0 = time.perf_counter()
-    progress = _progress_of(opts.progress)
     ecu_map = _ecu_map(opts)
     progress.start("loading the requirements and checking them against their models")
     sets = _select_features(opts, ecu_map)

@@ -124,3 +124,19 @@ def test_verify_prints_plain_lines_off_a_terminal_and_nothing_with_quiet(tmp_pat
     assert re.search(STAMP + "CC-SW-002: PASS", loud.stderr)
     quiet = subprocess.run(args + ["--quiet"], cwd=ROOT, capture_output=True, text=True)
     assert quiet.returncode == 0 and quiet.stderr == ""
+
+
+def test_verify_ends_the_progress_it_made_for_a_function(tmp_path, monkeypatch):
+    """A library caller passing a function gets lines while verify runs, and none after it."""
+    import threading
+
+    from vmodel.selection import Selection
+    from vmodel.verify import Options, verify
+
+    monkeypatch.chdir(ROOT)
+    lines: list[str] = []
+    before = {t.name for t in threading.enumerate()}
+    verify(Options(report_dir=None, plots=False, ecu_map="models.ecus", progress=lines.append,
+                   selection=Selection(requirements=("CC-SW-002",)), run_cache_dir=tmp_path))
+    assert any("CC-SW-002: PASS" in line for line in lines)
+    assert "mbd-progress" not in {t.name for t in threading.enumerate()} - before
