@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -84,7 +85,7 @@ def knows_requirement(root: Path) -> bool:
     env = dict(os.environ, PYTHONPATH=str(root))
     r = subprocess.run([sys.executable, "-m", "vmodel.cli", "verify", "--help"], cwd=root, env=env,
                        capture_output=True, text=True)
-    return "--requirement" in r.stdout
+    return re.search(r"--requirement(?![\w-])", r.stdout) is not None     # not --requirements (the folder)
 
 
 def measure(c: Checkout, requirement: str, repeat: int) -> None:
