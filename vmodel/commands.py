@@ -29,9 +29,11 @@ from vmodel.cli import EXIT_FAIL, EXIT_OK
 from vmodel.config import PYPROJECT, Config, add_project_to_path, load_config, load_ecu_map
 from vmodel.console import paint, use_color
 from vmodel.doctor import cmd_doctor
+from vmodel.progress import Progress
 from vmodel.report import REPORT_MARKER, render_verdict_table, write_report
 from vmodel.requirements import load_traces
-from vmodel.verify import Options, progress_to_stderr, verify
+from vmodel.selection import Selection
+from vmodel.verify import Options, verify
 
 
 def _run_scenario(sim, module, sc):
@@ -265,6 +267,15 @@ def _check_outputs(out: Path | None, cache: Path, *, coverage: bool = False, scr
 
 
 def _cmd_sil(args: argparse.Namespace) -> int:
+    progress = Progress(enabled=not getattr(args, "quiet", False), verbose=getattr(args, "verbose", False))
+    try:
+        return _sil(args, progress)
+    finally:
+        progress.close()
+
+
+def _sil(args: argparse.Namespace, progress: Progress) -> int:
+    """``mbd sil``, reporting each stage of each scenario on ``progress``."""
     config: Config = args.config
     module_ref = _model_module(args)
     module = load_model_module(module_ref)
@@ -288,20 +299,30 @@ def _cmd_sil(args: argparse.Namespace) -> int:
     not_within: list[str] = []
     not_baseline: list[str] = []
     built_for_coverage = []
+    # per scenario: MIL-fixed, MIL-float, (the sanitize build,) the SIL run, the files
+    progress.add(len(chosen) * (5 if variant == "sanitize" else 4))
     for sc in chosen:
         name = sc.name
         # the time printed is this scenario's wall time: both MIL runs, the build (or the cache
         # look-up) and SIL run, the comparisons and writing its files
         t0 = time.perf_counter()
+        progress.start(f"{name}: MIL-fixed")
         fixed_sim = Simulator(build_scenario(module, sc), mode="fixed", dt=sc.dt)
         mil_fixed = _run_scenario(fixed_sim, module, sc)
+        progress.done(f"{name}: MIL-fixed {sc.t_end:g} s simulated")
+        progress.start(f"{name}: MIL-float")
         mil_float = _run_scenario(Simulator(build_scenario(module, sc), mode="float", dt=sc.dt), module, sc)
         t_mil = time.perf_counter()
+        progress.done(f"{name}: MIL-float {sc.t_end:g} s simulated")
         model = build_scenario(module, sc)
+        progress.start(f"{name}: {impl.upper()} ({variant} build)")
         if variant == "sanitize":
             # build in this process (the child only loads from the cache), run under the sanitizers
+            progress.start(f"{name}: building the C with ASan and UBSan")
             for where in harness.find_placements(model, ecus, config.generated).values():
                 _built_detail(args, build_component(where.ecu_dir, where.name, "sanitize", cache))
+            progress.done(f"{name}: sanitize build ready")
+            progress.start(f"{name}: {impl.upper()} under ASan and UBSan (a child process)")
             t, real, stored = _sanitized_sil(config, child_ref, name, sc.t_end, sc.dt, args.accelerated)
             sil = SimResult(t, real, stored, dict(mil_fixed.units), dict(mil_fixed.types), impl, {}, model.name)
         else:
@@ -314,6 +335,8 @@ def _cmd_sil(args: argparse.Namespace) -> int:
                 built_for_coverage = [build_component(w.ecu_dir, w.name, "coverage", cache)
                                       for w in harness.find_placements(model, ecus, config.generated).values()]
         t_sil = time.perf_counter()
+        progress.done(f"{name}: {impl.upper()} {sc.t_end:g} s run ({variant} build)")
+        progress.start(f"{name}: comparing, writing {name}.csv and {name}.png")
         exact = compare_bitexact(mil_fixed, sil, names=("MIL-fixed", impl.upper()))
         tol = compare_tolerance(mil_float, sil, reader_tolerances(fixed_sim.program, sil),
                                 names=("MIL-float", impl.upper()))
@@ -336,6 +359,8 @@ def _cmd_sil(args: argparse.Namespace) -> int:
             if not cmp.ok:
                 not_baseline.append(name)
         ok = exact.ok and tol.ok and name not in not_baseline
+        progress.done(f"{name}: {'OK' if ok else 'FAILED'}; {name}.csv and {name}.png written to {out}",
+                      important=not ok)
         if ok and args.quiet:     # -q: a scenario's tables only when it fails
             continue
         print(f"== {name} ({sc.t_end:g} s, {variant} build, {time.perf_counter() - t0:.2f} s)")
@@ -346,6 +371,7 @@ def _cmd_sil(args: argparse.Namespace) -> int:
         if baseline_table is not None:
             print(baseline_table)
     if built_for_coverage:
+        progress.start("coverage report (gcovr)")
         cov_dir = (out / "coverage").resolve()
         cov_dir.mkdir(parents=True, exist_ok=True)
         for b in built_for_coverage:
@@ -393,23 +419,34 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out is not None else _shown(config.report_out)
     requirements = Path(args.requirements) if args.requirements is not None else _shown(config.requirements)
     generated = Path(args.generated) if args.generated is not None else _shown(config.generated)
+    selection = Selection(tuple(args.requirement or ()), tuple(args.scenario or ()), tuple(args.mode or ()))
+    # coverage: asked for, refused, or (neither) on the full V only
+    coverage = True if args.coverage else False if args.no_coverage else None
     # before the run, not after it: minutes of work must not end in "cannot write there"
-    _check_outputs(out, config.build_cache, coverage=not args.no_coverage, replaceable_marker=REPORT_MARKER)
+    _check_outputs(out, config.build_cache, coverage=coverage is not False, replaceable_marker=REPORT_MARKER)
 
+    progress = Progress(enabled=not getattr(args, "quiet", False), verbose=getattr(args, "verbose", False))
     opts = Options(features=tuple(dict.fromkeys(args.feature or ())), ecus=tuple(dict.fromkeys(args.ecu or ())),
                    requirements_dir=requirements, generated_dir=generated,
-                   report_dir=out, coverage=not args.no_coverage,
-                   progress=None if args.quiet else progress_to_stderr,
-                   ecu_map=load_ecu_map(config.ecus), cache_dir=config.build_cache)
-    report = verify(opts)
-    t0 = time.perf_counter()
+                   report_dir=out, coverage=coverage, progress=progress,
+                   ecu_map=load_ecu_map(config.ecus), cache_dir=config.build_cache, selection=selection,
+                   use_run_cache=not args.no_cache,
+                   run_cache_dir=Path(args.run_cache) if args.run_cache is not None else None)
     try:
-        files = write_report(report, out, root=Path.cwd())
+        report = verify(opts)
+        progress.add(1)
+        progress.start("writing the report")
+        t0 = time.perf_counter()
+        try:
+            files = write_report(report, out, root=Path.cwd())
+        finally:
+            for m in report.components:       # the coverage scratch folders, copied into the report
+                if m.coverage_dir:
+                    shutil.rmtree(Path(m.coverage_dir).parent, ignore_errors=True)
+        report.timings["report"] = time.perf_counter() - t0
+        progress.done(f"report written to {out}")
     finally:
-        for m in report.components:       # the coverage scratch folders, copied into the report
-            if m.coverage_dir:
-                shutil.rmtree(Path(m.coverage_dir).parent, ignore_errors=True)
-    report.timings["report"] = time.perf_counter() - t0
+        progress.close()
     for note in report.notes:
         _note(args, f"note: {note}")
     print(render_verdict_table(report, color=args.color))
@@ -417,11 +454,13 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     stale = [e for e, d in report.codegen.items() if d]
     if stale:
         print(f"generated code is stale for {', '.join(stale)}: run 'mbd codegen'")
+    if report.run_cache:
+        _note(args, report.run_cache)
     if args.verbose:
         _detail(args, "stages: " + ", ".join(f"{stage} {seconds:.2f} s" for stage, seconds in report.timings.items()))
     verdict = paint("PASS" if report.ok else "FAIL", args.color)
     # the whole command's wall time (the run's own total leaves out loading the toolchain and the report)
-    print(f"mbd verify: {verdict} in {_elapsed(args):.1f} s")
+    print(f"mbd verify: {verdict}{' (a selection)' if report.selection else ''} in {_elapsed(args):.1f} s")
     return EXIT_OK if report.ok else EXIT_FAIL
 
 

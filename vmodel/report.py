@@ -637,7 +637,7 @@ def _render_junit(report: VerifyReport) -> bytes:
     """JUnit XML: per feature a <testsuite> with a testcase per evidence (``<ID> [<mode>] <kind> <scenario>``), a
     skipped testcase per untested requirement, a testcase per back-to-back comparison and one per
     scenario that could not run; a "codegen" suite with one testcase per ECU."""
-    root = ET.Element("testsuites", name="mbd verify")
+    root = ET.Element("testsuites", name="mbd verify" + (f" (selection: {report.selection})" if report.selection else ""))
     suites: list[_Suite] = []
     for feature in report.features:
         suite = _Suite(root, feature.name, report.started)
@@ -767,7 +767,8 @@ def render_verdict_table(report: VerifyReport, color: bool = False) -> str:
         return "  ".join(pad_painted(str(c), w, color) if i == painted else str(c).ljust(w)
                          for i, (c, w) in enumerate(zip(cells, widths))).rstrip()
 
-    lines = [line(header, widths), line(["-" * w for w in widths], widths)]
+    lines = [f"selection: {report.selection}"] if report.selection else []
+    lines += [line(header, widths), line(["-" * w for w in widths], widths)]
     lines += [r if isinstance(r, str) else line(r, widths, verdict_col) for r in body]
     counts = _Counts.of(report)
     lines.append("")
@@ -791,7 +792,8 @@ def render_verdict_table(report: VerifyReport, color: bool = False) -> str:
         lines.append(f"not passed: {_plural(len(ids), 'requirement')} ({_plural(len(not_passed), 'check')}):")
         fail_widths = [max(len(r[i]) for r in not_passed) for i in range(len(not_passed[0]))]
         lines += ["  " + line(r, fail_widths, 0) for r in not_passed]
-    lines.append(f"verdict: {paint(_verdict_word(PASS if report.ok else FAIL), color)}")
+    lines.append(f"verdict: {paint(_verdict_word(PASS if report.ok else FAIL), color)}"
+                 + (" (of a selection, not the full V)" if report.selection else ""))
     return "\n".join(lines)
 
 
