@@ -178,10 +178,7 @@ class _Lowering:
         if isinstance(e, sp.Abs):
             return b.abs(self.real(e.args[0]), DOUBLE)
         if isinstance(e, sp.sign):
-            x = self.real(e.args[0])
-            zero = self.const(0.0)
-            return b.select(b.cmp(">", x, zero), self.const(1.0),
-                            b.select(b.cmp("<", x, zero), self.const(-1.0), zero))
+            return self._sign(e)
         if isinstance(e, sp.Heaviside):
             x = self.real(e.args[0])
             h0 = _float_value(e.args[1]) if len(e.args) > 1 else 0.5
@@ -211,6 +208,14 @@ class _Lowering:
         if isinstance(e, sp.Not):
             return b.not_(self.boolean(e.args[0]))
         raise self.fail(e, f"{type(e).__name__} is not supported")
+
+    def _sign(self, e: sp.sign, scale: float = 1.0) -> Var:
+        """``scale * sign(x)``: ``scale * 1.0 if x > 0 else scale * -1.0 if x < 0 else scale * 0.0``."""
+        b = self.b
+        x = self.real(e.args[0])
+        zero = self.const(0.0)
+        return b.select(b.cmp(">", x, zero), self.const(scale * 1.0),
+                        b.select(b.cmp("<", x, zero), self.const(scale * -1.0), self.const(scale * 0.0)))
 
     def _add(self, e: sp.Add) -> Var:
         b = self.b
@@ -245,6 +250,14 @@ class _Lowering:
         negative = bool(coeff.is_negative)
         mag = -coeff if negative else coeff
         p, q = (mag.p, mag.q) if mag.is_Rational else (None, None)
+        signs = [f for f in num if isinstance(f, sp.sign)]
+        numbers = [f for f in num if f.is_Number]
+        if (len(num) == 2 and len(signs) == 1 and len(numbers) == 1 and not den and mag == 1
+                and _float_value(numbers[0]) is not None):
+            # c * sign(x) as a select of the three products, computed here by the same IEEE
+            # multiplication the mul op would do at run time: the same value, one op less per call
+            acc = self._sign(signs[0], _float_value(numbers[0]))
+            return b.neg(acc, DOUBLE) if negative else acc
         acc = self.product(num)
         if p is not None and q != 1:
             # a rational coefficient p/q: multiply by p and divide by q, as the user wrote it

@@ -17,6 +17,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from fractions import Fraction
 from typing import Any, Callable
@@ -40,7 +42,8 @@ class _Emitter:
     """Prints ops as Python expressions; collects the closures they need (bound once)."""
 
     def __init__(self) -> None:
-        self.bindings: dict[str, Any] = {"_fdiv0": fixpt.ieee_div, "_INF": _INF, "_NAN": math.nan}
+        self.bindings: dict[str, Any] = {"_fdiv0": fixpt.ieee_div, "_INF": _INF, "_NAN": math.nan,
+                                         "_fabs": math.fabs}
         self._fn_names: dict[tuple, str] = {}
 
     def bind(self, key: tuple, factory: Callable[[], Any]) -> str:
@@ -104,7 +107,9 @@ class _Emitter:
             if k == "neg":
                 return f"-{x[0]}"
             if k == "abs":
-                return f"abs({x[0]})"
+                # fabs without a call: x > 0 is x, a zero or negative x is 0.0 - x (+0.0 for
+                # both zeros, exactly -x otherwise); only a NaN (whose sign fabs clears) calls
+                return f"{x[0]} if {x[0]} > 0.0 else (0.0 - {x[0]} if {x[0]} == {x[0]} else _fabs({x[0]}))"
             if k in ("min", "max"):
                 # NaN in either operand gives NaN (docs/fixed-point.md), without a call
                 c = "<=" if k == "min" else ">="
@@ -172,11 +177,17 @@ class _Body:
     never be seen by an expression that should have read the old value.
     """
 
-    def __init__(self, em: _Emitter) -> None:
+    def __init__(self, em: _Emitter, tick: tuple[int, int] | None = None,
+                 consts: Mapping[str, Any] | None = None) -> None:
         self.em = em
         self.lines: list[_Line] = []
         self.segment = 0
         self.indent = 0
+        #: ``(num, den)`` when the body is the tick loop's, where ``t = k * num / den``: a
+        #: comparison of ``t`` with a constant is then printed on the tick count ``k``
+        self.tick = tick
+        #: the values of the variables that hold a known constant (the folded program's)
+        self.consts: Mapping[str, Any] = consts or {}
 
     def new_segment(self, indent: int) -> None:
         self.segment += 1
@@ -228,7 +239,7 @@ class _Body:
             if op is None:
                 out.append(pad + ln.template.format(*args))
                 continue
-            expr = self.em.expr(op, args, ln.time, ln.state)
+            expr = self._tick_comparison(op, ln, alias) or self.em.expr(op, args, ln.time, ln.state)
             used = uses.get(ln.name, [])
             if (not keep_all and ln.name not in keep and op.kind in _INLINABLE and len(used) == 1
                     and used[0] == ln.segment and len(expr) < 400):
@@ -240,6 +251,53 @@ class _Body:
                 out.append(f"{pad}{ln.name} = {expr}")
             # else: dead value (e.g. an unused stage output), not emitted
         return _fill_empty_blocks(out)
+
+
+    def _tick_comparison(self, op: Op, ln: _Line, alias: Mapping[str, str]) -> str | None:
+        """``t OP c`` (or ``c OP t``) for a constant double ``c``, printed on the tick count:
+        ``1 if k >= K else 0`` (or ``k < K``). ``t`` is ``k * num / den`` rounded once, which
+        never decreases as ``k`` grows, so the ticks where the comparison holds are exactly
+        those from (or before) one ``K``, found here with the very expression the loop computes
+        ``t`` by. It saves computing ``t`` at all when nothing else reads it (a Step source)."""
+        if self.tick is None or op.kind != "cmp" or not all(a.type == DOUBLE for a in op.args):
+            return None
+        names = ln.operands
+        is_t = [alias.get(n) == "t" for n in names]
+        cmp = str(op.attrs["op"])
+        if is_t == [True, False] and names[1] in self.consts:
+            c = self.consts[names[1]]
+        elif is_t == [False, True] and names[0] in self.consts:
+            c = self.consts[names[0]]
+            cmp = {"<": ">", "<=": ">=", ">": "<", ">=": "<="}.get(cmp, cmp)
+        else:
+            return None
+        if cmp not in ("<", "<=", ">", ">=") or not isinstance(c, float) or not abs(c) < 1e15:
+            return None
+        num, den = self.tick
+        holds = {"<": float.__lt__, "<=": float.__le__, ">": float.__gt__, ">=": float.__ge__}[cmp]
+        rising = cmp in (">", ">=")
+
+        def later(k: int) -> bool:   # true from K on (the comparison for > and >=, its negation else)
+            return holds(k * num / den, c) == rising
+
+        k = max(0, math.floor(Fraction(c) * den / num) - 2)
+        if k > 0 and later(k):
+            return None
+        for _ in range(8):
+            if later(k):
+                return f"1 if k {'>=' if rising else '<'} {k} else 0"
+            k += 1
+        return None
+
+
+def _drop_unused(lines: list[str], names: Sequence[str]) -> list[str]:
+    """Leave out the top-level assignments ``name = ...`` of ``names`` that no other line reads."""
+    for name in names:
+        assign = re.compile(rf"^\s*{name} = ")
+        word = re.compile(rf"\b{name}\b")
+        if not any(word.search(ln) for ln in lines if not assign.match(ln) and not ln.lstrip().startswith("#")):
+            lines = [ln for ln in lines if not assign.match(ln)]
+    return lines
 
 
 def _py_name(s: str) -> str:
@@ -302,7 +360,8 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
         raise SimulationError(f"unknown solver {solver!r}; expected 'rk4' or 'scipy'")
     externals = externals or {}
     em = _Emitter()
-    p = _fold_constants(p, em, tick_plan(p, externals).pinned)
+    known: dict[int, Any] = {}
+    p = _fold_constants(p, em, tick_plan(p, externals).pinned, known)
     plan = tick_plan(p, externals)
 
     def vname(v: Var) -> str:
@@ -335,12 +394,10 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
         for op in step.loop_ops:
             pro.op(op, vname, "t", sname)
     num, den = p.base_tick.numerator, p.base_tick.denominator
-    for i, sig in enumerate(p.signals):
-        pro.raw(f"L{i} = [0] * (n_ticks + 1)")
-
-    body = _Body(em)
+    body = _Body(em, tick=(num, den), consts={vname(Var(i, DOUBLE)): v for i, v in known.items()})
     # ---- 1. outputs of the due rate groups and of the continuous blocks, in sorted order
-    body.raw(f"t = k * {num} / {den}")
+    # (t is left out below when nothing reads it)
+    body.raw(f"t = {_tick_time('k', num, den)}")
     for g in plan.guards:
         body.raw(f"h{g.rate} = k % {g.period} == 0" if g.offset == 0 else
                  f"h{g.rate} = k >= {g.offset} and (k - {g.offset}) % {g.period} == 0")
@@ -362,8 +419,19 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
         for op in item.loop_ops:
             body.op(op, vname, "t", sname)
     body.new_segment(0)
+    # a signal that no loop statement writes (a constant) is logged by filling its list once
+    loop_ops = [op for item in plan.outputs if isinstance(item, BlockStep) for op in item.loop_ops]
+    loop_ops += [op for g in plan.updates for st in g.steps for op in st.loop_ops]
+    loop_ops += list(plan.continuous.slice) if plan.continuous is not None else []
+    written = {op.dst.id for op in loop_ops if op.dst is not None}
+    written |= {v.id for item in plan.outputs if isinstance(item, ExternalCall)
+                for outs in item.outports for _, v in outs}
     for i, sig in enumerate(p.signals):
-        body.raw(f"L{i}[k] = {{}}", vname(sig.var))
+        if sig.var.id in written:
+            pro.raw(f"L{i} = [0] * (n_ticks + 1)")
+            body.raw(f"L{i}[k] = {{}}", vname(sig.var))
+        else:
+            pro.raw(f"L{i} = [{{}}] * (n_ticks + 1)", vname(sig.var))
     body.raw("if k == n_ticks:")
     body.raw("    break")
     # ---- 2. discrete updates of the due rate groups (state writes take effect at the end)
@@ -390,7 +458,7 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     src = ["def run(n_ticks):"]
     src += pro.render("    ", keep_all=True)
     src.append("    for k in range(n_ticks + 1):")
-    src += body.render("        ")
+    src += _drop_unused(body.render("        "), ("t", "t_h", "t_1"))
     logs = ", ".join(f"L{i}" for i in range(len(p.signals)))
     finals = ", ".join(f"{sname(s)}" for s in p.states)
     src.append(f"    return ({logs}{',' if p.signals else ''}), ({finals}{',' if p.states else ''})")
@@ -426,15 +494,40 @@ def _external_calls(body: "_Body", call: ExternalCall, ext: ExternalComponent, i
     body.new_segment(0)
 
 
-def _fold_constants(p: Program, em: _Emitter, pinned: frozenset[int] = frozenset()) -> Program:
-    """A copy of ``p`` in which every pure op whose operands are all constants is a constant.
+def _tick_time(k: str, num: int, den: int) -> str:
+    """The expression of the time ``k * num / den`` (``k`` an int expression): one rounding."""
+    return f"{k} / {den}" if num == 1 else f"{k} * {num} / {den}"
+
+
+#: double ops with an operand that leaves the other unchanged, bit for bit (NaN and both zeros
+#: included): x - (+0.0), x + (-0.0), x * 1.0, x / 1.0; by kind, (operand position, identity)
+_IDENTITIES = {"sub": ((1, 0.0),), "add": ((0, -0.0), (1, -0.0)), "mul": ((0, 1.0), (1, 1.0)),
+               "div": ((1, 1.0),)}
+
+
+def _identity_operand(op: Op, known: Mapping[int, Any]) -> Var | None:
+    """The operand that ``op`` returns unchanged (``x`` of ``x - 0.0``), or None."""
+    if op.dst is None or op.dst.type != DOUBLE or any(a.type != DOUBLE for a in op.args):
+        return None
+    for pos, ident in _IDENTITIES.get(op.kind, ()):
+        c = known.get(op.args[pos].id)
+        if isinstance(c, float) and c == ident and math.copysign(1.0, c) == math.copysign(1.0, ident):
+            return op.args[1 - pos]
+    return None
+
+
+def _fold_constants(p: Program, em: _Emitter, pinned: frozenset[int] = frozenset(),
+                    known: dict[int, Any] | None = None) -> Program:
+    """A copy of ``p`` in which every pure op whose operands are all constants is a constant,
+    and a double op with an identity operand (``x - 0.0``, ``x * 1.0``: :data:`_IDENTITIES`)
+    is a copy of its other operand (a ``convert`` to double, which prints as the operand).
 
     The value is computed by the very expression the op would run as (the same ``mbd.fixpt``
     closure or IEEE operation), once, at compile time; e.g. a plant input that is a constant
     grade costs no ``sin`` per RK4 stage. A ``pinned`` var (the output of a block at an offset
     rate) becomes a constant op itself, but is not a known value to its readers: it is 0 until its
-    block's first hit."""
-    known: dict[int, Any] = {}
+    block's first hit. ``known`` receives the values of the constant vars (by var id)."""
+    known = {} if known is None else known
 
     def fold(ops: list[Op]) -> list[Op]:
         out = []
@@ -448,6 +541,8 @@ def _fold_constants(p: Program, em: _Emitter, pinned: frozenset[int] = frozenset
                 if op.dst.id not in pinned:
                     known[op.dst.id] = value
                 op = Op(OpKind.CONST, op.dst, (), {"value": value}, op.origin)
+            elif (x := _identity_operand(op, known)) is not None:
+                op = Op(OpKind.CONVERT, op.dst, (x,), op.attrs, op.origin)
             out.append(op)
         return out
 
@@ -470,21 +565,33 @@ def _rk4(p: Program, body: _Body, cp: ContinuousPhase, sname: Callable[[State], 
                               f"{float(p.base_tick)} s (every discrete period is a multiple of it)")
     h = float(h_frac)
     num, den = p.base_tick.numerator, p.base_tick.denominator
+    # a slice value that reads neither a continuous state nor the stage time, directly or
+    # through another, is the same in every stage (e.g. a gain times a held discrete output):
+    # stages 2 to 4 read the one computed by the output phase or by stage 1 instead of
+    # computing it again (the same expression of the same operands, so the same bits)
+    varying: set[int] = set()
+    for op in cp.slice:
+        if op.dst is not None and (
+                (op.kind == "state" and op.attrs["state"].kind == "continuous")
+                or (op.kind == "time" and not reads_major_time(op)) or any(a.id in varying for a in op.args)):
+            varying.add(op.dst.id)
     body.raw("# continuous integration: classical RK4 over one tick")
     for stage, after in zip(cp.stages, cp.stages[1:] + (None,)):
         suffix = "" if stage.number == 1 else f"_{stage.number}"
 
         def vn(v: Var, suffix: str = suffix) -> str:
-            return f"v{v.id}{suffix}" if v.id in cp.stage_vars else f"v{v.id}"
+            return f"v{v.id}{suffix}" if v.id in cp.stage_vars and v.id in varying else f"v{v.id}"
 
         def sn(s: State, number: int = stage.number) -> str:
             return sname(s) if number == 1 else f"x{s.id}_{number}"
 
         tname = _STAGE_TIME[stage.time]
-        if stage.number == 2:  # stage times from the tick count, exactly as t itself
-            body.raw(f"t_h = (2 * k + 1) * {num} / {2 * den}")
-            body.raw(f"t_1 = (k + 1) * {num} / {den}")
+        if stage.number == 2:  # stage times from the tick count, exactly as t itself (left out unread)
+            body.raw(f"t_h = {_tick_time('(2 * k + 1)', num, 2 * den)}")
+            body.raw(f"t_1 = {_tick_time('(k + 1)', num, den)}")
         for op in stage.ops:
+            if stage.number > 1 and op.dst is not None and op.dst.id not in varying:
+                continue   # the same in every stage: computed once (above)
             # a discontinuous source reads the major-step time t in every stage (it holds over
             # the step: docs/simulation.md)
             body.op(op, vn, "t" if reads_major_time(op) else tname, sn)
