@@ -1,28 +1,35 @@
-"""MIL-float speed: mbd against a hand-written Python loop and against python-control.
+"""MIL-float speed: mbd against the fastest hand-written Python loop and against python-control.
 
 The cruise-control set-speed step (100 s; plant RK4 at 1 ms, PI at 10 ms) is simulated three
 ways in one process:
 
 * **mbd** MIL-float: ``models.cruise_control``'s ``set_speed_step`` scenario, compiled once;
-* **hand-written**: a plain Python loop of the same equations (the baseline);
+* **hand loop** (the baseline): the loop a person writes for speed, doing the same work as mbd:
+  RK4 inlined into the loop body, every value in a local variable, the parameters folded into
+  the few constants the equations need, and the same four signals (v, v_ref, throttle, grade)
+  logged every 1 ms into preallocated lists;
 * **python-control**: plant and controller as discrete ``nlsys`` at 10 ms, the plant's update
   function taking ten RK4 substeps of 1 ms, run by ``input_output_response``.
 
-It prints wall times and the ratios to the baseline, checks that all three agree on the final
-speed to 1e-9 m/s, and exits 1 if they do not. Targets: mbd within 2x of the hand-written loop,
-at least 10x faster than python-control. Usage: ``python benchmarks/mil_speed.py [--repeat N]``.
+It prints wall times and the ratios to the baseline (each the best of ``--repeat`` runs, the
+variants interleaved so that a busy machine disturbs them alike) and checks that mbd and the
+hand loop agree on the speed at every millisecond, and python-control at every controller tick,
+to 1e-9 m/s (exit 1 if not). The hand loop folds the parameters into other constants than the
+model's expression does (``an*Tm/m`` once instead of per evaluation), so the two round
+differently; 1e-9 m/s is some 10^5 times the difference that leaves over 100,000 steps and far
+below anything a requirement looks at. Targets: mbd at most 1.0x the hand loop, at least 10x
+faster than python-control. Usage: ``python benchmarks/mil_speed.py [--repeat N]``.
 """
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
+from typing import Any, Callable
 
 import numpy as np
 
 from models import cruise_control as cc
-from timing import best_of
 
 T_END = 100.0
 H = 1e-3          # plant RK4 step
@@ -37,41 +44,73 @@ def _params():
             cc.GEAR_RATIOS[cc.GEAR])
 
 
-def hand_written() -> list[float]:
-    """The same closed loop written directly: returns the speed at every controller tick."""
+def hand_loop() -> tuple[list[float], list[float], list[float], list[float]]:
+    """The closed loop as a person writes it for speed; returns the logs of v, v_ref, throttle
+    and grade, one value per millisecond (grade is level: its log is filled once)."""
     m, g, Cr, Cd, rho, A, Tm, wm, beta, an = _params()
-    kp, ki, kaw = cc.KP, cc.KI, cc.KAW
-    step_time, v_ref0, v_ref1 = cc.SET_SPEED_STEP
-    theta = 0.0
-
-    def f(v: float, u: float) -> float:
-        w = an * v
-        torque = Tm * (1.0 - beta * (w / wm - 1.0) ** 2)
-        sgn = 1.0 if v > 0 else (-1.0 if v < 0 else 0.0)
-        return (an * torque * u - m * g * Cr * sgn - 0.5 * rho * Cd * A * abs(v) * v
-                - m * g * math.sin(theta)) / m
-
-    v = V0
-    integ = cc.equilibrium_throttle(V0)
-    u_sat = 0.0
-    n = int(round(T_END / H))
-    trace = []
+    c_u = an * Tm / m                # throttle -> acceleration at full torque
+    c_w = an / wm                    # speed -> engine speed / peak-torque speed
+    c_r = g * Cr                     # rolling resistance
+    c_d = 0.5 * rho * Cd * A / m     # aerodynamic drag
+    kp, ts_ki, ts_kaw = cc.KP, TS * cc.KI, TS * cc.KAW
+    step_time, vr0, vr1 = cc.SET_SPEED_STEP
+    k_step = round(step_time / H)    # the set-speed step, in ticks
+    hh, h6 = 0.5 * H, H / 6.0
+    n = round(T_END / H)
+    log_v, log_r, log_u, log_g = [0.0] * (n + 1), [0.0] * (n + 1), [0.0] * (n + 1), [0.0] * (n + 1)
+    v, integ, u, e, un = V0, cc.equilibrium_throttle(V0), 0.0, 0.0, 0.0
     for k in range(n + 1):
-        if k % SUB == 0:
-            trace.append(v)
-            v_ref = v_ref1 if k * H >= step_time else v_ref0
-            e = v_ref - v
-            u = kp * e + integ
-            u_sat = min(max(u, 0.0), 1.0)
-            integ += TS * (ki * e + kaw * (u_sat - u))
+        vr = vr1 if k >= k_step else vr0
+        tick = k % SUB == 0
+        if tick:
+            e = vr - v
+            un = kp * e + integ
+            u = 0.0 if un < 0.0 else (1.0 if un > 1.0 else un)
+        log_v[k] = v
+        log_r[k] = vr
+        log_u[k] = u
         if k == n:
             break
-        k1 = f(v, u_sat)
-        k2 = f(v + 0.5 * H * k1, u_sat)
-        k3 = f(v + 0.5 * H * k2, u_sat)
-        k4 = f(v + H * k3, u_sat)
-        v += H / 6.0 * (k1 + 2.0 * (k2 + k3) + k4)
-    return trace
+        if tick:
+            integ += ts_ki * e + ts_kaw * (u - un)
+        cu = c_u * u
+        w = c_w * v - 1.0
+        k1 = cu * (1.0 - beta * w * w) - (c_r if v > 0.0 else (-c_r if v < 0.0 else 0.0)) \
+            - c_d * v * (v if v >= 0.0 else -v)
+        x = v + hh * k1
+        w = c_w * x - 1.0
+        k2 = cu * (1.0 - beta * w * w) - (c_r if x > 0.0 else (-c_r if x < 0.0 else 0.0)) \
+            - c_d * x * (x if x >= 0.0 else -x)
+        x = v + hh * k2
+        w = c_w * x - 1.0
+        k3 = cu * (1.0 - beta * w * w) - (c_r if x > 0.0 else (-c_r if x < 0.0 else 0.0)) \
+            - c_d * x * (x if x >= 0.0 else -x)
+        x = v + H * k3
+        w = c_w * x - 1.0
+        k4 = cu * (1.0 - beta * w * w) - (c_r if x > 0.0 else (-c_r if x < 0.0 else 0.0)) \
+            - c_d * x * (x if x >= 0.0 else -x)
+        v += h6 * (k1 + 2.0 * (k2 + k3) + k4)
+    return log_v, log_r, log_u, log_g
+
+
+def hand_arrays() -> tuple[np.ndarray, ...]:
+    """:func:`hand_loop` and its logs as numpy arrays, with the time column (what a SimResult holds)."""
+    logs = hand_loop()
+    n = len(logs[0])
+    return (np.arange(n, dtype=np.float64) / 1000.0,) + tuple(np.fromiter(log, np.float64, n) for log in logs)
+
+
+def interleaved(fns: list[Callable[[], Any]], repeat: int) -> list[tuple[float, Any]]:
+    """The best wall time of each function over ``repeat`` rounds (each round calls every
+    function once, in turn) and its last result."""
+    best = [float("inf")] * len(fns)
+    out: list[Any] = [None] * len(fns)
+    for _ in range(max(1, repeat)):
+        for i, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            out[i] = fn()
+            best[i] = min(best[i], time.perf_counter() - t0)
+    return list(zip(best, out))
 
 
 def python_control() -> np.ndarray:
@@ -125,31 +164,38 @@ def main(argv: list[str] | None = None) -> int:
     from mbd.simulate import Simulator
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=3, help="runs per variant; the best is kept")
+    ap.add_argument("--repeat", type=int, default=9, help="rounds of runs; the best of each variant is kept")
     args = ap.parse_args(argv)
     sc = cc.SCENARIOS["set_speed_step"]
     t0 = time.perf_counter()
     sim = Simulator(sc.build(), mode="float", dt=sc.dt)
     compile_s = time.perf_counter() - t0
-    t_mbd, res = best_of(lambda: sim.run(T_END), args.repeat)
-    t_hand, v_hand = best_of(hand_written, args.repeat)
-    t_ct, v_ct = best_of(python_control, max(1, args.repeat // 3))
-    v_mbd = res["v"][::SUB]                     # the speed at the controller ticks
-    v_hand = np.asarray(v_hand)
+    n = sim.n_ticks(T_END)
+    (t_hand, hand), (t_loop, _), (t_hand_np, _), (t_mbd, res) = interleaved(
+        [hand_loop, lambda: sim.compiled.run(n), hand_arrays, lambda: sim.run(T_END)], args.repeat)
+    (t_ct, v_ct), = interleaved([python_control], max(1, args.repeat // 9))
+    v_hand = np.asarray(hand[0])
+    v_mbd = res["v"]
     print(f"cruise-control set-speed step, {T_END:g} s, plant RK4 {H * 1e3:g} ms, PI {TS * 1e3:g} ms")
-    print("  (mbd logs v, v_ref, throttle and grade every 1 ms; the baseline keeps v every 10 ms)")
-    print(f"  {'variant':<22}{'wall [s]':>10}{'ratio':>9}   final v [m/s]")
-    for name, t, v in (("hand-written (base)", t_hand, v_hand), ("mbd MIL-float", t_mbd, v_mbd),
-                       ("python-control", t_ct, v_ct)):
-        print(f"  {name:<22}{t:>10.3f}{t / t_hand:>8.2f}x   {v[-1]:.12f}")
+    print("  (mbd and the hand loop both log v, v_ref, throttle and grade every 1 ms)")
+    print(f"  {'variant':<40}{'wall [s]':>10}{'ratio':>9}")
+    for name, t, base in (("hand loop, lists (base)", t_hand, t_hand), ("mbd generated loop, lists", t_loop, t_hand),
+                          ("hand loop + numpy arrays (base)", t_hand_np, t_hand_np),
+                          ("mbd Simulator.run (a SimResult)", t_mbd, t_hand_np), ("python-control", t_ct, t_hand_np)):
+        print(f"  {name:<40}{t:>10.4f}{t / base:>8.2f}x")
     print(f"  mbd compile (once, not in the ratio): {compile_s:.3f} s")
-    print(f"mbd / hand-written = {t_mbd / t_hand:.2f}x (target <= 2)")
+    print(f"mbd MIL-float / hand loop = {t_loop / t_hand:.2f}x (the loops; target <= 1.0)")
+    print(f"mbd MIL-float / hand loop = {t_mbd / t_hand_np:.2f}x (with the result arrays; target <= 1.0)")
     print(f"python-control / mbd = {t_ct / t_mbd:.1f}x (target >= 10)")
-    final = max(abs(v_mbd[-1] - v_hand[-1]), abs(v_ct[-1] - v_hand[-1]))
-    whole = max(np.max(np.abs(v_mbd - v_hand)), np.max(np.abs(v_ct - v_hand)))
-    print(f"final-speed agreement: max |diff| = {final:.3e} m/s (required <= 1e-9)")
-    print(f"whole-trajectory agreement at the 10 ms ticks: max |diff| = {whole:.3e} m/s")
-    ok = final <= 1e-9 and whole <= 1e-9
+    whole = float(np.max(np.abs(v_mbd - v_hand)))
+    thr = float(np.max(np.abs(res["throttle"] - np.asarray(hand[2]))))
+    same_ref = np.array_equal(res["v_ref"], np.asarray(hand[1])) and np.array_equal(res["grade"], np.asarray(hand[3]))
+    ct = float(np.max(np.abs(v_ct - v_hand[::SUB])))
+    print(f"final speed: hand {v_hand[-1]:.12f}, mbd {v_mbd[-1]:.12f}, python-control {v_ct[-1]:.12f} m/s")
+    print(f"mbd vs hand loop, every 1 ms: max |v diff| = {whole:.3e} m/s, max |throttle diff| = {thr:.3e} "
+          f"(required <= 1e-9); v_ref and grade logs identical: {same_ref}")
+    print(f"python-control vs hand loop at the 10 ms ticks: max |v diff| = {ct:.3e} m/s (required <= 1e-9)")
+    ok = same_ref and whole <= 1e-9 and thr <= 1e-9 and ct <= 1e-9
     return 0 if ok else 1
 
 
