@@ -1,23 +1,36 @@
 """SIL speed on the cruise-control set-speed step (100 s): MIL-fixed, SIL (the generated C step
 called once per controller tick, the plant in Python), accelerated SIL (the whole loop in C,
-with the generated ECU code), and a hand-written C loop of the same closed loop (the baseline).
+with the generated ECU code), and the fastest hand-written C loop of the same closed loop (the
+baseline).
 
-Every variant runs in this process; each is compiled and built once, before timing, so the
-times are of the runs. Prints wall
-times and ratios; targets: SIL <= 1.5x MIL-fixed, accelerated SIL <= 1.5x the hand-written C.
+The hand loop is what a person writes for speed: the vehicle's RK4 inlined into the loop, the
+parameters folded into the few constants the equations need (no division in the loop), the
+level road's zero grade left out, the hand-written fixed-point PI of
+``benchmarks/handwritten/pi_fixed.c`` in the same translation unit (so the compiler may inline
+it) and no logging: it returns the final speed only. It is built by ``sil.build.build_unit``
+with exactly the flags of the generated build (``sil.build.COMMON_FLAGS``: ``-O2``,
+``-ffp-contract=off``, ...). Accelerated SIL logs its four signals every 1 ms, the hand loop
+nothing, so the ratio charges mbd its logging.
+
+Every variant runs in this process; each is compiled and built once, before timing, so the times
+are of the runs (the best of ``--repeat``, the variants interleaved). Prints wall times and
+ratios; targets: SIL <= 1.5x MIL-fixed, accelerated SIL <= 1.1x the hand C loop. Checks that SIL
+and accelerated SIL are bit-exact with MIL-fixed and that the hand loop's final speed agrees with
+MIL-fixed's to 1e-6 m/s (its own PI rounds the speed with lround, ties away from zero, where the
+model's rounds ties up; the folded constants round differently): exit 1 if not.
 Usage: ``python benchmarks/sil_speed.py [--repeat N]``.
 """
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 
 from models import cruise_control as cc
 from models.ecus import ECUS
-from timing import best_of
 
 ROOT = Path(__file__).resolve().parents[1]
 T_END = 100.0
@@ -26,80 +39,107 @@ HAND_LOOP = r"""
 #include <stdint.h>
 #include <math.h>
 #include "pi_fixed.h"
-/* the closed loop by hand: the same vehicle (RK4, 1 ms) and the hand-written fixed-point PI
-   (10 ms, benchmarks/handwritten/pi_fixed.c), logging the speed every millisecond */
-static double accel(double v, double u)
-{
-    const double an = 12.0, m = 1600.0, g = 9.8;
-    const double w = an * v;
-    const double torque = 190.0 * (1.0 - 0.4 * (w / 420.0 - 1.0) * (w / 420.0 - 1.0));
-    const double sgn = v > 0.0 ? 1.0 : (v < 0.0 ? -1.0 : 0.0);
-    return (an * torque * u - m * g * 0.01 * sgn - 0.5 * 1.3 * 0.32 * 2.4 * fabs(v) * v) / m;
-}
-int64_t hand_run(int64_t n, double *log, double u0)
+/* the closed loop by hand, written for speed: the vehicle (RK4, 1 ms) inlined with its
+   parameters folded, and the hand-written fixed-point PI (10 ms, benchmarks/handwritten/pi_fixed.c);
+   no logging, the final speed only */
+int64_t hand_run(int64_t n, double *final, double u0)
 {
     const pi_cal_t cal = {32768u, 33554u, 41943u};
+    const double c_u = 12.0 * 190.0 / 1600.0;        /* an * Tm / m */
+    const double c_w = 12.0 / 420.0;                 /* an / wm */
+    const double c_r = 9.8 * 0.01;                   /* g * Cr */
+    const double c_d = 0.5 * 1.3 * 0.32 * 2.4 / 1600.0;  /* rho Cd A / (2 m) */
+    const double beta = 0.4, h = 0.001, hh = 0.0005, h6 = 0.001 / 6.0;
     pi_state_t s;
-    double v = 20.0, u = 0.0, h = 0.001;
+    double v = 20.0, cu = 0.0;
     int16_t thr = 0;
     int64_t k;
     s.xi = (int32_t)lround(u0 * 16777216.0);
-    for (k = 0; k <= n; ++k) {
+    for (k = 0; ; ++k) {
         if (k % 10 == 0) {
-            const double t = (double)k / 1000.0;
-            const double vr = t >= 5.0 ? 25.0 : 20.0;
-            const int16_t vq = (int16_t)lround(v * 256.0), rq = (int16_t)lround(vr * 256.0);
+            const int16_t vq = (int16_t)lround(v * 256.0), rq = k >= 5000 ? 25 * 256 : 20 * 256;
             pi_step(&s, &cal, rq, vq, &thr);
-            u = (double)thr / 16384.0;
+            cu = c_u * ((double)thr * (1.0 / 16384.0));
         }
-        log[k] = v;
         if (k == n) {
             break;
         }
         {
-            const double k1 = accel(v, u), k2 = accel(v + h / 2 * k1, u);
-            const double k3 = accel(v + h / 2 * k2, u), k4 = accel(v + h * k3, u);
-            v = v + h / 6 * (k1 + 2.0 * (k2 + k3) + k4);
+            double w = c_w * v - 1.0, x;
+            const double k1 = cu * (1.0 - beta * w * w) - (v > 0.0 ? c_r : (v < 0.0 ? -c_r : 0.0)) - c_d * v * fabs(v);
+            x = v + hh * k1;
+            w = c_w * x - 1.0;
+            const double k2 = cu * (1.0 - beta * w * w) - (x > 0.0 ? c_r : (x < 0.0 ? -c_r : 0.0)) - c_d * x * fabs(x);
+            x = v + hh * k2;
+            w = c_w * x - 1.0;
+            const double k3 = cu * (1.0 - beta * w * w) - (x > 0.0 ? c_r : (x < 0.0 ? -c_r : 0.0)) - c_d * x * fabs(x);
+            x = v + h * k3;
+            w = c_w * x - 1.0;
+            const double k4 = cu * (1.0 - beta * w * w) - (x > 0.0 ? c_r : (x < 0.0 ? -c_r : 0.0)) - c_d * x * fabs(x);
+            v += h6 * (k1 + 2.0 * (k2 + k3) + k4);
         }
     }
+    final[0] = v;
     return k;
 }
 """
 
 
+def interleaved(fns, repeat: int) -> list:
+    """The best wall time of each function over ``repeat`` rounds (each round calls every
+    function once, in turn) and its last result."""
+    best = [float("inf")] * len(fns)
+    out = [None] * len(fns)
+    for _ in range(max(1, repeat)):
+        for i, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            out[i] = fn()
+            best[i] = min(best[i], time.perf_counter() - t0)
+    return list(zip(best, out))
+
+
 def main(argv=None) -> int:
     from mbd.simulate import Simulator
     from sil import harness
-    from sil.build import build_unit
+    from sil.build import COMMON_FLAGS, build_unit
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--repeat", type=int, default=5, help="rounds (x10 for the C loops); the best is kept")
     args = ap.parse_args(argv)
     sc = cc.SCENARIOS["set_speed_step"]
     fixed = Simulator(sc.build(), mode="fixed", dt=sc.dt)
-    t_fixed, ref = best_of(lambda: fixed.run(T_END), args.repeat)
     # compiled and built once; the ECU map places the component in the checkout's generated_c/
     sil_runner = harness.prepare(sc.build(), "sil", dt=sc.dt, ecus=ECUS, generated=ROOT / "generated_c")
     acc_runner = harness.prepare(sc.build(), "sil-accelerated", dt=sc.dt, ecus=ECUS, generated=ROOT / "generated_c")
-    t_sil, sil = best_of(lambda: sil_runner.run(T_END), args.repeat)
-    t_acc, acc = best_of(lambda: acc_runner.run(T_END), args.repeat)
     src = (ROOT / "benchmarks" / "handwritten" / "pi_fixed.c").read_text() + HAND_LOOP
     unit = build_unit("hand", src, include_dirs=[ROOT / "benchmarks" / "handwritten"],
-                      cdef="int64_t hand_run(int64_t n, double *log, double u0);")
+                      cdef="int64_t hand_run(int64_t n, double *final, double u0);")
     n = int(round(T_END / cc.DT))
-    log = unit.ffi.new("double[]", n + 1)
-    t_hand, _ = best_of(lambda: unit.lib.hand_run(n, log, cc.equilibrium_throttle()), args.repeat)
-    hand_v = np.frombuffer(unit.ffi.buffer(log), dtype=np.float64)
+    final = unit.ffi.new("double[]", 1)
+    u0 = cc.equilibrium_throttle()
+    (t_fixed, ref), (t_sil, sil) = interleaved([lambda: fixed.run(T_END), lambda: sil_runner.run(T_END)],
+                                               args.repeat)
+    p = acc_runner.probe.program
+    log = np.empty(len(p.signals) * (n + 1))
+    states = np.empty(len(p.states))
+    log_c, states_c = acc_runner.unit.ffi.from_buffer("double[]", log), acc_runner.unit.ffi.from_buffer("double[]", states)
+    (t_acc, acc), (t_hand, _), (t_loop, _) = interleaved(
+        [lambda: acc_runner.run(T_END), lambda: unit.lib.hand_run(n, final, u0),
+         lambda: acc_runner.unit.run(n, log_c, states_c)], args.repeat * 10)
     exact = all(np.array_equal(ref.stored[s], r.stored[s]) for r in (sil, acc) for s in ref.names)
-    print(f"cruise-control set-speed step, {T_END:g} s, plant RK4 1 ms, PI 10 ms (builds cached)")
+    hand_v = final[0]
+    print(f"cruise-control set-speed step, {T_END:g} s, plant RK4 1 ms, PI 10 ms (builds cached; "
+          f"flags {' '.join(COMMON_FLAGS)})")
     for name, t in (("MIL-fixed", t_fixed), ("SIL (C step per tick)", t_sil), ("accelerated SIL (all C)", t_acc),
-                    ("hand-written C loop", t_hand)):
+                    ("  its C loop alone", t_loop), ("hand C loop (no logging)", t_hand)):
         print(f"  {name:<26}{t:>9.4f} s")
     print(f"SIL / MIL-fixed = {t_sil / t_fixed:.2f}x (target <= 1.5)")
-    print(f"accelerated SIL / hand-written C = {t_acc / t_hand:.2f}x (target <= 1.5)")
-    print(f"SIL and accelerated SIL bit-exact with MIL-fixed: {exact}; hand-written final speed "
-          f"{hand_v[-1]:.6f} vs MIL {ref['v'][-1]:.6f} m/s")
-    return 0 if exact else 1
+    print(f"accelerated SIL / hand C loop = {t_acc / t_hand:.2f}x (target <= 1.1; the run, its result arrays included)")
+    print(f"  the C loop alone (logging into a reused buffer) / hand C loop = {t_loop / t_hand:.2f}x")
+    agree = abs(hand_v - ref["v"][-1]) <= 1e-6
+    print(f"SIL and accelerated SIL bit-exact with MIL-fixed: {exact}; hand loop final speed "
+          f"{hand_v:.9f} vs MIL-fixed {ref['v'][-1]:.9f} m/s (agree to 1e-6: {agree})")
+    return 0 if exact and agree else 1
 
 
 if __name__ == "__main__":

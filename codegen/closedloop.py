@@ -25,7 +25,9 @@ from codegen.names import c_comment, c_identifier
 from mbd.compiler import Program, Rate
 from mbd.errors import CodegenError
 from mbd.ir import C_CLOSED_LOOP_OPS, Op, Var, check_supported, reads_major_time
+from mbd.pybackend import tick_threshold
 from mbd.schedule import ExternalCall, tick_plan
+from mbd.types import DOUBLE
 
 #: the C names of the RK4 stage times, by stage time (fraction of the tick)
 _STAGE_TIME = {Fraction(0): "t", Fraction(1, 2): "t_h", Fraction(1): "t_1"}
@@ -111,9 +113,32 @@ def print_closed_loop(p: Program, name: str | None = None,
             raise CodegenError(f"the closed loop {cname!r} and its component {code.name!r} have the same C name")
     pr = _Printer(names, cname)
     lines: list[str] = []
+    # the hoisted double constants, for the comparisons of the tick's time with one
+    known = {op.dst.id: op.attrs["value"] for op in plan.hoisted
+             if op.kind == "const" and op.dst is not None and op.dst.type == DOUBLE}
+
+    def tick_comparison(op: Op, printer: _Printer) -> str | None:
+        """``t cmp c`` (a Step's switch) on the tick count, ``k >= K``: no time computed for it
+        (``mbd.pybackend.tick_threshold``; t itself is left to the compiler's dead-code removal)."""
+        if op.kind != "cmp" or any(a.type != DOUBLE for a in op.args):
+            return None
+        a, b = (printer.names.get(x.id) for x in op.args)
+        cmp = str(op.attrs["op"])
+        if a == "t" and op.args[1].id in known:
+            c = known[op.args[1].id]
+        elif b == "t" and op.args[0].id in known:
+            c = known[op.args[0].id]
+            cmp = {"<": ">", "<=": ">=", ">": "<", ">=": "<="}.get(cmp, cmp)
+        else:
+            return None
+        found = tick_threshold(cmp, c, num, den)
+        return None if found is None else f"k {found[0]} INT64_C({found[1]})"
 
     def emit(op: Op, printer: _Printer, indent: str = "    ", hoisting: bool = False) -> None:
         if op.dst is None or op.kind == "time" or _reads_in_place(op) or (plan.is_hoisted(op) and not hoisting):
+            return
+        if printer is pr and (cond := tick_comparison(op, printer)) is not None:
+            lines.append(f"{indent}{printer.names[op.dst.id]} = {cond};")
             return
         if op.kind == "state":
             lines.append(f"{indent}{printer.names[op.dst.id]} = {state_name[op.attrs['state'].id]};")
@@ -178,6 +203,14 @@ def print_closed_loop(p: Program, name: str | None = None,
         body.append("        }")
     cp = plan.continuous
     if cp is not None:
+        # a slice value that reads neither a continuous state nor the stage time (directly or
+        # through another) is the same in every stage: stages 2 to 4 read the output phase's or
+        # stage 1's (the Python backend does the same; a compiler may not merge two sin() calls)
+        varying: set[int] = set()
+        for op in cp.slice:
+            if op.dst is not None and (_reads_in_place(op) or (op.kind == "time" and not reads_major_time(op))
+                                       or any(a.id in varying for a in op.args)):
+                varying.add(op.dst.id)
         body.append("        /* continuous integration: classical RK4 over one tick */")
         body.append(f"        const double t_h = (double)((2 * k + 1) * INT64_C({num})) / {2 * den}.0;")
         body.append(f"        const double t_1 = (double)((k + 1) * INT64_C({num})) / {den}.0;")
@@ -186,7 +219,7 @@ def print_closed_loop(p: Program, name: str | None = None,
             # a stage's values get names of their own; its state reads are the stage's states and
             # its time reads the stage's time, except a discontinuous source's (the tick's t)
             stage_names = dict(names)
-            for vid in cp.stage_vars:
+            for vid in cp.stage_vars & varying:
                 stage_names[vid] = names[vid] + suffix
             for op in cp.slice:
                 if op.dst is None:
@@ -198,6 +231,8 @@ def print_closed_loop(p: Program, name: str | None = None,
             sp = _Printer(stage_names, cname)
             sp.tables, sp.table_of_op = pr.tables, pr.table_of_op
             for op in stage.ops:
+                if stage.number > 1 and op.dst is not None and op.dst.id not in varying:
+                    continue   # the same in every stage: computed once (above)
                 if op.dst is not None and op.kind not in ("state", "time", "const", "param"):
                     decls.setdefault(stage_names[op.dst.id], ctype(op.dst.type))
                 emit(op, sp, "        ")

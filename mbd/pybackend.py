@@ -271,23 +271,33 @@ class _Body:
             cmp = {"<": ">", "<=": ">=", ">": "<", ">=": "<="}.get(cmp, cmp)
         else:
             return None
-        if cmp not in ("<", "<=", ">", ">=") or not isinstance(c, float) or not abs(c) < 1e15:
-            return None
-        num, den = self.tick
-        holds = {"<": float.__lt__, "<=": float.__le__, ">": float.__gt__, ">=": float.__ge__}[cmp]
-        rising = cmp in (">", ">=")
+        found = tick_threshold(cmp, c, *self.tick)
+        return None if found is None else f"1 if k {found[0]} {found[1]} else 0"
 
-        def later(k: int) -> bool:   # true from K on (the comparison for > and >=, its negation else)
-            return holds(k * num / den, c) == rising
 
-        k = max(0, math.floor(Fraction(c) * den / num) - 2)
-        if k > 0 and later(k):
-            return None
-        for _ in range(8):
-            if later(k):
-                return f"1 if k {'>=' if rising else '<'} {k} else 0"
-            k += 1
+def tick_threshold(cmp: str, c: Any, num: int, den: int) -> tuple[str, int] | None:
+    """``t cmp c`` for the tick time ``t = k * num / den`` (one rounding, as both backends
+    compute it) as a condition on the tick count: ``(">=", K)`` for ``k >= K`` or ``("<", K)``
+    for ``k < K``; None when ``c`` is not a finite double of moderate size, ``cmp`` is ``==`` or
+    ``!=``, or ``K * num`` would not be exact in a double (2^53). The rounded time never
+    decreases as ``k`` grows, so the ticks where the comparison holds are exactly those from
+    (``>``, ``>=``) or before (``<``, ``<=``) one ``K``, found with the very expression."""
+    if cmp not in ("<", "<=", ">", ">=") or not isinstance(c, float) or not abs(c) < 1e15:
         return None
+    holds = {"<": float.__lt__, "<=": float.__le__, ">": float.__gt__, ">=": float.__ge__}[cmp]
+    rising = cmp in (">", ">=")
+
+    def later(k: int) -> bool:   # true from K on (the comparison for > and >=, its negation else)
+        return holds(k * num / den, c) == rising
+
+    k = max(0, math.floor(Fraction(c) * den / num) - 2)
+    if k > 0 and later(k):
+        return None
+    for _ in range(8):
+        if later(k):
+            return (">=" if rising else "<", k) if (k + 1) * num < 2**53 else None
+        k += 1
+    return None
 
 
 def _drop_unused(lines: list[str], names: Sequence[str]) -> list[str]:

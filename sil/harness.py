@@ -15,7 +15,6 @@ model (``sil.build.check_interface``): a stale ``generated_c/`` is refused.
 """
 from __future__ import annotations
 
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -188,11 +187,12 @@ class Runner:
         p = self.probe.program
         n = self.probe.n_ticks(t_end)
         ffi = self.unit.ffi
-        log = ffi.new("double[]", len(p.signals) * (n + 1))
-        final = ffi.new("double[]", len(p.states))
-        self.unit.run(n, log, final)
-        logs = np.frombuffer(ffi.buffer(log), dtype=np.float64).reshape(len(p.signals), n + 1)
-        finals = [v if st.type.is_float else int(v) for st, v in zip(p.states, np.frombuffer(ffi.buffer(final)))]
+        # uninitialised: the loop writes every sample of every signal (each tick logs before it
+        # can end), and zeroing 8 bytes per sample first would cost a tenth of the run
+        logs = np.empty((len(p.signals), n + 1), dtype=np.float64)
+        final = np.empty(max(1, len(p.states)), dtype=np.float64)
+        self.unit.run(n, ffi.from_buffer("double[]", logs), ffi.from_buffer("double[]", final))
+        finals = [v if st.type.is_float else int(v) for st, v in zip(p.states, final.tolist())]
         stored = [row if sig.var.type.is_float else row.astype(np.int64) for sig, row in zip(p.signals, logs)]
         return result_from_logs(p, n, stored, finals, "sil-accelerated", self.model.name)
 
@@ -226,12 +226,13 @@ def _accelerated_unit(model: Diagram, probe: Simulator, placements: dict[str, Pl
     loop_name = next(n for n in ("loop", *(f"loop{i}" for i in range(1, len(taken) + 2))) if n not in taken)
     src = print_closed_loop(p, loop_name, components=codes)
     includes = "".join(f'#include "{(w.ecu_dir / (w.name + ".c")).as_posix()}"\n' for w in placements.values())
-    with tempfile.TemporaryDirectory(prefix="mbd-sil-") as tmp:
-        target = Path(tmp) / "mbd_target.h"
-        # the loop's own target header: the ECU's, with double-to-fixed conversions enabled (the
-        # plant side quantizes the sensor values); the ECU files are included after it
-        ecu_target = next(iter(placements.values())).ecu_dir / "mbd_target.h"
-        target.write_text(ecu_target.read_text().replace("#define MBD_USE_FLOAT 0", "#define MBD_USE_FLOAT 1"))
-        return build_unit(loop_name, f'#include "{target.as_posix()}"\n' + src + includes,
-                          include_dirs=[Path(tmp), *{w.ecu_dir for w in placements.values()}],
-                          variant=variant, cache_dir=cache_dir)
+    # the loop's own target header, first in the unit: the ECU's, with double-to-fixed
+    # conversions enabled (the plant side quantizes the sensor values); its include guard makes
+    # the ECU files' own #include "mbd_target.h" (included after it) a no-op. It is part of the
+    # source text, not a file in a temporary folder, so that the unit's text (and with it the
+    # build cache's key) is the same for the same generated C: a second run reuses the build.
+    ecu_target = next(iter(placements.values())).ecu_dir / "mbd_target.h"
+    target = ecu_target.read_text().replace("#define MBD_USE_FLOAT 0", "#define MBD_USE_FLOAT 1")
+    return build_unit(loop_name, target + "\n" + src + includes,
+                      include_dirs=sorted({w.ecu_dir for w in placements.values()}),
+                      variant=variant, cache_dir=cache_dir)
