@@ -153,6 +153,9 @@ class Runner:
         if implementation not in IMPLEMENTATIONS:
             raise SilError(f"unknown implementation {implementation!r}; expected one of {', '.join(IMPLEMENTATIONS)}")
         self.model, self.implementation = model, implementation
+        #: every build this run loads (the components, then the accelerated loop's unit); each
+        #: says whether it came from the cache (``from_cache``) or was compiled now
+        self.builds: list[Any] = []
         if implementation in ("mil-float", "mil-fixed"):
             self.sim = Simulator(model, mode=implementation[4:], dt=dt)
             return
@@ -167,6 +170,7 @@ class Runner:
             b = build_component(where.ecu_dir, where.name, variant, cache_dir)
             check_interface(b, model.find(path[len(model.name) + 1:]))
             built[path] = b
+        self.builds = list(built.values())
         if implementation == "sil":
             self.externals = {path: _external(b, self.probe.program, path) for path, b in built.items()}
             self.sim = Simulator(model, mode="fixed", dt=dt, externals=self.externals)
@@ -176,6 +180,7 @@ class Runner:
                 raise SilError(f"{model.name}: a sil-accelerated run needs a component whose generated C it "
                                "runs, and the model has none (run it as mil-fixed)")
             self.unit = _accelerated_unit(model, self.probe, placements, variant, cache_dir)
+            self.builds.append(self.unit)
 
     def run(self, t_end: float) -> SimResult:
         if self.implementation != "sil-accelerated":

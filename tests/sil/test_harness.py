@@ -152,3 +152,26 @@ def test_an_accelerated_run_without_a_component_is_refused_with_a_reason(tmp_pat
     d.log("s")
     with pytest.raises(SilError, match="needs a component whose generated C it runs"):
         harness.run(d, 0.02, "sil-accelerated", cache_dir=tmp_path, placements={})
+
+
+def _no_compiler(*args, **kwargs):
+    raise AssertionError("the compiler was invoked")
+
+
+@pytest.mark.parametrize("implementation", ["sil", "sil-accelerated"])
+def test_a_second_run_of_unchanged_c_reuses_every_build(tmp_path, implementation, monkeypatch):
+    # issue 11: the accelerated loop's unit used to name a temporary folder in its text, so
+    # every run compiled it again; now the key is the C text, the headers, compiler and flags
+    import sil.build as sb
+
+    sc = cc.SCENARIOS["set_speed_step"]
+    first = harness.prepare(sc.build(), implementation, dt=sc.dt, ecus=ECUS, cache_dir=tmp_path)
+    assert first.builds and not any(b.from_cache for b in first.builds)  # an empty cache: all compiled
+    monkeypatch.setattr(sb, "_compile", _no_compiler)
+    # the scenario built and prepared again, as a second `mbd sil` does: the same C, no compiler
+    second = harness.prepare(sc.build(), implementation, dt=sc.dt, ecus=ECUS, cache_dir=tmp_path)
+    assert [b.key for b in second.builds] == [b.key for b in first.builds]
+    assert all(b.from_cache for b in second.builds)
+    ref = Simulator(sc.build(), mode="fixed", dt=sc.dt).run(10.0)
+    cmp = compare_bitexact(ref, second.run(10.0))
+    assert cmp.ok, cmp.table()
