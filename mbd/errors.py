@@ -197,3 +197,7 @@ class VerificationError(MbdError):
 class OutputFolderError(MbdError):
     """An output folder (``--out``, a build or scratch folder a command writes) cannot be created,
     written or replaced. The message names the folder as the user gave it."""
+
+
+class PlotError(MbdError, ValueError):
+    """A plot that cannot be written as asked (a file name whose suffix is no supported format)."""

@@ -17,7 +17,7 @@ import os
 import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
@@ -26,9 +26,12 @@ from mbd.block import seconds_to_fraction
 from mbd.compiler import Program, compile_model
 from mbd.diagram import Diagram, require_no_inputs
 from mbd.errors import SimulationError
-from mbd.plotting import draw_trace, first_non_finite
+from mbd.plotting import first_non_finite, plot_format, result_figure
 from mbd.pybackend import CompiledSimulation, compile_simulation
 from mbd.types import DataType
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 #: bytes of the result per logged value: a float64 per signal and tick, and the time column
 LOG_BYTES_PER_VALUE = 8
@@ -133,37 +136,30 @@ class SimResult:
                 out[n] = found
         return out
 
-    def plot(self, path: "str | os.PathLike", signals: Sequence[str] | None = None, title: str | None = None) -> Path:
-        """One subplot per unit (signals sharing a unit share an axis), written to PNG. Samples
-        that are infinite or NaN (or beyond ``mbd.plotting.PLOT_MAX``) are not drawn; markers at
-        the axis edge show where they are, with a legend entry (:func:`mbd.plotting.draw_trace`)."""
-        # matplotlib is imported here, not at the top: it takes about half a second, and most
-        # runs (every test, `mbd --help`, a SIL run) never plot
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+    def plot(self, path: "str | os.PathLike[str] | None" = None, signals: Sequence[str] | None = None,
+             title: str | None = None) -> "Figure":
+        """A figure of the result: one subplot per unit (signals sharing a unit share an axis),
+        integer and boolean signals drawn as steps, returned as a ``matplotlib.figure.Figure``.
 
+        With ``path`` the figure is also written there, in the format its suffix asks for
+        (``.png``, ``.pdf`` or ``.svg``, :data:`mbd.plotting.PLOT_FORMATS`; another suffix is a
+        :class:`~mbd.errors.PlotError` naming the path, raised before anything is drawn),
+        through a temporary file renamed into place (never half-written). The figure is made
+        without ``pyplot``: the user's backend and pyplot's figures are left as they were. Samples
+        that are infinite or NaN (or beyond ``mbd.plotting.PLOT_MAX``) are not drawn; markers at
+        the axis edge show where they are, with a legend entry (:func:`mbd.plotting.draw_trace`).
+        Traces longer than :data:`mbd.plotting.MAX_DRAWN_POINTS` samples are drawn through their
+        per-bucket minima and maxima (:func:`mbd.plotting.envelope`): every extremum stays visible."""
+        fmt = plot_format(path) if path is not None else None
         names = list(signals) if signals is not None else list(self.signals)
-        groups: dict[str, list[str]] = {}
-        for n in names:
-            groups.setdefault(self.units.get(n) or "-", []).append(n)
-        fig, axes = plt.subplots(len(groups) or 1, 1, sharex=True, figsize=(9, 2.2 * max(len(groups), 1) + 0.8),
-                                 squeeze=False)
-        for ax, (unit, members) in zip(axes[:, 0], groups.items()):
-            for n in members:
-                # infinities and NaN are not drawn but marked at the axis edge (mbd.plotting)
-                draw_trace(ax, self.time, self.signals[n], label=n,
-                           drawstyle="steps-post" if self.types[n].is_integer else "default")
-            ax.set_ylabel(unit)
-            ax.grid(True, alpha=0.3)
-            ax.legend(loc="best", fontsize="small")
-        axes[-1, 0].set_xlabel("time [s]")
-        fig.suptitle(title or f"{self.name} ({self.mode})")
-        fig.tight_layout()
-        path = Path(path)
-        _atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
-        plt.close(fig)
-        return path
+        missing = [n for n in names if n not in self.signals]
+        if missing:
+            raise SimulationError(f"no logged signal {missing[0]!r} to plot; logged: {', '.join(self.signals)}")
+        fig = result_figure(self.time, {n: self.signals[n] for n in names}, self.units,
+                            [n for n in names if self.types[n].is_integer], title or f"{self.name} ({self.mode})")
+        if path is not None:
+            _atomic_write(Path(path), lambda tmp: fig.savefig(tmp, dpi=100, format=fmt))
+        return fig
 
 
 def _atomic_write(path: Path, write) -> None:

@@ -13,20 +13,15 @@ from pathlib import Path
 
 import numpy as np
 
-from codegen.package import MANIFEST, check_ecu, generate_ecu, measure_ecu_sizes, summary_line
 from mbd.errors import CodegenError, ModelError, SimulationError
 from mbd.files import check_creatable, check_replaceable, recover
 from mbd.scenario import build_scenario, get_scenario, load_model_module, scenarios_of
 from mbd.simulate import SimResult, Simulator
-from sil import harness
-from sil.baseline import check_baseline, save_baseline
-from sil.build import build_component, coverage_report, run_in_sanitized_subprocess
-from sil.compare import compare_bitexact, compare_tolerance, reader_tolerances
 from vmodel.cli import EXIT_FAIL, EXIT_OK
 from vmodel.config import Config, add_project_to_path, load_config, load_ecu_map
-from vmodel.report import REPORT_MARKER, render_verdict_table, write_report
-from vmodel.requirements import load_traces
-from vmodel.verify import Options, progress_to_stderr, verify
+
+# codegen, sil and the V layer are imported by the commands that use them: `mbd sim` needs none of
+# them, and importing them all costs it a third of a second (issue 11: `mbd sim` in seconds)
 
 
 def _run_scenario(sim, module, sc):
@@ -88,7 +83,8 @@ def _cmd_sim(args: argparse.Namespace) -> int:
         elapsed = time.perf_counter() - t0
         _warn_non_finite(res, f"{module.__name__}: {sc.name}")
         csv_path = res.to_csv(out / f"{sc.name}.csv")
-        png_path = res.plot(out / f"{sc.name}.png", sc.plot, title=f"{module.__name__}: {sc.name} ({args.mode})")
+        png_path = out / f"{sc.name}.png"
+        res.plot(png_path, sc.plot, title=f"{module.__name__}: {sc.name} ({args.mode})")
         if args.npz:
             res.to_npz(out / f"{sc.name}.npz")
         print(f"{sc.name}: {len(res.time)} samples, {len(res.signals)} signals, {elapsed:.2f} s "
@@ -97,6 +93,9 @@ def _cmd_sim(args: argparse.Namespace) -> int:
 
 
 def _cmd_codegen(args: argparse.Namespace) -> int:
+    from codegen.package import MANIFEST, check_ecu, generate_ecu, measure_ecu_sizes, summary_line
+    from vmodel.requirements import load_traces
+
     config: Config = args.config
     ECUS = load_ecu_map(config.ecus)
     if args.ecu is not None and args.ecu not in ECUS:
@@ -137,6 +136,8 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
 def _sanitized_sil(config: Config, module: str, scenario: str, t_end: float, dt, accelerated: bool):
     """Run one SIL scenario in a subprocess with the sanitizer runtimes preloaded (it imports
     the library and the project's modules from this process's ``sys.path``)."""
+    from sil.build import run_in_sanitized_subprocess
+
     with tempfile.TemporaryDirectory(prefix="mbd-sil-san-") as tmp:
         out = Path(tmp) / "run.npz"
         script = (
@@ -173,6 +174,11 @@ def _check_outputs(out: Path | None, cache: Path, *, coverage: bool = False, scr
 
 
 def _cmd_sil(args: argparse.Namespace) -> int:
+    from sil import harness
+    from sil.baseline import check_baseline, save_baseline
+    from sil.build import build_component, coverage_report
+    from sil.compare import compare_bitexact, compare_tolerance, reader_tolerances
+
     config: Config = args.config
     module_name = _model_module(args)
     module = load_model_module(module_name)
@@ -231,6 +237,9 @@ def _cmd_sil(args: argparse.Namespace) -> int:
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
+    from vmodel.report import REPORT_MARKER, render_verdict_table, write_report
+    from vmodel.verify import Options, progress_to_stderr, verify
+
     config: Config = args.config
     out = Path(args.out) if args.out is not None else _shown(config.report_out)
     requirements = Path(args.requirements) if args.requirements is not None else _shown(config.requirements)

@@ -143,8 +143,8 @@ def test_exports_csv_npz_and_png(tmp_path):
     assert [float(v) for v in rows[2]] == [0.1, r["x"][1]]
     z = np.load(r.to_npz(tmp_path / "out.npz"))
     np.testing.assert_array_equal(z["signal/x"], r["x"])
-    png = r.plot(tmp_path / "out.png")
-    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    r.plot(tmp_path / "out.png")
+    assert (tmp_path / "out.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert not [f for f in tmp_path.iterdir() if f.name.startswith(".")]  # no temporary left
 
 
@@ -269,8 +269,8 @@ def test_plot_of_infinite_and_nan_signals_marks_them_and_writes_the_png(tmp_path
                "c": np.array([0.0, 1e308, -1e308, 0.0, 0.0, 0.0]),
                "e": np.full(6, np.inf)}
     r = SimResult(t, signals, dict(signals), {n: "m" for n in signals}, {n: DOUBLE for n in signals}, "float")
-    path = r.plot(tmp_path / "p.png")
-    assert path.read_bytes()[:4] == b"\x89PNG"
+    r.plot(tmp_path / "p.png")
+    assert (tmp_path / "p.png").read_bytes()[:4] == b"\x89PNG"
     # only non-finite samples count (1e308 is a number); the first one, and its kind
     assert r.non_finite() == {"a": (1.0, "inf"), "b": (0.5, "NaN"), "e": (0.0, "inf")}
 
