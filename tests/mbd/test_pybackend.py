@@ -1036,3 +1036,86 @@ def test_an_external_component_needs_a_step_function_for_every_rate_the_plan_cal
     # ticks of 10 ms: the 20 ms step at ticks 0 and 2, after the 10 ms one (fastest first)
     assert calls == [0, 1, 0, 0, 1, 0]
     assert list(logs[0]) == [256] * 4
+
+
+# ===================================================================== what a hand loop would print
+def _bits(x: float) -> bytes:
+    import struct
+
+    return struct.pack("<d", x)
+
+
+_SPECIALS = [0.0, -0.0, 1.5, -1.5, 5e-324, -5e-324, float("inf"), float("-inf"), float("nan"), -float("nan")]
+
+
+def test_double_abs_is_fabs_bit_for_bit_without_a_call():
+    import math
+
+    from mbd.ir import Op, Var
+    from mbd.pybackend import _Emitter
+    from mbd.types import DOUBLE
+
+    em = _Emitter()
+    expr = em.expr(Op("abs", Var(2, DOUBLE), (Var(1, DOUBLE),), {"rnd": "nearest", "ovf": "saturate"}), ["x"],
+                   "t", lambda s: "")
+    assert "abs(" not in expr.replace("_fabs(", "")
+    for x in _SPECIALS:
+        got = eval(expr, dict(em.bindings, x=x))  # noqa: S307 - the backend's own expression
+        assert _bits(got) == _bits(math.fabs(x)), (x, got)
+
+
+def test_identity_operands_leave_the_other_operand_unchanged_bit_for_bit():
+    # the table the constant folding relies on, checked against Python's IEEE arithmetic
+    import operator
+
+    from mbd.pybackend import _IDENTITIES
+
+    ops = {"add": operator.add, "sub": operator.sub, "mul": operator.mul, "div": operator.truediv}
+    for kind, cases in _IDENTITIES.items():
+        for pos, ident in cases:
+            for x in _SPECIALS:
+                got = ops[kind](*((ident, x) if pos == 0 else (x, ident)))
+                same = _bits(got) == _bits(x) or (got != got and x != x)  # NaN stays NaN
+                assert same, (kind, pos, ident, x, got)
+    # and a zero of the other sign is no identity: -0.0 + 0.0 is +0.0
+    assert _bits(-0.0 + 0.0) != _bits(-0.0)
+
+
+@pytest.mark.parametrize("num,den", [(1, 1000), (1, 3), (3, 7), (1, 1_000_000_000), (7, 10)])
+def test_a_time_threshold_on_the_tick_count_agrees_with_the_time_comparison(num, den):
+    import operator
+    import random
+
+    from mbd.pybackend import tick_threshold
+
+    rnd = random.Random(num * 1000 + den)
+    cmps = {"<": operator.lt, "<=": operator.le, ">": operator.gt, ">=": operator.ge}
+    for _ in range(300):
+        k0 = rnd.randrange(0, 10**6)
+        c = rnd.choice([k0 * num / den, (k0 + 0.5) * num / den, rnd.uniform(-1.0, 1e3), 0.0, -0.0,
+                        float(k0) * 0.001, 5.0, 0.3])
+        for cmp, fn in cmps.items():
+            found = tick_threshold(cmp, c, num, den)
+            assert found is not None
+            op, K = found
+            for k in range(max(0, K - 3), K + 4):
+                assert (k >= K if op == ">=" else k < K) == fn(k * num / den, c), (cmp, c, num, den, k, K)
+    assert tick_threshold("==", 1.0, 1, 1000) is None and tick_threshold("<", float("nan"), 1, 1000) is None
+    assert tick_threshold(">=", 1e300, 1, 1000) is None
+
+
+def test_the_generated_step_does_what_a_hand_loop_does_and_no_more():
+    # the cruise loop: no time computed (the Step's switch compares the tick count), no
+    # stage-time names, no abs() call, the throttle gain product once per tick, the level
+    # grade's log filled once
+    from models import cruise_control as cc
+
+    sc = cc.SCENARIOS["set_speed_step"]
+    src = Simulator(sc.build(), mode="float", dt=sc.dt).source
+    loop = src.split("for k in range", 1)[1]
+    assert not re.search(r"^\s*(t|t_h|t_1) = ", loop, re.M), loop
+    assert "k >= 5000" in loop and "abs(" not in loop.replace("_fabs(", "")
+    assert re.search(r"^    L3 = \[v\d+\] \* \(n_ticks \+ 1\)$", src, re.M) and "L3[k]" not in loop
+    products = re.findall(r"(v\d+) = v\d+ \* v\d+$", loop, re.M)
+    assert products, loop   # the throttle's gain, a stage-invariant value, stored once ...
+    assert all(loop.count(f"{p} = ") == 1 for p in products)   # ... and never recomputed per stage
