@@ -11,9 +11,10 @@ point at the culprit without parsing the text:
   or None.
 
 Which errors are also :class:`ValueError`: those that say *a value is bad*, a data type name, a
-block parameter, an op attribute, a field of a requirements file, an expression's text
-(:class:`DataTypeError`, :class:`ParameterError`, :class:`IRError`,
-:class:`UnsupportedExpressionError`, :class:`RequirementError`, :class:`ExpressionError`), so
+block parameter, an op attribute, a field of a requirements file, an expression's text, a plot's
+file name (:class:`DataTypeError`, :class:`ParameterError`, :class:`IRError`,
+:class:`UnsupportedExpressionError`, :class:`RequirementError`, :class:`ExpressionError`,
+:class:`PlotError`), so
 that code written against the standard library's convention (``except ValueError``) catches them
 too. The others report a structure that cannot work (a diagram's wiring, sample times, an
 algebraic loop), a failed computation (a trim that does not converge) or an environment problem

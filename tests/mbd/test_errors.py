@@ -14,7 +14,7 @@ from mbd.errors import (AlgebraicLoopError, DataTypeError, DiagramError, MbdErro
 from mbd.types import parse_type
 
 VALUE_ERRORS = {E.DataTypeError, E.ParameterError, E.IRError, E.UnsupportedExpressionError,
-                E.RequirementError, E.ExpressionError}
+                E.RequirementError, E.ExpressionError, E.PlotError}
 
 
 def test_exactly_the_bad_value_errors_are_value_errors():
