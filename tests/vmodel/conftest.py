@@ -51,9 +51,10 @@ def shipped_verify(tmp_path_factory: pytest.TempPathFactory) -> VerifyRun:
     stdout, stderr = io.StringIO(), io.StringIO()
     with pytest.MonkeyPatch.context() as mp:
         mp.chdir(ROOT)                      # the command's defaults are relative to the checkout
-        # the command line (vmodel.commands, imported once a command is parsed) calls the verify it imported
+        # the command line (vmodel.commands) imports verify from vmodel.verify when the command
+        # runs; a module-level name of its own, if it has one, is replaced as well
         mp.setattr(vmodel.verify, "verify", recording_verify)
-        mp.setattr(vmodel.commands, "verify", recording_verify)
+        mp.setattr(vmodel.commands, "verify", recording_verify, raising=False)
         with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
             code = main(["verify", "--no-coverage", "--out", str(out)])
     assert len(reports) == 1, f"mbd verify ran verify() {len(reports)} times"
