@@ -230,8 +230,11 @@ class Simulator:
 def result_from_logs(p: Program, n: int, logs: Sequence, finals: Sequence, mode: str, name: str) -> SimResult:
     """A :class:`SimResult` from per-signal logs of stored values (any backend's)."""
     tick = p.base_tick
+    # in place: a 100,000-sample array fresh from the allocator costs its page faults once
     time = np.arange(n + 1, dtype=np.float64)
-    time = time / tick.denominator if tick.numerator == 1 else time * tick.numerator / tick.denominator
+    if tick.numerator != 1:
+        time *= tick.numerator
+    time /= tick.denominator
     signals: dict[str, np.ndarray] = {}
     stored: dict[str, np.ndarray] = {}
     units, types = {}, {}
@@ -245,8 +248,10 @@ def result_from_logs(p: Program, n: int, logs: Sequence, finals: Sequence, mode:
         else:
             raw = np.asarray(log, dtype=np.int64)
             stored[sig.name] = raw
-            # one pass: numpy converts each int64 to double (exact below 2^53) and scales it
-            signals[sig.name] = raw * (2.0 ** -t.frac) if t.is_fixed else raw.astype(np.float64)
+            real = raw.astype(np.float64)       # exact below 2^53
+            if t.is_fixed:
+                real *= 2.0 ** -t.frac          # in place, exact (a power of two)
+            signals[sig.name] = real
         units[sig.name] = sig.unit
         types[sig.name] = t
     final = {f"{s.origin}/{s.name}": fixpt.real(v, s.type) for s, v in zip(p.states, finals)}
