@@ -16,8 +16,8 @@ variants interleaved so that a busy machine disturbs them alike) and checks that
 hand loop agree on the speed at every millisecond, and python-control at every controller tick,
 to 1e-9 m/s (exit 1 if not). The hand loop folds the parameters into other constants than the
 model's expression does (``an*Tm/m`` once instead of per evaluation), so the two round
-differently; 1e-9 m/s is some 10^5 times the difference that leaves over 100,000 steps and far
-below anything a requirement looks at. Targets: mbd at most 1.0x the hand loop, at least 10x
+differently: they differ by some 4e-14 m/s after 100,000 steps, and 1e-9 m/s leaves that room
+four orders of magnitude while staying far below anything a requirement looks at. Targets: mbd at most 1.0x the hand loop, at least 10x
 faster than python-control. Usage: ``python benchmarks/mil_speed.py [--repeat N]``.
 """
 from __future__ import annotations
