@@ -16,7 +16,7 @@ import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import TYPE_CHECKING, Any, Sequence
 
 import numpy as np
 
@@ -27,9 +27,12 @@ from mbd.diagnostics import DiagnosticsConfig, FixedPointDiagnostic, Monitor, pr
 from mbd.diagram import Diagram, require_no_inputs
 from mbd.errors import SimulationError
 from mbd.files import atomic_write
-from mbd.plotting import draw_trace, first_non_finite
+from mbd.plotting import first_non_finite, plot_format, result_figure
 from mbd.pybackend import CompiledSimulation, compile_simulation
 from mbd.types import DataType
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
 
 #: bytes of the result per logged value: a float64 per signal and tick, and the time column
 LOG_BYTES_PER_VALUE = 8
@@ -181,37 +184,30 @@ class SimResult:
             info[k] = float(info[k]) + y0
         return {k: float(v) for k, v in info.items()}
 
-    def plot(self, path: "str | os.PathLike", signals: Sequence[str] | None = None, title: str | None = None) -> Path:
-        """One subplot per unit (signals sharing a unit share an axis), written to PNG. Samples
-        that are infinite or NaN (or beyond ``mbd.plotting.PLOT_MAX``) are not drawn; markers at
-        the axis edge show where they are, with a legend entry (:func:`mbd.plotting.draw_trace`)."""
-        # matplotlib is imported here, not at the top: it takes about half a second, and most
-        # runs (every test, `mbd --help`, a SIL run) never plot
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
+    def plot(self, path: "str | os.PathLike[str] | None" = None, signals: Sequence[str] | None = None,
+             title: str | None = None) -> "Figure":
+        """A figure of the result: one subplot per unit (signals sharing a unit share an axis),
+        integer and boolean signals drawn as steps, returned as a ``matplotlib.figure.Figure``.
 
+        With ``path`` the figure is also written there, in the format its suffix asks for
+        (``.png``, ``.pdf`` or ``.svg``, :data:`mbd.plotting.PLOT_FORMATS`; another suffix is a
+        :class:`~mbd.errors.PlotError` naming the path, raised before anything is drawn),
+        through a temporary file renamed into place (never half-written). The figure is made
+        without ``pyplot``: the user's backend and pyplot's figures are left as they were. Samples
+        that are infinite or NaN (or beyond ``mbd.plotting.PLOT_MAX``) are not drawn; markers at
+        the axis edge show where they are, with a legend entry (:func:`mbd.plotting.draw_trace`).
+        Traces longer than :data:`mbd.plotting.MAX_DRAWN_POINTS` samples are drawn through their
+        per-bucket minima and maxima (:func:`mbd.plotting.envelope`): every extremum stays visible."""
+        fmt = plot_format(path) if path is not None else None
         names = list(signals) if signals is not None else list(self.signals)
-        groups: dict[str, list[str]] = {}
-        for n in names:
-            groups.setdefault(self.units.get(n) or "-", []).append(n)
-        fig, axes = plt.subplots(len(groups) or 1, 1, sharex=True, figsize=(9, 2.2 * max(len(groups), 1) + 0.8),
-                                 squeeze=False)
-        for ax, (unit, members) in zip(axes[:, 0], groups.items()):
-            for n in members:
-                # infinities and NaN are not drawn but marked at the axis edge (mbd.plotting)
-                draw_trace(ax, self.time, self.signals[n], label=n,
-                           drawstyle="steps-post" if self.types[n].is_integer else "default")
-            ax.set_ylabel(unit)
-            ax.grid(True, alpha=0.3)
-            ax.legend(loc="best", fontsize="small")
-        axes[-1, 0].set_xlabel("time [s]")
-        fig.suptitle(title or f"{self.name} ({self.mode})")
-        fig.tight_layout()
-        path = Path(path)
-        _atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=100, format="png"))
-        plt.close(fig)
-        return path
+        missing = [n for n in names if n not in self.signals]
+        if missing:
+            raise SimulationError(f"no logged signal {missing[0]!r} to plot; logged: {', '.join(self.signals)}")
+        fig = result_figure(self.time, {n: self.signals[n] for n in names}, self.units,
+                            [n for n in names if self.types[n].is_integer], title or f"{self.name} ({self.mode})")
+        if path is not None:
+            _atomic_write(Path(path), lambda tmp: fig.savefig(tmp, dpi=100, format=fmt))
+        return fig
 
 
 def _atomic_write(path: Path, write) -> None:
@@ -296,20 +292,28 @@ class Simulator:
 def result_from_logs(p: Program, n: int, logs: Sequence, finals: Sequence, mode: str, name: str) -> SimResult:
     """A :class:`SimResult` from per-signal logs of stored values (any backend's)."""
     tick = p.base_tick
-    time = np.arange(n + 1, dtype=np.float64) * tick.numerator / tick.denominator
+    # in place: a 100,000-sample array fresh from the allocator costs its page faults once
+    time = np.arange(n + 1, dtype=np.float64)
+    if tick.numerator != 1:
+        time *= tick.numerator
+    time /= tick.denominator
     signals: dict[str, np.ndarray] = {}
     stored: dict[str, np.ndarray] = {}
     units, types = {}, {}
     for sig, log in zip(p.signals, logs):
         t = sig.var.type
         if t.is_float:
-            arr = np.asarray(log, dtype=np.float64)
+            # fromiter with the count: a quarter faster than asarray on a list of floats
+            arr = np.fromiter(log, np.float64, len(log)) if isinstance(log, list) else np.asarray(log, dtype=np.float64)
             signals[sig.name] = arr
             stored[sig.name] = arr
         else:
             raw = np.asarray(log, dtype=np.int64)
             stored[sig.name] = raw
-            signals[sig.name] = raw.astype(np.float64) * (2.0 ** -t.frac if t.is_fixed else 1.0)
+            real = raw.astype(np.float64)       # exact below 2^53
+            if t.is_fixed:
+                real *= 2.0 ** -t.frac          # in place, exact (a power of two)
+            signals[sig.name] = real
         units[sig.name] = sig.unit
         types[sig.name] = t
     final = {f"{s.origin}/{s.name}": fixpt.real(v, s.type) for s, v in zip(p.states, finals)}

@@ -11,29 +11,24 @@ import tempfile
 import time
 import tomllib
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from codegen.package import MANIFEST, check_ecu, generate_ecu, measure_ecu_sizes, summary_line
-from codegen.tools import require_host_compiler
 from mbd.errors import CodegenError, ModelError, SimulationError
 from mbd.files import check_creatable, check_output_folder, check_replaceable, claim_output_folder, recover
 from mbd.scenario import (build_scenario, get_scenario, load_model_module, looks_like_file, module_name_of_file,
                           scenarios_of)
 from mbd.simulate import SimResult, Simulator
-from sil import harness
-from sil.baseline import check_baseline, save_baseline
-from sil.build import build_component, coverage_report, run_in_sanitized_subprocess
-from sil.compare import compare_bitexact, compare_tolerance, reader_tolerances
 from vmodel.cli import EXIT_FAIL, EXIT_OK
 from vmodel.config import PYPROJECT, Config, add_project_to_path, load_config, load_ecu_map
 from vmodel.console import paint, use_color
-from vmodel.doctor import cmd_doctor
-from vmodel.progress import Progress
-from vmodel.report import REPORT_MARKER, render_verdict_table, write_report
-from vmodel.requirements import load_traces
-from vmodel.selection import Selection
-from vmodel.verify import Options, verify
+
+if TYPE_CHECKING:
+    from vmodel.progress import Progress
+
+# codegen, sil and the V layer are imported by the commands that use them: `mbd sim` needs none of
+# them, and importing them all costs it a third of a second (issue 11: `mbd sim` in seconds)
 
 
 def _run_scenario(sim, module, sc):
@@ -135,7 +130,8 @@ def _cmd_sim(args: argparse.Namespace) -> int:
                             "each, replaced by the next run of that scenario\n")
         csv_path = res.to_csv(out / f"{sc.name}.csv")
         t_csv = time.perf_counter()
-        png_path = res.plot(out / f"{sc.name}.png", sc.plot, title=f"{module.__name__}: {sc.name} ({args.mode})")
+        png_path = out / f"{sc.name}.png"
+        res.plot(png_path, sc.plot, title=f"{module.__name__}: {sc.name} ({args.mode})")
         t_png = time.perf_counter()
         written = [csv_path, png_path]
         if args.npz:
@@ -169,6 +165,9 @@ def _has_tool_mbd(config: Config) -> bool:
 
 
 def _cmd_codegen(args: argparse.Namespace) -> int:
+    from codegen.package import MANIFEST, check_ecu, generate_ecu, measure_ecu_sizes, summary_line
+    from vmodel.requirements import load_traces
+
     config: Config = args.config
     out = Path(args.out) if args.out is not None else _shown(config.generated)
     if args.check and not out.is_dir() and not _has_tool_mbd(config):
@@ -228,6 +227,8 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
 def _sanitized_sil(config: Config, module: str, scenario: str, t_end: float, dt, accelerated: bool):
     """Run one SIL scenario in a subprocess with the sanitizer runtimes preloaded (it imports
     the library and the project's modules from this process's ``sys.path``)."""
+    from sil.build import run_in_sanitized_subprocess
+
     with tempfile.TemporaryDirectory(prefix="mbd-sil-san-") as tmp:
         out = Path(tmp) / "run.npz"
         script = (
@@ -267,6 +268,8 @@ def _check_outputs(out: Path | None, cache: Path, *, coverage: bool = False, scr
 
 
 def _cmd_sil(args: argparse.Namespace) -> int:
+    from vmodel.progress import Progress
+
     progress = Progress(enabled=not getattr(args, "quiet", False), verbose=getattr(args, "verbose", False))
     try:
         return _sil(args, progress)
@@ -274,8 +277,14 @@ def _cmd_sil(args: argparse.Namespace) -> int:
         progress.close()
 
 
-def _sil(args: argparse.Namespace, progress: Progress) -> int:
+def _sil(args: argparse.Namespace, progress: "Progress") -> int:
     """``mbd sil``, reporting each stage of each scenario on ``progress``."""
+    from sil import harness
+    from sil.baseline import check_baseline, save_baseline
+    from sil.build import build_component, coverage_report
+    from codegen.tools import require_host_compiler
+    from sil.compare import compare_bitexact, compare_tolerance, reader_tolerances
+
     config: Config = args.config
     module_ref = _model_module(args)
     module = load_model_module(module_ref)
@@ -415,6 +424,11 @@ def _built_detail(args: argparse.Namespace, built) -> None:
 
 
 def _cmd_verify(args: argparse.Namespace) -> int:
+    from vmodel.report import REPORT_MARKER, render_verdict_table, write_report
+    from vmodel.progress import Progress
+    from vmodel.selection import Selection
+    from vmodel.verify import Options, verify
+
     config: Config = args.config
     out = Path(args.out) if args.out is not None else _shown(config.report_out)
     requirements = Path(args.requirements) if args.requirements is not None else _shown(config.requirements)
@@ -499,7 +513,13 @@ def _ecu_map_name(ecus: str | None, config: Config) -> str | None:
 
 
 #: the command of each subcommand name (``set_defaults(run=...)`` of :func:`vmodel.cli.build_parser`)
-COMMANDS = {"sim": _cmd_sim, "sil": _cmd_sil, "codegen": _cmd_codegen, "verify": _cmd_verify, "doctor": cmd_doctor}
+def _cmd_doctor(args: argparse.Namespace) -> int:
+    from vmodel.doctor import cmd_doctor
+
+    return cmd_doctor(args)
+
+
+COMMANDS = {"sim": _cmd_sim, "sil": _cmd_sil, "codegen": _cmd_codegen, "verify": _cmd_verify, "doctor": _cmd_doctor}
 
 
 def run(args: argparse.Namespace) -> int:
