@@ -472,7 +472,7 @@ def _cmd_verify(args: argparse.Namespace) -> int:
         _note(args, report.run_cache)
     if args.verbose:
         _detail(args, "stages: " + ", ".join(f"{stage} {seconds:.2f} s" for stage, seconds in report.timings.items()))
-    verdict = paint("PASS" if report.ok else "FAIL", args.color)
+    verdict = paint(report.verdict.upper(), args.color)
     # the whole command's wall time (the run's own total leaves out loading the toolchain and the report)
     print(f"mbd verify: {verdict}{' (a selection)' if report.selection else ''} in {_elapsed(args):.1f} s")
     return EXIT_OK if report.ok else EXIT_FAIL

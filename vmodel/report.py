@@ -792,7 +792,7 @@ def render_verdict_table(report: VerifyReport, color: bool = False) -> str:
         lines.append(f"not passed: {_plural(len(ids), 'requirement')} ({_plural(len(not_passed), 'check')}):")
         fail_widths = [max(len(r[i]) for r in not_passed) for i in range(len(not_passed[0]))]
         lines += ["  " + line(r, fail_widths, 0) for r in not_passed]
-    lines.append(f"verdict: {paint(_verdict_word(PASS if report.ok else FAIL), color)}"
+    lines.append(f"verdict: {paint(_verdict_word(report.verdict), color)}"
                  + (" (of a selection, not the full V)" if report.selection else ""))
     return "\n".join(lines)
 

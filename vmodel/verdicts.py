@@ -212,6 +212,19 @@ class VerifyReport:
         return [e for e in self.evidence if e.verdict == INCONCLUSIVE]
 
     @property
+    def verdict(self) -> Verdict:
+        """The run's one word: PASS when :attr:`ok`; INCONCLUSIVE when the only evidence that did
+        not pass needs a missing tool (nothing failed, erred, differed, went stale or untested:
+        the V is incomplete, not wrong); FAIL otherwise. Both non-passes exit 1."""
+        if self.ok:
+            return PASS
+        rest_ok = (all(e.passed or e.verdict == INCONCLUSIVE for e in self.evidence) and not self.untested
+                   and all(c.ok for f in self.features for s in f.scenarios for c in s.comparisons)
+                   and not any(s.error for f in self.features for s in f.scenarios)
+                   and not any(self.codegen.values()))
+        return INCONCLUSIVE if rest_ok else FAIL
+
+    @property
     def ok(self) -> bool:
         """Everything passed: every piece of evidence (an inconclusive one has not: the V is not
         complete), every comparison, generated code current, and no requirement left untested (a

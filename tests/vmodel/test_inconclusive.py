@@ -78,6 +78,18 @@ def test_the_report_counts_inconclusive_names_the_tool_and_does_not_pass():
     skipped = [c for c in junit.iter("testcase") if c.find("skipped") is not None]
     assert len(skipped) == 1 and skipped[0].find("skipped").get("message") == "inconclusive detail"
     assert junit.get("failures") == "0" and junit.get("errors") == "0" and junit.get("skipped") == "1"
+    # the last line says what the run is: incomplete, not failed (still not a pass: exit 1)
+    assert report.verdict == INCONCLUSIVE and table.splitlines()[-1] == "verdict: INCONCLUSIVE"
+
+
+def test_a_failure_beside_an_inconclusive_check_makes_the_run_fail():
+    feature = FeatureReport("f", "models.m", "requirements/f.yaml", "F")
+    feature.requirements = [_record("R1", FAIL), _record("R2", PASS, INCONCLUSIVE)]
+    report = VerifyReport(features=[feature])
+    assert report.verdict == FAIL and not report.ok
+    assert report_mod.render_verdict_table(report).splitlines()[-1] == "verdict: FAIL"
+    feature.requirements = [_record("R1", PASS)]
+    assert report.verdict == PASS and report.ok
 
 
 # ===================================================================== the code properties
