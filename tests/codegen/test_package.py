@@ -369,7 +369,8 @@ def cli_ecus(monkeypatch, stub_cprint):
 def test_cli_generates_every_ecu_with_a_summary_line(tmp_path, cli_ecus, capsys):
     assert main(["codegen", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out.splitlines()
-    assert [l.split(":")[0] for l in out] == ["sched", "other"]
+    # one summary line per ECU, then the command's final line
+    assert [l.split(":")[0] for l in out] == ["sched", "other", "mbd codegen"]
     n = len(list((tmp_path / "sched").iterdir()))
     lines = sum(p.read_bytes().count(b"\n") for p in (tmp_path / "sched").iterdir())
     assert out[0].startswith(f"sched: {n} files, {lines} lines -> {tmp_path / 'sched'}")

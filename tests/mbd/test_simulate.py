@@ -302,8 +302,9 @@ def test_written_files_get_the_ordinary_permissions(tmp_path, mask):
     old = os.umask(mask)
     try:
         (tmp_path / "reference").write_text("")        # what an ordinary open() makes under this umask
-        written = [res.to_csv(tmp_path / "out" / "r.csv"), res.to_npz(tmp_path / "out" / "r.npz"),
-                   res.plot(tmp_path / "out" / "r.png")]
+        written = [res.to_csv(tmp_path / "out" / "r.csv"), res.to_npz(tmp_path / "out" / "r.npz")]
+        res.plot(tmp_path / "out" / "r.png")            # (returns the figure, not the path)
+        written.append(tmp_path / "out" / "r.png")
     finally:
         os.umask(old)
     expected = stat.S_IMODE((tmp_path / "reference").stat().st_mode)
