@@ -342,3 +342,32 @@ def test_lookup2d_pre_overflow_then_saturate_is_fixpt():
         for _ in range(30):
             a, c = rng.randint(tx.min_stored, tx.max_stored), rng.randint(ty.min_stored, ty.max_stored)
             assert f(a, c) == fixpt.saturate(pre(a, c), to)
+
+
+def test_first_time_is_the_tick_time_when_no_block_reads_the_time():
+    # nothing here reads t (the loop leaves its time out when nothing does): an accumulator of a
+    # constant 1 in sfix16_En8, y[k] = 1 + y[k-1], y[-1] = 0, so the exact sum is k + 1 and first
+    # exceeds the type's maximum 32767 / 256 at the first k with k + 1 > 32767 / 256
+    from mbd.blocks import UnitDelay
+
+    def build() -> Diagram:
+        d = Diagram("m")
+        c = d.add(Component("c", PERIOD), "c")
+        s = c.add(Sum("++", dtype="sfix16_En8"), "acc")
+        z = c.add(UnitDelay(0.0, dtype="sfix16_En8"), "z")
+        c.connect(c.inport("x", "sfix16_En8"), s.inp.u1)
+        c.connect(z, s.inp.u2)
+        c.connect(s, z)
+        c.connect(s, c.outport("y", "sfix16_En8"))
+        d.connect(d.add(Constant(1.0), "one"), c.inp.x)
+        d.name_signal(c.out.y, "y")
+        d.log("y")
+        return d
+
+    k_first = next(k for k in range(10_000) if Fraction(k + 1) > Fraction(32767, 256))
+    (d,) = by_kind(simulate(build(), 3.0, mode="fixed", dt=PERIOD, diagnostics="record"), DiagnosticKind.SATURATION)
+    assert d.block_path == "m/c/acc" and d.first_time == pytest.approx(k_first * PERIOD)
+    assert d.count == 301 - k_first                     # every tick from k_first to 3 s
+    with pytest.raises(FixedPointDiagnosticError) as e:
+        simulate(build(), 3.0, mode="fixed", dt=PERIOD, diagnostics="error")
+    assert e.value.diagnostic.first_time == pytest.approx(k_first * PERIOD)
