@@ -208,6 +208,12 @@ def _python_identity() -> dict:
 _BUILD_ENV = ("CFLAGS", "CPPFLAGS", "LDFLAGS", "LDSHARED", "ARCHFLAGS", "CXX")
 
 
+def build_environment() -> dict[str, str]:
+    """The build-affecting environment (``_BUILD_ENV``) as it is now: what a build's key records,
+    and so what any cache of a build's results (``vmodel.runcache``) must record too."""
+    return {k: v for k in _BUILD_ENV if (v := os.environ.get(k))}
+
+
 # ===================================================================== cdef from a header
 _COMMENT_OR_LITERAL = re.compile(r'//[^\n]*|/\*.*?\*/|"(?:\\.|[^"\\\n])*"|\'(?:\\.|[^\'\\\n])*\'', re.S)
 

@@ -438,6 +438,8 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     coverage = True if args.coverage else False if args.no_coverage else None
     # before the run, not after it: minutes of work must not end in "cannot write there"
     _check_outputs(out, config.build_cache, coverage=coverage is not False, replaceable_marker=REPORT_MARKER)
+    if args.run_cache is not None and not args.no_cache:   # (the default is inside the build cache, checked above)
+        check_creatable(Path(args.run_cache), what="run cache (--run-cache)")
 
     progress = Progress(enabled=not getattr(args, "quiet", False), verbose=getattr(args, "verbose", False))
     opts = Options(features=tuple(dict.fromkeys(args.feature or ())), ecus=tuple(dict.fromkeys(args.ecu or ())),

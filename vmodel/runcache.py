@@ -74,6 +74,7 @@ import numpy as np
 from codegen.package import canonical_program
 from mbd.diagnostics import DiagnosticKind, FixedPointDiagnostic
 from mbd.errors import MbdError
+from mbd.files import file_mode, folder_mode
 from mbd.simulate import SimResult
 from mbd.types import parse_type
 
@@ -173,14 +174,16 @@ class RunCache:
         """The key of a SIL run: ``program`` is the scenario compiled in fixed point (what the
         SIL harness compiles around the components' C), ``ecu_dirs`` the ECU folders of the
         generated C it builds."""
-        from sil.build import find_compiler
+        from sil.build import build_environment, find_compiler
         try:
             compiler = find_compiler().as_dict()
         except MbdError:
             return None       # no compiler: the run fails on its own, and nothing is stored
+        # the environment flags go into the compile (CFLAGS=-O0, -fwrapv...): a run built with
+        # others is another run, as it is another build to the build cache
         return self._key("sil", program, mode=implementation, t_end=t_end, dt=dt, solver="rk4",
                          packages=("mbd", "codegen", "sil"), code=code_hash(ecu_dirs), variant=variant,
-                         compiler=compiler)
+                         compiler=compiler, build_env=build_environment())
 
     def _key(self, kind: str, program: Any, *, mode: str, t_end: float, dt: float | None, solver: str,
              packages: tuple[str, ...], **more: Any) -> str | None:
@@ -274,6 +277,7 @@ class RunCache:
             try:
                 with os.fdopen(fd, "wb") as f:
                     np.savez(f, **arrays)  # type: ignore[arg-type]  # (no key is "allow_pickle")
+                os.chmod(tmp, file_mode())     # mkstemp's 0600 would lock a shared cache to its writer
                 os.replace(tmp, self._path(key))
             except BaseException:
                 try:
@@ -336,6 +340,7 @@ class RunCache:
             self.folder.mkdir(parents=True, exist_ok=True)
             tmp = Path(tempfile.mkdtemp(dir=self.folder, prefix=".tmp-coverage-"))
             try:
+                os.chmod(tmp, folder_mode())   # mkdtemp's 0700, as mkstemp's 0600 above
                 shutil.copytree(pages, tmp / "pages")
                 (tmp / "figures.json").write_text(json.dumps({"format": FORMAT, "key": key, "figures": figures}))
                 os.rename(tmp, entry)

@@ -275,3 +275,16 @@ def test_a_kill_between_the_renames_of_codegen_is_recovered_by_the_next_run(tmp_
     assert "restored the previous folder" in r.stderr and "adas: up to date" in r.stdout
     assert {p.name: p.read_bytes() for p in (out / "adas").iterdir()} == before
     assert sorted(p.name for p in out.iterdir()) == ["adas"]      # no backup or staging folder left
+
+
+def test_verify_checks_the_run_cache_folder_before_any_work(tmp_path, capsys, monkeypatch):
+    """--run-cache naming a file was taken silently: every run missed and nothing was stored.
+    It is an output folder like the others: exit 2 before the first run, naming it."""
+    import vmodel.verify
+
+    monkeypatch.setattr(vmodel.verify, "verify", lambda *a, **k: pytest.fail("verify ran"))
+    afile = tmp_path / "afile"
+    afile.write_text("")
+    rc = main(["verify", "--requirement", "CC-SW-002", "--out", str(tmp_path / "r"), "--run-cache", str(afile)])
+    err = capsys.readouterr().err
+    assert rc == 2 and f"run cache (--run-cache) {afile}: exists and is not a folder" in err

@@ -269,3 +269,69 @@ def test_coverage_of_an_unchanged_selection_comes_from_the_cache_with_the_same_f
     assert first[0].startswith("0 of 4 runs") and second[0].startswith("4 of 4 runs")
     assert first[1] == second[1] and first[1][0] is not None
     assert first[2] == second[2] and "coverage.html" in first[2]
+
+
+@pytest.mark.parametrize("mask", [0o022, 0o027])
+def test_entries_get_the_ordinary_permissions(tmp_path, mask):
+    """A shared cache ($MBD_SIL_CACHE) must be readable as any file this user writes: an entry
+    gets what open() and mkdir() would give under the umask, not mkstemp's 0600 / mkdtemp's 0700."""
+    import os
+    import stat
+
+    old = os.umask(mask)
+    try:
+        cache = RunCache(tmp_path / "runs")
+        sim = Simulator(demo(), mode="fixed", dt=1e-3)
+        k = cache.mil_key(sim.program, mode="fixed", t_end=0.5, dt=1e-3)
+        cache.put(k, sim.run(0.5))
+        pages = tmp_path / "pages"
+        pages.mkdir()
+        (pages / "coverage.html").write_text("x")
+        ck = cache.coverage_key("c", ["a" * 64])
+        cache.put_coverage(ck, {"statements": 1.0}, pages)
+        (tmp_path / "reference").write_text("")
+        (tmp_path / "reference_dir").mkdir()
+    finally:
+        os.umask(old)
+    file_mode = stat.S_IMODE((tmp_path / "reference").stat().st_mode)
+    dir_mode = stat.S_IMODE((tmp_path / "reference_dir").stat().st_mode)
+    assert (file_mode, dir_mode) == (0o666 & ~mask, 0o777 & ~mask)
+    assert stat.S_IMODE((tmp_path / "runs" / f"{k}.npz").stat().st_mode) == file_mode
+    assert stat.S_IMODE((tmp_path / "runs" / f"coverage-{ck}").stat().st_mode) == dir_mode
+
+
+def test_a_hit_keeps_the_runs_fixed_point_diagnostics(tmp_path):
+    """The report lists the MIL-fixed run's diagnostics per scenario: a run from the cache must
+    bring the same ones (here: the inport saturates, as the fresh run finds)."""
+    from mbd.blocks import Constant
+    from mbd.diagram import Component
+
+    d = Diagram("m")
+    c = d.add(Component("c", 0.01), "c")
+    c.connect(c.inport("u", "sfix16_En12"), c.outport("y", "sfix16_En12"))
+    d.connect(d.add(Constant(1000.0), "src"), c.inp.u, name="u")
+    d.name_signal(c.out.y, "y")
+    d.log("u", "y")
+    cache = RunCache(tmp_path)
+    sim = Simulator(d, mode="fixed", dt=0.01, diagnostics="record")
+    k = cache.mil_key(sim.program, mode="fixed", t_end=1.0, dt=0.01)
+    fresh = sim.run(1.0)
+    assert fresh.diagnostics                             # the model saturates: there is something to keep
+    cache.put(k, fresh)
+    again = RunCache(tmp_path).get(k)
+    assert again is not None and again.diagnostics == fresh.diagnostics
+
+
+@pytest.mark.sil       # the key names the compiler (gcc --version)
+def test_the_build_environment_is_part_of_a_sil_key(tmp_path, monkeypatch):
+    """CFLAGS and the like go into the compile (sil.build's key has them): a SIL run built with
+    other flags is another run."""
+    cache = RunCache(tmp_path / "runs")
+    program = Simulator(demo(), mode="fixed", dt=1e-3).program
+    ecu = tmp_path / "ecu"
+    ecu.mkdir()
+    (ecu / "a.c").write_text("int a;\n")
+    monkeypatch.delenv("CFLAGS", raising=False)
+    plain = cache.sil_key(program, t_end=1.0, dt=1e-3, ecu_dirs=[ecu])
+    monkeypatch.setenv("CFLAGS", "-O0")
+    assert plain is not None and cache.sil_key(program, t_end=1.0, dt=1e-3, ecu_dirs=[ecu]) != plain
