@@ -507,6 +507,7 @@ def _build_view(report: VerifyReport, out_dir: Path, root: Path | None, draw: bo
     return {
         "report": report,
         "ok": report.ok,
+        "run_verdict": str(report.verdict),    # pass / inconclusive / fail: the run's one word
         "counts": _Counts.of(report),
         "timings": timings,
         "features": features,

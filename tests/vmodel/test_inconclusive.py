@@ -207,3 +207,13 @@ def test_verify_without_the_cross_compiler_is_inconclusive_and_does_not_pass(tmp
     assert not report.ok
     others = [r for r in recs.values() if r.id not in ("CC-SW-006", "CC-SW-007", "CC-SYS-006")]
     assert others and all(r.verdict == PASS for r in others)
+
+
+def test_the_report_files_headline_an_inconclusive_run_as_inconclusive(tmp_path):
+    feature = FeatureReport("f", "models.m", "requirements/f.yaml", "F")
+    feature.requirements = [_record("R1", PASS), _record("R2", PASS, INCONCLUSIVE)]
+    report = VerifyReport(features=[feature], timings={"total": 1.0})
+    files = report_mod.write_report(report, tmp_path / "r")
+    html = Path(files.index_html).read_text()
+    assert "<title>mbd verify: INCONCLUSIVE</title>" in html and 'class="verdict-big inconclusive"' in html
+    assert Path(files.report_md).read_text().splitlines()[0].startswith("# Verification report: INCONCLUSIVE")
