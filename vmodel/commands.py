@@ -316,11 +316,15 @@ def _sil(args: argparse.Namespace, progress: "Progress") -> int:
         # look-up) and SIL run, the comparisons and writing its files
         t0 = time.perf_counter()
         progress.start(f"{name}: MIL-fixed")
-        fixed_sim = Simulator(build_scenario(module, sc), mode="fixed", dt=sc.dt)
+        # diagnostics recorded and printed once, as mbd sim prints them (not as Python warnings)
+        fixed_sim = Simulator(build_scenario(module, sc), mode="fixed", dt=sc.dt, diagnostics="record")
         mil_fixed = _run_scenario(fixed_sim, module, sc)
+        for fd in mil_fixed.diagnostics:      # one line per fixed-point diagnostic of MIL-fixed
+            print(f"warning: {name}: {fd}", file=sys.stderr)
         progress.done(f"{name}: MIL-fixed {sc.t_end:g} s simulated")
         progress.start(f"{name}: MIL-float")
-        mil_float = _run_scenario(Simulator(build_scenario(module, sc), mode="float", dt=sc.dt), module, sc)
+        mil_float = _run_scenario(Simulator(build_scenario(module, sc), mode="float", dt=sc.dt, diagnostics="record"),
+                                  module, sc)
         t_mil = time.perf_counter()
         progress.done(f"{name}: MIL-float {sc.t_end:g} s simulated")
         model = build_scenario(module, sc)
