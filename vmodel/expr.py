@@ -30,7 +30,7 @@ from mbd.errors import AssessmentError, ExpressionError
 from mbd.fixpt import Comparison
 from mbd.units import DIMENSIONLESS, Unit, UnitError, parse_unit
 
-__all__ = ["Expr", "parse_expression", "UnitMismatch", "unit_mismatches", "always", "eventually", "sample_period", "window_samples",
+__all__ = ["Expr", "parse_expression", "UnitMismatch", "unit_mismatches", "quantity_unit", "unit_text", "always", "eventually", "sample_period", "window_samples",
            "MAX_LENGTH", "MAX_DEPTH", "UNIFORM_TOLERANCE"]
 
 #: The largest temporal bound accepted [s] (11.6 days): a bound is a window over a simulated
@@ -836,6 +836,56 @@ def _unit(node: _Node, units: Mapping[str, str | None], found: list[UnitMismatch
     for c in node.children():
         _unit(c, units, found)
     return _PRED
+
+
+def quantity_unit(expr: Expr, units: Mapping[str, str | None]) -> Unit | None:
+    """The unit of what ``expr`` measures, by the rules of :func:`unit_mismatches`: of its value
+    for a numeric expression (``abs(v - v_ref)``: m/s; ``v / v_ref``: dimensionless; ``v * 3.6``:
+    m/s, a number scales and converts nothing); for a condition, of its robustness: the common unit
+    of the two sides of a comparison (``v / v_ref < 1.1``: dimensionless), and of ``not``,
+    ``always``/``eventually``, ``and``/``or`` the unit of their operands when they all agree.
+
+    None when there is no one unit: only numbers (``2 < 3``), a signal without a declared or
+    parsable unit, operands in different units (refused when a requirement file is checked), or
+    ``and``/``or`` of comparisons in different units (``v < 25 and grade < 10``: the robustness
+    is in m/s at some samples and in deg at others)."""
+    found: list[UnitMismatch] = []
+    u = _measured_unit(expr.root, units, found)
+    return u if isinstance(u, Unit) and not found else None
+
+
+def unit_text(expr: Expr, units: Mapping[str, str | None]) -> str:
+    """The unit a value or margin of ``expr`` is shown with (:func:`quantity_unit`): its text,
+    written as a signal of the expression declares it when one has that very unit (``v * v / v``
+    is shown in m/s, not ``m/s*m/s/(m/s)``); empty for none and for a plain number (dimensionless
+    at scale 1: ``1``, ``-``, a ratio such as ``v / v_ref``; ``%`` is shown)."""
+    u = quantity_unit(expr, units)
+    if u is None or (u.dimensionless and math.isclose(u.scale, 1.0, rel_tol=1e-12)):
+        return ""
+    for name in sorted(expr.names):
+        try:
+            declared = parse_unit(units.get(name))
+        except UnitError:
+            continue
+        if declared is not None and declared.same(u):
+            return declared.text
+    return u.text
+
+
+def _measured_unit(node: _Node, units: Mapping[str, str | None], found: list[UnitMismatch]) -> Unit | str:
+    """The unit of a numeric node's value, or of a predicate's robustness (:func:`quantity_unit`)."""
+    if not node.predicate:
+        return _unit(node, units, found)
+    if isinstance(node, _Boolean):
+        return _FREE                       # +-inf: in any unit
+    if isinstance(node, _Compare):
+        return _agree(node, [(node.left, _unit(node.left, units, found)),
+                             (node.right, _unit(node.right, units, found))], found)
+    parts = [_measured_unit(c, units, found) for c in node.children()]   # not, and/or, always/eventually
+    known = [u for u in parts if isinstance(u, Unit)]
+    if _UNKNOWN in parts or any(not known[0].same(u) for u in known[1:]):
+        return _UNKNOWN
+    return known[0] if known else _FREE
 
 
 def _agree(node: _Node, operands: list[tuple[_Node, Unit | str]], found: list[UnitMismatch]) -> Unit | str:

@@ -40,7 +40,7 @@ import yaml
 from mbd.errors import ExpressionError, MbdError, RequirementError
 from sil.compare import Comparison
 from vmodel.assessments.measures import Outcome
-from vmodel.expr import Expr, parse_expression
+from vmodel.expr import Expr, parse_expression, unit_text
 from vmodel.plots import Bound, Marker, Series, Span, TracePlot
 from vmodel.verdicts import Evidence, RequirementRecord
 from vmodel.vocabulary import ERROR, FAIL, PASS, RUN_MODES, Mode
@@ -646,12 +646,12 @@ def condition_plot(title: str, cond: Expr, t: np.ndarray, env: Mapping[str, np.n
                      marker=marker, spans=shaded + list(spans), margin=margin_series, margin_unit=unit)
 
 
-def unit_of(expr: Expr, units: Mapping[str, str]) -> str:
-    """The unit of a condition's robustness: that of the signals it compares, when they agree
-    (``abs(v - v_ref) < 1`` is in m/s); empty when they differ or have none."""
-    found = {units.get(n) or "" for n in expr.names}
-    unit = found.pop() if len(found) == 1 else ""
-    return "" if unit == "1" else unit            # "1": dimensionless (a throttle fraction)
+def unit_of(expr: Expr, units: Mapping[str, str | None]) -> str:
+    """The unit of a condition's robustness (or of a numeric expression's value), as the
+    verdict table, the report and the plots show it: the unit that the expression's unit algebra
+    gives (:func:`vmodel.expr.unit_text`): ``abs(v - v_ref) < 1`` is in m/s, ``v / v_ref < 1.1``
+    dimensionless (empty), ``v * 3.6 < 90`` in m/s; empty when there is no one unit."""
+    return unit_text(expr, units)
 
 
 # ===================================================================== the registry
