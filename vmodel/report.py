@@ -736,10 +736,12 @@ def write_report(report: VerifyReport, out_dir: Path | str, root: Path | None = 
 
 def render_verdict_table(report: VerifyReport, color: bool = False) -> str:
     """The verdict table ``mbd verify`` prints: one row per evidence and per untested
-    requirement, grouped by feature, then the totals, what else failed (comparisons, scenarios
-    that could not run, stale generated code), the requirements that did not pass (each check
-    with its mode, scenario, measured value, margin and detail: what to look at first, without
-    scrolling back through the table) and the overall verdict. ASCII only, so it survives any
+    requirement, grouped by feature, then the totals, and, when the run did not pass, one
+    ``not passed:`` block listing every reason (what to look at first, without scrolling back
+    through the table): each check that did not pass (failed, erred or inconclusive) with its
+    mode, scenario, measured value, margin and detail, each untested requirement, each
+    back-to-back comparison that differs, each scenario that could not run and each ECU whose
+    generated code is stale; then the overall verdict. ASCII only, so it survives any
     terminal and CI log; with ``color`` the verdict words are painted with ANSI escapes
     (:mod:`vmodel.console`), the columns aligned on their plain text."""
     header = ("Requirement", "Mode", "Check", "Verdict", "Measured", "Margin", "Scenario")
@@ -775,23 +777,37 @@ def render_verdict_table(report: VerifyReport, color: bool = False) -> str:
     lines.append(counts.totals_line)
     lines.append(f"back-to-back: {_plural(counts.comparisons, 'comparison')}, {counts.comparisons_differ} differ; "
                  f"generated code: {_plural(counts.ecus, 'ECU')} checked, {counts.ecus_stale} stale")
+    # everything that keeps the verdict from PASS (VerifyReport.ok), listed in one block at the end:
+    # the checks that did not pass, the untested requirements, then what failed outside the checks
+    others: list[tuple[str, str]] = []
     for feature in report.features:
         for s in feature.scenarios:
             for c in s.comparisons:
                 if not c.ok:
-                    lines.append(f"  {pad_painted('DIFFERS', 7, color)}  {feature.name}/{s.name}: "
-                                 f"{c.candidate} vs {c.reference} ({c.label})")
+                    others.append(("DIFFERS", f"{feature.name}/{s.name}: {c.candidate} vs {c.reference} ({c.label})"))
             if s.error:
-                lines.append(f"  {pad_painted('ERROR', 7, color)}  {feature.name}/{s.name}: {s.error}")
+                others.append(("ERROR", f"{feature.name}/{s.name}: {_ascii(s.error)}"))
     for ecu, differences in sorted(report.codegen.items()):
         if differences:
-            lines.append(f"  {pad_painted('STALE', 7, color)}  {ecu}: {_plural(len(differences), 'difference')} "
-                         "(run mbd codegen)")
-    if not_passed:
-        ids = dict.fromkeys(r[1] for r in not_passed)
-        lines.append(f"not passed: {_plural(len(ids), 'requirement')} ({_plural(len(not_passed), 'check')}):")
-        fail_widths = [max(len(r[i]) for r in not_passed) for i in range(len(not_passed[0]))]
-        lines += ["  " + line(r, fail_widths, 0) for r in not_passed]
+            others.append(("STALE", f"{ecu}: generated code, {_plural(len(differences), 'difference')} (run mbd codegen)"))
+    if not_passed or others:
+        what = []
+        if not_passed:
+            ids = dict.fromkeys(r[1] for r in not_passed)
+            what.append(f"{_plural(len(ids), 'requirement')} ({_plural(len(not_passed), 'check')})")
+        for word, one, many in (("DIFFERS", "differing comparison", "differing comparisons"),
+                                ("ERROR", "scenario that could not run", "scenarios that could not run"),
+                                ("STALE", "ECU with stale generated code", "ECUs with stale generated code")):
+            n = sum(w == word for w, _ in others)
+            if n:
+                what.append(_plural(n, one, many))
+        lines.append(f"not passed: {', '.join(what)}:")
+        first = max([len(r[0]) for r in not_passed] + [len(w) for w, _ in others])
+        if not_passed:
+            fail_widths = [max(len(r[i]) for r in not_passed) for i in range(len(not_passed[0]))]
+            fail_widths[0] = first
+            lines += ["  " + line(r, fail_widths, 0) for r in not_passed]
+        lines += [f"  {pad_painted(word, first, color)}  {text}" for word, text in others]
     lines.append(f"verdict: {paint(_verdict_word(report.verdict), color)}"
                  + (" (of a selection, not the full V)" if report.selection else ""))
     return "\n".join(lines)

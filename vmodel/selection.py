@@ -27,7 +27,11 @@ The rules, exactly:
 * A selection that leaves no check is bad input (it would verify nothing and say so with exit 0).
 
 The runs a check needs: a trace check its scenario in each of its modes; a comparison the
-scenario's MIL-float, MIL-fixed and SIL runs; a margin the scenario's MIL-float run. A SIL run or
+scenario's MIL-float, MIL-fixed and SIL runs; a margin the scenario's MIL-float run. The
+back-to-back comparisons made are those the selected checks read (:attr:`FeaturePlan.comparisons`):
+a scenario that runs in all three modes for a trace check (``--requirement CC-UNIT-001`` on
+``ctrl_extremes``) is not compared, so that a comparison belonging to an unselected requirement
+can neither fail the selection nor be shown in it. A SIL run or
 a code property needs the generated code: the codegen check (``codegen --check``) runs only then.
 The full V (:attr:`Selection.full`) runs every scenario in every mode, as it always has.
 """
@@ -131,6 +135,16 @@ def runs_needed(v: Assessment) -> set[tuple[str, Mode]]:
     return set()
 
 
+def comparisons_needed(v: Assessment) -> set[str]:
+    """The scenarios whose back-to-back comparison (MIL-fixed against SIL bit for bit, MIL-float
+    against SIL within tolerance) a verification reads: those of a ``bit_exact``/``tolerance``
+    check."""
+    scenarios = getattr(v, "scenarios", None)
+    if v.needs_children or not isinstance(scenarios, tuple):
+        return set()
+    return set(scenarios)
+
+
 def needs_code(v: Assessment) -> bool:
     """Whether a verification reads the generated code itself (a code property)."""
     return not v.needs_children and not runs_needed(v) and Mode.CODE in tuple(v.evidence_modes)
@@ -150,6 +164,9 @@ class FeaturePlan:
     refining: dict[str, str] = field(default_factory=dict)
     #: the requirements of the file (before selection)
     total: int = 0
+    #: the scenarios whose back-to-back comparison is made and counts: every scenario in the full V
+    #: (each one with a SIL run is compared); in a selection only those a selected check reads
+    comparisons: frozenset[str] = frozenset()
 
 
 def _children(rs: RequirementSet) -> dict[str, list[str]]:
@@ -183,7 +200,8 @@ def plan_feature(rs: RequirementSet, selection: Selection, scenarios: Sequence[s
     """The plan of one feature (``scenarios``: its model's, in order). ``selected_ids``: the IDs
     the requirement patterns matched (None: every requirement is a candidate)."""
     if selection.full:
-        return FeaturePlan(list(rs.requirements), {s: RUN_MODES for s in scenarios}, True, {}, len(rs.requirements))
+        return FeaturePlan(list(rs.requirements), {s: RUN_MODES for s in scenarios}, True, {}, len(rs.requirements),
+                           frozenset(scenarios))
     by_id = rs.by_id()
     children = _children(rs)
     candidates: dict[str, str | None] = {}        # id -> the requirement that brought it (None: matched)
@@ -215,16 +233,18 @@ def plan_feature(rs: RequirementSet, selection: Selection, scenarios: Sequence[s
             kept[r.id] = dataclasses.replace(r, verified_by=tuple(vs))
     requirements = [kept[r.id] for r in rs.requirements if r.id in kept]
     needed: set[tuple[str, Mode]] = set()
+    compared: set[str] = set()
     code = False
     for r in requirements:
         for v in r.verified_by:
             needed |= runs_needed(v)
+            compared |= comparisons_needed(v)
             code |= needs_code(v)
     runs = {s: tuple(m for m in RUN_MODES if (s, m) in needed) for s in scenarios}
     runs = {s: ms for s, ms in runs.items() if ms}
     code |= any(Mode.SIL in ms for ms in runs.values())
     refining = {rid: by for rid, by in candidates.items() if by is not None and rid in kept}
-    return FeaturePlan(requirements, runs, code, refining, len(rs.requirements))
+    return FeaturePlan(requirements, runs, code, refining, len(rs.requirements), frozenset(compared))
 
 
 def _deepest_first(rs: RequirementSet, ids: Iterable[str]) -> list[Requirement]:

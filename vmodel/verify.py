@@ -213,7 +213,9 @@ def _placements(ctx: _Context, model) -> list[_Placed]:
 
 def _run_scenarios(ctx: _Context, rs: RequirementSet, feature: FeatureReport, plan: FeaturePlan) -> None:
     """Run every scenario of the plan in its modes (MIL from the run cache when it has the run),
-    then compare MIL against SIL where all three ran."""
+    then compare MIL against SIL where all three ran and the plan compares the scenario
+    (:attr:`FeaturePlan.comparisons`: every scenario in the full V, in a selection those of a
+    selected back-to-back check)."""
     module = load_model_module(rs.model)
     for name, sc in scenarios_of(module).items():
         wanted = plan.runs.get(name, ())
@@ -269,7 +271,10 @@ def _run_scenarios(ctx: _Context, rs: RequirementSet, feature: FeatureReport, pl
         run.modes = tuple(runs)
         ctx.runs[(rs.feature, name)] = runs
         tolerances = None
-        if Mode.SIL in runs and Mode.MIL_FIXED in runs and Mode.MIL_FLOAT in runs:
+        # only the comparisons the plan asks for: in a selection, those of a selected check (a
+        # scenario run in all three modes for a trace check is not compared: the comparison would
+        # belong to an unselected requirement, and could fail a run that did not select it)
+        if name in plan.comparisons and Mode.SIL in runs and Mode.MIL_FIXED in runs and Mode.MIL_FLOAT in runs:
             exact = compare_bitexact(runs[Mode.MIL_FIXED], runs[Mode.SIL], names=("MIL-fixed", "SIL"))
             tolerances = reader_tolerances(programs[Mode.MIL_FIXED], runs[Mode.SIL])
             tol = compare_tolerance(runs[Mode.MIL_FLOAT], runs[Mode.SIL], tolerances, names=("MIL-float", "SIL"))
@@ -450,7 +455,8 @@ def _assess(ctx: _Context, rs: RequirementSet, feature: FeatureReport, plan: Fea
         for v in r.verified_by:
             rec.evidence += v.evaluate(r.id, on)
         verdict = rec.verdict
-        ctx.say(f"{r.id}: {verdict.upper() if verdict else 'UNTESTED'} ({len(rec.evidence)} checks)",
+        n = len(rec.evidence)
+        ctx.say(f"{r.id}: {verdict.upper() if verdict else 'UNTESTED'} ({n} check{'' if n == 1 else 's'})",
                 important=verdict != "pass")
     ctx.timed("assessments", time.perf_counter() - t0)
 
