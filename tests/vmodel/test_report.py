@@ -449,6 +449,63 @@ def test_verdict_table(report):
     assert any("STALE" in line and "chassis" in line for line in lines)
 
 
+def _passing_feature() -> FeatureReport:
+    req = RequirementRecord("R-1", "r", "system", None, "", (), "s",
+                            evidence=[Evidence("R-1", "sil", PASS, "always", "ok", "s", 1.0, "m", 0.5)])
+    return FeatureReport("f", "m", "s", "F", [req])
+
+
+def _not_passed_block(text: str) -> list[str]:
+    """The lines from ``not passed:`` up to the verdict line (which is the last)."""
+    lines = text.splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith("not passed:"))
+    assert lines[-1].startswith("verdict: ")
+    return lines[start:-1]
+
+
+def test_a_differing_comparison_alone_is_listed_as_not_passed():
+    """Every check passes, but a back-to-back comparison differs: the run fails, and the final
+    block says why (it must never end FAIL with nothing listed)."""
+    feature = _passing_feature()
+    feature.scenarios = [ScenarioRun("s", "d", 1.0, ("mil-float", "mil-fixed", "sil"),
+                                     [ComparisonSummary("bit_exact", "MIL-fixed", "SIL", True, ""),
+                                      ComparisonSummary("tolerance", "MIL-float", "SIL", False, "")])]
+    report = VerifyReport([feature])
+    assert not report.ok
+    block = _not_passed_block(render_verdict_table(report))
+    assert block[0] == "not passed: 1 differing comparison:"
+    assert [row.split() for row in block[1:]] == [["DIFFERS", "f/s:", "SIL", "vs", "MIL-float", "(tolerance)"]]
+    assert render_verdict_table(report).splitlines()[-1] == "verdict: FAIL"
+
+
+def test_every_reason_of_a_failure_is_in_the_final_block():
+    """A failing check, an untested requirement, a differing comparison, a scenario that could
+    not run and stale generated code: each one is a reason the run did not pass, and each is in
+    the final block."""
+    feature = _passing_feature()
+    feature.requirements[0].evidence.append(Evidence("R-1", "mil-float", FAIL, "always", "too far", "s", 2.0, "m", -1.0))
+    feature.requirements.append(RequirementRecord("R-2", "r", "system", None, "", (), "s"))
+    feature.scenarios = [ScenarioRun("s", "d", 1.0, ("mil-float", "mil-fixed", "sil"),
+                                     [ComparisonSummary("bit_exact", "MIL-fixed", "SIL", False, "")]),
+                         ScenarioRun("t", "d", 1.0, ("mil-float",), error="SIL: the build failed")]
+    report = VerifyReport([feature], codegen={"adas": ["x.c: differs at line 3"], "chassis": []})
+    block = _not_passed_block(render_verdict_table(report))
+    assert block[0] == ("not passed: 2 requirements (2 checks), 1 differing comparison, 1 scenario that could not "
+                        "run, 1 ECU with stale generated code:")
+    rows = [row.split() for row in block[1:]]
+    assert rows[0][:5] == ["FAIL", "R-1", "mil-float", "s", "always"]
+    assert rows[1][:2] == ["UNTESTED", "R-2"]
+    assert rows[2] == ["DIFFERS", "f/s:", "SIL", "vs", "MIL-fixed", "(bit-exact)"]
+    assert rows[3][:2] == ["ERROR", "f/t:"] and "the build failed" in block[4]
+    assert rows[4][:2] == ["STALE", "adas:"] and "chassis" not in " ".join(block)
+    assert len(rows) == 5
+
+
+def test_a_passing_run_has_no_not_passed_block():
+    text = render_verdict_table(VerifyReport([_passing_feature()]))
+    assert "not passed" not in text and text.splitlines()[-1] == "verdict: PASS"
+
+
 def test_verdict_table_singular_and_pass():
     req = RequirementRecord("R-1", "r", "system", None, "", (), "s",
                             evidence=[Evidence("R-1", "sil", PASS, "always", "ok", "s", 1.0, "m", 0.5)])

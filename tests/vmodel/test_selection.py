@@ -116,6 +116,31 @@ def test_a_comparison_needs_all_three_runs_of_its_scenarios(demo):
     assert p.runs == {"hill_6deg": (F, X, S), "ctrl_windup": (F, X, S)}
 
 
+def test_only_the_comparisons_a_selected_check_reads_are_made(demo):
+    # the full V compares every scenario (each one with a SIL run); a selection only those of its
+    # bit_exact/tolerance checks: D-SW-001's hill_6deg and ctrl_windup
+    assert plan(demo).comparisons == frozenset(SCENARIOS)
+    assert plan(demo, ["D-SW-001"]).comparisons == {"hill_6deg", "ctrl_windup"}
+    assert plan(demo, ["D-SW-001"], scenarios=["ctrl_windup"]).comparisons == {"ctrl_windup"}
+    # D-SYS-001 runs hill_4deg in MIL-float and SIL, D-SYS-002 brings D-SW-001: only its scenarios
+    assert plan(demo, ["D-SYS-001"]).comparisons == frozenset()
+    assert plan(demo, ["D-SYS-002"]).comparisons == {"hill_6deg", "ctrl_windup"}
+    assert plan(demo, modes=[F]).comparisons == frozenset()       # a comparison's evidence is SIL's
+
+
+def test_a_scenario_run_in_every_mode_for_a_trace_check_is_not_compared(tmp_path):
+    """The case of --requirement CC-UNIT-001: a trace check needs ctrl_extremes in all three modes,
+    which a comparison on it would need too; an unselected comparison is not made."""
+    text = DEMO.replace('modes: [mil-fixed]}', 'modes: [mil-float, mil-fixed, sil]}').replace(
+        "scenarios: [hill_6deg, ctrl_windup]", "scenarios: [ctrl_extremes]")
+    path = tmp_path / "demo.yaml"
+    path.write_text(text)
+    rs = load_feature(path, ECUS)
+    p = plan(rs, ["D-UNIT-001"])
+    assert p.runs == {"ctrl_extremes": (F, X, S)} and p.comparisons == frozenset()
+    assert plan(rs, ["D-UNIT-001", "D-SW-001"]).comparisons == {"ctrl_extremes"}
+
+
 def test_a_decomposition_brings_what_refines_it_recursively(demo):
     p = plan(demo, ["D-SYS-002"])
     # D-SW-001 and D-SW-002 refine it, D-UNIT-001 refines D-SW-002 (which is not verified by children:

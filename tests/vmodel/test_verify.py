@@ -8,6 +8,7 @@ import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from vmodel.cli import main
@@ -370,3 +371,49 @@ def test_failing_requirements_come_first(tmp_path, monkeypatch):
     assert re.findall(r'<section class="detail (\w+)"', detail)[0] == "fail"
     attention = html.split('id="attention"', 1)[1].split("</section>", 1)[0]
     assert "CC-SYS-004" in attention and "CC-SYS-001" not in attention
+
+
+def _differing_sil(monkeypatch):
+    """Stand-ins so that a selection with SIL runs needs no C compiler: the SIL run is the
+    MIL-fixed run with every signal scaled by 0.999 and every stored value one LSB nearer to 0
+    (so it is not bit for bit MIL-fixed, while the throttle stays within [0, 1]), and no code
+    metrics (ROM/RAM need the ECU's compiler)."""
+    import vmodel.verify as verify_mod
+    from mbd.simulate import Simulator
+
+    def fake_sil(ctx, model, sc, program, label):
+        result = Simulator(model, mode="fixed", dt=sc.dt, diagnostics="record").run(sc.t_end)
+        for name in list(result.signals):
+            result.signals[name] = result.signals[name] * 0.999
+            result.stored[name] = result.stored[name] - np.sign(result.stored[name]).astype(result.stored[name].dtype)
+        return result, False
+
+    monkeypatch.setattr(verify_mod, "_sil_run", fake_sil)
+    monkeypatch.setattr(verify_mod, "_metrics", lambda ctx: None)
+    monkeypatch.setattr(verify_mod, "require_host_compiler", lambda what: None)
+
+
+def test_a_selection_counts_no_comparison_it_did_not_select(monkeypatch, tmp_path):
+    """CC-UNIT-001 runs ctrl_extremes in all three modes, as CC-SW-004/005's comparisons need, but
+    does not select them: a SIL run that differs from MIL-fixed does not fail it, and no
+    comparison is recorded. Selecting CC-SW-004 and 005 on that scenario too, the same difference fails
+    the run, and the final block of the verdict table says so."""
+    from vmodel.report import render_verdict_table
+    from vmodel.selection import Selection
+
+    _differing_sil(monkeypatch)
+    opts = dict(requirements_dir=REQUIREMENTS, generated_dir=ROOT / "generated_c", report_dir=None, coverage=False,
+                plots=False, use_run_cache=False)
+    alone = verify(Options(selection=Selection(requirements=("CC-UNIT-001",)), **opts))
+    (run,) = [s for f in alone.features for s in f.scenarios]
+    assert run.name == "ctrl_extremes" and set(run.modes) == {"mil-float", "mil-fixed", "sil"}
+    assert run.comparisons == [] and alone.ok, render_verdict_table(alone)
+    assert render_verdict_table(alone).splitlines()[-1].startswith("verdict: PASS")
+
+    both = verify(Options(selection=Selection(requirements=("CC-UNIT-001", "CC-SW-00[45]"), scenarios=("ctrl_extremes",)),
+                          **opts))
+    (run,) = [s for f in both.features for s in f.scenarios]
+    assert any(not c.ok for c in run.comparisons) and not both.ok
+    lines = render_verdict_table(both).splitlines()
+    block = lines[next(i for i, line in enumerate(lines) if line.startswith("not passed:")):]
+    assert any(line.split()[:2] == ["DIFFERS", "cruise_control/ctrl_extremes:"] for line in block)
