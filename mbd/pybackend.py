@@ -497,9 +497,10 @@ def compile_simulation(p: Program, solver: str = "rk4", solver_step: float | Non
     src = ["def run(n_ticks):"]
     src += pro.render("    ", keep_all=True)
     src.append("    for k in range(n_ticks + 1):")
-    # the tick's time is dropped when nothing reads it, except with diagnostics on: an op's first
-    # event takes its time from the loop's ``t`` (mbd.diagnostics._event_time)
-    src += _drop_unused(body.render("        "), ("t_h", "t_1") if monitor is not None else ("t", "t_h", "t_1"))
+    # the tick's time is dropped when nothing reads it, except when an op is instrumented: its
+    # first event takes its time from the loop's ``t`` (mbd.diagnostics._event_time)
+    instrumented = monitor is not None and bool(monitor.probes)
+    src += _drop_unused(body.render("        "), ("t_h", "t_1") if instrumented else ("t", "t_h", "t_1"))
     logs = ", ".join(f"L{i}" for i in range(len(p.signals)))
     finals = ", ".join(f"{sname(s)}" for s in p.states)
     src.append(f"    return ({logs}{',' if p.signals else ''}), ({finals}{',' if p.states else ''})")
