@@ -92,12 +92,15 @@ WARNING_CATEGORY: dict[DiagnosticKind, type[FixedPointWarning]] = {
 _RUNTIME_KINDS = (DiagnosticKind.SATURATION, DiagnosticKind.WRAP, DiagnosticKind.DIVISION_BY_ZERO)
 
 
-def _action(value: Any, what: str) -> Action:
+def _action(value: Any, key: str | None = None) -> Action:
+    """``value`` as an action; a ParameterError naming ``diagnostics`` (and the mapping's ``key``,
+    when it is one) otherwise."""
     try:
         return Action(value)
-    except ValueError:
-        raise ParameterError(f"diagnostics: {what}: unknown action {value!r}; expected one of "
-                             f"{', '.join(Action)}", field=what) from None
+    except (ValueError, TypeError):
+        where = "diagnostics" if key is None else f"diagnostics: {key}"
+        raise ParameterError(f"{where}: unknown action {value!r}; expected one of "
+                             f"{', '.join(Action)}", field=key or "diagnostics") from None
 
 
 @dataclass(frozen=True)
@@ -125,7 +128,7 @@ class DiagnosticsConfig:
         if isinstance(spec, DiagnosticsConfig):
             return spec
         if isinstance(spec, str):
-            a = _action(spec, "diagnostics")
+            a = _action(spec)
             return cls(a, a, a, a)
         if not isinstance(spec, Mapping):
             raise ParameterError(f"diagnostics: expected an action name or a mapping of kind -> action, got {spec!r}",

@@ -225,6 +225,20 @@ def test_per_kind_actions_and_bad_config():
         DiagnosticsConfig.of("loud")
 
 
+def test_a_bad_action_names_diagnostics_once_and_the_key():
+    # the whole message, as simulate() raises it: "diagnostics" said once, then the key at fault
+    choices = "expected one of off, record, warn, error"
+    with pytest.raises(ParameterError) as e:
+        simulate(inport_model(Ramp(slope=500.0)), T_END, mode="fixed", dt=PERIOD, diagnostics="bogus")
+    assert str(e.value) == f"diagnostics: unknown action 'bogus'; {choices}" and e.value.field == "diagnostics"
+    with pytest.raises(ParameterError) as e:
+        DiagnosticsConfig.of({"wrap": "bogus"})
+    assert str(e.value) == f"diagnostics: wrap: unknown action 'bogus'; {choices}" and e.value.field == "wrap"
+    with pytest.raises(ParameterError) as e:
+        DiagnosticsConfig.of({"default": ["warn"]})     # unhashable: still the message, not a TypeError
+    assert str(e.value) == f"diagnostics: default: unknown action ['warn']; {choices}"
+
+
 def test_repeated_runs_count_afresh():
     sim = Simulator(inport_model(Ramp(slope=500.0)), "fixed", dt=PERIOD, diagnostics="record")
     first, second = sim.run(T_END).diagnostics, sim.run(T_END).diagnostics
