@@ -10,6 +10,8 @@ from __future__ import annotations
 import importlib
 import importlib.util
 import keyword
+import math
+import numbers
 import os
 import re
 import sys
@@ -245,18 +247,52 @@ def operating_point(result: "SimResult", at: float) -> tuple[float, dict[str, fl
     return float(result.time[k]), {n: float(result.signals[n][k]) for n in result.names}
 
 
+def _what_it_is(value: Any) -> str:
+    """A value as a message names it: ``a SimResult``, ``'speed' (a str)``."""
+    kind = type(value).__name__
+    article = "an" if kind[:1].lower() in "aeiou" else "a"
+    if isinstance(value, (str, int, float)) and not isinstance(value, bool):
+        return f"{value!r} ({article} {kind})"
+    return f"{article} {kind}"
+
+
+def _check_loop_arguments(caller: str, module: Any, loop: Any, scenario: Any, at: Any) -> None:
+    """The arguments of the loop one-liners, each checked before any run: a ModelError naming the
+    one-liner, the argument, what it expects and what it got (a scenario name is a string, not a
+    result: ``loop_margins(m, "speed", result)`` is a common slip)."""
+    def bad(name: str, expected: str, value: Any) -> ModelError:
+        return ModelError(f"{caller}: {name}: expected {expected}, got {_what_it_is(value)}", field=name)
+
+    if not isinstance(module, ModuleType):
+        raise bad("module", "a model module (import it, or mbd.scenario.load_model_module('models.x'))", module)
+    if not isinstance(loop, str):
+        raise bad("loop", "the name of a loop of the module's LOOPS (a str)", loop)
+    if scenario is not None and not isinstance(scenario, str):
+        raise bad("scenario", "the name of one of the module's scenarios (a str) or None (its first scenario)",
+                  scenario)
+    if at is not None and (isinstance(at, bool) or not isinstance(at, numbers.Real) or not math.isfinite(at)):
+        raise bad("at", "a time in seconds (a finite number) or None (the scenario's end)", at)
+
+
 def linearized_loop(module: ModuleType, loop: str, scenario: str | None = None, at: float | None = None) -> Any:
     """The open loop ``loop`` of a model module's ``LOOPS`` as a python-control LTI system,
     built at the operating point of a MIL-float run of ``scenario`` (default: the module's first
     scenario) at ``at`` seconds (default: the scenario's end, where it is settled):
-    ``LOOPS[loop].build(operating_point(run, at)[1])``. An unknown loop or scenario, or a
-    ``build`` that fails, is a ModelError."""
+    ``LOOPS[loop].build(operating_point(run, at)[1])``. An argument of the wrong type, an unknown
+    loop or scenario, or a ``build`` that fails, is a ModelError."""
+    return _linearized("linearized_loop", module, loop, scenario, at)
+
+
+def _linearized(caller: str, module: Any, loop: Any, scenario: Any, at: Any) -> Any:
     from mbd.simulate import Simulator   # (mbd.simulate imports the compiler: only when a loop is asked for)
 
+    _check_loop_arguments(caller, module, loop, scenario, at)
     loops = loops_of(module)
     if loop not in loops:
         raise ModelError(f"model {module.__name__!r} has no loop {loop!r}; LOOPS: {', '.join(loops) or 'none'}")
     scenarios = scenarios_of(module)
+    if not scenarios:
+        raise ModelError(f"model {module.__name__!r} has no scenario to linearize loop {loop!r} in")
     sc = get_scenario(module, scenario) if scenario is not None else next(iter(scenarios.values()))
     when = sc.t_end if at is None else float(at)
     if not 0 <= when <= sc.t_end:
@@ -273,7 +309,7 @@ def loop_margins(module: ModuleType, loop: str, scenario: str | None = None, at:
     stability margin, and their frequencies in rad/s)."""
     import control   # lazy: python-control costs about half a second to import
 
-    return tuple(float(x) for x in control.stability_margins(linearized_loop(module, loop, scenario, at)))  # type: ignore[return-value]
+    return tuple(float(x) for x in control.stability_margins(_linearized("loop_margins", module, loop, scenario, at)))  # type: ignore[return-value]
 
 
 def bode(module: ModuleType, loop: str, scenario: str | None = None, at: float | None = None, **kwargs: Any) -> Any:
@@ -283,4 +319,4 @@ def bode(module: ModuleType, loop: str, scenario: str | None = None, at: float |
     import control
 
     kwargs.setdefault("display_margins", True)
-    return control.bode_plot(linearized_loop(module, loop, scenario, at), **kwargs)
+    return control.bode_plot(_linearized("bode", module, loop, scenario, at), **kwargs)

@@ -112,3 +112,21 @@ def test_unknown_loop_or_time_is_a_model_error():
         loop_margins(cruise, "steer")
     with pytest.raises(ModelError, match="not inside"):
         loop_margins(cruise, "speed", "hill_4deg", 99.0)
+
+
+def test_a_wrong_argument_of_a_loop_one_liner_is_a_model_error_naming_it():
+    # the common slip: a run's result where the scenario's name goes
+    sc = cruise.SCENARIOS["hill_4deg"]
+    result = simulate(sc.build(), 0.05, dt=sc.dt)
+    cases = [
+        (lambda: loop_margins(cruise, "speed", result), "loop_margins: scenario: expected the name of one of the "
+         "module's scenarios (a str) or None (its first scenario), got a SimResult"),
+        (lambda: bode(cruise, 3), "bode: loop: expected the name of a loop of the module's LOOPS (a str), got 3 (an int)"),
+        (lambda: linearized_loop("models.cruise_control", "speed"), "linearized_loop: module: expected a model module"),
+        (lambda: loop_margins(cruise, "speed", "hill_4deg", "30"), "loop_margins: at: expected a time in seconds"),
+        (lambda: loop_margins(cruise, "speed", "hill_4deg", float("nan")), "loop_margins: at: expected a time"),
+    ]
+    for call, start in cases:
+        with pytest.raises(ModelError) as e:
+            call()
+        assert str(e.value).startswith(start), str(e.value)
