@@ -164,20 +164,31 @@ def _has_tool_mbd(config: Config) -> bool:
     return isinstance(tool, dict) and "mbd" in tool
 
 
+def _require_project(config: Config, command: str, folder: Path, what: str, verb: str, option: str) -> None:
+    """Outside an mbd project (no ``pyproject.toml`` with ``[tool.mbd]`` from the working
+    directory up, nor named by ``--project``), a command whose input ``folder`` does not exist
+    either says so, naming where it looked, instead of reporting the folder alone as missing
+    (or the code as stale). ``what`` names the folder, ``verb`` what the command does with it,
+    ``option`` the option that names it."""
+    if folder.is_dir() or _has_tool_mbd(config):
+        return
+    where = (f"{config.file} has no [tool.mbd] table" if config.file is not None else
+             f"no {PYPROJECT} in {config.root} or a folder above it")
+    raise ModelError(f"{command}: not in an mbd project ({where}), and there is no {what} {folder} to {verb}: "
+                     f"run it in the project's folder, or name the project with --project PATH (or {option})")
+
+
 def _cmd_codegen(args: argparse.Namespace) -> int:
     from codegen.package import MANIFEST, check_ecu, generate_ecu, measure_ecu_sizes, summary_line
     from vmodel.requirements import load_traces
 
     config: Config = args.config
     out = Path(args.out) if args.out is not None else _shown(config.generated)
-    if args.check and not out.is_dir() and not _has_tool_mbd(config):
+    if args.check:
         # outside a project there is nothing to compare with: say so, instead of calling the
         # code "stale" and suggesting to generate it here
-        where = (f"{config.file} has no [tool.mbd] table" if config.file is not None else
-                 f"no {PYPROJECT} in {config.root} or a folder above it")
-        raise ModelError(f"codegen --check: not in an mbd project ({where}), and there is no generated code "
-                         f"folder {out} to check: run it in the project's folder, or name the project with "
-                         "--project PATH (or the generated code with --out DIR)")
+        _require_project(config, "codegen --check", out, "generated code folder", "check",
+                         "the generated code with --out DIR")
     if args.check:   # the fresh generation is made in the system's scratch folder
         check_creatable(Path(tempfile.gettempdir()), what="scratch folder (TMPDIR)")
     ECUS = load_ecu_map(config.ecus)
@@ -432,6 +443,8 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     config: Config = args.config
     out = Path(args.out) if args.out is not None else _shown(config.report_out)
     requirements = Path(args.requirements) if args.requirements is not None else _shown(config.requirements)
+    _require_project(config, "verify", requirements, "requirements folder", "verify",
+                     "the requirements with --requirements DIR")
     generated = Path(args.generated) if args.generated is not None else _shown(config.generated)
     selection = Selection(tuple(args.requirement or ()), tuple(args.scenario or ()), tuple(args.mode or ()))
     # coverage: asked for, refused, or (neither) on the full V only

@@ -472,6 +472,23 @@ def test_codegen_check_outside_a_project_says_so_and_suggests_nothing_there(tmp_
         assert sorted(p.name for p in folder.iterdir()) == (["pyproject.toml"] if folder.name == "other" else [])
 
 
+def test_verify_outside_a_project_says_so_as_codegen_check_does(tmp_path):
+    for folder, why in ((tmp_path / "bare", f"no pyproject.toml in {tmp_path / 'bare'} or a folder above it"),
+                        (tmp_path / "other", f"{tmp_path / 'other' / 'pyproject.toml'} has no [tool.mbd] table")):
+        folder.mkdir()
+        if folder.name == "other":
+            (folder / "pyproject.toml").write_text('[project]\nname = "someone-elses"\n')
+        if folder.name == "bare" and any((p / "pyproject.toml").is_file() for p in folder.parents):
+            pytest.skip("a pyproject.toml above the temporary folder")
+        r = run_cli("verify", cwd=folder)
+        assert r.returncode == 2 and r.stdout == "", r.stdout + r.stderr
+        assert r.stderr == (f"mbd: error: verify: not in an mbd project ({why}), and there is no requirements "
+                            "folder requirements to verify: run it in the project's folder, or name the project "
+                            "with --project PATH (or the requirements with --requirements DIR)\n")
+        # nothing written there: no report folder, no build cache
+        assert sorted(p.name for p in folder.iterdir()) == (["pyproject.toml"] if folder.name == "other" else [])
+
+
 def test_codegen_check_with_project_named_works_from_anywhere(tmp_path):
     r = run_cli("codegen", "--check", "--project", str(ROOT), "-q", cwd=tmp_path)
     assert r.returncode == 0, r.stdout + r.stderr
