@@ -30,7 +30,8 @@ from typing import Callable
 from mbd.errors import ToolMissingError
 
 __all__ = ["Tool", "ToolStatus", "TOOLS", "HOST_COMPILER", "tool", "status", "host_compiler",
-           "require_host_compiler", "install_command", "missing_error", "REASON_PREFIX"]
+           "require_host_compiler", "install_command", "missing_error", "REASON_PREFIX",
+           "GCC_BESIDE_OTHER_HOST_CC"]
 
 #: how an apt line starts; one command installs every missing Debian package
 APT = "sudo apt-get install -y"
@@ -65,8 +66,9 @@ class Tool:
 TOOLS: tuple[Tool, ...] = (
     Tool("gcc", ("gcc",), "the host C compiler: SIL builds (cffi), gcov coverage, gcc -E of the no_float "
          "check, the host_x86_64 profile",
-         "mbd sil and mbd verify (they exit 2), the no_float requirements (inconclusive), every test marked "
-         "sil (skipped)", needs=("size", "nm")),
+         "mbd sil, and mbd verify of anything that needs C: a SIL run, a code check (no_float, ROM/RAM), coverage, "
+         "the full V (they exit 2, naming gcc; a MIL-only selection such as --mode mil-float still runs); "
+         "ROM/RAM of host_x86_64 ECUs in mbd codegen (n/a); every test marked sil (skipped)", needs=("size", "nm")),
     Tool("clang", ("clang",), "second host compiler: the generated C is built warning-free with it too",
          "the clang warning-free and clang SIL tests (skipped)"),
     Tool("cppcheck", ("cppcheck",), "static analysis of the generated C",
@@ -86,6 +88,12 @@ TOOLS: tuple[Tool, ...] = (
          "the coverage figures of mbd verify and mbd sil --build coverage (a note says so), the coverage tests",
          pip="gcovr"),
 )
+
+#: what is lost without ``gcc`` when ``$CC`` names another host compiler (clang): SIL builds and
+#: runs with that one, and only the checks that run ``gcc`` itself are lost
+GCC_BESIDE_OTHER_HOST_CC = ("the no_float checks of mbd verify (inconclusive: they preprocess the source with gcc -E), "
+                            "ROM/RAM of host_x86_64 ECUs (n/a / inconclusive), every test marked sil (skipped: the tests build "
+                            "with gcc)")
 
 _BY_NAME = {t.name: t for t in TOOLS}
 
@@ -109,12 +117,16 @@ def tool(name: str) -> Tool:
 class ToolStatus:
     """A tool as found on this machine: ``path`` when present; ``problem`` says what is missing
     (the command, its ``size``, its C library) when not; ``version`` the first line of
-    ``--version`` (only when asked for, it starts a process)."""
+    ``--version`` and ``version_text`` its first paragraph (only when asked for, it starts a
+    process); ``probes`` how it was detected, one line per look-up or query with its answer
+    (``mbd doctor -v`` prints them)."""
 
     tool: Tool
     path: str | None
     problem: str | None
     version: str = ""
+    probes: tuple[str, ...] = ()
+    version_text: str = ""
 
     @property
     def present(self) -> bool:
@@ -141,24 +153,34 @@ def _which(command: str) -> str | None:
     return shutil.which(command)
 
 
-def _first_line(argv: list[str]) -> str:
+def _version_text(argv: list[str]) -> str:
+    """The first paragraph of ``argv --version``, up to its first blank or ``Copyright`` line
+    (the version and the target, not the licence); empty when it cannot be run."""
     try:
         r = subprocess.run([*argv, "--version"], capture_output=True, text=True, timeout=30)
     except (OSError, subprocess.SubprocessError):
         return ""
-    return ((r.stdout or r.stderr).strip().splitlines() or [""])[0]
+    kept = []
+    for line in (r.stdout or r.stderr).strip().splitlines():
+        if not line.strip() or line.startswith("Copyright"):
+            break
+        kept.append(line.rstrip())
+    return "\n".join(kept)
 
 
-def _libc_problem(compiler: str, args: tuple[str, ...]) -> str | None:
-    """None when the compiler finds its ``libc.a`` (gcc prints the bare name back when it does not)."""
+def _libc_probe(compiler: str, args: tuple[str, ...]) -> tuple[str | None, str]:
+    """Whether the compiler finds its ``libc.a`` (gcc prints the bare name back when it does
+    not): the problem (None when found) and the query with its answer, for ``mbd doctor -v``."""
+    query = shlex.join([compiler, *args, "-print-file-name=libc.a"])
     try:
         r = subprocess.run([compiler, *args, "-print-file-name=libc.a"], capture_output=True, text=True, timeout=30)
     except (OSError, subprocess.SubprocessError) as e:
-        return f"{compiler} cannot be run: {e}"
+        return f"{compiler} cannot be run: {e}", f"{query}: cannot be run: {e}"
     found = r.stdout.strip()
+    answer = f"{query} -> {found or '(nothing)'}" + (f" (exit {r.returncode})" if r.returncode else "")
     if r.returncode != 0 or not os.path.isabs(found) or not Path(found).is_file():
-        return "found, but without its C library (libc.a)"
-    return None
+        return "found, but without its C library (libc.a)", answer + " (no such file)"
+    return None, answer
 
 
 def status(name: "str | Tool", *, version: bool = False,
@@ -168,16 +190,21 @@ def status(name: "str | Tool", *, version: bool = False,
     t = tool(name) if isinstance(name, str) else name
     find = which or _which
     path = find(t.name)
+    probes = [f"{t.name} on PATH: {path or 'not found'}"]
     if path is None:
-        return ToolStatus(t, None, "not found")
+        return ToolStatus(t, None, "not found", probes=tuple(probes))
     for extra in t.needs:
-        if find(extra) is None:
-            return ToolStatus(t, path, f"found, but {extra} is not")
+        found = find(extra)
+        probes.append(f"{extra} on PATH: {found or 'not found'}")
+        if found is None:
+            return ToolStatus(t, path, f"found, but {extra} is not", probes=tuple(probes))
     if t.libc is not None:
-        problem = _libc_problem(path, t.libc)
+        problem, answer = _libc_probe(path, t.libc)
+        probes.append(f"its C library: {answer}")
         if problem is not None:
-            return ToolStatus(t, path, problem)
-    return ToolStatus(t, path, None, _first_line([path]) if version else "")
+            return ToolStatus(t, path, problem, probes=tuple(probes))
+    text = _version_text([path]) if version else ""
+    return ToolStatus(t, path, None, (text.splitlines() or [""])[0], tuple(probes), text)
 
 
 def host_compiler_command() -> tuple[str, str]:
@@ -198,12 +225,16 @@ def host_compiler(*, version: bool = False) -> ToolStatus:
         argv = shlex.split(command)
     except ValueError:
         argv = []
+    probes = [f"the command: {command!r}, from {origin}"]
     if not argv:
-        return ToolStatus(HOST_COMPILER, None, f"the compiler command {command!r} from {origin} is empty")
+        return ToolStatus(HOST_COMPILER, None, f"the compiler command {command!r} from {origin} is empty",
+                          probes=tuple(probes))
     path = shutil.which(argv[0])
+    probes.append(f"{argv[0]} on PATH: {path or 'not found'}")
     if path is None:
-        return ToolStatus(HOST_COMPILER, None, f"{argv[0]!r}, from {origin}, not found")
-    return ToolStatus(HOST_COMPILER, path, None, _first_line([path, *argv[1:]]) if version else "")
+        return ToolStatus(HOST_COMPILER, None, f"{argv[0]!r}, from {origin}, not found", probes=tuple(probes))
+    text = _version_text([path, *argv[1:]]) if version else ""
+    return ToolStatus(HOST_COMPILER, path, None, (text.splitlines() or [""])[0], tuple(probes), text)
 
 
 def missing_error(st: ToolStatus, what: str) -> ToolMissingError:
