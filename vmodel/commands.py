@@ -178,6 +178,23 @@ def _require_project(config: Config, command: str, folder: Path, what: str, verb
                      f"run it in the project's folder, or name the project with --project PATH (or {option})")
 
 
+def _compared_files(out: Path, ecu: str, diffs: list[str]) -> list[str]:
+    """``codegen --check -v``: every file compared, in path order: ``up to date: adas/x.c`` for
+    a committed file that matches the fresh generation, else its difference as
+    :func:`codegen.package.check_ecu` words it (``differs: adas/x.c (from line 3)``,
+    ``missing: ...``, ``extra: ...``)."""
+    by_file = {d.split(": ", 1)[-1].split(" (", 1)[0]: d for d in diffs}    # "kind: <ecu>/<file>[ (...)]"
+    folder = out / ecu
+    committed = [f"{ecu}/{p.relative_to(folder).as_posix()}" for p in folder.rglob("*") if p.is_file()] \
+        if folder.is_dir() else []
+    return [by_file.get(f, f"up to date: {f}") for f in sorted(set(committed) | set(by_file))]
+
+
+def _count_files(out: Path, ecu: str) -> int:
+    folder = out / ecu
+    return sum(p.is_file() for p in folder.rglob("*")) if folder.is_dir() else 0
+
+
 def _cmd_codegen(args: argparse.Namespace) -> int:
     from codegen.package import MANIFEST, check_ecu, generate_ecu, measure_ecu_sizes, summary_line
     from vmodel.requirements import load_traces
@@ -206,14 +223,20 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
     if args.check:
         stale = []
         for name in names:
+            t0 = time.perf_counter()
             diffs = check_ecu(ECUS[name], out, traces=traces)
             if diffs:
                 stale.append(name)
                 print(f"{name}: stale, {len(diffs)} difference{'s' if len(diffs) != 1 else ''} in {out / name}")
-                for d in diffs:
-                    print(f"  {d}")
             elif not args.quiet:
                 print(f"{name}: up to date ({out / name})")
+            # the differences (every ECU's, even with -q: they are what is stale); with -v every
+            # file compared, the ones that match too
+            compared = _compared_files(out, name, diffs) if args.verbose else diffs
+            for line in compared:
+                print(f"  {line}")
+            _detail(args, f"  {name}: {_count_files(out, name)} committed files compared with a fresh generation "
+                    f"in {time.perf_counter() - t0:.3f} s")
         if stale:
             print(f"mbd: generated code is stale for {', '.join(stale)}: run 'mbd codegen'", file=sys.stderr)
             return EXIT_FAIL
@@ -229,6 +252,9 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
         line = summary_line(gen, measure_ecu_sizes(gen))
         if not args.quiet:      # -q: the final line only
             print(line)
+        if args.verbose:        # -v: each file written
+            for rel in gen.files:
+                print(f"  wrote {out / name / rel}")
         _detail(args, f"  {name}: generated in {t_gen - t0:.3f} s, sizes measured in {time.perf_counter() - t_gen:.3f} s")
     print(f"mbd codegen: {len(names)} ECU{'s' if len(names) != 1 else ''} generated in {_elapsed(args):.1f} s "
           f"-> {_folder_shown(out)}")

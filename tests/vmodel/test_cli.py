@@ -275,3 +275,48 @@ def test_a_kill_between_the_renames_of_codegen_is_recovered_by_the_next_run(tmp_
     assert "restored the previous folder" in r.stderr and "adas: up to date" in r.stdout
     assert {p.name: p.read_bytes() for p in (out / "adas").iterdir()} == before
     assert sorted(p.name for p in out.iterdir()) == ["adas"]      # no backup or staging folder left
+
+
+def _stale_copy(tmp_path):
+    """A copy of the committed generated code with one file changed, one removed and one added."""
+    import shutil
+
+    out = tmp_path / "gen"
+    shutil.copytree(ROOT / "generated_c", out)
+    files = sorted(p.name for p in (out / "adas").iterdir())
+    with open(out / "adas" / "main.c", "a") as f:
+        f.write("/* edited by hand */\n")
+    (out / "adas" / "adas.h").unlink()
+    (out / "adas" / "notes.txt").write_text("stray\n")
+    return out, files
+
+
+def test_codegen_check_q_and_v(tmp_path, capsys):
+    out, files = _stale_copy(tmp_path)
+    reqs = str(ROOT / "requirements")
+    # -v: every file compared, in path order, each with its state
+    assert main(["codegen", "--check", "--out", str(out), "--requirements", reqs, "-v"]) == 1
+    listed = [line.strip() for line in capsys.readouterr().out.splitlines() if line.startswith("  ")]
+    assert [line.split(": ", 1)[1].split(" (")[0] for line in listed] == \
+        [f"adas/{n}" for n in sorted(files + ["notes.txt"])]
+    states = {line.split(": ", 1)[1].split(" (")[0]: line.split(":")[0] for line in listed}
+    assert states.pop("adas/main.c") == "differs" and states.pop("adas/adas.h") == "missing"
+    assert states.pop("adas/notes.txt") == "extra" and set(states.values()) == {"up to date"}
+    # -q: the stale ECU with its differences only, then the final line (on stderr, with the exit)
+    assert main(["codegen", "--check", "--out", str(out), "--requirements", reqs, "-q"]) == 1
+    captured = capsys.readouterr()
+    first_new = len((ROOT / "generated_c" / "adas" / "main.c").read_text().splitlines()) + 1   # the line appended
+    assert captured.out.splitlines() == [f"adas: stale, 3 differences in {out / 'adas'}", "  missing: adas/adas.h",
+                                         f"  differs: adas/main.c (from line {first_new})", "  extra: adas/notes.txt"]
+    assert captured.err == "mbd: generated code is stale for adas: run 'mbd codegen'\n"
+
+
+@pytest.mark.sil       # codegen measures ROM/RAM on the ECU's compiler
+def test_codegen_v_lists_each_file_written(tmp_path, capsys):
+    out = tmp_path / "gen"
+    assert main(["codegen", "--out", str(out), "--requirements", str(ROOT / "requirements"), "-v"]) == 0
+    wrote = [line.strip().removeprefix("wrote ") for line in capsys.readouterr().out.splitlines()
+             if line.startswith("  wrote ")]
+    assert wrote == [str(p) for p in sorted((out / "adas").iterdir())]
+    assert main(["codegen", "--out", str(out), "--requirements", str(ROOT / "requirements"), "-q"]) == 0
+    assert len(capsys.readouterr().out.splitlines()) == 1      # the final line only
