@@ -243,40 +243,6 @@ def test_codegen_and_sil_output_folder_under_a_file_is_refused_before_any_work(t
     assert captured.out == "", "work was done before the output folder was checked"
 
 
-@pytest.mark.sil
-def test_a_kill_between_the_renames_of_codegen_is_recovered_by_the_next_run(tmp_path):
-    """`mbd codegen` swaps generated_c/<ecu> by two renames; a kill between them used to leave no
-    folder at all, for good. The next run (here `codegen --check`) puts the old one back."""
-    out = tmp_path / "gen"
-    reqs = str(ROOT / "requirements")             # the same traceability comments in every run
-    assert main(["codegen", "--out", str(out), "--requirements", reqs]) == 0
-    before = {p.name: p.read_bytes() for p in (out / "adas").iterdir()}
-    killed = textwrap.dedent(f'''
-        import os, sys
-        import mbd.files
-        real, calls = os.rename, []
-        def rename(src, dst):
-            calls.append(src)
-            if len(calls) == 2:     # the old folder is aside, the new one not yet in place
-                os._exit(9)
-            real(src, dst)
-        mbd.files.os.rename = rename
-        from vmodel.cli import main
-        sys.exit(main(["codegen", "--out", {str(out)!r}, "--requirements", {reqs!r}]))
-    ''')
-    env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    r = subprocess.run([sys.executable, "-c", killed], capture_output=True, text=True, env=env, cwd=tmp_path)
-    assert r.returncode == 9, r.stderr
-    assert not (out / "adas").exists()          # the state a kill leaves
-    r = subprocess.run([sys.executable, "-m", "vmodel.cli", "codegen", "--check", "--out", str(out),
-                        "--requirements", reqs],
-                       capture_output=True, text=True, env=env, cwd=tmp_path)
-    assert r.returncode == 0, r.stdout + r.stderr
-    assert "restored the previous folder" in r.stderr and "adas: up to date" in r.stdout
-    assert {p.name: p.read_bytes() for p in (out / "adas").iterdir()} == before
-    assert sorted(p.name for p in out.iterdir()) == ["adas"]      # no backup or staging folder left
-
-
 def _stale_copy(tmp_path):
     """A copy of the committed generated code with one file changed, one removed and one added."""
     import shutil
@@ -320,3 +286,38 @@ def test_codegen_v_lists_each_file_written(tmp_path, capsys):
     assert wrote == [str(p) for p in sorted((out / "adas").iterdir())]
     assert main(["codegen", "--out", str(out), "--requirements", str(ROOT / "requirements"), "-q"]) == 0
     assert len(capsys.readouterr().out.splitlines()) == 1      # the final line only
+
+
+@pytest.mark.sil
+def test_a_kill_between_the_renames_of_codegen_is_recovered_by_the_next_run(tmp_path):
+    """`mbd codegen` swaps generated_c/<ecu> by two renames; a kill between them used to leave no
+    folder at all, for good. The next run (here `codegen --check`) puts the old one back."""
+    out = tmp_path / "gen"
+    reqs = str(ROOT / "requirements")             # the same traceability comments in every run
+    assert main(["codegen", "--out", str(out), "--requirements", reqs]) == 0
+    before = {p.name: p.read_bytes() for p in (out / "adas").iterdir()}
+    killed = textwrap.dedent(f'''
+        import os, sys
+        import mbd.files
+        real, calls = os.rename, []
+        def rename(src, dst):
+            calls.append(src)
+            if len(calls) == 2:     # the old folder is aside, the new one not yet in place
+                os._exit(9)
+            real(src, dst)
+        mbd.files.os.rename = rename
+        from vmodel.cli import main
+        sys.exit(main(["codegen", "--out", {str(out)!r}, "--requirements", {reqs!r}]))
+    ''')
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    r = subprocess.run([sys.executable, "-c", killed], capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert r.returncode == 9, r.stderr
+    assert not (out / "adas").exists()          # the state a kill leaves
+    r = subprocess.run([sys.executable, "-m", "vmodel.cli", "codegen", "--check", "--out", str(out),
+                        "--requirements", reqs],
+                       capture_output=True, text=True, env=env, cwd=tmp_path)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "restored the previous folder" in r.stderr and "adas: up to date" in r.stdout
+    assert {p.name: p.read_bytes() for p in (out / "adas").iterdir()} == before
+    assert sorted(p.name for p in out.iterdir()) == ["adas"]      # no backup or staging folder left
+
