@@ -320,4 +320,3 @@ def test_a_kill_between_the_renames_of_codegen_is_recovered_by_the_next_run(tmp_
     assert "restored the previous folder" in r.stderr and "adas: up to date" in r.stdout
     assert {p.name: p.read_bytes() for p in (out / "adas").iterdir()} == before
     assert sorted(p.name for p in out.iterdir()) == ["adas"]      # no backup or staging folder left
-
