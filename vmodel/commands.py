@@ -164,20 +164,48 @@ def _has_tool_mbd(config: Config) -> bool:
     return isinstance(tool, dict) and "mbd" in tool
 
 
+def _require_project(config: Config, command: str, folder: Path, what: str, verb: str, option: str) -> None:
+    """Outside an mbd project (no ``pyproject.toml`` with ``[tool.mbd]`` from the working
+    directory up, nor named by ``--project``), a command whose input ``folder`` does not exist
+    either says so, naming where it looked, instead of reporting the folder alone as missing
+    (or the code as stale). ``what`` names the folder, ``verb`` what the command does with it,
+    ``option`` the option that names it."""
+    if folder.is_dir() or _has_tool_mbd(config):
+        return
+    where = (f"{config.file} has no [tool.mbd] table" if config.file is not None else
+             f"no {PYPROJECT} in {config.root} or a folder above it")
+    raise ModelError(f"{command}: not in an mbd project ({where}), and there is no {what} {folder} to {verb}: "
+                     f"run it in the project's folder, or name the project with --project PATH (or {option})")
+
+
+def _compared_files(out: Path, ecu: str, diffs: list[str]) -> list[str]:
+    """``codegen --check -v``: every file compared, in path order: ``up to date: adas/x.c`` for
+    a committed file that matches the fresh generation, else its difference as
+    :func:`codegen.package.check_ecu` words it (``differs: adas/x.c (from line 3)``,
+    ``missing: ...``, ``extra: ...``)."""
+    by_file = {d.split(": ", 1)[-1].split(" (", 1)[0]: d for d in diffs}    # "kind: <ecu>/<file>[ (...)]"
+    folder = out / ecu
+    committed = [f"{ecu}/{p.relative_to(folder).as_posix()}" for p in folder.rglob("*") if p.is_file()] \
+        if folder.is_dir() else []
+    return [by_file.get(f, f"up to date: {f}") for f in sorted(set(committed) | set(by_file))]
+
+
+def _count_files(out: Path, ecu: str) -> int:
+    folder = out / ecu
+    return sum(p.is_file() for p in folder.rglob("*")) if folder.is_dir() else 0
+
+
 def _cmd_codegen(args: argparse.Namespace) -> int:
     from codegen.package import MANIFEST, check_ecu, generate_ecu, measure_ecu_sizes, summary_line
     from vmodel.requirements import load_traces
 
     config: Config = args.config
     out = Path(args.out) if args.out is not None else _shown(config.generated)
-    if args.check and not out.is_dir() and not _has_tool_mbd(config):
+    if args.check:
         # outside a project there is nothing to compare with: say so, instead of calling the
         # code "stale" and suggesting to generate it here
-        where = (f"{config.file} has no [tool.mbd] table" if config.file is not None else
-                 f"no {PYPROJECT} in {config.root} or a folder above it")
-        raise ModelError(f"codegen --check: not in an mbd project ({where}), and there is no generated code "
-                         f"folder {out} to check: run it in the project's folder, or name the project with "
-                         "--project PATH (or the generated code with --out DIR)")
+        _require_project(config, "codegen --check", out, "generated code folder", "check",
+                         "the generated code with --out DIR")
     if args.check:   # the fresh generation is made in the system's scratch folder
         check_creatable(Path(tempfile.gettempdir()), what="scratch folder (TMPDIR)")
     ECUS = load_ecu_map(config.ecus)
@@ -195,14 +223,20 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
     if args.check:
         stale = []
         for name in names:
+            t0 = time.perf_counter()
             diffs = check_ecu(ECUS[name], out, traces=traces)
             if diffs:
                 stale.append(name)
                 print(f"{name}: stale, {len(diffs)} difference{'s' if len(diffs) != 1 else ''} in {out / name}")
-                for d in diffs:
-                    print(f"  {d}")
             elif not args.quiet:
                 print(f"{name}: up to date ({out / name})")
+            # the differences (every ECU's, even with -q: they are what is stale); with -v every
+            # file compared, the ones that match too
+            compared = _compared_files(out, name, diffs) if args.verbose else diffs
+            for line in compared:
+                print(f"  {line}")
+            _detail(args, f"  {name}: {_count_files(out, name)} committed files compared with a fresh generation "
+                    f"in {time.perf_counter() - t0:.3f} s")
         if stale:
             print(f"mbd: generated code is stale for {', '.join(stale)}: run 'mbd codegen'", file=sys.stderr)
             return EXIT_FAIL
@@ -218,6 +252,9 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
         line = summary_line(gen, measure_ecu_sizes(gen))
         if not args.quiet:      # -q: the final line only
             print(line)
+        if args.verbose:        # -v: each file written
+            for rel in gen.files:
+                print(f"  wrote {out / name / rel}")
         _detail(args, f"  {name}: generated in {t_gen - t0:.3f} s, sizes measured in {time.perf_counter() - t_gen:.3f} s")
     print(f"mbd codegen: {len(names)} ECU{'s' if len(names) != 1 else ''} generated in {_elapsed(args):.1f} s "
           f"-> {_folder_shown(out)}")
@@ -436,6 +473,8 @@ def _cmd_verify(args: argparse.Namespace) -> int:
     config: Config = args.config
     out = Path(args.out) if args.out is not None else _shown(config.report_out)
     requirements = Path(args.requirements) if args.requirements is not None else _shown(config.requirements)
+    _require_project(config, "verify", requirements, "requirements folder", "verify",
+                     "the requirements with --requirements DIR")
     generated = Path(args.generated) if args.generated is not None else _shown(config.generated)
     selection = Selection(tuple(args.requirement or ()), tuple(args.scenario or ()), tuple(args.mode or ()))
     # coverage: asked for, refused, or (neither) on the full V only
