@@ -63,6 +63,12 @@ _CALLS: dict[Any, str] = {
     sp.sin: "sin", sp.cos: "cos", sp.tan: "tan", sp.tanh: "tanh", sp.atan: "atan",
     sp.exp: "exp", sp.log: "log", sp.floor: "floor", sp.ceiling: "ceil", sp.atan2: "atan2",
 }
+#: ``lambdify``'s ``modules`` for the numeric companions: the numpy module itself rather than the
+#: name ``"numpy"``. sympy picks the same printer for both (by the module's name), so the printed
+#: function is the same, and its names resolve to the same numpy functions. But for the name, sympy
+#: runs ``from numpy import *``, which imports every lazily loaded numpy submodule (f2py, testing,
+#: random, ...): 0.2 s, a tenth of ``mbd sim`` (issue 11). ``tests/mbd/test_plant.py`` compares both.
+LAMBDIFY_MODULES = [np]
 #: the largest integer exponent expanded into multiplications (beyond: ``pow``)
 _MAX_EXPANDED_POWER = 64
 
@@ -551,12 +557,12 @@ class SymbolicPlant(Block):
         if key not in self._numeric:
             args = [self._x, self._u]
             if key == "f":
-                fn = sp.lambdify(args, list(self._f), modules="numpy")
+                fn = sp.lambdify(args, list(self._f), modules=LAMBDIFY_MODULES)
             elif key == "h":
-                fn = sp.lambdify(args, list(self._h), modules="numpy")
+                fn = sp.lambdify(args, list(self._h), modules=LAMBDIFY_MODULES)
             else:  # numeric Jacobians (distributions replaced by 0: the derivative almost everywhere)
                 mats = [_replace_distributions(m) for m in self.jacobians()]
-                fn = sp.lambdify(args, [m.tolist() for m in mats], modules="numpy")
+                fn = sp.lambdify(args, [m.tolist() for m in mats], modules=LAMBDIFY_MODULES)
             self._numeric[key] = fn
         return self._numeric[key]
 
@@ -722,8 +728,6 @@ def equilibrium(plant: SymbolicPlant, u: Any = None, x: Mapping[str, float] | No
     :class:`EquilibriumError` says how far it got. No bounds are imposed (a throttle above 1 is
     returned as such). Returns an :class:`OperatingPoint`.
     """
-    from scipy import optimize
-
     path = plant.path
     sn, inn, on = plant.state_names, plant.input_names, plant.output_names
     free_inputs = list(free_inputs)
@@ -788,15 +792,16 @@ def equilibrium(plant: SymbolicPlant, u: Any = None, x: Mapping[str, float] | No
     if z0.size:
         with np.errstate(all="ignore"):
             if z0.size == n_eq:
-                sol = optimize.root(residual, z0, jac=jacobian, method="hybr",
-                                    options={"maxfev": max_iterations, "xtol": 1e-14})
-                z, info["method"], info["message"] = sol.x, "root/hybr", sol.message
+                z, message = _root_hybr(residual, jacobian, z0, max_iterations, 1e-14)
+                info["method"], info["message"] = "root/hybr", message
                 if not _converged(residual, z, tol):
+                    from scipy import optimize
                     ls = optimize.least_squares(residual, z0, jac=jacobian, method="lm" if n_eq >= z0.size else "trf",
                                                 xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=max_iterations)
                     if _max_abs(residual(ls.x)) < _max_abs(residual(z)):
                         z, info["method"], info["message"] = ls.x, "least_squares", ls.message
             else:
+                from scipy import optimize
                 ls = optimize.least_squares(residual, z0, jac=jacobian, method="lm" if n_eq >= z0.size else "trf",
                                             xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=max_iterations)
                 z, info["method"], info["message"] = ls.x, "least_squares", ls.message
@@ -811,6 +816,71 @@ def equilibrium(plant: SymbolicPlant, u: Any = None, x: Mapping[str, float] | No
             (f" [{info.get('method')}: {' '.join(str(info.get('message')).split())}]" if info else "") +
             "; try another initial guess, or check that the held values admit an equilibrium", path)
     return OperatingPoint(dict(zip(sn, xv)), dict(zip(inn, uv)), plant.output_values(xv, uv), res, info)
+
+
+def _root_hybr(residual: Any, jacobian: Any, z0: np.ndarray, maxfev: int, xtol: float) -> tuple[np.ndarray, str]:
+    """``scipy.optimize.root(residual, z0, jac=jacobian, method="hybr", options={"maxfev": maxfev,
+    "xtol": xtol})``: its ``(x, message)``, the same to the bit.
+
+    When ``scipy.optimize`` is not imported yet, MINPACK's ``hybrj`` is called here through
+    scipy's extension module (:func:`_minpack`) with the arguments ``root`` passes it, and
+    ``root`` itself only where that cannot be done or the solve did not converge (for scipy's
+    message; it computes the same ``x`` again). Why: importing ``scipy.optimize`` imports every
+    solver it has, and ``scipy.linalg`` and ``scipy.sparse`` with them. That takes about half a
+    second, a quarter of ``mbd sim``, for a trim solve of a few milliseconds (issue 11).
+    ``tests/mbd/test_plant.py`` compares both paths bit for bit."""
+    minpack = _minpack()
+    if minpack is not None:
+        try:
+            # scipy.optimize._minpack_py._root_hybr with an analytic Jacobian: full output,
+            # col_deriv 0, factor 100, no diag (after the same shape checks of both functions)
+            x0 = np.asarray(z0).flatten()
+            n = len(x0)
+            if np.shape(np.atleast_1d(residual(x0))) == (n,) and np.shape(np.atleast_1d(jacobian(x0))) == (n, n):
+                x, _, status = minpack._hybrj(residual, jacobian, x0, (), 1, 0, xtol, maxfev, 100, None)
+                if status == 1:
+                    return x, "The solution converged."
+        except (TypeError, ValueError, AttributeError):
+            pass        # another scipy: the public way below
+    from scipy import optimize
+
+    sol = optimize.root(residual, z0, jac=jacobian, method="hybr", options={"maxfev": maxfev, "xtol": xtol})
+    return sol.x, sol.message
+
+
+def _minpack() -> Any:
+    """scipy's MINPACK extension, ``scipy.optimize._minpack``, without importing
+    ``scipy.optimize`` when that is not imported yet (see :func:`_root_hybr`); None when it cannot
+    be found. The module is loaded as the import system would load it, under its own name in
+    ``sys.modules``, so a later ``import scipy.optimize`` uses this same module."""
+    import sys
+
+    name = "scipy.optimize._minpack"
+    if name in sys.modules or "scipy.optimize" in sys.modules:
+        from scipy.optimize import _minpack as loaded
+        return loaded
+    import importlib.machinery
+    import importlib.util
+    from pathlib import Path
+
+    import scipy
+
+    folder = Path(scipy.__file__).parent / "optimize"
+    for suffix in importlib.machinery.EXTENSION_SUFFIXES:
+        file = folder / f"_minpack{suffix}"
+        if file.is_file():
+            spec = importlib.util.spec_from_file_location(name, file)
+            if spec is None or spec.loader is None:
+                return None
+            try:
+                module = importlib.util.module_from_spec(spec)
+                sys.modules[name] = module
+                spec.loader.exec_module(module)
+            except Exception:    # an extension that does not load: scipy.optimize's own import
+                sys.modules.pop(name, None)
+                return None
+            return module
+    return None
 
 
 def _partial(value: Any, names: list[str], what: str, path: str) -> dict[str, float]:

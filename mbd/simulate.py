@@ -106,17 +106,22 @@ class SimResult:
 
     def to_csv(self, path: "str | os.PathLike") -> Path:
         """A ``time`` column (seconds), then one column per logged signal, under a header row of
-        the names (units are in :attr:`units`, the NPZ file and the plot)."""
+        the names (units are in :attr:`units`, the NPZ file and the plot).
+
+        Exactly: the header is written by :func:`csv.writer` (a name with a comma or a quote is
+        quoted), then one row per sample: each value as ``repr(float(x))`` (Python's shortest text
+        that reads back as the same double, so the file round-trips bit for bit; ``nan``, ``inf``,
+        ``-0.0`` as Python writes them), joined by ``,``, each row ending in ``\r\n`` (the csv
+        module's default line end). Written through a temporary file renamed into place."""
         path = Path(path)
         header = ["time"] + list(self.signals)
-        cols = [self.time] + list(self.signals.values())
-        data = np.column_stack(cols) if cols else np.empty((0, 0))
+        data = np.column_stack([self.time] + list(self.signals.values()))
+
         def write(tmp: Path) -> None:
             with open(tmp, "w", newline="") as f:
                 w = csv.writer(f)
                 w.writerow(header)
-                for row in data:
-                    w.writerow([repr(float(x)) for x in row])
+                _write_csv_rows(f, data, w.dialect.lineterminator)
         _atomic_write(path, write)
         return path
 
@@ -208,6 +213,39 @@ class SimResult:
         if path is not None:
             _atomic_write(Path(path), lambda tmp: fig.savefig(tmp, dpi=100, format=fmt))
         return fig
+
+
+#: rows of a CSV formatted at a time (:func:`_write_csv_rows`): the text of a long result is never
+#: all in memory at once
+CSV_CHUNK_ROWS = 1 << 16
+
+
+def _csv_texts(col: np.ndarray) -> list[str]:
+    """``[repr(x) for x in col.tolist()]`` for a 1-D float64 array, where a run of consecutive
+    samples with the same bits is formatted once (a constant set point, a held output, a
+    saturated throttle): formatting a double is most of the time of writing a CSV."""
+    n = col.size
+    if n == 0:
+        return []
+    bits = np.ascontiguousarray(col).view(np.int64)       # the bits: -0.0 is not 0.0
+    starts = np.flatnonzero(bits[1:] != bits[:-1]) + 1
+    if 2 * (starts.size + 1) > n:                         # mostly distinct: format each
+        return list(map(repr, col.tolist()))
+    starts = np.concatenate(([0], starts))
+    texts = np.array(list(map(repr, col[starts].tolist())), dtype=object)
+    return np.repeat(texts, np.diff(np.append(starts, n))).tolist()
+
+
+def _write_csv_rows(f, data: np.ndarray, end: str) -> None:
+    """Write the rows of the 2-D array ``data`` to the text file ``f``: the values of a row as
+    ``repr(float(x))`` joined by ``,``, each row ending in ``end``. The same text as
+    ``csv.writer(f).writerow([repr(float(x)) for x in row])`` row by row (a repr of a double never
+    needs quoting), column by column and some four times faster."""
+    data = data.astype(np.float64, copy=False)   # float(x) of any real dtype: the same value
+    for lo in range(0, data.shape[0], CSV_CHUNK_ROWS):
+        chunk = data[lo:lo + CSV_CHUNK_ROWS]
+        columns = [_csv_texts(chunk[:, j]) for j in range(chunk.shape[1])]
+        f.write("".join([row + end for row in map(",".join, zip(*columns))]))
 
 
 def _atomic_write(path: Path, write) -> None:

@@ -383,3 +383,118 @@ def test_units_state_outputs_and_initial_state():
     res = simulate(d, 2.0, dt=1e-3)
     # x1'' = -x1, x1(0) = 1: x2 = -sin(t)
     np.testing.assert_allclose(res["x2"], -np.sin(res.time), atol=1e-11)
+
+
+# ===================================================================== the trim solve without scipy.optimize
+def _public_root(residual, jacobian, z0):
+    """The solve as the public API does it: ``scipy.optimize.root`` with equilibrium's options."""
+    from scipy import optimize
+    sol = optimize.root(residual, z0, jac=jacobian, method="hybr", options={"maxfev": 2000, "xtol": 1e-14})
+    return sol.x, sol.message
+
+
+HYBR_PROBLEMS = {
+    # a root that hybr reaches in a few steps, one it reaches slowly, and one it cannot reach
+    "circle_line": (lambda z: np.array([z[0] ** 2 + z[1] ** 2 - 4.0, z[0] - z[1] ** 3]),
+                    lambda z: np.array([[2 * z[0], 2 * z[1]], [1.0, -3 * z[1] ** 2]]), [1.0, 1.0]),
+    "rosenbrock": (lambda z: np.array([10 * (z[1] - z[0] ** 2), 1 - z[0]]),
+                   lambda z: np.array([[-20 * z[0], 10.0], [-1.0, 0.0]]), [-1.2, 1.0]),
+    "no_root": (lambda z: np.array([z[0] ** 2 + 1.0]), lambda z: np.array([[2 * z[0]]]), [0.3]),
+}
+
+
+@pytest.mark.parametrize("name", HYBR_PROBLEMS)
+def test_root_hybr_is_scipy_optimize_root_to_the_bit(name):
+    from mbd.plant import _root_hybr
+    residual, jacobian, z0 = HYBR_PROBLEMS[name]
+    x, message = _root_hybr(residual, jacobian, np.array(z0, dtype=float), 2000, 1e-14)
+    x_ref, message_ref = _public_root(residual, jacobian, np.array(z0, dtype=float))
+    assert [v.hex() for v in x.tolist()] == [v.hex() for v in x_ref.tolist()]
+    assert message == message_ref
+
+
+@pytest.mark.parametrize("v, theta", [(20.0, 0.0), (25.0, 0.05), (7.5, -0.03), (33.0, 0.1)])
+def test_vehicle_trim_is_the_scipy_optimize_root_solution_to_the_bit(monkeypatch, v, theta):
+    """The trim through MINPACK directly and through scipy.optimize.root (mbd.plant._minpack
+    unavailable): the same double, so the model's initial integrator keeps its bits."""
+    import mbd.plant as plant_module
+    op = equilibrium(vehicle_plant(v0=v), u={"u": 0.5, "theta": theta}, x={"v": v}, free_inputs=["u"])
+    monkeypatch.setattr(plant_module, "_minpack", lambda: None)
+    ref = equilibrium(vehicle_plant(v0=v), u={"u": 0.5, "theta": theta}, x={"v": v}, free_inputs=["u"])
+    assert op.u["u"].hex() == ref.u["u"].hex()
+    assert op.info == ref.info and op.residual == ref.residual
+
+
+def test_a_trim_imports_neither_scipy_optimize_nor_numpy_f2py_and_matches_the_public_solve():
+    """In a fresh interpreter (issue 11: `mbd sim` in under 2 s): the trim loads only scipy's
+    MINPACK extension, and a later ``import scipy.optimize`` uses that same module and solves to
+    the same bits."""
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    import mbd
+    code = """
+import sys
+import sympy as sp
+from mbd.plant import SymbolicPlant, equilibrium
+v, u = sp.symbols("v u")
+plant = SymbolicPlant(states=[v], inputs=[u], outputs=[v],
+                      f=[(1.425 * u * (1 - 0.4 * (v / 35 - 1) ** 2) - 0.000312 * v * sp.Abs(v) - 0.098 * sp.sign(v))],
+                      x0=[20.0], name="car")
+op = equilibrium(plant, u={"u": 0.5}, x={"v": 20.0}, free_inputs=["u"])
+print(op.u["u"].hex())
+print("scipy.optimize" in sys.modules, "numpy.f2py" in sys.modules)
+loaded = sys.modules["scipy.optimize._minpack"]
+import scipy.optimize
+print(scipy.optimize._minpack_py._minpack is loaded)
+# the public solve of the same equation, residual and Jacobian from the plant's numeric companions
+import numpy as np
+f, jac = plant._lambdified("f"), plant._lambdified("jac_num")
+sol = scipy.optimize.root(lambda z: np.array([float(f([20.0], [float(z[0])])[0])]), np.array([0.5]),
+                          jac=lambda z: np.array([[float(jac([20.0], [float(z[0])])[1][0][0])]]),
+                          method="hybr", options={"maxfev": 2000, "xtol": 1e-14})
+print(float(sol.x[0]).hex())
+"""
+    root = Path(mbd.__file__).resolve().parents[1]
+    env = dict(os.environ, PYTHONPATH=str(root))
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, cwd=root)
+    assert r.returncode == 0, r.stderr
+    trim, modules, same_module, public = r.stdout.split("\n")[:4]
+    assert modules == "False False"
+    assert same_module == "True"
+    assert trim == public
+
+
+def test_numeric_companions_are_lambdify_with_numpy_to_the_name():
+    """``LAMBDIFY_MODULES`` (the numpy module) and ``modules="numpy"``: the same printed function,
+    every global name it uses bound to the same object, for every supported function and its
+    derivatives."""
+    import builtins
+    import inspect
+    import re
+
+    from mbd.plant import LAMBDIFY_MODULES, _replace_distributions
+    ra, rb, rc = sp.symbols("a b c", real=True)
+    exprs = [e.xreplace({a: ra, b: rb, c: rc}) for e in LOWERING_CASES.values()]
+    exprs += [_replace_distributions(sp.diff(e, s)) for e in exprs for s in (ra, rb, rc)]
+    exprs += [vehicle_plant().dynamics[0]]
+    compared = 0
+    for e in exprs:
+        try:
+            ref = sp.lambdify([[ra, rb], [rc]], [e], modules="numpy")
+        except Exception as exc:  # not printable for numpy at all (a Derivative): the same for both
+            with pytest.raises(type(exc)):
+                sp.lambdify([[ra, rb], [rc]], [e], modules=LAMBDIFY_MODULES)
+            continue
+        got = sp.lambdify([[ra, rb], [rc]], [e], modules=LAMBDIFY_MODULES)
+        body = [re.sub(r"_Dummy_\d+", "D", inspect.getsource(fn)) for fn in (got, ref)]
+        assert body[0] == body[1], e
+        missing = object()
+        for name in ref.__code__.co_names:     # globals, and attribute names (found in neither)
+            want = ref.__globals__.get(name, getattr(builtins, name, missing))
+            if want is not missing:
+                assert got.__globals__.get(name, getattr(builtins, name, missing)) is want, (e, name)
+                compared += 1
+    assert compared > 50

@@ -302,11 +302,69 @@ def test_written_files_get_the_ordinary_permissions(tmp_path, mask):
     old = os.umask(mask)
     try:
         (tmp_path / "reference").write_text("")        # what an ordinary open() makes under this umask
-        written = [res.to_csv(tmp_path / "out" / "r.csv"), res.to_npz(tmp_path / "out" / "r.npz"),
-                   res.plot(tmp_path / "out" / "r.png")]
+        written = [res.to_csv(tmp_path / "out" / "r.csv"), res.to_npz(tmp_path / "out" / "r.npz")]
+        res.plot(tmp_path / "out" / "r.png")         # returns the Figure (issue 11), writes the path
+        written.append(tmp_path / "out" / "r.png")
     finally:
         os.umask(old)
     expected = stat.S_IMODE((tmp_path / "reference").stat().st_mode)
     assert expected == 0o666 & ~mask
     assert {p.name: stat.S_IMODE(p.stat().st_mode) for p in written} == {p.name: expected for p in written}
     assert sorted(p.name for p in (tmp_path / "out").iterdir()) == ["r.csv", "r.npz", "r.png"]
+
+
+def _reference_csv(header, columns) -> bytes:
+    """The CSV as the csv module writes it, one row at a time, each value as repr(float(x))."""
+    import io
+    f = io.StringIO(newline="")
+    w = csv.writer(f)
+    w.writerow(header)
+    for row in zip(*columns):
+        w.writerow([repr(float(x)) for x in row])
+    return f.getvalue().encode()
+
+
+def _awkward_result(n: int):
+    """A result whose columns hold every kind of double in runs and alone: signed zeros next to
+    each other, NaN (two payloads), infinities, subnormals, the extremes, values whose repr
+    switches to an exponent, a constant, and integer and boolean signals."""
+    from mbd.simulate import SimResult
+    from mbd.types import BOOLEAN, DOUBLE, parse_type
+    rng = np.random.default_rng(11)
+    nan2 = np.frombuffer(np.array([0x7FF8000000000001], dtype=np.int64).tobytes(), dtype=np.float64)[0]
+    special = np.array([0.0, -0.0, np.nan, nan2, np.inf, -np.inf, 5e-324, -2.2250738585072014e-308,
+                        1.7976931348623157e308, 1e16, 9999999999999998.0, 1e-5, 0.0001, 0.1, 1 / 3])
+    runs = np.repeat(rng.choice(special, size=n // 7 + 1), 7)[:n]
+    mixed = rng.standard_normal(n) * 10.0 ** rng.integers(-30, 30, n)
+    mixed[rng.integers(0, n, n // 10)] = special[rng.integers(0, special.size, n // 10)]
+    signals = {"runs": runs, "mixed": mixed, "zeros": np.where(np.arange(n) % 2 == 0, 0.0, -0.0),
+               "const": np.full(n, 20.0), "count": np.arange(n, dtype=np.int64) * 3 - n,
+               'odd, "name"': (np.arange(n) % 5 == 0)}
+    types = {k: DOUBLE for k in signals}
+    types["count"], types['odd, "name"'] = parse_type("int32"), BOOLEAN
+    return SimResult(np.arange(n) / 1000.0, signals, dict(signals), {k: None for k in signals}, types, "float")
+
+
+@pytest.mark.parametrize("n", [0, 1, 2, 997])
+def test_csv_is_byte_for_byte_the_csv_module_with_repr(tmp_path, monkeypatch, n):
+    """to_csv's text against the csv module's writer built here, at a chunk size that cuts runs
+    of equal values; and every value reads back as the same double (bits compared)."""
+    import mbd.simulate as simulate_module
+    monkeypatch.setattr(simulate_module, "CSV_CHUNK_ROWS", 64)
+    r = _awkward_result(n)
+    path = r.to_csv(tmp_path / "r.csv")
+    assert path.read_bytes() == _reference_csv(["time"] + r.names, [r.time] + list(r.signals.values()))
+    rows = list(csv.reader(open(path, newline="")))
+    assert rows[0] == ["time"] + r.names and len(rows) == n + 1
+    for j, name in enumerate(["time"] + r.names):
+        want = np.asarray(r.time if name == "time" else r.signals[name], dtype=np.float64)
+        got = np.array([float(row[j]) for row in rows[1:]], dtype=np.float64)
+        nan = np.isnan(want)
+        assert np.array_equal(np.isnan(got), nan)
+        assert np.array_equal(got[~nan].view(np.int64), want[~nan].view(np.int64)), name   # -0.0 too
+
+
+def test_csv_of_a_simulation_is_byte_for_byte_the_csv_module_with_repr(tmp_path):
+    r = simulate(_accumulator(), 2.0, mode="fixed")
+    ref = _reference_csv(["time"] + r.names, [r.time] + list(r.signals.values()))
+    assert r.to_csv(tmp_path / "acc.csv").read_bytes() == ref
