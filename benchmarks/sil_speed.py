@@ -99,6 +99,7 @@ def interleaved(fns, repeat: int) -> list:
 
 
 def main(argv=None) -> int:
+    from codegen.closedloop import integer_signals
     from mbd.simulate import Simulator
     from sil import harness
     from sil.build import COMMON_FLAGS, build_unit
@@ -120,13 +121,20 @@ def main(argv=None) -> int:
     (t_fixed, ref), (t_sil, sil) = interleaved([lambda: fixed.run(T_END), lambda: sil_runner.run(T_END)],
                                                args.repeat)
     p = acc_runner.probe.program
+    # the accelerated run's own C entry point, logging into buffers allocated once
+    ffi = acc_runner.unit.ffi
     log = np.empty(len(p.signals) * (n + 1))
-    states = np.empty(len(p.states))
-    log_c, states_c = acc_runner.unit.ffi.from_buffer("double[]", log), acc_runner.unit.ffi.from_buffer("double[]", states)
+    ints = np.empty(max(1, len(integer_signals(p))) * (n + 1), dtype=np.int64)
+    states = np.empty(max(1, len(p.states)))
+    log_c, ints_c, states_c = (ffi.from_buffer("double[]", log), ffi.from_buffer("int64_t[]", ints),
+                               ffi.from_buffer("double[]", states))
+    run_split = acc_runner.unit.function(f"{acc_runner.unit.name}_run_split")
     (t_acc, acc), (t_hand, _), (t_loop, _) = interleaved(
         [lambda: acc_runner.run(T_END), lambda: unit.lib.hand_run(n, final, u0),
-         lambda: acc_runner.unit.run(n, log_c, states_c)], args.repeat * 10)
-    exact = all(np.array_equal(ref.stored[s], r.stored[s]) for r in (sil, acc) for s in ref.names)
+         lambda: run_split(n, log_c, ints_c, states_c)], args.repeat * 10)
+    # bit for bit: the stored and the real values of every signal, and the time column
+    exact = all(ref.stored[s].tobytes() == r.stored[s].tobytes() and ref[s].tobytes() == r[s].tobytes()
+                and ref.time.tobytes() == r.time.tobytes() for r in (sil, acc) for s in ref.names)
     hand_v = final[0]
     print(f"cruise-control set-speed step, {T_END:g} s, plant RK4 1 ms, PI 10 ms (builds cached; "
           f"flags {' '.join(COMMON_FLAGS)})")

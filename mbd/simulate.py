@@ -32,6 +32,8 @@ from mbd.pybackend import CompiledSimulation, compile_simulation
 from mbd.types import DataType
 
 if TYPE_CHECKING:
+    from fractions import Fraction
+
     from matplotlib.figure import Figure
 
 #: bytes of the result per logged value: a float64 per signal and tick, and the time column
@@ -327,14 +329,20 @@ class Simulator:
         return result
 
 
-def result_from_logs(p: Program, n: int, logs: Sequence, finals: Sequence, mode: str, name: str) -> SimResult:
-    """A :class:`SimResult` from per-signal logs of stored values (any backend's)."""
-    tick = p.base_tick
+def time_column(tick: "Fraction", n: int) -> np.ndarray:
+    """The time of ticks ``0..n`` in seconds, ``k * tick.numerator / tick.denominator`` for each
+    tick ``k`` (the product exact, one rounding: the time of a tick is never accumulated)."""
     # in place: a 100,000-sample array fresh from the allocator costs its page faults once
     time = np.arange(n + 1, dtype=np.float64)
     if tick.numerator != 1:
         time *= tick.numerator
     time /= tick.denominator
+    return time
+
+
+def result_from_logs(p: Program, n: int, logs: Sequence, finals: Sequence, mode: str, name: str) -> SimResult:
+    """A :class:`SimResult` from per-signal logs of stored values (any backend's)."""
+    time = time_column(p.base_tick, n)
     signals: dict[str, np.ndarray] = {}
     stored: dict[str, np.ndarray] = {}
     units, types = {}, {}

@@ -22,17 +22,18 @@ from typing import Any
 
 import numpy as np
 
-from codegen.closedloop import print_closed_loop
+from codegen.closedloop import integer_signals, print_closed_loop
 from codegen.cprint import print_component
 from codegen.ecu import ECU
 from codegen.manifest import ComponentManifest
+from mbd import fixpt
 from mbd.block import seconds_to_fraction
 from mbd.compiler import component_interface
 from mbd.diagram import Diagram
 from mbd.errors import SilError
 from mbd.pybackend import ExternalComponent
 from mbd.schedule import ExternalCall, tick_plan
-from mbd.simulate import SimResult, Simulator, result_from_logs
+from mbd.simulate import SimResult, Simulator, time_column
 from sil.build import build_component, build_unit, check_interface
 
 IMPLEMENTATIONS = ("mil-float", "mil-fixed", "sil", "sil-accelerated")
@@ -181,6 +182,19 @@ class Runner:
                                "runs, and the model has none (run it as mil-fixed)")
             self.unit = _accelerated_unit(model, self.probe, placements, variant, cache_dir)
             self.builds.append(self.unit)
+            self._run_split = self.unit.function(f"{self.unit.name}_run_split")
+            # where each signal's arrays are, worked out once: (name, its row of the log, its row
+            # of the stored log or None for a double), and (key, is double, type) of the states
+            p = self.probe.program
+            rows = {i: j for j, i in enumerate(integer_signals(p))}
+            self._signal_plan = [(sig.name, i, rows.get(i)) for i, sig in enumerate(p.signals)]
+            self._signal_names = [sig.name for sig in p.signals]
+            self._n_integer = len(rows)
+            self._state_plan = [(f"{st.origin}/{st.name}", st.type.is_float, st.type) for st in p.states]
+            self._units = {sig.name: sig.unit for sig in p.signals}
+            self._types = {sig.name: sig.var.type for sig in p.signals}
+            self._n_ticks: dict[float, int] = {}
+            self._time: dict[int, np.ndarray] = {}
 
     def run(self, t_end: float) -> SimResult:
         if self.implementation != "sil-accelerated":
@@ -189,17 +203,42 @@ class Runner:
             res = self.sim.run(t_end)
             res.mode = self.implementation
             return res
-        p = self.probe.program
-        n = self.probe.n_ticks(t_end)
+        return self._run_accelerated(t_end)
+
+    def _run_accelerated(self, t_end: float) -> SimResult:
+        """The whole loop in C (``<loop>_run_split``), logging straight into the result's arrays.
+
+        The C loop writes every double signal and the real value of every other signal into one
+        ``float64`` buffer, and the stored integers of the others into one ``int64`` buffer
+        (:func:`codegen.closedloop.print_closed_loop`); each signal's arrays are rows of these
+        (views), so nothing is converted after the run. The result is the one
+        :func:`mbd.simulate.result_from_logs` builds from ``<loop>_run``'s log, to the bit
+        (``tests/sil/test_harness.py`` compares). The time column is computed once per number of
+        ticks and shared, **read-only** (``time.flags.writeable`` is False), by the results of
+        this runner with that many ticks."""
+        n = self._n_ticks.get(t_end)
+        if n is None:
+            n = self._n_ticks[t_end] = self.probe.n_ticks(t_end)
         ffi = self.unit.ffi
         # uninitialised: the loop writes every sample of every signal (each tick logs before it
         # can end), and zeroing 8 bytes per sample first would cost a tenth of the run
-        logs = np.empty((len(p.signals), n + 1), dtype=np.float64)
-        final = np.empty(max(1, len(p.states)), dtype=np.float64)
-        self.unit.run(n, ffi.from_buffer("double[]", logs), ffi.from_buffer("double[]", final))
-        finals = [v if st.type.is_float else int(v) for st, v in zip(p.states, final.tolist())]
-        stored = [row if sig.var.type.is_float else row.astype(np.int64) for sig, row in zip(p.signals, logs)]
-        return result_from_logs(p, n, stored, finals, "sil-accelerated", self.model.name)
+        logs = np.empty((len(self._signal_plan), n + 1), dtype=np.float64)
+        ints = np.empty((self._n_integer, n + 1), dtype=np.int64)
+        final = np.empty(max(1, len(self._state_plan)), dtype=np.float64)
+        self._run_split(n, ffi.from_buffer("double[]", logs),
+                        ffi.from_buffer("int64_t[]", ints) if self._n_integer else ffi.NULL,
+                        ffi.from_buffer("double[]", final))
+        time = self._time.get(n)
+        if time is None:
+            time = time_column(self.probe.program.base_tick, n)
+            time.flags.writeable = False
+            self._time = {n: time}      # one column kept: the last length asked for
+        signals = dict(zip(self._signal_names, logs))
+        stored = {name: (logs[i] if j is None else ints[j]) for name, i, j in self._signal_plan}
+        finals = {key: (v if is_float else fixpt.real(int(v), t))
+                  for (key, is_float, t), v in zip(self._state_plan, final.tolist())}
+        return SimResult(time, signals, stored, dict(self._units), dict(self._types), "sil-accelerated",
+                         finals, self.model.name)
 
 
 def prepare(model: Diagram, implementation: str = "sil", dt: float | None = None, variant: str = "default",
@@ -238,6 +277,8 @@ def _accelerated_unit(model: Diagram, probe: Simulator, placements: dict[str, Pl
     # build cache's key) is the same for the same generated C: a second run reuses the build.
     ecu_target = next(iter(placements.values())).ecu_dir / "mbd_target.h"
     target = ecu_target.read_text().replace("#define MBD_USE_FLOAT 0", "#define MBD_USE_FLOAT 1")
+    cdef = (f"int64_t {loop_name}_run(int64_t n_ticks, double *log, double *final_states);\n"
+            f"int64_t {loop_name}_run_split(int64_t n_ticks, double *log, int64_t *stored, double *final_states);")
     return build_unit(loop_name, target + "\n" + src + includes,
                       include_dirs=sorted({w.ecu_dir for w in placements.values()}),
-                      variant=variant, cache_dir=cache_dir)
+                      variant=variant, cache_dir=cache_dir, cdef=cdef)

@@ -175,3 +175,105 @@ def test_a_second_run_of_unchanged_c_reuses_every_build(tmp_path, implementation
     ref = Simulator(sc.build(), mode="fixed", dt=sc.dt).run(10.0)
     cmp = compare_bitexact(ref, second.run(10.0))
     assert cmp.ok, cmp.table()
+
+
+# ===================================================================== the accelerated run's result
+def _typed_component():
+    """Outports of every kind a log holds: fixed point with a binary point, fixed point without
+    one (int16), boolean, and the double the plant side gets back."""
+    from mbd.blocks import CompareToConstant, DataTypeConversion, Gain
+    from mbd.diagram import Component
+    c = Component("typed", 0.01)
+    u = c.inport("u", "sfix16_En8")
+    c.connect(c.add(Gain(0.75, dtype="sfix16_En12"), "g").only_output(), c.outport("y", "sfix16_En12"))
+    c.connect(u, c.children["g"].inp.u)
+    c.connect(u, c.add(DataTypeConversion("int16", rnd="nearest"), "to_int").inp.u)
+    c.connect(c.children["to_int"].only_output(), c.outport("n", "int16"))
+    c.connect(u, c.add(CompareToConstant(">", 0.25), "pos").inp.u)
+    c.connect(c.children["pos"].only_output(), c.outport("b", "boolean"))
+    return c
+
+
+def _typed_loop():
+    from mbd.blocks import Gain, Sine
+    from mbd.diagram import Diagram
+    d = Diagram("tl")
+    c = d.add(_typed_component(), "typed")
+    d.connect(d.add(Sine(3.0, 2.0), "src"), c.inp.u)
+    d.name_signal(d.add(Sine(1.0, 0.5), "plain").only_output(), "s")
+    d.connect(c.out.y, d.add(Gain(2.0), "twice"))
+    d.name_signal(d.children["twice"].only_output(), "y2")
+    for name, port in (("y", c.out.y), ("n", c.out.n), ("b", c.out.b)):
+        d.name_signal(port, name)
+    d.log("s", "y", "n", "b", "y2")
+    return d
+
+
+def _the_result_from_the_plain_log(runner, t_end):
+    """What the accelerated run's result must be: ``mbd.simulate.result_from_logs`` on the log of
+    the unit's ``<loop>_run`` (every signal as a double, a fixed-point one as its stored integer)."""
+    from mbd import fixpt
+    from mbd.simulate import result_from_logs
+    p = runner.probe.program
+    n = runner.probe.n_ticks(t_end)
+    log = np.empty((len(p.signals), n + 1))
+    final = np.empty(max(1, len(p.states)))
+    ffi = runner.unit.ffi
+    runner.unit.run(n, ffi.from_buffer("double[]", log), ffi.from_buffer("double[]", final))
+    stored = [row if s.var.type.is_float else row.astype(np.int64) for s, row in zip(p.signals, log)]
+    finals = [v if s.type.is_float else int(v) for s, v in zip(p.states, final.tolist())]
+    ref = result_from_logs(p, n, stored, finals, "sil-accelerated", runner.model.name)
+    assert ref.final_states == {f"{s.origin}/{s.name}": fixpt.real(v, s.type) for s, v in zip(p.states, finals)}
+    return ref
+
+
+def _same_bits(a: np.ndarray, b: np.ndarray) -> bool:
+    return a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+def test_the_accelerated_result_is_result_from_logs_of_the_plain_log_to_the_bit(tmp_path):
+    from codegen.ecu import ECU, ECUComponent
+    from codegen.package import generate_ecu
+    from codegen.profiles import HOST_X86_64
+
+    gen = generate_ecu(ECU("tecu", HOST_X86_64.with_base_rate(0.01), (ECUComponent(_typed_component, 0.01),)),
+                       tmp_path / "gen")
+    runner = harness.prepare(_typed_loop(), "sil-accelerated", cache_dir=tmp_path / "cache",
+                             placements={"tl/typed": harness.Placement(gen.path, "typed")})
+    got = runner.run(2.0)
+    ref = _the_result_from_the_plain_log(runner, 2.0)
+    assert {n: str(t) for n, t in got.types.items()} == {n: str(t) for n, t in ref.types.items()}
+    assert [str(got.types[n]) for n in ("y", "n", "b")] == ["sfix16_En12", "int16", "boolean"]
+    assert got.names == ref.names and got.units == ref.units and got.final_states == ref.final_states
+    assert _same_bits(got.time, ref.time)
+    for name in ref.names:
+        assert _same_bits(got.signals[name], ref.signals[name]), name
+        assert _same_bits(got.stored[name], ref.stored[name]), name
+    assert compare_bitexact(Simulator(_typed_loop(), mode="fixed").run(2.0), got).ok
+    # the boolean is not constant, the int16 takes negative values: the test sees every branch
+    assert set(got.stored["b"].tolist()) == {0, 1} and got.stored["n"].min() < 0
+
+
+def test_the_accelerated_result_of_the_cruise_loop_is_result_from_logs_to_the_bit():
+    sc = cc.SCENARIOS["hill_6deg"]
+    runner = harness.prepare(sc.build(), "sil-accelerated", dt=sc.dt, ecus=ECUS)
+    got, ref = runner.run(sc.t_end), _the_result_from_the_plain_log(runner, sc.t_end)
+    assert _same_bits(got.time, ref.time) and got.final_states == ref.final_states
+    for name in ref.names:
+        assert _same_bits(got.signals[name], ref.signals[name]) and _same_bits(got.stored[name], ref.stored[name])
+
+
+def test_the_accelerated_time_column_is_shared_and_read_only():
+    sc = cc.SCENARIOS["set_speed_step"]
+    runner = harness.prepare(sc.build(), "sil-accelerated", dt=sc.dt, ecus=ECUS)
+    first, second, shorter = runner.run(10.0), runner.run(10.0), runner.run(5.0)
+    assert second.time is first.time                  # computed once for 10,001 samples
+    assert not first.time.flags.writeable
+    with pytest.raises(ValueError, match="read-only"):
+        first.time[0] = 1.0
+    np.testing.assert_array_equal(shorter.time, np.arange(5001) / 1000.0)
+    assert _same_bits(first.time, np.arange(10001) / 1000.0)
+    # every signal's arrays are the run's own: the next run does not overwrite them
+    v = first.signals["v"].copy()
+    runner.run(10.0)
+    assert _same_bits(first.signals["v"], v) and first.signals["v"] is not second.signals["v"]
