@@ -34,6 +34,7 @@ Jacobians; :func:`equilibrium` finds equilibria and trims (the throttle that hol
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Mapping, Sequence
 
@@ -848,6 +849,10 @@ def _root_hybr(residual: Any, jacobian: Any, z0: np.ndarray, maxfev: int, xtol: 
     return sol.x, sol.message
 
 
+#: one thread loads the MINPACK extension at a time (:func:`_minpack`)
+_MINPACK_LOCK = threading.Lock()
+
+
 def _minpack() -> Any:
     """scipy's MINPACK extension, ``scipy.optimize._minpack``, without importing
     ``scipy.optimize`` when that is not imported yet (see :func:`_root_hybr`); None when it cannot
@@ -856,9 +861,18 @@ def _minpack() -> Any:
     import sys
 
     name = "scipy.optimize._minpack"
-    if name in sys.modules or "scipy.optimize" in sys.modules:
-        from scipy.optimize import _minpack as loaded
-        return loaded
+    with _MINPACK_LOCK:
+        if name in sys.modules:          # loaded by scipy.optimize, or here before
+            return sys.modules[name]
+        if "scipy.optimize" in sys.modules:
+            from scipy.optimize import _minpack as loaded
+            return loaded
+        return _load_minpack(name)
+
+
+def _load_minpack(name: str) -> Any:
+    """Load the extension module ``name`` from scipy's optimize folder (see :func:`_minpack`)."""
+    import sys
     import importlib.machinery
     import importlib.util
     from pathlib import Path

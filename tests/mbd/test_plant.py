@@ -445,6 +445,7 @@ plant = SymbolicPlant(states=[v], inputs=[u], outputs=[v],
                       x0=[20.0], name="car")
 op = equilibrium(plant, u={"u": 0.5}, x={"v": 20.0}, free_inputs=["u"])
 print(op.u["u"].hex())
+equilibrium(plant, u={"u": 0.5}, x={"v": 25.0}, free_inputs=["u"])    # a second trim: the module loaded
 print("scipy.optimize" in sys.modules, "numpy.f2py" in sys.modules)
 loaded = sys.modules["scipy.optimize._minpack"]
 import scipy.optimize
