@@ -158,14 +158,14 @@ class Runner:
         #: says whether it came from the cache (``from_cache``) or was compiled now
         self.builds: list[Any] = []
         if implementation in ("mil-float", "mil-fixed"):
-            self.sim = Simulator(model, mode=implementation[4:], dt=dt)
+            self.sim = Simulator(model, mode=implementation[4:], dt=dt, diagnostics="record")
             return
         if placements is None:
             if ecus is None:
                 raise SilError(f"{model.name}: a {implementation} run needs the ECU map (ecus=) or the "
                                "placements of its components (placements=)")
             placements = find_placements(model, ecus, generated)
-        self.probe = Simulator(model, mode="fixed", dt=dt)
+        self.probe = Simulator(model, mode="fixed", dt=dt, diagnostics="off")
         built = {}
         for path, where in placements.items():
             b = build_component(where.ecu_dir, where.name, variant, cache_dir)
@@ -174,7 +174,7 @@ class Runner:
         self.builds = list(built.values())
         if implementation == "sil":
             self.externals = {path: _external(b, self.probe.program, path) for path, b in built.items()}
-            self.sim = Simulator(model, mode="fixed", dt=dt, externals=self.externals)
+            self.sim = Simulator(model, mode="fixed", dt=dt, externals=self.externals, diagnostics="record")
         else:
             if not placements:
                 # the accelerated loop takes its target header from a component's ECU folder

@@ -80,6 +80,7 @@ def test_random_diagrams_are_bit_exact_with_mil_fixed_and_free_of_undefined_beha
 
 
 @pytest.mark.slow
+@pytest.mark.sil          # it compiles every diagram (the compiler guard of tests/conftest.py)
 def test_2000_random_diagrams_drawing_everything(capsys):
     """The long run: everything drawn; it prints the counts per block kind, type family, feature
     and known defect (``benchmarks/differential.py -n 5000`` is the longer one)."""

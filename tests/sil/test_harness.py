@@ -277,3 +277,26 @@ def test_the_accelerated_time_column_is_shared_and_read_only():
     v = first.signals["v"].copy()
     runner.run(10.0)
     assert _same_bits(first.signals["v"], v) and first.signals["v"] is not second.signals["v"]
+
+
+def test_the_harness_records_fixed_point_diagnostics_instead_of_warning():
+    """A harness run is a part of mbd sil and mbd verify, which print or report the diagnostics
+    themselves: its simulators record them (here an inport fed 1000 into sfix16_En12, range
+    [-8, 8)), and no Python warning escapes to name sil/harness.py."""
+    import warnings
+
+    from mbd.blocks import Constant
+    from mbd.diagnostics import DiagnosticKind
+    from mbd.diagram import Component, Diagram
+
+    d = Diagram("m")
+    c = d.add(Component("c", 0.01), "c")
+    c.connect(c.inport("u", "sfix16_En12"), c.outport("y", "sfix16_En12"))
+    d.connect(d.add(Constant(1000.0), "src"), c.inp.u, name="u")
+    d.name_signal(c.out.y, "y")
+    d.log("u", "y")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = harness.run(d, 1.0, "mil-fixed", dt=0.01)
+    (sat,) = [x for x in got.diagnostics if x.kind == DiagnosticKind.SATURATION]
+    assert sat.block_path == "m/c/u" and sat.count == 101 and sat.worst == 1000.0   # every tick of 0..1 s

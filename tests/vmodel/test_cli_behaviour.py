@@ -572,3 +572,20 @@ def test_a_closed_pipe_ends_the_command_quietly(tmp_path):
     finally:
         os.close(write)
     assert r.returncode == 1 and r.stderr == ""
+
+
+@pytest.mark.sil
+def test_sil_prints_each_fixed_point_diagnostic_once_and_no_python_warning(tmp_path, capsys):
+    """In ctrl_extremes the speed error saturates (20 - (-127) m/s does not fit sfix16_En8's
+    +-128): mbd sil says so once, as mbd sim does, not as Python warnings naming the library's
+    source lines (one per Simulator that ran it)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")        # any warning that escapes is a failure here
+        rc = main(["sil", "models.cruise_control", "--scenario", "ctrl_extremes", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 0
+    lines = [ln for ln in err.splitlines() if "saturat" in ln]
+    assert len(lines) == 1 and lines[0].startswith("warning: ctrl_extremes: saturation: cruise_unit/cruise_ctrl/error")
+    assert "Warning:" not in err and ".py:" not in err
