@@ -110,6 +110,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     out = Path(args.out) if args.out is not None else _shown(args.config.sim_out)
     check_output_folder(out, SIM_MARKER)          # before the first simulation, not after it
     flagged = 0
+    diagnosed = 0
     for sc in chosen:
         # the time printed is this scenario's wall time: building and compiling the diagram, the
         # run, and writing its CSV and PNG (and NPZ)
@@ -124,6 +125,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
         t_run = time.perf_counter()
         for fd in res.diagnostics:      # one line per fixed-point diagnostic (mbd.diagnostics)
             print(f"warning: {sc.name}: {fd}", file=sys.stderr)
+        diagnosed += len(res.diagnostics)
         _warn_non_finite(res, f"{module.__name__}: {sc.name}")
         flagged += bool(res.non_finite())
         claim_output_folder(out, SIM_MARKER, "written by mbd sim: <scenario>.csv, .png (and .npz), one file "
@@ -147,6 +149,9 @@ def _cmd_sim(args: argparse.Namespace) -> int:
     what = f"{n} scenario{'s' if n != 1 else ''}"
     state = " " + paint("OK", args.color) if not flagged else \
         ", " + paint(f"{flagged} with non-finite signals", args.color, "WARNING")
+    if diagnosed:          # the run is done; what it found is named, not hidden behind "OK"
+        state += ", " + paint(f"{diagnosed} fixed-point diagnostic{'s' if diagnosed != 1 else ''} (above)",
+                              args.color, "WARNING")
     print(f"mbd sim: {what}{state} (MIL-{args.mode}) in {_elapsed(args):.1f} s -> {_folder_shown(out)}")
     return EXIT_OK
 

@@ -589,3 +589,16 @@ def test_sil_prints_each_fixed_point_diagnostic_once_and_no_python_warning(tmp_p
     lines = [ln for ln in err.splitlines() if "saturat" in ln]
     assert len(lines) == 1 and lines[0].startswith("warning: ctrl_extremes: saturation: cruise_unit/cruise_ctrl/error")
     assert "Warning:" not in err and ".py:" not in err
+
+
+def test_sim_final_line_counts_the_fixed_point_diagnostics_it_printed(tmp_path, capsys):
+    """ctrl_extremes drives the speed error past sfix16_En8's range (20 - (-127) m/s > 128): the
+    final line must not say a bare OK over the warnings above it."""
+    rc = main(["sim", "models.cruise_control", "--scenario", "ctrl_extremes", "--mode", "fixed",
+               "--out", str(tmp_path / "o")])
+    out, err = capsys.readouterr()
+    printed = [ln for ln in err.splitlines() if ln.startswith("warning: ctrl_extremes: saturation:")]
+    assert rc == 0 and printed
+    final = out.splitlines()[-1]
+    n = len(printed)
+    assert final.startswith(f"mbd sim: 1 scenario OK, {n} fixed-point diagnostic{'s' if n != 1 else ''} (above)")
