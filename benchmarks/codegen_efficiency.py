@@ -21,6 +21,9 @@ import tempfile
 import time
 from pathlib import Path
 
+# the project folder: models/ is project data, not installed (run as python benchmarks/<name>.py)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
 ROOT = Path(__file__).resolve().parents[1]
 HAND = ROOT / "benchmarks" / "handwritten"
 CFLAGS = ["-std=c99", "-O2", "-fno-wrapv", "-DMBD_HOST_BUILD"]

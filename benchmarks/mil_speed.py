@@ -25,11 +25,16 @@ from __future__ import annotations
 import argparse
 import sys
 import time
+from pathlib import Path
 from typing import Any, Callable
 
-import numpy as np
+# the project folder: models/ is project data, not installed (run as python benchmarks/<name>.py)
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
 
-from models import cruise_control as cc
+import numpy as np  # noqa: E402
+
+from models import cruise_control as cc  # noqa: E402
 
 T_END = 100.0
 H = 1e-3          # plant RK4 step

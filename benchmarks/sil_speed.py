@@ -27,10 +27,13 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
+# the project folder: models/ is project data, not installed (run as python benchmarks/<name>.py)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from models import cruise_control as cc
-from models.ecus import ECUS
+import numpy as np  # noqa: E402
+
+from models import cruise_control as cc  # noqa: E402
+from models.ecus import ECUS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 T_END = 100.0

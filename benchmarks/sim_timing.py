@@ -30,6 +30,9 @@ import tempfile
 import time
 from pathlib import Path
 
+# the project folder: models/ is project data, not installed (run as python benchmarks/<name>.py)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
