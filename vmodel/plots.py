@@ -36,6 +36,7 @@ from typing import Any, Iterable, Mapping, Sequence, Union
 import numpy as np
 
 from mbd.plotting import MAX_MARKERS, PLOT_MAX, non_finite_kinds
+from mbd.plotting import envelope as plotting_envelope
 
 __all__ = ["Series", "Bound", "Marker", "Span", "Deadline", "TracePlot", "OverlayPlot", "LoopPlot", "PlotSpec",
            "envelope", "render_svg", "render_all", "MAX_PLOT_POINTS"]
@@ -188,24 +189,10 @@ _CHAR = 0.56                      # the width of a character of the sans-serif f
 
 
 def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_PLOT_POINTS) -> tuple[np.ndarray, np.ndarray]:
-    """``(t, y)`` thinned to at most ``max_points`` samples for drawing, keeping each bucket's
-    minimum and maximum (in time order), so no peak, spike or saturation disappears from the
-    plot; the first and last samples are always kept."""
-    n = len(y)
-    if n <= max_points:
-        return t, y
-    buckets = max(1, (max_points - 2) // 2)
-    size = -(-n // buckets)
-    pad = buckets * size - n
-    ys = np.concatenate([y, np.full(pad, y[-1])]).reshape(buckets, size)
-    base = np.arange(buckets) * size
-    # NaN-aware: a NaN sample is neither the minimum nor the maximum of its bucket unless all are
-    filled = np.where(np.isnan(ys).all(axis=1, keepdims=True), 0.0, ys)
-    with np.errstate(invalid="ignore"):
-        lo = base + np.nanargmin(filled, axis=1)
-        hi = base + np.nanargmax(filled, axis=1)
-    keep = np.unique(np.concatenate([[0, n - 1], np.minimum(lo, n - 1), np.minimum(hi, n - 1)]))
-    return t[keep], y[keep]
+    """``(t, y)`` thinned to at most ``max_points`` samples for drawing: :func:`mbd.plotting.envelope`
+    (each bucket's minimum and maximum in time order, so no peak, spike or saturation disappears;
+    the first and last samples kept), with two samples of the budget left for those two."""
+    return plotting_envelope(t, y, max(2, max_points - 2))
 
 
 def _colour(passed: bool) -> str:
