@@ -200,6 +200,19 @@ def _count_files(out: Path, ecu: str) -> int:
     return sum(p.is_file() for p in folder.rglob("*")) if folder.is_dir() else 0
 
 
+def _check_generated_folder(out: Path) -> None:
+    """``mbd codegen`` writes ``<out>/<ecu>/`` and replaces only folders it wrote (their
+    manifest); ``out`` itself must be missing, empty, or already hold an ECU folder with a
+    manifest. Otherwise it is someone else's folder (the project root, ``models/``, a folder of
+    documents) and an ECU folder appearing inside it is a mess to clean up: refused, naming it."""
+    from codegen.package import MANIFEST
+
+    if out.is_dir() and any(out.iterdir()) and not any((d / MANIFEST).is_file() for d in out.iterdir() if d.is_dir()):
+        raise CodegenError(f"generated code folder {out} holds files but no ECU folder this tool wrote (none "
+                           f"has a {MANIFEST}); refusing to write into it: choose another --out or empty this one",
+                           file=str(out))
+
+
 def _cmd_codegen(args: argparse.Namespace) -> int:
     from codegen.package import MANIFEST, check_ecu, generate_ecu, measure_ecu_sizes, summary_line
     from vmodel.requirements import load_traces
@@ -217,6 +230,8 @@ def _cmd_codegen(args: argparse.Namespace) -> int:
     if args.ecu is not None and args.ecu not in ECUS:
         raise ModelError(f"unknown ECU {args.ecu!r}; the ECUs are: {', '.join(sorted(ECUS))}")
     names = [args.ecu] if args.ecu is not None else list(ECUS)
+    if not args.check:
+        _check_generated_folder(out)
     for name in names:
         # a swap an earlier run was killed in: put the folder back before reading or replacing it
         note = recover(out / name)

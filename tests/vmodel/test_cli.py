@@ -333,3 +333,28 @@ def test_verify_checks_the_run_cache_folder_before_any_work(tmp_path, capsys, mo
     rc = main(["verify", "--requirement", "CC-SW-002", "--out", str(tmp_path / "r"), "--run-cache", str(afile)])
     err = capsys.readouterr().err
     assert rc == 2 and f"run cache (--run-cache) {afile}: exists and is not a folder" in err
+
+
+def test_codegen_refuses_a_folder_it_did_not_write_and_accepts_its_own(tmp_path, capsys, monkeypatch):
+    """codegen --out models/ (or the project root) put an adas/ folder inside a Python package:
+    a non-empty --out holding no ECU folder with a manifest is refused before anything is
+    written; an empty one, and one this tool wrote, are fine."""
+    import codegen.package
+
+    foreign = tmp_path / "docs"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine")
+    monkeypatch.setattr(codegen.package, "generate_ecu", lambda *a, **k: pytest.fail("generated"))
+    assert main(["codegen", "--out", str(foreign)]) == 2
+    err = capsys.readouterr().err
+    assert f"generated code folder {foreign} holds files but no ECU folder this tool wrote" in err
+    assert sorted(p.name for p in foreign.iterdir()) == ["notes.txt"]
+    from vmodel import commands
+
+    ours = tmp_path / "gen"
+    ours.mkdir()
+    commands._check_generated_folder(ours)                                 # empty: fine
+    (ours / "old_ecu").mkdir()
+    (ours / "old_ecu" / codegen.package.MANIFEST).write_text("{}")
+    (ours / "README").write_text("generated, do not edit")
+    commands._check_generated_folder(ours)                                 # holds an ECU folder of ours: fine
