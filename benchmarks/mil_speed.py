@@ -26,7 +26,6 @@ import argparse
 import sys
 import time
 from pathlib import Path
-from typing import Any, Callable
 
 # the project folder: models/ is project data, not installed (run as python benchmarks/<name>.py)
 ROOT = Path(__file__).resolve().parents[1]
@@ -35,6 +34,7 @@ sys.path.insert(0, str(ROOT))
 import numpy as np  # noqa: E402
 
 from models import cruise_control as cc  # noqa: E402
+from timing import interleaved  # noqa: E402
 
 T_END = 100.0
 H = 1e-3          # plant RK4 step
@@ -103,19 +103,6 @@ def hand_arrays() -> tuple[np.ndarray, ...]:
     logs = hand_loop()
     n = len(logs[0])
     return (np.arange(n, dtype=np.float64) / 1000.0,) + tuple(np.fromiter(log, np.float64, n) for log in logs)
-
-
-def interleaved(fns: list[Callable[[], Any]], repeat: int) -> list[tuple[float, Any]]:
-    """The best wall time of each function over ``repeat`` rounds (each round calls every
-    function once, in turn) and its last result."""
-    best = [float("inf")] * len(fns)
-    out: list[Any] = [None] * len(fns)
-    for _ in range(max(1, repeat)):
-        for i, fn in enumerate(fns):
-            t0 = time.perf_counter()
-            out[i] = fn()
-            best[i] = min(best[i], time.perf_counter() - t0)
-    return list(zip(best, out))
 
 
 def python_control() -> np.ndarray:

@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-import time
 from pathlib import Path
 
 # the project folder: models/ is project data, not installed (run as python benchmarks/<name>.py)
@@ -33,6 +32,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 
 from models import cruise_control as cc  # noqa: E402
+from timing import interleaved  # noqa: E402
 from models.ecus import ECUS  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -86,19 +86,6 @@ int64_t hand_run(int64_t n, double *final, double u0)
     return k;
 }
 """
-
-
-def interleaved(fns, repeat: int) -> list:
-    """The best wall time of each function over ``repeat`` rounds (each round calls every
-    function once, in turn) and its last result."""
-    best = [float("inf")] * len(fns)
-    out = [None] * len(fns)
-    for _ in range(max(1, repeat)):
-        for i, fn in enumerate(fns):
-            t0 = time.perf_counter()
-            out[i] = fn()
-            best[i] = min(best[i], time.perf_counter() - t0)
-    return list(zip(best, out))
 
 
 def main(argv=None) -> int:
