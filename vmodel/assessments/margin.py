@@ -8,7 +8,7 @@ from typing import Any, Callable, Iterator
 import numpy as np
 
 from mbd.errors import MbdError, RequirementError
-from mbd.scenario import loops_of, raised
+from mbd.scenario import loops_of, operating_point, raised
 from vmodel.assessments.base import (Assessment, EvaluationContext, ModelFacts, Problem, bound_text, choice,
                                      number, register, spec, text, unknown_scenario)
 from vmodel.assessments.measures import MARGIN_METRICS, assess_margin, loop_margins
@@ -55,8 +55,8 @@ class Margin(Assessment):
 
     def evaluate(self, rid: str, ctx: EvaluationContext) -> list[Evidence]:
         result = ctx.runs(self.scenario)[Mode.MIL_FLOAT]
-        k = int(np.argmin(np.abs(result.time - self.at)))
-        op = {n: float(result.signals[n][k]) for n in result.names}
+        # one rule for the point, the one mbd.scenario's loop one-liners use
+        t_op, op = operating_point(result, self.at)
         try:
             loop = loops_of(ctx.model)[self.loop].build(op)
             o = assess_margin(loop, self.metric, minimum=self.minimum, maximum=self.maximum)
@@ -69,9 +69,9 @@ class Margin(Assessment):
         # the operating point names the evidence: one loop is checked at several
         ev = self.evidence_from(rid, Mode.MODEL, o, f"{self.scenario} at {self.at:g} s")
         point = ", ".join(f"{n} = {x:.4g}" for n, x in op.items())
-        ev.detail = f"{ev.detail} (linearized at t = {result.time[k]:g} s of MIL-float: {point})"
+        ev.detail = f"{ev.detail} (linearized at t = {t_op:g} s of MIL-float: {point})"
         if ctx.plots and self.metric in ("gain_margin", "phase_margin", "bandwidth"):
-            ev.plot = self.loop_plot(rid, loop, o.passed, f"{self.scenario} at {result.time[k]:g} s")
+            ev.plot = self.loop_plot(rid, loop, o.passed, f"{self.scenario} at {t_op:g} s")
         return [ev]
 
     def loop_plot(self, rid: str, loop: Any, passed: bool, where: str) -> LoopPlot:
