@@ -74,7 +74,7 @@ import numpy as np
 from codegen.package import canonical_program
 from mbd.diagnostics import DiagnosticKind, FixedPointDiagnostic
 from mbd.errors import MbdError
-from mbd.files import file_mode, folder_mode
+from mbd.files import atomic_write, folder_mode
 from mbd.simulate import SimResult
 from mbd.types import parse_type
 
@@ -271,20 +271,13 @@ class RunCache:
                 "types": {n: t.name for n, t in result.types.items()}, "final_states": finals,
                 "diagnostics": [{**asdict(d), "kind": str(d.kind)} for d in result.diagnostics]}
         arrays["meta"] = np.array(json.dumps(meta, allow_nan=True))
+        def write(tmp: Path) -> None:
+            with open(tmp, "wb") as f:
+                np.savez(f, **arrays)  # type: ignore[arg-type]  # (no key is "allow_pickle")
+
         try:
-            self.folder.mkdir(parents=True, exist_ok=True)
-            fd, tmp = tempfile.mkstemp(dir=self.folder, prefix=".tmp-", suffix=".npz")
-            try:
-                with os.fdopen(fd, "wb") as f:
-                    np.savez(f, **arrays)  # type: ignore[arg-type]  # (no key is "allow_pickle")
-                os.chmod(tmp, file_mode())     # mkstemp's 0600 would lock a shared cache to its writer
-                os.replace(tmp, self._path(key))
-            except BaseException:
-                try:
-                    os.unlink(tmp)
-                except OSError:
-                    pass
-                raise
+            # whole or not at all, with the ordinary mode (a shared cache is readable by others)
+            atomic_write(self._path(key), write)
         except OSError:
             return
         self._prune()
