@@ -218,18 +218,20 @@ class VerifyReport:
         the V is incomplete, not wrong); FAIL otherwise. Both non-passes exit 1."""
         if self.ok:
             return PASS
-        rest_ok = (all(e.passed or e.verdict == INCONCLUSIVE for e in self.evidence) and not self.untested
-                   and all(c.ok for f in self.features for s in f.scenarios for c in s.comparisons)
-                   and not any(s.error for f in self.features for s in f.scenarios)
-                   and not any(self.codegen.values()))
-        return INCONCLUSIVE if rest_ok else FAIL
+        return INCONCLUSIVE if self._complete_but(INCONCLUSIVE) else FAIL
 
     @property
     def ok(self) -> bool:
         """Everything passed: every piece of evidence (an inconclusive one has not: the V is not
         complete), every comparison, generated code current, and no requirement left untested (a
         requirement nothing checked has not passed)."""
-        return (all(e.passed for e in self.evidence) and not self.untested
+        return self._complete_but()
+
+    def _complete_but(self, *allowed: Verdict) -> bool:
+        """Every piece of evidence passed or has one of the ``allowed`` verdicts, every comparison
+        matched, no scenario failed to run, the generated code is current and no requirement is
+        untested."""
+        return (all(e.passed or e.verdict in allowed for e in self.evidence) and not self.untested
                 and all(c.ok for f in self.features for s in f.scenarios for c in s.comparisons)
                 and not any(s.error for f in self.features for s in f.scenarios)
                 and not any(self.codegen.values()))
