@@ -47,6 +47,15 @@ def _warn_non_finite(res, what: str) -> None:
               "the plot marks its non-finite samples at the axis edge", file=sys.stderr)
 
 
+def _warn_diagnostics(res, scenario: str) -> int:
+    """One line per fixed-point diagnostic of the run (:mod:`mbd.diagnostics`; the commands
+    record them rather than let Python warn, which would name this file's source line); returns
+    how many."""
+    for fd in res.diagnostics:
+        print(f"warning: {scenario}: {fd}", file=sys.stderr)
+    return len(res.diagnostics)
+
+
 def _shown(path: Path) -> Path:
     """A configured folder as the user would type it: relative to the working directory when it
     is inside it (``generated_c``), else absolute."""
@@ -123,9 +132,7 @@ def _cmd_sim(args: argparse.Namespace) -> int:
                 _note(args, f"note: {d.path}: {d.message}")
         res = _run_scenario(sim, module, sc)
         t_run = time.perf_counter()
-        for fd in res.diagnostics:      # one line per fixed-point diagnostic (mbd.diagnostics)
-            print(f"warning: {sc.name}: {fd}", file=sys.stderr)
-        diagnosed += len(res.diagnostics)
+        diagnosed += _warn_diagnostics(res, sc.name)
         _warn_non_finite(res, f"{module.__name__}: {sc.name}")
         flagged += bool(res.non_finite())
         claim_output_folder(out, SIM_MARKER, "written by mbd sim: <scenario>.csv, .png (and .npz), one file "
@@ -376,8 +383,7 @@ def _sil(args: argparse.Namespace, progress: "Progress") -> int:
         # diagnostics recorded and printed once, as mbd sim prints them (not as Python warnings)
         fixed_sim = Simulator(build_scenario(module, sc), mode="fixed", dt=sc.dt, diagnostics="record")
         mil_fixed = _run_scenario(fixed_sim, module, sc)
-        for fd in mil_fixed.diagnostics:      # one line per fixed-point diagnostic of MIL-fixed
-            print(f"warning: {name}: {fd}", file=sys.stderr)
+        _warn_diagnostics(mil_fixed, name)
         progress.done(f"{name}: MIL-fixed {sc.t_end:g} s simulated")
         progress.start(f"{name}: MIL-float")
         mil_float = _run_scenario(Simulator(build_scenario(module, sc), mode="float", dt=sc.dt, diagnostics="record"),
