@@ -455,7 +455,9 @@ def test_a_read_only_output_folder_is_refused_before_any_work(command, tmp_path,
     assert f"{ro} is not writable (permission denied)" in captured.err and captured.out == ""
 
 
-def test_codegen_check_outside_a_project_says_so_and_suggests_nothing_there(tmp_path):
+def _outside_a_project(tmp_path: Path):
+    """``(folder, why)``: a folder with no pyproject.toml above it, and one whose pyproject.toml
+    has no [tool.mbd] table, each with the reason the command must give."""
     for folder, why in ((tmp_path / "bare", f"no pyproject.toml in {tmp_path / 'bare'} or a folder above it"),
                         (tmp_path / "other", f"{tmp_path / 'other' / 'pyproject.toml'} has no [tool.mbd] table")):
         folder.mkdir()
@@ -463,6 +465,11 @@ def test_codegen_check_outside_a_project_says_so_and_suggests_nothing_there(tmp_
             (folder / "pyproject.toml").write_text('[project]\nname = "someone-elses"\n')
         if folder.name == "bare" and any((p / "pyproject.toml").is_file() for p in folder.parents):
             pytest.skip("a pyproject.toml above the temporary folder")
+        yield folder, why
+
+
+def test_codegen_check_outside_a_project_says_so_and_suggests_nothing_there(tmp_path):
+    for folder, why in _outside_a_project(tmp_path):
         r = run_cli("codegen", "--check", cwd=folder)
         assert r.returncode == 2 and "Traceback" not in r.stderr
         assert r.stderr == (f"mbd: error: codegen --check: not in an mbd project ({why}), and there is no "
@@ -473,13 +480,7 @@ def test_codegen_check_outside_a_project_says_so_and_suggests_nothing_there(tmp_
 
 
 def test_verify_outside_a_project_says_so_as_codegen_check_does(tmp_path):
-    for folder, why in ((tmp_path / "bare", f"no pyproject.toml in {tmp_path / 'bare'} or a folder above it"),
-                        (tmp_path / "other", f"{tmp_path / 'other' / 'pyproject.toml'} has no [tool.mbd] table")):
-        folder.mkdir()
-        if folder.name == "other":
-            (folder / "pyproject.toml").write_text('[project]\nname = "someone-elses"\n')
-        if folder.name == "bare" and any((p / "pyproject.toml").is_file() for p in folder.parents):
-            pytest.skip("a pyproject.toml above the temporary folder")
+    for folder, why in _outside_a_project(tmp_path):
         r = run_cli("verify", cwd=folder)
         assert r.returncode == 2 and r.stdout == "", r.stdout + r.stderr
         assert r.stderr == (f"mbd: error: verify: not in an mbd project ({why}), and there is no requirements "
