@@ -285,16 +285,10 @@ def test_the_harness_records_fixed_point_diagnostics_instead_of_warning():
     [-8, 8)), and no Python warning escapes to name sil/harness.py."""
     import warnings
 
-    from mbd.blocks import Constant
     from mbd.diagnostics import DiagnosticKind
-    from mbd.diagram import Component, Diagram
+    from support.block_harness import saturating_inport
 
-    d = Diagram("m")
-    c = d.add(Component("c", 0.01), "c")
-    c.connect(c.inport("u", "sfix16_En12"), c.outport("y", "sfix16_En12"))
-    d.connect(d.add(Constant(1000.0), "src"), c.inp.u, name="u")
-    d.name_signal(c.out.y, "y")
-    d.log("u", "y")
+    d = saturating_inport()          # an inport fed 1000 into sfix16_En12: it saturates every tick
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         got = harness.run(d, 1.0, "mil-fixed", dt=0.01)

@@ -42,3 +42,18 @@ def exact(r, name):
     """The logged values of a fixed-point signal as exact Fractions (stored / 2**frac)."""
     t = r.types[name]
     return [Fraction(int(q)) / Fraction(2) ** t.frac for q in r.stored[name]]
+
+
+def saturating_inport(value: float = 1000.0, dtype: str = "sfix16_En12", period: float = 0.01) -> Diagram:
+    """A component ``m/c`` whose inport ``u`` (``dtype``) is fed the constant ``value`` and wired
+    straight to its outport ``y``; logged ``u`` and ``y``. With the defaults the inport saturates
+    at every tick (1000 is outside sfix16_En12's [-8, 8)): a model with exactly one diagnostic."""
+    from mbd.blocks import Constant
+
+    d = Diagram("m")
+    c = d.add(Component("c", period), "c")
+    c.connect(c.inport("u", dtype), c.outport("y", dtype))
+    d.connect(d.add(Constant(value), "src"), c.inp.u, name="u")
+    d.name_signal(c.out.y, "y")
+    d.log("u", "y")
+    return d

@@ -303,15 +303,9 @@ def test_entries_get_the_ordinary_permissions(tmp_path, mask):
 def test_a_hit_keeps_the_runs_fixed_point_diagnostics(tmp_path):
     """The report lists the MIL-fixed run's diagnostics per scenario: a run from the cache must
     bring the same ones (here: the inport saturates, as the fresh run finds)."""
-    from mbd.blocks import Constant
-    from mbd.diagram import Component
+    from support.block_harness import saturating_inport
 
-    d = Diagram("m")
-    c = d.add(Component("c", 0.01), "c")
-    c.connect(c.inport("u", "sfix16_En12"), c.outport("y", "sfix16_En12"))
-    d.connect(d.add(Constant(1000.0), "src"), c.inp.u, name="u")
-    d.name_signal(c.out.y, "y")
-    d.log("u", "y")
+    d = saturating_inport()          # an inport fed 1000 into sfix16_En12: it saturates every tick
     cache = RunCache(tmp_path)
     sim = Simulator(d, mode="fixed", dt=0.01, diagnostics="record")
     k = cache.mil_key(sim.program, mode="fixed", t_end=1.0, dt=0.01)
