@@ -294,15 +294,16 @@ def _sil_run(ctx: _Context, model, sc, fixed_program, label: str) -> tuple[objec
     generated = Path(ctx.opts.generated_dir)
     cache = ctx.runs_cache
     key = None
+    # found once: the key names their ECU folders, and the run takes the same placements
+    placements = harness.find_placements(model, ctx.ecu_map, generated)
     if cache.enabled:
-        placements = harness.find_placements(model, ctx.ecu_map, generated)
         program = fixed_program if fixed_program is not None else compile_model(model, "fixed", solver_step=sc.dt)
         key = cache.sil_key(program, t_end=sc.t_end, dt=sc.dt, ecu_dirs=[w.ecu_dir for w in placements.values()])
         found = cache.get(key, f"{label} sil")
         if found is not None:
             return found, True
     result = harness.run(model, sc.t_end, "sil", dt=sc.dt, generated=generated, cache_dir=ctx.opts.cache_dir,
-                         ecus=ctx.ecu_map)
+                         placements=placements)
     cache.put(key, result)
     return result, False
 
